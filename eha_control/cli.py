@@ -1,0 +1,72 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The ``eha`` command line: one sub-command per module in ``eha_control.commands``.
+
+Each command module defines ``register(subparsers)``, which adds its parser and
+sets ``func`` (a callable taking the parsed args and returning an exit code).
+Modules import heavy dependencies (rclpy, matplotlib) inside ``func`` so that
+``eha --help`` and the ROS-free commands start fast.
+"""
+
+import argparse
+import importlib
+import sys
+
+from eha_control import __version__
+
+COMMAND_MODULES = (
+    'scenarios', 'simulate', 'demo', 'check_driver',
+    'analyze', 'compare', 'replay_observer',
+)
+
+
+class UsageError(Exception):
+    """A bad argument or input file: printed as one line, exit code 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='eha', description='FT-DOTC control of an electro-hydraulic actuator.')
+    parser.add_argument('--version', action='version', version=__version__)
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND')
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module('eha_control.commands.' + name)
+        except ModuleNotFoundError as exc:
+            if exc.name == 'eha_control.commands.' + name:
+                continue  # command not part of this build
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, 'func', None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except (UsageError, FileNotFoundError, ValueError) as exc:
+        print(f'eha {args.command}: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'eha {args.command}: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,76 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The topic contract between a valve driver (simulated or real) and the controller.
+
+This module is ROS-free on purpose: topic names, message types and the meaning of
+each field are constants that the nodes, the recorder, the bag reader and
+``eha check-driver`` share.  The README's "Topic contract" section documents the
+same table for people writing a driver.
+
+All names are relative to the namespace (default ``/eha``) so they remap.
+"""
+
+DEFAULT_NAMESPACE = '/eha'
+
+# Measurements, published by the driver.  Every message carries header.stamp =
+# the sample time of the value.
+PISTON = 'piston'                  # sensor_msgs/JointState, name ['piston'], position [y] m
+LOAD_PRESSURE = 'load_pressure'    # sensor_msgs/FluidPressure, fluid_pressure = P_A - P_B, Pa
+SPOOL = 'spool'                    # sensor_msgs/JointState, name ['spool'], position [v_e]
+
+# Command, published by the controller.  header.stamp = the stamp of the
+# measurement set it was computed from (so latency is measurable end to end).
+VALVE_COMMAND = 'valve_command'    # sensor_msgs/JointState, name ['valve'], effort [u] V
+
+# Controller internals: a named, stamped vector (JointState.name / .position).
+CONTROLLER_STATE = 'controller/state'
+CONTROLLER_STATE_FIELDS = (
+    'y_ref', 'v_ref', 'e1', 'e2', 'mu', 'd2_hat', 'd3_hat', 'd5_hat',
+    'v_hat', 'spool_rate_hat', 'u_unsat', 'period', 'compute_time', 'latency',
+)
+
+# Ground truth that only the simulated rig has (a real driver does not publish it).
+SIM_TRUTH = 'sim/truth'
+SIM_TRUTH_FIELDS = ('velocity', 'spool_rate', 'd2', 'd3', 'd5')
+
+DIAGNOSTICS = '/diagnostics'       # diagnostic_msgs/DiagnosticArray (absolute name)
+CLOCK = '/clock'                   # rosgraph_msgs/Clock, lockstep mode only
+
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+FLUID_PRESSURE = 'sensor_msgs/msg/FluidPressure'
+DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+
+# (relative topic, message type, joint name or None)
+MEASUREMENT_TOPICS = (
+    (PISTON, JOINT_STATE, 'piston'),
+    (LOAD_PRESSURE, FLUID_PRESSURE, None),
+    (SPOOL, JOINT_STATE, 'spool'),
+)
+COMMAND_TOPIC = (VALVE_COMMAND, JOINT_STATE, 'valve')
+
+# Plausible ranges a driver's values must stay inside (check-driver, watchdog).
+PLAUSIBLE = {
+    PISTON: (-2.0, 2.0),            # m
+    LOAD_PRESSURE: (-1.0e8, 1.0e8),  # Pa
+    SPOOL: (-20.0, 20.0),           # v_e units
+}
+
+
+def topic(namespace: str, name: str) -> str:
+    """Join a namespace and a relative contract name (absolute names pass through)."""
+    if name.startswith('/'):
+        return name
+    return namespace.rstrip('/') + '/' + name
