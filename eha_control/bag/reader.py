@@ -1,0 +1,469 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Fast, ROS-free reading of rosbag2 MCAP bags of the topic contract.
+
+The file is walked once, in file order, with ``mcap``'s non-decoding
+:class:`~mcap.stream_reader.StreamReader` (top-level records: schemas, channels,
+chunks, metadata).  Each chunk is decompressed, its message records are located
+with one ``struct`` walk, and the payloads of the contract types are decoded
+per channel with numpy (:mod:`eha_control.bag.cdr`).  Memory holds the decoded
+columns plus one chunk; payload bytes are kept only for ``/diagnostics``.
+
+A file without a footer (a writer killed by SIGKILL) is read up to its last
+complete record; :class:`BagInfo` says how many bytes were lost and estimates
+how many messages that was.
+"""
+
+from dataclasses import dataclass, field
+import io
+import json
+import os
+from pathlib import Path
+import struct
+from typing import Callable, Dict, List, Optional, Tuple
+
+from mcap import records as mrec
+from mcap.exceptions import EndOfFile, McapError
+from mcap.stream_reader import StreamReader
+import numpy as np
+import yaml
+
+from eha_control.bag import cdr
+
+MAGIC = b'\x89MCAP0\r\n'
+RUN_METADATA_NAME = 'eha_control'   # MCAP Metadata record written at open
+CUSTOM_DATA_KEY = 'eha_control.run'  # metadata.yaml custom_data key (JSON string)
+
+_MSG = struct.Struct('<BQHIQQ')      # opcode, record length, channel, seq, log, publish
+_REC = struct.Struct('<BQ')
+
+Progress = Callable[[int, int], None]
+
+
+class BagError(ValueError):
+    """A path that is not a readable bag, or a bag that lacks what was asked for."""
+
+
+@dataclass
+class TopicData:
+    """
+    One topic's messages as arrays, in receive order.
+
+    ``receive_ns`` is the MCAP log time (the recorder's receive time),
+    ``stamp_ns`` the message's ``header.stamp`` (``clock`` for Clock), and
+    ``fields`` maps ``position.<joint>``, ``velocity.<joint>``,
+    ``effort.<joint>`` (JointState) or ``fluid_pressure``/``variance``
+    (FluidPressure) to float64 arrays (NaN where a message lacked the field).
+    """
+
+    topic: str
+    msgtype: str
+    receive_ns: np.ndarray
+    stamp_ns: np.ndarray
+    fields: Dict[str, np.ndarray]
+    frame_id: str = ''
+
+    def __len__(self) -> int:
+        return len(self.receive_ns)
+
+    @property
+    def stamp(self) -> np.ndarray:
+        """Header stamps in seconds."""
+        return self.stamp_ns * 1e-9
+
+    def joint(self, name: str, kind: str = 'position') -> np.ndarray:
+        """Return the JointState values of joint ``name`` (``kind``: position/velocity/effort)."""
+        key = f'{kind}.{name}'
+        if key not in self.fields:
+            have = sorted(self.fields)
+            raise BagError(f'{self.topic}: no {kind} for {name!r} (has {have})')
+        return self.fields[key]
+
+
+@dataclass
+class BagInfo:
+    """What was read, and what could not be."""
+
+    path: Path
+    files: List[Path]
+    file_bytes: int = 0
+    read_bytes: int = 0
+    chunks: int = 0
+    message_count: int = 0
+    topics: Dict[str, str] = field(default_factory=dict)    # topic -> type
+    counts: Dict[str, int] = field(default_factory=dict)    # topic -> messages read
+    expected: Dict[str, int] = field(default_factory=dict)  # from metadata.yaml, if any
+    closed: bool = True        # every file had its footer
+    truncated: bool = False    # some file ended inside a record
+    lost_bytes: int = 0
+    lost_messages_estimate: int = 0
+    lost_seconds_estimate: float = 0.0
+
+    def summary(self) -> str:
+        """One line a user can read."""
+        s = (f'{self.message_count} messages on {len(self.counts)} topics '
+             f'from {len(self.files)} file(s), {self.chunks} chunks')
+        if self.truncated:
+            s += (f'; TRUNCATED: {self.lost_bytes} bytes after the last complete '
+                  f'record lost (about {self.lost_messages_estimate} messages, '
+                  f'{self.lost_seconds_estimate:.3f} s)')
+        elif not self.closed:
+            s += '; not closed (no summary/footer), but no partial record'
+        return s
+
+
+@dataclass
+class Run:
+    """Everything :func:`read_run` extracts from a bag."""
+
+    path: Path
+    topics: Dict[str, TopicData]
+    info: BagInfo
+    metadata: Dict[str, object]               # the run's parameters (JSON given at record)
+    bag_metadata: Optional[dict] = None       # metadata.yaml, if present
+    diagnostics: List[Tuple[int, bytes]] = field(default_factory=list)
+    namespace: str = '/eha'
+
+    def topic(self, name: str) -> TopicData:
+        """Return a topic by contract-relative (``piston``) or absolute name."""
+        full = name if name.startswith('/') else self.namespace.rstrip('/') + '/' + name
+        if full not in self.topics:
+            raise BagError(f'{self.path}: topic {full} not in bag (has {sorted(self.topics)})')
+        return self.topics[full]
+
+    def has(self, name: str) -> bool:
+        """Return whether a contract-relative or absolute topic has messages."""
+        full = name if name.startswith('/') else self.namespace.rstrip('/') + '/' + name
+        return full in self.topics and len(self.topics[full]) > 0
+
+
+# ------------------------------------------------------------------ files
+
+def bag_files(path: Path) -> Tuple[List[Path], Optional[dict]]:
+    """Return the ``.mcap`` files of a bag directory or file, and its metadata.yaml."""
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f'{path}: no such file or directory')
+    if path.is_file():
+        if not _has_magic(path):
+            raise BagError(f'{path}: not an MCAP file (bad magic); expected a rosbag2 '
+                           'MCAP bag directory or a .mcap file')
+        return [path], None
+    meta = None
+    metafile = path / 'metadata.yaml'
+    if metafile.is_file():
+        try:
+            meta = yaml.safe_load(metafile.read_text()) or {}
+        except yaml.YAMLError as exc:
+            raise BagError(f'{metafile}: unreadable metadata.yaml: {exc}') from None
+        info = meta.get('rosbag2_bagfile_information', {}) if isinstance(meta, dict) else {}
+        storage = info.get('storage_identifier', 'mcap')
+        if storage != 'mcap':
+            raise BagError(f'{path}: storage {storage!r} is not supported (only mcap)')
+        files = [path / p for p in info.get('relative_file_paths', [])]
+        files = [f for f in files if f.is_file()] or sorted(path.glob('*.mcap'))
+    else:
+        files = sorted(path.glob('*.mcap'))
+    if not files:
+        raise BagError(f'{path}: not a bag: no metadata.yaml and no .mcap file in it')
+    for f in files:
+        if not _has_magic(f):
+            raise BagError(f'{f}: not an MCAP file (bad magic)')
+    return files, meta
+
+
+def _has_magic(path: Path) -> bool:
+    with open(path, 'rb') as f:
+        return f.read(8) == MAGIC
+
+
+# ---------------------------------------------------------------- decoding
+
+def _decompress(chunk: mrec.Chunk) -> bytes:
+    if chunk.compression == '':
+        return chunk.data
+    if chunk.compression == 'zstd':
+        import zstandard
+        return zstandard.ZstdDecompressor().decompress(
+            chunk.data, max_output_size=chunk.uncompressed_size)
+    if chunk.compression == 'lz4':
+        import lz4.frame
+        return lz4.frame.decompress(chunk.data)
+    raise BagError(f'unsupported chunk compression {chunk.compression!r}')
+
+
+class _Channel:
+    """Accumulates the decoded groups of one channel."""
+
+    __slots__ = ('topic', 'msgtype', 'parts', 'raw', 'count', 'frame_id')
+
+    def __init__(self, topic: str, msgtype: str):
+        self.topic = topic
+        self.msgtype = msgtype
+        self.parts: List[Tuple[np.ndarray, np.ndarray, Dict[str, np.ndarray]]] = []
+        self.raw: List[Tuple[int, bytes]] = []
+        self.count = 0
+        self.frame_id = ''
+
+    def finish(self) -> TopicData:
+        if not self.parts:
+            e = np.zeros(0, dtype=np.int64)
+            return TopicData(self.topic, self.msgtype, e, e.copy(), {}, self.frame_id)
+        recv = np.concatenate([p[0] for p in self.parts])
+        stamp = np.concatenate([p[1] for p in self.parts])
+        names: List[str] = []
+        for p in self.parts:
+            names.extend(k for k in p[2] if k not in names)
+        fields = {}
+        for k in names:
+            fields[k] = np.concatenate([
+                p[2][k] if k in p[2] else np.full(len(p[0]), np.nan) for p in self.parts])
+        self.parts.clear()
+        if len(recv) > 1 and np.any(np.diff(recv) < 0):
+            order = np.argsort(recv, kind='stable')
+            recv, stamp = recv[order], stamp[order]
+            fields = {k: v[order] for k, v in fields.items()}
+        return TopicData(self.topic, self.msgtype, recv, stamp, fields, self.frame_id)
+
+
+KEEP_RAW = ('diagnostic_msgs/msg/DiagnosticArray',)
+
+
+class _Scanner:
+    def __init__(self):
+        self.schemas: Dict[int, str] = {}
+        self.channels: Dict[int, _Channel] = {}
+        self.by_topic: Dict[Tuple[str, str], _Channel] = {}
+        self.metadata: Dict[str, Dict[str, str]] = {}
+        self.chunks = 0
+        self.messages = 0
+
+    def schema(self, rec: mrec.Schema) -> None:
+        self.schemas[rec.id] = rec.name
+
+    def channel(self, rec: mrec.Channel) -> None:
+        if rec.id in self.channels:
+            return
+        msgtype = self.schemas.get(rec.schema_id, '')
+        key = (rec.topic, msgtype)
+        ch = self.by_topic.get(key) or _Channel(rec.topic, msgtype)
+        self.by_topic[key] = ch
+        self.channels[rec.id] = ch
+
+    def chunk(self, rec: mrec.Chunk) -> None:
+        self.chunks += 1
+        self.records(_decompress(rec))
+
+    def records(self, raw: bytes) -> None:
+        """Walk the records of a decompressed chunk (or unchunked data)."""
+        pos, end = 0, len(raw)
+        cids: List[int] = []
+        logs: List[int] = []
+        offs: List[int] = []
+        lens: List[int] = []
+        unpack_msg, unpack_rec = _MSG.unpack_from, _REC.unpack_from
+        while pos + 9 <= end:
+            op, length = unpack_rec(raw, pos)
+            if op == 0x05:
+                _, _, cid, _, log, _ = unpack_msg(raw, pos)
+                cids.append(cid)
+                logs.append(log)
+                offs.append(pos + 31)
+                lens.append(length - 22)
+            elif op in (0x03, 0x04):
+                self._flush(raw, cids, logs, offs, lens)
+                cids, logs, offs, lens = [], [], [], []
+                stream = _stream(raw[pos + 9:pos + 9 + length])
+                if op == 0x03:
+                    self.schema(mrec.Schema.read(stream))
+                else:
+                    self.channel(mrec.Channel.read(stream))
+            pos += 9 + length
+        self._flush(raw, cids, logs, offs, lens)
+
+    def _flush(self, raw, cids, logs, offs, lens) -> None:
+        if not cids:
+            return
+        self.messages += len(cids)
+        buf = np.frombuffer(raw, dtype=np.uint8)
+        c = np.array(cids, dtype=np.int64)
+        lg = np.array(logs, dtype=np.int64)
+        of = np.array(offs, dtype=np.int64)
+        ln = np.array(lens, dtype=np.int64)
+        for cid in np.unique(c):
+            ch = self.channels.get(int(cid))
+            if ch is None:
+                continue  # message before its channel: not valid MCAP, skip
+            sel = np.flatnonzero(c == cid)
+            ch.count += len(sel)
+            if ch.msgtype in cdr.DECODABLE:
+                try:
+                    groups = cdr.decode_batch(ch.msgtype, raw, buf, of[sel], ln[sel])
+                except cdr.CdrError as exc:
+                    raise BagError(f'{ch.topic}: payload is not {ch.msgtype}: {exc}') from None
+                for idx, stamps, fields, frame in groups:
+                    ch.parts.append((lg[sel][idx], stamps, fields))
+                    ch.frame_id = frame
+            elif ch.msgtype in KEEP_RAW:
+                ch.raw.extend((int(lg[i]), raw[of[i]:of[i] + ln[i]]) for i in sel)
+            else:
+                ch.parts.append((lg[sel], np.full(len(sel), -1, dtype=np.int64), {}))
+
+
+def _stream(data: bytes):
+    from mcap.data_stream import ReadDataStream
+    return ReadDataStream(io.BytesIO(data))
+
+
+def _scan_file(path: Path, sc: _Scanner, info: BagInfo, progress: Optional[Progress],
+               done_before: int, total: int) -> None:
+    size = os.path.getsize(path)
+    with open(path, 'rb', buffering=1 << 20) as f:
+        reader = StreamReader(f, emit_chunks=True, record_size_limit=1 << 31)
+        good = 0
+        footer = False
+        last_progress = 0
+        try:
+            for rec in reader.records:
+                if isinstance(rec, mrec.Chunk):
+                    sc.chunk(rec)
+                elif isinstance(rec, mrec.Schema):
+                    sc.schema(rec)
+                elif isinstance(rec, mrec.Channel):
+                    sc.channel(rec)
+                elif isinstance(rec, mrec.Message):
+                    # An unchunked message: rebuild its record and walk it.
+                    body = struct.pack('<HIQQ', rec.channel_id, rec.sequence, rec.log_time,
+                                       rec.publish_time) + rec.data
+                    sc.records(struct.pack('<BQ', 0x05, len(body)) + body)
+                elif isinstance(rec, mrec.Metadata):
+                    sc.metadata[rec.name] = dict(rec.metadata)
+                elif isinstance(rec, mrec.DataEnd):
+                    # The summary repeats schemas/channels; nothing else needed.
+                    good = f.tell()
+                    footer = _has_footer(path, size)
+                    break
+                good = f.tell()
+                if progress and good - last_progress > (4 << 20):
+                    last_progress = good
+                    progress(done_before + good, total)
+        except (EndOfFile, struct.error):
+            pass
+        except McapError as exc:
+            if good == 0:
+                raise BagError(f'{path}: not a readable MCAP file: {exc}') from None
+    info.read_bytes += good
+    if not footer:
+        info.closed = False
+        if good < size:
+            info.truncated = True
+            info.lost_bytes += size - good
+
+
+def _has_footer(path: Path, size: int) -> bool:
+    with open(path, 'rb') as f:
+        f.seek(max(0, size - 8))
+        return f.read(8) == MAGIC
+
+
+# ------------------------------------------------------------------ public
+
+def read_run(path, progress: Optional[Progress] = None,
+             namespace: Optional[str] = None) -> Run:
+    """
+    Read every topic of a bag directory or ``.mcap`` file into arrays.
+
+    ``namespace`` defaults to the one whose ``piston`` topic is in the bag
+    (falling back to ``/eha``).  ``progress(bytes_done, bytes_total)`` is called
+    every few MB.  Raises :class:`BagError` for a path that is not a bag.
+    """
+    path = Path(path)
+    files, meta = bag_files(path)
+    info = BagInfo(path=path, files=files)
+    info.file_bytes = sum(os.path.getsize(f) for f in files)
+    sc = _Scanner()
+    done = 0
+    for f in files:
+        _scan_file(f, sc, info, progress, done, info.file_bytes)
+        done += os.path.getsize(f)
+    if progress:
+        progress(info.file_bytes, info.file_bytes)
+    topics: Dict[str, TopicData] = {}
+    diagnostics: List[Tuple[int, bytes]] = []
+    for ch in sc.by_topic.values():
+        info.topics[ch.topic] = ch.msgtype
+        info.counts[ch.topic] = info.counts.get(ch.topic, 0) + ch.count
+        if ch.raw:
+            diagnostics.extend(ch.raw)
+        topics[ch.topic] = ch.finish()
+    info.message_count = sc.messages
+    info.chunks = sc.chunks
+    if meta:
+        binfo = meta.get('rosbag2_bagfile_information', {})
+        for t in binfo.get('topics_with_message_count', []) or []:
+            info.expected[t['topic_metadata']['name']] = int(t.get('message_count', 0))
+    if info.truncated and info.read_bytes and info.message_count:
+        per_msg = info.read_bytes / info.message_count
+        info.lost_messages_estimate = int(round(info.lost_bytes / per_msg))
+        span = _span_seconds(topics)
+        if span > 0:
+            info.lost_seconds_estimate = info.lost_messages_estimate / (
+                info.message_count / span)
+    run_meta = _run_metadata(meta, sc.metadata)
+    ns = namespace or _detect_namespace(topics)
+    return Run(path=path, topics=topics, info=info, metadata=run_meta, bag_metadata=meta,
+               diagnostics=diagnostics, namespace=ns)
+
+
+def _span_seconds(topics: Dict[str, TopicData]) -> float:
+    lo, hi = None, None
+    for td in topics.values():
+        if len(td):
+            a, b = int(td.receive_ns[0]), int(td.receive_ns[-1])
+            lo = a if lo is None else min(lo, a)
+            hi = b if hi is None else max(hi, b)
+    return 0.0 if lo is None else (hi - lo) * 1e-9
+
+
+def _run_metadata(meta: Optional[dict], mcap_meta: Dict[str, Dict[str, str]]) -> Dict:
+    """Return the run parameters: metadata.yaml custom_data, else the MCAP record."""
+    text = None
+    if meta:
+        custom = meta.get('rosbag2_bagfile_information', {}).get('custom_data') or {}
+        text = custom.get(CUSTOM_DATA_KEY)
+    if text is None and RUN_METADATA_NAME in mcap_meta:
+        text = mcap_meta[RUN_METADATA_NAME].get('json')
+    if text is None and 'rosbag2' in mcap_meta:
+        try:
+            inner = yaml.safe_load(mcap_meta['rosbag2'].get('serialized_metadata', '')) or {}
+            text = (inner.get('custom_data') or {}).get(CUSTOM_DATA_KEY)
+        except yaml.YAMLError:
+            text = None
+    if not text:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError:
+        return {'raw': text}
+    return value if isinstance(value, dict) else {'value': value}
+
+
+def _detect_namespace(topics: Dict[str, TopicData]) -> str:
+    cands = sorted(t[:-len('/piston')] for t, td in topics.items()
+                   if t.endswith('/piston') and td.msgtype == cdr.JOINT_STATE)
+    if '/eha' in cands or not cands:
+        return '/eha'
+    return cands[0] or '/'

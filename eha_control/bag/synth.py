@@ -1,0 +1,143 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Write a :class:`Trajectory` as a bag of the topic contract, as the ROS nodes would.
+
+Used by tests and the benchmark, and handy to turn an ``eha simulate`` run into a
+bag for the analysis tools.  Each sample k becomes, all stamped t_k:
+``piston``, ``load_pressure``, ``spool`` (received at t_k + ``measure_delay``),
+``valve_command`` and ``controller/state`` (received ``command_delay`` later),
+``sim/truth`` (if the trajectory has truth) and ``/clock``; ``/diagnostics``
+once a second.  Log (receive) times are ``t0_ns`` + the stamp + the delay.
+"""
+
+import struct
+from typing import Dict, Optional, Sequence
+
+import numpy as np
+
+from eha_control import __version__, contract
+from eha_control.bag.cdr import _HDR, encode_clock, encode_fluid_pressure, encode_joint_state
+from eha_control.bag.cdr import layout_of
+from eha_control.bag.writer import BagWriter, typestore
+from eha_control.trajectory import Trajectory
+
+
+class JointStateTemplate:
+    """Encode JointStates of fixed names fast: patch stamp and values into a template."""
+
+    def __init__(self, names: Sequence[str], kind: str = 'position', frame_id: str = ''):
+        self.names = tuple(names)
+        zeros = [0.0] * len(self.names)
+        args = {kind: zeros}
+        self.template = bytearray(encode_joint_state(0, self.names, frame_id=frame_id, **args))
+        lay = layout_of(contract.JOINT_STATE, bytes(self.template), 0, len(self.template))
+        self.offset = lay.fields[f'{kind}.{self.names[0]}']
+        self.fmt = struct.Struct(f'<{len(self.names)}d')
+
+    def encode(self, stamp_ns: int, values: Sequence[float]) -> bytes:
+        """Return the CDR bytes for one message."""
+        buf = self.template
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        struct.pack_into('<iI', buf, _HDR, sec, nsec)
+        self.fmt.pack_into(buf, self.offset, *values)
+        return bytes(buf)
+
+
+def _diagnostic(stamp_ns: int, level: int, message: str) -> bytes:
+    ts = typestore()
+    arr = ts.types['diagnostic_msgs/msg/DiagnosticArray']
+    st = ts.types['diagnostic_msgs/msg/DiagnosticStatus']
+    hdr = ts.types['std_msgs/msg/Header']
+    tm = ts.types['builtin_interfaces/msg/Time']
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    msg = arr(header=hdr(stamp=tm(sec=sec, nanosec=nsec), frame_id=''),
+              status=[st(level=level, name='ftdotc_node: loop', message=message,
+                         hardware_id='eha', values=[])])
+    return bytes(ts.serialize_cdr(msg, arr.__msgtype__))
+
+
+def write_trajectory_bag(traj: Trajectory, path, metadata: Optional[Dict] = None,
+                         namespace: str = contract.DEFAULT_NAMESPACE, t0_ns: int = 0,
+                         measure_delay: float = 50e-6, command_delay: float = 300e-6,
+                         truth: bool = True, clock: bool = True, diagnostics: bool = True,
+                         drop_commands: Sequence[int] = (), progress=None, **writer_kw) -> dict:
+    """Write ``traj`` to a new bag at ``path``; return the per-topic message counts."""
+    def tp(name):
+        return contract.topic(namespace, name)
+
+    meta = {'package': 'eha_control', 'version': __version__, 'source': 'synthetic'}
+    meta.update(metadata or {})
+    n = len(traj)
+    stamps = np.round(np.asarray(traj['t']) * 1e9).astype(np.int64)
+    has_truth = truth and 'd2' in traj
+    state_names = [f for f in contract.CONTROLLER_STATE_FIELDS
+                   if f in traj or f in ('e1', 'e2', 'period', 'compute_time', 'latency')]
+    period = np.diff(stamps, prepend=stamps[0] - (stamps[1] - stamps[0] if n > 1 else 0)) * 1e-9
+    derived = {'e1': traj['y'] - traj['y_ref'], 'e2': traj['v'] - traj['v_ref'],
+               'period': period, 'compute_time': np.full(n, 40e-6),
+               'latency': np.full(n, command_delay - measure_delay)}
+    state_cols = np.column_stack([derived[f] if f in derived else traj[f] for f in state_names])
+    truth_names = [f for f in contract.SIM_TRUTH_FIELDS
+                   if (f == 'velocity' and 'v' in traj) or f in traj]
+    if has_truth:
+        truth_cols = np.column_stack([traj['v'] if f == 'velocity' else traj[f]
+                                      for f in truth_names])
+    piston = JointStateTemplate(['piston'])
+    spool = JointStateTemplate(['spool'])
+    valve = JointStateTemplate(['valve'], kind='effort')
+    state = JointStateTemplate(state_names)
+    truth_t = JointStateTemplate(truth_names) if has_truth else None
+    dm, dc = int(measure_delay * 1e9), int(command_delay * 1e9)
+    dropped = set(int(i) for i in drop_commands)
+    y, p, s, u = (np.asarray(traj[c]) for c in ('y', 'p_load', 'spool', 'u'))
+    with BagWriter(path, metadata=meta, **writer_kw) as w:
+        for name, typ in ((contract.PISTON, contract.JOINT_STATE),
+                          (contract.LOAD_PRESSURE, contract.FLUID_PRESSURE),
+                          (contract.SPOOL, contract.JOINT_STATE),
+                          (contract.VALVE_COMMAND, contract.JOINT_STATE),
+                          (contract.CONTROLLER_STATE, contract.JOINT_STATE)):
+            w.add_topic(tp(name), typ)
+        if has_truth:
+            w.add_topic(tp(contract.SIM_TRUTH), contract.JOINT_STATE)
+        if clock:
+            w.add_topic(contract.CLOCK, contract.CLOCK_TYPE)
+        if diagnostics:
+            w.add_topic(contract.DIAGNOSTICS, contract.DIAGNOSTIC_ARRAY)
+        t_piston, t_lp, t_spool = tp(contract.PISTON), tp(contract.LOAD_PRESSURE), tp(
+            contract.SPOOL)
+        t_cmd, t_state, t_truth = tp(contract.VALVE_COMMAND), tp(contract.CONTROLLER_STATE), tp(
+            contract.SIM_TRUTH)
+        next_diag = stamps[0] if n else 0
+        for k in range(n):
+            st = int(stamps[k])
+            r = t0_ns + st
+            if clock:
+                w.write(contract.CLOCK, r, encode_clock(st))
+            w.write(t_piston, r + dm, piston.encode(st, (y[k],)))
+            w.write(t_lp, r + dm, encode_fluid_pressure(st, p[k]))
+            w.write(t_spool, r + dm, spool.encode(st, (s[k],)))
+            if has_truth:
+                w.write(t_truth, r + dm, truth_t.encode(st, truth_cols[k]))
+            if k not in dropped:
+                w.write(t_cmd, r + dc, valve.encode(st, (u[k],)))
+                w.write(t_state, r + dc, state.encode(st, state_cols[k]))
+            if diagnostics and st >= next_diag:
+                w.write(contract.DIAGNOSTICS, r + dc, _diagnostic(st, 0, 'ok'))
+                next_diag += 1_000_000_000
+            if progress and k % 10000 == 0:
+                progress(k, n)
+        counts = dict(w.counts)
+    return counts
