@@ -1,0 +1,79 @@
+# Copyright 2026 The eha_control authors
+# Licensed under the Apache License, Version 2.0 (see setup.py for the full text).
+#
+# Parameters of ftdotc_node (ros2 run eha_control ftdotc_node --ros-args --params-file ...).
+# The offline simulator reads the same file; docs/derivation.md explains every gain.
+ftdotc_node:
+  ros__parameters:
+    controller: ftdotc
+    mode: output_feedback
+    robust_form: compensation
+    rate_hz: 1000.0
+    u_max: 10.0
+    gains:
+      tau: 0.05
+      delta_t: 0.15
+      a1: 25.0
+      a2: 40.0
+      a3: 150.0
+      a4: 250.0
+      a5: 350.0
+      theta2: 0.1
+      theta3: 1000000.0
+      theta5: 10.0
+      phi2: 0.05
+      phi3: 100000.0
+      phi5: 1.0
+      c23: 1.0
+      c34: 1.0e-16
+      c45: 0.0001
+    bounds:
+      k2: 3.0
+      k3: 600000000.0
+      k5: 2000.0
+    observer:
+      p: 5
+      q: 3
+      beta2: 20.0
+      beta3: 10000.0
+      beta5: 50.0
+      lambda2: 300.0
+      lambda3: 3000000.0
+      lambda5: 100.0
+      kappa2: 300.0
+      kappa3: 300.0
+      kappa5: 300.0
+      filter_omega: 500.0
+      omega_pos: 150.0
+      omega_spool: 600.0
+    reference:
+      type: sine
+      amplitude: 1.0
+      omega: 1.0
+      phase: 0.0
+      offset: 0.0
+      amplitudes:
+      - 0.5
+      - 0.25
+      omegas:
+      - 1.0
+      - 3.0
+      levels:
+      - 0.0
+      - 0.05
+      - -0.05
+      - 0.0
+      period: 2.0
+      transition: 0.5
+    model:
+      m: 440.0
+      A_p: 0.01
+      V0: 0.004
+      beta_e: 1000000000.0
+      k_e: 0.49
+      omega_v: 152.0
+      zeta_v: 0.92
+      P_s: 10000000.0
+      b: 2000.0
+      k_q: 1.0e-06
+

@@ -1,0 +1,12 @@
+# Copyright 2026 The eha_control authors
+# Licensed under the Apache License, Version 2.0 (see setup.py for the full text).
+description: >
+  paper_tracking with band-limited white measurement noise on y, P_L and v_e
+  (Fig. 7; the paper gives neither power nor sample time: config/rigs/paper.yaml).
+rig: paper
+duration: 10.0
+control_rate: 1000.0
+seed: 1
+noise: true
+controller:
+  reference: {type: sine, amplitude: 1.0, omega: 1.0}

@@ -1,0 +1,13 @@
+# Copyright 2026 The eha_control authors
+# Licensed under the Apache License, Version 2.0 (see setup.py for the full text).
+description: >
+  The paper's observer test (Fig. 3): open-loop valve input u = 2 sin(pi t);
+  the FTDO only estimates Delta_2, Delta_3, Delta_5 (dead zone, friction, bias).
+rig: paper
+duration: 5.0
+control_rate: 1000.0
+seed: 1
+noise: false
+open_loop: {type: sine, amplitude: 2.0, omega: 3.141592653589793}
+controller:
+  reference: {type: zero}

@@ -1,0 +1,12 @@
+# Copyright 2026 The eha_control authors
+# Licensed under the Apache License, Version 2.0 (see setup.py for the full text).
+description: >
+  Realistic rig: 90 L/min valve, +-10 V command, end stops, asymmetric dead
+  zone, measurement noise; reference scaled to 0.05 sin t m.
+rig: realistic
+duration: 10.0
+control_rate: 1000.0
+seed: 1
+noise: true
+controller:
+  reference: {type: sine, amplitude: 0.05, omega: 1.0}

@@ -1,0 +1,153 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The backstepping chain of Lemma 1 (8)-(14) and its FT-DOTC form (22)-(24).
+
+One implementation serves both: the robust term of each stage i = 2, 3, 5 is
+rho_i = dhat_i + theta_i * tanh(sigma_i / phi_i) (compensation form), with
+dhat_i = 0 and theta_i = k_i for Lemma 1, or the paper's literal
+rho_i = (dhat_i + theta_i) * tanh(sigma_i / phi_i).  docs/derivation.md derives
+every line; equation numbers refer to the paper.
+
+All virtual controls are time jets (eha_control.jets), so their time
+derivatives are exact along the disturbance-corrected nominal model
+dx/dt = f(x) + Delta_hat (Delta_hat held constant over the step).
+"""
+
+from dataclasses import dataclass
+from typing import Dict, Sequence
+
+from eha_control import jets as J
+from eha_control.model import NominalModel
+
+
+@dataclass(frozen=True)
+class ChainGains:
+    """Gains of the backstepping chain (names as in the paper where it has them)."""
+
+    a1: float
+    a2: float
+    a3: float
+    a4: float
+    a5: float
+    theta2: float     # robust gain: k_i (Lemma 1) or Theta_bar_i (FT-DOTC)
+    theta3: float
+    theta5: float
+    phi2: float       # boundary layers of the smooth sign, in units of sigma_i
+    phi3: float
+    phi5: float
+    c23: float        # weights of the cross-coupling cancellations (see derivation)
+    c34: float
+    c45: float
+    dz_width: float = 0.01  # smoothing width of the dead-zone inverse (v_e units)
+    literal: bool = False   # (dhat + theta) * sgn instead of dhat + theta * sgn
+
+
+class BacksteppingLaw:
+    """Computes u from the state estimate, Delta_hat, mu(t) and the reference."""
+
+    def __init__(self, model: NominalModel, gains: ChainGains):
+        self.model = model
+        self.g = gains
+        # Phi_2 = (m/A_P) [R - k1 e1 - k2 e2 - rho_2]: (8) after mu cancels.
+        self.k1 = 1.0 + gains.a1 * (gains.a2 + model.b / model.m)
+        self.k2 = gains.a1 + gains.a2
+        self.last: Dict[str, float] = {}
+
+    def _robust(self, dhat: float, theta: float, sigma: tuple, phi: float) -> tuple:
+        sg = J.tanh(J.scale(1.0 / phi, sigma))
+        if self.g.literal:
+            return J.scale(dhat + theta, sg)
+        return J.add(J.const(dhat), J.scale(theta, sg))
+
+    def _deadzone_inverse(self, z: tuple) -> tuple:
+        """Spool position giving the effective opening z: z + dz sgn(z), smoothed.
+
+        z + c1 tanh(z/w) + c2 tanh(z/w)^2 equals z + dz_pos for z >> w and
+        z - dz_neg for z << -w; it is smooth, so its jets exist.  With zero
+        nominal dead zone it is the identity (the paper's law).
+        """
+        m = self.model
+        if m.deadzone_pos == 0.0 and m.deadzone_neg == 0.0:
+            return z
+        t = J.tanh(J.scale(1.0 / self.g.dz_width, z))
+        c1 = 0.5 * (m.deadzone_pos + m.deadzone_neg)
+        c2 = 0.5 * (m.deadzone_pos - m.deadzone_neg)
+        return J.lin((1.0, z), (c1, t), (c2, J.mul(t, t)))
+
+    def state_jets(self, x: Sequence[float], dhat: Sequence[float]):
+        """Jets of x1..x4 along dx/dt = f(x) + Delta_hat (no u needed up to these orders)."""
+        m = self.model
+        x1, x2, x3, x4, x5 = x
+        d2, d3, _ = dhat
+        bm, am = m.b / m.m, m.A_p / m.m
+        h = m.orifice_root(x3)
+        sgn3 = 1.0 if x3 >= 0.0 else -1.0
+        # derivatives of h(x3) = sqrt(P_s - |x3|) with respect to x3
+        hd = (h, -sgn3 / (2.0 * h), -1.0 / (4.0 * h ** 3), -3.0 * sgn3 / (8.0 * h ** 5))
+        x2d1 = -bm * x2 + am * x3 + d2
+        z4 = m.opening(x4)
+        x3d1 = -m.k_v * x2 + m.c_g * h * z4 + d3
+        x2d2 = -bm * x2d1 + am * x3d1
+        x3d2 = -m.k_v * x2d1 + m.c_g * (hd[1] * x3d1 * z4 + h * m.opening_slope(x4) * x5)
+        x2d3 = -bm * x2d2 + am * x3d2
+        X1 = (x1, x2, x2d1, x2d2)
+        X2 = (x2, x2d1, x2d2, x2d3)
+        X3 = (x3, x3d1, x3d2, J.NAN)
+        X4 = (x4, x5, J.NAN, J.NAN)
+        G = J.scale(m.c_g, J.compose(hd, X3))
+        return X1, X2, X3, X4, G
+
+    def compute(self, x: Sequence[float], dhat: Sequence[float], mu: tuple,
+                ref: Sequence[float]) -> float:
+        """Return the unsaturated valve command u of (14)/(22); fills ``self.last``."""
+        m, g = self.model, self.g
+        am = m.A_p / m.m
+        X1, X2, X3, X4, G = self.state_jets(x, dhat)
+        # Step 1-2: e1, e2 and s2 = e2 + a1 e1 (so E1 = mu e1, E2~ = mu s2).
+        yd = tuple(ref[0:4])
+        vd = tuple(ref[1:5])
+        e1 = J.sub(X1, yd)
+        e2 = J.sub(X2, vd)
+        s2 = J.lin((1.0, e2), (g.a1, e1))
+        E2t = J.mul(mu, s2)
+        R = J.lin((1.0, tuple(ref[2:6])), (m.b / m.m, vd))
+        rho2 = self._robust(dhat[0], g.theta2, E2t, g.phi2)
+        phi2 = J.scale(m.m / m.A_p, J.lin((1.0, R), (-self.k1, e1), (-self.k2, e2), (-1.0, rho2)))
+        # Step 3: x3~ = x3 - Phi_2; Phi_3 = x4 design of (10)/(24).
+        x3t = J.sub(X3, phi2)
+        rho3 = self._robust(dhat[1], g.theta3, x3t, g.phi3)
+        cross23 = J.scale(g.c23 * am, J.mul(mu, E2t))          # c23 mu (A_P/m) E2~
+        num3 = J.lin((m.k_v, X2), (1.0, J.shift(phi2)), (-1.0, cross23),
+                     (-g.a3, x3t), (-1.0, rho3))
+        opening = J.div(num3, G)          # the effective opening the flow needs
+        phi3 = self._deadzone_inverse(opening)
+        # Step 4: x4~ = x4 - Phi_3; Phi_4 = x5 design of (12).
+        x4t = J.sub(X4, phi3)
+        phi4 = J.lin((1.0, J.shift(phi3)), (-g.c34, J.mul(G, x3t)), (-g.a4, x4t))
+        # Step 5: x5~ = x5 - Phi_4; u of (14)/(22).
+        x5 = x[4]
+        x5t = x5 - phi4[0]
+        sg5 = J.tanh((x5t / g.phi5, 0.0, 0.0, 0.0))[0]
+        rho5 = (dhat[2] + g.theta5) * sg5 if g.literal else dhat[2] + g.theta5 * sg5
+        w2 = m.omega_v * m.omega_v
+        u = (-g.c45 * x4t[0] + w2 * x[3] + 2.0 * m.zeta_v * m.omega_v * x5 + phi4[1]
+             - g.a5 * x5t - rho5) / (m.k_e * w2)
+        self.last = {
+            'e1': e1[0], 'e2': e2[0], 'E1': mu[0] * e1[0], 'E2t': E2t[0],
+            'x3t': x3t[0], 'x4t': x4t[0], 'x5t': x5t,
+            'phi2': phi2[0], 'phi3': phi3[0], 'phi4': phi4[0],
+            'dphi2': phi2[1], 'dphi3': phi3[1], 'dphi4': phi4[1],
+        }
+        return u

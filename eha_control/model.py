@@ -1,0 +1,101 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The nominal EHA model (2) that the observer and the control law are built on.
+
+x1 = y, x2 = dy/dt, x3 = P_L, x4 = v_e, x5 = dv_e/dt.  The nominal model keeps
+the linear valve k_q x4 and drops friction, dead zone, bias and disturbances:
+those are the lumped Delta_2, Delta_3, Delta_5 that the FTDO estimates.
+"""
+
+from dataclasses import dataclass, fields
+import math
+from typing import Dict
+
+# Where the orifice term sqrt(P_s - |P_L|) is evaluated, |P_L| is capped at
+# (1 - H_FLOOR_FRACTION) * P_s: the law divides by it (24), and a zero there
+# would command an infinite spool opening.
+H_FLOOR_FRACTION = 0.01
+
+
+@dataclass(frozen=True)
+class NominalModel:
+    """Nominal parameters of (2), SI units."""
+
+    m: float          # kg, moving mass
+    A_p: float        # m^2, piston area
+    V0: float         # m^3, chamber volume at centre
+    beta_e: float     # Pa, effective bulk modulus (the paper's rho)
+    k_e: float        # valve input gain
+    omega_v: float    # rad/s, valve natural frequency
+    zeta_v: float     # valve damping ratio
+    P_s: float        # Pa, supply pressure
+    b: float          # N s/m, viscous friction
+    k_q: float        # m^3/(s V sqrt(Pa)), nominal valve flow gain
+    deadzone_pos: float = 0.0   # nominal valve overlap (v_e units); 0 = the paper's (2)
+    deadzone_neg: float = 0.0
+
+    def opening(self, x4: float) -> float:
+        """Effective spool opening: x4 outside the nominal dead zone, 0 inside.
+
+        With zero dead zone this is x4 itself and (2) is the paper's; a lab that
+        knows its valve's overlap puts it here and the FTDO is left with the
+        mismatch only (see docs/derivation.md, "Dead zone").
+        """
+        if x4 > self.deadzone_pos:
+            return x4 - self.deadzone_pos
+        if x4 < -self.deadzone_neg:
+            return x4 + self.deadzone_neg
+        return 0.0
+
+    def opening_slope(self, x4: float) -> float:
+        """d opening / d x4 (0 inside the dead zone, 1 outside)."""
+        return 1.0 if (x4 > self.deadzone_pos or x4 < -self.deadzone_neg) else 0.0
+
+    @classmethod
+    def from_params(cls, params: Dict[str, object], prefix: str = 'model.') -> 'NominalModel':
+        """Build from flat dotted parameters (``model.m`` ...)."""
+        return cls(**{f.name: float(params[prefix + f.name]) for f in fields(cls)
+                      if prefix + f.name in params})
+
+    def as_params(self, prefix: str = 'model.') -> Dict[str, float]:
+        """Return the flat dotted parameter form."""
+        return {prefix + f.name: getattr(self, f.name) for f in fields(self)}
+
+    @property
+    def k_v(self) -> float:
+        """2 rho A_P / V0: pressure rate per unit piston velocity."""
+        return 2.0 * self.beta_e * self.A_p / self.V0
+
+    @property
+    def c_g(self) -> float:
+        """2 rho k_q / V0: the valve gain of (2) without the orifice root."""
+        return 2.0 * self.beta_e * self.k_q / self.V0
+
+    def orifice_root(self, p_load: float) -> float:
+        """sqrt(P_s - |P_L|), guarded away from zero (see H_FLOOR_FRACTION)."""
+        return math.sqrt(max(self.P_s - abs(p_load), H_FLOOR_FRACTION * self.P_s))
+
+    def f2(self, x2: float, x3: float) -> float:
+        """Nominal dx2/dt of (2) without Delta_2."""
+        return (-self.b * x2 + self.A_p * x3) / self.m
+
+    def f3(self, x2: float, x3: float, x4: float) -> float:
+        """Nominal dx3/dt of (2) without Delta_3."""
+        return -self.k_v * x2 + self.c_g * self.orifice_root(x3) * self.opening(x4)
+
+    def f5(self, x4: float, x5: float, u: float) -> float:
+        """Nominal dx5/dt of (2) without Delta_5."""
+        w2 = self.omega_v * self.omega_v
+        return -w2 * x4 - 2.0 * self.zeta_v * self.omega_v * x5 + self.k_e * w2 * u

@@ -1,0 +1,254 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The finite-time disturbance observer FTDO (16)-(17) and what feeds it.
+
+For each channel i = 2, 3, 5 the FTDO integrates
+    xhat_i' = phi_i + Delta_hat_i                                   (17)
+    Delta_hat_i = z_i - beta_i sig(e_i)^(q/p),  z_i' = -alpha_i(|s_i|) sgn(s_i)   (16)
+with e_i = xhat_i - chi_i and s_i = de_i/dt + beta_i sig(e_i)^(q/p), where chi_i is
+the channel's state, phi_i its nominal right-hand side, and sig(e)^(q/p) =
+sign(e) |e|^(q/p) (the real odd root).  Substituting (17), s_i = z_i - (chi_i' - phi_i):
+the FTDO needs chi_i and chi_i', which the sensors do not give for x2, x5 (and
+dx3/dt needs the derivative of the measured pressure).  Two front ends supply them:
+
+* ``FullStateFrontEnd``: the true states and derivatives (the paper's proofs).
+* ``FilteredFrontEnd`` (output feedback): a third-order state-variable filter
+  F(s) = w^3/(s + w)^3 applied to y, P_L, v_e, sqrt(P_s - |P_L|) opening(v_e) and u gives
+  F[x], sF[x], s^2F[x] without differentiating.  Because (2) is linear in the
+  unmeasured x2 and x5, chi_i = F[x_i], chi_i' = sF[x_i] and phi_i = F[f_i(x)]
+  are all exact functions of filtered measurements; the FTDO then estimates
+  F[Delta_i], i.e. Delta_i delayed by about 3/w.
+
+Discrete time: sgn() is implemented so that one step never jumps past the
+surface it drives to zero (the implicit-Euler idea of Acary and Brogliato), which
+keeps the discrete FTDO chattering-free.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Tuple
+
+import numpy as np
+from scipy.linalg import expm
+
+from eha_control.model import NominalModel
+from eha_control.signals import Measurement
+
+
+def sig(e: float, gamma: float) -> float:
+    """sign(e) |e|^gamma: the real odd root of (16) for gamma = q/p."""
+    return math.copysign(abs(e) ** gamma, e)
+
+
+@dataclass(frozen=True)
+class FtdoChannelGains:
+    """beta_i and the class-K gain alpha_i(r) = lam_i sqrt(r) + kappa_i r."""
+
+    beta: float
+    lam: float
+    kappa: float
+
+    def alpha(self, r: float) -> float:
+        """Return alpha_i(|s_i|)."""
+        return self.lam * math.sqrt(r) + self.kappa * r
+
+
+class FtdoChannel:
+    """One channel of (16)-(17)."""
+
+    def __init__(self, gains: FtdoChannelGains, gamma: float):
+        self.g = gains
+        self.gamma = gamma
+        self.xhat = 0.0
+        self.z = 0.0
+        self.dhat = 0.0
+        self.s = 0.0
+
+    def reset(self, chi: float, z0: float = 0.0) -> None:
+        """Start at the measured channel state with zero estimate."""
+        self.xhat = chi
+        self.z = z0
+        self.dhat = z0
+        self.s = 0.0
+
+    def update(self, chi: float, chi_dot: float, phi: float, dt: float) -> float:
+        """Advance one sample; returns Delta_hat_i."""
+        e = self.xhat - chi
+        # s = de/dt + beta sig(e)^(q/p) with (17) substituted: s = z - (chi' - phi)
+        s = self.z - (chi_dot - phi)
+        step = min(dt * self.g.alpha(abs(s)), abs(s))
+        self.z -= math.copysign(step, s)
+        # beta sig(e)^(q/p), limited so one step does not carry e past zero
+        corr = math.copysign(min(self.g.beta * abs(e) ** self.gamma, abs(e) / dt), e)
+        self.dhat = self.z - corr
+        self.xhat += dt * (phi + self.dhat)
+        self.s = s
+        return self.dhat
+
+
+class Ftdo:
+    """The three channels (2, 3, 5) sharing p, q."""
+
+    def __init__(self, p: int, q: int, gains: Tuple[FtdoChannelGains, ...]):
+        self.gamma = q / p
+        self.channels = [FtdoChannel(g, self.gamma) for g in gains]
+
+    def reset(self, chis: Tuple[float, float, float]) -> None:
+        """Reset all channels at the given channel states."""
+        for ch, chi in zip(self.channels, chis):
+            ch.reset(chi)
+
+    def update(self, inputs, dt: float) -> Tuple[float, float, float]:
+        """``inputs`` = ((chi, chi', phi) for channels 2, 3, 5)."""
+        return tuple(ch.update(c, cd, ph, dt) for ch, (c, cd, ph) in zip(self.channels, inputs))
+
+    @property
+    def dhat(self) -> Tuple[float, float, float]:
+        """Return the latest (Delta_hat_2, Delta_hat_3, Delta_hat_5)."""
+        return tuple(ch.dhat for ch in self.channels)
+
+
+class FullStateFrontEnd:
+    """Channel signals from the true states and derivatives (simulation only)."""
+
+    def __init__(self, model: NominalModel):
+        self.model = model
+
+    def reset(self, meas: Measurement, u: float) -> None:
+        """Nothing to reset: the full state is given every sample."""
+        if not meas.has_full_state():
+            raise ValueError('full_state mode needs the true velocity, spool rate and '
+                             'derivatives in every measurement (simulation only)')
+
+    def update(self, meas: Measurement, u_prev: float, dt: float):
+        """Return ((chi, chi', phi) x3 channels, state estimate x1..x5)."""
+        m = self.model
+        x = (meas.y, meas.velocity, meas.p_load, meas.spool, meas.spool_rate)
+        inputs = ((x[1], meas.accel, m.f2(x[1], x[2])),
+                  (x[2], meas.p_load_rate, m.f3(x[1], x[2], x[3])),
+                  (x[4], meas.spool_accel, m.f5(x[3], x[4], u_prev)))
+        return inputs
+
+    def channel_states(self, meas: Measurement):
+        """Return the channel states chi_2, chi_3, chi_5 at a reset."""
+        return (meas.velocity, meas.p_load, meas.spool_rate)
+
+
+class StateVariableFilter:
+    """F(s) = w^3/(s+w)^3 on several inputs, exact ZOH discretisation, cached by dt.
+
+    State per input: (F x, sF x, s^2 F x).
+    """
+
+    def __init__(self, omega: float, n_inputs: int):
+        self.omega = omega
+        self.state = np.zeros((n_inputs, 3))
+        w = omega
+        self._a = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-w ** 3, -3 * w * w, -3 * w]])
+        self._b = np.array([0.0, 0.0, w ** 3])
+        self._cache = {}
+
+    def _discrete(self, dt: float):
+        key = round(dt, 7)
+        if key not in self._cache:
+            if len(self._cache) > 64:
+                self._cache.clear()
+            mat = np.zeros((4, 4))
+            mat[:3, :3] = self._a * key
+            mat[:3, 3] = self._b * key
+            e = expm(mat)
+            self._cache[key] = (e[:3, :3].T.copy(), e[:3, 3].copy())
+        return self._cache[key]
+
+    def reset(self, values) -> None:
+        """Steady state at the given input values (all derivatives zero)."""
+        self.state[:] = 0.0
+        self.state[:, 0] = values
+
+    def update(self, values, dt: float) -> np.ndarray:
+        """Advance by dt with the inputs held; returns the (n_inputs, 3) state."""
+        ad_t, bd = self._discrete(dt)
+        self.state = self.state @ ad_t + np.multiply.outer(np.asarray(values, float), bd)
+        return self.state
+
+
+class FilteredFrontEnd:
+    """Output-feedback channel signals from filtered y, P_L, v_e and u (see module doc)."""
+
+    def __init__(self, model: NominalModel, omega: float):
+        self.model = model
+        self.svf = StateVariableFilter(omega, 5)   # y, P_L, v_e, h(P_L) opening(v_e), u
+
+    def _inputs(self, meas: Measurement, u: float):
+        m = self.model
+        return (meas.y, meas.p_load, meas.spool,
+                m.orifice_root(meas.p_load) * m.opening(meas.spool), u)
+
+    def reset(self, meas: Measurement, u: float) -> None:
+        """Start the filters at steady state on the current measurement."""
+        self.svf.reset(self._inputs(meas, u))
+
+    def update(self, meas: Measurement, u_prev: float, dt: float):
+        """Return ((chi, chi', phi) for channels 2, 3, 5)."""
+        m = self.model
+        s = self.svf.update(self._inputs(meas, u_prev), dt)
+        fy, fp, fv, fw, fu = s
+        w2 = m.omega_v * m.omega_v
+        return ((fy[1], fy[2], (-m.b * fy[1] + m.A_p * fp[0]) / m.m),
+                (fp[0], fp[1], -m.k_v * fy[1] + m.c_g * fw[0]),
+                (fv[1], fv[2], -w2 * fv[0] - 2.0 * m.zeta_v * m.omega_v * fv[1]
+                 + m.k_e * w2 * fu[0]))
+
+    def channel_states(self, meas: Measurement):
+        """Return the channel states at a reset (velocities zero at steady state)."""
+        return (0.0, meas.p_load, 0.0)
+
+
+class VelocityObserver:
+    """Estimates of x2 and x5 for the law: (17)'s x2 and x5 rows with output injection.
+
+    (17) integrates xhat_2' = -(b/m) xhat_2 + (A_P/m) x3 + Delta_hat_2 open loop; with
+    x2 unmeasured that integrator drifts, so the measured position (and spool
+    position for x5) corrects it with poles at -omega (a Luenberger injection).
+    """
+
+    SUBSTEPS = 4
+
+    def __init__(self, model: NominalModel, omega_pos: float, omega_spool: float):
+        self.model = model
+        self.l_pos = (2.0 * omega_pos, omega_pos * omega_pos)
+        self.l_spool = (2.0 * omega_spool, omega_spool * omega_spool)
+        self.reset(0.0, 0.0)
+
+    def reset(self, y: float, spool: float) -> None:
+        """Start at the measured positions with zero velocities."""
+        self.y, self.v, self.ve, self.vd = y, 0.0, spool, 0.0
+
+    def update(self, meas: Measurement, u: float, dhat, dt: float) -> Tuple[float, float]:
+        """Advance by dt; returns (x2_hat, x5_hat)."""
+        m = self.model
+        h = dt / self.SUBSTEPS
+        for _ in range(self.SUBSTEPS):
+            ey = meas.y - self.y
+            ev = meas.spool - self.ve
+            dy = self.v + self.l_pos[0] * ey
+            dv = m.f2(self.v, meas.p_load) + dhat[0] + self.l_pos[1] * ey
+            dve = self.vd + self.l_spool[0] * ev
+            dvd = m.f5(meas.spool, self.vd, u) + dhat[2] + self.l_spool[1] * ev
+            self.y += h * dy
+            self.v += h * dv
+            self.ve += h * dve
+            self.vd += h * dvd
+        return self.v, self.vd

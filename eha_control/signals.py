@@ -1,0 +1,49 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""What a driver measures at one sample time, in SI units."""
+
+from dataclasses import dataclass
+import math
+
+NAN = float('nan')
+
+
+@dataclass
+class Measurement:
+    """One sample of the measured outputs x1 = y, x3 = P_L, x4 = v_e.
+
+    The full-state fields are NaN on a real rig; the simulator fills them in
+    ``full_state`` mode, where the observer is given the true states and their
+    derivatives (as in the paper's proofs).
+    """
+
+    t: float            # s, sample time
+    y: float            # m, piston position
+    p_load: float       # Pa, P_L = P_A - P_B
+    spool: float        # v_e units (the model's spool displacement signal)
+    velocity: float = NAN       # x2, m/s       (full state only)
+    spool_rate: float = NAN     # x5, 1/s       (full state only)
+    accel: float = NAN          # dx2/dt, m/s^2 (full state only)
+    p_load_rate: float = NAN    # dx3/dt, Pa/s  (full state only)
+    spool_accel: float = NAN    # dx5/dt, 1/s^2 (full state only)
+
+    def is_sound(self) -> bool:
+        """Return True when the measured outputs and the stamp are finite."""
+        return all(math.isfinite(v) for v in (self.t, self.y, self.p_load, self.spool))
+
+    def has_full_state(self) -> bool:
+        """Return True when the full-state fields are all finite."""
+        return all(math.isfinite(v) for v in (
+            self.velocity, self.spool_rate, self.accel, self.p_load_rate, self.spool_accel))

@@ -1,0 +1,76 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The offline closed loop: the rig model and a controller, sample by sample.
+
+The same ``Controller.step`` that the ROS node calls runs here at the control
+rate; the rig integrates the held command between samples.  No ROS needed.
+"""
+
+from typing import Callable, Dict, Optional, Tuple
+
+import numpy as np
+
+from eha_control.controllers import make_controller
+from eha_control.metrics import compute_metrics
+from eha_control.scenarios import Scenario
+from eha_control.trajectory import Trajectory
+from eha_sim.rig import Rig
+
+LOGGED = ('t', 'y', 'y_ref', 'v', 'v_ref', 'p_load', 'spool', 'u', 'u_unsat', 'mu',
+          'v_hat', 'spool_rate', 'spool_rate_hat',
+          'd2', 'd3', 'd5', 'd2_hat', 'd3_hat', 'd5_hat', 'compute_time')
+
+
+def run(scenario: Scenario, controller: Optional[str] = None,
+        progress: Optional[Callable[[float], None]] = None) -> Tuple[Trajectory, Dict]:
+    """Simulate ``scenario``; returns the trajectory and its metrics."""
+    params = dict(scenario.controller_params)
+    if controller:
+        params['controller'] = controller
+    ctrl = make_controller(params)
+    rig = Rig(scenario.rig, seed=scenario.seed, noise=scenario.noise, nominal=ctrl.model)
+    dt = 1.0 / scenario.control_rate
+    n = int(round(scenario.duration * scenario.control_rate)) + 1
+    log = {name: np.empty(n) for name in LOGGED}
+    full_state = params['mode'] == 'full_state'
+    report_every = max(1, n // 50)
+    for k in range(n):
+        meas = rig.measure(full_state=full_state)
+        truth = rig.truth()
+        u = ctrl.step(meas)
+        if scenario.open_loop is not None:
+            u = scenario.open_loop(rig.t)
+        internals = ctrl.internals()
+        x = rig.x
+        row = {
+            't': rig.t, 'y': x[0], 'v': x[1], 'p_load': x[2], 'spool': x[3],
+            'spool_rate': x[4], 'u': u, 'd2': truth['d2'], 'd3': truth['d3'],
+            'd5': truth['d5'],
+        }
+        for name in LOGGED:
+            log[name][k] = row[name] if name in row else internals[name]
+        if progress and k % report_every == 0:
+            progress(k / (n - 1))
+        if k < n - 1:
+            rig.advance(u, dt)
+    if progress:
+        progress(1.0)
+    traj = Trajectory(log)
+    metrics = compute_metrics(traj)
+    metrics['controller'] = ctrl.name
+    metrics['scenario'] = scenario.name
+    metrics['mode'] = params['mode']
+    metrics['domain_events'] = rig.domain_events
+    return traj, metrics

@@ -1,0 +1,217 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Rig configurations: YAML files in ``config/rigs/`` turned into typed parameters.
+
+Values from the paper's Table 1 and documented estimates (``docs/parameters.md``)
+sit side by side in the YAML; ``model_error`` multiplies the true plant values
+while the controller keeps the nominal ones (robustness tests).
+"""
+
+import copy
+from dataclasses import dataclass
+import math
+from pathlib import Path
+from typing import Dict, Optional
+
+import yaml
+
+from eha_control.model import NominalModel
+from eha_control.resources import resolve_config
+
+
+def deep_set(tree: dict, dotted: str, value) -> None:
+    """Set ``tree['a']['b'] = value`` for ``dotted = 'a.b'`` (creating levels)."""
+    keys = dotted.split('.')
+    node = tree
+    for k in keys[:-1]:
+        node = node.setdefault(k, {})
+        if not isinstance(node, dict):
+            raise ValueError(f'cannot set {dotted!r}: {k!r} is not a section')
+    node[keys[-1]] = value
+
+
+def deep_merge(base: dict, overrides: Optional[dict]) -> dict:
+    """Return ``base`` with ``overrides`` applied; dotted keys are split."""
+    out = copy.deepcopy(base)
+    for key, value in (overrides or {}).items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = deep_merge(out[key], value)
+        else:
+            deep_set(out, key, value)
+    return out
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Smooth Coulomb + Stribeck friction (viscous b is in the model)."""
+
+    coulomb: float      # N
+    breakaway: float    # N, peak static friction
+    v_stribeck: float   # m/s
+    v_smooth: float     # m/s, tanh smoothing of sign(v)
+
+    def force(self, v: float) -> float:
+        """Return F_f(v) in N."""
+        if self.coulomb == 0.0 and self.breakaway == 0.0:
+            return 0.0
+        r = v / self.v_stribeck
+        mag = self.coulomb + (self.breakaway - self.coulomb) * math.exp(-r * r)
+        return mag * math.tanh(v / self.v_smooth)
+
+
+@dataclass(frozen=True)
+class Valve:
+    """Valve characteristic Psi(v_e): flow gain with a possibly asymmetric dead zone."""
+
+    deadzone_pos: float   # v_e units, no flow for 0 <= v_e < deadzone_pos
+    deadzone_neg: float   # v_e units, no flow for -deadzone_neg < v_e <= 0
+    bias: float           # v_e0, spool position bias
+    u_max: float          # V, command range the valve accepts
+
+    def psi(self, k_q: float, v_e: float) -> float:
+        """Return Psi(v_e) of (1), m^3/(s sqrt(Pa))."""
+        if v_e > self.deadzone_pos:
+            return k_q * (v_e - self.deadzone_pos)
+        if v_e < -self.deadzone_neg:
+            return k_q * (v_e + self.deadzone_neg)
+        return 0.0
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """amplitude * sin(omega t + phase)."""
+
+    amplitude: float
+    omega: float
+    phase: float = 0.0
+
+    def __call__(self, t: float) -> float:
+        """Evaluate at time t."""
+        return self.amplitude * math.sin(self.omega * t + self.phase)
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Band-limited white noise (Simulink block semantics): held for sample_time.
+
+    Each channel draws a Gaussian of variance power / sample_time every
+    sample_time seconds, so ``power`` is the PSD height of the white noise.
+    """
+
+    sample_time: float
+    power_y: float        # m^2 s
+    power_p_load: float   # Pa^2 s
+    power_spool: float    # (v_e units)^2 s
+
+    def sigma(self) -> tuple:
+        """Return the per-sample standard deviations (y, p_load, spool)."""
+        return tuple(math.sqrt(p / self.sample_time)
+                     for p in (self.power_y, self.power_p_load, self.power_spool))
+
+
+@dataclass(frozen=True)
+class Stroke:
+    """End stops: a stiff spring-damper beyond [y_min, y_max]."""
+
+    y_min: float
+    y_max: float
+    stiffness: float   # N/m
+    damping: float     # N s/m
+
+
+@dataclass(frozen=True)
+class RigParams:
+    """Everything the rig model needs, true plant and nominal model separately."""
+
+    name: str
+    plant: NominalModel        # true values (nominal times model_error)
+    nominal: NominalModel      # what a controller is told
+    friction: Friction
+    valve: Valve
+    eta_y: Sinusoid            # m/s^2
+    eta_p_load: Sinusoid       # Pa/s
+    eta_spool: Sinusoid        # 1/s^2
+    noise: Noise
+    stroke: Optional[Stroke]
+    integrator_rate_hz: float
+    source: Dict               # the merged YAML tree, stored with every run
+
+
+def _sinusoid(d: Optional[dict]) -> Sinusoid:
+    d = d or {}
+    return Sinusoid(float(d.get('amplitude', 0.0)), float(d.get('omega', 0.0)),
+                    float(d.get('phase', 0.0)))
+
+
+def rig_from_tree(tree: dict, name: str = 'custom') -> RigParams:
+    """Build RigParams from a parsed (and possibly overridden) YAML tree."""
+    try:
+        nominal = NominalModel(**{k: float(v) for k, v in tree['plant'].items()})
+        errors = tree.get('model_error') or {}
+        unknown = set(errors) - set(tree['plant'])
+        if unknown:
+            raise ValueError(f'model_error names unknown plant parameters {sorted(unknown)}')
+        plant = NominalModel(**{k: float(v) * float(errors.get(k, 1.0))
+                                for k, v in tree['plant'].items()})
+        fr, va, no = tree['friction'], tree['valve'], tree['noise']
+        stroke = tree.get('stroke')
+        params = RigParams(
+            name=str(tree.get('name', name)),
+            plant=plant, nominal=nominal,
+            friction=Friction(float(fr['coulomb']), float(fr['breakaway']),
+                              float(fr['v_stribeck']), float(fr['v_smooth'])),
+            valve=Valve(float(va['deadzone_pos']), float(va['deadzone_neg']),
+                        float(va['bias']), float(va['u_max'])),
+            eta_y=_sinusoid(tree.get('disturbance', {}).get('eta_y')),
+            eta_p_load=_sinusoid(tree.get('disturbance', {}).get('eta_p_load')),
+            eta_spool=_sinusoid(tree.get('disturbance', {}).get('eta_spool')),
+            noise=Noise(float(no['sample_time']), float(no['power']['y']),
+                        float(no['power']['p_load']), float(no['power']['spool'])),
+            stroke=None if not stroke else Stroke(
+                float(stroke['y_min']), float(stroke['y_max']),
+                float(stroke['stiffness']), float(stroke['damping'])),
+            integrator_rate_hz=float(tree.get('integrator', {}).get('rate_hz', 10000.0)),
+            source=tree,
+        )
+    except KeyError as exc:
+        raise ValueError(f'rig configuration {name!r} lacks the key {exc}') from None
+    _validate(params)
+    return params
+
+
+def _validate(p: RigParams) -> None:
+    for model in (p.plant, p.nominal):
+        for key, value in model.as_params('plant.').items():
+            if not value > 0.0 and 'deadzone' not in key:
+                raise ValueError(f'rig parameter {key} = {value} must be > 0')
+    if p.noise.sample_time <= 0.0:
+        raise ValueError(f'rig parameter noise.sample_time = {p.noise.sample_time} must be > 0')
+    if p.integrator_rate_hz <= 0.0:
+        raise ValueError(f'rig parameter integrator.rate_hz = {p.integrator_rate_hz} '
+                         'must be > 0')
+    if p.friction.coulomb > 0 and (p.friction.v_stribeck <= 0 or p.friction.v_smooth <= 0):
+        raise ValueError('rig parameters friction.v_stribeck and friction.v_smooth must be > 0')
+    if p.stroke and not p.stroke.y_min < p.stroke.y_max:
+        raise ValueError(f'rig stroke y_min = {p.stroke.y_min} must be < y_max = '
+                         f'{p.stroke.y_max}')
+
+
+def load_rig(name_or_path: str, overrides: Optional[dict] = None) -> RigParams:
+    """Load ``config/rigs/<name>.yaml`` (or a YAML path) and apply dotted overrides."""
+    path = resolve_config('rigs', str(name_or_path))
+    with open(path) as f:
+        tree = yaml.safe_load(f)
+    tree = deep_merge(tree, overrides)
+    return rig_from_tree(tree, Path(path).stem)

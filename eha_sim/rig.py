@@ -1,0 +1,161 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The simulated rig: the EHA model (1) with friction, dead zone, bias, disturbances.
+
+State x = (y, dy/dt, P_L, v_e, dv_e/dt).  A fixed-step RK4 integrates the plant
+at ``integrator.rate_hz`` (10 kHz by default) with the valve command held
+between controller samples.  The code is plain scalar Python on purpose: for a
+five-state ODE it is several times faster than numpy calls.
+"""
+
+import math
+from typing import Dict, Optional, Tuple
+
+import numpy as np
+
+from eha_control.model import NominalModel
+from eha_control.signals import Measurement
+from eha_sim.params import load_rig, RigParams  # noqa: F401 - re-exported
+
+
+class RigDiverged(RuntimeError):
+    """The plant state became non-finite: stop rather than record garbage."""
+
+
+class Rig:
+    """Simulated electro-hydraulic actuator with sensors (position, P_L, spool)."""
+
+    def __init__(self, params: RigParams, seed: int = 0, noise: bool = True,
+                 nominal: Optional[NominalModel] = None):
+        self.params = params
+        # the nominal model the lumped disturbances d_i are defined against
+        self.nominal = nominal or params.nominal
+        self.seed = int(seed)
+        self.noise = bool(noise)
+        self.reset()
+
+    # -- state -------------------------------------------------------------
+    def reset(self, y0: float = 0.0) -> None:
+        """Zero initial state (the paper's), optionally at position y0."""
+        self.t = 0.0
+        self.x = [float(y0), 0.0, 0.0, 0.0, 0.0]
+        self.u = 0.0
+        self.domain_events = 0          # samples where |P_L| reached P_s
+        self._rng = np.random.default_rng(self.seed)
+        self._noise_index = None
+        self._noise = (0.0, 0.0, 0.0)
+
+    @property
+    def state(self) -> Tuple[float, ...]:
+        """Return the true state (y, v, P_L, v_e, dv_e/dt)."""
+        return tuple(self.x)
+
+    # -- dynamics ----------------------------------------------------------
+    def derivatives(self, t: float, x, u: float):
+        """Right-hand side of (1) plus end stops; returns dx/dt as a tuple."""
+        p = self.params
+        pl = p.plant
+        y, v, pL, ve, vd = x
+        force = pl.A_p * pL - pl.b * v - p.friction.force(v)
+        if p.stroke is not None:
+            s = p.stroke
+            if y > s.y_max:
+                force -= s.stiffness * (y - s.y_max) + s.damping * max(v, 0.0)
+            elif y < s.y_min:
+                force -= s.stiffness * (y - s.y_min) + s.damping * min(v, 0.0)
+        dv = force / pl.m + p.eta_y(t)
+        root_arg = pl.P_s - abs(pL)
+        root = math.sqrt(root_arg) if root_arg > 0.0 else 0.0
+        dpL = (-pl.k_v * v + 2.0 * pl.beta_e / pl.V0 * p.valve.psi(pl.k_q, ve) * root
+               + p.eta_p_load(t))
+        w = pl.omega_v
+        dvd = (-w * w * ve - 2.0 * pl.zeta_v * w * vd + w * w * (pl.k_e * u + p.valve.bias)
+               + p.eta_spool(t))
+        return (v, dv, dpL, vd, dvd)
+
+    def advance(self, u: float, dt: float) -> None:
+        """Integrate over dt with the command u held (RK4, fixed sub-steps)."""
+        if not math.isfinite(u):
+            raise ValueError(f'rig command u = {u} is not finite; use sanitize_command')
+        n = max(1, int(round(dt * self.params.integrator_rate_hz)))
+        h = dt / n
+        f = self.derivatives
+        x, t = self.x, self.t
+        for _ in range(n):
+            k1 = f(t, x, u)
+            k2 = f(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k1)], u)
+            k3 = f(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k2)], u)
+            k4 = f(t + h, [a + h * b for a, b in zip(x, k3)], u)
+            x = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                 for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+            t += h
+            if abs(x[2]) >= self.params.plant.P_s:
+                self.domain_events += 1
+        if not all(math.isfinite(a) for a in x):
+            raise RigDiverged(f'rig state became non-finite at t = {t:.6f} s: {x}')
+        self.x, self.t, self.u = x, t, u
+
+    def sanitize_command(self, u: float) -> Tuple[float, Optional[str]]:
+        """Return (value to apply, warning): NaN -> 0 V, out of range -> clipped."""
+        limit = self.params.valve.u_max
+        if not math.isfinite(u):
+            return 0.0, f'valve command {u} is not finite; applying the safe value 0 V'
+        if abs(u) > limit:
+            return math.copysign(limit, u), (
+                f'valve command {u:.4g} V outside +-{limit:g} V; clipped')
+        return u, None
+
+    # -- sensors -----------------------------------------------------------
+    def _sensor_noise(self) -> Tuple[float, float, float]:
+        """Band-limited white noise, held over its sample time, seeded."""
+        if not self.noise:
+            return (0.0, 0.0, 0.0)
+        n = self.params.noise
+        index = int(math.floor(self.t / n.sample_time + 1e-9))
+        if index != self._noise_index:
+            sy, sp, sv = n.sigma()
+            z = self._rng.standard_normal(3)
+            self._noise = (sy * z[0], sp * z[1], sv * z[2])
+            self._noise_index = index
+        return self._noise
+
+    def measure(self, full_state: bool = False) -> Measurement:
+        """Sample the sensors at the current time (noisy unless noise=False)."""
+        ny, np_, nv = self._sensor_noise()
+        y, v, pL, ve, vd = self.x
+        m = Measurement(t=self.t, y=y + ny, p_load=pL + np_, spool=ve + nv)
+        if full_state:
+            d = self.derivatives(self.t, self.x, self.u)
+            m.velocity, m.spool_rate = v, vd
+            m.accel, m.p_load_rate, m.spool_accel = d[1], d[2], d[4]
+        return m
+
+    def truth(self) -> Dict[str, float]:
+        """True velocity, spool rate and lumped disturbances d_i of (2).
+
+        d_i = dx_i/dt - (nominal right-hand side of (2)), with the nominal model a
+        controller is given, so that parameter errors are part of Delta too.
+        """
+        nom = self.nominal
+        y, v, pL, ve, vd = self.x
+        d = self.derivatives(self.t, self.x, self.u)
+        root = math.sqrt(max(nom.P_s - abs(pL), 0.0))
+        return {
+            'velocity': v,
+            'spool_rate': vd,
+            'd2': d[1] - nom.f2(v, pL),
+            'd3': d[2] - (-nom.k_v * v + nom.c_g * root * nom.opening(ve)),
+            'd5': d[4] - nom.f5(ve, vd, self.u),
+        }
