@@ -120,8 +120,10 @@ class BagInfo:
             s += (f'; TRUNCATED: {self.lost_bytes} bytes after the last complete '
                   f'record lost (about {self.lost_messages_estimate} messages, '
                   f'{self.lost_seconds_estimate:.3f} s)')
-        elif not self.closed:
-            s += '; not closed (no summary/footer), but no partial record'
+        if not self.closed:
+            s += ('; NOT CLOSED (the writer was killed or crashed): read up to its last '
+                  'flushed chunk; messages still in its open chunk are lost and cannot '
+                  'be counted (BagWriter: at most ~0.15 s)')
         return s
 
 

@@ -141,3 +141,39 @@ def write_trajectory_bag(traj: Trajectory, path, metadata: Optional[Dict] = None
                 progress(k, n)
         counts = dict(w.counts)
     return counts
+
+
+def synthetic_trajectory(duration: float = 2.0, rate: float = 1000.0, seed: int = 0,
+                         t0: float = 0.0, error_scale: float = 1.0) -> Trajectory:
+    """
+    Return a plausible closed-loop trajectory without running the simulator.
+
+    A 0.5 Hz sine reference tracked with a decaying error (``error_scale``
+    scales it, so runs can be ordered by J), disturbances with observer
+    estimates converging to them, and a bounded command.
+    """
+    rng = np.random.default_rng(seed)
+    n = int(round(duration * rate))
+    t = t0 + np.arange(n) / rate
+    w = 2 * np.pi * 0.5
+    y_ref = 0.05 * np.sin(w * t)
+    v_ref = 0.05 * w * np.cos(w * t)
+    decay = np.exp(-(t - t0) / 0.2)
+    e1 = error_scale * (4e-3 * decay + 2e-4 * np.sin(7 * t))
+    e2 = error_scale * (-2e-2 * decay + 1.4e-3 * np.cos(7 * t))
+    d2 = 0.5 * np.sin(1.3 * t) + 0.2
+    d3 = 3.0 * np.cos(0.7 * t)
+    d5 = 0.1 * np.sin(2.1 * t)
+    conv = 1 - decay
+    cols = {
+        't': t, 'y': y_ref + e1, 'y_ref': y_ref, 'v': v_ref + e2, 'v_ref': v_ref,
+        'p_load': 2e6 * np.sin(w * t + 0.3) + 1e4 * rng.standard_normal(n),
+        'spool': 0.8 * np.cos(w * t), 'u': np.clip(3 * np.cos(w * t) + 0.1 * e1 * 1e3, -10, 10),
+        'spool_rate': -0.8 * w * np.sin(w * t),
+        'd2': d2, 'd3': d3, 'd5': d5,
+        'd2_hat': d2 * conv, 'd3_hat': d3 * conv, 'd5_hat': d5 * conv,
+        'v_hat': v_ref + e2 + 1e-4 * rng.standard_normal(n),
+        'spool_rate_hat': -0.8 * w * np.sin(w * t), 'mu': np.full(n, 1.0),
+    }
+    cols['u_unsat'] = cols['u'].copy()
+    return Trajectory(cols)

@@ -1,0 +1,163 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Record the topic contract to a rosbag2 MCAP bag: ``ros2 run eha_control recorder_node``.
+
+Node parameters (all optional except ``bag``):
+
+* ``bag`` (string, required): output bag directory; must not exist.
+* ``namespace`` (string, ``/eha``): the contract's namespace.
+* ``metadata_json`` (string, ``{}``): the run's parameters (gains, rig, scenario),
+  stored in the bag's metadata with the package version added.
+* ``record_clock`` (bool, true): also record ``/clock``.
+* ``queue_depth`` (int, 1000): depth of each RELIABLE subscription (1 s at 1 kHz).
+* ``chunk_bytes`` (int, 65536) and ``chunk_seconds`` (double, 0.1): the chunk
+  policy; a SIGKILL loses at most the open chunk, i.e. at most
+  ``chunk_seconds`` + ``flush_period`` of data (and never more than
+  ``chunk_bytes``), plus whatever DDS had delivered but the node not yet taken.
+* ``flush_period`` (double, 0.05): timer that closes a stale chunk when no
+  message arrives.
+
+Subscriptions take serialised bytes (``raw=True``); each is written as it
+arrives with the middleware's receive time (system clock, ns) as the MCAP log
+time.  SIGINT and SIGTERM close the bag (summary, footer, ``metadata.yaml``).
+"""
+
+import json
+import os
+import socket
+import sys
+import time
+
+from eha_control import __version__, contract
+from eha_control.bag.writer import BagWriter, CHUNK_BYTES, CHUNK_SECONDS, contract_qos
+
+TOPICS = (
+    (contract.PISTON, contract.JOINT_STATE),
+    (contract.LOAD_PRESSURE, contract.FLUID_PRESSURE),
+    (contract.SPOOL, contract.JOINT_STATE),
+    (contract.VALVE_COMMAND, contract.JOINT_STATE),
+    (contract.CONTROLLER_STATE, contract.JOINT_STATE),
+    (contract.SIM_TRUTH, contract.JOINT_STATE),
+    (contract.DIAGNOSTICS, contract.DIAGNOSTIC_ARRAY),
+)
+
+
+def _msg_class(msgtype: str):
+    pkg, _, name = msgtype.split('/')
+    module = __import__(f'{pkg}.msg', fromlist=[name])
+    return getattr(module, name)
+
+
+def run_metadata(user_json: str, namespace: str) -> dict:
+    """Merge the caller's JSON with what the recorder knows about the run."""
+    try:
+        meta = json.loads(user_json) if user_json.strip() else {}
+    except json.JSONDecodeError as exc:
+        raise ValueError(f'metadata_json is not valid JSON: {exc}') from None
+    if not isinstance(meta, dict):
+        meta = {'value': meta}
+    meta.setdefault('package', {'name': 'eha_control', 'version': __version__})
+    meta['recorder'] = {
+        'namespace': namespace, 'host': socket.gethostname(),
+        'started_unix_ns': time.time_ns(), 'pid': os.getpid(),
+        'ros_domain_id': os.environ.get('ROS_DOMAIN_ID', '0'),
+        'rmw': os.environ.get('RMW_IMPLEMENTATION', ''),
+    }
+    return meta
+
+
+class Recorder:
+    """The rclpy part: subscriptions that hand bytes to a :class:`BagWriter`."""
+
+    def __init__(self, node):
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        self.node = node
+        p = {name: node.declare_parameter(name, default).value for name, default in (
+            ('bag', ''), ('namespace', contract.DEFAULT_NAMESPACE), ('metadata_json', '{}'),
+            ('record_clock', True), ('queue_depth', 1000), ('chunk_bytes', CHUNK_BYTES),
+            ('chunk_seconds', CHUNK_SECONDS), ('flush_period', 0.05))}
+        if not p['bag']:
+            raise ValueError('parameter "bag" (output directory) is required')
+        ns = p['namespace']
+        meta = run_metadata(p['metadata_json'], ns)
+        self.writer = BagWriter(p['bag'], metadata=meta, chunk_bytes=int(p['chunk_bytes']),
+                                chunk_seconds=float(p['chunk_seconds']))
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(p['queue_depth']),
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+        topics = [(contract.topic(ns, name), typ) for name, typ in TOPICS]
+        if p['record_clock']:
+            topics.append((contract.CLOCK, contract.CLOCK_TYPE))
+        self.subs = []
+        for full, typ in topics:
+            self.writer.add_topic(full, typ, [contract_qos()])
+            self.subs.append(node.create_subscription(
+                _msg_class(typ), full, self._callback(full), qos, raw=True))
+        self.timer = node.create_timer(float(p['flush_period']), self.writer.flush_if_stale)
+        self.path = self.writer.path
+        node.get_logger().info(f'recording {len(topics)} topics under {ns} to {self.path}')
+
+    def _callback(self, topic: str):
+        write = self.writer.write
+
+        def cb(data, info=None):
+            t = info.get('received_timestamp') if info else None
+            write(topic, t or time.time_ns(), data)
+        return cb
+
+    def close(self) -> dict:
+        """Close the bag; return per-topic counts."""
+        self.writer.close()
+        return dict(self.writer.counts)
+
+
+def main(args=None) -> int:
+    """Entry point of ``recorder_node``."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    rclpy.init(args=args)
+    node = rclpy.create_node('recorder')
+    try:
+        rec = Recorder(node)
+    except (ValueError, FileExistsError) as exc:
+        node.get_logger().error(str(exc))
+        node.destroy_node()
+        rclpy.try_shutdown()
+        return 2
+    if os.environ.get('EHA_RECORDER_EXECUTOR', 'single') == 'events':
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+    else:
+        executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        counts = rec.close()
+        total = sum(counts.values())
+        print(f'recorder_node: closed {rec.path} with {total} messages: '
+              + ', '.join(f'{t}={n}' for t, n in counts.items()), file=sys.stderr, flush=True)
+        executor.shutdown(timeout_sec=0.1) if hasattr(executor, 'shutdown') else None
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

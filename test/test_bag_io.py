@@ -1,0 +1,281 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""
+Bag layer: independent writers (mcap, rosbags) read back by the numpy reader.
+
+Tolerance: values are float64 through CDR, so they round-trip exactly; time
+is stored in integer ns, so ``t`` agrees to 1 ns and every metric to a
+relative 1e-9 (convergence times to 1 ns).
+"""
+
+import math
+from pathlib import Path
+
+from mcap.writer import CompressionType, Writer as McapFileWriter
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin, Writer as RosbagsWriter
+
+from eha_control import contract
+from eha_control.bag import BagError, BagWriter, read_run, read_trajectory
+from eha_control.bag import cdr
+from eha_control.bag.recover import recover
+from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
+from eha_control.bag.writer import typestore
+from eha_control.metrics import compute_metrics
+
+TS = typestore()
+
+
+def assert_metrics_equal(a, b, rel=1e-9, abs_=2e-9):
+    assert a.keys() == b.keys()
+    for k in a:
+        if isinstance(a[k], float) and isinstance(b[k], float):
+            assert math.isclose(a[k], b[k], rel_tol=rel, abs_tol=abs_), (k, a[k], b[k])
+        else:
+            assert a[k] == b[k], (k, a[k], b[k])
+
+
+def _js(stamp_ns, names, position=(), velocity=(), effort=(), frame_id=''):
+    sec, nsec = divmod(int(stamp_ns), 10**9)
+    T = TS.types
+    return T['sensor_msgs/msg/JointState'](
+        header=T['std_msgs/msg/Header'](
+            stamp=T['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id=frame_id),
+        name=list(names), position=np.array(position, dtype=float),
+        velocity=np.array(velocity, dtype=float), effort=np.array(effort, dtype=float))
+
+
+def _fp(stamp_ns, p, frame_id=''):
+    sec, nsec = divmod(int(stamp_ns), 10**9)
+    T = TS.types
+    return T['sensor_msgs/msg/FluidPressure'](
+        header=T['std_msgs/msg/Header'](
+            stamp=T['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id=frame_id),
+        fluid_pressure=float(p), variance=0.5)
+
+
+def _ser(msg):
+    return bytes(TS.serialize_cdr(msg, msg.__msgtype__))
+
+
+def contract_messages(traj, ns='/eha', frame_id='rig_frame'):
+    """Yield (topic, type, log_ns, message) for a trajectory, via rosbags' types."""
+    st_names = ['y_ref', 'v_ref', 'd2_hat', 'd3_hat', 'd5_hat', 'v_hat']
+    for k in range(len(traj)):
+        s = int(round(traj['t'][k] * 1e9))
+        yield f'{ns}/piston', cdr.JOINT_STATE, s + 1000, _js(
+            s, ['piston'], [traj['y'][k]], frame_id=frame_id)
+        yield f'{ns}/load_pressure', cdr.FLUID_PRESSURE, s + 1000, _fp(
+            s, traj['p_load'][k], frame_id)
+        yield f'{ns}/spool', cdr.JOINT_STATE, s + 1000, _js(
+            s, ['spool'], [traj['spool'][k]], frame_id=frame_id)
+        yield f'{ns}/valve_command', cdr.JOINT_STATE, s + 5000, _js(
+            s, ['valve'], effort=[traj['u'][k]])
+        yield f'{ns}/controller/state', cdr.JOINT_STATE, s + 5000, _js(
+            s, st_names, [traj[c][k] for c in st_names])
+        yield f'{ns}/sim/truth', cdr.JOINT_STATE, s + 1000, _js(
+            s, ['velocity', 'd2', 'd3', 'd5'],
+            [traj['v'][k], traj['d2'][k], traj['d3'][k], traj['d5'][k]])
+
+
+def _subset(traj):
+    from eha_control.trajectory import Trajectory
+    keep = ('t', 'y', 'y_ref', 'v', 'v_ref', 'p_load', 'spool', 'u',
+            'd2', 'd3', 'd5', 'd2_hat', 'd3_hat', 'd5_hat', 'v_hat')
+    return Trajectory({c: traj[c] for c in keep})
+
+
+@pytest.mark.parametrize('kind,msgtype', [
+    ('js', cdr.JOINT_STATE), ('js2', cdr.JOINT_STATE), ('fp', cdr.FLUID_PRESSURE)])
+def test_encoders_match_rosbags(kind, msgtype):
+    if kind == 'js':
+        ref = _ser(_js(1_500_000_123, ['piston'], [0.25], frame_id='ab'))
+        mine = cdr.encode_joint_state(1_500_000_123, ['piston'], [0.25], frame_id='ab')
+    elif kind == 'js2':
+        ref = _ser(_js(7, ['a', 'bcd', 'efghij'], [1, 2, 3], [4, 5, 6], [7, 8, 9], 'xyz'))
+        mine = cdr.encode_joint_state(7, ['a', 'bcd', 'efghij'], [1, 2, 3], [4, 5, 6],
+                                      [7, 8, 9], 'xyz')
+    else:
+        ref = _ser(_fp(3 * 10**9 + 4, 123.5, 'p'))
+        mine = cdr.encode_fluid_pressure(3 * 10**9 + 4, 123.5, 0.5, 'p')
+    assert mine == ref
+    lay = cdr.layout_of(msgtype, ref, 0, len(ref))
+    assert lay.length == len(ref)
+
+
+def test_synthetic_bag_metrics_equal_source(tmp_path):
+    traj = synthetic_trajectory(duration=3.0, seed=1)
+    counts = write_trajectory_bag(traj, tmp_path / 'bag', metadata={'gains': {'k1': 2.5}})
+    assert counts['/eha/piston'] == len(traj)
+    back = read_trajectory(tmp_path / 'bag')
+    assert len(back) == len(traj)
+    assert np.max(np.abs(back['t'] - traj['t'])) < 1e-9
+    for c in traj.names:
+        if c != 't':
+            np.testing.assert_array_equal(back[c], traj[c], err_msg=c)
+    assert_metrics_equal(compute_metrics(back), compute_metrics(traj))
+    run = read_run(tmp_path / 'bag')
+    assert run.metadata['gains'] == {'k1': 2.5}
+    assert run.info.closed and not run.info.truncated
+    assert run.info.expected == run.info.counts
+    assert len(run.diagnostics) == 3
+
+
+def test_independent_mcap_writer_single_file(tmp_path):
+    """A .mcap written with the mcap library (zstd chunks, frame ids) reads back."""
+    traj = _subset(synthetic_trajectory(duration=1.0, seed=2))
+    path = tmp_path / 'run.mcap'
+    with open(path, 'wb') as f:
+        w = McapFileWriter(f, chunk_size=20_000, compression=CompressionType.ZSTD)
+        w.start(profile='ros2', library='test')
+        chans = {}
+        for topic, typ, log, msg in contract_messages(traj):
+            if topic not in chans:
+                msgdef, _ = TS.generate_msgdef(typ, ros_version=2)
+                sid = w.register_schema(typ, 'ros2msg', msgdef.encode())
+                chans[topic] = w.register_channel(topic, 'cdr', sid)
+            w.add_message(chans[topic], log_time=log, data=_ser(msg), publish_time=log)
+        w.finish()
+    run = read_run(path)
+    assert run.topic('piston').frame_id == 'rig_frame'
+    back = read_trajectory(path)
+    for c in traj.names:
+        np.testing.assert_allclose(back[c], traj[c], rtol=0, atol=1e-9 if c == 't' else 0)
+    assert_metrics_equal(compute_metrics(back), compute_metrics(traj))
+
+
+def test_independent_rosbags_writer_directory(tmp_path):
+    """A bag directory from plain rosbags (1 MiB chunks), other namespace."""
+    traj = _subset(synthetic_trajectory(duration=1.0, seed=3))
+    bag = tmp_path / 'bag'
+    with RosbagsWriter(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        w.set_custom_data('eha_control.run', '{"controller": "ftdotc"}')
+        conns = {}
+        for topic, typ, log, msg in contract_messages(traj, ns='/rig2'):
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, typ, typestore=TS)
+            w.write(conns[topic], log, _ser(msg))
+    run = read_run(bag)
+    assert run.namespace == '/rig2'
+    assert run.metadata == {'controller': 'ftdotc'}
+    back = read_trajectory(bag)
+    np.testing.assert_array_equal(back['u'], traj['u'])
+    assert_metrics_equal(compute_metrics(back), compute_metrics(traj))
+
+
+def test_changing_layout_within_a_channel(tmp_path):
+    """controller/state whose field set changes mid-run: NaN where a field is absent."""
+    bag = tmp_path / 'bag'
+    with BagWriter(bag) as w:
+        w.add_topic('/eha/controller/state', cdr.JOINT_STATE)
+        for k in range(300):
+            names = ['y_ref', 'v_ref'] if k < 100 or k >= 200 else ['y_ref', 'mu', 'v_ref']
+            vals = [k * 1.0, -k * 1.0] if len(names) == 2 else [k * 1.0, 9.0, -k * 1.0]
+            w.write('/eha/controller/state', k, cdr.encode_joint_state(k * 10**6, names, vals))
+    td = read_run(bag).topic('controller/state')
+    np.testing.assert_array_equal(td.joint('y_ref'), np.arange(300.0))
+    np.testing.assert_array_equal(td.joint('v_ref'), -np.arange(300.0))
+    mu = td.joint('mu')
+    assert np.all(mu[100:200] == 9.0) and np.all(np.isnan(mu[:100])) and np.all(
+        np.isnan(mu[200:]))
+    np.testing.assert_array_equal(td.stamp_ns, np.arange(300) * 10**6)
+
+
+def test_truncated_mcap_reads_complete_chunks(tmp_path):
+    traj = synthetic_trajectory(duration=2.0, seed=4)
+    bag = tmp_path / 'bag'
+    write_trajectory_bag(traj, bag, chunk_bytes=16 * 1024)
+    mcap = next(bag.glob('*.mcap'))
+    data = mcap.read_bytes()
+    cut = tmp_path / 'cut'
+    cut.mkdir()
+    (cut / 'cut.mcap').write_bytes(data[:len(data) // 2])
+    run = read_run(cut)
+    info = run.info
+    assert info.truncated and not info.closed and info.lost_bytes > 0
+    assert 'TRUNCATED' in info.summary() and 'NOT CLOSED' in info.summary()
+    y = run.topic('piston').joint('piston')
+    assert 0.3 * len(traj) < len(y) < 0.6 * len(traj)
+    np.testing.assert_array_equal(y, traj['y'][:len(y)])
+    # Lost: the partial chunk at the cut, at most one 16 KiB chunk of messages.
+    assert 0 < info.lost_bytes <= 16 * 1024 + 4096
+    assert 0 < info.lost_messages_estimate < 16 * 1024 / 40
+    back = read_trajectory(cut)
+    np.testing.assert_array_equal(back['u'], traj['u'][:len(back)])
+
+
+def test_recover_makes_rosbags_readable(tmp_path):
+    traj = synthetic_trajectory(duration=0.5, seed=5)
+    bag = tmp_path / 'bag'
+    w = BagWriter(bag, metadata={'gains': {'k2': 1}})
+    w.add_topic('/eha/piston', cdr.JOINT_STATE)
+    for k, y in enumerate(traj['y']):
+        w.write('/eha/piston', k, cdr.encode_joint_state(k, ['piston'], [y]))
+    w.abort()
+    assert not (bag / 'metadata.yaml').exists()
+    counts = recover(bag, tmp_path / 'fixed')
+    assert counts == {'/eha/piston': len(traj)}
+    with AnyReader([tmp_path / 'fixed'], default_typestore=TS) as r:
+        ys = [r.deserialize(raw, c.msgtype).position[0] for c, _, raw in r.messages()]
+    np.testing.assert_array_equal(ys, traj['y'])
+    assert read_run(tmp_path / 'fixed').metadata['gains'] == {'k2': 1}
+
+
+def test_error_not_a_bag(tmp_path):
+    with pytest.raises(BagError, match='no such file'):
+        read_run(tmp_path / 'missing')
+    (tmp_path / 'empty').mkdir()
+    with pytest.raises(BagError, match='not a bag'):
+        read_run(tmp_path / 'empty')
+    (tmp_path / 'x.mcap').write_text('hello, not mcap')
+    with pytest.raises(BagError, match='not an MCAP file'):
+        read_run(tmp_path / 'x.mcap')
+
+
+def test_error_missing_contract_topics(tmp_path):
+    bag = tmp_path / 'bag'
+    with BagWriter(bag) as w:
+        w.add_topic('/eha/piston', cdr.JOINT_STATE)
+        w.add_topic('/eha/spool', cdr.JOINT_STATE)
+        for k in range(10):
+            w.write('/eha/piston', k, cdr.encode_joint_state(k, ['piston'], [0.0]))
+    with pytest.raises(BagError) as exc:
+        read_trajectory(bag)
+    msg = str(exc.value)
+    for t in ('/eha/load_pressure', '/eha/spool', '/eha/valve_command',
+              '/eha/controller/state'):
+        assert t in msg
+    assert '/eha/piston (10)' in msg
+
+
+def test_missed_command_is_held(tmp_path):
+    traj = synthetic_trajectory(duration=0.2, seed=6)
+    write_trajectory_bag(traj, tmp_path / 'bag', drop_commands=[50, 51])
+    back = read_trajectory(tmp_path / 'bag')
+    assert back['u'][50] == traj['u'][49] and back['u'][51] == traj['u'][49]
+    assert back['u'][52] == traj['u'][52]
+
+
+def test_bag_path_must_not_exist(tmp_path):
+    with pytest.raises(FileExistsError):
+        BagWriter(tmp_path)
+    assert Path(tmp_path).exists()
+
+
+def test_contract_names_used():
+    assert contract.topic('/eha', contract.PISTON) == '/eha/piston'
