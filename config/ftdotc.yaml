@@ -1,8 +1,11 @@
 # Copyright 2026 The eha_control authors
 # Licensed under the Apache License, Version 2.0 (see setup.py for the full text).
 #
-# Parameters of ftdotc_node (ros2 run eha_control ftdotc_node --ros-args --params-file ...).
-# The offline simulator reads the same file; docs/derivation.md explains every gain.
+# Parameters of ftdotc_node:
+#   ros2 run eha_control ftdotc_node --ros-args --params-file config/ftdotc.yaml
+# The offline simulator reads the same file.  Generated from
+# eha_control/params.py by tools/write_ftdotc_yaml.py; docs/derivation.md
+# explains every gain and docs/parameters.md the model values.
 ftdotc_node:
   ros__parameters:
     controller: ftdotc
@@ -27,6 +30,8 @@ ftdotc_node:
       c23: 1.0
       c34: 1.0e-16
       c45: 0.0001
+      dz_width: 0.01
+      dz_filter_omega: 300.0
     bounds:
       k2: 3.0
       k3: 600000000.0
@@ -76,4 +81,5 @@ ftdotc_node:
       P_s: 10000000.0
       b: 2000.0
       k_q: 1.0e-06
-
+      deadzone_pos: 0.3
+      deadzone_neg: 0.3

@@ -83,7 +83,8 @@ class Controller:
         self.u_prev = self.safe_command
         self.front_end.reset(meas, self.u_prev)
         self.ftdo.reset(self.front_end.channel_states(meas))
-        self.velocity_observer.reset(meas.y, meas.spool)
+        self.velocity_observer.reset(meas.y, meas.spool, meas.p_load)
+        self.law.reset()
         self._internals = {}
 
     def step(self, meas: Measurement) -> float:
@@ -107,7 +108,7 @@ class Controller:
         mu = self.transformation.jet(t)
         ref = self.reference.jet(t)
         x = (meas.y, x2, meas.p_load, meas.spool, x5)
-        u_unsat = self.law.compute(x, dhat, mu, ref)
+        u_unsat = self.law.compute(x, dhat, mu, ref, dt)
         if math.isfinite(u_unsat):
             u = min(max(u_unsat, -self.u_max), self.u_max)
         else:

@@ -26,9 +26,11 @@ dx/dt = f(x) + Delta_hat (Delta_hat held constant over the step).
 """
 
 from dataclasses import dataclass
+import math
 from typing import Dict, Sequence
 
 from eha_control import jets as J
+from eha_control.filters import CommandFilter
 from eha_control.model import NominalModel
 
 
@@ -51,6 +53,7 @@ class ChainGains:
     c34: float
     c45: float
     dz_width: float = 0.01  # smoothing width of the dead-zone inverse (v_e units)
+    dz_filter_omega: float = 300.0   # rad/s, command filter of the dead-zone offset
     literal: bool = False   # (dhat + theta) * sgn instead of dhat + theta * sgn
 
 
@@ -64,6 +67,13 @@ class BacksteppingLaw:
         self.k1 = 1.0 + gains.a1 * (gains.a2 + model.b / model.m)
         self.k2 = gains.a1 + gains.a2
         self.last: Dict[str, float] = {}
+        has_dz = model.deadzone_pos > 0.0 or model.deadzone_neg > 0.0
+        self.dz_filter = CommandFilter(gains.dz_filter_omega) if has_dz else None
+
+    def reset(self) -> None:
+        """Forget the dead-zone filter state (at controller activation)."""
+        if self.dz_filter is not None:
+            self.dz_filter.reset(0.0)
 
     def _robust(self, dhat: float, theta: float, sigma: tuple, phi: float) -> tuple:
         sg = J.tanh(J.scale(1.0 / phi, sigma))
@@ -71,20 +81,18 @@ class BacksteppingLaw:
             return J.scale(dhat + theta, sg)
         return J.add(J.const(dhat), J.scale(theta, sg))
 
-    def _deadzone_inverse(self, z: tuple) -> tuple:
-        """Spool position giving the effective opening z: z + dz sgn(z), smoothed.
+    def _deadzone_offset(self, z: float) -> float:
+        """Spool offset that makes the effective opening z: dz sgn(z), smoothed.
 
-        z + c1 tanh(z/w) + c2 tanh(z/w)^2 equals z + dz_pos for z >> w and
-        z - dz_neg for z << -w; it is smooth, so its jets exist.  With zero
-        nominal dead zone it is the identity (the paper's law).
+        c1 tanh(z/w) + c2 tanh(z/w)^2 is dz_pos for z >> w and -dz_neg for
+        z << -w.  It jumps by dz_pos + dz_neg where the flow reverses, so it is
+        passed through a command filter before it enters Phi_3 (its analytic
+        derivatives would be impulses; see docs/derivation.md, "Dead zone").
         """
         m = self.model
-        if m.deadzone_pos == 0.0 and m.deadzone_neg == 0.0:
-            return z
-        t = J.tanh(J.scale(1.0 / self.g.dz_width, z))
-        c1 = 0.5 * (m.deadzone_pos + m.deadzone_neg)
-        c2 = 0.5 * (m.deadzone_pos - m.deadzone_neg)
-        return J.lin((1.0, z), (c1, t), (c2, J.mul(t, t)))
+        t = math.tanh(z / self.g.dz_width)
+        return (0.5 * (m.deadzone_pos + m.deadzone_neg) * t
+                + 0.5 * (m.deadzone_pos - m.deadzone_neg) * t * t)
 
     def state_jets(self, x: Sequence[float], dhat: Sequence[float]):
         """Jets of x1..x4 along dx/dt = f(x) + Delta_hat (no u needed up to these orders)."""
@@ -110,7 +118,7 @@ class BacksteppingLaw:
         return X1, X2, X3, X4, G
 
     def compute(self, x: Sequence[float], dhat: Sequence[float], mu: tuple,
-                ref: Sequence[float]) -> float:
+                ref: Sequence[float], dt: float) -> float:
         """Return the unsaturated valve command u of (14)/(22); fills ``self.last``."""
         m, g = self.model, self.g
         am = m.A_p / m.m
@@ -132,7 +140,11 @@ class BacksteppingLaw:
         num3 = J.lin((m.k_v, X2), (1.0, J.shift(phi2)), (-1.0, cross23),
                      (-g.a3, x3t), (-1.0, rho3))
         opening = J.div(num3, G)          # the effective opening the flow needs
-        phi3 = self._deadzone_inverse(opening)
+        if self.dz_filter is None:        # the paper's nominal model (2): Phi_3 = opening
+            phi3 = opening
+        else:
+            dz = self.dz_filter.update(self._deadzone_offset(opening[0]), dt)
+            phi3 = J.add(opening, (dz[0], dz[1], dz[2], J.NAN))
         # Step 4: x4~ = x4 - Phi_3; Phi_4 = x5 design of (12).
         x4t = J.sub(X4, phi3)
         phi4 = J.lin((1.0, J.shift(phi3)), (-g.c34, J.mul(G, x3t)), (-g.a4, x4t))

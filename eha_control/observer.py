@@ -40,9 +40,7 @@ from dataclasses import dataclass
 import math
 from typing import Tuple
 
-import numpy as np
-from scipy.linalg import expm
-
+from eha_control.filters import StateVariableFilter
 from eha_control.model import NominalModel
 from eha_control.signals import Measurement
 
@@ -146,50 +144,13 @@ class FullStateFrontEnd:
         return (meas.velocity, meas.p_load, meas.spool_rate)
 
 
-class StateVariableFilter:
-    """F(s) = w^3/(s+w)^3 on several inputs, exact ZOH discretisation, cached by dt.
-
-    State per input: (F x, sF x, s^2 F x).
-    """
-
-    def __init__(self, omega: float, n_inputs: int):
-        self.omega = omega
-        self.state = np.zeros((n_inputs, 3))
-        w = omega
-        self._a = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-w ** 3, -3 * w * w, -3 * w]])
-        self._b = np.array([0.0, 0.0, w ** 3])
-        self._cache = {}
-
-    def _discrete(self, dt: float):
-        key = round(dt, 7)
-        if key not in self._cache:
-            if len(self._cache) > 64:
-                self._cache.clear()
-            mat = np.zeros((4, 4))
-            mat[:3, :3] = self._a * key
-            mat[:3, 3] = self._b * key
-            e = expm(mat)
-            self._cache[key] = (e[:3, :3].T.copy(), e[:3, 3].copy())
-        return self._cache[key]
-
-    def reset(self, values) -> None:
-        """Steady state at the given input values (all derivatives zero)."""
-        self.state[:] = 0.0
-        self.state[:, 0] = values
-
-    def update(self, values, dt: float) -> np.ndarray:
-        """Advance by dt with the inputs held; returns the (n_inputs, 3) state."""
-        ad_t, bd = self._discrete(dt)
-        self.state = self.state @ ad_t + np.multiply.outer(np.asarray(values, float), bd)
-        return self.state
-
-
 class FilteredFrontEnd:
     """Output-feedback channel signals from filtered y, P_L, v_e and u (see module doc)."""
 
     def __init__(self, model: NominalModel, omega: float):
         self.model = model
-        self.svf = StateVariableFilter(omega, 5)   # y, P_L, v_e, h(P_L) opening(v_e), u
+        # inputs y, P_L, v_e, h(P_L) opening(v_e) are samples; u is held
+        self.svf = StateVariableFilter(omega, ramp=(True, True, True, True, False))
 
     def _inputs(self, meas: Measurement, u: float):
         m = self.model
@@ -201,7 +162,11 @@ class FilteredFrontEnd:
         self.svf.reset(self._inputs(meas, u))
 
     def update(self, meas: Measurement, u_prev: float, dt: float):
-        """Return ((chi, chi', phi) for channels 2, 3, 5)."""
+        """Return ((chi, chi', phi) for channels 2, 3, 5).
+
+        u_prev is the command held over the step just ended; the SVF's last
+        input slot is therefore one sample behind the others, as it should be.
+        """
         m = self.model
         s = self.svf.update(self._inputs(meas, u_prev), dt)
         fy, fp, fv, fw, fu = s
@@ -232,23 +197,35 @@ class VelocityObserver:
         self.l_spool = (2.0 * omega_spool, omega_spool * omega_spool)
         self.reset(0.0, 0.0)
 
-    def reset(self, y: float, spool: float) -> None:
+    def reset(self, y: float, spool: float, p_load: float = 0.0) -> None:
         """Start at the measured positions with zero velocities."""
         self.y, self.v, self.ve, self.vd = y, 0.0, spool, 0.0
+        self._previous = (y, p_load, spool)
 
     def update(self, meas: Measurement, u: float, dhat, dt: float) -> Tuple[float, float]:
-        """Advance by dt; returns (x2_hat, x5_hat)."""
+        """Advance by dt; returns (x2_hat, x5_hat).
+
+        The measurements are samples of continuous signals, so between the last
+        sample and this one they are interpolated linearly (first-order hold);
+        u is the command held over the step.
+        """
         m = self.model
-        h = dt / self.SUBSTEPS
-        for _ in range(self.SUBSTEPS):
-            ey = meas.y - self.y
-            ev = meas.spool - self.ve
+        n = self.SUBSTEPS
+        h = dt / n
+        y0, p0, v0 = self._previous
+        dy_, dp_, dv_ = meas.y - y0, meas.p_load - p0, meas.spool - v0
+        for j in range(n):
+            frac = (j + 0.5) / n
+            y, p, ve = y0 + frac * dy_, p0 + frac * dp_, v0 + frac * dv_
+            ey = y - self.y
+            ev = ve - self.ve
             dy = self.v + self.l_pos[0] * ey
-            dv = m.f2(self.v, meas.p_load) + dhat[0] + self.l_pos[1] * ey
+            dv = m.f2(self.v, p) + dhat[0] + self.l_pos[1] * ey
             dve = self.vd + self.l_spool[0] * ev
-            dvd = m.f5(meas.spool, self.vd, u) + dhat[2] + self.l_spool[1] * ev
+            dvd = m.f5(ve, self.vd, u) + dhat[2] + self.l_spool[1] * ev
             self.y += h * dy
             self.v += h * dv
             self.ve += h * dve
             self.vd += h * dvd
+        self._previous = (meas.y, meas.p_load, meas.spool)
         return self.v, self.vd

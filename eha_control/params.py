@@ -93,6 +93,7 @@ DEFAULT_PARAMS: Dict[str, object] = {
     'reference.period': 2.0,
     'reference.transition': 0.5,
     'gains.dz_width': 0.01,
+    'gains.dz_filter_omega': 300.0,
     **_MODEL,
     **_DEADZONE,
 }
@@ -216,7 +217,8 @@ def validate(params: Dict[str, object]) -> Dict[str, object]:
                                  f'kappa * dt < 1 for a stable discrete update '
                                  f'(rate_hz = {params["rate_hz"]})')
     nyquist = 3.141592653589793 * _number(params, 'rate_hz')
-    for name in ('observer.filter_omega', 'observer.omega_pos', 'observer.omega_spool'):
+    for name in ('observer.filter_omega', 'observer.omega_pos', 'observer.omega_spool',
+                 'gains.dz_filter_omega'):
         w = _positive(params, name)
         if w >= nyquist:
             raise ParameterError(name, w, f'must be below the Nyquist rate pi * rate_hz = '
