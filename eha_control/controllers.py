@@ -123,6 +123,16 @@ class Controller:
         }
         return u
 
+    def command_applied(self, u: float) -> None:
+        """Tell the observer which command really reached the valve this step.
+
+        The FTDO's spool channel integrates k_e omega^2 u; when the valve gets
+        something other than the returned command (open-loop tests, a driver
+        that clips further), call this after ``step``.
+        """
+        if math.isfinite(u):
+            self.u_prev = u
+
     def internals(self) -> Dict[str, float]:
         """Return the latest reference, errors, mu, estimates and timing."""
         return dict(self._internals)

@@ -53,6 +53,12 @@ def convergence_time(t: np.ndarray, err: np.ndarray, band: float) -> float:
     return float(t[last + 1])
 
 
+def first_entry_time(t: np.ndarray, err: np.ndarray, band: float) -> float:
+    """Return the first time |err| is inside ``band`` (inf if never)."""
+    inside = np.flatnonzero(np.abs(err) <= band)
+    return float(t[inside[0]]) if len(inside) else math.inf
+
+
 def _json_float(x: float) -> Optional[float]:
     return None if not math.isfinite(x) else float(x)
 
@@ -92,4 +98,10 @@ def compute_metrics(traj: Trajectory, band_e1: float = BAND_E1,
             m['rmse_' + ch] = _rms(err)
             m['band_' + ch] = band
             m['t_conv_' + ch] = convergence_time(t, err, band) - t[0]
+            # the paper's convergence times are first entries into the band
+            t_in = first_entry_time(t, err, band)
+            m['t_enter_' + ch] = t_in - t[0]
+            after = t >= t_in
+            m['inband_' + ch] = (float(np.mean(np.abs(err[after]) <= band))
+                                 if after.any() else 0.0)
     return {k: (_json_float(v) if isinstance(v, float) else v) for k, v in m.items()}

@@ -52,6 +52,7 @@ def run(scenario: Scenario, controller: Optional[str] = None,
         u = ctrl.step(meas)
         if scenario.open_loop is not None:
             u = scenario.open_loop(rig.t)
+            ctrl.command_applied(u)
         internals = ctrl.internals()
         x = rig.x
         row = {

@@ -11,3 +11,6 @@ noise: false
 open_loop: {type: sine, amplitude: 2.0, omega: 3.141592653589793}
 controller:
   reference: {type: zero}
+  # As in the paper, the observer's nominal model (2) has a linear valve, so
+  # Delta_3 is the whole dead-zone effect the FTDO has to estimate.
+  model: {deadzone_pos: 0.0, deadzone_neg: 0.0}
