@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""eha_control: FTDO + FT-DOTC control of an electro-hydraulic actuator.
+"""
+eha_control: FTDO + FT-DOTC control of an electro-hydraulic actuator.
 
 The algorithms (nominal model, transformation, observer, control law, metrics)
 live in ROS-free modules; ``eha_control.nodes`` holds the thin ROS 2 adapters.

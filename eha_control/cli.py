@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The ``eha`` command line: one sub-command per module in ``eha_control.commands``.
+"""
+The ``eha`` command line: one sub-command per module in ``eha_control.commands``.
 
 Each command module defines ``register(subparsers)``, which adds its parser and
 sets ``func`` (a callable taking the parsed args and returning an exit code).

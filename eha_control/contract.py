@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The topic contract between a valve driver (simulated or real) and the controller.
+"""
+The topic contract between a valve driver (simulated or real) and the controller.
 
 This module is ROS-free on purpose: topic names, message types and the meaning of
 each field are constants that the nodes, the recorder, the bag reader and

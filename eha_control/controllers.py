@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Controllers with one small step API shared by the ROS node and the simulator.
+"""
+Controllers with one small step API shared by the ROS node and the simulator.
 
 ``make_controller(params)`` validates a flat parameter dict and returns a
 ``Controller``: ``reset(meas)`` at activation, ``step(meas) -> u`` every sample
@@ -124,7 +125,8 @@ class Controller:
         return u
 
     def command_applied(self, u: float) -> None:
-        """Tell the observer which command really reached the valve this step.
+        """
+        Tell the observer which command really reached the valve this step.
 
         The FTDO's spool channel integrates k_e omega^2 u; when the valve gets
         something other than the returned command (open-loop tests, a driver

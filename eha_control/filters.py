@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Linear filters with exact zero-order-hold discretisation, cached by sample time.
+"""
+Linear filters with exact zero-order-hold discretisation, cached by sample time.
 
 Both filters integrate with the measured dt (ROS timers skip periods; the
 discretisation is recomputed when dt changes and cached).
@@ -23,7 +24,8 @@ from scipy.linalg import expm
 
 
 class _HoldDiscretisation:
-    """x' = A x + B u over one step, exact for a held or a linearly ramping u.
+    """
+    x' = A x + B u over one step, exact for a held or a linearly ramping u.
 
     x_k = Ad x_(k-1) + Gamma u_(k-1) + Lambda (u_k - u_(k-1)).  Lambda = 0 is the
     zero-order hold (right for the valve command, which is held); the full form is
@@ -52,7 +54,8 @@ class _HoldDiscretisation:
 
 
 class StateVariableFilter:
-    """F(s) = w^3/(s+w)^3 on several inputs, exact discretisation, cached by dt.
+    """
+    F(s) = w^3/(s+w)^3 on several inputs, exact discretisation, cached by dt.
 
     State per input: (F x, sF x, s^2 F x).  ``ramp[i]`` says whether input i is a
     sampled continuous signal (first-order hold) or a held command (zero-order
@@ -76,7 +79,8 @@ class StateVariableFilter:
         self.previous = np.asarray(values, dtype=float).copy()
 
     def update(self, values, dt: float) -> np.ndarray:
-        """Advance by dt to the new samples ``values``; returns the (n_inputs, 3) state.
+        """
+        Advance by dt to the new samples ``values``; returns the (n_inputs, 3) state.
 
         For a held input, ``values`` carries the value held over the step just ended.
         """
@@ -89,8 +93,10 @@ class StateVariableFilter:
         self.previous = values
         return self.state
 
+
 class CommandFilter:
-    """Critically damped second-order filter giving a signal and two derivatives.
+    """
+    Critically damped second-order filter giving a signal and two derivatives.
 
     The command filter of command-filtered backstepping (Farrell et al., IEEE TAC
     2009): its output and derivatives are bounded by the filter, whatever the

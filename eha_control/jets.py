@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Time jets: a signal and its first three time derivatives, (f, f', f'', f''').
+"""
+Time jets: a signal and its first three time derivatives, (f, f', f'', f''').
 
 The backstepping law needs dPhi_2/dt .. d^3Phi_2/dt^3 (Phi_4 contains dPhi_3/dt,
 which contains dPhi_2/dt, and u contains dPhi_4/dt).  Instead of expanding
@@ -92,7 +93,7 @@ def div(a: tuple, b: tuple) -> tuple:
 
 
 def tanh(a: tuple) -> tuple:
-    """Return tanh(a): the smooth sign used in place of sgn()."""
+    """Return the jet of the hyperbolic tangent: the smooth sign used for sgn()."""
     t = math.tanh(a[0])
     d = 1.0 - t * t
     return compose((t, d, -2.0 * t * d, d * (6.0 * t * t - 2.0)), a)

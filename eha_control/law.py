@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The backstepping chain of Lemma 1 (8)-(14) and its FT-DOTC form (22)-(24).
+"""
+The backstepping chain of Lemma 1 (8)-(14) and its FT-DOTC form (22)-(24).
 
 One implementation serves both: the robust term of each stage i = 2, 3, 5 is
 rho_i = dhat_i + theta_i * tanh(sigma_i / phi_i) (compensation form), with
@@ -82,7 +83,8 @@ class BacksteppingLaw:
         return J.add(J.const(dhat), J.scale(theta, sg))
 
     def _deadzone_offset(self, z: float) -> float:
-        """Spool offset that makes the effective opening z: dz sgn(z), smoothed.
+        """
+        Spool offset that makes the effective opening z: dz sgn(z), smoothed.
 
         c1 tanh(z/w) + c2 tanh(z/w)^2 is dz_pos for z >> w and -dz_neg for
         z << -w.  It jumps by dz_pos + dz_neg where the flow reverses, so it is

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Performance metrics of a run, with stable JSON keys.
+"""
+Performance metrics of a run, with stable JSON keys.
 
 One implementation serves ``eha simulate``, ``eha demo`` and ``eha analyze``.
 Errors are in SI units: e1 = y - y_ref (m), e2 = v - v_ref (m/s).
@@ -39,7 +40,8 @@ def _rms(x: np.ndarray) -> float:
 
 
 def convergence_time(t: np.ndarray, err: np.ndarray, band: float) -> float:
-    """Return the first time after which |err| stays inside ``band`` to the end.
+    """
+    Return the first time after which |err| stays inside ``band`` to the end.
 
     ``inf`` if the last sample is outside the band (never converged), ``t[0]`` if
     every sample is inside.

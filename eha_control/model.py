@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The nominal EHA model (2) that the observer and the control law are built on.
+"""
+The nominal EHA model (2) that the observer and the control law are built on.
 
 x1 = y, x2 = dy/dt, x3 = P_L, x4 = v_e, x5 = dv_e/dt.  The nominal model keeps
 the linear valve k_q x4 and drops friction, dead zone, bias and disturbances:
@@ -47,7 +48,8 @@ class NominalModel:
     deadzone_neg: float = 0.0
 
     def opening(self, x4: float) -> float:
-        """Effective spool opening: x4 outside the nominal dead zone, 0 inside.
+        """
+        Effective spool opening: x4 outside the nominal dead zone, 0 inside.
 
         With zero dead zone this is x4 itself and (2) is the paper's; a lab that
         knows its valve's overlap puts it here and the FTDO is left with the
@@ -60,7 +62,7 @@ class NominalModel:
         return 0.0
 
     def opening_slope(self, x4: float) -> float:
-        """d opening / d x4 (0 inside the dead zone, 1 outside)."""
+        """Return d opening / d x4 (0 inside the dead zone, 1 outside)."""
         return 1.0 if (x4 > self.deadzone_pos or x4 < -self.deadzone_neg) else 0.0
 
     @classmethod

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The finite-time disturbance observer FTDO (16)-(17) and what feeds it.
+"""
+The finite-time disturbance observer FTDO (16)-(17) and what feeds it.
 
 For each channel i = 2, 3, 5 the FTDO integrates
     xhat_i' = phi_i + Delta_hat_i                                   (17)
@@ -109,7 +110,7 @@ class Ftdo:
             ch.reset(chi)
 
     def update(self, inputs, dt: float) -> Tuple[float, float, float]:
-        """``inputs`` = ((chi, chi', phi) for channels 2, 3, 5)."""
+        """Advance all channels; ``inputs`` = ((chi, chi', phi) for channels 2, 3, 5)."""
         return tuple(ch.update(c, cd, ph, dt) for ch, (c, cd, ph) in zip(self.channels, inputs))
 
     @property
@@ -162,7 +163,8 @@ class FilteredFrontEnd:
         self.svf.reset(self._inputs(meas, u))
 
     def update(self, meas: Measurement, u_prev: float, dt: float):
-        """Return ((chi, chi', phi) for channels 2, 3, 5).
+        """
+        Return ((chi, chi', phi) for channels 2, 3, 5).
 
         u_prev is the command held over the step just ended; the SVF's last
         input slot is therefore one sample behind the others, as it should be.
@@ -182,7 +184,8 @@ class FilteredFrontEnd:
 
 
 class VelocityObserver:
-    """Estimates of x2 and x5 for the law: (17)'s x2 and x5 rows with output injection.
+    """
+    Estimates of x2 and x5 for the law: (17)'s x2 and x5 rows with output injection.
 
     (17) integrates xhat_2' = -(b/m) xhat_2 + (A_P/m) x3 + Delta_hat_2 open loop; with
     x2 unmeasured that integrator drifts, so the measured position (and spool
@@ -203,7 +206,8 @@ class VelocityObserver:
         self._previous = (y, p_load, spool)
 
     def update(self, meas: Measurement, u: float, dhat, dt: float) -> Tuple[float, float]:
-        """Advance by dt; returns (x2_hat, x5_hat).
+        """
+        Advance by dt; returns (x2_hat, x5_hat).
 
         The measurements are samples of continuous signals, so between the last
         sample and this one they are interpolated linearly (first-order hold);

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Controller parameters: defaults, loading from ROS parameter files, validation.
+"""
+Controller parameters: defaults, loading from ROS parameter files, validation.
 
 Names are flat and dotted exactly as the ROS parameters of ``ftdotc_node``
 (``gains.a1``, ``observer.beta2`` ...), so one file (config/ftdotc.yaml) serves

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Reference trajectories y_d(t) with derivatives up to the fifth.
+"""
+Reference trajectories y_d(t) with derivatives up to the fifth.
 
 The law uses y_d .. y_d^(5): Phi_2 contains y_d'' and y_d' (through R = y_d'' +
 (b/m) y_d'), and u needs the third derivative of Phi_2.  Every reference here is

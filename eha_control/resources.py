@@ -20,7 +20,8 @@ import sys
 
 
 def config_dir() -> Path:
-    """Return the directory holding ``rigs/``, ``scenarios/`` and ``ftdotc.yaml``.
+    """
+    Return the directory holding ``rigs/``, ``scenarios/`` and ``ftdotc.yaml``.
 
     Order: ``$EHA_CONFIG_DIR``; the source tree beside this package; the
     ``share/eha_control/config`` of the Python prefix (pip install); the ament

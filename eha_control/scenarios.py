@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Scenarios: a rig, a reference or open-loop input, noise, duration, seed.
+"""
+Scenarios: a rig, a reference or open-loop input, noise, duration, seed.
 
 ``config/scenarios/<name>.yaml`` keys: description, rig, rig_overrides,
 duration, control_rate, seed, noise, mode, controller (parameter overrides),

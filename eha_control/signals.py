@@ -22,7 +22,8 @@ NAN = float('nan')
 
 @dataclass
 class Measurement:
-    """One sample of the measured outputs x1 = y, x3 = P_L, x4 = v_e.
+    """
+    One sample of the measured outputs x1 = y, x3 = P_L, x4 = v_e.
 
     The full-state fields are NaN on a real rig; the simulator fills them in
     ``full_state`` mode, where the observer is given the true states and their

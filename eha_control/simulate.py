@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The offline closed loop: the rig model and a controller, sample by sample.
+"""
+The offline closed loop: the rig model and a controller, sample by sample.
 
 The same ``Controller.step`` that the ROS node calls runs here at the control
 rate; the rig integrates the held command between samples.  No ROS needed.

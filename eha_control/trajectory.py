@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""A recorded or simulated run as equal-length columns, the one format metrics read.
+"""
+A recorded or simulated run as equal-length columns, the one format metrics read.
 
 The offline simulator fills it step by step; the bag reader builds it from the
 contract topics.  Column names are the stable CSV header of ``trajectory.csv``.

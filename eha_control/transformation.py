@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The time-varying transformation mu(t) of (4), capped as in (34).
+"""
+The time-varying transformation mu(t) of (4), capped as in (34).
 
 The paper prints the design constant as "t"; it is a constant tau > 0:
 mu(t) = (1 + exp(-t/tau)) / (2 exp(-t/tau)) = (exp(t/tau) + 1) / 2, so
@@ -48,5 +49,5 @@ class Transformation:
         return (e + 0.5, e * k, e * k * k, e * k * k * k)
 
     def mu(self, t: float) -> float:
-        """Return mu(t)."""
+        """Return the value of the transformation at t."""
         return self.jet(t)[0]

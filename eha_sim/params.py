@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Rig configurations: YAML files in ``config/rigs/`` turned into typed parameters.
+"""
+Rig configurations: YAML files in ``config/rigs/`` turned into typed parameters.
 
 Values from the paper's Table 1 and documented estimates (``docs/parameters.md``)
 sit side by side in the YAML; ``model_error`` multiplies the true plant values
@@ -104,7 +105,8 @@ class Sinusoid:
 
 @dataclass(frozen=True)
 class Noise:
-    """Band-limited white noise (Simulink block semantics): held for sample_time.
+    """
+    Band-limited white noise (Simulink block semantics): held for sample_time.
 
     Each channel draws a Gaussian of variance power / sample_time every
     sample_time seconds, so ``power`` is the PSD height of the white noise.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The simulated rig: the EHA model (1) with friction, dead zone, bias, disturbances.
+"""
+The simulated rig: the EHA model (1) with friction, dead zone, bias, disturbances.
 
 State x = (y, dy/dt, P_L, v_e, dv_e/dt).  A fixed-step RK4 integrates the plant
 at ``integrator.rate_hz`` (10 kHz by default) with the valve command held
@@ -59,7 +60,7 @@ class Rig:
 
     @property
     def state(self) -> Tuple[float, ...]:
-        """Return the true state (y, v, P_L, v_e, dv_e/dt)."""
+        """Return the true state x = (y, v, P_L, v_e, dv_e/dt)."""
         return tuple(self.x)
 
     # -- dynamics ----------------------------------------------------------
@@ -143,7 +144,8 @@ class Rig:
         return m
 
     def truth(self) -> Dict[str, float]:
-        """True velocity, spool rate and lumped disturbances d_i of (2).
+        """
+        Return the true velocity, spool rate and lumped disturbances d_i of (2).
 
         d_i = dx_i/dt - (nominal right-hand side of (2)), with the nominal model a
         controller is given, so that parameter errors are part of Delta too.

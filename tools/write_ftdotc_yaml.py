@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Regenerate config/ftdotc.yaml from eha_control.params.DEFAULT_PARAMS.
+"""
+Regenerate config/ftdotc.yaml from eha_control.params.DEFAULT_PARAMS.
 
 The file is the node's parameter file and documents the defaults; a test
 checks that the two agree, so change DEFAULT_PARAMS and run this script.

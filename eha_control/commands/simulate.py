@@ -1,0 +1,101 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""``eha simulate``: the offline closed loop (no ROS), metrics and trajectory."""
+
+import json
+from pathlib import Path
+import sys
+
+import yaml
+
+from eha_control.cli import UsageError
+from eha_control.params import CONTROLLERS
+
+# Keys shown in the metrics table, in order, with units.
+TABLE = (
+    ('J', ''), ('rms_e1', 'm'), ('rms_e1_after_1s', 'm'), ('max_abs_e1_after_1s', 'm'),
+    ('rms_e2', 'm/s'), ('t_conv_e1', 's'), ('t_conv_e2', 's'), ('u_rms', 'V'),
+    ('u_max', 'V'), ('u_tv', 'V'), ('rmse_d2', 'm/s^2'), ('t_conv_d2', 's'),
+    ('rmse_d3', 'Pa/s'), ('t_conv_d3', 's'), ('rmse_d5', '1/s^2'), ('t_conv_d5', 's'),
+    ('finite', ''),
+)
+
+
+def parse_sets(items) -> dict:
+    """``KEY=VALUE`` strings -> dict, values parsed as YAML scalars."""
+    out = {}
+    for item in items or ():
+        if '=' not in item:
+            raise UsageError(f'--set {item!r}: expected KEY=VALUE')
+        key, value = item.split('=', 1)
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
+def format_table(metrics: dict) -> str:
+    """Return the metrics as an aligned two-column table."""
+    lines = []
+    for key, unit in TABLE:
+        if key not in metrics:
+            continue
+        v = metrics[key]
+        text = 'n/a (never)' if v is None else (f'{v:.6g}' if isinstance(v, float) else str(v))
+        lines.append(f'  {key:<22} {text:>14} {unit}')
+    return '\n'.join(lines)
+
+
+def register(sub) -> None:
+    """Add the ``simulate`` sub-command."""
+    p = sub.add_parser('simulate', help='run the closed loop offline (no ROS)')
+    p.add_argument('--scenario', default='paper_tracking',
+                   help='scenario name (eha scenarios) or YAML file')
+    p.add_argument('--controller', choices=CONTROLLERS, help='override the controller')
+    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                   help='override a scenario key, e.g. duration=5, controller.gains.a1=30, '
+                        'rig.friction.coulomb=800')
+    p.add_argument('--out', type=Path, help='write trajectory.csv and metrics.json here')
+    p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Simulate, print metrics, optionally write files."""
+    from eha_control.scenarios import load_scenario
+    from eha_control.simulate import run as simulate
+
+    scenario = load_scenario(args.scenario, parse_sets(args.set))
+    show = sys.stderr.isatty() and not args.json
+
+    def progress(frac: float) -> None:
+        if show:
+            bar = '#' * int(30 * frac)
+            print(f'\r[{bar:<30}] {100 * frac:5.1f} %', end='', file=sys.stderr, flush=True)
+
+    traj, metrics = simulate(scenario, controller=args.controller, progress=progress)
+    if show:
+        print(file=sys.stderr)
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        traj.write_csv(args.out / 'trajectory.csv')
+        (args.out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        print(f'scenario {scenario.name} ({metrics["mode"]}), controller {metrics["controller"]}, '
+              f'{scenario.duration:g} s')
+        print(format_table(metrics))
+        if args.out:
+            print(f'wrote {args.out / "trajectory.csv"} and {args.out / "metrics.json"}')
+    return 0 if metrics['finite'] else 1
