@@ -19,7 +19,7 @@ Publish synthetic contract traffic at a fixed rate (recorder tests and benchmark
 ``python bench/contract_publisher.py --rate 1000 --duration 5 [--namespace /eha]``
 publishes piston, load_pressure, spool, valve_command, controller/state,
 sim/truth (and /clock with ``--clock``) once per period from a thread that sleeps
-to absolute deadlines, stamps ``k * period`` (sim time from 0) or wall time with
+to absolute deadlines (re-anchored when it falls behind), stamps ``k * period`` (sim time from 0) or wall time with
 ``--wall-stamps``, and prints ``published N`` per topic on exit.  Values are
 deterministic functions of k so a test can check every message.  It waits up to
 ``--wait`` s for a subscriber on every topic before it starts.
@@ -40,6 +40,7 @@ def main(argv=None) -> int:
     ap.add_argument('--clock', action='store_true')
     ap.add_argument('--wall-stamps', action='store_true')
     ap.add_argument('--wait', type=float, default=10.0)
+    ap.add_argument('--depth', type=int, default=10, help='publisher history depth')
     args = ap.parse_args(argv)
 
     import rclpy
@@ -51,7 +52,7 @@ def main(argv=None) -> int:
 
     rclpy.init()
     node = rclpy.create_node('contract_publisher')
-    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    qos = QoSProfile(depth=args.depth, reliability=ReliabilityPolicy.RELIABLE)
     ns = args.namespace
 
     def pub(name, typ):
@@ -89,6 +90,12 @@ def main(argv=None) -> int:
             delay = target - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
+            elif delay < -2 * period:
+                # Late (this process was descheduled): re-anchor instead of
+                # publishing the missed periods in a burst, as a driver would.
+                # A burst of more than the writer's history depth per topic is
+                # lost at the DDS level before the subscriber ever sees it.
+                t0 -= delay
             if args.wall_stamps:
                 ns_stamp = time.time_ns()
             else:
@@ -130,7 +137,12 @@ def main(argv=None) -> int:
     th = threading.Thread(target=loop)
     th.start()
     th.join()
-    time.sleep(0.3)
+    # Let RELIABLE repair finish before exiting: a lagging subscriber (the
+    # recorder) otherwise loses the samples still unacknowledged here.
+    from rclpy.duration import Duration
+    acked = all(p.wait_for_all_acked(Duration(seconds=5.0)) for p in pubs.values())
+    if not acked:
+        print('not every sample was acknowledged within 5 s', file=sys.stderr)
     print('published ' + ' '.join(f'{k}={v}' for k, v in counts.items()), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()

@@ -46,6 +46,7 @@ from eha_control.bag import cdr
 MAGIC = b'\x89MCAP0\r\n'
 RUN_METADATA_NAME = 'eha_control'   # MCAP Metadata record written at open
 CUSTOM_DATA_KEY = 'eha_control.run'  # metadata.yaml custom_data key (JSON string)
+RECORDER_STATS_KEY = 'eha_control.recorder'  # counts and drops, written at close
 
 _MSG = struct.Struct('<BQHIQQ')      # opcode, record length, channel, seq, log, publish
 _REC = struct.Struct('<BQ')
@@ -138,6 +139,7 @@ class Run:
     bag_metadata: Optional[dict] = None       # metadata.yaml, if present
     diagnostics: List[Tuple[int, bytes]] = field(default_factory=list)
     namespace: str = '/eha'
+    recorder: Dict[str, object] = field(default_factory=dict)  # counts, drops (if closed)
 
     def topic(self, name: str) -> TopicData:
         """Return a topic by contract-relative (``piston``) or absolute name."""
@@ -426,8 +428,15 @@ def read_run(path, progress: Optional[Progress] = None,
                 info.message_count / span)
     run_meta = _run_metadata(meta, sc.metadata)
     ns = namespace or _detect_namespace(topics)
+    recorder = {}
+    if meta:
+        custom = meta.get('rosbag2_bagfile_information', {}).get('custom_data') or {}
+        try:
+            recorder = json.loads(custom.get(RECORDER_STATS_KEY) or '{}')
+        except json.JSONDecodeError:
+            recorder = {}
     return Run(path=path, topics=topics, info=info, metadata=run_meta, bag_metadata=meta,
-               diagnostics=diagnostics, namespace=ns)
+               diagnostics=diagnostics, namespace=ns, recorder=recorder)
 
 
 def _span_seconds(topics: Dict[str, TopicData]) -> float:

@@ -181,6 +181,10 @@ class BagWriter:
         self._writer.write(self._conns[topic], int(timestamp_ns), data)
         self.counts[topic] += 1
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """Set a ``metadata.yaml`` custom_data entry (written at close)."""
+        self._writer.set_custom_data(key, value)
+
     def flush_if_stale(self) -> bool:
         """Close the open chunk if it is older than ``chunk_seconds`` (call from a timer)."""
         return self._writer.storage.flush_if_stale() if self._writer.storage else False

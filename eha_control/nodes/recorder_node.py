@@ -33,6 +33,9 @@ Node parameters (all optional except ``bag``):
 Subscriptions take serialised bytes (``raw=True``); each is written as it
 arrives with the middleware's receive time (system clock, ns) as the MCAP log
 time.  SIGINT and SIGTERM close the bag (summary, footer, ``metadata.yaml``).
+Losses are counted from gaps in each topic's ``publication_sequence_number``
+(one publisher per topic assumed) and stored with the per-topic counts in
+``custom_data['eha_control.recorder']``; the closing log line repeats them.
 """
 
 import json
@@ -42,6 +45,7 @@ import sys
 import time
 
 from eha_control import __version__, contract
+from eha_control.bag.reader import RECORDER_STATS_KEY
 from eha_control.bag.writer import BagWriter, CHUNK_BYTES, CHUNK_SECONDS, contract_qos
 
 TOPICS = (
@@ -102,6 +106,8 @@ class Recorder:
         if p['record_clock']:
             topics.append((contract.CLOCK, contract.CLOCK_TYPE))
         self.subs = []
+        self.last_seq = {}
+        self.drops = {}
         for full, typ in topics:
             self.writer.add_topic(full, typ, [contract_qos()])
             self.subs.append(node.create_subscription(
@@ -112,16 +118,30 @@ class Recorder:
 
     def _callback(self, topic: str):
         write = self.writer.write
+        last_seq = self.last_seq
+        drops = self.drops
+        drops[topic] = 0
 
         def cb(data, info=None):
-            t = info.get('received_timestamp') if info else None
+            t = None
+            if info:
+                t = info.get('received_timestamp')
+                seq = info.get('publication_sequence_number')
+                if seq:
+                    prev = last_seq.get(topic)
+                    if prev is not None and seq > prev + 1:
+                        drops[topic] += seq - prev - 1
+                    last_seq[topic] = seq
             write(topic, t or time.time_ns(), data)
         return cb
 
     def close(self) -> dict:
-        """Close the bag; return per-topic counts."""
+        """Close the bag (with counts and drops in its custom_data); return the stats."""
+        stats = {'counts': dict(self.writer.counts), 'drops': dict(self.drops),
+                 'stopped_unix_ns': time.time_ns()}
+        self.writer.set_custom_data(RECORDER_STATS_KEY, json.dumps(stats, sort_keys=True))
         self.writer.close()
-        return dict(self.writer.counts)
+        return stats
 
 
 def main(args=None) -> int:
@@ -145,14 +165,21 @@ def main(args=None) -> int:
         executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        executor.spin()
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:  # noqa: BLE001 - a signal shut the context down mid-wait
+        if rclpy.ok():
+            raise
     finally:
-        counts = rec.close()
-        total = sum(counts.values())
+        stats = rec.close()
+        total = sum(stats['counts'].values())
         print(f'recorder_node: closed {rec.path} with {total} messages: '
-              + ', '.join(f'{t}={n}' for t, n in counts.items()), file=sys.stderr, flush=True)
+              + ', '.join(f'{t}={n}' for t, n in stats['counts'].items())
+              + f'; drops (publication sequence gaps): {sum(stats["drops"].values())} '
+              + json.dumps({t: d for t, d in stats['drops'].items() if d}),
+              file=sys.stderr, flush=True)
         executor.shutdown(timeout_sec=0.1) if hasattr(executor, 'shutdown') else None
         node.destroy_node()
         rclpy.try_shutdown()
