@@ -19,7 +19,8 @@ Publish synthetic contract traffic at a fixed rate (recorder tests and benchmark
 ``python bench/contract_publisher.py --rate 1000 --duration 5 [--namespace /eha]``
 publishes piston, load_pressure, spool, valve_command, controller/state,
 sim/truth (and /clock with ``--clock``) once per period from a thread that sleeps
-to absolute deadlines (re-anchored when it falls behind), stamps ``k * period`` (sim time from 0) or wall time with
+to absolute deadlines (re-anchored when it falls behind), stamps ``k * period``
+(sim time from 0) or wall time with
 ``--wall-stamps``, and prints ``published N`` per topic on exit.  Values are
 deterministic functions of k so a test can check every message.  It waits up to
 ``--wait`` s for a subscriber on every topic before it starts.
