@@ -1,0 +1,125 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The rig model: integrator accuracy, physical sanity, sensors, guards."""
+
+import math
+
+import numpy as np
+import pytest
+
+from eha_sim.rig import load_rig, Rig
+
+SMOOTH = {  # no kinks: friction, dead zone, bias and disturbances off
+    'friction.coulomb': 0.0, 'friction.breakaway': 0.0,
+    'valve.deadzone_pos': 0.0, 'valve.deadzone_neg': 0.0, 'valve.bias': 0.0,
+    'disturbance.eta_y.amplitude': 0.0, 'disturbance.eta_p_load.amplitude': 0.0,
+    'disturbance.eta_spool.amplitude': 0.0,
+}
+
+
+def run_rig(rate_hz, duration=0.05, u=1.0):
+    # a constant load (eta_y = -50 m/s^2) keeps P_L in (0, P_s): no |P_L| kink
+    rig = Rig(load_rig('paper', {**SMOOTH, 'integrator.rate_hz': rate_hz,
+                                 'disturbance.eta_y': {'amplitude': -50.0, 'omega': 0.0,
+                                                       'phase': math.pi / 2}}),
+              noise=False)
+    rig.x = [0.0, 0.2, 2.5e6, 0.5, 0.0]
+    steps = int(round(duration / 1e-3))
+    for _ in range(steps):
+        rig.advance(u, 1e-3)
+    return np.array(rig.x)
+
+
+def test_rk4_converges_with_fourth_order():
+    ref = run_rig(128000.0)
+    errors = [np.max(np.abs((run_rig(r) - ref) / np.array([1e-3, 1e-2, 1e5, 1e-2, 1.0])))
+              for r in (4000.0, 8000.0, 16000.0)]
+    orders = [math.log2(errors[i] / errors[i + 1]) for i in range(2)]
+    assert all(3.5 < p < 4.6 for p in orders), (errors, orders)
+
+
+def test_at_rest_with_zero_command_and_no_bias_the_piston_stays_put():
+    rig = Rig(load_rig('paper', SMOOTH), noise=False)
+    for _ in range(1000):
+        rig.advance(0.0, 1e-3)
+    assert rig.state == (0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def test_constant_opening_moves_the_piston_at_the_orifice_flow():
+    params = load_rig('paper', {'disturbance.eta_y.amplitude': 0.0,
+                                'disturbance.eta_p_load.amplitude': 0.0,
+                                'disturbance.eta_spool.amplitude': 0.0})
+    rig = Rig(params, noise=False)
+    u = 2.0
+    for _ in range(1500):
+        rig.advance(u, 1e-3)
+    y, v, pL, ve, vd = rig.state
+    pl, va = params.plant, params.valve
+    assert ve == pytest.approx(pl.k_e * u + va.bias, rel=1e-6)       # valve at steady state
+    flow = pl.k_q * (ve - va.deadzone_pos) * math.sqrt(pl.P_s - abs(pL))
+    assert v == pytest.approx(flow / pl.A_p, rel=1e-4)               # Q = A_P dy/dt
+    # and the load pressure balances viscous and Coulomb friction
+    assert pL * pl.A_p == pytest.approx(pl.b * v + params.friction.force(v), rel=1e-3)
+
+
+def test_noise_is_seeded_band_limited_and_has_the_stated_power():
+    params = load_rig('paper')
+    a, b, c = Rig(params, seed=3), Rig(params, seed=3), Rig(params, seed=4)
+    ys = {id(r): [] for r in (a, b, c)}
+    for _ in range(4000):
+        for r in (a, b, c):
+            ys[id(r)].append(r.measure().y - r.state[0])
+            r.advance(0.0, 2.5e-4)    # four measurements per noise sample
+    ya, yb, yc = (np.array(ys[id(r)]) for r in (a, b, c))
+    assert np.array_equal(ya, yb)
+    assert not np.array_equal(ya, yc)
+    held = ya.reshape(-1, 4)
+    assert np.allclose(held, held[:, :1])                          # held for sample_time
+    sigma = math.sqrt(params.noise.power_y / params.noise.sample_time)
+    assert np.std(held[:, 0]) == pytest.approx(sigma, rel=0.1)
+
+
+def test_unsafe_commands_are_refused_or_clipped_with_a_message():
+    rig = Rig(load_rig('realistic'))
+    value, warning = rig.sanitize_command(float('nan'))
+    assert value == 0.0 and 'not finite' in warning
+    value, warning = rig.sanitize_command(25.0)
+    assert value == 10.0 and '25' in warning
+    assert rig.sanitize_command(3.0) == (3.0, None)
+    with pytest.raises(ValueError, match='nan'):
+        rig.advance(float('nan'), 1e-3)
+
+
+def test_orifice_root_is_guarded_and_domain_exits_are_counted():
+    rig = Rig(load_rig('paper', SMOOTH), noise=False)
+    rig.x = [0.0, 4.0, 0.0, 0.0, 0.0]   # piston driven into a closed valve at 4 m/s
+    for _ in range(50):
+        rig.advance(0.0, 1e-3)
+    assert all(math.isfinite(v) for v in rig.state)
+    assert rig.domain_events > 0
+
+
+def test_end_stops_hold_the_piston_in_its_stroke():
+    rig = Rig(load_rig('realistic'), noise=False)
+    for _ in range(4000):
+        rig.advance(10.0, 1e-3)     # full opening for 4 s: would travel > 0.5 m
+    assert 0.29 < rig.state[0] < 0.32
+
+
+def test_invalid_rig_parameters_are_refused_by_name():
+    with pytest.raises(ValueError, match='plant.m = -1.0'):
+        load_rig('paper', {'plant.m': -1.0})
+    with pytest.raises(ValueError, match='unknown plant parameters'):
+        load_rig('paper', {'model_error': {'mass': 1.2}})
