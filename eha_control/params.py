@@ -203,7 +203,7 @@ def validate(params: Dict[str, object]) -> Dict[str, object]:
         if isinstance(v, bool) or not isinstance(v, int) or v <= 0 or v % 2 == 0:
             raise ParameterError(name, v, 'p and q must be positive odd integers (16)')
     if not p > q:
-        raise ParameterError('observer.p', p, f'p > q = {q} (16)')
+        raise ParameterError('observer.q', q, f'p > q, so q must be < p = {p} (16)')
     for i in (2, 3, 5):
         _positive(params, f'observer.beta{i}', 'beta > 0 (16)')
         lam = _number(params, f'observer.lambda{i}')

@@ -1,0 +1,73 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Parameter validation: the tuning rules (36) and the FTDO's conditions refuse bad sets."""
+
+from pathlib import Path
+
+import pytest
+
+from eha_control.controllers import make_controller
+from eha_control.params import DEFAULT_PARAMS, load_params_file, ParameterError
+
+CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'ftdotc.yaml'
+
+
+@pytest.mark.parametrize('name, value, rule', [
+    ('gains.a1', 20.0, 'a1 > 1/tau = 20'),             # a1 <= 1/tau
+    ('gains.a1', 19.0, 'a1 > 1/tau = 20'),
+    ('gains.a2', 15.4, 'a2 > 1/tau - b/m = 15.4545'),  # a2 <= 1/tau - b/m
+    ('gains.a3', 0.0, 'a3 > 0'),
+    ('gains.a5', -1.0, 'a5 > 0'),
+    ('gains.tau', 0.0, 'tau > 0'),
+    ('gains.theta2', 0.0, 'Theta_bar_i'),
+    ('observer.p', 4, 'positive odd integers'),
+    ('observer.q', 2, 'positive odd integers'),
+    ('observer.q', 5, 'q must be < p = 5'),             # p <= q
+    ('observer.q', 7, 'q must be < p = 5'),
+    ('observer.beta3', -2.0, 'beta > 0'),
+    ('observer.lambda2', 0.0, 'class K'),
+    ('observer.kappa2', 1000.0, 'kappa * dt < 1'),
+    ('observer.filter_omega', 4000.0, 'Nyquist'),
+    ('model.m', float('nan'), 'must be > 0'),
+    ('u_max', 0.0, 'must be > 0'),
+    ('controller', 'pid9', 'must be one of'),
+])
+def test_invalid_parameters_are_refused_with_name_value_and_rule(name, value, rule):
+    params = dict(DEFAULT_PARAMS)
+    params[name] = value
+    if name == 'observer.lambda2':
+        params['observer.kappa2'] = 0.0      # both zero: not class K
+    with pytest.raises(ParameterError) as info:
+        make_controller(params)
+    err = info.value
+    assert err.name == name
+    assert rule in str(err)
+    assert repr(value) in str(err) or str(value) in str(err)
+
+
+def test_unknown_parameter_names_are_refused():
+    with pytest.raises(ParameterError, match='unknown parameter name'):
+        make_controller({'gains.a7': 1.0})
+
+
+def test_boolean_is_not_a_gain():
+    with pytest.raises(ParameterError, match='must be a number'):
+        make_controller({'gains.a3': True})
+
+
+def test_the_default_set_is_valid_and_equals_config_ftdotc_yaml():
+    make_controller()
+    assert load_params_file(CONFIG) == DEFAULT_PARAMS, (
+        'config/ftdotc.yaml is stale: run tools/write_ftdotc_yaml.py')
