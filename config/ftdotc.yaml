@@ -33,9 +33,13 @@ ftdotc_node:
       dz_width: 0.01
       dz_filter_omega: 300.0
     bounds:
-      k2: 3.0
-      k3: 600000000.0
-      k5: 2000.0
+      k2: 2.0
+      k3: 2000000.0
+      k5: 1500.0
+      phi2: 0.05
+      phi3: 100000.0
+      phi5: 20.0
+      omega_pos: 800.0
     observer:
       p: 5
       q: 3

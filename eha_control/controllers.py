@@ -54,9 +54,9 @@ class Controller:
         g = {k.split('.', 1)[1]: float(v) for k, v in params.items()
              if k.startswith('gains.')}
         if not self.use_ftdo:   # Lemma 1: rho_i = k_i sgn(sigma_i)
-            g['theta2'], g['theta3'], g['theta5'] = (
-                float(params['bounds.k2']), float(params['bounds.k3']),
-                float(params['bounds.k5']))
+            for i in (2, 3, 5):
+                g[f'theta{i}'] = float(params[f'bounds.k{i}'])
+                g[f'phi{i}'] = float(params[f'bounds.phi{i}'])
         self.transformation = Transformation(g.pop('tau'), g.pop('delta_t'))
         self.law = BacksteppingLaw(self.model, ChainGains(
             literal=params['robust_form'] == 'literal', **g))
@@ -69,9 +69,9 @@ class Controller:
             self.front_end = FullStateFrontEnd(self.model)
         else:
             self.front_end = FilteredFrontEnd(self.model, float(params['observer.filter_omega']))
+        omega_pos = params['observer.omega_pos' if self.use_ftdo else 'bounds.omega_pos']
         self.velocity_observer = VelocityObserver(
-            self.model, float(params['observer.omega_pos']),
-            float(params['observer.omega_spool']))
+            self.model, float(omega_pos), float(params['observer.omega_spool']))
         self.t0: Optional[float] = None
         self._internals: Dict[str, float] = {}
 

@@ -63,10 +63,17 @@ DEFAULT_PARAMS: Dict[str, object] = {
     'gains.c23': 1.0,
     'gains.c34': 1.0e-16,
     'gains.c45': 1.0e-4,
-    # Lemma 1: known bounds k_i > |Delta_i|
-    'bounds.k2': 3.0,
-    'bounds.k3': 6.0e8,
-    'bounds.k5': 2000.0,
+    # Lemma 1: known bounds k_i > |Delta_i| (with the nominal dead zone compensated)
+    # and the boundary layers of their smooth signs
+    'bounds.k2': 2.0,
+    'bounds.k3': 2.0e6,
+    'bounds.k5': 1500.0,
+    'bounds.phi2': 0.05,
+    'bounds.phi3': 1.0e5,
+    'bounds.phi5': 20.0,
+    # without Delta_hat the velocity observer is biased by 2 |Delta_2| / omega_pos,
+    # so Lemma 1 in output feedback uses a faster one
+    'bounds.omega_pos': 800.0,
     # FTDO (16)-(17)
     'observer.p': 5,
     'observer.q': 3,
@@ -198,6 +205,8 @@ def validate(params: Dict[str, object]) -> Dict[str, object]:
         _positive(params, name, 'cross-coupling weight must be > 0 (a Lyapunov weight)')
     for name in ('bounds.k2', 'bounds.k3', 'bounds.k5'):
         _positive(params, name, 'k_i > |Delta_i| > 0 (Lemma 1)')
+    for name in ('bounds.phi2', 'bounds.phi3', 'bounds.phi5'):
+        _positive(params, name, 'boundary layer of the smooth sign must be > 0')
     p, q = params['observer.p'], params['observer.q']
     for name, v in (('observer.p', p), ('observer.q', q)):
         if isinstance(v, bool) or not isinstance(v, int) or v <= 0 or v % 2 == 0:
@@ -219,6 +228,7 @@ def validate(params: Dict[str, object]) -> Dict[str, object]:
                                  f'(rate_hz = {params["rate_hz"]})')
     nyquist = 3.141592653589793 * _number(params, 'rate_hz')
     for name in ('observer.filter_omega', 'observer.omega_pos', 'observer.omega_spool',
+                 'bounds.omega_pos',
                  'gains.dz_filter_omega'):
         w = _positive(params, name)
         if w >= nyquist:

@@ -40,7 +40,13 @@ def parse_sets(items) -> dict:
         if '=' not in item:
             raise UsageError(f'--set {item!r}: expected KEY=VALUE')
         key, value = item.split('=', 1)
-        out[key.strip()] = yaml.safe_load(value)
+        parsed = yaml.safe_load(value)
+        if isinstance(parsed, str):      # YAML 1.1 reads 1e5 as a string
+            try:
+                parsed = float(parsed)
+            except ValueError:
+                pass
+        out[key.strip()] = parsed
     return out
 
 

@@ -1,0 +1,118 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Closed-loop acceptance: the paper's scenarios with FT-DOTC in output feedback.
+
+Bounds (issue 2): on paper_tracking the position error stays inside +-5 mm from
+0.5 s on with RMS <= 1 mm over [1 s, 10 s], and the velocity error inside
++-0.05 m/s from 1 s on; paper_noise within three times those bounds.
+"""
+
+import functools
+
+import numpy as np
+import pytest
+
+from eha_control.scenarios import load_scenario
+from eha_control.simulate import run
+
+
+@functools.lru_cache(maxsize=None)
+def simulate(name, controller=None, **overrides):
+    return run(load_scenario(name, overrides), controller=controller)
+
+
+def tracking_errors(traj):
+    t = traj['t']
+    e1 = traj['y'] - traj['y_ref']
+    e2 = traj['v'] - traj['v_ref']
+    return (float(np.max(np.abs(e1[t >= 0.5]))),
+            float(np.sqrt(np.mean(e1[t >= 1.0] ** 2))),
+            float(np.max(np.abs(e2[t >= 1.0]))))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('name, factor', [('paper_tracking', 1.0), ('paper_noise', 3.0)])
+def test_ftdotc_output_feedback_meets_the_tracking_bounds(name, factor):
+    traj, metrics = simulate(name)
+    assert metrics['finite'] and metrics['mode'] == 'output_feedback'
+    e1_max, e1_rms, e2_max = tracking_errors(traj)
+    assert e1_max <= factor * 5e-3
+    assert e1_rms <= factor * 1e-3
+    assert e2_max <= factor * 0.05
+    assert metrics['t_conv_e1'] < 0.5 and metrics['J'] < 0.1
+
+
+@pytest.mark.slow
+def test_metrics_json_agrees_with_the_trajectory():
+    traj, metrics = simulate('paper_tracking')
+    e1 = traj['y'] - traj['y_ref']
+    e2 = traj['v'] - traj['v_ref']
+    assert metrics['rms_e1'] == pytest.approx(np.sqrt(np.mean(e1 ** 2)))
+    assert metrics['J'] == pytest.approx(np.hypot(metrics['rms_e1'], metrics['rms_e2']))
+    assert metrics['u_tv'] == pytest.approx(np.sum(np.abs(np.diff(traj['u']))))
+
+
+@pytest.mark.slow
+def test_paper_observer_estimates_enter_and_stay_in_their_bands():
+    traj, metrics = simulate('paper_observer')
+    assert np.all(traj['u'] == pytest.approx(2.0 * np.sin(np.pi * traj['t'])))
+    # Delta_5 (spool bias + disturbance) converges in finite time and stays
+    assert metrics['t_conv_d5'] < 0.05
+    # Delta_3 (the whole dead-zone effect here) never leaves 10 % of its peak
+    assert metrics['t_conv_d3'] < 0.05
+    # Delta_2 (friction) is tracked except at the friction reversals
+    assert metrics['inband_d2'] > 0.95
+    assert metrics['rmse_d2'] < 0.15 * metrics['band_d2'] / 0.1
+
+
+@pytest.mark.slow
+def test_full_state_mode_checks_law_and_observer_in_isolation():
+    traj, metrics = simulate('paper_tracking', mode='full_state')
+    assert metrics['mode'] == 'full_state'
+    e1_max, e1_rms, e2_max = tracking_errors(traj)
+    assert e1_max < 2e-3 and e1_rms < 5e-4 and e2_max < 0.05
+    assert metrics['rmse_d2'] < 0.1
+
+
+@pytest.mark.slow
+def test_lemma1_with_known_bounds_tracks_to_its_bound():
+    traj, metrics = simulate('paper_tracking', 'lemma1')
+    e1_max, e1_rms, _ = tracking_errors(traj)
+    assert metrics['finite'] and e1_max < 0.015 and e1_rms < 0.006
+    assert np.all(traj['d2_hat'] == 0.0)     # no observer in Lemma 1
+
+
+@pytest.mark.slow
+def test_realistic_rig_tracks_within_the_valve_range():
+    traj, metrics = simulate('realistic_tracking')
+    assert metrics['finite'] and np.max(np.abs(traj['u'])) <= 10.0
+    e1_max, e1_rms, _ = tracking_errors(traj)
+    assert e1_max < 5e-3 and e1_rms < 1e-3
+
+
+@pytest.mark.slow
+def test_same_seed_same_trajectory_other_seed_other_noise():
+    a, _ = simulate('paper_noise', duration=2.0)
+    b, _ = run(load_scenario('paper_noise', {'duration': 2.0}))
+    c, _ = simulate('paper_noise', duration=2.0, seed=7)
+    for name in ('y', 'u', 'd2_hat', 'v_hat'):
+        assert np.array_equal(a[name], b[name])
+    assert not np.array_equal(a['u'], c['u'])
+
+
+def test_saturation_keeps_the_command_in_range():
+    traj, _ = simulate('realistic_tracking', duration=1.0)
+    assert np.max(np.abs(traj['u'])) <= 10.0
+    assert np.max(np.abs(traj['u_unsat'])) >= np.max(np.abs(traj['u']))
