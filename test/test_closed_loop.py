@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Closed-loop acceptance: the paper's scenarios with FT-DOTC in output feedback.
+"""
+Closed-loop acceptance: the paper's scenarios with FT-DOTC in output feedback.
 
 Bounds (issue 2): on paper_tracking the position error stays inside +-5 mm from
 0.5 s on with RMS <= 1 mm over [1 s, 10 s], and the velocity error inside
@@ -60,6 +61,7 @@ def test_metrics_json_agrees_with_the_trajectory():
     e1 = traj['y'] - traj['y_ref']
     e2 = traj['v'] - traj['v_ref']
     assert metrics['rms_e1'] == pytest.approx(np.sqrt(np.mean(e1 ** 2)))
+    assert metrics['rms_e2'] == pytest.approx(np.sqrt(np.mean(e2 ** 2)))
     assert metrics['J'] == pytest.approx(np.hypot(metrics['rms_e1'], metrics['rms_e2']))
     assert metrics['u_tv'] == pytest.approx(np.sum(np.abs(np.diff(traj['u']))))
 

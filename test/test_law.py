@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The backstepping chain: its Phi_i derivatives are exact along the model.
+"""
+The backstepping chain: its Phi_i derivatives are exact along the model.
 
 The law computes dPhi_2/dt, dPhi_3/dt and dPhi_4/dt with time jets along
 dx/dt = f(x) + Delta_hat.  Here a trajectory of exactly that model is
