@@ -1,0 +1,183 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""
+Analyse one bag: metrics, loop timing, observer errors, plots and ``report.md``.
+
+:func:`analyze_bag` is what ``eha analyze`` runs; ``eha compare`` and the
+benchmark call it too.  Metrics are exactly :func:`eha_control.metrics.compute_metrics`
+of the trajectory :func:`eha_control.bag.trajectory_from_run` builds.
+"""
+
+import json
+import os
+from pathlib import Path
+import sys
+import time
+from typing import Dict, Optional
+
+from eha_control.analysis import timing
+from eha_control.bag import read_run, trajectory_from_run
+from eha_control.metrics import compute_metrics
+
+# (key, unit) of the metrics table, in order (same keys as ``eha simulate``).
+METRIC_UNITS = (
+    ('J', ''), ('rms_e1', 'm'), ('rms_e1_after_1s', 'm'), ('max_abs_e1_after_1s', 'm'),
+    ('rms_e2', 'm/s'), ('t_conv_e1', 's'), ('t_conv_e2', 's'), ('u_rms', 'V'),
+    ('u_max', 'V'), ('u_tv', 'V'), ('rmse_d2', 'm/s^2'), ('t_conv_d2', 's'),
+    ('rmse_d3', 'Pa/s'), ('t_conv_d3', 's'), ('rmse_d5', '1/s^2'), ('t_conv_d5', 's'),
+    ('duration', 's'), ('samples', ''), ('finite', ''),
+)
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr, shown only once reading takes > ``delay`` s."""
+
+    def __init__(self, label: str, delay: float = 0.5, stream=None):
+        self.label = label
+        self.delay = delay
+        self.stream = stream or sys.stderr
+        self.start = time.monotonic()
+        self.shown = False
+        self.enabled = self.stream.isatty() or os.environ.get('EHA_PROGRESS') == '1'
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled or time.monotonic() - self.start < self.delay:
+            return
+        frac = done / total if total else 1.0
+        bar = '#' * int(30 * frac)
+        mb = total / 1e6
+        print(f'\r{self.label} [{bar:<30}] {100 * frac:5.1f} % of {mb:.1f} MB', end='',
+              file=self.stream, flush=True)
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            print(file=self.stream, flush=True)
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return 'n/a'
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, float):
+        return f'{v:.6g}'
+    return str(v)
+
+
+def analyze_bag(path, out: Optional[Path] = None, plots: bool = True,
+                progress=None) -> Dict[str, object]:
+    """Analyse a bag; write plots and report.md into ``out`` when given."""
+    t0 = time.perf_counter()
+    run = read_run(path, progress=progress)
+    t_read = time.perf_counter() - t0
+    traj = trajectory_from_run(run)
+    metrics = compute_metrics(traj)
+    loop = timing.loop_timing(run)
+    obs = timing.observer_errors(traj)
+    result: Dict[str, object] = dict(metrics)
+    result['controller'] = _controller_name(run.metadata)
+    result['timing'] = timing.public(loop)
+    result['observer'] = obs
+    info = run.info
+    result['bag'] = {
+        'path': str(Path(path)), 'messages': info.message_count, 'chunks': info.chunks,
+        'bytes': info.file_bytes, 'closed': info.closed, 'truncated': info.truncated,
+        'lost_bytes': info.lost_bytes, 'lost_messages_estimate': info.lost_messages_estimate,
+        'counts': info.counts, 'summary': info.summary(), 'namespace': run.namespace,
+        'read_seconds': t_read,
+    }
+    result['parameters'] = run.metadata
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        pngs = []
+        if plots:
+            from eha_control.analysis.plots import plot_run
+            title = Path(path).name
+            pngs = plot_run(traj, out, title, loop.get('_periods'),
+                            loop.get('_controller_period'))
+        result['plots'] = [str(p) for p in pngs]
+        report = out / 'report.md'
+        report.write_text(render_report(result, pngs, out))
+        result['report'] = str(report)
+        (out / 'analysis.json').write_text(json.dumps(result, indent=2, default=str) + '\n')
+    result['bag']['analyze_seconds'] = time.perf_counter() - t0
+    return result
+
+
+def _controller_name(meta: Dict) -> Optional[str]:
+    params = controller_params(meta)
+    if params and 'controller' in params:
+        return str(params['controller'])
+    c = meta.get('controller')
+    return c if isinstance(c, str) else None
+
+
+def controller_params(meta: Dict) -> Optional[Dict]:
+    """
+    Return the flat controller parameter dict stored with a run, if any.
+
+    Looked up under ``controller_params``, then ``params``, then a dict-valued
+    ``controller`` key of the run metadata.
+    """
+    for key in ('controller_params', 'params', 'controller'):
+        v = meta.get(key)
+        if isinstance(v, dict):
+            return v
+    return None
+
+
+def render_report(result: Dict, pngs, out: Path) -> str:
+    """Return the Markdown report of one analysed run."""
+    b = result['bag']
+    lines = [f'# Run report: `{Path(b["path"]).name}`', '',
+             f'- Bag: `{b["path"]}` ({b["bytes"] / 1e6:.2f} MB, namespace `{b["namespace"]}`)',
+             f'- Read: {b["summary"]}',
+             f'- Controller: {result.get("controller") or "unknown"}', '']
+    if b['truncated'] or not b['closed']:
+        lines += ['> **Warning:** the bag was not closed properly; see "Read" above.', '']
+    lines += ['## Metrics', '', '| metric | value | unit |', '|---|---|---|']
+    for key, unit in METRIC_UNITS:
+        if key in result:
+            lines.append(f'| {key} | {_fmt(result[key])} | {unit} |')
+    lines += ['', f'Bands: e1 {result.get("band_e1")} m, e2 {result.get("band_e2")} m/s.', '']
+    lines += ['## Loop timing', '', '| quantity | value |', '|---|---|']
+    for sect, vals in result['timing'].items():
+        if isinstance(vals, dict):
+            for k, v in vals.items():
+                if isinstance(v, dict):
+                    v = json.dumps(v)
+                lines.append(f'| {sect}.{k} | {_fmt(v)} |')
+    lines += ['', 'Periods, jitter and latencies in seconds.', '']
+    if result['observer']:
+        lines += ['## Observer estimation error (against ground truth)', '',
+                  '| signal | RMSE | RMSE after 1 s | max abs after 1 s | peak true value |',
+                  '|---|---|---|---|---|']
+        for ch, v in result['observer'].items():
+            lines.append(f'| {ch} | {_fmt(v["rmse"])} | {_fmt(v["rmse_after_1s"])} | '
+                         f'{_fmt(v["max_abs_after_1s"])} | {_fmt(v["peak_truth"])} |')
+        lines.append('')
+    else:
+        lines += ['## Observer estimation error', '', 'No ground truth in this bag.', '']
+    if pngs:
+        lines += ['## Plots', '']
+        for p in pngs:
+            rel = os.path.relpath(p, out)
+            lines += [f'![{Path(p).stem}]({rel})', '']
+    lines += ['## Run parameters (from the bag metadata)', '', '```json',
+              json.dumps(result['parameters'], indent=2, sort_keys=True, default=str), '```', '']
+    return '\n'.join(lines)

@@ -1,0 +1,137 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""
+Numbers ``eha analyze`` computes from a run besides :func:`compute_metrics`.
+
+Loop timing comes from stamps, never from the analysis machine's clock:
+
+* ``measurement_period``: differences of successive distinct ``piston``
+  stamps; the nominal period is their median.  Jitter = |period - nominal|
+  (median, p99, max, in s).  A gap of g nominal periods (g >= 1.5) counts
+  round(g) - 1 missed periods; ``missed_fraction`` = missed / expected samples.
+* ``commands``: measurement stamps the controller answered (a valve command
+  with that exact stamp); ``unanswered_fraction`` is the rest.
+* ``latency_reported``: the controller's own measurement-to-publish latency
+  (``controller/state`` ``latency``).  ``latency_observed``: receive time of a
+  command at the recorder minus the receive time of the piston message it
+  answers (one clock, so valid in sim time too); it includes transport twice.
+* ``controller_period`` and ``compute_time`` from ``controller/state``.
+* ``recorder``: the recorder's counts and publication-sequence drops.
+"""
+
+import math
+from typing import Dict, Optional
+
+import numpy as np
+
+from eha_control import contract
+from eha_control.bag.reader import Run
+from eha_control.trajectory import Trajectory
+
+
+def _stats(x: np.ndarray, prefix: str = '') -> Dict[str, Optional[float]]:
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if not len(x):
+        return {prefix + 'n': 0}
+    return {prefix + 'n': int(len(x)), prefix + 'median': float(np.median(x)),
+            prefix + 'p99': float(np.percentile(x, 99)), prefix + 'max': float(np.max(x)),
+            prefix + 'mean': float(np.mean(x))}
+
+
+def loop_timing(run: Run) -> Dict[str, object]:
+    """Compute the loop-timing section (see the module docstring)."""
+    out: Dict[str, object] = {}
+    piston = run.topic(contract.PISTON)
+    stamps = np.unique(piston.stamp_ns)
+    if len(stamps) > 2:
+        periods = np.diff(stamps) * 1e-9
+        nominal = float(np.median(periods))
+        gaps = periods / nominal
+        missed = int(np.sum(np.maximum(np.round(gaps[gaps >= 1.5]) - 1, 0)))
+        expected = len(periods) + missed
+        jitter = np.abs(periods - nominal)
+        out['measurement_period'] = {
+            'nominal': nominal, 'rate_hz': 1.0 / nominal if nominal > 0 else None,
+            'samples': int(len(stamps)), 'missed': missed,
+            'missed_fraction': missed / expected if expected else 0.0,
+            'jitter_median': float(np.median(jitter)),
+            'jitter_p99': float(np.percentile(jitter, 99)),
+            'jitter_max': float(np.max(jitter)),
+        }
+        out['_periods'] = periods
+    if run.has(contract.VALVE_COMMAND):
+        cmd = run.topic(contract.VALVE_COMMAND)
+        answered = np.isin(stamps, cmd.stamp_ns)
+        first = int(cmd.stamp_ns.min())
+        after = stamps >= first
+        n_after = int(after.sum())
+        out['commands'] = {
+            'count': int(len(cmd)), 'answered': int(answered.sum()),
+            'unanswered_after_first': int(n_after - answered[after].sum()),
+            'unanswered_fraction': float(1 - answered[after].mean()) if n_after else None,
+        }
+        # Observed latency: command receive - receive of the measurement it answers.
+        p_order = np.argsort(piston.stamp_ns, kind='stable')
+        ps, pr = piston.stamp_ns[p_order], piston.receive_ns[p_order]
+        idx = np.searchsorted(ps, cmd.stamp_ns)
+        ok = (idx < len(ps)) & (ps[np.minimum(idx, len(ps) - 1)] == cmd.stamp_ns)
+        lat = (cmd.receive_ns[ok] - pr[idx[ok]]) * 1e-9
+        out['latency_observed'] = _stats(lat)
+        out['_latency_observed'] = lat
+    if run.has(contract.CONTROLLER_STATE):
+        st = run.topic(contract.CONTROLLER_STATE)
+        for key, name in (('latency', 'latency_reported'), ('period', 'controller_period'),
+                          ('compute_time', 'compute_time')):
+            vals = st.fields.get('position.' + key)
+            if vals is not None:
+                out[name] = _stats(vals)
+                if key == 'period':
+                    out['_controller_period'] = vals
+    if run.recorder:
+        drops = run.recorder.get('drops', {})
+        out['recorder'] = {'drops': int(sum(drops.values())) if drops else 0,
+                           'drops_by_topic': {k: v for k, v in drops.items() if v}}
+    return out
+
+
+def observer_errors(traj: Trajectory) -> Dict[str, Dict[str, Optional[float]]]:
+    """Return RMS / max estimation errors of d2, d3, d5 and v where truth exists."""
+    out = {}
+    t = traj['t']
+    after = t >= t[0] + 1.0
+    pairs = [(ch, ch + '_hat') for ch in ('d2', 'd3', 'd5')]
+    if 'v_hat' in traj and 'd2' in traj:   # v is truth only when the bag has truth
+        pairs.append(('v', 'v_hat'))
+    for truth, est in pairs:
+        if truth in traj and est in traj:
+            err = traj[est] - traj[truth]
+            fin = np.isfinite(err)
+            peak = float(np.max(np.abs(traj[truth]))) if len(t) else math.nan
+            out[truth] = {
+                'rmse': float(np.sqrt(np.mean(err[fin] ** 2))) if fin.any() else None,
+                'rmse_after_1s': (float(np.sqrt(np.mean(err[fin & after] ** 2)))
+                                  if (fin & after).any() else None),
+                'max_abs_after_1s': (float(np.max(np.abs(err[fin & after])))
+                                     if (fin & after).any() else None),
+                'peak_truth': peak,
+            }
+    return out
+
+
+def public(d: Dict[str, object]) -> Dict[str, object]:
+    """Drop the ``_``-prefixed raw arrays (kept for plots) from a timing dict."""
+    return {k: v for k, v in d.items() if not k.startswith('_')}

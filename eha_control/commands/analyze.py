@@ -1,0 +1,77 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""``eha analyze BAG``: metrics, loop timing, observer error, plots and report.md."""
+
+import json
+from pathlib import Path
+import sys
+
+from eha_control.cli import UsageError
+
+
+def default_out(bag: Path) -> Path:
+    """Return the default output directory: ``<bag>_analysis`` beside the bag."""
+    bag = Path(bag)
+    stem = bag.stem if bag.is_file() else bag.name
+    return bag.parent / f'{stem}_analysis'
+
+
+def register(sub) -> None:
+    """Add the ``analyze`` sub-command."""
+    p = sub.add_parser('analyze', help='analyse a recorded bag (metrics, timing, plots)',
+                       description=__doc__)
+    p.add_argument('bag', type=Path, help='rosbag2 MCAP bag directory or .mcap file')
+    p.add_argument('--out', type=Path, help='output directory (default: <bag>_analysis)')
+    p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
+    p.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Analyse the bag and print a summary (or JSON)."""
+    from eha_control.analysis.report import analyze_bag, METRIC_UNITS, ProgressBar
+    from eha_control.bag import BagError
+
+    out = args.out or default_out(args.bag)
+    bar = ProgressBar(f'reading {args.bag.name}')
+    try:
+        result = analyze_bag(args.bag, out=out, plots=not args.no_plots, progress=bar)
+    except BagError as exc:
+        raise UsageError(str(exc)) from None
+    finally:
+        bar.close()
+    b = result['bag']
+    if b['truncated'] or not b['closed']:
+        print(f'eha analyze: warning: {b["summary"]}', file=sys.stderr)
+    if args.json:
+        print(json.dumps(result, default=str))
+        return 0
+    print(f'{b["path"]}: {b["summary"]}')
+    for key, unit in METRIC_UNITS:
+        if key in result:
+            v = result[key]
+            v = f'{v:.6g}' if isinstance(v, float) else v
+            print(f'  {key:<22} {v} {unit}')
+    mp = result['timing'].get('measurement_period')
+    if mp:
+        print(f'  loop: {mp["rate_hz"]:.1f} Hz, jitter p99 {mp["jitter_p99"] * 1e3:.3f} ms, '
+              f'missed {100 * mp["missed_fraction"]:.3f} %')
+    lat = result['timing'].get('latency_reported') or {}
+    if lat.get('n'):
+        print(f'  latency (controller): median {lat["median"] * 1e3:.3f} ms, '
+              f'p99 {lat["p99"] * 1e3:.3f} ms')
+    print(f'wrote {result["report"]}')
+    return 0

@@ -1,0 +1,143 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""``eha compare BAG_OR_DIR ...``: side-by-side metrics of several runs, ordered by J."""
+
+import json
+import math
+from pathlib import Path
+from typing import List
+
+from eha_control.cli import UsageError
+
+COLUMNS = (('J', ''), ('rms_e1', 'm'), ('rms_e2', 'm/s'), ('max_abs_e1_after_1s', 'm'),
+           ('t_conv_e1', 's'), ('u_rms', 'V'), ('u_tv', 'V'), ('rmse_d2', 'm/s^2'),
+           ('rmse_d3', 'Pa/s'), ('rmse_d5', '1/s^2'), ('duration', 's'))
+
+
+def find_bags(paths) -> List[Path]:
+    """
+    Expand the arguments into bags.
+
+    A bag (a directory with .mcap/metadata.yaml, or a .mcap file) stays itself;
+    any other directory contributes the bags directly inside it.
+    """
+    out = []
+    for p in paths:
+        p = Path(p)
+        if p.is_file() or (p.is_dir() and (any(p.glob('*.mcap'))
+                                           or (p / 'metadata.yaml').exists())):
+            out.append(p)
+        elif p.is_dir():
+            found = sorted(c for c in p.iterdir() if (c.is_dir() and any(c.glob('*.mcap')))
+                           or c.suffix == '.mcap')
+            if not found:
+                raise UsageError(f'{p}: neither a bag nor a directory containing bags')
+            out.extend(found)
+        else:
+            raise UsageError(f'{p}: no such file or directory')
+    return out
+
+
+def _sort_key(row):
+    j = row.get('J')
+    return (j is None or not math.isfinite(j), j if j is not None else 0.0)
+
+
+def compare(paths, out: Path, plots: bool = True):
+    """Analyse each bag (no per-run plots), write compare.md/.json and overlays."""
+    from eha_control.analysis.report import analyze_bag
+    from eha_control.bag import read_trajectory
+
+    bags = find_bags(paths)
+    rows = []
+    for bag in bags:
+        res = analyze_bag(bag, out=None, plots=False)
+        row = {k: res.get(k) for k, _ in COLUMNS}
+        row['run'] = bag.name
+        row['path'] = str(bag)
+        row['controller'] = res.get('controller')
+        mp = res['timing'].get('measurement_period') or {}
+        row['missed_fraction'] = mp.get('missed_fraction')
+        row['complete'] = res['bag']['closed'] and not res['bag']['truncated']
+        rows.append(row)
+    names = [r['run'] for r in rows]
+    if len(set(names)) != len(names):   # same basename in different places
+        for r in rows:
+            r['run'] = str(Path(r['path']))
+    rows.sort(key=_sort_key)
+    for rank, r in enumerate(rows, 1):
+        r['rank'] = rank
+    out.mkdir(parents=True, exist_ok=True)
+    pngs = []
+    if plots:
+        from eha_control.analysis.plots import plot_compare
+        trajs = [(f'{r["rank"]}. {r["run"]}', read_trajectory(r['path'])) for r in rows]
+        pngs = plot_compare(trajs, out)
+    (out / 'compare.json').write_text(json.dumps({'runs': rows}, indent=2) + '\n')
+    (out / 'compare.md').write_text(render(rows, pngs, out))
+    return rows, pngs
+
+
+def _fmt(v):
+    if v is None:
+        return 'n/a'
+    return f'{v:.4g}' if isinstance(v, float) else str(v)
+
+
+def render(rows, pngs, out: Path) -> str:
+    """Return the Markdown comparison (ranked by J, best first)."""
+    head = ['rank', 'run', 'controller'] + [f'{k} [{u}]' if u else k for k, u in COLUMNS] + [
+        'missed periods']
+    lines = ['# Run comparison (ordered by J, best first)', '',
+             '| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for r in rows:
+        cells = [str(r['rank']), f'`{r["run"]}`' + ('' if r['complete'] else ' (incomplete)'),
+                 r['controller'] or '?'] + [_fmt(r[k]) for k, _ in COLUMNS] + [
+            _fmt(r['missed_fraction'])]
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    lines.append('')
+    for p in pngs:
+        lines += [f'![{Path(p).stem}]({Path(p).relative_to(out)})', '']
+    return '\n'.join(lines)
+
+
+def register(sub) -> None:
+    """Add the ``compare`` sub-command."""
+    p = sub.add_parser('compare', help='compare runs side by side, ordered by J',
+                       description=__doc__)
+    p.add_argument('bags', nargs='+', type=Path, metavar='BAG_OR_DIR')
+    p.add_argument('--out', type=Path, default=Path('compare'),
+                   help='output directory (default: ./compare)')
+    p.add_argument('--json', action='store_true', help='print the rows as JSON on stdout')
+    p.add_argument('--no-plots', action='store_true')
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Compare and print the ranking."""
+    from eha_control.bag import BagError
+    try:
+        rows, _ = compare(args.bags, args.out, plots=not args.no_plots)
+    except BagError as exc:
+        raise UsageError(str(exc)) from None
+    if args.json:
+        print(json.dumps({'runs': rows}))
+        return 0
+    for r in rows:
+        print(f'{r["rank"]:>3}. J={_fmt(r["J"]):<10} rms_e1={_fmt(r["rms_e1"]):<10} '
+              f'{r["controller"] or "?":<8} {r["run"]}')
+    print(f'wrote {args.out / "compare.md"} and {args.out / "compare.json"}')
+    return 0

@@ -1,0 +1,79 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""``eha replay-observer BAG``: run the FTDO offline on recorded data and compare."""
+
+import json
+from pathlib import Path
+
+from eha_control.cli import UsageError
+
+
+def register(sub) -> None:
+    """Add the ``replay-observer`` sub-command."""
+    p = sub.add_parser('replay-observer', help='run the observer offline on a recorded bag',
+                       description=__doc__)
+    p.add_argument('bag', type=Path)
+    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                   help='override a controller parameter (e.g. observer.lambda2=400)')
+    p.add_argument('--out', type=Path, help='write replay_observer.png/.json here')
+    p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Replay and print the comparison table."""
+    import sys
+
+    from eha_control.analysis.replay import plot_replay, replay, replay_params
+    from eha_control.analysis.report import controller_params, ProgressBar
+    from eha_control.bag import BagError, read_run
+    from eha_control.commands.simulate import parse_sets
+    from eha_control.params import ParameterError
+
+    bar = ProgressBar(f'replaying {args.bag.name}')
+    try:
+        run_ = read_run(args.bag, progress=bar)
+        if controller_params(run_.metadata) is None:
+            print('eha replay-observer: warning: the bag stores no controller parameters; '
+                  'replaying with the defaults (+ --set)', file=sys.stderr)
+        params = replay_params(run_, parse_sets(args.set))
+        res = replay(run_, params, progress=bar)
+    except (BagError, ParameterError) as exc:
+        raise UsageError(str(exc)) from None
+    finally:
+        bar.close()
+    summary = res['summary']
+    doc = {'bag': str(args.bag), 'samples': int(len(res['t'])), 'overrides': parse_sets(
+        args.set), 'estimates': summary}
+    if args.out:
+        png = plot_replay(res, args.out, args.bag.name)
+        doc['plot'] = str(png)
+        (args.out / 'replay_observer.json').write_text(json.dumps(doc, indent=2) + '\n')
+    if args.json:
+        print(json.dumps(doc))
+        return 0
+    print(f'{args.bag}: replayed {len(res["t"])} samples with controller '
+          f'{params.get("controller")}')
+    cols = ('rms_diff_vs_recorded', 'max_abs_diff_vs_recorded', 'rmse_replayed_vs_truth',
+            'rmse_recorded_vs_truth')
+    print(f'  {"estimate":<16}' + ''.join(f'{c:>26}' for c in cols))
+    for name, row in summary.items():
+        cells = ''.join(f'{row[c]:>26.6g}' if row.get(c) is not None else f'{"n/a":>26}'
+                        for c in cols)
+        print(f'  {name:<16}{cells}')
+    if args.out:
+        print(f'wrote {doc["plot"]}')
+    return 0

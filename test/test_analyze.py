@@ -1,0 +1,239 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""
+``eha analyze`` / ``compare`` / ``replay-observer`` on bags of known content.
+
+The simulated bag is the offline closed loop (``eha_control.simulate.run`` of
+``paper_tracking``, 2 s) written as the contract topics.  Tolerance for the
+metrics: relative 1e-9 (t passes through integer nanoseconds; all values are
+float64 through CDR).
+"""
+
+import io
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from eha_control import cli
+from eha_control.analysis.plots import image_stats
+from eha_control.analysis.report import ProgressBar
+from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
+from eha_control.metrics import compute_metrics
+
+SIM_EXTRA = ('controller', 'scenario', 'mode', 'domain_events')
+
+
+@pytest.fixture(scope='module')
+def sim_bag(tmp_path_factory):
+    from eha_control.scenarios import load_scenario
+    from eha_control.simulate import run
+    sc = load_scenario('paper_tracking', {'duration': 2.0})
+    traj, metrics = run(sc)
+    bag = tmp_path_factory.mktemp('sim') / 'paper_tracking'
+    write_trajectory_bag(traj, bag, metadata={
+        'controller_params': sc.controller_params, 'scenario': sc.name})
+    return bag, traj, metrics
+
+
+def _cli_json(capsys, *argv):
+    assert cli.main(list(argv)) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_analyze_metrics_equal_simulation(sim_bag, tmp_path, capsys):
+    """
+    Same metrics as the simulation that produced the bag.
+
+    The simulator's time accumulates float error (1.9999999999998 s after 2000
+    steps) while a bag stores integer ns, so a metric with a time threshold
+    (``*_after_1s``, ``t_conv_*``) can count one boundary sample differently:
+    exact (1e-9) against the source trajectory with t rounded to ns, and
+    within one sample in 1000 (1e-3) against the raw simulation metrics.
+    """
+    from eha_control.trajectory import Trajectory
+    bag, traj, sim_metrics = sim_bag
+    res = _cli_json(capsys, 'analyze', str(bag), '--out', str(tmp_path), '--json')
+    expected = {k: v for k, v in sim_metrics.items() if k not in SIM_EXTRA}
+    assert expected == {k: v for k, v in compute_metrics(traj).items()}
+    cols = dict(traj.columns)
+    cols['t'] = np.round(cols['t'] * 1e9) * 1e-9
+    exact = compute_metrics(Trajectory(cols))
+    for k, v in expected.items():
+        if isinstance(v, float):
+            assert math.isclose(res[k], exact[k], rel_tol=1e-9, abs_tol=1e-12), (k, res[k])
+            tol = 1e-3 if ('after_1s' in k or k.startswith('t_conv')) else 1e-9
+            assert math.isclose(res[k], v, rel_tol=tol, abs_tol=2e-3 if k.startswith(
+                't_conv') else 1e-12), (k, res[k], v)
+        else:
+            assert res[k] == v, k
+    assert res['controller'] == 'ftdotc'
+    mp = res['timing']['measurement_period']
+    assert mp['rate_hz'] == pytest.approx(1000.0) and mp['missed'] == 0
+    assert res['timing']['commands']['unanswered_after_first'] == 0
+    assert res['timing']['latency_observed']['median'] == pytest.approx(250e-6)
+    assert res['observer']['d2']['rmse'] == pytest.approx(sim_metrics['rmse_d2'])
+
+
+def test_analyze_plots_are_real_images(sim_bag, tmp_path, capsys):
+    bag, _, _ = sim_bag
+    res = _cli_json(capsys, 'analyze', str(bag), '--out', str(tmp_path), '--json')
+    names = sorted(os.path.basename(p) for p in res['plots'])
+    assert names == ['command.png', 'errors.png', 'loop_periods.png', 'observer.png',
+                     'position.png', 'pressure_spool.png']
+    digests = set()
+    for p in res['plots']:
+        st = image_stats(p)
+        assert st['width'] >= 800 and st['height'] >= 350, (p, st)
+        assert st['std'] > 0.05, (p, st)                    # not a blank canvas
+        assert 0.02 < st['non_white_fraction'] < 0.9, (p, st)
+        assert st['colours'] > 30, (p, st)                  # lines, text, antialiasing
+        digests.add(hash(open(p, 'rb').read()))
+    assert len(digests) == 6
+    report = (tmp_path / 'report.md').read_text()
+    for n in names:
+        assert f']({n})' in report
+    assert '| J |' in report and '"gains.a1": 25.0' in report
+    assert '## Loop timing' in report and 'measurement_period.jitter_p99' in report
+
+
+def test_analyze_default_out_and_text_output(tmp_path, capsys):
+    bag = tmp_path / 'run7'
+    write_trajectory_bag(synthetic_trajectory(1.5, seed=7), bag)
+    assert cli.main(['analyze', str(bag), '--no-plots']) == 0
+    out = capsys.readouterr().out
+    assert 'J ' in out and 'loop: 1000.0 Hz' in out
+    assert (tmp_path / 'run7_analysis' / 'report.md').is_file()
+
+
+def test_analyze_truncated_bag_warns(tmp_path, capsys):
+    bag = tmp_path / 'bag'
+    write_trajectory_bag(synthetic_trajectory(2.0, seed=8), bag)
+    data = next(bag.glob('*.mcap')).read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[:int(len(data) * 0.6)])
+    res = _cli_json(capsys, 'analyze', str(cut), '--out', str(tmp_path / 'o'), '--json',
+                    '--no-plots')
+    err = capsys.readouterr().err
+    assert res['bag']['truncated'] and res['bag']['lost_bytes'] > 0
+    assert 'TRUNCATED' in res['bag']['summary']
+    assert 1.0 < res['duration'] < 1.4
+    assert 'bag was not closed' in (tmp_path / 'o' / 'report.md').read_text()
+    del err
+
+
+def test_analyze_error_messages(tmp_path, capsys):
+    assert cli.main(['analyze', str(tmp_path / 'nope')]) == 2
+    assert 'no such file or directory' in capsys.readouterr().err
+    (tmp_path / 'notabag').mkdir()
+    (tmp_path / 'notabag' / 'readme.txt').write_text('x')
+    assert cli.main(['analyze', str(tmp_path / 'notabag')]) == 2
+    assert 'not a bag' in capsys.readouterr().err
+    bag = tmp_path / 'partial'
+    write_trajectory_bag(synthetic_trajectory(0.2), bag, truth=False)
+    from eha_control.bag import BagWriter, read_run
+    run = read_run(bag)
+    thin = tmp_path / 'thin'
+    with BagWriter(thin) as w:
+        td = run.topics['/eha/piston']
+        from eha_control.bag import cdr
+        w.add_topic('/eha/piston', cdr.JOINT_STATE)
+        for s, y in zip(td.stamp_ns, td.joint('piston')):
+            w.write('/eha/piston', int(s), cdr.encode_joint_state(int(s), ['piston'], [y]))
+    assert cli.main(['analyze', str(thin)]) == 2
+    err = capsys.readouterr().err
+    assert 'lacks contract topic(s) /eha/load_pressure, /eha/spool, /eha/valve_command, ' \
+           '/eha/controller/state' in err
+
+
+def test_progress_bar_draws_when_slow(monkeypatch):
+    monkeypatch.setenv('EHA_PROGRESS', '1')
+    s = io.StringIO()
+    bar = ProgressBar('reading x', delay=0.0, stream=s)
+    bar(5, 10)
+    bar(10, 10)
+    bar.close()
+    assert '50.0 %' in s.getvalue() and '100.0 %' in s.getvalue()
+    quiet = io.StringIO()
+    bar = ProgressBar('reading x', delay=60.0, stream=quiet)
+    bar(5, 10)
+    assert quiet.getvalue() == ''
+
+
+def test_compare_orders_runs_by_J(tmp_path, capsys):
+    runs = tmp_path / 'runs'
+    runs.mkdir()
+    for name, scale in (('a_worst', 3.0), ('b_best', 0.5), ('c_mid', 1.5)):
+        write_trajectory_bag(synthetic_trajectory(1.5, seed=1, error_scale=scale),
+                             runs / name, metadata={'controller_params': {
+                                 'controller': 'ftdotc' if scale < 2 else 'lemma1'}})
+    out = tmp_path / 'cmp'
+    res = _cli_json(capsys, 'compare', str(runs), '--out', str(out), '--json')
+    order = [r['run'] for r in res['runs']]
+    assert order == ['b_best', 'c_mid', 'a_worst']
+    js = [r['J'] for r in res['runs']]
+    assert js == sorted(js)
+    assert res['runs'][2]['controller'] == 'lemma1'
+    md = (out / 'compare.md').read_text()
+    assert md.index('b_best') < md.index('c_mid') < md.index('a_worst')
+    assert json.loads((out / 'compare.json').read_text())['runs'][0]['run'] == 'b_best'
+    for png in ('compare_e1.png', 'compare_e2.png', 'compare_u.png'):
+        st = image_stats(out / png)
+        assert st['std'] > 0.05 and st['colours'] > 30
+
+
+def test_compare_rejects_non_bags(tmp_path, capsys):
+    (tmp_path / 'empty').mkdir()
+    assert cli.main(['compare', str(tmp_path / 'empty'), '--out', str(tmp_path / 'o')]) == 2
+    assert 'neither a bag nor a directory containing bags' in capsys.readouterr().err
+
+
+def test_replay_reproduces_recorded_estimates(sim_bag, tmp_path, capsys):
+    bag, traj, _ = sim_bag
+    doc = _cli_json(capsys, 'replay-observer', str(bag), '--out', str(tmp_path), '--json')
+    assert doc['samples'] == len(traj)
+    for name, row in doc['estimates'].items():
+        scale = max(1.0, row['rms_recorded'])
+        assert row['max_abs_diff_vs_recorded'] <= 1e-9 * scale, (name, row)
+        assert row['rmse_replayed_vs_truth'] == pytest.approx(
+            row['rmse_recorded_vs_truth'], rel=1e-9)
+    assert image_stats(tmp_path / 'replay_observer.png')['std'] > 0.05
+
+
+def test_replay_with_other_gains_differs(sim_bag, capsys):
+    bag, _, _ = sim_bag
+    doc = _cli_json(capsys, 'replay-observer', str(bag), '--set', 'observer.beta2=5',
+                    '--json')
+    row = doc['estimates']['d2_hat']
+    assert row['rms_diff_vs_recorded'] > 1e-3 * row['rms_recorded']
+    assert doc['overrides'] == {'observer.beta2': 5}
+
+
+def test_replay_bad_parameter_is_an_error(sim_bag, capsys):
+    bag, _, _ = sim_bag
+    assert cli.main(['replay-observer', str(bag), '--set', 'observer.beta2=-1']) == 2
+    assert 'observer.beta2' in capsys.readouterr().err
+
+
+def test_decimation_keeps_extremes():
+    from eha_control.analysis.plots import decimate
+    t = np.arange(100_003.0)
+    y = np.sin(t / 1000.0)
+    y[77_777] = 5.0
+    tt, yy = decimate(t, y)
+    assert len(tt) <= 4100 and yy.max() == 5.0 and tt[-1] == t[-1]
