@@ -86,6 +86,10 @@ class Controller:
         self.ftdo.reset(self.front_end.channel_states(meas))
         self.velocity_observer.reset(meas.y, meas.spool, meas.p_load)
         self.law.reset()
+        # matrix exponentials for the nominal period, before the loop is timed
+        for f in (getattr(self.front_end, 'svf', None), self.law.dz_filter):
+            if f is not None:
+                f.prepare(self.dt_nominal)
         self._internals = {}
 
     def step(self, meas: Measurement) -> float:

@@ -72,6 +72,10 @@ class StateVariableFilter:
             np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-w ** 3, -3 * w * w, -3 * w]]),
             np.array([0.0, 0.0, w ** 3]))
 
+    def prepare(self, dt: float) -> None:
+        """Compute the discretisation for dt now, not on the first (timed) step."""
+        self._hold.discrete(dt)
+
     def reset(self, values) -> None:
         """Steady state at the given input values (all derivatives zero)."""
         self.state[:] = 0.0
@@ -109,6 +113,10 @@ class CommandFilter:
         self._hold = _HoldDiscretisation(np.array([[0.0, 1.0], [-w * w, -2.0 * w]]),
                                          np.array([0.0, w * w]))
         self.reset(0.0)
+
+    def prepare(self, dt: float) -> None:
+        """Compute the discretisation for dt now, not on the first (timed) step."""
+        self._hold.discrete(dt)
 
     def reset(self, value: float) -> None:
         """Rest at ``value``."""

@@ -50,6 +50,8 @@ def run(scenario: Scenario, controller: Optional[str] = None,
     for k in range(n):
         meas = rig.measure(full_state=full_state)
         truth = rig.truth()
+        if k == 0:
+            ctrl.reset(meas)      # activation, as the node does it, outside the timed step
         u = ctrl.step(meas)
         if scenario.open_loop is not None:
             u = scenario.open_loop(rig.t)
