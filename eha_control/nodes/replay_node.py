@@ -1,0 +1,225 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""
+Republish a recorded bag with its original timing: ``ros2 run eha_control replay_node``.
+
+``ros2 run eha_control replay_node --ros-args -p bag:=BAG [-p rate:=2.0] [-p clock:=true]``
+
+Node parameters (all optional except ``bag``):
+
+* ``bag`` (string): bag directory or ``.mcap`` file (an unclosed bag is fine).
+* ``rate`` (double, 1.0): speed factor; 2.0 plays twice as fast.
+* ``timing`` (``receive`` | ``stamp``, ``receive``): pace by the recorded receive
+  (MCAP log) times, as ``ros2 bag play`` does, or by the header stamps.
+* ``clock`` (bool, false): publish ``/clock`` once per distinct time step, i.e.
+  at the message rate (1 kHz for a 1 kHz bag), not at a fixed 40 Hz; its value
+  is the header stamp of the messages about to be published (the sim time a
+  ``use_sim_time`` controller expects).  A recorded ``/clock`` is never replayed.
+* ``topics`` (string array, all): topics to publish, e.g. only the measurements
+  ``['/eha/piston', '/eha/load_pressure', '/eha/spool']`` to run a live
+  controller against them.
+* ``namespace`` (string, keep): republish the contract topics under another
+  namespace (``/eha/piston`` becomes ``<namespace>/piston``).
+* ``wait_for_subscribers`` (double, 0.0): wait up to this many seconds for a
+  subscriber on every published topic before starting.
+
+Payloads are published as the recorded bytes (no deserialisation).  Timing
+comes from a dedicated thread that sleeps to absolute deadlines; the node
+exits when the bag is done, logging how late the messages were published.
+"""
+
+import sys
+import threading
+import time
+from typing import Iterator, Optional, Sequence, Tuple
+
+from eha_control import contract
+from eha_control.bag.cdr import encode_clock, stamp_of
+
+STAMPED = {contract.JOINT_STATE, contract.FLUID_PRESSURE, contract.DIAGNOSTIC_ARRAY}
+
+
+def iter_raw(path) -> Iterator[Tuple[str, str, int, bytes]]:
+    """Yield ``(topic, msgtype, log_time_ns, payload)`` in receive order."""
+    from mcap.exceptions import EndOfFile
+    from mcap.reader import make_reader, NonSeekingReader
+
+    from eha_control.bag.reader import bag_files, BagError
+
+    files, _ = bag_files(path)
+    for f in files:
+        with open(f, 'rb') as fh:
+            try:
+                reader = make_reader(fh)
+                summary = reader.get_summary()
+            except Exception:  # noqa: BLE001 - no summary: an unclosed file
+                summary = None
+            fh.seek(0)
+            if summary is not None and summary.chunk_indexes:
+                it = make_reader(fh).iter_messages(log_time_order=True)
+            else:
+                it = NonSeekingReader(fh).iter_messages(log_time_order=False)
+            try:
+                for schema, channel, msg in it:
+                    yield channel.topic, schema.name if schema else '', msg.log_time, msg.data
+            except EndOfFile:
+                pass
+            except Exception as exc:  # noqa: BLE001
+                raise BagError(f'{f}: {exc}') from None
+
+
+def _rename(topic: str, namespace: Optional[str]) -> str:
+    if not namespace or not topic.startswith(contract.DEFAULT_NAMESPACE + '/'):
+        return topic
+    return namespace.rstrip('/') + topic[len(contract.DEFAULT_NAMESPACE):]
+
+
+class Replayer:
+    """Publish a bag's messages from a thread, paced by receive time or stamp."""
+
+    def __init__(self, node, bag: str, rate: float = 1.0, timing: str = 'receive',
+                 clock: bool = False, topics: Sequence[str] = (),
+                 namespace: Optional[str] = None):
+        if rate <= 0:
+            raise ValueError(f'rate must be > 0, got {rate}')
+        if timing not in ('receive', 'stamp'):
+            raise ValueError(f"timing must be 'receive' or 'stamp', got {timing!r}")
+        from eha_control.bag.reader import read_run
+        self.node = node
+        self.bag = bag
+        self.rate = rate
+        self.timing = timing
+        self.clock = clock
+        self.namespace = namespace
+        info = read_run(bag).info        # types and counts (fast), before publishing
+        wanted = set(topics) if topics else set(info.topics)
+        wanted.discard(contract.CLOCK)
+        unknown = wanted - set(info.topics)
+        if unknown:
+            raise ValueError(f'topics not in the bag: {sorted(unknown)}')
+        self.pubs = {}
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        from eha_control.nodes.recorder_node import _msg_class
+        for t in sorted(wanted):
+            self.pubs[t] = node.create_publisher(_msg_class(info.topics[t]),
+                                                 _rename(t, namespace), qos)
+        self.clock_pub = None
+        if clock:
+            self.clock_pub = node.create_publisher(_msg_class(contract.CLOCK_TYPE),
+                                                   contract.CLOCK, qos)
+        self.published = 0
+        self.clock_published = 0
+        self.late = []
+        self.done = threading.Event()
+        self.error: Optional[BaseException] = None
+
+    def wait_for_subscribers(self, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if all(p.get_subscription_count() > 0 for p in self.pubs.values()):
+                return True
+            time.sleep(0.02)
+        return False
+
+    def run(self) -> None:
+        try:
+            self._run()
+        except BaseException as exc:  # noqa: BLE001 - reported by main
+            self.error = exc
+        finally:
+            self.done.set()
+
+    def _run(self) -> None:
+        start_wall = None
+        start_bag = None
+        last_clock = None
+        for topic, msgtype, log_ns, data in iter_raw(self.bag):
+            pub = self.pubs.get(topic)
+            if pub is None:
+                continue
+            stamp = stamp_of(data) if msgtype in STAMPED and len(data) >= 12 else log_ns
+            when = log_ns if self.timing == 'receive' else stamp
+            if start_wall is None:
+                start_wall, start_bag = time.monotonic(), when
+            target = start_wall + (when - start_bag) * 1e-9 / self.rate
+            delay = target - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            elif delay < -1e-3:
+                self.late.append(-delay)
+            if self.clock_pub is not None and stamp != last_clock:
+                self.clock_pub.publish(encode_clock(stamp))
+                self.clock_published += 1
+                last_clock = stamp
+            pub.publish(bytes(data))
+            self.published += 1
+
+
+def main(args=None) -> int:
+    """Entry point of ``replay_node``."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    rclpy.init(args=args)
+    node = rclpy.create_node('replay')
+    p = {name: node.declare_parameter(name, default).value for name, default in (
+        ('bag', ''), ('rate', 1.0), ('timing', 'receive'), ('clock', False),
+        ('namespace', ''), ('wait_for_subscribers', 0.0))}
+    topics = node.declare_parameter('topics', Parameter.Type.STRING_ARRAY).value or []
+    log = node.get_logger()
+    try:
+        if not p['bag']:
+            raise ValueError('parameter "bag" is required')
+        rep = Replayer(node, p['bag'], float(p['rate']), p['timing'], bool(p['clock']),
+                       list(topics), p['namespace'] or None)
+    except Exception as exc:  # noqa: BLE001 - BagError, ValueError: report and exit
+        log.error(str(exc))
+        node.destroy_node()
+        rclpy.try_shutdown()
+        return 2
+    if p['wait_for_subscribers'] > 0 and not rep.wait_for_subscribers(
+            float(p['wait_for_subscribers'])):
+        log.warning('not every topic has a subscriber; replaying anyway')
+    log.info(f'replaying {p["bag"]} ({len(rep.pubs)} topics) at {rep.rate}x, '
+             f'timing by {rep.timing}' + (', publishing /clock' if rep.clock else ''))
+    th = threading.Thread(target=rep.run, daemon=True)
+    th.start()
+    try:
+        while not rep.done.wait(0.1) and rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0)
+    except KeyboardInterrupt:
+        pass
+    code = 0
+    if rep.error is not None:
+        log.error(f'replay failed: {rep.error}')
+        code = 1
+    late = sorted(rep.late)
+    p99 = late[int(0.99 * (len(late) - 1))] if late else 0.0
+    print(f'replay_node: published {rep.published} messages and {rep.clock_published} '
+          f'/clock; {len(late)} more than 1 ms behind schedule (p99 of those '
+          f'{p99 * 1e3:.3f} ms)',
+          file=sys.stderr, flush=True)
+    for pub in rep.pubs.values():
+        from rclpy.duration import Duration
+        pub.wait_for_all_acked(Duration(seconds=2.0))
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
