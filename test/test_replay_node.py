@@ -60,7 +60,7 @@ def test_replay_node_timing_clock_and_payloads(tmp_path, ros_env, procs):  # noq
     assert len(again.diagnostics) == len(orig.diagnostics) == 1
 
 
-def test_replay_node_rejects_bad_input(tmp_path, ros_env):
+def test_replay_node_rejects_bad_input(tmp_path, ros_env):  # noqa: F811
     p = subprocess.run([sys.executable, '-m', 'eha_control.nodes.replay_node', '--ros-args',
                         '-p', f'bag:={tmp_path / "missing"}'], env=ros_env,
                        capture_output=True, timeout=60)
