@@ -30,6 +30,7 @@ ftdotc_node:
       c23: 1.0
       c34: 1.0e-16
       c45: 0.0001
+      antiwindup: 100.0
       dz_width: 0.01
       dz_filter_omega: 300.0
     bounds:
@@ -55,6 +56,21 @@ ftdotc_node:
       filter_omega: 500.0
       omega_pos: 150.0
       omega_spool: 600.0
+    ofcdr:
+      L_pos: 1000.0
+      L_pressure: 10000000000.0
+      L_spool: 10000.0
+    eso:
+      omega_pos: 150.0
+      omega_pressure: 500.0
+      omega_spool: 600.0
+    pid:
+      kp: 25.0
+      ki: 100.0
+      kd: 0.0
+      tf: 0.005
+      kff: 1.0
+      kaw: 1.0
     reference:
       type: sine
       amplitude: 1.0

@@ -21,16 +21,20 @@ Controllers with one small step API shared by the ROS node and the simulator.
 
 * ``ftdotc``: FTDO (16)-(17) + FT-DOTC law (22)-(24).
 * ``lemma1``: the backstepping law with known bounds k_i (8)-(14), no observer.
+* ``ofcdr``: reconstruction of the paper's benchmark [35]: the same chain with
+  mu = 1 around Levant differentiators (eha_control/baselines.py).
+* ``eso``: the same chain around linear extended state observers.
+* ``pid``: PID position loop with feed-forward and anti-windup.
 """
 
 import math
 import time
-from typing import Dict, Optional
+from typing import Dict, Optional, Tuple
 
+from eha_control.baselines import EsoEstimator, LevantEstimator, PidLaw
 from eha_control.law import BacksteppingLaw, ChainGains
 from eha_control.model import NominalModel
-from eha_control.observer import (FilteredFrontEnd, Ftdo, FtdoChannelGains,
-                                  FullStateFrontEnd, VelocityObserver)
+from eha_control.observer import FtdoEstimator
 from eha_control.params import (DEFAULT_PARAMS, load_params_file, merged,  # noqa: F401
                                 ParameterError, validate)
 from eha_control.reference import make_reference
@@ -39,7 +43,7 @@ from eha_control.transformation import Transformation
 
 
 class Controller:
-    """FT-DOTC or Lemma 1 backstepping around the nominal model (2)."""
+    """Common part of every controller: time base, reference, saturation, internals."""
 
     safe_command = 0.0
 
@@ -49,29 +53,7 @@ class Controller:
         self.model = NominalModel.from_params(params)
         self.u_max = float(params['u_max'])
         self.dt_nominal = 1.0 / float(params['rate_hz'])
-        self.full_state = params['mode'] == 'full_state'
-        self.use_ftdo = self.name == 'ftdotc'
-        g = {k.split('.', 1)[1]: float(v) for k, v in params.items()
-             if k.startswith('gains.')}
-        if not self.use_ftdo:   # Lemma 1: rho_i = k_i sgn(sigma_i)
-            for i in (2, 3, 5):
-                g[f'theta{i}'] = float(params[f'bounds.k{i}'])
-                g[f'phi{i}'] = float(params[f'bounds.phi{i}'])
-        self.transformation = Transformation(g.pop('tau'), g.pop('delta_t'))
-        self.law = BacksteppingLaw(self.model, ChainGains(
-            literal=params['robust_form'] == 'literal', **g))
         self.reference = make_reference(params)
-        self.ftdo = Ftdo(int(params['observer.p']), int(params['observer.q']), tuple(
-            FtdoChannelGains(float(params[f'observer.beta{i}']),
-                             float(params[f'observer.lambda{i}']),
-                             float(params[f'observer.kappa{i}'])) for i in (2, 3, 5)))
-        if self.full_state:
-            self.front_end = FullStateFrontEnd(self.model)
-        else:
-            self.front_end = FilteredFrontEnd(self.model, float(params['observer.filter_omega']))
-        omega_pos = params['observer.omega_pos' if self.use_ftdo else 'bounds.omega_pos']
-        self.velocity_observer = VelocityObserver(
-            self.model, float(omega_pos), float(params['observer.omega_spool']))
         self.t0: Optional[float] = None
         self._internals: Dict[str, float] = {}
 
@@ -82,14 +64,7 @@ class Controller:
         self.t0 = meas.t
         self.t_prev = meas.t
         self.u_prev = self.safe_command
-        self.front_end.reset(meas, self.u_prev)
-        self.ftdo.reset(self.front_end.channel_states(meas))
-        self.velocity_observer.reset(meas.y, meas.spool, meas.p_load)
-        self.law.reset()
-        # matrix exponentials for the nominal period, before the loop is timed
-        for f in (getattr(self.front_end, 'svf', None), self.law.dz_filter):
-            if f is not None:
-                f.prepare(self.dt_nominal)
+        self._reset(meas)
         self._internals = {}
 
     def step(self, meas: Measurement) -> float:
@@ -100,41 +75,31 @@ class Controller:
         dt = meas.t - self.t_prev
         if not dt > 0.0:
             dt = self.dt_nominal    # first sample after reset, or a repeated stamp
-        channels = self.front_end.update(meas, self.u_prev, dt)
-        if self.use_ftdo:
-            dhat = self.ftdo.update(channels, dt)
-        else:
-            dhat = (0.0, 0.0, 0.0)
-        if self.full_state:
-            x2, x5 = meas.velocity, meas.spool_rate
-        else:
-            x2, x5 = self.velocity_observer.update(meas, self.u_prev, dhat, dt)
         t = meas.t - self.t0
-        mu = self.transformation.jet(t)
         ref = self.reference.jet(t)
-        x = (meas.y, x2, meas.p_load, meas.spool, x5)
-        u_unsat = self.law.compute(x, dhat, mu, ref, dt)
+        u_unsat, internals = self._compute(meas, t, dt, ref)
         if math.isfinite(u_unsat):
             u = min(max(u_unsat, -self.u_max), self.u_max)
         else:
             u = self.safe_command
+        self._saturated(u - u_unsat if math.isfinite(u_unsat) else 0.0, dt)
         self.t_prev = meas.t
         self.u_prev = u
-        self._internals = {
-            'y_ref': ref[0], 'v_ref': ref[1], 'e1': meas.y - ref[0], 'e2': x2 - ref[1],
-            'mu': mu[0], 'd2_hat': dhat[0], 'd3_hat': dhat[1], 'd5_hat': dhat[2],
-            'v_hat': x2, 'spool_rate_hat': x5, 'u_unsat': u_unsat, 'period': dt,
+        internals.update({
+            'y_ref': ref[0], 'v_ref': ref[1], 'e1': meas.y - ref[0],
+            'e2': internals['v_hat'] - ref[1], 'u_unsat': u_unsat, 'period': dt,
             'compute_time': time.perf_counter() - start,
-        }
+        })
+        self._internals = internals
         return u
 
     def command_applied(self, u: float) -> None:
         """
         Tell the observer which command really reached the valve this step.
 
-        The FTDO's spool channel integrates k_e omega^2 u; when the valve gets
-        something other than the returned command (open-loop tests, a driver
-        that clips further), call this after ``step``.
+        The observers integrate k_e omega^2 u; when the valve gets something other
+        than the returned command (open-loop tests, a driver that clips further),
+        call this after ``step``.
         """
         if math.isfinite(u):
             self.u_prev = u
@@ -143,8 +108,117 @@ class Controller:
         """Return the latest reference, errors, mu, estimates and timing."""
         return dict(self._internals)
 
+    # -- what a controller defines ----------------------------------------
+    def _reset(self, meas: Measurement) -> None:
+        raise NotImplementedError
+
+    def _compute(self, meas: Measurement, t: float, dt: float, ref) -> Tuple[float, dict]:
+        raise NotImplementedError
+
+    def _saturated(self, excess: float, dt: float) -> None:
+        """Hear how much the valve range clipped this step's command (anti-windup)."""
+
+
+class _ConstantTransformation:
+    """mu = 1: conventional backstepping (the baselines have no time-varying transformation)."""
+
+    mu_max = 1.0
+
+    def jet(self, t: float) -> tuple:
+        return (1.0, 0.0, 0.0, 0.0)
+
+
+class BacksteppingController(Controller):
+    """The backstepping chain of the paper around one of several estimators.
+
+    ftdotc: FTDO + FT-DOTC law; lemma1: known bounds, no observer; ofcdr and
+    eso: the same chain (mu = 1) around the baselines' observers.
+    """
+
+    def __init__(self, params: Dict[str, object]):
+        super().__init__(params)
+        full_state = params['mode'] == 'full_state'
+        g = {k.split('.', 1)[1]: float(v) for k, v in params.items()
+             if k.startswith('gains.')}
+        if self.name == 'lemma1':   # rho_i = k_i sgn(sigma_i)
+            for i in (2, 3, 5):
+                g[f'theta{i}'] = float(params[f'bounds.k{i}'])
+                g[f'phi{i}'] = float(params[f'bounds.phi{i}'])
+        tau, delta_t = g.pop('tau'), g.pop('delta_t')
+        self.antiwindup = g.pop('antiwindup')
+        if self.name in ('ftdotc', 'lemma1'):
+            self.transformation = Transformation(tau, delta_t)
+            self.estimator = FtdoEstimator(self.model, params, full_state,
+                                           use_ftdo=self.name == 'ftdotc')
+        else:
+            if full_state:
+                raise ParameterError('mode', 'full_state',
+                                     f'full_state is for ftdotc and lemma1, not {self.name}')
+            self.transformation = _ConstantTransformation()
+            self.estimator = (LevantEstimator if self.name == 'ofcdr'
+                              else EsoEstimator)(self.model, params)
+        self.law = BacksteppingLaw(self.model, ChainGains(
+            literal=params['robust_form'] == 'literal', **g))
+        self.zeta = 0.0
+
+    def _reset(self, meas: Measurement) -> None:
+        self.estimator.reset(meas, self.u_prev)
+        self.law.reset()
+        self.zeta = 0.0
+        # matrix exponentials for the nominal period, before the loop is timed
+        self.estimator.prepare(self.dt_nominal)
+        if self.law.dz_filter is not None:
+            self.law.dz_filter.prepare(self.dt_nominal)
+
+    def _compute(self, meas, t, dt, ref):
+        x2, x5, dhat = self.estimator.update(meas, self.u_prev, dt)
+        mu = self.transformation.jet(t)
+        x = (meas.y, x2, meas.p_load, meas.spool, x5)
+        u = self.law.compute(x, dhat, mu, ref, dt, zeta=self.zeta)
+        return u, {'mu': mu[0], 'd2_hat': dhat[0], 'd3_hat': dhat[1], 'd5_hat': dhat[2],
+                   'v_hat': x2, 'spool_rate_hat': x5}
+
+    def _saturated(self, excess: float, dt: float) -> None:
+        # auxiliary anti-windup system: zeta' = -a_zeta zeta + k_e w^2 (u_sat - u);
+        # the last stage then regulates x5~ - zeta instead of x5~ (docs/derivation.md)
+        if self.antiwindup > 0.0:
+            m = self.model
+            a = self.antiwindup
+            self.zeta = (self.zeta * math.exp(-a * dt)
+                         + m.k_e * m.omega_v ** 2 * excess * (1.0 - math.exp(-a * dt)) / a)
+
+
+class PidController(Controller):
+    """PID position loop (baseline): no model, no observer."""
+
+    def __init__(self, params: Dict[str, object]):
+        super().__init__(params)
+        if params['mode'] == 'full_state':
+            raise ParameterError('mode', 'full_state', 'full_state is for ftdotc and lemma1')
+        m = self.model
+        # gains are given per unit of the valve-cylinder velocity gain
+        # K = k_q k_e sqrt(P_s) / A_P (m/s per V), so one set fits both rigs
+        self.law = PidLaw(params, m.k_q * m.k_e * math.sqrt(m.P_s) / m.A_p)
+
+    def _reset(self, meas: Measurement) -> None:
+        self.law.reset(meas.y)
+
+    def _compute(self, meas, t, dt, ref):
+        u, v = self.law.compute(meas.y, ref, dt, self.u_max)
+        return u, {'mu': 1.0, 'd2_hat': 0.0, 'd3_hat': 0.0, 'd5_hat': 0.0,
+                   'v_hat': v, 'spool_rate_hat': 0.0}
+
+
+CONTROLLER_TYPES = {
+    'ftdotc': BacksteppingController,
+    'lemma1': BacksteppingController,
+    'ofcdr': BacksteppingController,
+    'eso': BacksteppingController,
+    'pid': PidController,
+}
+
 
 def make_controller(params: Optional[Dict[str, object]] = None) -> Controller:
     """Validate ``params`` (merged over DEFAULT_PARAMS) and build the controller."""
     full = validate(merged(params))
-    return Controller(full)
+    return CONTROLLER_TYPES[full['controller']](full)

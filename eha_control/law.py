@@ -120,7 +120,7 @@ class BacksteppingLaw:
         return X1, X2, X3, X4, G
 
     def compute(self, x: Sequence[float], dhat: Sequence[float], mu: tuple,
-                ref: Sequence[float], dt: float) -> float:
+                ref: Sequence[float], dt: float, zeta: float = 0.0) -> float:
         """Return the unsaturated valve command u of (14)/(22); fills ``self.last``."""
         m, g = self.model, self.g
         am = m.A_p / m.m
@@ -153,11 +153,13 @@ class BacksteppingLaw:
         # Step 5: x5~ = x5 - Phi_4; u of (14)/(22).
         x5 = x[4]
         x5t = x5 - phi4[0]
-        sg5 = J.tanh((x5t / g.phi5, 0.0, 0.0, 0.0))[0]
+        # with saturation, the last stage regulates x5~ - zeta (anti-windup state)
+        x5t_aw = x5t - zeta
+        sg5 = math.tanh(x5t_aw / g.phi5)
         rho5 = (dhat[2] + g.theta5) * sg5 if g.literal else dhat[2] + g.theta5 * sg5
         w2 = m.omega_v * m.omega_v
         u = (-g.c45 * x4t[0] + w2 * x[3] + 2.0 * m.zeta_v * m.omega_v * x5 + phi4[1]
-             - g.a5 * x5t - rho5) / (m.k_e * w2)
+             - g.a5 * x5t_aw - rho5) / (m.k_e * w2)
         self.last = {
             'e1': e1[0], 'e2': e2[0], 'E1': mu[0] * e1[0], 'E2t': E2t[0],
             'x3t': x3t[0], 'x4t': x4t[0], 'x5t': x5t,

@@ -233,3 +233,48 @@ class VelocityObserver:
             self.vd += h * dvd
         self._previous = (meas.y, meas.p_load, meas.spool)
         return self.v, self.vd
+
+
+class FtdoEstimator:
+    """FT-DOTC's estimator: front end + FTDO (16)-(17) + velocity observer.
+
+    ``update`` returns (x2_hat, x5_hat, Delta_hat); with ``use_ftdo=False`` it
+    is Lemma 1's: no disturbance estimate, velocities from the observer alone.
+    """
+
+    def __init__(self, model: NominalModel, params, full_state: bool, use_ftdo: bool = True):
+        self.full_state = full_state
+        self.use_ftdo = use_ftdo
+        self.ftdo = Ftdo(int(params['observer.p']), int(params['observer.q']), tuple(
+            FtdoChannelGains(float(params[f'observer.beta{i}']),
+                             float(params[f'observer.lambda{i}']),
+                             float(params[f'observer.kappa{i}'])) for i in (2, 3, 5)))
+        if full_state:
+            self.front_end = FullStateFrontEnd(model)
+        else:
+            self.front_end = FilteredFrontEnd(model, float(params['observer.filter_omega']))
+        omega_pos = params['observer.omega_pos' if use_ftdo else 'bounds.omega_pos']
+        self.velocity_observer = VelocityObserver(
+            model, float(omega_pos), float(params['observer.omega_spool']))
+
+    def prepare(self, dt: float) -> None:
+        """Precompute discretisations for the nominal period."""
+        if not self.full_state:
+            self.front_end.svf.prepare(dt)
+
+    def reset(self, meas: Measurement, u: float) -> None:
+        """Start from the current measurements."""
+        self.front_end.reset(meas, u)
+        self.ftdo.reset(self.front_end.channel_states(meas))
+        self.velocity_observer.reset(meas.y, meas.spool, meas.p_load)
+
+    def update(self, meas: Measurement, u_prev: float, dt: float):
+        """Advance by dt; returns (x2_hat, x5_hat, (Delta_hat_2, _3, _5))."""
+        if self.use_ftdo:
+            dhat = self.ftdo.update(self.front_end.update(meas, u_prev, dt), dt)
+        else:
+            dhat = (0.0, 0.0, 0.0)
+        if self.full_state:
+            return meas.velocity, meas.spool_rate, dhat
+        x2, x5 = self.velocity_observer.update(meas, u_prev, dhat, dt)
+        return x2, x5, dhat

@@ -28,7 +28,7 @@ import yaml
 
 from eha_control.reference import REFERENCE_TYPES
 
-CONTROLLERS = ('ftdotc', 'lemma1')
+CONTROLLERS = ('ftdotc', 'lemma1', 'ofcdr', 'eso', 'pid')
 MODES = ('output_feedback', 'full_state')
 ROBUST_FORMS = ('compensation', 'literal')
 
@@ -89,6 +89,22 @@ DEFAULT_PARAMS: Dict[str, object] = {
     'observer.filter_omega': 500.0,
     'observer.omega_pos': 150.0,
     'observer.omega_spool': 600.0,
+    # ofcdr (reconstruction of [35]): Levant sliding-mode observers; bounds on
+    # |dDelta_2/dt|, |dDelta_3/dt|, |dDelta_5/dt|
+    'ofcdr.L_pos': 1000.0,
+    'ofcdr.L_pressure': 1.0e10,
+    'ofcdr.L_spool': 1.0e4,
+    # eso: extended state observers, all poles at -omega
+    'eso.omega_pos': 150.0,
+    'eso.omega_pressure': 500.0,
+    'eso.omega_spool': 600.0,
+    # pid: gains per unit of K = k_q k_e sqrt(P_s) / A_P (m/s per V)
+    'pid.kp': 25.0,
+    'pid.ki': 100.0,
+    'pid.kd': 0.0,
+    'pid.tf': 0.005,
+    'pid.kff': 1.0,
+    'pid.kaw': 1.0,
     # reference trajectory
     'reference.type': 'sine',
     'reference.amplitude': 1.0,
@@ -100,6 +116,7 @@ DEFAULT_PARAMS: Dict[str, object] = {
     'reference.levels': [0.0, 0.05, -0.05, 0.0],
     'reference.period': 2.0,
     'reference.transition': 0.5,
+    'gains.antiwindup': 100.0,
     'gains.dz_width': 0.01,
     'gains.dz_filter_omega': 300.0,
     **_MODEL,
@@ -201,6 +218,14 @@ def validate(params: Dict[str, object]) -> Dict[str, object]:
         _positive(params, name, 'Theta_bar_i > alpha_i^-1(sigma_i) > 0 (Theorem 2)')
     for name in ('gains.phi2', 'gains.phi3', 'gains.phi5'):
         _positive(params, name, 'boundary layer of the smooth sign must be > 0')
+    if not _number(params, 'gains.antiwindup') >= 0.0:
+        raise ParameterError('gains.antiwindup', params['gains.antiwindup'],
+                             'anti-windup rate must be >= 0 (0 = off)')
+    for name in ('ofcdr.L_pos', 'ofcdr.L_pressure', 'ofcdr.L_spool', 'pid.tf'):
+        _positive(params, name)
+    for name in ('pid.kp', 'pid.ki', 'pid.kd', 'pid.kff', 'pid.kaw'):
+        if not _number(params, name) >= 0.0:
+            raise ParameterError(name, params[name], 'PID gains must be >= 0')
     for name in ('gains.c23', 'gains.c34', 'gains.c45'):
         _positive(params, name, 'cross-coupling weight must be > 0 (a Lyapunov weight)')
     for name in ('bounds.k2', 'bounds.k3', 'bounds.k5'):
@@ -228,7 +253,7 @@ def validate(params: Dict[str, object]) -> Dict[str, object]:
                                  f'(rate_hz = {params["rate_hz"]})')
     nyquist = 3.141592653589793 * _number(params, 'rate_hz')
     for name in ('observer.filter_omega', 'observer.omega_pos', 'observer.omega_spool',
-                 'bounds.omega_pos',
+                 'bounds.omega_pos', 'eso.omega_pos', 'eso.omega_pressure', 'eso.omega_spool',
                  'gains.dz_filter_omega'):
         w = _positive(params, name)
         if w >= nyquist:
