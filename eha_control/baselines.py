@@ -124,7 +124,8 @@ class LevantEstimator:
 
 
 class EsoEstimator:
-    """Linear extended state observers, all poles at -omega (binomial gains).
+    """
+    Linear extended state observers, all poles at -omega (binomial gains).
 
     Position channel (y, v, d2), pressure channel (P_L, d3), spool channel
     (v_e, v_e', d5); explicit Euler sub-steps with linearly interpolated samples.

@@ -129,7 +129,8 @@ class _ConstantTransformation:
 
 
 class BacksteppingController(Controller):
-    """The backstepping chain of the paper around one of several estimators.
+    """
+    The backstepping chain of the paper around one of several estimators.
 
     ftdotc: FTDO + FT-DOTC law; lemma1: known bounds, no observer; ofcdr and
     eso: the same chain (mu = 1) around the baselines' observers.
