@@ -57,7 +57,8 @@ def replay(run: Run, params: Dict[str, object],
 
     check_contract(run)
     ctrl = make_controller(params)
-    if ctrl.full_state:
+    full = getattr(ctrl, 'params', None) or params
+    if full.get('mode') == 'full_state':
         raise BagError('replay needs mode=output_feedback: a full_state controller '
                        'needs the true velocity and derivatives, which a bag does not hold')
     piston = run.topic(contract.PISTON)
