@@ -236,7 +236,8 @@ class VelocityObserver:
 
 
 class FtdoEstimator:
-    """FT-DOTC's estimator: front end + FTDO (16)-(17) + velocity observer.
+    """
+    FT-DOTC's estimator: front end + FTDO (16)-(17) + velocity observer.
 
     ``update`` returns (x2_hat, x5_hat, Delta_hat); with ``use_ftdo=False`` it
     is Lemma 1's: no disturbance estimate, velocities from the observer alone.
