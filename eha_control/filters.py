@@ -59,43 +59,64 @@ class StateVariableFilter:
 
     State per input: (F x, sF x, s^2 F x).  ``ramp[i]`` says whether input i is a
     sampled continuous signal (first-order hold) or a held command (zero-order
-    hold).
+    hold).  The update is plain scalar Python: for five 3-state filters that is
+    several times faster than numpy's per-call overhead (it runs every sample).
     """
 
     def __init__(self, omega: float, ramp):
         self.omega = omega
-        self.ramp = np.asarray(ramp, dtype=float)
-        self.state = np.zeros((len(self.ramp), 3))
-        self.previous = np.zeros(len(self.ramp))
+        self.ramp = tuple(bool(r) for r in ramp)
+        self.state = [[0.0, 0.0, 0.0] for _ in self.ramp]
+        self.previous = [0.0] * len(self.ramp)
         w = omega
         self._hold = _HoldDiscretisation(
             np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-w ** 3, -3 * w * w, -3 * w]]),
             np.array([0.0, 0.0, w ** 3]))
+        self._scalars = {}
+
+    def _coefficients(self, dt: float):
+        key = round(dt, 7)
+        c = self._scalars.get(key)
+        if c is None:
+            if len(self._scalars) > 64:
+                self._scalars.clear()
+            ad_t, gamma, lam = self._hold.discrete(dt)
+            a = ad_t.T   # x_new = a @ x + gamma u0 + lam du
+            c = tuple(float(v) for v in (*a.ravel(), *gamma, *lam))
+            self._scalars[key] = c
+        return c
 
     def prepare(self, dt: float) -> None:
         """Compute the discretisation for dt now, not on the first (timed) step."""
-        self._hold.discrete(dt)
+        self._coefficients(dt)
 
     def reset(self, values) -> None:
         """Steady state at the given input values (all derivatives zero)."""
-        self.state[:] = 0.0
-        self.state[:, 0] = values
-        self.previous = np.asarray(values, dtype=float).copy()
+        self.state = [[float(v), 0.0, 0.0] for v in values]
+        self.previous = [float(v) for v in values]
 
-    def update(self, values, dt: float) -> np.ndarray:
+    def update(self, values, dt: float):
         """
-        Advance by dt to the new samples ``values``; returns the (n_inputs, 3) state.
+        Advance by dt to the new samples ``values``; returns the per-input states.
 
         For a held input, ``values`` carries the value held over the step just ended.
         """
-        ad_t, gamma, lam = self._hold.discrete(dt)
-        values = np.asarray(values, dtype=float)
-        # a ramp starts at the previous sample; a held input is the value passed now
-        start = np.where(self.ramp > 0.0, self.previous, values)
-        self.state = (self.state @ ad_t + np.multiply.outer(start, gamma)
-                      + np.multiply.outer(self.ramp * (values - self.previous), lam))
-        self.previous = values
-        return self.state
+        a00, a01, a02, a10, a11, a12, a20, a21, a22, g0, g1, g2, l0, l1, l2 = \
+            self._coefficients(dt)
+        new_state = []
+        for (x0, x1, x2), ramp, prev, value in zip(self.state, self.ramp, self.previous,
+                                                   values):
+            # a ramp starts at the previous sample; a held input is the value passed now
+            if ramp:
+                u0, du = prev, value - prev
+            else:
+                u0, du = value, 0.0
+            new_state.append([a00 * x0 + a01 * x1 + a02 * x2 + g0 * u0 + l0 * du,
+                              a10 * x0 + a11 * x1 + a12 * x2 + g1 * u0 + l1 * du,
+                              a20 * x0 + a21 * x1 + a22 * x2 + g2 * u0 + l2 * du])
+        self.state = new_state
+        self.previous = list(values)
+        return new_state
 
 
 class CommandFilter:
@@ -112,6 +133,7 @@ class CommandFilter:
         self.omega = w
         self._hold = _HoldDiscretisation(np.array([[0.0, 1.0], [-w * w, -2.0 * w]]),
                                          np.array([0.0, w * w]))
+        self._scalars = {}
         self.reset(0.0)
 
     def prepare(self, dt: float) -> None:
@@ -120,14 +142,19 @@ class CommandFilter:
 
     def reset(self, value: float) -> None:
         """Rest at ``value``."""
-        self.state = np.array([value, 0.0])
-        self.input = value
+        self.y, self.yd = float(value), 0.0
+        self.input = float(value)
 
     def update(self, value: float, dt: float) -> tuple:
         """Advance by dt (previous input held), then return (y, y', y'') at the new input."""
-        ad_t, gamma, _ = self._hold.discrete(dt)
-        self.state = self.state @ ad_t + gamma * self.input
-        self.input = value
-        y, yd = float(self.state[0]), float(self.state[1])
+        key = round(dt, 7)
+        c = self._scalars.get(key)
+        if c is None:
+            ad_t, gamma, _ = self._hold.discrete(dt)
+            c = self._scalars[key] = tuple(float(v) for v in (*ad_t.T.ravel(), *gamma))
+        a00, a01, a10, a11, g0, g1 = c
+        y = a00 * self.y + a01 * self.yd + g0 * self.input
+        yd = a10 * self.y + a11 * self.yd + g1 * self.input
+        self.y, self.yd, self.input = y, yd, value
         w = self.omega
         return (y, yd, w * w * (value - y) - 2.0 * w * yd)

@@ -106,7 +106,8 @@ class Rig:
                 self.domain_events += 1
         if not all(math.isfinite(a) for a in x):
             raise RigDiverged(f'rig state became non-finite at t = {t:.6f} s: {x}')
-        self.x, self.t, self.u = x, t, u
+        # sample times on the 1 ns grid of ROS stamps: no drift from summing h
+        self.x, self.t, self.u = x, round(self.t + dt, 9), u
 
     def sanitize_command(self, u: float) -> Tuple[float, Optional[str]]:
         """Return (value to apply, warning): NaN -> 0 V, out of range -> clipped."""

@@ -74,9 +74,9 @@ def test_state_variable_filter_gives_exact_derivatives_of_a_ramp_and_a_parabola(
         t = k * dt
         state = svf.update([3.0 * t, t * t], dt)
     # F(0) = 1: after the transient, sF[3t] = 3 and s^2F[t^2] = 2 (FOH is exact on ramps)
-    assert state[0, 1] == pytest.approx(3.0, rel=1e-9)
-    assert state[0, 2] == pytest.approx(0.0, abs=1e-8)
-    assert state[1, 2] == pytest.approx(2.0, rel=1e-4)
+    assert state[0][1] == pytest.approx(3.0, rel=1e-9)
+    assert state[0][2] == pytest.approx(0.0, abs=1e-8)
+    assert state[1][2] == pytest.approx(2.0, rel=1e-4)
 
 
 def test_held_inputs_use_the_value_of_the_step_just_ended():
@@ -84,7 +84,7 @@ def test_held_inputs_use_the_value_of_the_step_just_ended():
     svf.reset([0.0])
     for _ in range(2000):
         state = svf.update([1.0], 1e-3)
-    assert state[0, 0] == pytest.approx(1.0, rel=1e-9)
+    assert state[0][0] == pytest.approx(1.0, rel=1e-9)
 
 
 def test_command_filter_settles_and_its_derivatives_are_consistent():
