@@ -10,3 +10,7 @@ seed: 1
 noise: true
 controller:
   reference: {type: sine, amplitude: 0.05, omega: 1.0}
+  # The valve gain is 10x smaller than the paper rig's, so every 1/(c_g h) in
+  # the chain is 10x larger: slower inner stages keep sensor noise off the valve
+  # (measured: u total variation 10500 V -> 6200 V over 10 s, J 0.0138 -> 0.0070).
+  gains: {a3: 50.0, a4: 150.0, a5: 200.0}
