@@ -30,7 +30,7 @@ ftdotc_node:
       c23: 1.0
       c34: 1.0e-16
       c45: 0.0001
-      antiwindup: 100.0
+      antiwindup: 0.0
       dz_width: 0.01
       dz_filter_omega: 300.0
     bounds:

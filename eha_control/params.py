@@ -116,7 +116,7 @@ DEFAULT_PARAMS: Dict[str, object] = {
     'reference.levels': [0.0, 0.05, -0.05, 0.0],
     'reference.period': 2.0,
     'reference.transition': 0.5,
-    'gains.antiwindup': 100.0,
+    'gains.antiwindup': 0.0,
     'gains.dz_width': 0.01,
     'gains.dz_filter_omega': 300.0,
     **_MODEL,
