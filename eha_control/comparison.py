@@ -141,12 +141,17 @@ def run_case(case: dict) -> dict:
 
     start = time.perf_counter()
     scenario = load_scenario(case['scenario'], case['overrides'])
-    traj, metrics = run(scenario, controller=case['controller'])
-    step = max(1, len(traj) // TRACE_POINTS)
-    trace = {'t': traj['t'][::step].tolist(),
-             'e1': (traj['y'] - traj['y_ref'])[::step].tolist(),
-             'e2': (traj['v'] - traj['v_ref'])[::step].tolist(),
-             'u': traj['u'][::step].tolist()}
+    try:
+        traj, metrics = run(scenario, controller=case['controller'])
+    except (ArithmeticError, RuntimeError) as exc:     # e.g. eha_sim.rig.RigDiverged
+        metrics = {'finite': False, 'error': repr(exc)}
+        trace = {'t': [], 'e1': [], 'e2': [], 'u': []}
+    else:
+        step = max(1, len(traj) // TRACE_POINTS)
+        trace = {'t': traj['t'][::step].tolist(),
+                 'e1': (traj['y'] - traj['y_ref'])[::step].tolist(),
+                 'e2': (traj['v'] - traj['v_ref'])[::step].tolist(),
+                 'u': traj['u'][::step].tolist()}
     out = dict(case)
     out.update(metrics=metrics, trace=trace, wall_time=time.perf_counter() - start,
                sim_duration=scenario.duration)

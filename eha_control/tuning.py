@@ -133,7 +133,7 @@ def evaluate(task: dict) -> dict:
         _, metrics = run(scenario)
     except ParameterError as exc:
         out.update(cost=COST_INVALID, terms={'invalid': 1.0}, error=str(exc))
-    except (ArithmeticError, ValueError) as exc:
+    except (ArithmeticError, ValueError, RuntimeError) as exc:   # RigDiverged too
         out.update(cost=COST_DIVERGED, terms={'diverged': 1.0}, error=repr(exc))
     else:
         cost, terms = task['objective'].cost(metrics)

@@ -1,0 +1,362 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The software's own performance (``eha bench``), measured side by side in one run.
+
+* Controller step: each controller closes the loop on ``paper_tracking`` once
+  and its measurements are recorded; fresh controllers then replay their own
+  recordings *interleaved* (one step of each in turn), so machine noise hits
+  all of them alike.  Median / p99 / max of ``Controller.step`` and the ratio
+  to FT-DOTC; FT-DOTC as a fraction of the 1 kHz period (target <= 3 %), with a
+  cProfile of where its time goes.
+* Simulator: ``paper_tracking`` (10 s, FT-DOTC) wall time as a multiple of
+  real time (target >= 20x), split into controller and rig + logging.
+* Batch: parameter variants (true mass 0.8 ... 1.2 x nominal) run one after
+  another in this process, then in a process pool; runs per second and the
+  speed-up.
+* ROS loop: if ``eha demo`` exists, a short demo in lockstep and real-time
+  mode, its bag read back with ``eha_control.bag.read_run`` and
+  ``eha_control.analysis.timing.loop_timing``; otherwise "not available".
+"""
+
+import cProfile
+import importlib.util
+import io
+import math
+import os
+from pathlib import Path
+import platform
+import pstats
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+from eha_control.comparison import default_jobs, run_parallel
+
+PERIOD_1KHZ = 1e-3
+TARGET_STEP_FRACTION = 0.03
+TARGET_REALTIME = 20.0
+CONTROLLERS = ('ftdotc', 'lemma1', 'ofcdr', 'eso', 'pid')
+
+
+def machine() -> Dict[str, object]:
+    """Describe the machine: cores, CPU model, Python, platform."""
+    cpu = 'unknown'
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                cpu = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:
+        cores = os.cpu_count()
+    return {'nproc': cores, 'cpu': cpu, 'python': platform.python_version(),
+            'implementation': platform.python_implementation(),
+            'platform': platform.platform(), 'numpy': np.__version__}
+
+
+def record_measurements(controller: str, scenario: str = 'paper_tracking',
+                        duration: float = 2.0) -> tuple:
+    """Close the loop once; return (the scenario's controller params, measurements)."""
+    from eha_control.controllers import make_controller
+    from eha_control.scenarios import load_scenario
+    from eha_sim.rig import Rig
+
+    sc = load_scenario(scenario, {'duration': duration, 'controller.controller': controller})
+    ctrl = make_controller(sc.controller_params)
+    rig = Rig(sc.rig, seed=sc.seed, noise=sc.noise, nominal=ctrl.model)
+    dt = 1.0 / sc.control_rate
+    n = int(round(sc.duration * sc.control_rate)) + 1
+    recorded = []
+    for k in range(n):
+        meas = rig.measure(full_state=False)
+        if k == 0:
+            ctrl.reset(meas)
+        u = ctrl.step(meas)
+        recorded.append(meas)
+        if k < n - 1:
+            rig.advance(u, dt)
+    return sc.controller_params, recorded
+
+
+def _stats(ns: np.ndarray) -> Dict[str, float]:
+    s = ns * 1e-9
+    return {'median': float(np.median(s)), 'p99': float(np.percentile(s, 99)),
+            'max': float(np.max(s)), 'mean': float(np.mean(s)), 'n': int(len(s))}
+
+
+def step_times(controllers: Sequence[str] = CONTROLLERS, duration: float = 2.0,
+               repeats: int = 2) -> Dict[str, object]:
+    """Replay recorded measurements through fresh controllers, interleaved; time each step."""
+    from eha_control.controllers import make_controller
+
+    recordings = {c: record_measurements(c, duration=duration) for c in controllers}
+    n = min(len(m) for _, m in recordings.values())
+    times = {c: [] for c in controllers}
+    perf = time.perf_counter_ns
+    for _ in range(repeats):
+        ctrls = {c: make_controller(p) for c, (p, _) in recordings.items()}
+        for c, ctrl in ctrls.items():
+            ctrl.reset(recordings[c][1][0])     # activation, outside the timed step
+        for k in range(n):
+            for c in controllers:
+                meas = recordings[c][1][k]
+                ctrl = ctrls[c]
+                t0 = perf()
+                ctrl.step(meas)
+                times[c].append(perf() - t0)
+    out = {c: _stats(np.array(v, dtype=float)) for c, v in times.items()}
+    ref = out.get('ftdotc')
+    for c, s in out.items():
+        if ref:
+            s['median_ratio_to_ftdotc'] = s['median'] / ref['median']
+            s['p99_ratio_to_ftdotc'] = s['p99'] / ref['p99']
+        s['median_fraction_of_1khz'] = s['median'] / PERIOD_1KHZ
+        s['p99_fraction_of_1khz'] = s['p99'] / PERIOD_1KHZ
+    return {'steps_per_controller': n * repeats, 'controllers': out,
+            'target_fraction_of_1khz': TARGET_STEP_FRACTION,
+            'ftdotc_meets_target': (ref['p99'] / PERIOD_1KHZ <= TARGET_STEP_FRACTION
+                                    if ref else None)}
+
+
+def profile_step(controller: str = 'ftdotc', duration: float = 2.0,
+                 top: int = 12) -> List[Dict[str, object]]:
+    """Profile ``step`` (cProfile) replaying a recording: where the time goes."""
+    from eha_control.controllers import make_controller
+
+    params, recording = record_measurements(controller, duration=duration)
+    ctrl = make_controller(params)
+    ctrl.reset(recording[0])
+    prof = cProfile.Profile()
+    prof.enable()
+    for meas in recording:
+        ctrl.step(meas)
+    prof.disable()
+    st = pstats.Stats(prof, stream=io.StringIO())
+    total = sum(v[2] for v in st.stats.values()) or 1.0
+    rows = []
+    for (path, line, func), (cc, nc, tt, ct, _) in st.stats.items():
+        rows.append({'function': f'{Path(path).name}:{line}({func})', 'calls': int(nc),
+                     'tottime_share': tt / total, 'cumtime_per_step': ct / len(recording)})
+    rows.sort(key=lambda r: -r['tottime_share'])
+    return rows[:top]
+
+
+def simulator_speed(scenario: str = 'paper_tracking',
+                    controller: str = 'ftdotc') -> Dict[str, float]:
+    """Wall time of one full scenario as a multiple of real time."""
+    from eha_control.scenarios import load_scenario
+    from eha_control.simulate import run
+
+    sc = load_scenario(scenario, {'controller.controller': controller})
+    t0 = time.perf_counter()
+    traj, _ = run(sc)
+    wall = time.perf_counter() - t0
+    ctrl_time = float(np.sum(traj['compute_time']))
+    return {'scenario': scenario, 'controller': controller, 'simulated': sc.duration,
+            'wall': wall, 'realtime_factor': sc.duration / wall,
+            'controller_share': ctrl_time / wall, 'rig_and_logging_share': 1 - ctrl_time / wall,
+            'target_realtime_factor': TARGET_REALTIME,
+            'meets_target': sc.duration / wall >= TARGET_REALTIME}
+
+
+def _variant_run(task: dict) -> float:
+    from eha_control.scenarios import load_scenario
+    from eha_control.simulate import run
+
+    _, m = run(load_scenario(task['scenario'], task['overrides']))
+    return m['J'] if m['J'] is not None else math.nan
+
+
+def batch_throughput(n: int = 6, duration: float = 2.0, jobs: Optional[int] = None,
+                     scenario: str = 'paper_tracking') -> Dict[str, object]:
+    """Parameter variants serially in this process, then in a process pool."""
+    jobs = jobs or default_jobs()
+    tasks = [{'scenario': scenario,
+              'overrides': {'duration': duration, 'rig.model_error.m': float(f)}}
+             for f in np.linspace(0.8, 1.2, n)]
+    t0 = time.perf_counter()
+    serial = [_variant_run(t) for t in tasks]
+    t_serial = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    parallel = run_parallel(_variant_run, tasks, jobs)
+    t_parallel = time.perf_counter() - t0
+    same = all((a == b) or (math.isnan(a) and math.isnan(b)) for a, b in zip(serial, parallel))
+    return {'variants': n, 'duration': duration, 'jobs': jobs,
+            'serial_wall': t_serial, 'parallel_wall': t_parallel,
+            'serial_runs_per_s': n / t_serial, 'parallel_runs_per_s': n / t_parallel,
+            'speedup': t_serial / t_parallel,
+            'parallel_simulated_s_per_wall_s': n * duration / t_parallel,
+            'identical_results': same}
+
+
+def _demo_options() -> set:
+    from eha_control.cli import build_parser
+
+    parser = build_parser()
+    for action in parser._subparsers._group_actions:          # noqa: SLF001
+        demo = action.choices.get('demo')
+        if demo is not None:
+            return {o for a in demo._actions for o in a.option_strings}   # noqa: SLF001
+    return set()
+
+
+def ros_loop(duration: float = 3.0, modes: Sequence[str] = ('lockstep', 'realtime'),
+             timeout: float = 180.0) -> Dict[str, object]:
+    """Run a short ``eha demo`` per mode and read its bag; or say why not."""
+    if importlib.util.find_spec('eha_control.commands.demo') is None:
+        return {'available': False,
+                'reason': 'eha_control.commands.demo does not exist in this build'}
+    from eha_control.analysis.timing import loop_timing, public
+    from eha_control.bag.reader import read_run
+
+    options = _demo_options()
+    out: Dict[str, object] = {'available': True, 'modes': {}}
+    for mode in modes:
+        with tempfile.TemporaryDirectory(prefix='eha_bench_') as tmp:
+            cmd = [sys.executable, '-m', 'eha_control', 'demo', '--scenario', 'paper_tracking']
+            if '--mode' in options:
+                cmd += ['--mode', mode]
+            if '--set' in options:
+                cmd += ['--set', f'duration={duration:g}']
+            elif '--duration' in options:
+                cmd += ['--duration', f'{duration:g}']
+            if '--out' in options:
+                cmd += ['--out', tmp]
+            t0 = time.perf_counter()
+            try:
+                proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True,
+                                      timeout=timeout)
+            except subprocess.TimeoutExpired:
+                out['modes'][mode] = {'error': f'timed out after {timeout:g} s'}
+                continue
+            wall = time.perf_counter() - t0
+            bags = sorted({p.parent for p in Path(tmp).rglob('*.mcap')})
+            if proc.returncode != 0 or not bags:
+                out['modes'][mode] = {'error': f'exit {proc.returncode}, {len(bags)} bag(s): '
+                                      + (proc.stderr or proc.stdout)[-400:], 'command': cmd}
+                continue
+            timing = public(loop_timing(read_run(bags[-1])))
+            out['modes'][mode] = {'command': cmd, 'wall': wall, 'simulated': duration,
+                                  'speed': duration / wall, 'timing': timing}
+    return out
+
+
+def bench(quick: bool = False, ros: bool = True,
+          progress=None) -> Dict[str, object]:
+    """Run every measurement; ``quick`` shortens them (tests)."""
+    say = progress or (lambda text: None)
+    duration = 0.5 if quick else 2.0
+    doc: Dict[str, object] = {'machine': machine(), 'quick': quick}
+    say('controller step times (interleaved replay)')
+    doc['step'] = step_times(duration=duration, repeats=1 if quick else 2)
+    say('profile of the FT-DOTC step')
+    doc['profile_ftdotc'] = profile_step(duration=duration)
+    say('simulator speed on paper_tracking')
+    doc['simulator'] = simulator_speed() if not quick else _quick_speed()
+    say('batch throughput of parameter variants')
+    doc['batch'] = batch_throughput(n=4 if quick else 6, duration=0.5 if quick else 2.0)
+    if ros:
+        say('ROS loop (eha demo)')
+        doc['ros'] = ros_loop()
+    else:
+        doc['ros'] = {'available': False, 'reason': 'skipped (--no-ros)'}
+    return doc
+
+
+def _quick_speed() -> Dict[str, float]:
+    from eha_control.scenarios import load_scenario
+    from eha_control.simulate import run
+
+    sc = load_scenario('paper_tracking', {'duration': 1.0})
+    t0 = time.perf_counter()
+    traj, _ = run(sc)
+    wall = time.perf_counter() - t0
+    ctrl_time = float(np.sum(traj['compute_time']))
+    return {'scenario': 'paper_tracking (1 s, quick)', 'controller': 'ftdotc',
+            'simulated': sc.duration, 'wall': wall, 'realtime_factor': sc.duration / wall,
+            'controller_share': ctrl_time / wall, 'rig_and_logging_share': 1 - ctrl_time / wall,
+            'target_realtime_factor': TARGET_REALTIME,
+            'meets_target': sc.duration / wall >= TARGET_REALTIME}
+
+
+def format_report(doc: Dict[str, object]) -> str:
+    """Render the benchmark as Markdown."""
+    m = doc['machine']
+    lines = [f'Machine: {m["nproc"]} core(s), {m["cpu"]}, {m["implementation"]} {m["python"]}, '
+             f'numpy {m["numpy"]}, {m["platform"]}', '']
+    st = doc['step']
+    lines += [f'### Controller step (observer + law, one tick; {st["steps_per_controller"]} '
+              'steps each, interleaved replay of recorded measurements)', '',
+              '| controller | median [us] | p99 [us] | max [us] | median / ftdotc | '
+              'p99 / ftdotc | p99 / 1 kHz period |', '|---|---|---|---|---|---|---|']
+    for c, s in st['controllers'].items():
+        lines.append(f'| {c} | {1e6 * s["median"]:.1f} | {1e6 * s["p99"]:.1f} | '
+                     f'{1e6 * s["max"]:.0f} | {s.get("median_ratio_to_ftdotc", math.nan):.2f} | '
+                     f'{s.get("p99_ratio_to_ftdotc", math.nan):.2f} | '
+                     f'{100 * s["p99_fraction_of_1khz"]:.2f} % |')
+    f = st['controllers'].get('ftdotc')
+    if f:
+        verdict = 'meets' if st['ftdotc_meets_target'] else 'MISSES'
+        lines += ['', f'FT-DOTC step: median {100 * f["median_fraction_of_1khz"]:.2f} %, '
+                  f'p99 {100 * f["p99_fraction_of_1khz"]:.2f} % of a 1 kHz period: {verdict} '
+                  f'the target (p99 <= {100 * TARGET_STEP_FRACTION:g} %).']
+    lines += ['', '### Where the FT-DOTC step spends its time (cProfile, own time)', '',
+              '| function | calls | share of time | cumulative per step [us] |',
+              '|---|---|---|---|']
+    for r in doc['profile_ftdotc']:
+        lines.append(f'| `{r["function"]}` | {r["calls"]} | {100 * r["tottime_share"]:.1f} % | '
+                     f'{1e6 * r["cumtime_per_step"]:.1f} |')
+    sim = doc['simulator']
+    lines += ['', '### Offline simulator', '',
+              f'{sim["scenario"]} ({sim["controller"]}): {sim["simulated"]:g} s simulated in '
+              f'{sim["wall"]:.2f} s = **{sim["realtime_factor"]:.1f}x real time** '
+              f'(target >= {TARGET_REALTIME:g}x: {"met" if sim["meets_target"] else "MISSED"}); '
+              f'controller {100 * sim["controller_share"]:.0f} % of the wall time, rig RK4 '
+              f'(10 kHz) + logging {100 * sim["rig_and_logging_share"]:.0f} %.']
+    b = doc['batch']
+    lines += ['', '### Batch of parameter variants', '',
+              f'{b["variants"]} variants x {b["duration"]:g} s: serial {b["serial_wall"]:.2f} s '
+              f'({b["serial_runs_per_s"]:.2f} runs/s), {b["jobs"]} processes '
+              f'{b["parallel_wall"]:.2f} s ({b["parallel_runs_per_s"]:.2f} runs/s): speed-up '
+              f'**{b["speedup"]:.2f}x**, {b["parallel_simulated_s_per_wall_s"]:.1f} simulated s '
+              f'per wall s; identical results: {b["identical_results"]}.']
+    ros = doc['ros']
+    lines += ['', '### ROS loop', '']
+    if not ros.get('available'):
+        lines.append(f'Not available: {ros.get("reason")}.')
+    else:
+        for mode, r in ros['modes'].items():
+            if 'error' in r:
+                lines.append(f'- {mode}: failed: {r["error"]}')
+                continue
+            t = r['timing']
+            mp = t.get('measurement_period', {})
+            lat = t.get('latency_observed', {})
+            lines.append(
+                f'- {mode}: {r["simulated"]:g} s in {r["wall"]:.1f} s ({r["speed"]:.2f}x, '
+                f'including start-up); jitter median {1e6 * mp.get("jitter_median", math.nan):.0f}'
+                f' us, p99 {1e6 * mp.get("jitter_p99", math.nan):.0f} us; missed periods '
+                f'{mp.get("missed", "n/a")} ({100 * mp.get("missed_fraction", math.nan):.2f} %); '
+                f'latency median {1e6 * lat.get("median", math.nan):.0f} us, '
+                f'p99 {1e6 * lat.get("p99", math.nan):.0f} us.')
+    return '\n'.join(lines)
