@@ -203,6 +203,18 @@ def _unused_objective(x):      # differential_evolution needs a callable; _Evalu
     raise RuntimeError('candidates are evaluated by the _Evaluator map')
 
 
+def plan(dim: int, budget: int) -> Tuple[int, int]:
+    """Return (population, generations) for ``budget`` simulations in ``dim`` gains."""
+    pop = max(5, min(3 * dim, budget // 3))
+    return pop, max(0, budget // pop - 1)
+
+
+def planned_evaluations(controller: str, budget: int) -> int:
+    """Return how many simulations ``tune`` runs for ``budget`` (at most ``budget``)."""
+    pop, generations = plan(len(SPACES[controller]), budget)
+    return pop * (generations + 1)
+
+
 def start_gains(controller: str, params: Dict[str, object]) -> Dict[str, float]:
     """Return the scenario's current values of the tuned gains (the start point)."""
     return {n: float(params[n]) for n in SPACES[controller]}
@@ -239,8 +251,7 @@ def tune(controller: str, scenario: str = 'paper_tracking', budget: int = 60,
     lb = np.log([b[0] for b in bounds])
     ub = np.log([b[1] for b in bounds])
     dim = len(names)
-    pop = max(5, min(3 * dim, budget // 3))
-    generations = max(0, budget // pop - 1)
+    pop, generations = plan(dim, budget)
     rng = np.random.default_rng(seed)
     start = np.log([x0[n] for n in names])
     init = [start]

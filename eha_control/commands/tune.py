@@ -52,7 +52,8 @@ def run(args) -> int:
     """Tune, print before/after, write the parameter file."""
     from eha_control.comparison import gain_overrides, Progress
     from eha_control.params import load_params_file, ParameterError
-    from eha_control.tuning import before_after, Objective, SPACES, tune, write_yaml
+    from eha_control.tuning import (before_after, Objective, planned_evaluations, SPACES,
+                                    tune, write_yaml)
 
     if args.budget < 5:
         raise UsageError('--budget must be >= 5 simulations')
@@ -63,7 +64,7 @@ def run(args) -> int:
             raise UsageError(f'{args.start} holds {controller} gains, not {args.controller}')
     overrides.update(parse_sets(args.set))
     objective = Objective(u_limit=args.max_u, tv_limit=args.max_tv)
-    bar = Progress(f'tune {args.controller}', args.budget)
+    bar = Progress(f'tune {args.controller}', planned_evaluations(args.controller, args.budget))
 
     def progress(done: int, best: float) -> None:
         bar.label = f'tune {args.controller} (best cost {best:.4g})'
