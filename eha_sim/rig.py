@@ -43,6 +43,7 @@ class Rig:
         self.params = params
         # the nominal model the lumped disturbances d_i are defined against
         self.nominal = nominal or params.nominal
+        self._rhs = self._make_rhs()
         self.seed = int(seed)
         self.noise = bool(noise)
         self.reset()
@@ -66,25 +67,46 @@ class Rig:
     # -- dynamics ----------------------------------------------------------
     def derivatives(self, t: float, x, u: float):
         """Right-hand side of (1) plus end stops; returns dx/dt as a tuple."""
+        return self._rhs(t, *x, u)
+
+    def _make_rhs(self):
+        """Build the right-hand side as a closure over plain floats (the hot path)."""
         p = self.params
-        pl = p.plant
-        y, v, pL, ve, vd = x
-        force = pl.A_p * pL - pl.b * v - p.friction.force(v)
-        if p.stroke is not None:
-            s = p.stroke
-            if y > s.y_max:
-                force -= s.stiffness * (y - s.y_max) + s.damping * max(v, 0.0)
-            elif y < s.y_min:
-                force -= s.stiffness * (y - s.y_min) + s.damping * min(v, 0.0)
-        dv = force / pl.m + p.eta_y(t)
-        root_arg = pl.P_s - abs(pL)
-        root = math.sqrt(root_arg) if root_arg > 0.0 else 0.0
-        dpL = (-pl.k_v * v + 2.0 * pl.beta_e / pl.V0 * p.valve.psi(pl.k_q, ve) * root
-               + p.eta_p_load(t))
-        w = pl.omega_v
-        dvd = (-w * w * ve - 2.0 * pl.zeta_v * w * vd + w * w * (pl.k_e * u + p.valve.bias)
-               + p.eta_spool(t))
-        return (v, dv, dpL, vd, dvd)
+        pl, fr, va = p.plant, p.friction, p.valve
+        A, b, m, Ps, k_v = pl.A_p, pl.b, pl.m, pl.P_s, pl.k_v
+        c_flow = 2.0 * pl.beta_e / pl.V0 * pl.k_q
+        w2, c5 = pl.omega_v ** 2, 2.0 * pl.zeta_v * pl.omega_v
+        k_e, bias = pl.k_e, va.bias
+        dz_p, dz_n = va.deadzone_pos, va.deadzone_neg
+        fc, fs, vs, vc = fr.coulomb, fr.breakaway, fr.v_stribeck, fr.v_smooth
+        has_friction = fc != 0.0 or fs != 0.0
+        stroke = p.stroke
+        (ay, wy, py), (ap, wp, pp), (av, wv, pv) = (
+            (e.amplitude, e.omega, e.phase) for e in (p.eta_y, p.eta_p_load, p.eta_spool))
+        exp, tanh, sqrt, sin = math.exp, math.tanh, math.sqrt, math.sin
+
+        def rhs(t, y, v, pL, ve, vd, u):
+            force = A * pL - b * v
+            if has_friction:
+                r = v / vs
+                force -= (fc + (fs - fc) * exp(-r * r)) * tanh(v / vc)
+            if stroke is not None:
+                if y > stroke.y_max:
+                    force -= stroke.stiffness * (y - stroke.y_max) + stroke.damping * max(v, 0.0)
+                elif y < stroke.y_min:
+                    force -= stroke.stiffness * (y - stroke.y_min) + stroke.damping * min(v, 0.0)
+            root_arg = Ps - abs(pL)
+            root = sqrt(root_arg) if root_arg > 0.0 else 0.0
+            if ve > dz_p:
+                opening = ve - dz_p
+            elif ve < -dz_n:
+                opening = ve + dz_n
+            else:
+                opening = 0.0
+            return (v, force / m + ay * sin(wy * t + py),
+                    -k_v * v + c_flow * opening * root + ap * sin(wp * t + pp),
+                    vd, -w2 * ve - c5 * vd + w2 * (k_e * u + bias) + av * sin(wv * t + pv))
+        return rhs
 
     def advance(self, u: float, dt: float) -> None:
         """Integrate over dt with the command u held (RK4, fixed sub-steps)."""
@@ -92,18 +114,28 @@ class Rig:
             raise ValueError(f'rig command u = {u} is not finite; use sanitize_command')
         n = max(1, int(round(dt * self.params.integrator_rate_hz)))
         h = dt / n
-        f = self.derivatives
-        x, t = self.x, self.t
+        h2, h6 = 0.5 * h, h / 6.0
+        f = self._rhs
+        P_s = self.params.plant.P_s
+        x0, x1, x2, x3, x4 = self.x
+        t = self.t
         for _ in range(n):
-            k1 = f(t, x, u)
-            k2 = f(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k1)], u)
-            k3 = f(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k2)], u)
-            k4 = f(t + h, [a + h * b for a, b in zip(x, k3)], u)
-            x = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-                 for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+            a0, a1, a2, a3, a4 = f(t, x0, x1, x2, x3, x4, u)
+            b0, b1, b2, b3, b4 = f(t + h2, x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2,
+                                   x3 + h2 * a3, x4 + h2 * a4, u)
+            c0, c1, c2, c3, c4 = f(t + h2, x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2,
+                                   x3 + h2 * b3, x4 + h2 * b4, u)
+            d0, d1, d2, d3, d4 = f(t + h, x0 + h * c0, x1 + h * c1, x2 + h * c2,
+                                   x3 + h * c3, x4 + h * c4, u)
+            x0 += h6 * (a0 + 2.0 * (b0 + c0) + d0)
+            x1 += h6 * (a1 + 2.0 * (b1 + c1) + d1)
+            x2 += h6 * (a2 + 2.0 * (b2 + c2) + d2)
+            x3 += h6 * (a3 + 2.0 * (b3 + c3) + d3)
+            x4 += h6 * (a4 + 2.0 * (b4 + c4) + d4)
             t += h
-            if abs(x[2]) >= self.params.plant.P_s:
+            if abs(x2) >= P_s:
                 self.domain_events += 1
+        x = [x0, x1, x2, x3, x4]
         if not all(math.isfinite(a) for a in x):
             raise RigDiverged(f'rig state became non-finite at t = {t:.6f} s: {x}')
         # sample times on the 1 ns grid of ROS stamps: no drift from summing h
