@@ -246,14 +246,17 @@ def tune(controller: str, scenario: str = 'paper_tracking', budget: int = 60,
     names = SPACES[controller]
     x0 = start_gains(controller, params)
     bounds = bounds_for(controller, params)
-    # the start point is always inside the search box
-    bounds = [(min(lo, x0[n]), max(hi, x0[n])) for n, (lo, hi) in zip(names, bounds)]
+    # the start point is always inside the search box (a zero gain, e.g. the
+    # default pid.kd = 0, has no logarithm: the box starts at its lower bound)
+    bounds = [(min(lo, x0[n]) if x0[n] > 0.0 else lo, max(hi, x0[n]))
+              for n, (lo, hi) in zip(names, bounds)]
+    seed_point = {n: max(x0[n], lo) for n, (lo, _) in zip(names, bounds)}
     lb = np.log([b[0] for b in bounds])
     ub = np.log([b[1] for b in bounds])
     dim = len(names)
     pop, generations = plan(dim, budget)
     rng = np.random.default_rng(seed)
-    start = np.log([x0[n] for n in names])
+    start = np.log([seed_point[n] for n in names])
     init = [start]
     local = (pop - 1) // 2
     init += [np.clip(start + rng.normal(0.0, 0.4, dim), lb, ub) for _ in range(local)]
@@ -264,6 +267,8 @@ def tune(controller: str, scenario: str = 'paper_tracking', budget: int = 60,
     pool = ProcessPoolExecutor(max_workers=jobs) if jobs > 1 else None
     try:
         ev = _Evaluator(pool, base, names, progress)
+        if seed_point != x0:          # the exact start is outside log-space: measure it too
+            ev.run([dict(base, gains={n: round_sig(v) for n, v in x0.items()})])
         differential_evolution(
             _unused_objective, list(zip(lb, ub)), init=np.array(init), maxiter=generations,
             popsize=1, mutation=(0.5, 1.0), recombination=0.7, tol=0.0, atol=0.0,
