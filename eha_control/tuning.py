@@ -328,7 +328,7 @@ def write_yaml(result: TuneResult, path, licence: str = LICENCE) -> None:
     lines = [licence.rstrip('\n')] if licence else []
     lines += [
         f'# Gains tuned by: eha tune --controller {result.controller} '
-        f'--scenario {result.scenario} (budget {len(result.evaluations)} simulations, '
+        f'--scenario {result.scenario} ({len(result.evaluations)} simulations, '
         f'{result.wall_time:.0f} s)',
         f'# {result.objective.describe()}',
         '# Load: ros2 run eha_control ftdotc_node --ros-args --params-file THIS_FILE',
