@@ -57,11 +57,17 @@ class Controller:
         self.t0: Optional[float] = None
         self._internals: Dict[str, float] = {}
 
-    def reset(self, meas: Measurement) -> None:
-        """Start the observer from the current measurements; time origin = meas.t."""
+    def reset(self, meas: Measurement, keep_time_origin: bool = False) -> None:
+        """
+        Start the observer from the current measurements.
+
+        The time origin of mu(t) and of the reference is meas.t, unless
+        ``keep_time_origin`` (a restart after a watchdog fault keeps it).
+        """
         if not meas.is_sound():
             raise ValueError(f'cannot reset the controller from an unsound measurement {meas}')
-        self.t0 = meas.t
+        if not (keep_time_origin and self.t0 is not None):
+            self.t0 = meas.t
         self.t_prev = meas.t
         self.u_prev = self.safe_command
         self._reset(meas)

@@ -160,14 +160,19 @@ def _sinusoid(d: Optional[dict]) -> Sinusoid:
 def rig_from_tree(tree: dict, name: str = 'custom') -> RigParams:
     """Build RigParams from a parsed (and possibly overridden) YAML tree."""
     try:
-        nominal = NominalModel(**{k: float(v) for k, v in tree['plant'].items()})
+        va = tree['valve']
+        # the nominal model a controller is told: the plant values and the valve's
+        # data-sheet overlap (docs/derivation.md, "Dead zone")
+        overlap = {'deadzone_pos': float(va['deadzone_pos']),
+                   'deadzone_neg': float(va['deadzone_neg'])}
+        nominal = NominalModel(**{k: float(v) for k, v in tree['plant'].items()}, **overlap)
         errors = tree.get('model_error') or {}
         unknown = set(errors) - set(tree['plant'])
         if unknown:
             raise ValueError(f'model_error names unknown plant parameters {sorted(unknown)}')
         plant = NominalModel(**{k: float(v) * float(errors.get(k, 1.0))
                                 for k, v in tree['plant'].items()})
-        fr, va, no = tree['friction'], tree['valve'], tree['noise']
+        fr, no = tree['friction'], tree['noise']
         stroke = tree.get('stroke')
         params = RigParams(
             name=str(tree.get('name', name)),

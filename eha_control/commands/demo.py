@@ -1,0 +1,208 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``eha demo``: the closed loop over real ROS 2 topics, recorded, with its metrics.
+
+Starts recorder_node, ftdotc_node and sim_node as three processes (each with a
+parameter file written from the scenario), runs the loop, stops them with
+SIGINT (SIGKILL after a timeout), reads the bag back and prints the metrics
+(the keys of ``eha simulate --json``) and the bag's path.
+"""
+
+import json
+import os
+from pathlib import Path
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import yaml
+
+from eha_control.cli import UsageError
+from eha_control.commands.simulate import format_table, parse_sets
+
+
+def _nested(flat: dict) -> dict:
+    tree: dict = {}
+    for key, value in flat.items():
+        node = tree
+        parts = key.split('.')
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = value
+    return tree
+
+
+def _params_file(path: Path, node: str, params: dict) -> Path:
+    path.write_text(yaml.safe_dump({node: {'ros__parameters': _nested(params)}},
+                                   sort_keys=False))
+    return path
+
+
+class Process:
+    """A node process with its log file; stopped by PID."""
+
+    def __init__(self, name: str, module: str, params: Path, out: Path, env: dict):
+        self.name = name
+        self.log_path = out / f'{name}.log'
+        self.log = open(self.log_path, 'w')
+        self.proc = subprocess.Popen(
+            [sys.executable, '-m', module, '--ros-args', '--params-file', str(params)],
+            stdout=self.log, stderr=subprocess.STDOUT, env=env)
+
+    def stop(self, timeout: float = 10.0) -> int:
+        """SIGINT, then SIGKILL if it does not exit within timeout."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.log.close()
+        return self.proc.returncode
+
+    def tail(self, n: int = 5) -> str:
+        """Return the last lines of the log."""
+        return ''.join(self.log_path.read_text().splitlines(keepends=True)[-n:])
+
+
+def register(sub) -> None:
+    """Add the ``demo`` sub-command."""
+    p = sub.add_parser('demo', help='closed loop over ROS 2 topics, recorded to MCAP')
+    p.add_argument('--scenario', default='paper_tracking')
+    p.add_argument('--duration', type=float, help='seconds of rig time (default: scenario)')
+    p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
+    p.add_argument('--controller', help='override the controller (ftdotc, lemma1, ...)')
+    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
+    p.add_argument('--out', type=Path, help='run directory (default: runs/<scenario>-<time>)')
+    p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Run the three nodes, then analyse the bag."""
+    from eha_control import __version__
+    from eha_control.bag import read_trajectory
+    from eha_control.metrics import compute_metrics
+    from eha_control.scenarios import load_scenario
+
+    overrides = parse_sets(args.set)
+    if args.duration:
+        overrides['duration'] = args.duration
+    scenario = load_scenario(args.scenario, overrides)
+    if scenario.open_loop is not None:
+        raise UsageError(f'scenario {scenario.name} is open loop; eha demo runs closed loops')
+    out = args.out or Path('runs') / f'{scenario.name}-{time.strftime("%Y%m%d-%H%M%S")}'
+    out.mkdir(parents=True, exist_ok=True)
+    bag = out / 'bag'
+    if bag.exists():
+        raise UsageError(f'{bag} exists; choose another --out')
+    controller = dict(scenario.controller_params)
+    if args.controller:
+        controller['controller'] = args.controller
+    lockstep = args.mode == 'lockstep'
+    env = dict(os.environ)
+    env.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 101)))
+    metadata = {'scenario': scenario.name, 'mode': args.mode, 'seed': scenario.seed,
+                'noise': scenario.noise, 'duration': scenario.duration,
+                'rig': scenario.rig.source, 'controller_params': controller,
+                'package': {'name': 'eha_control', 'version': __version__}}
+    files = {
+        'recorder': _params_file(out / 'recorder.yaml', 'recorder', {
+            'bag': str(bag), 'metadata_json': json.dumps(metadata)}),
+        'ftdotc_node': _params_file(out / 'ftdotc_node.yaml', 'ftdotc_node', {
+            **controller, 'loop': args.mode, 'autostart': True}),
+        'sim_node': _params_file(out / 'sim_node.yaml', 'sim_node', {
+            'rig': str(scenario.rig_file), 'rig_overrides': json.dumps(scenario.rig_overrides),
+            'seed': scenario.seed, 'noise': scenario.noise, 'mode': args.mode,
+            'rate_hz': scenario.control_rate, 'duration': scenario.duration}),
+    }
+    say = (lambda *a: print(*a, file=sys.stderr, flush=True))
+    say(f'eha demo: {scenario.name}, {args.mode}, {scenario.duration:g} s, '
+        f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, run directory {out}')
+    procs = []
+    try:
+        rec = Process('recorder', 'eha_control.nodes.recorder_node', files['recorder'], out,
+                      env)
+        procs.append(rec)
+        _wait_for(rec, 'recording', 20.0)
+        ctl = Process('ftdotc_node', 'eha_control.nodes.ftdotc_node', files['ftdotc_node'],
+                      out, env)
+        procs.append(ctl)
+        _wait_for(ctl, 'active', 20.0)
+        time.sleep(1.0)   # let discovery connect the controller to the recorder
+        sim = Process('sim_node', 'eha_control.nodes.sim_node', files['sim_node'], out, env)
+        procs.append(sim)
+        _follow(sim, scenario.duration, lockstep, say)
+        sim.stop()
+        time.sleep(0.5)   # the last commands reach the recorder
+        ctl.stop()
+        time.sleep(0.3)
+        rc = rec.stop()
+        if rc != 0:
+            raise RuntimeError(f'recorder exited with {rc}:\n{rec.tail()}')
+    finally:
+        for p in procs:
+            p.stop(timeout=5.0)
+    traj = read_trajectory(bag)
+    metrics = compute_metrics(traj)
+    metrics.update({'controller': controller['controller'], 'scenario': scenario.name,
+                    'mode': controller['mode'], 'loop': args.mode, 'bag': str(bag)})
+    (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        print(f'scenario {scenario.name}, controller {metrics["controller"]}, {args.mode} loop '
+              f'over ROS 2 topics, {metrics["duration"]:.3f} s recorded')
+        print(format_table(metrics))
+        print(f'bag: {bag}')
+        print(f'next: eha analyze {bag}')
+    return 0 if metrics['finite'] else 1
+
+
+def _wait_for(proc: Process, text: str, timeout: float) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if proc.proc.poll() is not None:
+            raise RuntimeError(f'{proc.name} exited with {proc.proc.returncode}:\n{proc.tail()}')
+        if text in proc.log_path.read_text():
+            return
+        time.sleep(0.1)
+    raise RuntimeError(f'{proc.name} did not report {text!r} within {timeout} s:\n{proc.tail()}')
+
+
+def _follow(sim: Process, duration: float, lockstep: bool, say) -> None:
+    """Show progress from the sim's log until it finishes (lockstep) or time is up."""
+    start = time.monotonic()
+    shown = -1.0
+    while sim.proc.poll() is None:
+        lines = [ln for ln in sim.log_path.read_text().splitlines() if 't = ' in ln]
+        t = float(lines[-1].split('t = ')[1].split()[0]) if lines else 0.0
+        if sys.stderr.isatty() and t != shown:
+            bar = '#' * int(30 * min(t / duration, 1.0))
+            print(f'\r[{bar:<30}] {t:6.2f} / {duration:g} s', end='', file=sys.stderr,
+                  flush=True)
+            shown = t
+        if not lockstep and time.monotonic() - start > duration + 1.0:
+            break
+        if time.monotonic() - start > 20 * duration + 60:
+            raise RuntimeError(f'sim_node did not finish:\n{sim.tail()}')
+        time.sleep(0.2)
+    if sys.stderr.isatty():
+        print(file=sys.stderr)
+    say(f'eha demo: rig finished after {time.monotonic() - start:.1f} s wall time')

@@ -1,0 +1,86 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Shared rclpy helpers of the nodes: contract QoS, message builders, stamps.
+
+QoS of the contract:
+
+* publishers: RELIABLE, VOLATILE, KEEP_LAST 1000 (one second at 1 kHz), so a
+  reliable recorder that stalls briefly loses nothing inside the publisher;
+* the controller subscribes BEST_EFFORT, KEEP_LAST 10: it connects to reliable
+  and best-effort drivers alike and never waits for a retransmission;
+* the simulated rig subscribes to the command RELIABLE (lockstep must not lose one).
+"""
+
+import math
+
+from builtin_interfaces.msg import Time
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from sensor_msgs.msg import FluidPressure, JointState
+
+PUBLISH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE,
+                         history=HistoryPolicy.KEEP_LAST, depth=1000)
+CONTROL_SUB_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.VOLATILE,
+                             history=HistoryPolicy.KEEP_LAST, depth=10)
+COMMAND_SUB_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE,
+                             history=HistoryPolicy.KEEP_LAST, depth=100)
+
+
+def to_stamp(t_ns: int) -> Time:
+    """Integer nanoseconds -> builtin_interfaces/Time."""
+    return Time(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
+
+
+def stamp_ns(stamp: Time) -> int:
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def seconds_to_ns(t: float) -> int:
+    """Seconds -> integer nanoseconds (rounded, so k * 1 ms stays exact)."""
+    return int(round(t * 1e9))
+
+
+def joint_state(t_ns: int, names, position=(), effort=(), frame_id: str = '') -> JointState:
+    """Build a stamped JointState (the contract's vector message)."""
+    msg = JointState()
+    msg.header.stamp = to_stamp(t_ns)
+    msg.header.frame_id = frame_id
+    msg.name = list(names)
+    msg.position = [float(v) for v in position]
+    msg.effort = [float(v) for v in effort]
+    return msg
+
+
+def fluid_pressure(t_ns: int, value: float) -> FluidPressure:
+    """Build the stamped load-pressure message (P_L = P_A - P_B, Pa)."""
+    msg = FluidPressure()
+    msg.header.stamp = to_stamp(t_ns)
+    msg.fluid_pressure = float(value)
+    msg.variance = 0.0
+    return msg
+
+
+def joint_value(msg: JointState, name: str, field: str = 'position') -> float:
+    """Return the named joint's value of ``field``; NaN if absent (never raises)."""
+    values = getattr(msg, field)
+    try:
+        i = list(msg.name).index(name) if msg.name else 0
+        return float(values[i])
+    except (ValueError, IndexError):
+        return math.nan

@@ -1,0 +1,344 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The FT-DOTC controller as a managed (lifecycle) node: ``ros2 run eha_control ftdotc_node``.
+
+* configure: declares and validates every parameter of config/ftdotc.yaml; an
+  invalid set fails the transition, logging the parameter, its value and the rule.
+* activate: resets the observer from the current measurements and starts the loop.
+* deactivate, shutdown, error, SIGINT/SIGTERM: command the safe (null) value 0 V.
+
+Loop: ``loop: realtime`` (default) runs a dedicated thread that sleeps to
+absolute deadlines on the steady clock at ``rate_hz`` (as ros2_control does; an
+executor timer would drift and skip under load), steps the controller with the
+latest measurement set and integrates with the measured dt.  ``loop:
+lockstep`` (or ``use_sim_time: true``) steps once per complete measurement set
+(the three topics with one stamp), in the subscription callback: deterministic.
+
+Watchdog: a measurement set that is stale (older than ``watchdog.stale_timeout``
+s by the steady clock), NaN or out of its plausible range makes the node
+command 0 V at the next period, report ERROR on /diagnostics, and hold that
+until the measurements are sound again; it then restarts the observer from them
+(the reference keeps its time base).  The command is always clipped to ±u_max.
+``autostart`` (default true) configures and activates on start, so
+``ros2 run eha_control ftdotc_node`` alone runs the controller.
+"""
+
+import math
+import signal
+import sys
+import threading
+import time
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+
+from eha_control import contract
+from eha_control.controllers import make_controller
+from eha_control.nodes.common import (CONTROL_SUB_QOS, joint_state, joint_value, PUBLISH_QOS,
+                                      stamp_ns)
+from eha_control.params import DEFAULT_PARAMS, ParameterError
+from eha_control.signals import Measurement
+
+NODE_PARAMS = {
+    'namespace': contract.DEFAULT_NAMESPACE,
+    'autostart': True,
+    'loop': 'realtime',
+    'watchdog.stale_timeout': 0.01,
+    'diagnostics_rate': 10.0,
+}
+
+
+class FtdotcNode(LifecycleNode):
+    """Thin adapter: contract topics in, Controller.step, valve command out."""
+
+    def __init__(self):
+        super().__init__('ftdotc_node')
+        from diagnostic_msgs.msg import DiagnosticArray
+        from sensor_msgs.msg import FluidPressure, JointState
+        anything = ParameterDescriptor(dynamic_typing=True)   # validated in configure
+        for name, default in {**DEFAULT_PARAMS, **NODE_PARAMS}.items():
+            self.declare_parameter(name, default, anything)
+        ns = self.get_parameter('namespace').value
+        self.controller = None
+        self.active = False
+        self.lock = threading.Lock()
+        self.latest = {}                 # topic -> (stamp_ns, value, monotonic receive)
+        self.last_stepped_ns = None
+        self.fault = 'not active'
+        self.fault_since = None
+        self.needs_reset = True
+        self.steps = 0
+        self.missed = 0
+        self.loop_thread = None
+        self.stop_loop = threading.Event()
+        self.pub_command = self.create_publisher(
+            JointState, contract.topic(ns, contract.VALVE_COMMAND), PUBLISH_QOS)
+        self.pub_state = self.create_publisher(
+            JointState, contract.topic(ns, contract.CONTROLLER_STATE), PUBLISH_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
+        self.create_subscription(JointState, contract.topic(ns, contract.PISTON),
+                                 lambda m: self.on_measurement('piston', m, 'piston'),
+                                 CONTROL_SUB_QOS)
+        self.create_subscription(FluidPressure, contract.topic(ns, contract.LOAD_PRESSURE),
+                                 lambda m: self.on_measurement('p_load', m, None),
+                                 CONTROL_SUB_QOS)
+        self.create_subscription(JointState, contract.topic(ns, contract.SPOOL),
+                                 lambda m: self.on_measurement('spool', m, 'spool'),
+                                 CONTROL_SUB_QOS)
+        rate = float(self.get_parameter('diagnostics_rate').value or 10.0)
+        self.create_timer(1.0 / rate, self.publish_diagnostics)
+
+    # -- parameters and transitions ------------------------------------------
+    def _params(self):
+        out = {}
+        for name in DEFAULT_PARAMS:
+            value = self.get_parameter(name).value
+            if hasattr(value, 'tolist'):
+                value = value.tolist()
+            elif isinstance(value, (list, tuple)) or type(value).__name__ == 'array':
+                value = list(value)
+            out[name] = value
+        return out
+
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        """Validate the parameters and build the controller."""
+        try:
+            self.controller = make_controller(self._params())
+            self.stale_timeout = float(self.get_parameter('watchdog.stale_timeout').value)
+            loop = self.get_parameter('loop').value
+            sim_time = bool(self.get_parameter('use_sim_time').value)
+            if loop not in ('realtime', 'lockstep'):
+                raise ParameterError('loop', loop, "must be 'realtime' or 'lockstep'")
+            if not self.stale_timeout > 0:
+                raise ParameterError('watchdog.stale_timeout', self.stale_timeout, 'must be > 0')
+        except ParameterError as exc:
+            self.get_logger().error(f'configure failed: {exc}')
+            self.controller = None
+            return TransitionCallbackReturn.FAILURE
+        self.lockstep = loop == 'lockstep' or sim_time
+        c = self.controller
+        self.get_logger().info(
+            f"configured {c.name} ({c.params['mode']}), {c.params['rate_hz']:g} Hz "
+            f"{'lockstep' if self.lockstep else 'realtime'} loop, u_max {c.u_max:g} V")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        """Reset the observer from the current measurements and start the loop."""
+        self.needs_reset = True
+        self.fault = 'waiting for measurements'
+        self.active = True
+        if not self.lockstep:
+            self.stop_loop.clear()
+            self.loop_thread = threading.Thread(target=self.run_loop, daemon=True)
+            self.loop_thread.start()
+        self.get_logger().info('active')
+        return super().on_activate(state)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        """Stop the loop and command the safe value."""
+        self._stop()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        """Drop the controller; configure builds a new one."""
+        self.controller = None
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        """Command the safe value before going away."""
+        self._stop()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state) -> TransitionCallbackReturn:
+        """Command the safe value; the node can be configured again."""
+        self._stop()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _stop(self) -> None:
+        self.active = False
+        self.stop_loop.set()
+        if self.loop_thread is not None and self.loop_thread is not threading.current_thread():
+            self.loop_thread.join(timeout=1.0)
+        self.loop_thread = None
+        self.publish_command(self._latest_stamp(), 0.0)
+        self.fault = 'not active'
+
+    # -- measurements ---------------------------------------------------------
+    def on_measurement(self, key: str, msg, joint) -> None:
+        """Store the newest sample; in lockstep, a complete new set triggers a step."""
+        value = msg.fluid_pressure if joint is None else joint_value(msg, joint)
+        with self.lock:
+            self.latest[key] = (stamp_ns(msg.header.stamp), float(value), time.monotonic())
+        if self.lockstep and self.active:
+            s = [self.latest.get(k) for k in ('piston', 'p_load', 'spool')]
+            if all(s) and s[0][0] == s[1][0] == s[2][0] and s[0][0] != self.last_stepped_ns:
+                self.tick()
+
+    def _latest_stamp(self) -> int:
+        with self.lock:
+            return max((v[0] for v in self.latest.values()), default=0)
+
+    def _check(self, sample):
+        """Return (Measurement or None, fault text or None)."""
+        if any(sample.get(k) is None for k in ('piston', 'p_load', 'spool')):
+            missing = [k for k in ('piston', 'p_load', 'spool') if sample.get(k) is None]
+            return None, f'no measurement yet on {missing}'
+        (t_y, y, r_y), (_, p, r_p), (_, v, r_v) = (
+            sample['piston'], sample['p_load'], sample['spool'])
+        meas = Measurement(t=t_y * 1e-9, y=y, p_load=p, spool=v)
+        if not meas.is_sound():
+            return None, f'non-finite measurement: y={y}, p_load={p}, spool={v}'
+        for name, value in ((contract.PISTON, y), (contract.LOAD_PRESSURE, p),
+                            (contract.SPOOL, v)):
+            lo, hi = contract.PLAUSIBLE[name]
+            if not lo <= value <= hi:
+                return None, f'{name} = {value:.6g} outside its plausible range [{lo}, {hi}]'
+        if not self.lockstep:
+            age = time.monotonic() - min(r_y, r_p, r_v)
+            if age > self.stale_timeout:
+                return None, (f'stale measurements: newest set is {1e3 * age:.1f} ms old '
+                              f'(limit {1e3 * self.stale_timeout:.1f} ms)')
+        return meas, None
+
+    # -- the loop -------------------------------------------------------------
+    def tick(self) -> None:
+        """One control period: watchdog, controller step, publish."""
+        c = self.controller
+        if c is None or not self.active:
+            return
+        with self.lock:
+            sample = dict(self.latest)
+        meas, fault = self._check(sample)
+        if fault:
+            if fault != self.fault:
+                self.get_logger().warning(f'watchdog: {fault}; commanding 0 V')
+                self.fault, self.fault_since = fault, time.monotonic()
+                self.publish_diagnostics()
+            self.needs_reset = True
+            self.publish_command(self._latest_stamp(), 0.0)
+            return
+        t_ns = sample['piston'][0]
+        if t_ns == self.last_stepped_ns:
+            return                       # no new sample: the valve holds the last command
+        if self.needs_reset:
+            if self.fault not in (None, 'waiting for measurements'):
+                self.get_logger().info('watchdog: measurements sound again, restarting '
+                                       'the observer')
+            c.reset(meas, keep_time_origin=c.t0 is not None)
+            self.needs_reset = False
+            self.fault = None
+            self.publish_diagnostics()
+        u = c.step(meas)
+        self.last_stepped_ns = t_ns
+        self.steps += 1
+        received = max(sample[k][2] for k in ('piston', 'p_load', 'spool'))
+        internals = c.internals()
+        internals['latency'] = (time.time_ns() - t_ns) * 1e-9 if not self.lockstep else \
+            time.monotonic() - received
+        self.publish_command(t_ns, u)
+        names = [k for k in contract.CONTROLLER_STATE_FIELDS if k in internals]
+        self.pub_state.publish(joint_state(t_ns, names, [internals[k] for k in names]))
+
+    def run_loop(self) -> None:
+        """Realtime loop: absolute deadlines on the steady clock."""
+        period = self.controller.dt_nominal
+        deadline = time.monotonic()
+        while not self.stop_loop.is_set():
+            try:
+                self.tick()
+            except Exception as exc:  # noqa: BLE001 - never leave the valve at a stale value
+                self.get_logger().error(f'control step failed: {exc!r}; commanding 0 V')
+                self.publish_command(self._latest_stamp(), 0.0)
+                self.needs_reset = True
+            deadline += period
+            delay = deadline - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            else:
+                self.missed += int(-delay // period) + 1
+                deadline = time.monotonic()
+
+    def publish_command(self, t_ns: int, u: float) -> None:
+        """Publish the valve command; never NaN, always inside ±u_max."""
+        limit = self.controller.u_max if self.controller else 0.0
+        if not math.isfinite(u):
+            u = 0.0
+        u = min(max(u, -limit), limit)
+        self.pub_command.publish(joint_state(t_ns, ['valve'], effort=[u]))
+
+    def publish_diagnostics(self) -> None:
+        """Report state, watchdog and loop counters on /diagnostics."""
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+        status = DiagnosticStatus()
+        status.name = 'eha_control: ftdotc_node'
+        status.hardware_id = 'eha'
+        if self.fault is None:
+            status.level, status.message = DiagnosticStatus.OK, 'controlling'
+        elif self.fault in ('not active', 'waiting for measurements'):
+            status.level, status.message = DiagnosticStatus.WARN, self.fault
+        else:
+            status.level, status.message = DiagnosticStatus.ERROR, 'watchdog: ' + self.fault
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in (
+            ('steps', self.steps), ('missed_periods', self.missed),
+            ('controller', self.controller.name if self.controller else 'none'))]
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [status]
+        self.pub_diag.publish(msg)
+
+
+def main(args=None) -> int:
+    """Entry point of ``ftdotc_node``."""
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    # our own SIGINT/SIGTERM handling: the safe command must go out while the
+    # context is still alive
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    node = FtdotcNode()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    rc = 0
+    if node.get_parameter('autostart').value:
+        if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            rc = 2          # invalid parameters refuse to start
+            stop.set()
+        elif node.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+            rc = 1
+            stop.set()
+    try:
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        if node.active:
+            node.trigger_deactivate()
+        node.publish_command(node._latest_stamp(), 0.0)
+        node.pub_command.wait_for_all_acked(Duration(seconds=0.5))
+        node.pub_state.wait_for_all_acked(Duration(seconds=0.5))
+        print(f'ftdotc_node: stopped after {node.steps} steps, {node.missed} missed periods',
+              file=sys.stderr, flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return rc
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,233 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The simulated rig as a ROS 2 node: ``ros2 run eha_control sim_node``.
+
+It plays the part of a valve driver: publishes the contract's measurements
+(piston, load_pressure, spool, all stamped with their sample time) and its
+ground truth on ``sim/truth``, and applies the command of ``valve_command``.
+
+Parameters: ``rig`` (name in config/rigs or a YAML path), ``rig_overrides``
+(JSON of dotted keys), ``seed``, ``noise``, ``rate_hz`` (1000), ``namespace``
+(/eha), ``duration`` (s of simulated time, 0 = run until stopped), ``mode``:
+
+* ``lockstep``: publishes ``/clock`` and the measurement set stamped t_k, waits
+  for the command whose header.stamp is t_k, then advances one period:
+  deterministic, as fast as the controller answers.  A set with no answer is
+  re-sent every ``resend_period`` s (so the order in which nodes start does
+  not matter).
+* ``realtime``: a thread sleeping to absolute deadlines samples the rig every
+  period on the wall clock and applies the latest command (held); a command
+  older than ``command_timeout`` s is replaced by the safe value 0 V.
+
+A NaN or out-of-range command is never applied: a throttled warning names it
+and the safe (or clipped) value is used.
+"""
+
+import json
+import sys
+import threading
+import time
+
+from eha_control import contract
+from eha_control.nodes.common import (COMMAND_SUB_QOS, fluid_pressure, joint_state,
+                                      joint_value, PUBLISH_QOS, seconds_to_ns, stamp_ns)
+from eha_sim.rig import load_rig, Rig, RigDiverged
+
+
+class SimNode:
+    """Wraps a ``Rig`` in publishers and a command subscription."""
+
+    def __init__(self, node):
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import FluidPressure, JointState
+        self.node = node
+        p = {name: node.declare_parameter(name, default).value for name, default in (
+            ('rig', 'paper'), ('rig_overrides', '{}'), ('seed', 1), ('noise', True),
+            ('rate_hz', 1000.0), ('namespace', contract.DEFAULT_NAMESPACE),
+            ('mode', 'lockstep'), ('duration', 0.0), ('command_timeout', 0.05),
+            ('resend_period', 0.5))}
+        if p['mode'] not in ('lockstep', 'realtime'):
+            raise ValueError(f"parameter mode = {p['mode']!r} must be 'lockstep' or 'realtime'")
+        if not p['rate_hz'] > 0:
+            raise ValueError(f"parameter rate_hz = {p['rate_hz']} must be > 0")
+        self.p = p
+        self.rig = Rig(load_rig(p['rig'], json.loads(p['rig_overrides'] or '{}')),
+                       seed=int(p['seed']), noise=bool(p['noise']))
+        self.dt = 1.0 / float(p['rate_hz'])
+        self.lockstep = p['mode'] == 'lockstep'
+        ns = p['namespace']
+        self.topic = {name: contract.topic(ns, name) for name in (
+            contract.PISTON, contract.LOAD_PRESSURE, contract.SPOOL, contract.SIM_TRUTH,
+            contract.VALVE_COMMAND)}
+        self.pub_piston = node.create_publisher(JointState, self.topic[contract.PISTON],
+                                                PUBLISH_QOS)
+        self.pub_pressure = node.create_publisher(
+            FluidPressure, self.topic[contract.LOAD_PRESSURE], PUBLISH_QOS)
+        self.pub_spool = node.create_publisher(JointState, self.topic[contract.SPOOL],
+                                               PUBLISH_QOS)
+        self.pub_truth = node.create_publisher(JointState, self.topic[contract.SIM_TRUTH],
+                                               PUBLISH_QOS)
+        self.pub_clock = node.create_publisher(Clock, contract.CLOCK, 10) if self.lockstep \
+            else None
+        self._clock_type = Clock
+        node.create_subscription(JointState, self.topic[contract.VALVE_COMMAND],
+                                 self.on_command, COMMAND_SUB_QOS)
+        self.lock = threading.Lock()
+        self.u = 0.0
+        self.u_received = None       # monotonic time of the last command (realtime)
+        self.t_ns = 0                # stamp of the published, unanswered set (lockstep)
+        self.last_warning = 0.0
+        self.finished = threading.Event()
+        self.steps = 0
+        self.stamp_offset_ns = 0     # realtime: wall-clock stamp of rig time 0
+
+    # -- commands ------------------------------------------------------------
+    def _sanitize(self, value: float) -> float:
+        applied, warning = self.rig.sanitize_command(value)
+        if warning and time.monotonic() - self.last_warning > 1.0:
+            self.last_warning = time.monotonic()
+            self.node.get_logger().warning(warning)
+        return applied
+
+    def on_command(self, msg) -> None:
+        """Lockstep: the answer to the pending set advances the rig; realtime: hold it."""
+        u = self._sanitize(joint_value(msg, 'valve', 'effort'))
+        if not self.lockstep:
+            with self.lock:
+                self.u, self.u_received = u, time.monotonic()
+            return
+        if stamp_ns(msg.header.stamp) != self.t_ns or self.finished.is_set():
+            return                   # a late or duplicate answer to an older set
+        self.advance(u)
+        self.publish()
+
+    # -- the rig -------------------------------------------------------------
+    def advance(self, u: float) -> None:
+        """Integrate one period with u held; stop at the configured duration."""
+        try:
+            self.rig.advance(u, self.dt)
+        except RigDiverged as exc:
+            self.node.get_logger().error(str(exc))
+            self.finished.set()
+            return
+        self.steps += 1
+        duration = float(self.p['duration'])
+        if duration > 0 and self.rig.t >= duration - 1e-9:
+            self.finished.set()
+        if self.steps % int(round(0.5 / self.dt)) == 0:
+            print(f'sim_node: t = {self.rig.t:.3f} s', file=sys.stderr, flush=True)
+
+    def publish(self) -> None:
+        """Publish /clock (lockstep), the measurement set and the truth at the rig's time."""
+        t_ns = seconds_to_ns(self.rig.t) + self.stamp_offset_ns
+        meas = self.rig.measure()
+        truth = self.rig.truth()
+        if self.pub_clock is not None:
+            clock = self._clock_type()
+            clock.clock.sec, clock.clock.nanosec = t_ns // 1_000_000_000, t_ns % 1_000_000_000
+            self.pub_clock.publish(clock)
+        self.t_ns = t_ns
+        self.pub_truth.publish(joint_state(t_ns, contract.SIM_TRUTH_FIELDS,
+                                           [truth[k] for k in contract.SIM_TRUTH_FIELDS]))
+        self.pub_piston.publish(joint_state(t_ns, ['piston'], [meas.y]))
+        self.pub_pressure.publish(fluid_pressure(t_ns, meas.p_load))
+        self.pub_spool.publish(joint_state(t_ns, ['spool'], [meas.spool]))
+        self.last_publish = time.monotonic()
+
+    def resend(self) -> None:
+        """Lockstep: re-send an unanswered set (a controller that started late)."""
+        if not self.finished.is_set() and \
+                time.monotonic() - self.last_publish > float(self.p['resend_period']):
+            self.publish()
+
+    def run_realtime(self) -> None:
+        """Sample every period on the wall clock, absolute deadlines, held command."""
+        self.stamp_offset_ns = time.time_ns()
+        period = self.dt
+        next_deadline = time.monotonic()
+        last = next_deadline
+        timeout = float(self.p['command_timeout'])
+        while not self.finished.is_set():
+            now = time.monotonic()
+            with self.lock:
+                stale = self.u_received is None or now - self.u_received > timeout
+                u = 0.0 if stale else self.u
+            # the plant follows the wall clock: integrate the time really elapsed
+            elapsed = min(max(now - last, 0.0), 10 * period)
+            last = now
+            if elapsed > 0:
+                self.rig.advance(u, elapsed)
+            self.stamp_offset_ns = time.time_ns() - seconds_to_ns(self.rig.t)
+            self.publish()
+            self.steps += 1
+            duration = float(self.p['duration'])
+            if duration > 0 and self.rig.t >= duration:
+                self.finished.set()
+            next_deadline += period
+            delay = next_deadline - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            else:
+                next_deadline = time.monotonic()   # missed: skip, do not burst
+
+
+def main(args=None) -> int:
+    """Entry point of ``sim_node``."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    rclpy.init(args=args)
+    node = rclpy.create_node('sim_node')
+    try:
+        sim = SimNode(node)
+    except (ValueError, FileNotFoundError) as exc:
+        node.get_logger().error(str(exc))
+        node.destroy_node()
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    thread = None
+    if sim.lockstep:
+        node.create_timer(0.05, sim.resend)
+        sim.publish()
+    else:
+        thread = threading.Thread(target=sim.run_realtime, daemon=True)
+        thread.start()
+    node.get_logger().info(
+        f"rig {sim.p['rig']} in {sim.p['mode']} mode at {sim.p['rate_hz']:g} Hz, "
+        f"topics under {sim.p['namespace']}")
+    try:
+        while rclpy.ok() and not sim.finished.is_set():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        sim.finished.set()
+        if thread is not None:
+            thread.join(timeout=1.0)
+        print(f'sim_node: stopped at t = {sim.rig.t:.3f} s after {sim.steps} steps, '
+              f'{sim.rig.domain_events} domain events', file=sys.stderr, flush=True)
+        from rclpy.duration import Duration
+        for pub in (sim.pub_piston, sim.pub_pressure, sim.pub_spool, sim.pub_truth):
+            pub.wait_for_all_acked(Duration(seconds=1.0))   # the recorder gets the tail
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
