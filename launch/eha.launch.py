@@ -1,0 +1,71 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""
+Launch the simulated rig, the controller and the recorder on a lab machine.
+
+Needs ``launch`` and ``launch_ros`` (part of /opt/ros/jazzy; not on PyPI, so
+the ROS-free equivalent here is ``eha demo``)::
+
+    ros2 launch eha_control eha.launch.py mode:=realtime bag:=runs/lab-1
+    ros2 launch eha_control eha.launch.py sim:=false    # a real valve driver instead
+
+The controller reads ``config/ftdotc.yaml`` (or ``params:=FILE``) and
+configures and activates itself (``autostart``); ``ros2 lifecycle set
+/ftdotc_node deactivate`` commands the valve to 0 V.  ``bag:=''`` records nothing.
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration, PythonExpression
+from launch_ros.actions import LifecycleNode, Node
+
+
+def generate_launch_description():
+    """Return the three nodes; sim_node and recorder_node are optional."""
+    share = get_package_share_directory('eha_control')
+    mode = LaunchConfiguration('mode')
+    namespace = LaunchConfiguration('namespace')
+    bag = LaunchConfiguration('bag')
+    lockstep = PythonExpression(["'", mode, "' == 'lockstep'"])
+    return LaunchDescription([
+        DeclareLaunchArgument('mode', default_value='realtime',
+                              description='realtime (wall clock) or lockstep (sim time)'),
+        DeclareLaunchArgument('namespace', default_value='/eha'),
+        DeclareLaunchArgument('rig', default_value='paper',
+                              description='rig name in config/rigs or a YAML path'),
+        DeclareLaunchArgument('sim', default_value='true',
+                              description='start sim_node (false: a real driver publishes)'),
+        DeclareLaunchArgument('params',
+                              default_value=os.path.join(share, 'config', 'ftdotc.yaml')),
+        DeclareLaunchArgument('bag', default_value='',
+                              description='bag directory to record to (empty: no recording)'),
+        Node(package='eha_control', executable='sim_node', name='sim_node', output='screen',
+             condition=IfCondition(LaunchConfiguration('sim')),
+             parameters=[{'mode': mode, 'rig': LaunchConfiguration('rig'),
+                          'namespace': namespace}]),
+        LifecycleNode(package='eha_control', executable='ftdotc_node', name='ftdotc_node',
+                      namespace='', output='screen',
+                      parameters=[LaunchConfiguration('params'),
+                                  {'namespace': namespace, 'autostart': True,
+                                   'loop': mode, 'use_sim_time': lockstep}]),
+        Node(package='eha_control', executable='recorder_node', name='recorder',
+             output='screen', condition=IfCondition(PythonExpression(["'", bag, "' != ''"])),
+             parameters=[{'bag': bag, 'namespace': namespace}]),
+    ])
