@@ -22,7 +22,6 @@ with deterministic values, so losses and reordering are visible exactly.
 """
 
 import json
-import os
 from pathlib import Path
 import random
 import signal
@@ -40,6 +39,7 @@ from rosbags.highlevel import AnyReader
 from eha_control.bag import read_run
 from eha_control.bag.recover import recover
 from eha_control.bag.writer import typestore
+from rosproc import Proc
 
 pytestmark = pytest.mark.ros
 
@@ -47,53 +47,6 @@ ROOT = Path(__file__).resolve().parent.parent
 PUBLISHER = ROOT / 'bench' / 'contract_publisher.py'
 TOPICS = ('/eha/piston', '/eha/load_pressure', '/eha/spool', '/eha/valve_command',
           '/eha/controller/state', '/eha/sim/truth', '/clock')
-
-
-@pytest.fixture
-def ros_env():
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(random.Random(os.getpid() + time.time_ns()).randint(40, 101))
-    env['PYTHONPATH'] = str(ROOT) + os.pathsep + env.get('PYTHONPATH', '')
-    env.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
-    return env
-
-
-class Proc:
-    """A child process that is always ended, by its PID."""
-
-    def __init__(self, args, env, log: Path):
-        self.log = log
-        self.fh = open(log, 'wb')
-        self.p = subprocess.Popen(args, env=env, stdout=self.fh, stderr=subprocess.STDOUT)
-
-    def wait_for(self, text: str, timeout: float) -> None:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if text in self.log.read_text(errors='replace'):
-                return
-            if self.p.poll() is not None:
-                break
-            time.sleep(0.05)
-        raise AssertionError(f'{text!r} not seen; log:\n{self.log.read_text()}')
-
-    def stop(self, sig=signal.SIGINT, timeout: float = 10.0) -> int:
-        if self.p.poll() is None:
-            self.p.send_signal(sig)
-            try:
-                self.p.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.p.kill()
-                self.p.wait(5)
-        self.fh.close()
-        return self.p.returncode
-
-
-@pytest.fixture
-def procs():
-    started = []
-    yield started
-    for p in started:
-        p.stop(signal.SIGKILL)
 
 
 def start_recorder(bag, env, tmp_path, procs, **params):

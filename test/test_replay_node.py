@@ -25,12 +25,13 @@ import pytest
 from eha_control.bag import read_run
 from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
 
-from test_recorder import procs, Proc, ros_env, start_recorder  # noqa: F401
+from rosproc import Proc
+from test_recorder import start_recorder
 
 pytestmark = pytest.mark.ros
 
 
-def test_replay_node_timing_clock_and_payloads(tmp_path, ros_env, procs):  # noqa: F811
+def test_replay_node_timing_clock_and_payloads(tmp_path, ros_env, procs):
     src = tmp_path / 'src'
     traj = synthetic_trajectory(1.0, seed=11)
     write_trajectory_bag(traj, src)
@@ -62,7 +63,7 @@ def test_replay_node_timing_clock_and_payloads(tmp_path, ros_env, procs):  # noq
     assert len(again.diagnostics) == len(orig.diagnostics) == 1
 
 
-def test_replay_node_rejects_bad_input(tmp_path, ros_env):  # noqa: F811
+def test_replay_node_rejects_bad_input(tmp_path, ros_env):
     p = subprocess.run([sys.executable, '-m', 'eha_control.nodes.replay_node', '--ros-args',
                         '-p', f'bag:={tmp_path / "missing"}'], env=ros_env,
                        capture_output=True, timeout=60)

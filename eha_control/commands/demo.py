@@ -130,7 +130,8 @@ def run(args) -> int:
         'sim_node': _params_file(out / 'sim_node.yaml', 'sim_node', {
             'rig': str(scenario.rig_file), 'rig_overrides': json.dumps(scenario.rig_overrides),
             'seed': scenario.seed, 'noise': scenario.noise, 'mode': args.mode,
-            'rate_hz': scenario.control_rate, 'duration': scenario.duration}),
+            'rate_hz': scenario.control_rate, 'duration': scenario.duration,
+            'wait_for_subscribers': 2}),   # the controller and the recorder
     }
     say = (lambda *a: print(*a, file=sys.stderr, flush=True))
     say(f'eha demo: {scenario.name}, {args.mode}, {scenario.duration:g} s, '

@@ -20,18 +20,21 @@ The FT-DOTC controller as a managed (lifecycle) node: ``ros2 run eha_control ftd
 * activate: resets the observer from the current measurements and starts the loop.
 * deactivate, shutdown, error, SIGINT/SIGTERM: command the safe (null) value 0 V.
 
-Loop: ``loop: realtime`` (default) runs a dedicated thread that sleeps to
-absolute deadlines on the steady clock at ``rate_hz`` (as ros2_control does; an
-executor timer would drift and skip under load), steps the controller with the
-latest measurement set and integrates with the measured dt.  ``loop:
+Loop: ``loop: realtime`` (default) ticks at absolute deadlines on the steady
+clock at ``rate_hz`` (as ros2_control does; an executor timer would drift and
+skip under load) and lets the executor handle callbacks until the next
+deadline, in one thread; each tick steps the controller with the latest
+measurement set and integrates with the measured dt.  ``loop:
 lockstep`` (or ``use_sim_time: true``) steps once per complete measurement set
 (the three topics with one stamp), in the subscription callback: deterministic.
 
 Watchdog: a measurement set that is stale (older than ``watchdog.stale_timeout``
 s by the steady clock), NaN or out of its plausible range makes the node
 command 0 V at the next period, report ERROR on /diagnostics, and hold that
-until the measurements are sound again; it then restarts the observer from them
-(the reference keeps its time base).  The command is always clipped to ±u_max.
+until the measurements are sound again; after a fault longer than
+``watchdog.reset_after`` s it then restarts the observer from them (the
+reference keeps its time base), after a shorter one it resumes.  The command
+is always clipped to ±u_max.
 ``autostart`` (default true) configures and activates on start, so
 ``ros2 run eha_control ftdotc_node`` alone runs the controller.
 """
@@ -56,7 +59,8 @@ NODE_PARAMS = {
     'namespace': contract.DEFAULT_NAMESPACE,
     'autostart': True,
     'loop': 'realtime',
-    'watchdog.stale_timeout': 0.01,
+    'watchdog.stale_timeout': 0.05,
+    'watchdog.reset_after': 0.1,
     'diagnostics_rate': 10.0,
 }
 
@@ -82,8 +86,6 @@ class FtdotcNode(LifecycleNode):
         self.needs_reset = True
         self.steps = 0
         self.missed = 0
-        self.loop_thread = None
-        self.stop_loop = threading.Event()
         self.pub_command = self.create_publisher(
             JointState, contract.topic(ns, contract.VALVE_COMMAND), PUBLISH_QOS)
         self.pub_state = self.create_publisher(
@@ -118,6 +120,7 @@ class FtdotcNode(LifecycleNode):
         try:
             self.controller = make_controller(self._params())
             self.stale_timeout = float(self.get_parameter('watchdog.stale_timeout').value)
+            self.reset_after = float(self.get_parameter('watchdog.reset_after').value)
             loop = self.get_parameter('loop').value
             sim_time = bool(self.get_parameter('use_sim_time').value)
             if loop not in ('realtime', 'lockstep'):
@@ -140,10 +143,7 @@ class FtdotcNode(LifecycleNode):
         self.needs_reset = True
         self.fault = 'waiting for measurements'
         self.active = True
-        if not self.lockstep:
-            self.stop_loop.clear()
-            self.loop_thread = threading.Thread(target=self.run_loop, daemon=True)
-            self.loop_thread.start()
+        self.deadline = time.monotonic()
         self.get_logger().info('active')
         return super().on_activate(state)
 
@@ -169,11 +169,7 @@ class FtdotcNode(LifecycleNode):
 
     def _stop(self) -> None:
         self.active = False
-        self.stop_loop.set()
-        if self.loop_thread is not None and self.loop_thread is not threading.current_thread():
-            self.loop_thread.join(timeout=1.0)
-        self.loop_thread = None
-        self.publish_command(self._latest_stamp(), 0.0)
+        self.publish_safe_now()
         self.fault = 'not active'
 
     # -- measurements ---------------------------------------------------------
@@ -198,7 +194,7 @@ class FtdotcNode(LifecycleNode):
             return None, f'no measurement yet on {missing}'
         (t_y, y, r_y), (_, p, r_p), (_, v, r_v) = (
             sample['piston'], sample['p_load'], sample['spool'])
-        meas = Measurement(t=t_y * 1e-9, y=y, p_load=p, spool=v)
+        meas = Measurement(t=t_y / 1e9, y=y, p_load=p, spool=v)   # division: exact k ms
         if not meas.is_sound():
             return None, f'non-finite measurement: y={y}, p_load={p}, spool={v}'
         for name, value in ((contract.PISTON, y), (contract.LOAD_PRESSURE, p),
@@ -223,10 +219,13 @@ class FtdotcNode(LifecycleNode):
             sample = dict(self.latest)
         meas, fault = self._check(sample)
         if fault:
-            if fault != self.fault:
+            # log and report once per kind of fault, not every period
+            if self.fault is None or fault.split(':')[0] != self.fault.split(':')[0]:
                 self.get_logger().warning(f'watchdog: {fault}; commanding 0 V')
-                self.fault, self.fault_since = fault, time.monotonic()
+                self.fault_since = time.monotonic()
+                self.fault = fault
                 self.publish_diagnostics()
+            self.fault = fault
             self.needs_reset = True
             self.publish_command(self._latest_stamp(), 0.0)
             return
@@ -234,12 +233,19 @@ class FtdotcNode(LifecycleNode):
         if t_ns == self.last_stepped_ns:
             return                       # no new sample: the valve holds the last command
         if self.needs_reset:
+            # a short fault leaves the observer running (dt is measured, so it just
+            # integrates over the gap); a long one restarts it from the measurements
+            long_fault = (self.fault_since is None
+                          or time.monotonic() - self.fault_since > self.reset_after)
             if self.fault not in (None, 'waiting for measurements'):
-                self.get_logger().info('watchdog: measurements sound again, restarting '
-                                       'the observer')
-            c.reset(meas, keep_time_origin=c.t0 is not None)
+                self.get_logger().info(
+                    'watchdog: measurements sound again, '
+                    + ('restarting the observer' if long_fault else 'resuming'))
+            if long_fault or c.t0 is None:
+                c.reset(meas, keep_time_origin=c.t0 is not None)
             self.needs_reset = False
             self.fault = None
+            self.fault_since = None
             self.publish_diagnostics()
         u = c.step(meas)
         self.last_stepped_ns = t_ns
@@ -252,24 +258,38 @@ class FtdotcNode(LifecycleNode):
         names = [k for k in contract.CONTROLLER_STATE_FIELDS if k in internals]
         self.pub_state.publish(joint_state(t_ns, names, [internals[k] for k in names]))
 
-    def run_loop(self) -> None:
-        """Realtime loop: absolute deadlines on the steady clock."""
-        period = self.controller.dt_nominal
-        deadline = time.monotonic()
-        while not self.stop_loop.is_set():
+    def spin(self, executor, stop: threading.Event) -> None:
+        """
+        Run the node: realtime ticks at absolute deadlines, callbacks in between.
+
+        One thread on purpose: at 1 kHz a second Python thread would fight the
+        executor for the GIL and deliver measurements late.
+        """
+        while not stop.is_set():
+            if not (self.active and not self.lockstep):
+                executor.spin_once(timeout_sec=0.05)
+                continue
             try:
                 self.tick()
             except Exception as exc:  # noqa: BLE001 - never leave the valve at a stale value
                 self.get_logger().error(f'control step failed: {exc!r}; commanding 0 V')
                 self.publish_command(self._latest_stamp(), 0.0)
                 self.needs_reset = True
-            deadline += period
-            delay = deadline - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            else:
-                self.missed += int(-delay // period) + 1
-                deadline = time.monotonic()
+            period = self.controller.dt_nominal
+            self.deadline += period
+            while not stop.is_set():
+                remaining = self.deadline - time.monotonic()
+                if remaining <= 0:
+                    break
+                executor.spin_once(timeout_sec=remaining)
+            late = time.monotonic() - self.deadline
+            if late > period:
+                self.missed += int(late // period)
+                self.deadline = time.monotonic()
+
+    def publish_safe_now(self) -> None:
+        """Command 0 V stamped now: it answers no measurement (deactivate, shutdown)."""
+        self.publish_command(self.get_clock().now().nanoseconds, 0.0)
 
     def publish_command(self, t_ns: int, u: float) -> None:
         """Publish the valve command; never NaN, always inside ±u_max."""
@@ -325,12 +345,11 @@ def main(args=None) -> int:
             rc = 1
             stop.set()
     try:
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.05)
+        node.spin(executor, stop)
     finally:
         if node.active:
             node.trigger_deactivate()
-        node.publish_command(node._latest_stamp(), 0.0)
+        node.publish_safe_now()
         node.pub_command.wait_for_all_acked(Duration(seconds=0.5))
         node.pub_state.wait_for_all_acked(Duration(seconds=0.5))
         print(f'ftdotc_node: stopped after {node.steps} steps, {node.missed} missed periods',

@@ -27,7 +27,8 @@ Parameters: ``rig`` (name in config/rigs or a YAML path), ``rig_overrides``
   for the command whose header.stamp is t_k, then advances one period:
   deterministic, as fast as the controller answers.  A set with no answer is
   re-sent every ``resend_period`` s (so the order in which nodes start does
-  not matter).
+  not matter).  The rig starts once ``wait_for_subscribers`` subscribers
+  listen to the piston topic (``wait_timeout`` s at most).
 * ``realtime``: a thread sleeping to absolute deadlines samples the rig every
   period on the wall clock and applies the latest command (held); a command
   older than ``command_timeout`` s is replaced by the safe value 0 V.
@@ -58,7 +59,8 @@ class SimNode:
             ('rig', 'paper'), ('rig_overrides', '{}'), ('seed', 1), ('noise', True),
             ('rate_hz', 1000.0), ('namespace', contract.DEFAULT_NAMESPACE),
             ('mode', 'lockstep'), ('duration', 0.0), ('command_timeout', 0.05),
-            ('resend_period', 0.5))}
+            ('resend_period', 0.5), ('wait_for_subscribers', 1),
+            ('wait_timeout', 20.0))}
         if p['mode'] not in ('lockstep', 'realtime'):
             raise ValueError(f"parameter mode = {p['mode']!r} must be 'lockstep' or 'realtime'")
         if not p['rate_hz'] > 0:
@@ -90,9 +92,11 @@ class SimNode:
         self.u_received = None       # monotonic time of the last command (realtime)
         self.t_ns = 0                # stamp of the published, unanswered set (lockstep)
         self.last_warning = 0.0
-        self.finished = threading.Event()
+        self.finished = threading.Event()   # the rig reached its duration
+        self.done = threading.Event()       # and (lockstep) its last set was answered
         self.steps = 0
         self.stamp_offset_ns = 0     # realtime: wall-clock stamp of rig time 0
+        self.finished_at = None
 
     # -- commands ------------------------------------------------------------
     def _sanitize(self, value: float) -> float:
@@ -109,8 +113,11 @@ class SimNode:
             with self.lock:
                 self.u, self.u_received = u, time.monotonic()
             return
-        if stamp_ns(msg.header.stamp) != self.t_ns or self.finished.is_set():
+        if stamp_ns(msg.header.stamp) != self.t_ns or self.done.is_set():
             return                   # a late or duplicate answer to an older set
+        if self.finished.is_set():
+            self.done.set()          # the last set is answered (and so recorded)
+            return
         self.advance(u)
         self.publish()
 
@@ -149,17 +156,22 @@ class SimNode:
 
     def resend(self) -> None:
         """Lockstep: re-send an unanswered set (a controller that started late)."""
-        if not self.finished.is_set() and \
+        if not self.done.is_set() and \
                 time.monotonic() - self.last_publish > float(self.p['resend_period']):
             self.publish()
 
-    def run_realtime(self) -> None:
-        """Sample every period on the wall clock, absolute deadlines, held command."""
-        self.stamp_offset_ns = time.time_ns()
+    def run_realtime(self, executor) -> None:
+        """
+        Sample every period on the wall clock (absolute deadlines), command held.
+
+        One thread: between deadlines the executor handles the incoming commands,
+        so no second thread fights for the GIL at 1 kHz.
+        """
         period = self.dt
         next_deadline = time.monotonic()
         last = next_deadline
         timeout = float(self.p['command_timeout'])
+        duration = float(self.p['duration'])
         while not self.finished.is_set():
             now = time.monotonic()
             with self.lock:
@@ -173,14 +185,17 @@ class SimNode:
             self.stamp_offset_ns = time.time_ns() - seconds_to_ns(self.rig.t)
             self.publish()
             self.steps += 1
-            duration = float(self.p['duration'])
+            if self.steps % int(round(0.5 / period)) == 0:
+                print(f'sim_node: t = {self.rig.t:.3f} s', file=sys.stderr, flush=True)
             if duration > 0 and self.rig.t >= duration:
                 self.finished.set()
             next_deadline += period
-            delay = next_deadline - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            else:
+            while True:
+                remaining = next_deadline - time.monotonic()
+                if remaining <= 0:
+                    break
+                executor.spin_once(timeout_sec=remaining)
+            if time.monotonic() - next_deadline > period:
                 next_deadline = time.monotonic()   # missed: skip, do not burst
 
 
@@ -200,25 +215,37 @@ def main(args=None) -> int:
         return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    thread = None
-    if sim.lockstep:
-        node.create_timer(0.05, sim.resend)
-        sim.publish()
-    else:
-        thread = threading.Thread(target=sim.run_realtime, daemon=True)
-        thread.start()
     node.get_logger().info(
         f"rig {sim.p['rig']} in {sim.p['mode']} mode at {sim.p['rate_hz']:g} Hz, "
         f"topics under {sim.p['namespace']}")
+    # start only when the controller (and a recorder, if asked for) listen:
+    # discovery takes a while, and a lockstep run must not start unrecorded
+    wanted, deadline = int(sim.p['wait_for_subscribers']), time.monotonic() + float(
+        sim.p['wait_timeout'])
+    while sim.pub_piston.get_subscription_count() < wanted and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    if sim.pub_piston.get_subscription_count() < wanted:
+        node.get_logger().warning(
+            f'only {sim.pub_piston.get_subscription_count()} of {wanted} subscribers '
+            f"after {sim.p['wait_timeout']} s; starting anyway")
+    if sim.lockstep:
+        node.create_timer(0.05, sim.resend)
+        sim.publish()
     try:
-        while rclpy.ok() and not sim.finished.is_set():
+        if not sim.lockstep:
+            sim.run_realtime(executor)
+        while rclpy.ok() and not sim.done.is_set():
             executor.spin_once(timeout_sec=0.1)
+            if sim.finished.is_set() and not sim.lockstep:
+                break
+            if sim.finished.is_set() and sim.finished_at is None:
+                sim.finished_at = time.monotonic()
+            if sim.finished_at is not None and time.monotonic() - sim.finished_at > 2.0:
+                break                   # the last set was never answered
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         sim.finished.set()
-        if thread is not None:
-            thread.join(timeout=1.0)
         print(f'sim_node: stopped at t = {sim.rig.t:.3f} s after {sim.steps} steps, '
               f'{sim.rig.domain_events} domain events', file=sys.stderr, flush=True)
         from rclpy.duration import Duration

@@ -1,0 +1,171 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Hot-path I/O for 1 kHz loops in rclpy: ROS only for I/O, as ros2_control does.
+
+rclpy's executors cost a few hundred microseconds of Python per callback
+(wait-set rebuild, task wrapping), and ``rclpy.experimental.EventsExecutor``
+spun in a background thread starves the other Python threads here (measured
+in Jazzy 7.1.6: the main thread never ran again).  A loop thread that owns its
+measurement subscriptions instead waits on one reused rcl wait set and takes
+the messages itself:
+
+* ``PolledSubscriptions``: subscriptions created through the public
+  ``Node.create_subscription`` (so remapping, QoS events and the graph work as
+  usual) in a callback group the executor never executes, so the executor
+  neither waits on them nor takes their messages; ``wait(timeout)`` returns
+  every message that arrived, with its receive time; ``wake()`` interrupts a
+  wait from another thread (shutdown, lifecycle transitions).
+* ``sleep_until(deadline)``: absolute-deadline sleep on the steady clock.
+* ``LoopTimer``: absolute deadlines ``t0 + k * period``; a late tick does not
+  burst (missed periods are skipped and counted).
+
+The executor keeps serving parameters, lifecycle services and timers in its
+own thread; publishing from the loop thread is allowed.  Only
+``_rclpy.WaitSet`` (the binding every rclpy executor uses) is not public API.
+"""
+
+import sys
+import time
+from typing import List, Tuple
+
+from rclpy.callback_groups import CallbackGroup
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+
+class _NeverExecuted(CallbackGroup):
+    """A callback group whose entities no executor runs: the loop thread takes them."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        return None
+
+
+def _ignore(*_args) -> None:
+    return None
+
+
+class PolledSubscriptions:
+    """Subscriptions whose messages one loop thread takes from a reused wait set."""
+
+    def __init__(self, node):
+        self.node = node
+        self.group = _NeverExecuted()
+        self.subs = []
+        self.guard = node.create_guard_condition(_ignore, callback_group=self.group)
+        self._wait_set = None
+        self._pointers = []
+
+    def add(self, msg_type, topic: str, qos, raw: bool = False) -> int:
+        """Subscribe; return the index that ``wait`` reports for its messages."""
+        sub = self.node.create_subscription(msg_type, topic, _ignore, qos,
+                                            callback_group=self.group, raw=raw)
+        self.subs.append(sub)
+        self._wait_set = None
+        return len(self.subs) - 1
+
+    def _build(self) -> None:
+        self._wait_set = _rclpy.WaitSet(len(self.subs), 1, 0, 0, 0, 0,
+                                        self.node.context.handle)
+        self._pointers = [s.handle.pointer for s in self.subs]
+
+    def wait(self, timeout: float) -> List[Tuple[int, object, int]]:
+        """
+        Wait up to ``timeout`` s (0: poll) for messages.
+
+        Return ``[(index, message, receive time ns)]`` in arrival order per
+        subscription; empty on timeout or ``wake``.
+        """
+        if self._wait_set is None:
+            self._build()
+        ws = self._wait_set
+        ws.clear_entities()
+        for s in self.subs:
+            ws.add_subscription(s.handle)
+        ws.add_guard_condition(self.guard.handle)
+        ws.wait(max(0, int(timeout * 1e9)))
+        ready = ws.get_ready_entities('subscription')
+        out = []
+        if not ready:
+            return out
+        now = time.time_ns()
+        for i, s in enumerate(self.subs):
+            if self._pointers[i] not in ready:
+                continue
+            while True:
+                taken = s.handle.take_message(s.msg_type, s.raw)
+                if taken is None:
+                    break
+                out.append((i, taken[0], now))
+        return out
+
+    def wake(self) -> None:
+        """Interrupt a ``wait`` in the loop thread (thread-safe)."""
+        self.guard.trigger()
+
+    def destroy(self) -> None:
+        """Destroy the subscriptions and the guard condition."""
+        for s in self.subs:
+            self.node.destroy_subscription(s)
+        self.node.destroy_guard_condition(self.guard)
+        self.subs = []
+        self._wait_set = None
+
+
+def sleep_until(deadline: float) -> None:
+    """Sleep to an absolute ``time.monotonic()`` deadline (returns at once if past)."""
+    delay = deadline - time.monotonic()
+    if delay > 0:
+        time.sleep(delay)
+
+
+class LoopTimer:
+    """Absolute deadlines t0 + k * period on the steady clock, with missed-period counting."""
+
+    def __init__(self, period: float, start: float = None):
+        self.period = float(period)
+        self.deadline = time.monotonic() if start is None else start
+        self.ticks = 0
+        self.missed = 0
+
+    def next(self) -> float:
+        """Advance to the next deadline; skip (and count) the ones already past."""
+        self.deadline += self.period
+        self.ticks += 1
+        late = time.monotonic() - self.deadline
+        if late > self.period:
+            skipped = int(late // self.period)
+            self.missed += skipped
+            self.deadline += skipped * self.period
+        return self.deadline
+
+    def remaining(self) -> float:
+        """Seconds to the current deadline (negative when late)."""
+        return self.deadline - time.monotonic()
+
+
+def realtime_interpreter(switch_interval: float = 2e-4) -> None:
+    """
+    Make the GIL change hands quickly between the loop thread and the executor.
+
+    The default switch interval (5 ms) lets a busy thread hold the GIL for five
+    control periods.
+    """
+    sys.setswitchinterval(switch_interval)

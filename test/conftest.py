@@ -1,0 +1,50 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Fixtures of the ROS tests.
+
+Every test that starts nodes gets its own ROS_DOMAIN_ID (so parallel runs and
+leftover processes never cross-talk) and a list of processes that is emptied
+by SIGKILL after the test, whatever happened in it.
+"""
+
+import os
+from pathlib import Path
+import random
+import signal
+import sys
+import time
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+@pytest.fixture
+def ros_env():
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(random.Random(os.getpid() + time.time_ns()).randint(40, 101))
+    env['PYTHONPATH'] = str(ROOT) + os.pathsep + env.get('PYTHONPATH', '')
+    env.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
+    return env
+
+
+@pytest.fixture
+def procs():
+    started = []
+    yield started
+    for p in started:
+        p.stop(signal.SIGKILL)

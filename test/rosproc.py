@@ -1,0 +1,50 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Child processes for the ROS tests: always ended, by their PID."""
+
+from pathlib import Path
+import signal
+import subprocess
+import time
+
+
+class Proc:
+    """A child process with its log file."""
+
+    def __init__(self, args, env, log: Path):
+        self.log = log
+        self.fh = open(log, 'wb')
+        self.p = subprocess.Popen(args, env=env, stdout=self.fh, stderr=subprocess.STDOUT)
+
+    def wait_for(self, text: str, timeout: float) -> None:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if text in self.log.read_text(errors='replace'):
+                return
+            if self.p.poll() is not None:
+                break
+            time.sleep(0.05)
+        raise AssertionError(f'{text!r} not seen; log:\n{self.log.read_text()}')
+
+    def stop(self, sig=signal.SIGINT, timeout: float = 10.0) -> int:
+        if self.p.poll() is None:
+            self.p.send_signal(sig)
+            try:
+                self.p.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.p.kill()
+                self.p.wait(5)
+        self.fh.close()
+        return self.p.returncode

@@ -1,0 +1,211 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The nodes over real topics, in real processes (each test run has its own ROS_DOMAIN_ID).
+
+* lockstep: the closed loop over topics equals the offline simulator for the
+  same noise-free scenario (tolerance 1e-6 relative on every metric: the same
+  floats travel through CDR, stamps are on the same 1 ns grid);
+* realtime: a 1 kHz run records its loop timing;
+* watchdog: killing the rig makes the controller command 0 V within
+  stale_timeout + two periods, and say so on /diagnostics;
+* invalid parameters refuse to start; NaN measurements never reach the valve.
+"""
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from eha_control.bag import read_run
+from eha_control.scenarios import load_scenario
+from eha_control.simulate import run
+from rosproc import Proc
+
+pytestmark = pytest.mark.ros
+
+
+def eha(env, *args, timeout=300):
+    return subprocess.run([sys.executable, '-m', 'eha_control', *args], env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def node(module, env, log, *params):
+    args = [sys.executable, '-m', f'eha_control.nodes.{module}', '--ros-args']
+    for p in params:
+        args += ['-p', p]
+    return Proc(args, env, log)
+
+
+def test_lockstep_loop_over_topics_equals_the_offline_simulation(tmp_path, ros_env):
+    out = eha(ros_env, 'demo', '--scenario', 'paper_tracking', '--duration', '1.5', '--json',
+              '--out', str(tmp_path / 'run'))
+    assert out.returncode == 0, out.stderr[-3000:]
+    ros = json.loads(out.stdout)
+    _, offline = run(load_scenario('paper_tracking', {'duration': 1.5}))
+    assert ros['samples'] == offline['samples'] == 1501
+    for key in ('rms_e1', 'rms_e2', 'J', 'u_rms', 'u_max', 'u_tv', 'rmse_d2', 'rmse_d3',
+                'rmse_d5', 'max_abs_e1_after_1s'):
+        assert ros[key] == pytest.approx(offline[key], rel=1e-6), key
+
+
+def test_realtime_run_at_1khz_records_its_loop_timing(tmp_path, ros_env):
+    out = eha(ros_env, 'demo', '--mode', 'realtime', '--duration', '2', '--json',
+              '--out', str(tmp_path / 'run'))
+    assert out.returncode == 0, out.stderr[-3000:]
+    metrics = json.loads(out.stdout)
+    assert metrics['finite']
+    run_ = read_run(tmp_path / 'run' / 'bag')
+    state = run_.topic('controller/state')
+    period = np.asarray(state.fields['position.period'])
+    compute = np.asarray(state.fields['position.compute_time'])
+    latency = np.asarray(state.fields['position.latency'])
+    u = np.asarray(run_.topic('valve_command').fields['effort.valve'])
+    # the timing is recorded, sample by sample; how good it is on this shared
+    # 2-core machine is a benchmark figure (docs/benchmarks.md), not a unit test
+    assert len(period) > 200 and np.all(np.isfinite(period)) and np.all(period > 0)
+    assert 0.8e-3 < np.median(period) < 5e-3
+    assert np.all(np.isfinite(compute)) and np.median(compute) < 1e-3
+    assert np.all(latency > 0) and np.median(latency) < 0.05
+    assert np.all(np.isfinite(u)) and np.max(np.abs(u)) <= 1000.0
+
+
+class Listener:
+    """An in-process rclpy node that records commands and diagnostics with receive times."""
+
+    def __init__(self, env):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState
+
+        from eha_control.nodes.common import CONTROL_SUB_QOS
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
+        self.node = rclpy.create_node('test_listener', context=self.context)
+        self.commands, self.diagnostics, self.measurements, self.errors = [], [], [], []
+        self.node.create_subscription(
+            JointState, '/eha/valve_command',
+            lambda m: self.commands.append((time.monotonic(), m.effort[0])), CONTROL_SUB_QOS)
+        self.node.create_subscription(
+            JointState, '/eha/piston',
+            lambda m: self.measurements.append(time.monotonic()), CONTROL_SUB_QOS)
+        self.node.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda m: self.diagnostics.append((ord(m.status[0].level), m.status[0].message)),
+            10)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.running = True
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while self.running:
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception as exc:  # noqa: BLE001 - keep listening, remember why
+                self.errors.append(repr(exc))
+
+    def close(self):
+        self.running = False
+        self.thread.join(2)
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def test_watchdog_commands_the_safe_value_when_the_rig_dies(tmp_path, ros_env, procs):
+    stale, period = 0.02, 1e-3
+    listener = Listener(ros_env)
+    try:
+        ctl = node('ftdotc_node', ros_env, tmp_path / 'ctl.log',
+                   f'watchdog.stale_timeout:={stale}')
+        procs.append(ctl)
+        ctl.wait_for('active', 30)
+        sim = node('sim_node', ros_env, tmp_path / 'sim.log', 'mode:=realtime',
+                   'wait_for_subscribers:=2')      # the controller and this listener
+        procs.append(sim)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and (sum(
+                1 for _, u in listener.commands if u != 0.0) < 500
+                or len(listener.measurements) < 200):
+            time.sleep(0.05)
+        assert sum(1 for _, u in listener.commands if u != 0.0) >= 500, ctl.log.read_text()
+        sim.p.send_signal(signal.SIGKILL)
+        sim.p.wait(5)
+        time.sleep(0.5)
+        assert listener.measurements, listener.errors
+        last_meas = listener.measurements[-1]
+        safe = [t for t, u in listener.commands if t > last_meas and u == 0.0]
+        assert safe, 'no safe command after the rig stopped'
+        delay = safe[0] - last_meas
+        # detection at stale_timeout, command at the next period; 5 ms for scheduling
+        assert delay <= stale + 2 * period + 0.005, delay
+        held = [u for t, u in listener.commands if t > last_meas + stale + 0.01]
+        assert len(held) > 100, (len(listener.commands), listener.errors, ctl.log.read_text()[-600:])
+        assert all(u == 0.0 for u in held)   # and it stays safe
+        assert any(level == 2 and 'stale' in msg for level, msg in listener.diagnostics)
+    finally:
+        listener.close()
+
+
+def test_invalid_parameters_refuse_to_start(tmp_path, ros_env):
+    out = subprocess.run([sys.executable, '-m', 'eha_control.nodes.ftdotc_node', '--ros-args',
+                          '-p', 'gains.a1:=5.0'], env=ros_env, capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 2
+    log = out.stdout + out.stderr
+    assert 'gains.a1 = 5.0 violates the rule: a1 > 1/tau = 20' in log
+
+
+def test_nan_measurements_never_reach_the_valve(tmp_path, ros_env, procs):
+    import rclpy
+    from sensor_msgs.msg import FluidPressure, JointState
+
+    from eha_control.nodes.common import fluid_pressure, joint_state, PUBLISH_QOS
+    listener = Listener(ros_env)
+    try:
+        ctl = node('ftdotc_node', ros_env, tmp_path / 'ctl.log', 'u_max:=10.0')
+        procs.append(ctl)
+        ctl.wait_for('active', 30)
+        pub_node = rclpy.create_node('fake_driver', context=listener.context)
+        pubs = (pub_node.create_publisher(JointState, '/eha/piston', PUBLISH_QOS),
+                pub_node.create_publisher(FluidPressure, '/eha/load_pressure', PUBLISH_QOS),
+                pub_node.create_publisher(JointState, '/eha/spool', PUBLISH_QOS))
+        time.sleep(1.0)
+        bad = set(range(400, 700))
+        for k in range(1200):
+            t_ns = time.time_ns()
+            p = math.nan if k in bad else 1.0e5
+            pubs[0].publish(joint_state(t_ns, ['piston'], [0.0]))
+            pubs[1].publish(fluid_pressure(t_ns, p))
+            pubs[2].publish(joint_state(t_ns, ['spool'], [0.0]))
+            time.sleep(1e-3)
+        time.sleep(0.3)
+        u = np.array([c for _, c in listener.commands])
+        assert len(u) > 500
+        assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= 10.0)
+        assert np.any(u == 0.0) and np.any(u != 0.0)     # safe during the NaNs, then back
+        assert any(level == 2 and 'non-finite' in msg for level, msg in listener.diagnostics)
+        assert 'measurements sound again' in ctl.log.read_text()
+        pub_node.destroy_node()
+    finally:
+        listener.close()
