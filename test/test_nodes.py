@@ -160,7 +160,8 @@ def test_watchdog_commands_the_safe_value_when_the_rig_dies(tmp_path, ros_env, p
         # detection at stale_timeout, command at the next period; 5 ms for scheduling
         assert delay <= stale + 2 * period + 0.005, delay
         held = [u for t, u in listener.commands if t > last_meas + stale + 0.01]
-        assert len(held) > 100, (len(listener.commands), listener.errors, ctl.log.read_text()[-600:])
+        assert len(held) > 100, (len(listener.commands), listener.errors,
+                                 ctl.log.read_text()[-600:])
         assert all(u == 0.0 for u in held)   # and it stays safe
         assert any(level == 2 and 'stale' in msg for level, msg in listener.diagnostics)
     finally:
