@@ -13,176 +13,370 @@
 # limitations under the License.
 
 """
-``eha check-driver``: does whatever publishes the topic contract honour it?
+``eha check-driver``: check that a valve driver honours the topic contract.
 
-Run it against a lab's own valve driver before the loop is ever closed (or
-against ``sim_node --ros-args -p mode:=realtime``).  It prints one row per check
-and exits non-zero if any fails:
+Connects to whatever publishes the contract under ``--namespace`` (the
+simulated rig or a lab's own driver), listens for ``--duration`` seconds with
+the controller's own subscription QoS, and prints a pass/fail table, one row
+per (topic, check):
 
-* each measurement topic is present, with the contract's type, and offered with
-  a QoS the controller (best effort) and the recorder (reliable) can take;
-* its rate and stamp regularity, stamps strictly increasing and close to the
-  receive time (the driver stamps with the sample time, on the same clock);
-* values finite and inside their plausible range (``contract.PLAUSIBLE``);
-* with ``--probe`` only: a small command (``--probe-volts``, then 0 V) is
-  answered: the spool moves by more than its noise.
+* ``present``: at least one publisher; ``type``: the contract's message type;
+* ``qos``: the publisher's QoS connects to the controller's (BEST_EFFORT,
+  KEEP_LAST) subscription; ``messages``: samples did arrive;
+* ``rate``: the median stamp interval is within 10 % of ``--rate``;
+* ``regularity``: p99 of |interval - nominal| below half a period and at most
+  1 % of the intervals are gaps (> 1.5 periods);
+* ``monotonic``: stamps strictly increase (a repeated, i.e. frozen, stamp fails);
+* ``stamp_age``: p99 of |receive time - stamp| below ``--max-age`` (the driver
+  stamps with the sample time on the system clock);
+* ``finite`` and ``plausible``: every value finite and inside contract.PLAUSIBLE;
+* ``joint``: a JointState names its joint (``piston``, ``spool``);
+* ``aligned`` (WARN only): the three topics carry the same stamps, which the
+  lockstep controller needs (the realtime controller takes the newest of each).
+
+With ``--probe`` (never without it) the command topic is checked too: the
+driver subscribes to it with a compatible QoS, no other node commands the
+valve, and a small command (``--probe-volts``, default 0.05 V, stamped with the
+newest measurement stamp, for 0.3 s, then 0 V) is answered: measurements keep
+arriving while it is applied (a lockstep driver advances only on a command).
+
+The exit code is 0 only if no row failed.  ROS is imported inside ``run``.
 """
 
+import json
 import math
-import statistics
 import sys
+import threading
 import time
 
 from eha_control import contract
 
+PASS, FAIL, WARN = 'PASS', 'FAIL', 'WARN'
+
 
 def register(sub) -> None:
     """Add the ``check-driver`` sub-command."""
-    p = sub.add_parser('check-driver', help='check a valve driver against the topic contract')
-    p.add_argument('--namespace', default=contract.DEFAULT_NAMESPACE)
-    p.add_argument('--duration', type=float, default=2.0, help='seconds to listen')
-    p.add_argument('--rate', type=float, default=1000.0, help='expected sample rate (Hz)')
+    p = sub.add_parser('check-driver',
+                       help='check that a valve driver publishes the topic contract')
+    p.add_argument('--namespace', default=contract.DEFAULT_NAMESPACE,
+                   help='namespace of the contract topics (default %(default)s)')
+    p.add_argument('--duration', type=float, default=3.0,
+                   help='seconds to listen (default %(default)s)')
+    p.add_argument('--rate', type=float, default=1000.0,
+                   help='expected measurement rate in Hz (default %(default)s)')
+    p.add_argument('--max-age', type=float, default=0.02,
+                   help='limit of the p99 receive time - stamp, s (default %(default)s)')
+    p.add_argument('--discovery', type=float, default=3.0,
+                   help='seconds to wait for the topics to appear (default %(default)s)')
     p.add_argument('--probe', action='store_true',
-                   help='send a small command and check that the valve answers')
-    p.add_argument('--probe-volts', type=float, default=0.2)
-    p.add_argument('--discovery', type=float, default=3.0, help='seconds to discover topics')
+                   help='also send a small command and check that it is answered')
+    p.add_argument('--probe-volts', type=float, default=0.05,
+                   help='probe command in V (default %(default)s)')
+    p.add_argument('--json', action='store_true', help='print the rows as one JSON object')
     p.set_defaults(func=run)
 
 
-TYPES = {contract.JOINT_STATE: 'sensor_msgs/msg/JointState',
-         contract.FLUID_PRESSURE: 'sensor_msgs/msg/FluidPressure'}
+def _percentile(values, q: float) -> float:
+    if not values:
+        return math.nan
+    s = sorted(values)
+    i = min(len(s) - 1, max(0, int(math.ceil(q / 100.0 * len(s))) - 1))
+    return s[i]
+
+
+def _median(values) -> float:
+    return _percentile(values, 50.0)
+
+
+class Row:
+    """One (topic, check) result."""
+
+    def __init__(self, topic: str, check: str, status: str, detail: str):
+        self.topic, self.check, self.status, self.detail = topic, check, status, detail
+
+    def as_dict(self) -> dict:
+        return {'topic': self.topic, 'check': self.check, 'status': self.status,
+                'detail': self.detail}
+
+
+def evaluate_samples(name: str, samples, rate: float, max_age: float):
+    """
+    Return the rows of the sample checks of one measurement topic.
+
+    ``samples``: list of (stamp_ns, receive_ns, value, joint_ok) in arrival order.
+    Pure Python so the thresholds are testable without ROS.
+    """
+    rows = []
+    period = 1.0 / rate
+    if not samples:
+        rows.append(Row(name, 'messages', FAIL, 'no message received'))
+        return rows
+    rows.append(Row(name, 'messages', PASS, f'{len(samples)} received'))
+    stamps = [s[0] for s in samples]
+    intervals = [(b - a) * 1e-9 for a, b in zip(stamps, stamps[1:])]
+    positive = [d for d in intervals if d > 0]
+    if len(positive) < 2:
+        rows.append(Row(name, 'rate', FAIL, 'fewer than 3 distinct stamps'))
+        rows.append(Row(name, 'regularity', FAIL, 'fewer than 3 distinct stamps'))
+    else:
+        med = _median(positive)
+        measured = 1.0 / med
+        ok = abs(measured - rate) <= 0.1 * rate
+        rows.append(Row(name, 'rate', PASS if ok else FAIL,
+                        f'{measured:.1f} Hz from the median stamp interval '
+                        f'(expected {rate:g} Hz +-10 %)'))
+        dev = [abs(d - period) for d in positive]
+        p99 = _percentile(dev, 99.0)
+        gaps = sum(1 for d in positive if d > 1.5 * period)
+        ok = p99 <= 0.5 * period and gaps <= 0.01 * len(positive)
+        rows.append(Row(name, 'regularity', PASS if ok else FAIL,
+                        f'p99 |interval - period| {1e3 * p99:.3f} ms, {gaps} gaps '
+                        f'> 1.5 periods in {len(positive)} intervals'))
+    back = sum(1 for d in intervals if d < 0)
+    same = sum(1 for d in intervals if d == 0)
+    ok = back == 0 and same == 0
+    rows.append(Row(name, 'monotonic', PASS if ok else FAIL,
+                    'stamps strictly increase' if ok else
+                    f'{same} repeated (frozen) and {back} decreasing stamps in '
+                    f'{len(intervals)} intervals'))
+    ages = [abs(s[1] - s[0]) * 1e-9 for s in samples]
+    p99 = _percentile(ages, 99.0)
+    rows.append(Row(name, 'stamp_age', PASS if p99 <= max_age else FAIL,
+                    f'p99 |receive - stamp| {1e3 * p99:.3f} ms (limit {1e3 * max_age:g} ms)'))
+    values = [s[2] for s in samples]
+    bad = sum(1 for v in values if not math.isfinite(v))
+    rows.append(Row(name, 'finite', PASS if bad == 0 else FAIL,
+                    'all values finite' if bad == 0 else f'{bad} of {len(values)} not finite'))
+    lo, hi = contract.PLAUSIBLE[name]
+    out = sum(1 for v in values if math.isfinite(v) and not lo <= v <= hi)
+    finite = [v for v in values if math.isfinite(v)]
+    span = f'range [{min(finite):.4g}, {max(finite):.4g}]' if finite else 'no finite value'
+    rows.append(Row(name, 'plausible', PASS if out == 0 else FAIL,
+                    f'{span}, limits [{lo:g}, {hi:g}]' + (f', {out} outside' if out else '')))
+    if samples[0][3] is not None:
+        bad = sum(1 for s in samples if not s[3])
+        rows.append(Row(name, 'joint', PASS if bad == 0 else FAIL,
+                        'joint named' if bad == 0 else
+                        f'{bad} messages without the joint name or its position'))
+    return rows
+
+
+def aligned_row(samples: dict) -> Row:
+    """WARN unless the three measurement topics carry the same stamps."""
+    sets = [set(s[0] for s in samples.get(name, ())) for name, _, _ in contract.MEASUREMENT_TOPICS]
+    first = sets[0]
+    if not first:
+        return Row('(set)', 'aligned', WARN, 'no piston stamps')
+    common = len(first.intersection(*sets[1:]))
+    frac = common / len(first)
+    return Row('(set)', 'aligned', PASS if frac >= 0.9 else WARN,
+               f'{100 * frac:.1f} % of the piston stamps appear on all three topics')
+
+
+def format_rows(rows) -> str:
+    """Return the aligned pass/fail table."""
+    w_topic = max([len(r.topic) for r in rows] + [5])
+    w_check = max([len(r.check) for r in rows] + [5])
+    lines = [f'{"topic":<{w_topic}}  {"check":<{w_check}}  result  detail']
+    for r in rows:
+        lines.append(f'{r.topic:<{w_topic}}  {r.check:<{w_check}}  {r.status:<6}  {r.detail}')
+    return '\n'.join(lines)
+
+
+class _Listener:
+    """Collects (stamp, receive time, value, joint ok) per measurement topic."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.samples = {name: [] for name, _, _ in contract.MEASUREMENT_TOPICS}
+        self.newest_stamp = None
+
+    def callback(self, name: str, joint):
+        from eha_control.nodes.common import joint_value, stamp_ns
+
+        def on_message(msg):
+            received = time.time_ns()
+            stamp = stamp_ns(msg.header.stamp)
+            if joint is None:
+                value, joint_ok = float(msg.fluid_pressure), None
+            else:
+                value = joint_value(msg, joint)
+                joint_ok = joint in list(msg.name) and len(msg.position) > 0
+            with self.lock:
+                self.samples[name].append((stamp, received, value, joint_ok))
+                if name == contract.PISTON:
+                    self.newest_stamp = msg.header.stamp
+        return on_message
+
+
+def qos_connects(offered, requested):
+    """
+    Return (ok, reason): whether a publisher's and a subscription's QoS connect.
+
+    Only reliability and durability are compared: the graph reports the
+    deadline and liveliness of remote endpoints in a form that rclpy's
+    ``qos_check_compatible`` misreads as set, and the contract sets neither.
+    """
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+    if (offered.reliability == ReliabilityPolicy.BEST_EFFORT
+            and requested.reliability == ReliabilityPolicy.RELIABLE):
+        return False, 'BEST_EFFORT publisher, RELIABLE subscription'
+    if (offered.durability == DurabilityPolicy.VOLATILE
+            and requested.durability == DurabilityPolicy.TRANSIENT_LOCAL):
+        return False, 'VOLATILE publisher, TRANSIENT_LOCAL subscription'
+    return True, ''
+
+
+def _node_names(infos) -> str:
+    names = sorted({(i.node_namespace.rstrip('/') + '/' + i.node_name) for i in infos
+                    if not i.node_name.startswith('_NODE_NAME_UNKNOWN')})
+    return ', '.join(names) if names else 'a publisher (node name not yet discovered)'
+
+
+def _spin_for(executor, seconds: float, until=None) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.01)
+        if until is not None and until():
+            return
 
 
 def run(args) -> int:
-    """Listen, check, print the table."""
+    """Listen to the contract topics and print the table; non-zero exit on a failure."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import ReliabilityPolicy
     from sensor_msgs.msg import FluidPressure, JointState
 
-    from eha_control.nodes.common import (CONTROL_SUB_QOS, joint_state, joint_value,
-                                          PUBLISH_QOS, stamp_ns)
+    from eha_control.nodes.common import CONTROL_SUB_QOS, joint_state, PUBLISH_QOS
 
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node('eha_check_driver', context=context)
-    executor = SingleThreadedExecutor(context=context)
+    types = {contract.JOINT_STATE: JointState, contract.FLUID_PRESSURE: FluidPressure}
+    rclpy.init(args=[])
+    node = rclpy.create_node('eha_check_driver')
+    executor = SingleThreadedExecutor()
     executor.add_node(node)
     rows = []
-
-    def check(name, topic, ok, detail):
-        rows.append(('PASS' if ok else 'FAIL', name, topic, detail))
-
-    def spin_for(seconds):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.01)
-
+    listener = _Listener()
     try:
-        spin_for(args.discovery)
-        present = dict(node.get_topic_names_and_types())
-        samples = {}
-        for rel, msgtype, joint in contract.MEASUREMENT_TOPICS:
-            topic = contract.topic(args.namespace, rel)
-            types = present.get(topic)
-            check('present', topic, types is not None,
-                  'publisher found' if types else 'no publisher on this topic')
-            if types is None:
+        wanted = {contract.topic(args.namespace, name): (name, msg_type)
+                  for name, msg_type, _ in contract.MEASUREMENT_TOPICS}
+
+        def all_present():
+            found = dict(node.get_topic_names_and_types())
+            return all(t in found for t in wanted)
+        _spin_for(executor, args.discovery, all_present)
+        found = dict(node.get_topic_names_and_types())
+        to_listen = []
+        for name, msg_type, joint in contract.MEASUREMENT_TOPICS:
+            full = contract.topic(args.namespace, name)
+            pubs = node.get_publishers_info_by_topic(full)
+            if not pubs:
+                rows.append(Row(full, 'present', FAIL, 'no publisher'))
                 continue
-            right = msgtype in types
-            check('type', topic, right, f'{", ".join(types)} (contract: {msgtype})')
-            if not right:
+            present = Row(full, 'present', PASS, '')
+            present.infos = (node, full)
+            rows.append(present)
+            offered = found.get(full, [])
+            if msg_type not in offered:
+                rows.append(Row(full, 'type', FAIL,
+                                f'{", ".join(offered)} published, {msg_type} expected'))
                 continue
-            infos = node.get_publishers_info_by_topic(topic)
-            reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE
-                           for i in infos)
-            check('qos', topic, bool(infos) and reliable,
-                  f'{len(infos)} publisher(s), '
-                  + ('RELIABLE: controller and recorder connect' if reliable else
-                     'BEST_EFFORT: the controller connects, the reliable recorder cannot'))
-            store = samples.setdefault(topic, [])
-            if msgtype == contract.FLUID_PRESSURE:
-                node.create_subscription(FluidPressure, topic, lambda m, s=store: s.append(
-                    (stamp_ns(m.header.stamp), m.fluid_pressure, time.time_ns())),
-                    CONTROL_SUB_QOS)
-            else:
-                node.create_subscription(JointState, topic, lambda m, s=store, j=joint: s.append(
-                    (stamp_ns(m.header.stamp), joint_value(m, j), time.time_ns())),
-                    CONTROL_SUB_QOS)
-        spin_for(args.duration)
-        for rel, msgtype, joint in contract.MEASUREMENT_TOPICS:
-            topic = contract.topic(args.namespace, rel)
-            if topic not in samples:
+            if len(offered) > 1:
+                rows.append(Row(full, 'type', FAIL, f'several types: {", ".join(offered)}'))
                 continue
-            s = samples[topic]
-            rate = len(s) / args.duration
-            check('rate', topic, rate >= 0.5 * args.rate,
-                  f'{rate:.0f} Hz received (expected {args.rate:g} Hz)')
-            if len(s) < 3:
-                continue
-            stamps = [a for a, _, _ in s]
-            diffs = [b - a for a, b in zip(stamps, stamps[1:])]
-            check('stamps increase', topic, all(d > 0 for d in diffs),
-                  f'{sum(1 for d in diffs if d <= 0)} of {len(diffs)} steps not increasing')
-            positive = [d for d in diffs if d > 0]
-            if positive:
-                mean = statistics.fmean(positive)
-                jitter = statistics.pstdev(positive) / mean
-                check('stamp regularity', topic, jitter < 0.5,
-                      f'period {mean * 1e-6:.3f} ms, jitter {100 * jitter:.0f} % of the period')
-            offset = statistics.median([(r - a) * 1e-9 for a, _, r in s])
-            check('stamp vs receive time', topic, abs(offset) < 0.1,
-                  f'median receive - stamp = {1e3 * offset:.2f} ms')
-            values = [v for _, v, _ in s]
-            finite = all(math.isfinite(v) for v in values)
-            check('finite', topic, finite,
-                  f'{sum(1 for v in values if not math.isfinite(v))} non-finite of {len(values)}')
-            lo, hi = contract.PLAUSIBLE[rel]
-            inside = all(lo <= v <= hi for v in values if math.isfinite(v))
-            check('plausible', topic, inside, f'range [{min(values):.4g}, {max(values):.4g}] '
-                  f'within [{lo:g}, {hi:g}]' if finite else 'non-finite values')
+            rows.append(Row(full, 'type', PASS, msg_type))
+            bad = [reason for p in pubs
+                   for ok, reason in [qos_connects(p.qos_profile, CONTROL_SUB_QOS)] if not ok]
+            qos = pubs[0].qos_profile
+            rows.append(Row(full, 'qos', FAIL if bad else PASS, '; '.join(bad) if bad else
+                            f'{qos.reliability.name} {qos.durability.name} offered, '
+                            f'connects to the controller\'s BEST_EFFORT subscription'))
+            if not bad:
+                to_listen.append((name, full, types[msg_type], joint))
+        for name, full, msg_cls, joint in to_listen:
+            node.create_subscription(msg_cls, full, listener.callback(name, joint),
+                                     CONTROL_SUB_QOS)
+        _spin_for(executor, 0.3)      # discovery of our subscriptions
+        with listener.lock:
+            for s in listener.samples.values():
+                s.clear()
+        _spin_for(executor, args.duration)
+        with listener.lock:
+            collected = {k: list(v) for k, v in listener.samples.items()}
+        for name, full, _, _ in to_listen:
+            for r in evaluate_samples(name, collected[name], args.rate, args.max_age):
+                r.topic = full
+                rows.append(r)
+        if len(to_listen) == len(contract.MEASUREMENT_TOPICS):
+            rows.append(aligned_row(collected))
         if args.probe:
-            rows.extend(_probe(node, executor, args, samples, joint_state, PUBLISH_QOS,
-                               spin_for))
+            rows += _probe(node, executor, listener, args, joint_state, PUBLISH_QOS,
+                           JointState)
+        for r in rows:     # node names are discovered late (ros_discovery_info)
+            if getattr(r, 'infos', None):
+                r.detail = _node_names(node.get_publishers_info_by_topic(r.infos[1]))
     finally:
         node.destroy_node()
-        context.try_shutdown()
-    width = max(len(r[1]) for r in rows) if rows else 10
-    twidth = max(len(r[2]) for r in rows) if rows else 10
-    for verdict, name, topic, detail in rows:
-        print(f'{verdict}  {name:<{width}}  {topic:<{twidth}}  {detail}')
-    failed = sum(1 for r in rows if r[0] == 'FAIL')
-    print(f'{len(rows) - failed} passed, {failed} failed')
-    return 1 if failed or not rows else 0
+        rclpy.try_shutdown()
+    failed = [r for r in rows if r.status == FAIL]
+    if args.json:
+        print(json.dumps({'namespace': args.namespace, 'passed': not failed,
+                          'rows': [r.as_dict() for r in rows]}))
+    else:
+        print(format_rows(rows))
+        print(f'check-driver: {"PASS" if not failed else "FAIL"} '
+              f'({len(failed)} of {len(rows)} checks failed)')
+    sys.stdout.flush()
+    return 1 if failed else 0
 
 
-def _probe(node, executor, args, samples, joint_state, qos, spin_for):
-    """Send probe_volts for 0.3 s, then 0 V; the spool must move beyond its noise."""
-    from sensor_msgs.msg import JointState
-    topic = contract.topic(args.namespace, contract.VALVE_COMMAND)
-    spool_topic = contract.topic(args.namespace, contract.SPOOL)
-    spool = samples.get(spool_topic)
-    if not spool or len(spool) < 10:
-        return [('FAIL', 'probe', topic, 'no spool measurements to judge the answer by')]
-    pub = node.create_publisher(JointState, topic, qos)
-    before = [v for _, v, _ in spool[-200:]]
-    n0 = len(spool)
+def _probe(node, executor, listener, args, joint_state, qos, joint_state_cls):
+    """Send a small command, stamped with the newest measurement stamp, then 0 V."""
+    from eha_control.nodes.common import stamp_ns
+
+    full = contract.topic(args.namespace, contract.VALVE_COMMAND)
+    rows = []
+    subs = node.get_subscriptions_info_by_topic(full)
+    if not subs:
+        return [Row(full, 'probe', FAIL, 'nobody subscribes to the valve command')]
+    bad = [reason for s in subs for ok, reason in [qos_connects(qos, s.qos_profile)] if not ok]
+    rows.append(Row(full, 'qos', FAIL if bad else PASS, '; '.join(bad) if bad else
+                    f'{len(subs)} subscriber(s) accept a RELIABLE command'))
+    others = node.get_publishers_info_by_topic(full)
+    if others:
+        rows.append(Row(full, 'probe', FAIL,
+                        f'{_node_names(others)} already commands the valve; stop it first'))
+        return rows
+    if abs(args.probe_volts) > 0.5:
+        rows.append(Row(full, 'probe', FAIL, f'--probe-volts {args.probe_volts} V is not '
+                        'small (|u| <= 0.5 V)'))
+        return rows
+    pub = node.create_publisher(joint_state_cls, full, qos)
+    _spin_for(executor, 0.5)          # let the driver discover us
+    with listener.lock:
+        before = len(listener.samples[contract.PISTON])
+    answered_stamps = set()
     end = time.monotonic() + 0.3
+    last_sent = None
     while time.monotonic() < end:
-        pub.publish(joint_state(spool[-1][0], ['valve'], effort=[args.probe_volts]))
-        spin_for(0.005)
-    during = [v for _, v, _ in spool[n0:]]
-    for _ in range(20):
-        pub.publish(joint_state(spool[-1][0], ['valve'], effort=[0.0]))
-        spin_for(0.005)
-    if len(during) < 10:
-        return [('FAIL', 'probe', topic, 'measurements stopped while probing')]
-    noise = statistics.pstdev(before) or 1e-12
-    moved = abs(statistics.fmean(during[len(during) // 2:]) - statistics.fmean(before))
-    return [('PASS' if moved > 3 * noise else 'FAIL', 'probe', topic,
-             f'{args.probe_volts:g} V moved the spool by {moved:.4g} '
-             f'(noise {noise:.2g}); 0 V sent after')]
-
-
-if __name__ == '__main__':
-    sys.exit(0)
+        executor.spin_once(timeout_sec=0.002)
+        with listener.lock:
+            stamp = listener.newest_stamp
+        if stamp is not None and stamp_ns(stamp) != last_sent:
+            last_sent = stamp_ns(stamp)
+            answered_stamps.add(last_sent)
+            pub.publish(joint_state(last_sent, ['valve'], effort=[args.probe_volts]))
+    for _ in range(3):
+        with listener.lock:
+            stamp = listener.newest_stamp
+        pub.publish(joint_state(stamp_ns(stamp) if stamp else time.time_ns(), ['valve'],
+                                effort=[0.0]))
+        _spin_for(executor, 0.02)
+    with listener.lock:
+        after = len(listener.samples[contract.PISTON])
+    new = after - before
+    ok = new >= 3 and len(answered_stamps) >= 3
+    rows.append(Row(full, 'probe', PASS if ok else FAIL,
+                    f'{args.probe_volts:g} V for 0.3 s, then 0 V: {new} measurement sets '
+                    f'arrived meanwhile' + ('' if ok else ' (the driver did not answer)')))
+    node.destroy_publisher(pub)
+    return rows
