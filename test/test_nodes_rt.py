@@ -1,0 +1,122 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+eha_control.nodes.rt: polled subscriptions and absolute-deadline loops.
+
+Real rclpy in this process, on its own context and ROS_DOMAIN_ID: the loop
+thread takes every message itself while an executor spins the same node in
+another thread and never runs the polled callbacks; ``wake`` interrupts a
+wait; ``LoopTimer`` skips and counts missed periods instead of bursting.
+"""
+
+import os
+import random
+import threading
+import time
+
+import pytest
+
+from eha_control.nodes.rt import LoopTimer, PolledSubscriptions, sleep_until
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def ros():
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    context = rclpy.Context()
+    domain = random.Random(os.getpid() ^ time.time_ns()).randint(1, 101)
+    rclpy.init(context=context, domain_id=domain)
+    node = rclpy.create_node('rt_test', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    running = threading.Event()
+    running.set()
+
+    def spin():
+        while running.is_set():
+            executor.spin_once(timeout_sec=0.02)
+    thread = threading.Thread(target=spin, daemon=True)
+    thread.start()
+    yield node
+    running.clear()
+    thread.join(2)
+    node.destroy_node()
+    context.try_shutdown()
+
+
+def test_polled_subscription_gets_every_message_and_the_executor_none(ros):
+    from sensor_msgs.msg import JointState
+
+    from eha_control.nodes.common import joint_state, PUBLISH_QOS, stamp_ns
+    polled = PolledSubscriptions(ros)
+    index = polled.add(JointState, '/rt_test/x', PUBLISH_QOS)
+    assert index == 0
+    executor_calls = []
+    for sub in polled.subs:          # a callback the executor must never run
+        sub.callback = lambda msg: executor_calls.append(msg)
+    pub = ros.create_publisher(JointState, '/rt_test/x', PUBLISH_QOS)
+    end = time.monotonic() + 10
+    while pub.get_subscription_count() < 1:
+        assert time.monotonic() < end, 'no discovery'
+        time.sleep(0.02)
+    n = 300
+    for k in range(n):
+        pub.publish(joint_state(k * 1000, ['a'], [float(k)]))
+        if k % 50 == 0:
+            time.sleep(0.01)
+    got = []
+    end = time.monotonic() + 5
+    while len(got) < n and time.monotonic() < end:
+        got += polled.wait(0.1)
+    stamps = [stamp_ns(m.header.stamp) for _, m, _ in got]
+    assert stamps == [k * 1000 for k in range(n)], 'every message, in order'
+    assert all(i == 0 for i, _, _ in got)
+    assert all(abs(rx - time.time_ns()) < 10e9 for _, _, rx in got)
+    time.sleep(0.2)
+    assert executor_calls == []
+    assert polled.wait(0.0) == []    # nothing left, a poll returns at once
+    polled.destroy()
+    assert list(ros.subscriptions) == []
+
+
+def test_wake_interrupts_a_long_wait(ros):
+    from sensor_msgs.msg import JointState
+
+    from eha_control.nodes.common import CONTROL_SUB_QOS
+    polled = PolledSubscriptions(ros)
+    polled.add(JointState, '/rt_test/y', CONTROL_SUB_QOS)
+    threading.Timer(0.2, polled.wake).start()
+    t0 = time.monotonic()
+    assert polled.wait(10.0) == []
+    assert 0.15 < time.monotonic() - t0 < 2.0
+    polled.destroy()
+
+
+def test_loop_timer_keeps_absolute_deadlines_and_counts_missed_periods():
+    period = 0.002
+    timer = LoopTimer(period)
+    start = timer.deadline
+    for _ in range(20):
+        sleep_until(timer.next())
+    assert timer.missed == 0
+    assert abs(timer.deadline - (start + 20 * period)) < 1e-9   # no drift: t0 + k T
+    time.sleep(4.5 * period)          # a stall of four and a half periods
+    timer.next()
+    assert timer.missed in (3, 4)
+    assert -period < timer.remaining() <= period   # at most one late tick, no burst
+    timer.next()
+    assert 0 < timer.remaining() <= period         # then back on the grid
