@@ -163,7 +163,8 @@ def run(args) -> int:
     traj = read_trajectory(bag)
     metrics = compute_metrics(traj)
     metrics.update({'controller': controller['controller'], 'scenario': scenario.name,
-                    'mode': controller['mode'], 'loop': args.mode, 'bag': str(bag)})
+                    'mode': controller['mode'], 'loop': args.mode, 'bag': str(bag),
+                    'domain_events': _domain_events(out / 'sim_node.log')})
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
     if args.json:
         print(json.dumps(metrics))
@@ -174,6 +175,17 @@ def run(args) -> int:
         print(f'bag: {bag}')
         print(f'next: eha analyze {bag}')
     return 0 if metrics['finite'] else 1
+
+
+def _domain_events(sim_log: Path):
+    """Return the rig's |P_L| = P_s count from sim_node's closing line (None if absent)."""
+    for line in reversed(sim_log.read_text(errors='replace').splitlines()):
+        if 'domain events' in line and 'stopped at' in line:
+            try:
+                return int(line.rsplit(' domain events', 1)[0].rsplit(' ', 1)[1])
+            except (IndexError, ValueError):
+                return None
+    return None
 
 
 def _wait_for(proc: Process, text: str, timeout: float) -> None:

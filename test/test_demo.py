@@ -1,0 +1,106 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``eha demo`` as a user runs it: output, bag, and no process left behind.
+
+The numbers of the lockstep loop against the offline simulator are
+test_nodes.py's; here: ``--json`` prints exactly one object with every key of
+``eha simulate --json``, the bag is a rosbag2 MCAP directory that ``rosbags``
+opens without this package, every node process of the run's ROS_DOMAIN_ID has
+ended when the command returns, and the text form prints the table and the
+bag's path.
+"""
+
+import json
+import os
+from pathlib import Path
+import random
+import subprocess
+import sys
+import time
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def demo_env():
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(random.Random(os.getpid() ^ time.time_ns()).randint(1, 101))
+    env['PYTHONPATH'] = str(ROOT) + os.pathsep + env.get('PYTHONPATH', '')
+    return env
+
+
+def _eha(env, *args, timeout=240):
+    return subprocess.run([sys.executable, '-m', 'eha_control', *args], env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def _processes_of_domain(domain: str):
+    """Return the (pid, command line) of processes with this ROS_DOMAIN_ID (not ours)."""
+    found = []
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            environ = (entry / 'environ').read_bytes().split(b'\0')
+            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+        except OSError:
+            continue
+        if f'ROS_DOMAIN_ID={domain}'.encode() in environ and 'eha_control' in cmdline:
+            found.append((int(entry.name), cmdline))
+    return found
+
+
+def test_demo_json_bag_and_clean_stop(tmp_path, demo_env):
+    out_dir = tmp_path / 'run'
+    done = _eha(demo_env, 'demo', '--scenario', 'paper_tracking', '--duration', '1.0',
+                '--mode', 'lockstep', '--json', '--out', str(out_dir))
+    assert done.returncode == 0, done.stderr[-3000:]
+    lines = [ln for ln in done.stdout.splitlines() if ln.strip()]
+    assert len(lines) == 1, done.stdout          # exactly one JSON object on stdout
+    metrics = json.loads(lines[0])
+    offline = _eha(demo_env, 'simulate', '--scenario', 'paper_tracking', '--set',
+                   'duration=1.0', '--json', '--out', str(tmp_path / 'offline'))
+    assert offline.returncode == 0, offline.stderr[-2000:]
+    offline_keys = set(json.loads(offline.stdout.strip().splitlines()[-1]))
+    assert offline_keys - set(metrics) == set(), 'demo reports every key of simulate'
+    assert metrics['finite'] and metrics['samples'] == 1001
+    bag = Path(metrics['bag'])
+    assert bag.is_dir() and (bag / 'metadata.yaml').is_file() and list(bag.glob('*.mcap'))
+    assert json.loads((out_dir / 'metrics.json').read_text())['J'] == metrics['J']
+    assert 'ROS_DOMAIN_ID=' in done.stderr          # progress and set-up on stderr
+    assert _processes_of_domain(demo_env['ROS_DOMAIN_ID']) == []
+
+    from rosbags.highlevel import AnyReader       # readable without eha_control
+    with AnyReader([bag]) as reader:
+        topics = {c.topic: c.msgcount for c in reader.connections}
+    assert topics['/eha/valve_command'] >= 1000
+    assert topics['/eha/piston'] >= 1000
+    assert topics.get('/eha/controller/state', 0) >= 1000
+
+
+def test_demo_text_output_names_the_bag(tmp_path, demo_env):
+    done = _eha(demo_env, 'demo', '--duration', '0.3', '--out', str(tmp_path / 'run'))
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert 'rms_e1' in done.stdout and 'bag: ' in done.stdout
+    bag = done.stdout.split('bag: ')[1].split()[0]
+    assert Path(bag).is_dir()
+    assert _processes_of_domain(demo_env['ROS_DOMAIN_ID']) == []
+    again = _eha(demo_env, 'demo', '--duration', '0.3', '--out', str(tmp_path / 'run'))
+    assert again.returncode == 2 and 'exists' in again.stderr   # never overwrites a bag
