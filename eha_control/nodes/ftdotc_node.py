@@ -20,13 +20,19 @@ The FT-DOTC controller as a managed (lifecycle) node: ``ros2 run eha_control ftd
 * activate: resets the observer from the current measurements and starts the loop.
 * deactivate, shutdown, error, SIGINT/SIGTERM: command the safe (null) value 0 V.
 
-Loop: ``loop: realtime`` (default) ticks at absolute deadlines on the steady
-clock at ``rate_hz`` (as ros2_control does; an executor timer would drift and
-skip under load) and lets the executor handle callbacks until the next
-deadline, in one thread; each tick steps the controller with the latest
-measurement set and integrates with the measured dt.  ``loop:
-lockstep`` (or ``use_sim_time: true``) steps once per complete measurement set
-(the three topics with one stamp), in the subscription callback: deterministic.
+Loop: ROS only for I/O, as ros2_control does.  The loop thread takes the
+three measurement topics itself from one rcl wait set (``nodes/rt.py``:
+the executor, in a background thread, serves only the lifecycle and
+parameter services and the diagnostics timer; rclpy's executor costs a few
+hundred microseconds per callback, which at 3 kHz of measurements missed most
+periods and destabilised the loop).  ``loop: realtime`` (default): the
+controller steps as soon as a complete new measurement set (three topics, one
+stamp) is in, else at the latest at an absolute deadline on the steady clock
+1.5 periods after the last step (newest value of each topic); a deadline
+without a new sample holds the command and counts a missed period.  The
+controller integrates with the measured stamp interval.  ``loop: lockstep``
+(or ``use_sim_time: true``) steps once per complete measurement set with a new
+stamp, and answers a re-sent set with the command it already computed.
 
 Watchdog: a measurement set that is stale (older than ``watchdog.stale_timeout``
 s by the steady clock), NaN or out of its plausible range makes the node
@@ -52,6 +58,7 @@ from eha_control import contract
 from eha_control.controllers import make_controller
 from eha_control.nodes.common import (CONTROL_SUB_QOS, joint_state, joint_value, PUBLISH_QOS,
                                       stamp_ns)
+from eha_control.nodes.rt import PolledSubscriptions, realtime_interpreter
 from eha_control.params import DEFAULT_PARAMS, ParameterError
 from eha_control.signals import Measurement
 
@@ -86,20 +93,22 @@ class FtdotcNode(LifecycleNode):
         self.needs_reset = True
         self.steps = 0
         self.missed = 0
+        self.last_u = 0.0
+        self.tick_lock = threading.RLock()   # a step never interleaves with a transition
         self.pub_command = self.create_publisher(
             JointState, contract.topic(ns, contract.VALVE_COMMAND), PUBLISH_QOS)
         self.pub_state = self.create_publisher(
             JointState, contract.topic(ns, contract.CONTROLLER_STATE), PUBLISH_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
-        self.create_subscription(JointState, contract.topic(ns, contract.PISTON),
-                                 lambda m: self.on_measurement('piston', m, 'piston'),
-                                 CONTROL_SUB_QOS)
-        self.create_subscription(FluidPressure, contract.topic(ns, contract.LOAD_PRESSURE),
-                                 lambda m: self.on_measurement('p_load', m, None),
-                                 CONTROL_SUB_QOS)
-        self.create_subscription(JointState, contract.topic(ns, contract.SPOOL),
-                                 lambda m: self.on_measurement('spool', m, 'spool'),
-                                 CONTROL_SUB_QOS)
+        # taken by the loop thread, never by the executor
+        self.polled = PolledSubscriptions(self)
+        self.inputs = []
+        for key, joint, msg_type, name in (
+                ('piston', 'piston', JointState, contract.PISTON),
+                ('p_load', None, FluidPressure, contract.LOAD_PRESSURE),
+                ('spool', 'spool', JointState, contract.SPOOL)):
+            self.polled.add(msg_type, contract.topic(ns, name), CONTROL_SUB_QOS)
+            self.inputs.append((key, joint))
         rate = float(self.get_parameter('diagnostics_rate').value or 10.0)
         self.create_timer(1.0 / rate, self.publish_diagnostics)
 
@@ -168,9 +177,10 @@ class FtdotcNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _stop(self) -> None:
-        self.active = False
-        self.publish_safe_now()
-        self.fault = 'not active'
+        with self.tick_lock:
+            self.active = False
+            self.publish_safe_now()
+            self.fault = 'not active'
 
     # -- measurements ---------------------------------------------------------
     def on_measurement(self, key: str, msg, joint) -> None:
@@ -179,9 +189,30 @@ class FtdotcNode(LifecycleNode):
         with self.lock:
             self.latest[key] = (stamp_ns(msg.header.stamp), float(value), time.monotonic())
         if self.lockstep and self.active:
-            s = [self.latest.get(k) for k in ('piston', 'p_load', 'spool')]
-            if all(s) and s[0][0] == s[1][0] == s[2][0] and s[0][0] != self.last_stepped_ns:
+            stamp = self._complete_stamp()
+            if stamp is None:
+                return
+            if stamp != self.last_stepped_ns:
                 self.tick()
+            elif key == 'spool':
+                # the rig re-sent a set we answered: our command was lost (discovery)
+                self.publish_command(stamp, self.last_u)
+
+    def _complete_stamp(self):
+        """Return the stamp shared by the three newest samples, or None."""
+        with self.lock:
+            s = [self.latest.get(k) for k in ('piston', 'p_load', 'spool')]
+        if all(s) and s[0][0] == s[1][0] == s[2][0]:
+            return s[0][0]
+        return None
+
+    def poll(self, timeout: float) -> bool:
+        """Take the arrived measurements (waiting up to timeout); True if a new set is in."""
+        for index, msg, _ in self.polled.wait(timeout):
+            key, joint = self.inputs[index]
+            self.on_measurement(key, msg, joint)
+        stamp = self._complete_stamp()
+        return stamp is not None and stamp != self.last_stepped_ns
 
     def _latest_stamp(self) -> int:
         with self.lock:
@@ -212,6 +243,10 @@ class FtdotcNode(LifecycleNode):
     # -- the loop -------------------------------------------------------------
     def tick(self) -> None:
         """One control period: watchdog, controller step, publish."""
+        with self.tick_lock:
+            self._tick()
+
+    def _tick(self) -> None:
         c = self.controller
         if c is None or not self.active:
             return
@@ -248,6 +283,7 @@ class FtdotcNode(LifecycleNode):
             self.fault_since = None
             self.publish_diagnostics()
         u = c.step(meas)
+        self.last_u = u
         self.last_stepped_ns = t_ns
         self.steps += 1
         received = max(sample[k][2] for k in ('piston', 'p_load', 'spool'))
@@ -260,32 +296,44 @@ class FtdotcNode(LifecycleNode):
 
     def spin(self, executor, stop: threading.Event) -> None:
         """
-        Run the node: realtime ticks at absolute deadlines, callbacks in between.
+        Run the node: the executor in a background thread, the loop in this one.
 
-        One thread on purpose: at 1 kHz a second Python thread would fight the
-        executor for the GIL and deliver measurements late.
+        Realtime: step on a complete new set, or at the deadline 1.5 periods
+        after the last step (watchdog, newest values); lockstep: step on each
+        complete new set.
         """
-        while not stop.is_set():
-            if not (self.active and not self.lockstep):
-                executor.spin_once(timeout_sec=0.05)
-                continue
-            try:
-                self.tick()
-            except Exception as exc:  # noqa: BLE001 - never leave the valve at a stale value
-                self.get_logger().error(f'control step failed: {exc!r}; commanding 0 V')
-                self.publish_command(self._latest_stamp(), 0.0)
-                self.needs_reset = True
-            period = self.controller.dt_nominal
-            self.deadline += period
+        def serve():
             while not stop.is_set():
-                remaining = self.deadline - time.monotonic()
-                if remaining <= 0:
-                    break
-                executor.spin_once(timeout_sec=remaining)
-            late = time.monotonic() - self.deadline
-            if late > period:
-                self.missed += int(late // period)
-                self.deadline = time.monotonic()
+                executor.spin_once(timeout_sec=0.05)
+        services = threading.Thread(target=serve, daemon=True)
+        services.start()
+        deadline = time.monotonic()
+        try:
+            while not stop.is_set():
+                if not (self.active and not self.lockstep):
+                    self.poll(0.05)           # lockstep steps inside; inactive: keep latest
+                    deadline = time.monotonic()
+                    continue
+                period = self.controller.dt_nominal
+                fresh = self.poll(max(0.0, deadline - time.monotonic()))
+                now = time.monotonic()
+                if not fresh and now < deadline:
+                    continue
+                if not fresh:
+                    self.missed += 1          # a period without a new sample
+                try:
+                    self.tick()
+                except Exception as exc:  # noqa: BLE001 - never leave the valve at a stale value
+                    self.get_logger().error(f'control step failed: {exc!r}; commanding 0 V')
+                    self.publish_command(self._latest_stamp(), 0.0)
+                    self.needs_reset = True
+                deadline = (now + 1.5 * period) if fresh else (deadline + period)
+                if time.monotonic() > deadline:
+                    deadline = time.monotonic() + period   # late: no burst of ticks
+        finally:
+            stop.set()
+            self.polled.wake()
+            services.join(timeout=1.0)
 
     def publish_safe_now(self) -> None:
         """Command 0 V stamped now: it answers no measurement (deactivate, shutdown)."""
@@ -330,6 +378,7 @@ def main(args=None) -> int:
     # our own SIGINT/SIGTERM handling: the safe command must go out while the
     # context is still alive
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    realtime_interpreter()
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

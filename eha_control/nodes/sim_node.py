@@ -45,6 +45,7 @@ import time
 from eha_control import contract
 from eha_control.nodes.common import (COMMAND_SUB_QOS, fluid_pressure, joint_state,
                                       joint_value, PUBLISH_QOS, seconds_to_ns, stamp_ns)
+from eha_control.nodes.rt import PolledSubscriptions, realtime_interpreter
 from eha_sim.rig import load_rig, Rig, RigDiverged
 
 
@@ -85,8 +86,9 @@ class SimNode:
         self.pub_clock = node.create_publisher(Clock, contract.CLOCK, 10) if self.lockstep \
             else None
         self._clock_type = Clock
-        node.create_subscription(JointState, self.topic[contract.VALVE_COMMAND],
-                                 self.on_command, COMMAND_SUB_QOS)
+        # the loop thread takes the commands itself (nodes/rt.py), never the executor
+        self.polled = PolledSubscriptions(node)
+        self.polled.add(JointState, self.topic[contract.VALVE_COMMAND], COMMAND_SUB_QOS)
         self.lock = threading.Lock()
         self.u = 0.0
         self.u_received = None       # monotonic time of the last command (realtime)
@@ -105,6 +107,13 @@ class SimNode:
             self.last_warning = time.monotonic()
             self.node.get_logger().warning(warning)
         return applied
+
+    def poll(self, timeout: float) -> int:
+        """Take the arrived commands (waiting up to timeout); return how many."""
+        msgs = self.polled.wait(timeout)
+        for _, msg, _ in msgs:
+            self.on_command(msg)
+        return len(msgs)
 
     def on_command(self, msg) -> None:
         """Lockstep: the answer to the pending set advances the rig; realtime: hold it."""
@@ -160,19 +169,18 @@ class SimNode:
                 time.monotonic() - self.last_publish > float(self.p['resend_period']):
             self.publish()
 
-    def run_realtime(self, executor) -> None:
+    def run_realtime(self) -> None:
         """
         Sample every period on the wall clock (absolute deadlines), command held.
 
-        One thread: between deadlines the executor handles the incoming commands,
-        so no second thread fights for the GIL at 1 kHz.
+        Between deadlines the loop thread waits for commands on its own wait set.
         """
         period = self.dt
         next_deadline = time.monotonic()
         last = next_deadline
         timeout = float(self.p['command_timeout'])
         duration = float(self.p['duration'])
-        while not self.finished.is_set():
+        while not self.finished.is_set() and self.node.context.ok():
             now = time.monotonic()
             with self.lock:
                 stale = self.u_received is None or now - self.u_received > timeout
@@ -194,7 +202,7 @@ class SimNode:
                 remaining = next_deadline - time.monotonic()
                 if remaining <= 0:
                     break
-                executor.spin_once(timeout_sec=remaining)
+                self.poll(remaining)
             if time.monotonic() - next_deadline > period:
                 next_deadline = time.monotonic()   # missed: skip, do not burst
 
@@ -203,8 +211,10 @@ def main(args=None) -> int:
     """Entry point of ``sim_node``."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
     rclpy.init(args=args)
+    realtime_interpreter()
     node = rclpy.create_node('sim_node')
     try:
         sim = SimNode(node)
@@ -215,6 +225,17 @@ def main(args=None) -> int:
         return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    serving = threading.Event()
+    serving.set()
+
+    def serve():        # parameter services only; the loop below does the I/O
+        while serving.is_set() and rclpy.ok():
+            try:
+                executor.spin_once(timeout_sec=0.05)
+            except Exception:  # noqa: BLE001 - shutdown races end the service thread
+                return
+    services = threading.Thread(target=serve, daemon=True)
+    services.start()
     node.get_logger().info(
         f"rig {sim.p['rig']} in {sim.p['mode']} mode at {sim.p['rate_hz']:g} Hz, "
         f"topics under {sim.p['namespace']}")
@@ -223,19 +244,19 @@ def main(args=None) -> int:
     wanted, deadline = int(sim.p['wait_for_subscribers']), time.monotonic() + float(
         sim.p['wait_timeout'])
     while sim.pub_piston.get_subscription_count() < wanted and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
+        time.sleep(0.05)
     if sim.pub_piston.get_subscription_count() < wanted:
         node.get_logger().warning(
             f'only {sim.pub_piston.get_subscription_count()} of {wanted} subscribers '
             f"after {sim.p['wait_timeout']} s; starting anyway")
     if sim.lockstep:
-        node.create_timer(0.05, sim.resend)
         sim.publish()
     try:
         if not sim.lockstep:
-            sim.run_realtime(executor)
+            sim.run_realtime()
         while rclpy.ok() and not sim.done.is_set():
-            executor.spin_once(timeout_sec=0.1)
+            if not sim.poll(0.05) and sim.lockstep:
+                sim.resend()
             if sim.finished.is_set() and not sim.lockstep:
                 break
             if sim.finished.is_set() and sim.finished_at is None:
@@ -244,13 +265,20 @@ def main(args=None) -> int:
                 break                   # the last set was never answered
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError as exc:     # the context went away under the loop (SIGINT)
+        if rclpy.ok():
+            raise
+        node.get_logger().info(f'stopping: {exc}')
     finally:
         sim.finished.set()
+        serving.clear()
+        services.join(timeout=1.0)
         print(f'sim_node: stopped at t = {sim.rig.t:.3f} s after {sim.steps} steps, '
               f'{sim.rig.domain_events} domain events', file=sys.stderr, flush=True)
         from rclpy.duration import Duration
-        for pub in (sim.pub_piston, sim.pub_pressure, sim.pub_spool, sim.pub_truth):
-            pub.wait_for_all_acked(Duration(seconds=1.0))   # the recorder gets the tail
+        if rclpy.ok():
+            for pub in (sim.pub_piston, sim.pub_pressure, sim.pub_spool, sim.pub_truth):
+                pub.wait_for_all_acked(Duration(seconds=1.0))   # the recorder gets the tail
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
