@@ -118,6 +118,8 @@ def run(args) -> int:
     lockstep = args.mode == 'lockstep'
     env = dict(os.environ)
     env.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 101)))
+    # the nodes do scalar work; a BLAS thread pool per process only steals the cores
+    env.setdefault('OPENBLAS_NUM_THREADS', '1')
     metadata = {'scenario': scenario.name, 'mode': args.mode, 'seed': scenario.seed,
                 'noise': scenario.noise, 'duration': scenario.duration,
                 'rig': scenario.rig.source, 'controller_params': controller,
