@@ -32,6 +32,7 @@ import time
 
 import yaml
 
+from eha_control import contract
 from eha_control.cli import UsageError
 from eha_control.commands.simulate import format_table, parse_sets
 
@@ -148,7 +149,9 @@ def run(args) -> int:
                       out, env)
         procs.append(ctl)
         _wait_for(ctl, 'active', 20.0)
-        _wait_for_graph(env, 20.0)   # the recorder hears the controller before the rig starts
+        # the recorder hears the controller before the rig starts: no unrecorded start
+        for topic in (contract.VALVE_COMMAND, contract.CONTROLLER_STATE):
+            _wait_for(rec, f'matched {contract.topic(contract.DEFAULT_NAMESPACE, topic)}', 20.0)
         sim = Process('sim_node', 'eha_control.nodes.sim_node', files['sim_node'], out, env)
         procs.append(sim)
         _follow(sim, scenario.duration, lockstep, say)
@@ -199,28 +202,6 @@ def _wait_for(proc: Process, text: str, timeout: float) -> None:
             return
         time.sleep(0.1)
     raise RuntimeError(f'{proc.name} did not report {text!r} within {timeout} s:\n{proc.tail()}')
-
-
-def _wait_for_graph(env: dict, timeout: float) -> None:
-    """Wait until the controller's topics have a subscriber (the recorder) in the graph."""
-    import rclpy
-    from eha_control import contract
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=int(env['ROS_DOMAIN_ID']))
-    node = rclpy.create_node('eha_demo_graph', context=context)
-    topics = [contract.topic(contract.DEFAULT_NAMESPACE, t)
-              for t in (contract.VALVE_COMMAND, contract.CONTROLLER_STATE)]
-    try:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if all(node.count_subscribers(t) >= 1 and node.count_publishers(t) >= 1
-                   for t in topics):
-                break
-            time.sleep(0.1)
-        time.sleep(0.5)   # the graph seen here runs a little ahead of the match itself
-    finally:
-        node.destroy_node()
-        context.try_shutdown()
 
 
 def _follow(sim: Process, duration: float, lockstep: bool, say) -> None:

@@ -114,7 +114,19 @@ class Recorder:
                 _msg_class(typ), full, self._callback(full), qos, raw=True))
         self.timer = node.create_timer(float(p['flush_period']), self.writer.flush_if_stale)
         self.path = self.writer.path
+        # say once per topic when a publisher is matched: a launcher can wait for
+        # "matched <topic>" before it starts the loop (eha demo does)
+        self.unmatched = {full: sub for (full, _), sub in zip(topics, self.subs)}
+        self.match_timer = node.create_timer(0.05, self._report_matches)
         node.get_logger().info(f'recording {len(topics)} topics under {ns} to {self.path}')
+
+    def _report_matches(self) -> None:
+        for topic, sub in list(self.unmatched.items()):
+            if sub.get_publisher_count() > 0:
+                self.node.get_logger().info(f'matched {topic}')
+                del self.unmatched[topic]
+        if not self.unmatched:
+            self.match_timer.cancel()
 
     def _callback(self, topic: str):
         write = self.writer.write
