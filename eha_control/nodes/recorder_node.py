@@ -47,6 +47,7 @@ import time
 from eha_control import __version__, contract
 from eha_control.bag.reader import RECORDER_STATS_KEY
 from eha_control.bag.writer import BagWriter, CHUNK_BYTES, CHUNK_SECONDS, contract_qos
+from eha_control.nodes.rt import PolledSubscriptions
 
 TOPICS = (
     (contract.PISTON, contract.JOINT_STATE),
@@ -105,13 +106,18 @@ class Recorder:
         topics = [(contract.topic(ns, name), typ) for name, typ in TOPICS]
         if p['record_clock']:
             topics.append((contract.CLOCK, contract.CLOCK_TYPE))
-        self.subs = []
         self.last_seq = {}
         self.drops = {}
+        # the messages are taken by the main loop from one reused wait set, in
+        # batches (nodes/rt.py): an executor callback per message would cost a few
+        # hundred microseconds of Python each, at 8 kHz of messages
+        self.polled = PolledSubscriptions(node)
+        self.callbacks = []
         for full, typ in topics:
             self.writer.add_topic(full, typ, [contract_qos()])
-            self.subs.append(node.create_subscription(
-                _msg_class(typ), full, self._callback(full), qos, raw=True))
+            self.polled.add(_msg_class(typ), full, qos, raw=True)
+            self.callbacks.append(self._callback(full))
+        self.subs = self.polled.subs
         self.timer = node.create_timer(float(p['flush_period']), self.writer.flush_if_stale)
         self.path = self.writer.path
         # say once per topic when a publisher is matched: a launcher can wait for
@@ -119,6 +125,14 @@ class Recorder:
         self.unmatched = {full: sub for (full, _), sub in zip(topics, self.subs)}
         self.match_timer = node.create_timer(0.05, self._report_matches)
         node.get_logger().info(f'recording {len(topics)} topics under {ns} to {self.path}')
+
+    def poll(self, timeout: float) -> int:
+        """Write every message that arrived within ``timeout`` s; return how many."""
+        batch = self.polled.wait(timeout, info=True)
+        callbacks = self.callbacks
+        for i, data, info in batch:
+            callbacks[i](data, info)
+        return len(batch)
 
     def _report_matches(self) -> None:
         for topic, sub in list(self.unmatched.items()):
@@ -178,7 +192,8 @@ def main(args=None) -> int:
     executor.add_node(node)
     try:
         while rclpy.ok():
-            executor.spin_once(timeout_sec=0.2)
+            rec.poll(0.02)
+            executor.spin_once(timeout_sec=0.0)   # the flush and match timers
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:  # noqa: BLE001 - a signal shut the context down mid-wait

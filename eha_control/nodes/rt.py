@@ -86,12 +86,13 @@ class PolledSubscriptions:
                                         self.node.context.handle)
         self._pointers = [s.handle.pointer for s in self.subs]
 
-    def wait(self, timeout: float) -> List[Tuple[int, object, int]]:
+    def wait(self, timeout: float, info: bool = False) -> List[Tuple[int, object, int]]:
         """
         Wait up to ``timeout`` s (0: poll) for messages.
 
         Return ``[(index, message, receive time ns)]`` in arrival order per
-        subscription; empty on timeout or ``wake``.
+        subscription (with ``info``: the middleware's message-info dict in place
+        of the receive time); empty on timeout or ``wake``.
         """
         if self._wait_set is None:
             self._build()
@@ -113,7 +114,7 @@ class PolledSubscriptions:
                 taken = s.handle.take_message(s.msg_type, s.raw)
                 if taken is None:
                     break
-                out.append((i, taken[0], now))
+                out.append((i, taken[0], taken[1] if info else now))
         return out
 
     def wake(self) -> None:
