@@ -144,6 +144,18 @@ def flatten(tree: dict, prefix: str = '') -> Dict[str, object]:
     return out
 
 
+def nest(flat: Dict[str, object]) -> dict:
+    """Flat dotted keys -> nested dict (the ROS parameter file layout); inverse of flatten."""
+    tree: dict = {}
+    for key, value in flat.items():
+        node = tree
+        parts = key.split('.')
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = value
+    return tree
+
+
 def load_params_file(path, node: str = 'ftdotc_node') -> Dict[str, object]:
     """Read a ROS 2 parameter file: the ``node`` section, else ``/**``, flattened."""
     with open(Path(path)) as f:

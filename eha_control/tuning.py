@@ -41,6 +41,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from eha_control.comparison import default_jobs
+from eha_control.params import nest
 
 # Gains tuned per controller (ROS parameter names).
 _CHAIN = ('gains.a1', 'gains.a2', 'gains.a3', 'gains.a4', 'gains.a5')
@@ -283,18 +284,6 @@ def tune(controller: str, scenario: str = 'paper_tracking', budget: int = 60,
                       time.perf_counter() - t_start, jobs, bounds)
 
 
-def nested(flat: Dict[str, object]) -> dict:
-    """Flat dotted names -> nested dict (ROS parameter file layout)."""
-    tree: dict = {}
-    for key, value in flat.items():
-        node = tree
-        parts = key.split('.')
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = value
-    return tree
-
-
 REPORT_KEYS = (('cost', '', 1.0), ('J', '', 1.0), ('rms_e1_after_1s', 'mm', 1e3),
                ('max_abs_e1_after_1s', 'mm', 1e3), ('rms_e1', 'mm', 1e3),
                ('rms_e2', 'm/s', 1.0), ('t_conv_e1', 's', 1.0), ('t_conv_e2', 's', 1.0),
@@ -337,7 +326,7 @@ def write_yaml(result: TuneResult, path, licence: str = LICENCE) -> None:
     ]
     for key, unit, b, a in before_after(result):
         lines.append(f'#   {key:<22} {b:>10} -> {a:<10} {unit}'.rstrip())
-    body = yaml.safe_dump({'ftdotc_node': {'ros__parameters': nested(flat)}},
+    body = yaml.safe_dump({'ftdotc_node': {'ros__parameters': nest(flat)}},
                           sort_keys=False)
     with open(path, 'w') as f:
         f.write('\n'.join(lines) + '\n' + body)

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import yaml
 
-from eha_control.params import DEFAULT_PARAMS
+from eha_control.params import DEFAULT_PARAMS, nest
 
 HEADER = """\
 # Copyright 2026 The eha_control authors
@@ -37,21 +37,9 @@ HEADER = """\
 """
 
 
-def nested(flat):
-    """Flat dotted names -> nested dict."""
-    tree = {}
-    for key, value in flat.items():
-        node = tree
-        parts = key.split('.')
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = value
-    return tree
-
-
 if __name__ == '__main__':
     out = Path(__file__).resolve().parent.parent / 'config' / 'ftdotc.yaml'
-    body = yaml.safe_dump({'ftdotc_node': {'ros__parameters': nested(DEFAULT_PARAMS)}},
+    body = yaml.safe_dump({'ftdotc_node': {'ros__parameters': nest(DEFAULT_PARAMS)}},
                           sort_keys=False)
     out.write_text(HEADER + body)
     print(f'wrote {out}')

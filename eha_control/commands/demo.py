@@ -35,21 +35,11 @@ import yaml
 from eha_control import contract
 from eha_control.cli import UsageError
 from eha_control.commands.simulate import format_table, parse_sets
-
-
-def _nested(flat: dict) -> dict:
-    tree: dict = {}
-    for key, value in flat.items():
-        node = tree
-        parts = key.split('.')
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = value
-    return tree
+from eha_control.params import nest
 
 
 def _params_file(path: Path, node: str, params: dict) -> Path:
-    path.write_text(yaml.safe_dump({node: {'ros__parameters': _nested(params)}},
+    path.write_text(yaml.safe_dump({node: {'ros__parameters': nest(params)}},
                                    sort_keys=False))
     return path
 
