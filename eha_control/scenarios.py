@@ -17,6 +17,7 @@ Scenarios: a rig, a reference or open-loop input, noise, duration, seed.
 
 ``config/scenarios/<name>.yaml`` keys: description, rig, rig_overrides,
 duration, control_rate, seed, noise, mode, controller (parameter overrides),
+delay_samples (loop latency: commands reach the valve that many periods late),
 open_loop (optional: the valve input is then this signal and the controller
 only observes).  ``--set`` overrides use the same tree: ``duration=5``,
 ``controller.gains.a1=30``, ``rig.friction.coulomb=800``.
@@ -49,6 +50,7 @@ class Scenario:
     noise: bool
     controller_params: Dict[str, object]
     open_loop: Optional[Callable[[float], float]] = None
+    delay_samples: int = 0
     source: Dict = field(default_factory=dict)
 
 
@@ -69,6 +71,13 @@ def _open_loop(spec: Optional[dict]) -> Optional[Callable[[float], float]]:
         raise ValueError(f"open_loop.type = {spec.get('type')!r} must be 'sine'")
     a, w = float(spec['amplitude']), float(spec['omega'])
     return lambda t: a * math.sin(w * t)
+
+
+def _delay(value) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0 \
+            or int(value) != value:
+        raise ValueError(f'delay_samples = {value!r} must be a non-negative integer')
+    return int(value)
 
 
 def default_controller_params() -> Dict[str, object]:
@@ -114,5 +123,6 @@ def load_scenario(name_or_path: str, overrides: Optional[dict] = None) -> Scenar
         noise=bool(tree.get('noise', False)),
         controller_params=params,
         open_loop=_open_loop(tree.get('open_loop')),
+        delay_samples=_delay(tree.get('delay_samples', 0)),
         source=tree,
     )

@@ -19,6 +19,7 @@ The same ``Controller.step`` that the ROS node calls runs here at the control
 rate; the rig integrates the held command between samples.  No ROS needed.
 """
 
+import collections
 from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
@@ -47,6 +48,9 @@ def run(scenario: Scenario, controller: Optional[str] = None,
     log = {name: np.empty(n) for name in LOGGED}
     full_state = params['mode'] == 'full_state'
     report_every = max(1, n // 50)
+    # loop latency: the valve gets each command delay_samples periods late (a
+    # realtime rig applies the command of sample k at k + 1 or k + 2)
+    pending = collections.deque([0.0] * scenario.delay_samples)
     for k in range(n):
         meas = rig.measure(full_state=full_state)
         truth = rig.truth()
@@ -68,7 +72,13 @@ def run(scenario: Scenario, controller: Optional[str] = None,
         if progress and k % report_every == 0:
             progress(k / (n - 1))
         if k < n - 1:
-            rig.advance(u, dt)
+            if pending:
+                # the controller is not told: on a rig it does not know the latency
+                pending.append(u)
+                u_valve = pending.popleft()
+            else:
+                u_valve = u
+            rig.advance(u_valve, dt)
     if progress:
         progress(1.0)
     traj = Trajectory(log)

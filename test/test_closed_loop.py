@@ -118,3 +118,14 @@ def test_saturation_keeps_the_command_in_range():
     traj, _ = simulate('realistic_tracking', duration=1.0)
     assert np.max(np.abs(traj['u'])) <= 10.0
     assert np.max(np.abs(traj['u_unsat'])) >= np.max(np.abs(traj['u']))
+
+
+@pytest.mark.slow
+def test_loop_latency_of_two_samples_is_tolerated_three_is_not():
+    """The delay margin the realtime nodes must respect (docs/benchmarks.md)."""
+    _, two = simulate('paper_noise', delay_samples=2)
+    _, three = simulate('paper_noise', delay_samples=3)
+    assert two['rms_e1_after_1s'] < 1e-3 and two['max_abs_e1_after_1s'] < 5e-3
+    assert three['max_abs_e1_after_1s'] > 5e-3            # the margin is real
+    with pytest.raises(ValueError, match='delay_samples = -1'):
+        load_scenario('paper_tracking', {'delay_samples': -1})
