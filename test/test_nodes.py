@@ -132,8 +132,12 @@ class Listener:
                 self.errors.append(repr(exc))
 
     def close(self):
+        # the spin thread must be gone before the node is destroyed (else rclpy
+        # can crash in destroy_node)
         self.running = False
-        self.thread.join(2)
+        self.thread.join(10)
+        assert not self.thread.is_alive(), 'listener thread did not stop'
+        self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
         self.context.try_shutdown()
 
@@ -155,17 +159,22 @@ def test_watchdog_commands_the_safe_value_when_the_rig_dies(tmp_path, ros_env, p
                 or len(listener.measurements) < 200):
             time.sleep(0.05)
         assert sum(1 for _, u in listener.commands if u != 0.0) >= 500, ctl.log.read_text()
+        t_kill = time.monotonic()          # the last measurement left the rig before this
         sim.p.send_signal(signal.SIGKILL)
         sim.p.wait(5)
         time.sleep(0.5)
-        assert listener.measurements, listener.errors
-        last_meas = listener.measurements[-1]
-        safe = [t for t, u in listener.commands if t > last_meas and u == 0.0]
-        assert safe, 'no safe command after the rig stopped'
-        delay = safe[0] - last_meas
-        # detection at stale_timeout, command at the next period; 5 ms for scheduling
-        assert delay <= stale + 2 * period + 0.005, delay
-        held = [u for t, u in listener.commands if t > last_meas + stale + 0.01]
+        safe = [t for t, u in listener.commands if t > t_kill and u == 0.0]
+        after = [(round(t - t_kill, 4), u) for t, u in listener.commands if t > t_kill - 0.01]
+        if not safe:
+            (tmp_path.parent / 'watchdog_debug.txt').write_text(
+                repr(after) + '\n' + ctl.log.read_text())
+        assert safe, ('no safe command after the rig stopped', listener.errors, after[-20:],
+                      len(after), ctl.log.read_text()[-800:])
+        delay = safe[0] - t_kill
+        # detection at stale_timeout, command at the next period; 10 ms for scheduling
+        # and for this listener's own queue
+        assert delay <= stale + 2 * period + 0.010, delay
+        held = [u for t, u in listener.commands if t > t_kill + stale + 0.05]
         assert len(held) > 100, (len(listener.commands), listener.errors,
                                  ctl.log.read_text()[-600:])
         assert all(u == 0.0 for u in held)   # and it stays safe

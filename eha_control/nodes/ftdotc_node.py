@@ -234,7 +234,12 @@ class FtdotcNode(LifecycleNode):
             if not lo <= value <= hi:
                 return None, f'{name} = {value:.6g} outside its plausible range [{lo}, {hi}]'
         if not self.lockstep:
-            age = time.monotonic() - min(r_y, r_p, r_v)
+            # the older of the two ages: since the set was received, and since it was
+            # sampled (stamps share the controller's clock, by the contract), so a
+            # backlog of old samples delivered late never counts as fresh
+            age = max(time.monotonic() - min(r_y, r_p, r_v),
+                      time.time_ns() * 1e-9 - min(t_y, sample['p_load'][0],
+                                                  sample['spool'][0]) * 1e-9)
             if age > self.stale_timeout:
                 return None, (f'stale measurements: newest set is {1e3 * age:.1f} ms old '
                               f'(limit {1e3 * self.stale_timeout:.1f} ms)')
