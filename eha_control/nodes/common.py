@@ -21,7 +21,8 @@ QoS of the contract:
   reliable recorder that stalls briefly loses nothing inside the publisher;
 * the controller subscribes BEST_EFFORT, KEEP_LAST 10: it connects to reliable
   and best-effort drivers alike and never waits for a retransmission;
-* the simulated rig subscribes to the command RELIABLE (lockstep must not lose one).
+* the simulated rig subscribes to the command BEST_EFFORT: a dead reliable reader
+  would block the controller's publisher (see COMMAND_SUB_QOS).
 """
 
 import math
@@ -36,9 +37,13 @@ PUBLISH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
 CONTROL_SUB_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.VOLATILE,
                              history=HistoryPolicy.KEEP_LAST, depth=10)
-COMMAND_SUB_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
+# Best effort on purpose: a reliable reader that dies (a killed rig) keeps the
+# controller's reliable writer waiting for acknowledgements until its history
+# is full, and then publish() blocks (measured: the safe command stopped for
+# seconds).  A lost command in lockstep is recovered: the rig re-sends the set.
+COMMAND_SUB_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.VOLATILE,
-                             history=HistoryPolicy.KEEP_LAST, depth=100)
+                             history=HistoryPolicy.KEEP_LAST, depth=10)
 
 
 def to_stamp(t_ns: int) -> Time:
