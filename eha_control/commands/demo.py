@@ -195,7 +195,12 @@ def _wait_for(proc: Process, text: str, timeout: float) -> None:
 
 
 def _follow(sim: Process, duration: float, lockstep: bool, say) -> None:
-    """Show progress from the sim's log until it finishes (lockstep) or time is up."""
+    """
+    Show progress from the sim's log until it finishes.
+
+    In both modes the rig stops itself at ``duration`` of rig time, which in
+    realtime mode starts only once its subscribers are matched.
+    """
     start = time.monotonic()
     shown = -1.0
     while sim.proc.poll() is None:
@@ -206,8 +211,6 @@ def _follow(sim: Process, duration: float, lockstep: bool, say) -> None:
             print(f'\r[{bar:<30}] {t:6.2f} / {duration:g} s', end='', file=sys.stderr,
                   flush=True)
             shown = t
-        if not lockstep and time.monotonic() - start > duration + 1.0:
-            break
         if time.monotonic() - start > 20 * duration + 60:
             raise RuntimeError(f'sim_node did not finish:\n{sim.tail()}')
         time.sleep(0.2)
