@@ -83,6 +83,9 @@ ftdotc_node:
       omegas:
       - 1.0
       - 3.0
+      phases:
+      - 0.0
+      - 0.0
       levels:
       - 0.0
       - 0.05

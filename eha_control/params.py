@@ -21,6 +21,7 @@ the node and the offline simulator.  Validation enforces the tuning rules (36)
 and names the parameter, its value and the rule when it refuses a set.
 """
 
+import math
 from pathlib import Path
 from typing import Dict, Optional
 
@@ -113,6 +114,7 @@ DEFAULT_PARAMS: Dict[str, object] = {
     'reference.offset': 0.0,
     'reference.amplitudes': [0.5, 0.25],
     'reference.omegas': [1.0, 3.0],
+    'reference.phases': [0.0, 0.0],
     'reference.levels': [0.0, 0.05, -0.05, 0.0],
     'reference.period': 2.0,
     'reference.transition': 0.5,
@@ -196,12 +198,33 @@ def _choice(params, name: str, choices) -> str:
     return params[name]
 
 
+def _number_list(params, name: str) -> list:
+    value = params[name]
+    if not isinstance(value, (list, tuple)) or not value:
+        raise ParameterError(name, value, 'must be a non-empty list of numbers')
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ParameterError(name, value, 'every element must be a finite number')
+    return list(value)
+
+
+def _multisine(params) -> None:
+    """reference.amplitudes, .omegas and .phases: finite lists of one length."""
+    n = len(_number_list(params, 'reference.amplitudes'))
+    for name in ('reference.omegas', 'reference.phases'):
+        if len(_number_list(params, name)) != n:
+            raise ParameterError(name, params[name],
+                                 f'one element per reference.amplitudes entry ({n})')
+
+
 def validate(params: Dict[str, object]) -> Dict[str, object]:
     """Check every rule; return the params unchanged or raise ParameterError."""
     _choice(params, 'controller', CONTROLLERS)
     _choice(params, 'mode', MODES)
     _choice(params, 'robust_form', ROBUST_FORMS)
     _choice(params, 'reference.type', REFERENCE_TYPES)
+    if params['reference.type'] == 'multisine':
+        _multisine(params)
     _positive(params, 'rate_hz')
     _positive(params, 'u_max')
     for name in _MODEL:

@@ -108,10 +108,14 @@ def make_reference(params: dict) -> Reference:
     if kind == 'multisine':
         amps = [float(a) for a in params['reference.amplitudes']]
         omegas = [float(w) for w in params['reference.omegas']]
+        phases = [float(p) for p in params.get('reference.phases', [0.0] * len(amps))]
         if len(amps) != len(omegas) or not amps:
             raise ValueError('reference.amplitudes and reference.omegas must be non-empty '
                              f'lists of one length, got {amps} and {omegas}')
-        return MultiSine(amps, omegas, [0.0] * len(amps), float(params['reference.offset']))
+        if len(phases) != len(amps) or not all(map(math.isfinite, phases)):
+            raise ValueError('reference.phases must be finite, one per reference.amplitudes '
+                             f'entry, got {phases} for {len(amps)} amplitudes')
+        return MultiSine(amps, omegas, phases, float(params['reference.offset']))
     if kind == 'steps':
         levels = [float(v) for v in params['reference.levels']]
         return SmoothSteps(levels, float(params['reference.period']),
