@@ -16,8 +16,10 @@
 Rig configurations: YAML files in ``config/rigs/`` turned into typed parameters.
 
 Values from the paper's Table 1 and documented estimates (``docs/parameters.md``)
-sit side by side in the YAML; ``model_error`` multiplies the true plant values
-while the controller keeps the nominal ones (robustness tests).
+sit side by side in the YAML; ``model_error`` multiplies true rig values (plant
+parameters, friction, dead zone, bias, sensor noise) while the controller keeps
+the nominal ones (robustness tests).  An optional ``relief`` section sets the
+model that keeps |P_L| <= P_s (defaults RELIEF_K_R, RELIEF_VENT_RATE_MAX).
 """
 
 import copy
@@ -52,6 +54,17 @@ def deep_merge(base: dict, overrides: Optional[dict]) -> dict:
         else:
             deep_set(out, key, value)
     return out
+
+
+# What keeps |P_L| <= P_s (docs/parameters.md, docs/derivation.md section 1): an
+# idealised cross-port relief valve cracking at P_s with k_r = 1e-7 m^3/(s Pa),
+# i.e. 0.03 m^3/s (the paper valve's full flow, 1800 L/min) at 3 % override;
+# with the Table 1 chamber a pressure rate 2 beta_e k_r / V0 = 5e4 1/s.  Beyond
+# P_s the control valve's orifice vents too, its root's slope capped at
+# RELIEF_VENT_RATE_MAX (1/s) so that it stays smooth.  The rig integrates
+# sub-steps that reach P_s finely enough for both (h * rate <= 1).
+RELIEF_K_R = 1e-7
+RELIEF_VENT_RATE_MAX = 5e4
 
 
 @dataclass(frozen=True)
@@ -134,6 +147,20 @@ class Stroke:
 
 
 @dataclass(frozen=True)
+class Relief:
+    """
+    What keeps |P_L| physical beyond P_s (docs/derivation.md section 1).
+
+    A cross-port relief valve cracking at P_s passes k_r (|P_L| - P_s) from the
+    over-pressured chamber, and the control valve vents it through its orifice
+    with the root's slope capped at ``vent_rate_max`` (a smooth, RK4-stable root).
+    """
+
+    k_r: float = RELIEF_K_R                        # m^3/(s Pa)
+    vent_rate_max: float = RELIEF_VENT_RATE_MAX    # 1/s
+
+
+@dataclass(frozen=True)
 class RigParams:
     """Everything the rig model needs, true plant and nominal model separately."""
 
@@ -149,6 +176,40 @@ class RigParams:
     stroke: Optional[Stroke]
     integrator_rate_hz: float
     source: Dict               # the merged YAML tree, stored with every run
+    relief: Relief = Relief()  # what bounds |P_L| beyond P_s
+
+
+# model_error keys besides the plant's: what each multiplies on the true rig, and
+# the rule its multiplier obeys ('>= 0': zero switches the effect off)
+RIG_ERRORS = {
+    'coulomb': ('friction.coulomb', '>= 0'),
+    'breakaway': ('friction.breakaway', '>= 0'),
+    'deadzone': ('valve.deadzone_pos and valve.deadzone_neg', '>= 0'),
+    'bias': ('valve.bias', '>= 0'),
+    'noise': ('the sensor noise standard deviations (power x noise^2)', '>= 0'),
+}
+
+
+def _model_errors(errors, plant_keys) -> Dict[str, float]:
+    """Check ``model_error``: known keys, finite multipliers, > 0 (plant) or >= 0."""
+    if not isinstance(errors, dict):
+        raise ValueError(f'model_error must be a section of multipliers, not {errors!r}')
+    allowed = sorted(plant_keys) + sorted(RIG_ERRORS)
+    out = {}
+    for key, value in errors.items():
+        if key not in plant_keys and key not in RIG_ERRORS:
+            raise ValueError(f'model_error.{key}: unknown plant parameters or rig effects '
+                             f'[{key!r}]; allowed keys: {", ".join(allowed)}')
+        rule = RIG_ERRORS[key][1] if key in RIG_ERRORS else '> 0'
+        try:
+            factor = float(value)
+        except (TypeError, ValueError):
+            factor = math.nan
+        ok = math.isfinite(factor) and (factor >= 0.0 if rule == '>= 0' else factor > 0.0)
+        if not ok:
+            raise ValueError(f'model_error.{key} = {value!r} must be finite and {rule}')
+        out[key] = factor
+    return out
 
 
 def _sinusoid(d: Optional[dict]) -> Sinusoid:
@@ -166,31 +227,35 @@ def rig_from_tree(tree: dict, name: str = 'custom') -> RigParams:
         overlap = {'deadzone_pos': float(va['deadzone_pos']),
                    'deadzone_neg': float(va['deadzone_neg'])}
         nominal = NominalModel(**{k: float(v) for k, v in tree['plant'].items()}, **overlap)
-        errors = tree.get('model_error') or {}
-        unknown = set(errors) - set(tree['plant'])
-        if unknown:
-            raise ValueError(f'model_error names unknown plant parameters {sorted(unknown)}')
-        plant = NominalModel(**{k: float(v) * float(errors.get(k, 1.0))
+        errors = _model_errors(tree.get('model_error') or {}, set(tree['plant']))
+        plant = NominalModel(**{k: float(v) * errors.get(k, 1.0)
                                 for k, v in tree['plant'].items()})
         fr, no = tree['friction'], tree['noise']
         stroke = tree.get('stroke')
+        relief = tree.get('relief') or {}
+        dz, noise2 = errors.get('deadzone', 1.0), errors.get('noise', 1.0) ** 2
         params = RigParams(
             name=str(tree.get('name', name)),
             plant=plant, nominal=nominal,
-            friction=Friction(float(fr['coulomb']), float(fr['breakaway']),
+            friction=Friction(float(fr['coulomb']) * errors.get('coulomb', 1.0),
+                              float(fr['breakaway']) * errors.get('breakaway', 1.0),
                               float(fr['v_stribeck']), float(fr['v_smooth'])),
-            valve=Valve(float(va['deadzone_pos']), float(va['deadzone_neg']),
-                        float(va['bias']), float(va['u_max'])),
+            # the true valve; the nominal overlap above stays the data sheet's
+            valve=Valve(float(va['deadzone_pos']) * dz, float(va['deadzone_neg']) * dz,
+                        float(va['bias']) * errors.get('bias', 1.0), float(va['u_max'])),
             eta_y=_sinusoid(tree.get('disturbance', {}).get('eta_y')),
             eta_p_load=_sinusoid(tree.get('disturbance', {}).get('eta_p_load')),
             eta_spool=_sinusoid(tree.get('disturbance', {}).get('eta_spool')),
-            noise=Noise(float(no['sample_time']), float(no['power']['y']),
-                        float(no['power']['p_load']), float(no['power']['spool'])),
+            noise=Noise(float(no['sample_time']), float(no['power']['y']) * noise2,
+                        float(no['power']['p_load']) * noise2,
+                        float(no['power']['spool']) * noise2),
             stroke=None if not stroke else Stroke(
                 float(stroke['y_min']), float(stroke['y_max']),
                 float(stroke['stiffness']), float(stroke['damping'])),
             integrator_rate_hz=float(tree.get('integrator', {}).get('rate_hz', 10000.0)),
             source=tree,
+            relief=Relief(float(relief.get('k_r', RELIEF_K_R)),
+                          float(relief.get('vent_rate_max', RELIEF_VENT_RATE_MAX))),
         )
     except KeyError as exc:
         raise ValueError(f'rig configuration {name!r} lacks the key {exc}') from None
@@ -203,6 +268,11 @@ def _validate(p: RigParams) -> None:
         for key, value in model.as_params('plant.').items():
             if not value > 0.0 and 'deadzone' not in key:
                 raise ValueError(f'rig parameter {key} = {value} must be > 0')
+    if not (math.isfinite(p.relief.k_r) and p.relief.k_r >= 0.0):
+        raise ValueError(f'rig parameter relief.k_r = {p.relief.k_r} must be finite and >= 0')
+    if not (math.isfinite(p.relief.vent_rate_max) and p.relief.vent_rate_max > 0.0):
+        raise ValueError(f'rig parameter relief.vent_rate_max = {p.relief.vent_rate_max} '
+                         'must be finite and > 0')
     if p.noise.sample_time <= 0.0:
         raise ValueError(f'rig parameter noise.sample_time = {p.noise.sample_time} must be > 0')
     if p.integrator_rate_hz <= 0.0:

@@ -35,6 +35,25 @@ class RigDiverged(RuntimeError):
     """The plant state became non-finite: stop rather than record garbage."""
 
 
+def _rk4(f, t, x, u, h, P_s):
+    """One classical RK4 step; also says whether a stage reached |P_L| >= P_s."""
+    x0, x1, x2, x3, x4 = x
+    h2, h6 = 0.5 * h, h / 6.0
+    a0, a1, a2, a3, a4 = f(t, x0, x1, x2, x3, x4, u)
+    p1 = x2 + h2 * a2
+    b0, b1, b2, b3, b4 = f(t + h2, x0 + h2 * a0, x1 + h2 * a1, p1, x3 + h2 * a3,
+                           x4 + h2 * a4, u)
+    p2 = x2 + h2 * b2
+    c0, c1, c2, c3, c4 = f(t + h2, x0 + h2 * b0, x1 + h2 * b1, p2, x3 + h2 * b3,
+                           x4 + h2 * b4, u)
+    p3 = x2 + h * c2
+    d0, d1, d2, d3, d4 = f(t + h, x0 + h * c0, x1 + h * c1, p3, x3 + h * c3, x4 + h * c4, u)
+    y2 = x2 + h6 * (a2 + 2.0 * (b2 + c2) + d2)
+    hot = max(abs(x2), abs(p1), abs(p2), abs(p3), abs(y2)) >= P_s
+    return ((x0 + h6 * (a0 + 2.0 * (b0 + c0) + d0), x1 + h6 * (a1 + 2.0 * (b1 + c1) + d1), y2,
+             x3 + h6 * (a3 + 2.0 * (b3 + c3) + d3), x4 + h6 * (a4 + 2.0 * (b4 + c4) + d4)), hot)
+
+
 class Rig:
     """Simulated electro-hydraulic actuator with sensors (position, P_L, spool)."""
 
@@ -44,6 +63,10 @@ class Rig:
         # the nominal model the lumped disturbances d_i are defined against
         self.nominal = nominal or params.nominal
         self._rhs = self._make_rhs()
+        # the largest pressure rate beyond P_s (relief plus capped vent), 1/s
+        pl = params.plant
+        self._stiff_rate = (2.0 * pl.beta_e / pl.V0 * params.relief.k_r
+                            + params.relief.vent_rate_max)
         self.seed = int(seed)
         self.noise = bool(noise)
         self.reset()
@@ -81,6 +104,9 @@ class Rig:
         fc, fs, vs, vc = fr.coulomb, fr.breakaway, fr.v_stribeck, fr.v_smooth
         has_friction = fc != 0.0 or fs != 0.0
         stroke = p.stroke
+        # relief flow k_r (|P_L| - P_s) as a pressure rate, and the vent's rate cap
+        relief_rate = 2.0 * pl.beta_e / pl.V0 * p.relief.k_r
+        inv_vent_rate = 1.0 / p.relief.vent_rate_max
         (ay, wy, py), (ap, wp, pp), (av, wv, pv) = (
             (e.amplitude, e.omega, e.phase) for e in (p.eta_y, p.eta_p_load, p.eta_spool))
         exp, tanh, sqrt, sin = math.exp, math.tanh, math.sqrt, math.sin
@@ -95,47 +121,59 @@ class Rig:
                     force -= stroke.stiffness * (y - stroke.y_max) + stroke.damping * max(v, 0.0)
                 elif y < stroke.y_min:
                     force -= stroke.stiffness * (y - stroke.y_min) + stroke.damping * min(v, 0.0)
-            root_arg = Ps - abs(pL)
-            root = sqrt(root_arg) if root_arg > 0.0 else 0.0
             if ve > dz_p:
                 opening = ve - dz_p
             elif ve < -dz_n:
                 opening = ve + dz_n
             else:
                 opening = 0.0
+            root_arg = Ps - abs(pL)
+            if root_arg >= 0.0:
+                # (1) as printed: the paper's orifice law inside its domain
+                flow = c_flow * opening * sqrt(root_arg)
+            else:
+                # beyond P_s: the valve vents the over-pressured chamber (into the
+                # supply or to tank) through a rate-limited root, and the cross-port
+                # relief valve opens; both always drive |P_L| back towards P_s
+                over = -root_arg
+                gain = c_flow * abs(opening)
+                vent = gain * over / sqrt(over + (gain * inv_vent_rate) ** 2) if gain else 0.0
+                flow = -(vent + relief_rate * over) if pL > 0.0 else vent + relief_rate * over
             return (v, force / m + ay * sin(wy * t + py),
-                    -k_v * v + c_flow * opening * root + ap * sin(wp * t + pp),
+                    -k_v * v + flow + ap * sin(wp * t + pp),
                     vd, -w2 * ve - c5 * vd + w2 * (k_e * u + bias) + av * sin(wv * t + pv))
         return rhs
 
     def advance(self, u: float, dt: float) -> None:
-        """Integrate over dt with the command u held (RK4, fixed sub-steps)."""
+        """
+        Integrate over dt with the command u held (RK4, fixed sub-steps).
+
+        A sub-step whose stages reach |P_L| >= P_s is redone in as many finer
+        RK4 steps as the relief's stiffness needs (h * rate <= 1): the relief is
+        stiff, the rest of the plant is not, and a run that stays inside the
+        domain is integrated exactly as before.
+        """
         if not math.isfinite(u):
             raise ValueError(f'rig command u = {u} is not finite; use sanitize_command')
         n = max(1, int(round(dt * self.params.integrator_rate_hz)))
         h = dt / n
-        h2, h6 = 0.5 * h, h / 6.0
         f = self._rhs
         P_s = self.params.plant.P_s
-        x0, x1, x2, x3, x4 = self.x
+        fine = max(1, int(math.ceil(h * self._stiff_rate)))
+        x = tuple(self.x)
         t = self.t
         for _ in range(n):
-            a0, a1, a2, a3, a4 = f(t, x0, x1, x2, x3, x4, u)
-            b0, b1, b2, b3, b4 = f(t + h2, x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2,
-                                   x3 + h2 * a3, x4 + h2 * a4, u)
-            c0, c1, c2, c3, c4 = f(t + h2, x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2,
-                                   x3 + h2 * b3, x4 + h2 * b4, u)
-            d0, d1, d2, d3, d4 = f(t + h, x0 + h * c0, x1 + h * c1, x2 + h * c2,
-                                   x3 + h * c3, x4 + h * c4, u)
-            x0 += h6 * (a0 + 2.0 * (b0 + c0) + d0)
-            x1 += h6 * (a1 + 2.0 * (b1 + c1) + d1)
-            x2 += h6 * (a2 + 2.0 * (b2 + c2) + d2)
-            x3 += h6 * (a3 + 2.0 * (b3 + c3) + d3)
-            x4 += h6 * (a4 + 2.0 * (b4 + c4) + d4)
+            x_new, hot = _rk4(f, t, x, u, h, P_s)
+            if hot and fine > 1:
+                hf = h / fine
+                x_new = x
+                for i in range(fine):
+                    x_new = _rk4(f, t + i * hf, x_new, u, hf, P_s)[0]
+            x = x_new
             t += h
-            if abs(x2) >= P_s:
+            if abs(x[2]) >= P_s:
                 self.domain_events += 1
-        x = [x0, x1, x2, x3, x4]
+        x = list(x)
         if not all(math.isfinite(a) for a in x):
             raise RigDiverged(f'rig state became non-finite at t = {t:.6f} s: {x}')
         # sample times on the 1 ns grid of ROS stamps: no drift from summing h

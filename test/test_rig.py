@@ -105,10 +105,47 @@ def test_unsafe_commands_are_refused_or_clipped_with_a_message():
 def test_orifice_root_is_guarded_and_domain_exits_are_counted():
     rig = Rig(load_rig('paper', SMOOTH), noise=False)
     rig.x = [0.0, 4.0, 0.0, 0.0, 0.0]   # piston driven into a closed valve at 4 m/s
+    peak = 0.0
     for _ in range(50):
         rig.advance(0.0, 1e-3)
+        peak = max(peak, abs(rig.state[2]))
     assert all(math.isfinite(v) for v in rig.state)
     assert rig.domain_events > 0
+    # the relief valve, not the oil, takes the piston's flow beyond P_s
+    assert peak <= 1.05 * rig.params.plant.P_s
+
+
+def test_a_violent_open_loop_keeps_the_load_pressure_physical():
+    # u = 20 sin 20t on the paper rig drove |P_L| to 3.7 P_s before the relief model
+    params = load_rig('paper')
+    rig = Rig(params, noise=False)
+    peak = 0.0
+    for _ in range(3000):
+        rig.advance(20.0 * math.sin(20.0 * rig.t), 1e-3)
+        peak = max(peak, abs(rig.state[2]))
+    assert rig.domain_events > 0
+    assert peak <= 1.05 * params.plant.P_s, peak / params.plant.P_s
+
+
+def test_the_relief_is_integrated_without_chattering():
+    # the stiff relief is resolved: 10 kHz and 80 kHz agree, no sample-to-sample zigzag
+    def trace(rate_hz):
+        rig = Rig(load_rig('paper', {'integrator.rate_hz': rate_hz}), noise=False)
+        out = []
+        for _ in range(1000):
+            rig.advance(20.0 * math.sin(20.0 * rig.t), 1e-3)
+            out.append(rig.state[2])
+        return np.array(out) / rig.params.plant.P_s
+
+    def turns_beyond_ps(p):
+        turns = np.diff(np.sign(np.diff(p))) != 0
+        return np.count_nonzero(turns[np.abs(p[1:-1]) > 1.0])
+
+    coarse, fine = trace(10000.0), trace(80000.0)
+    assert np.count_nonzero(np.abs(coarse) > 1.0) > 50
+    assert np.max(np.abs(coarse - fine)) < 0.02
+    # every turn of P_L beyond P_s is the plant's, none the integrator's
+    assert abs(turns_beyond_ps(coarse) - turns_beyond_ps(fine)) <= 2
 
 
 def test_end_stops_hold_the_piston_in_its_stroke():
