@@ -30,7 +30,7 @@ from eha_control import __version__
 COMMAND_MODULES = (
     'scenarios', 'simulate', 'demo', 'check_driver',
     'analyze', 'compare', 'replay_observer',
-    'compare_controllers', 'tune', 'bench',
+    'compare_controllers', 'tune', 'bench', 'robustness',
 )
 
 
