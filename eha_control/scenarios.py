@@ -104,8 +104,8 @@ def load_scenario(name_or_path: str, overrides: Optional[dict] = None) -> Scenar
     params = default_controller_params()
     params.update(rig.nominal.as_params())
     # the valve's nominal overlap is known from its data sheet (docs/derivation.md)
-    params['model.deadzone_pos'] = rig.valve.deadzone_pos
-    params['model.deadzone_neg'] = rig.valve.deadzone_neg
+    params['model.deadzone_pos'] = rig.nominal.deadzone_pos
+    params['model.deadzone_neg'] = rig.nominal.deadzone_neg
     params['u_max'] = rig.valve.u_max
     params['rate_hz'] = control_rate
     if tree.get('mode'):

@@ -160,3 +160,56 @@ def test_invalid_rig_parameters_are_refused_by_name():
         load_rig('paper', {'plant.m': -1.0})
     with pytest.raises(ValueError, match='unknown plant parameters'):
         load_rig('paper', {'model_error': {'mass': 1.2}})
+    with pytest.raises(ValueError, match=r"model_error.mass.*allowed keys: .*\bm\b.*deadzone"):
+        load_rig('paper', {'model_error': {'mass': 1.2}})
+
+
+@pytest.mark.parametrize('key, value, rule', [
+    ('m', 0.0, '> 0'), ('k_q', -1.2, '> 0'), ('beta_e', float('inf'), '> 0'),
+    ('coulomb', -0.5, '>= 0'), ('breakaway', float('nan'), '>= 0'),
+    ('deadzone', -1.0, '>= 0'), ('bias', -2.0, '>= 0'), ('noise', float('inf'), '>= 0'),
+])
+def test_bad_model_error_multipliers_are_refused_with_key_value_and_rule(key, value, rule):
+    with pytest.raises(ValueError, match=f'model_error.{key} = {value}.*{rule}'):
+        load_rig('paper', {'model_error': {key: value}})
+
+
+def test_model_error_perturbs_the_true_rig_only():
+    base = load_rig('realistic')
+    p = load_rig('realistic', {'model_error': {
+        'deadzone': 1.5, 'coulomb': 2.0, 'breakaway': 0.5, 'bias': 0.0, 'noise': 2.0,
+        'm': 1.3}})
+    assert p.valve.deadzone_pos == pytest.approx(1.5 * base.valve.deadzone_pos)
+    assert p.valve.deadzone_neg == pytest.approx(1.5 * base.valve.deadzone_neg)
+    assert p.friction.coulomb == pytest.approx(2.0 * base.friction.coulomb)
+    assert p.friction.breakaway == pytest.approx(0.5 * base.friction.breakaway)
+    assert p.valve.bias == 0.0 and base.valve.bias > 0.0
+    assert p.noise.sigma() == pytest.approx(tuple(2.0 * s for s in base.noise.sigma()))
+    assert p.plant.m == pytest.approx(1.3 * base.plant.m)
+    assert p.nominal == base.nominal          # the controller's model never sees it
+    assert (p.nominal.deadzone_pos, p.nominal.deadzone_neg) == (0.3, 0.25)
+
+
+def test_model_error_noise_doubles_the_measured_noise():
+    def measured_std(factor):
+        rig = Rig(load_rig('paper', {'model_error': {'noise': factor}}), seed=5)
+        err = []
+        for _ in range(2000):
+            m = rig.measure()
+            err.append((m.y - rig.state[0], m.p_load - rig.state[2]))
+            rig.advance(0.0, 1e-3)
+        return np.std(np.array(err), axis=0)
+
+    assert measured_std(2.0) == pytest.approx(2.0 * measured_std(1.0), rel=1e-9)
+
+
+def test_model_error_deadzone_widens_the_true_valve_only():
+    # a spool at 0.4 passes flow through the 0.3 dead zone, none through 0.45
+    def flow_after(factor):
+        rig = Rig(load_rig('paper', {**SMOOTH, 'valve.deadzone_pos': 0.3,
+                                     'model_error': {'deadzone': factor}}), noise=False)
+        rig.x = [0.0, 0.0, 0.0, 0.4, 0.0]
+        return rig.derivatives(0.0, rig.x, 0.4 / rig.params.plant.k_e)[2]
+
+    assert flow_after(1.0) > 0.0
+    assert flow_after(1.5) == 0.0
