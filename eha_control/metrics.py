@@ -30,6 +30,14 @@ from eha_control.trajectory import Trajectory
 # JSON output too, so a number is never read without its band).
 BAND_E1 = 5e-3    # m
 BAND_E2 = 0.05    # m/s
+# A closed loop has diverged when |e1| after 1 s exceeds this bound (m): 100
+# times the paper rig's worst nominal |e1| and twice the realistic rig's
+# reference amplitude, so no run that tracks at all comes near it.
+DIVERGED_E1_BOUND = 0.1
+# ... or when its command sits at the valve's limit (|u| >= SAT_LEVEL * u_max)
+# for more than this fraction of the samples after 1 s.
+SAT_LEVEL = 0.999
+DIVERGED_SAT_FRACTION = 0.02
 # An observer estimate has converged when |d_hat - d| stays below this fraction
 # of the channel's peak |d| over the run.
 BAND_D_FRACTION = 0.1
@@ -66,8 +74,22 @@ def _json_float(x: float) -> Optional[float]:
 
 
 def compute_metrics(traj: Trajectory, band_e1: float = BAND_E1,
-                    band_e2: float = BAND_E2) -> Dict[str, object]:
-    """Compute the metric set of a trajectory (keys are stable; see the README)."""
+                    band_e2: float = BAND_E2, u_limit: Optional[float] = None,
+                    domain_events: Optional[int] = None,
+                    closed_loop: bool = True) -> Dict[str, object]:
+    """
+    Compute the metric set of a trajectory (keys are stable; see the README).
+
+    ``u_limit`` is the valve's command range (V): with it ``sat_frac_after_1s``
+    is the fraction of samples after 1 s with |u| >= SAT_LEVEL * u_limit
+    (the key is absent without it).  ``domain_events`` is the rig's count of
+    samples with |P_L| >= P_s (reported as given, absent if unknown).  ``diverged`` says
+    plainly whether a run failed: not finite, any domain event, saturated more
+    than DIVERGED_SAT_FRACTION of the time after 1 s, or max |e1| after 1 s
+    above DIVERGED_E1_BOUND; the last two only for a closed loop (an open-loop
+    run's command and error are not the controller's).  Criteria whose input
+    is unknown (no ``u_limit``, no ``domain_events``) do not count.
+    """
     t = traj['t']
     finite = all(bool(np.all(np.isfinite(traj[c]))) for c in traj.names)
     m: Dict[str, object] = {'duration': float(t[-1] - t[0]) if len(t) else 0.0,
@@ -93,6 +115,19 @@ def compute_metrics(traj: Trajectory, band_e1: float = BAND_E1,
         m['u_rms'] = _rms(u)
         m['u_max'] = float(np.max(np.abs(u))) if len(u) else None
         m['u_tv'] = float(np.sum(np.abs(np.diff(u))))
+    sat = None
+    if 'u' in traj and u_limit is not None:
+        after = t >= t[0] + 1.0
+        sat = (float(np.mean(np.abs(traj['u'][after]) >= SAT_LEVEL * u_limit))
+               if after.any() else 0.0)
+        m['sat_frac_after_1s'] = sat
+    if domain_events is not None:
+        m['domain_events'] = int(domain_events)
+    max_e1 = m.get('max_abs_e1_after_1s')
+    m['diverged'] = bool(
+        not finite or (domain_events is not None and domain_events > 0)
+        or (closed_loop and sat is not None and sat > DIVERGED_SAT_FRACTION)
+        or (closed_loop and max_e1 is not None and not max_e1 <= DIVERGED_E1_BOUND))
     for ch in ('d2', 'd3', 'd5'):
         if ch in traj and ch + '_hat' in traj:
             err = traj[ch + '_hat'] - traj[ch]

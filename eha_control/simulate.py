@@ -16,7 +16,9 @@
 The offline closed loop: the rig model and a controller, sample by sample.
 
 The same ``Controller.step`` that the ROS node calls runs here at the control
-rate; the rig integrates the held command between samples.  No ROS needed.
+rate; the rig integrates the held command between samples.  The command goes
+through ``Rig.sanitize_command`` (the valve's range, NaN -> 0 V) exactly as in
+``sim_node``, and the controller is told when it was changed.  No ROS needed.
 """
 
 import collections
@@ -59,7 +61,12 @@ def run(scenario: Scenario, controller: Optional[str] = None,
         u = ctrl.step(meas)
         if scenario.open_loop is not None:
             u = scenario.open_loop(rig.t)
-            ctrl.command_applied(u)
+        # the valve's command range, as sim_node applies it: what is logged as u
+        # and what (delay_samples later) reaches the valve
+        u_valid, clipped = rig.sanitize_command(u)
+        if scenario.open_loop is not None or clipped:
+            ctrl.command_applied(u_valid)
+        u = u_valid
         internals = ctrl.internals()
         x = rig.x
         row = {
@@ -82,9 +89,10 @@ def run(scenario: Scenario, controller: Optional[str] = None,
     if progress:
         progress(1.0)
     traj = Trajectory(log)
-    metrics = compute_metrics(traj)
+    metrics = compute_metrics(traj, u_limit=scenario.rig.valve.u_max,
+                              domain_events=rig.domain_events,
+                              closed_loop=scenario.open_loop is None)
     metrics['controller'] = ctrl.name
     metrics['scenario'] = scenario.name
     metrics['mode'] = params['mode']
-    metrics['domain_events'] = rig.domain_events
     return traj, metrics

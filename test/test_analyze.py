@@ -36,7 +36,7 @@ from eha_control.analysis.report import ProgressBar
 from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
 from eha_control.metrics import compute_metrics
 
-SIM_EXTRA = ('controller', 'scenario', 'mode', 'domain_events')
+SIM_EXTRA = ('controller', 'scenario', 'mode', 'domain_events', 'sat_frac_after_1s')
 
 
 @pytest.fixture(scope='module')

@@ -129,3 +129,73 @@ def test_loop_latency_of_two_samples_is_tolerated_three_is_not():
     assert three['max_abs_e1_after_1s'] > 5e-3            # the margin is real
     with pytest.raises(ValueError, match='delay_samples = -1'):
         load_scenario('paper_tracking', {'delay_samples': -1})
+
+
+OPEN_LOOP_20V = {'type': 'sine', 'amplitude': 20.0, 'omega': 3.141592653589793}
+
+
+def test_an_open_loop_20v_command_reaches_the_realistic_valve_as_10v(capsys):
+    from eha_control import cli
+    import json
+    assert cli.main(['simulate', '--scenario', 'realistic_tracking', '--set', 'duration=1.2',
+                     '--set', 'open_loop.type=sine', '--set', 'open_loop.amplitude=20',
+                     '--set', 'open_loop.omega=3.141592653589793', '--json']) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics['u_max'] == 10.0
+    assert metrics['diverged'] is False      # an open loop's saturation is the user's
+    for delay in (0, 2):
+        sc = load_scenario('realistic_tracking', {'duration': 1.2, 'open_loop': OPEN_LOOP_20V,
+                                                  'delay_samples': delay})
+        traj, _ = run(sc)
+        assert np.max(np.abs(traj['u'])) == 10.0
+        # the spool settles at k_e * 10 V + bias, not at k_e * 20 V
+        va, pl = sc.rig.valve, sc.rig.plant
+        assert np.max(traj['spool']) <= 1.01 * (pl.k_e * 10.0 + va.bias)
+        assert np.max(traj['spool']) >= 0.9 * (pl.k_e * 10.0 + va.bias)
+
+
+def test_a_delayed_command_is_clipped_and_arrives_late():
+    base = {'duration': 0.5, 'open_loop': OPEN_LOOP_20V}
+    now, _ = run(load_scenario('realistic_tracking', base))
+    late, _ = run(load_scenario('realistic_tracking', {**base, 'delay_samples': 3}))
+    assert np.array_equal(late['u'], now['u']) and np.max(np.abs(late['u'])) == 10.0
+    # the valve got the same clipped commands, three periods later
+    assert np.max(late['spool']) <= 1.01 * np.max(now['spool'])
+    rise = [float(tr['t'][np.argmax(tr['spool'] > 4.0)]) for tr in (now, late)]
+    assert rise[1] - rise[0] == pytest.approx(3e-3, abs=1e-3)
+
+
+@pytest.mark.slow
+def test_diverged_says_plainly_whether_a_closed_loop_failed():
+    _, nominal = simulate('paper_tracking')
+    assert nominal['diverged'] is False
+    assert nominal['domain_events'] == 0 and nominal['sat_frac_after_1s'] == 0.0
+    # an obviously broken gain: u pinned at its range, P_L at the relief pressure
+    traj, broken = simulate('paper_tracking', duration=3.0, **{'controller.gains.a5': 1e6})
+    assert broken['finite'] is True                # finite alone would hide it
+    assert broken['diverged'] is True
+    assert broken['domain_events'] > 0 and broken['sat_frac_after_1s'] > 0.02
+    P_s = load_scenario('paper_tracking').rig.plant.P_s
+    assert np.max(np.abs(traj['p_load'])) <= 1.1 * P_s     # was 25-98 P_s
+
+
+def test_model_error_reaches_the_true_rig_and_never_the_controller():
+    nominal = load_scenario('realistic_tracking')
+    sc = load_scenario('realistic_tracking', {
+        'rig.model_error.deadzone': 1.5, 'rig.model_error.coulomb': 2.0,
+        'rig.model_error.breakaway': 2.0, 'rig.model_error.bias': 0.5,
+        'rig.model_error.noise': 2.0})
+    assert sc.rig.valve.deadzone_pos == pytest.approx(1.5 * nominal.rig.valve.deadzone_pos)
+    assert sc.rig.valve.deadzone_neg == pytest.approx(1.5 * nominal.rig.valve.deadzone_neg)
+    assert sc.rig.friction.coulomb == pytest.approx(2.0 * nominal.rig.friction.coulomb)
+    assert sc.rig.friction.breakaway == pytest.approx(2.0 * nominal.rig.friction.breakaway)
+    assert sc.rig.valve.bias == pytest.approx(0.5 * nominal.rig.valve.bias)
+    assert sc.rig.noise.sigma() == pytest.approx(
+        tuple(2.0 * s for s in nominal.rig.noise.sigma()))
+    assert sc.controller_params == nominal.controller_params
+    assert (sc.controller_params['model.deadzone_pos'],
+            sc.controller_params['model.deadzone_neg']) == (0.3, 0.25)
+    with pytest.raises(ValueError, match=r'model_error.friction.*allowed keys: .*coulomb'):
+        load_scenario('paper_tracking', {'rig.model_error.friction': 2.0})
+    with pytest.raises(ValueError, match=r'model_error.deadzone = -0.5 must be finite and >= 0'):
+        load_scenario('paper_tracking', {'rig.model_error.deadzone': -0.5})

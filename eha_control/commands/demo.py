@@ -156,10 +156,12 @@ def run(args) -> int:
         for p in procs:
             p.stop(timeout=5.0)
     traj = read_trajectory(bag)
-    metrics = compute_metrics(traj)
+    domain_events = _domain_events(out / 'sim_node.log')
+    metrics = compute_metrics(traj, u_limit=scenario.rig.valve.u_max,
+                              domain_events=domain_events)
     metrics.update({'controller': controller['controller'], 'scenario': scenario.name,
                     'mode': controller['mode'], 'loop': args.mode, 'bag': str(bag),
-                    'domain_events': _domain_events(out / 'sim_node.log')})
+                    'domain_events': domain_events})
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
     if args.json:
         print(json.dumps(metrics))

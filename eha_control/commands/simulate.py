@@ -29,7 +29,7 @@ TABLE = (
     ('rms_e2', 'm/s'), ('t_conv_e1', 's'), ('t_conv_e2', 's'), ('u_rms', 'V'),
     ('u_max', 'V'), ('u_tv', 'V'), ('rmse_d2', 'm/s^2'), ('t_conv_d2', 's'),
     ('rmse_d3', 'Pa/s'), ('t_conv_d3', 's'), ('rmse_d5', '1/s^2'), ('t_conv_d5', 's'),
-    ('finite', ''),
+    ('sat_frac_after_1s', ''), ('domain_events', ''), ('finite', ''), ('diverged', ''),
 )
 
 
