@@ -298,13 +298,15 @@ def sample_points(box: Box, samples: int, seed: int) -> List[Dict[str, float]]:
 
 
 def expand(box: Box, rig: str, samples: Optional[int] = None, seed: Optional[int] = None,
-           duration: Optional[float] = None, pinned: Optional[dict] = None) -> List[dict]:
+           duration: Optional[float] = None, pinned: Optional[dict] = None,
+           corners: bool = True) -> List[dict]:
     """
     Return every variant of ``rig``: nominal and corners per reference, then the MC sample.
 
     Each variant: ``name`` (unique in the rig), ``kind`` (nominal, corner, mc),
     ``axis`` and ``value`` (corners), ``reference``, ``point`` (every axis's
-    value), ``seed`` (noise) and ``overrides`` for ``load_scenario``.
+    value), ``seed`` (noise) and ``overrides`` for ``load_scenario``.  With
+    ``corners=False`` only the Monte Carlo sample.
     """
     from eha_control.scenarios import load_scenario
 
@@ -324,7 +326,7 @@ def expand(box: Box, rig: str, samples: Optional[int] = None, seed: Optional[int
                     'point': dict(point), 'seed': noise_seed, 'overrides': ov})
 
     nominal = nominal_point(box)
-    for ref in rb.references:
+    for ref in (rb.references if corners else ()):
         add(f'nominal/{ref}', 'nominal', nominal, ref, base_seed)
         for a in box.axes:
             for v in a.corners():
@@ -639,7 +641,8 @@ def _jsonable(x):
 def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
                samples: Optional[int] = None, seed: Optional[int] = None,
                duration: Optional[float] = None, workers: Optional[int] = None,
-               out: Optional[Path] = None, progress: bool = True) -> dict:
+               out: Optional[Path] = None, progress: bool = True,
+               corners: bool = True) -> dict:
     """
     Run the box for every controller on every rig; write results.json and robustness.png.
 
@@ -656,7 +659,7 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
     duration = box.duration if duration is None else duration
     cases = []
     for rig in rigs:
-        variants = expand(box, rig, samples, seed, duration)
+        variants = expand(box, rig, samples, seed, duration, corners=corners)
         check_variants(variants)
         for v in variants:
             for c in controllers:
@@ -682,6 +685,7 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
             text.append(table([r for r in records if r['rig'] == rig and r['controller'] == c],
                               box, rig, c))
     doc = {'box': box.source, 'rigs': list(rigs), 'controllers': list(controllers),
+           'corners': corners,
            'axes': [a.name for a in box.axes], 'samples': samples, 'seed': seed,
            'duration': duration, 'workers': workers, 'runs': len(cases), 'wall_time': wall,
            'summary': summary, 'records': records, 'markdown': '\n'.join(text)}

@@ -41,6 +41,8 @@ def register(sub) -> None:
                    help='worker processes (default: os.cpu_count())')
     p.add_argument('--axes', metavar='A1,A2',
                    help='only these axes of the box (default: all)')
+    p.add_argument('--mc-only', action='store_true',
+                   help='only the Monte Carlo sample, no nominal and corner runs (timing)')
     p.add_argument('--box', type=Path, metavar='FILE',
                    help='box file (default: config/robustness.yaml)')
     p.add_argument('--out', type=Path, default=Path('runs/robustness'),
@@ -84,7 +86,8 @@ def run(args) -> int:
         raise UsageError(f'--workers must be >= 1, got {args.workers}')
     try:
         doc = robustness(box, rigs, controllers, samples=args.samples, seed=args.seed,
-                         duration=args.duration, workers=args.workers, out=args.out)
+                         duration=args.duration, workers=args.workers, out=args.out,
+                         corners=not args.mc_only)
     except BoxError as exc:
         raise UsageError(str(exc)) from None
     if args.json:
