@@ -206,7 +206,11 @@ def test_nan_measurements_never_reach_the_valve(tmp_path, ros_env, procs):
         pubs = (pub_node.create_publisher(JointState, '/eha/piston', PUBLISH_QOS),
                 pub_node.create_publisher(FluidPressure, '/eha/load_pressure', PUBLISH_QOS),
                 pub_node.create_publisher(JointState, '/eha/spool', PUBLISH_QOS))
-        time.sleep(1.0)
+        end = time.monotonic() + 30        # discovery: as long as it takes, not a fixed 1 s
+        while time.monotonic() < end and not all(p.get_subscription_count() for p in pubs):
+            time.sleep(0.05)
+        assert all(p.get_subscription_count() for p in pubs), 'controller not discovered'
+        time.sleep(0.2)
         bad = set(range(400, 700))
         for k in range(1200):
             t_ns = time.time_ns()

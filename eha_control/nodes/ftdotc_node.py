@@ -50,6 +50,7 @@ import signal
 import sys
 import threading
 import time
+import traceback
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
@@ -70,13 +71,14 @@ NODE_PARAMS = {
     'watchdog.reset_after': 0.1,
     'diagnostics_rate': 10.0,
 }
+SERVICE_FAILURES = 5      # exceptions in a row after which the service thread gives up
 
 
 class FtdotcNode(LifecycleNode):
     """Thin adapter: contract topics in, Controller.step, valve command out."""
 
-    def __init__(self):
-        super().__init__('ftdotc_node')
+    def __init__(self, **kwargs):
+        super().__init__('ftdotc_node', **kwargs)
         from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import FluidPressure, JointState
         anything = ParameterDescriptor(dynamic_typing=True)   # validated in configure
@@ -111,6 +113,42 @@ class FtdotcNode(LifecycleNode):
             self.inputs.append((key, joint))
         rate = float(self.get_parameter('diagnostics_rate').value or 10.0)
         self.create_timer(1.0 / rate, self.publish_diagnostics)
+        self.interface_lost = False
+        self._guard_change_state()
+
+    def _guard_change_state(self) -> None:
+        """
+        Answer an invalid ChangeState request with success=False instead of raising.
+
+        rclpy's lifecycle service raises RCLError ("Transition is not registered")
+        out of the executor for a transition the current state does not have
+        (activate while active, deactivate twice: ``ros2 lifecycle set`` checks
+        client-side, ``ros2 service call``, launch events and lifecycle managers do
+        not), which would end the thread that serves every service of the node.
+        """
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        service = getattr(self, '_service_change_state', None)
+        if service is None:
+            return
+        original = service.callback
+
+        def change_state(request, response):
+            transition = request.transition.label or str(request.transition.id)
+            try:
+                return original(request, response)
+            except _rclpy.RCLError as exc:
+                state = self._state_machine.current_state[1]
+                self.get_logger().warning(
+                    f'lifecycle: transition {transition} refused in state {state!r} '
+                    f'({str(exc).split(",")[0]})')
+            except Exception:  # noqa: BLE001 - a transition callback failed: be safe
+                self.get_logger().error(
+                    f'lifecycle: transition {transition} failed; commanding 0 V\n'
+                    + traceback.format_exc())
+                self._stop()
+            response.success = False
+            return response
+        service.callback = change_state
 
     # -- parameters and transitions ------------------------------------------
     def _params(self):
@@ -308,8 +346,30 @@ class FtdotcNode(LifecycleNode):
         complete new set.
         """
         def serve():
+            # never die silently: an exception out of a service or timer callback
+            # is logged and serving goes on; if serving keeps failing, the
+            # lifecycle and parameter interface is lost: command 0 V and stop
+            failures = 0
             while not stop.is_set():
-                executor.spin_once(timeout_sec=0.05)
+                try:
+                    executor.spin_once(timeout_sec=0.05)
+                    failures = 0
+                except Exception as exc:  # noqa: BLE001
+                    if stop.is_set() or not self.context.ok():
+                        return
+                    failures += 1
+                    self.get_logger().error(
+                        f'service thread: {exc!r} caught ({failures} in a row)\n'
+                        + traceback.format_exc())
+                    if failures >= SERVICE_FAILURES:
+                        self.get_logger().error(
+                            'service thread: lifecycle and parameter services lost; '
+                            'commanding 0 V and stopping')
+                        self.interface_lost = True
+                        self._stop()
+                        stop.set()
+                        self.polled.wake()
+                        return
         services = threading.Thread(target=serve, daemon=True)
         services.start()
         deadline = time.monotonic()
@@ -401,9 +461,15 @@ def main(args=None) -> int:
     try:
         node.spin(executor, stop)
     finally:
-        if node.active:
-            node.trigger_deactivate()
+        try:
+            if node.active:
+                node.trigger_deactivate()
+        except Exception:  # noqa: BLE001 - the safe command below must still go out
+            node.get_logger().error('deactivate on exit failed\n' + traceback.format_exc())
+            node.active = False
         node.publish_safe_now()
+        if node.interface_lost:
+            rc = 1
         node.pub_command.wait_for_all_acked(Duration(seconds=0.5))
         node.pub_state.wait_for_all_acked(Duration(seconds=0.5))
         print(f'ftdotc_node: stopped after {node.steps} steps, {node.missed} missed periods',

@@ -1,0 +1,291 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The fault suite: bad input and node faults, one table row each, real processes.
+
+``NODE_FAULTS``: a running ``ftdotc_node`` (its own process, its own
+ROS_DOMAIN_ID) fed by an in-process fake driver (``Bench.driver``), or by a
+real ``sim_node``; each row is ``(name, node parameters, function)`` where the
+function injects the fault through the ``Bench`` helpers and asserts the
+expected outcome.  It returns what it measured (time to the safe command,
+commands lost), which the test prints as ``FAULT <name>: {...}`` (run with
+``-s`` to see it; docs/reliability.md tabulates it).
+
+``BAD_INPUT``: command lines a careless user types, each with the exit code
+and the one line it must print (never a traceback).
+
+A new fault is a function of a few lines and one row in a table.
+"""
+
+import gc
+import json
+import sys
+import threading
+import time
+
+import pytest
+
+from rosproc import Proc
+from test_nodes import Listener
+
+pytestmark = pytest.mark.ros
+
+ACTIVATE, DEACTIVATE = 3, 4          # lifecycle_msgs/msg/Transition ids
+
+
+# -- the bench ---------------------------------------------------------------
+
+class Driver:
+    """A fake valve driver: publishes measurement sets from a thread at about 1 kHz."""
+
+    def __init__(self, listener, stamp=None, rate=1000.0):
+        from sensor_msgs.msg import FluidPressure, JointState
+
+        from eha_control.nodes.common import PUBLISH_QOS
+        import rclpy
+        self.node = rclpy.create_node('fake_driver', context=listener.context)
+        self.pubs = (self.node.create_publisher(JointState, '/eha/piston', PUBLISH_QOS),
+                     self.node.create_publisher(FluidPressure, '/eha/load_pressure',
+                                                PUBLISH_QOS),
+                     self.node.create_publisher(JointState, '/eha/spool', PUBLISH_QOS))
+        self.period = 1.0 / rate
+        self.stamp = stamp or (lambda k: time.time_ns())   # k -> stamp in ns
+        self.k = 0
+        self.sent = []                  # (monotonic, stamp ns)
+        self.running = threading.Event()
+        self.alive = True
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        from eha_control.nodes.common import fluid_pressure, joint_state
+        while self.alive:
+            if not self.running.wait(0.05):
+                continue
+            t_ns = self.stamp(self.k)
+            self.k += 1
+            self.pubs[0].publish(joint_state(t_ns, ['piston'], [0.0]))
+            self.pubs[1].publish(fluid_pressure(t_ns, 1.0e5))
+            self.pubs[2].publish(joint_state(t_ns, ['spool'], [0.0]))
+            self.sent.append((time.monotonic(), t_ns))
+            time.sleep(self.period)
+
+    def matched(self, timeout=20.0) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if all(p.get_subscription_count() >= 1 for p in self.pubs):
+                return True
+            time.sleep(0.05)
+        return False
+
+    def close(self):
+        self.alive = False
+        self.thread.join(5)
+        self.node.destroy_node()
+
+
+class Bench:
+    """A running ftdotc_node, a listener (commands, diagnostics) and service clients."""
+
+    def __init__(self, tmp_path, env, procs, params=()):
+        self.tmp_path, self.env, self.procs = tmp_path, env, procs
+        self.listener = Listener(env)
+        self.node = self.listener.node
+        self.ctl = node_proc('ftdotc_node', env, tmp_path / 'ctl.log', *params)
+        procs.append(self.ctl)
+        self.ctl.wait_for('active', 30)
+        self.driver = None
+
+    def start_driver(self, stamp=None):
+        self.driver = Driver(self.listener, stamp)
+        assert self.driver.matched(), self.log()
+        self.driver.running.set()
+        return self.driver
+
+    def log(self) -> str:
+        return self.ctl.log.read_text(errors='replace')
+
+    def call(self, srv_type, name, request, timeout=10.0):
+        """Call a service of ftdotc_node; return the response (None on timeout)."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                return None
+            future = client.call_async(request)
+            end = time.monotonic() + timeout
+            while not future.done() and time.monotonic() < end:
+                time.sleep(0.01)
+            return future.result() if future.done() else None
+        finally:
+            self.node.destroy_client(client)
+
+    def transition(self, transition_id):
+        """Raw ChangeState request (no client-side check, as ros2 service call sends it)."""
+        from lifecycle_msgs.srv import ChangeState
+        req = ChangeState.Request()
+        req.transition.id = transition_id
+        resp = self.call(ChangeState, '/ftdotc_node/change_state', req)
+        return None if resp is None else resp.success
+
+    def state(self):
+        from lifecycle_msgs.srv import GetState
+        resp = self.call(GetState, '/ftdotc_node/get_state', GetState.Request())
+        return None if resp is None else resp.current_state.label
+
+    def parameter(self, name):
+        from rcl_interfaces.srv import GetParameters
+        resp = self.call(GetParameters, '/ftdotc_node/get_parameters',
+                         GetParameters.Request(names=[name]))
+        return None if resp is None else resp.values[0]
+
+    def commands_since(self, t):
+        return [(tc, u) for tc, u in list(self.listener.commands) if tc > t]
+
+    def wait(self, predicate, timeout=10.0) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            time.sleep(0.02)
+        return False
+
+    def wait_nonzero(self, n=200, since=0.0, timeout=20.0):
+        ok = self.wait(lambda: sum(1 for _, u in self.commands_since(since) if u != 0.0) >= n,
+                       timeout)
+        assert ok, ('the loop never commanded', self.log()[-1500:])
+
+    def error_seen(self, text, since_index=0) -> bool:
+        return any(level == 2 and text in msg
+                   for level, msg in list(self.listener.diagnostics)[since_index:])
+
+    def close(self):
+        if self.driver is not None:
+            self.driver.running.clear()
+        self.listener.close_driver = None
+        if self.driver is not None:
+            self.driver.close()
+        self.listener.close()
+
+
+def node_proc(module, env, log, *params):
+    args = [sys.executable, '-m', f'eha_control.nodes.{module}', '--ros-args']
+    for p in params:
+        args += ['-p', p]
+    return Proc(args, env, log)
+
+
+def first_safe_after(bench, t):
+    """Seconds from t to the first 0 V command after it (None if none)."""
+    safe = [tc for tc, u in bench.commands_since(t) if u == 0.0]
+    return None if not safe else safe[0] - t
+
+
+# -- node faults -------------------------------------------------------------
+
+def invalid_lifecycle_requests(b):
+    """Activate while active, deactivate twice: refused, and the node keeps serving."""
+    b.start_driver()
+    b.wait_nonzero()
+    assert b.transition(ACTIVATE) is False, b.log()[-1500:]
+    assert b.transition(ACTIVATE) is False, b.log()[-1500:]
+    assert b.state() == 'active', b.log()[-1500:]
+    assert b.parameter('u_max') is not None, 'parameter service dead'
+    t0 = time.monotonic()
+    assert b.transition(DEACTIVATE) is True, b.log()[-1500:]
+    assert b.transition(DEACTIVATE) is False
+    assert b.transition(DEACTIVATE) is False
+    assert b.state() == 'inactive'
+    assert b.parameter('u_max').double_value > 0.0
+    time.sleep(0.3)
+    after = b.commands_since(t0)
+    safe = [i for i, (_, u) in enumerate(after) if u == 0.0]
+    assert safe and all(u == 0.0 for _, u in after[safe[0]:]), after[-5:]   # and stays
+    assert 'refused' in b.log()
+    # and it can be activated again
+    t1 = time.monotonic()
+    assert b.transition(ACTIVATE) is True
+    b.wait_nonzero(n=50, since=t1)
+    return {'time_to_safe_s': first_safe_after(b, t0),
+            'nonzero_after_safe': sum(1 for _, u in after[safe[0]:] if u != 0.0)}
+
+
+NODE_FAULTS = [
+    # (name, extra ftdotc_node parameters, inject-and-check function)
+    ('invalid-lifecycle-requests', ('u_max:=10.0',), invalid_lifecycle_requests),
+]
+
+
+@pytest.mark.parametrize('name,params,fault', NODE_FAULTS, ids=[f[0] for f in NODE_FAULTS])
+def test_node_fault(name, params, fault, tmp_path, ros_env, procs):
+    bench = Bench(tmp_path, ros_env, procs, params)
+    try:
+        measured = fault(bench)
+    finally:
+        bench.close()
+    assert bench.ctl.p.poll() is None or bench.ctl.p.returncode == 0, bench.log()[-2000:]
+    print(f'FAULT {name}: {json.dumps(measured)}')
+
+
+def test_a_failing_service_thread_commands_the_safe_value_and_stops(ros_env):
+    """Exceptions out of the executor are logged; if they persist, 0 V and the loop stops."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from eha_control.nodes import ftdotc_node
+    listener = Listener(ros_env)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(ros_env['ROS_DOMAIN_ID']))
+    driver = node = executor = None
+    try:
+        node = ftdotc_node.FtdotcNode(context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        assert node.trigger_configure().name == 'SUCCESS'
+        assert node.trigger_activate().name == 'SUCCESS'
+        driver = Driver(listener)
+        assert driver.matched()
+        driver.running.set()
+        stop = threading.Event()
+        loop = threading.Thread(target=node.spin, args=(executor, stop), daemon=True)
+        loop.start()
+        end = time.monotonic() + 20
+        while time.monotonic() < end and sum(1 for _, u in listener.commands if u) < 100:
+            time.sleep(0.02)
+        assert sum(1 for _, u in listener.commands if u) >= 100
+
+        def broken():
+            raise RuntimeError('injected executor fault')
+        t0 = time.monotonic()
+        node.create_timer(0.01, broken)
+        loop.join(5)
+        assert not loop.is_alive() and stop.is_set() and node.interface_lost
+        time.sleep(0.2)
+        after = [(t, u) for t, u in listener.commands if t > t0]
+        assert after and after[-1][1] == 0.0, after[-3:]
+        print('FAULT executor-thread-exceptions: '
+              + json.dumps({'time_to_safe_s': [t for t, u in after if u == 0.0][0] - t0}))
+    finally:
+        if driver is not None:
+            driver.close()
+        listener.close()
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
+        if node is not None:
+            node.destroy_node()
+        context.try_shutdown()
+        # collect the rclpy objects here: a later fork (flake8's process pool) that
+        # garbage-collects them segfaults
+        node = executor = None
+        gc.collect()
