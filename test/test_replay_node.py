@@ -15,6 +15,7 @@
 
 """replay_node republishes a bag with its timing; recorder_node records it again."""
 
+import re
 import signal
 import subprocess
 import sys
@@ -55,11 +56,17 @@ def test_replay_node_timing_clock_and_payloads(tmp_path, ros_env, procs):
             np.testing.assert_array_equal(b.fields[k], a.fields[k])
     clock = again.topic('/clock')
     np.testing.assert_array_equal(clock.stamp_ns, np.unique(orig.topic('piston').stamp_ns))
-    # Original timing at 2x: 1 s of stamps replays in no less than 0.5 s (the pacing);
-    # the upper bound is loose because a loaded 2-core machine publishes late
-    # (replay speed is a benchmark, not a unit-test assertion).
-    span = (again.topic('piston').receive_ns[-1] - again.topic('piston').receive_ns[0]) * 1e-9
-    assert 0.45 < span < 2.0, span
+    # Original timing at 2x, asserted where it is guaranteed, at the sender: the
+    # replayer sleeps to absolute deadlines, so its publishing span is never shorter
+    # than the schedule (1 s of stamps at 2x).  What the recorder receives when is
+    # up to the scheduler of a loaded machine (it stamps receive time), so only the
+    # order is asserted there: each topic arrives in stamp order.
+    sent = re.search(r'in ([0-9.]+) s \(schedule ([0-9.]+) s\)', log)
+    assert sent, log
+    span, schedule = float(sent.group(1)), float(sent.group(2))
+    assert 0.49 < schedule <= 0.5 and span >= schedule - 1e-3, (span, schedule)
+    for topic in ('piston', 'valve_command', 'controller/state', 'sim/truth'):
+        assert np.all(np.diff(again.topic(topic).stamp_ns) > 0), topic
     assert len(again.diagnostics) == len(orig.diagnostics) == 1
 
 

@@ -52,6 +52,12 @@ import time
 from eha_control import contract
 
 PASS, FAIL, WARN = 'PASS', 'FAIL', 'WARN'
+# Discovery on a loaded machine or a busy network takes seconds: a slow driver
+# must not be reported as "no publisher".  The wait ends as soon as the three
+# topics are there, or SETTLE_S after the last topic appeared (a driver that
+# lacks one is not waited for DISCOVERY_S).
+DISCOVERY_S = 15.0
+SETTLE_S = 3.0
 
 
 def register(sub) -> None:
@@ -66,8 +72,10 @@ def register(sub) -> None:
                    help='expected measurement rate in Hz (default %(default)s)')
     p.add_argument('--max-age', type=float, default=0.02,
                    help='limit of the p99 receive time - stamp, s (default %(default)s)')
-    p.add_argument('--discovery', type=float, default=3.0,
-                   help='seconds to wait for the topics to appear (default %(default)s)')
+    p.add_argument('--discovery', type=float, default=DISCOVERY_S,
+                   help='at most this many seconds to wait for the topics to appear; the '
+                   f'wait ends when all three are there, or {SETTLE_S:g} s after the last '
+                   'new one (default %(default)s)')
     p.add_argument('--probe', action='store_true',
                    help='also send a small command and check that it is answered')
     p.add_argument('--probe-volts', type=float, default=0.05,
@@ -260,10 +268,15 @@ def run(args) -> int:
         wanted = {contract.topic(args.namespace, name): (name, msg_type)
                   for name, msg_type, _ in contract.MEASUREMENT_TOPICS}
 
-        def all_present():
+        seen = {'n': 0, 'since': time.monotonic()}
+
+        def discovered():
             found = dict(node.get_topic_names_and_types())
-            return all(t in found for t in wanted)
-        _spin_for(executor, args.discovery, all_present)
+            n = sum(1 for t in wanted if t in found)
+            if n != seen['n']:
+                seen['n'], seen['since'] = n, time.monotonic()
+            return n == len(wanted) or (n > 0 and time.monotonic() - seen['since'] > SETTLE_S)
+        _spin_for(executor, args.discovery, discovered)
         found = dict(node.get_topic_names_and_types())
         to_listen = []
         for name, msg_type, joint in contract.MEASUREMENT_TOPICS:

@@ -124,6 +124,8 @@ class Replayer:
         self.published = 0
         self.clock_published = 0
         self.late = []
+        self.first_publish = self.last_publish = None    # monotonic, sender side
+        self.schedule = 0.0          # seconds the bag's timing asks for, at ``rate``
         self.done = threading.Event()
         self.error: Optional[BaseException] = None
 
@@ -161,11 +163,15 @@ class Replayer:
                 time.sleep(delay)
             elif delay < -1e-3:
                 self.late.append(-delay)
+            self.schedule = target - start_wall
             if self.clock_pub is not None and stamp != last_clock:
                 self.clock_pub.publish(encode_clock(stamp))
                 self.clock_published += 1
                 last_clock = stamp
             pub.publish(bytes(data))
+            self.last_publish = time.monotonic()
+            if self.first_publish is None:
+                self.first_publish = self.last_publish
             self.published += 1
 
 
@@ -209,9 +215,10 @@ def main(args=None) -> int:
         code = 1
     late = sorted(rep.late)
     p99 = late[int(0.99 * (len(late) - 1))] if late else 0.0
+    span = (rep.last_publish - rep.first_publish) if rep.first_publish is not None else 0.0
     print(f'replay_node: published {rep.published} messages and {rep.clock_published} '
-          f'/clock; {len(late)} more than 1 ms behind schedule (p99 of those '
-          f'{p99 * 1e3:.3f} ms)',
+          f'/clock in {span:.6f} s (schedule {rep.schedule:.6f} s); {len(late)} more '
+          f'than 1 ms behind schedule (p99 of those {p99 * 1e3:.3f} ms)',
           file=sys.stderr, flush=True)
     for pub in rep.pubs.values():
         from rclpy.duration import Duration
