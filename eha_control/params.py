@@ -182,6 +182,8 @@ def _number(params, name: str) -> float:
     value = params[name]
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(name, value, 'must be a number')
+    if not math.isfinite(value):
+        raise ParameterError(name, value, 'must be finite (not inf or nan)')
     return float(value)
 
 

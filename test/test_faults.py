@@ -31,6 +31,7 @@ A new fault is a function of a few lines and one row in a table.
 
 import gc
 import json
+import subprocess
 import sys
 import threading
 import time
@@ -221,9 +222,60 @@ def invalid_lifecycle_requests(b):
             'nonzero_after_safe': sum(1 for _, u in after[safe[0]:] if u != 0.0)}
 
 
+def non_finite_controller_output(b):
+    """Overflow the law with a finite but absurd gain (a3 = 1e300): a named fault, 0 V."""
+    d = b.start_driver()
+    assert b.wait(lambda: b.error_seen('non-finite controller output'), 20), b.log()[-1500:]
+    t_first = d.sent[0][0]
+    time.sleep(0.3)
+    u = [c for _, c in b.commands_since(t_first)]
+    assert len(u) > 20 and all(c == 0.0 for c in u)
+    assert 'non-finite controller output: u_unsat=' in b.log()
+    return {'commands': len(u), 'nonzero': sum(1 for c in u if c != 0.0)}
+
+
+def stamp_glitch(offset_s, first, last, every=1, zero_during=True, text='stamp glitch'):
+    """
+    Stamps of sets k in [first, last] (every ``every``-th) are offset by offset_s.
+
+    A single bad set may be overtaken by the next one before the loop takes it
+    (then it never reaches the observer either), so a glitch lasts a few sets.
+    """
+
+    def stamp(k):
+        glitch = first <= k <= last and (k - first) % every == 0
+        return time.time_ns() + (int(offset_s * 1e9) if glitch else 0)
+
+    def fault(b):
+        d = b.start_driver(stamp)
+        b.wait_nonzero(n=200)
+        assert b.wait(lambda: len(d.sent) > last + 200, 30)
+        t_glitch = d.sent[first][0]
+        t_end = d.sent[last][0]
+        time.sleep(0.2)
+        assert b.error_seen(text), (b.listener.diagnostics[-5:], b.log()[-1500:])
+        assert 'restarting the observer' in b.log().split(text)[-1], b.log()[-1500:]
+        to_safe = first_safe_after(b, t_glitch)
+        during = [u for t, u in b.commands_since(t_glitch + to_safe) if t < t_end]
+        after = [u for t, u in b.commands_since(t_end + 0.1)]
+        assert sum(1 for u in after if u != 0.0) > 50, 'no recovery'
+        assert max((abs(u) for u in after), default=0.0) <= 10.0
+        if zero_during:           # stamps ahead of the clock: no control while they last
+            assert during and all(u == 0.0 for u in during), during[:20]
+        return {'time_to_safe_s': to_safe,
+                'nonzero_during': sum(1 for u in during if u != 0.0),
+                'commands_during': len(during)}
+    return fault
+
+
 NODE_FAULTS = [
     # (name, extra ftdotc_node parameters, inject-and-check function)
     ('invalid-lifecycle-requests', ('u_max:=10.0',), invalid_lifecycle_requests),
+    ('non-finite-controller-output', ('gains.a3:=1.0e300',), non_finite_controller_output),
+    ('stamps-ahead-0.1s-for-20-sets', ('u_max:=10.0',), stamp_glitch(0.1, 300, 319)),
+    ('stamps-back-20ms-for-20-sets', ('u_max:=10.0',),
+     stamp_glitch(-0.02, 300, 319, zero_during=False)),
+    ('stamps-interleaved-plus-1h', ('u_max:=10.0',), stamp_glitch(3600.0, 300, 500, 2)),
 ]
 
 
@@ -289,3 +341,45 @@ def test_a_failing_service_thread_commands_the_safe_value_and_stops(ros_env):
         # garbage-collects them segfaults
         node = executor = None
         gc.collect()
+
+
+# -- bad input ---------------------------------------------------------------
+
+BAD_NODE_PARAMS = [
+    # (node module, parameters, the line it must log)
+    ('ftdotc_node', ('gains.a3:=.inf',), 'gains.a3 = inf violates the rule: must be finite'),
+    ('ftdotc_node', ('observer.beta2:=.nan',), 'observer.beta2 = nan violates the rule'),
+    ('ftdotc_node', ('reference.amplitude:=.nan',),
+     'reference.amplitude = nan violates the rule: must be finite'),
+    ('ftdotc_node', ('watchdog.max_stamp_jump:=0.5',), 'watchdog.max_stamp_jump = 0.5'),
+]
+
+
+@pytest.mark.parametrize('module,params,text', BAD_NODE_PARAMS,
+                         ids=[' '.join(c[1]) for c in BAD_NODE_PARAMS])
+def test_bad_node_parameters_refuse_to_start(module, params, text, ros_env):
+    args = [sys.executable, '-m', f'eha_control.nodes.{module}', '--ros-args']
+    for p in params:
+        args += ['-p', p]
+    out = subprocess.run(args, env=ros_env, capture_output=True, text=True, timeout=60)
+    log = out.stdout + out.stderr
+    assert out.returncode == 2, log[-2000:]
+    assert text in log and 'Traceback' not in log, log[-2000:]
+
+
+BAD_INPUT = [
+    # (eha arguments, exit code, text of the one-line error on stderr)
+    (('simulate', '--set', 'controller.gains.a3=.inf', '--set', 'duration=0.1'), 2,
+     'gains.a3 = inf violates the rule: must be finite'),
+    (('simulate', '--set', 'controller.gains.a1=.nan', '--set', 'duration=0.1'), 2,
+     'gains.a1 = nan violates the rule'),
+]
+
+
+@pytest.mark.parametrize('argv,rc,text', BAD_INPUT, ids=[' '.join(c[0]) for c in BAD_INPUT])
+def test_bad_input_is_one_line(argv, rc, text, ros_env, tmp_path):
+    out = subprocess.run([sys.executable, '-m', 'eha_control', *argv], env=ros_env,
+                         capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert out.returncode == rc, (out.stdout[-1000:], out.stderr[-2000:])
+    assert text in out.stderr and 'Traceback' not in out.stderr, out.stderr[-2000:]
+    assert len(out.stderr.strip().splitlines()) == 1, out.stderr

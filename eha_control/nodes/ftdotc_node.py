@@ -69,6 +69,7 @@ NODE_PARAMS = {
     'loop': 'realtime',
     'watchdog.stale_timeout': 0.05,
     'watchdog.reset_after': 0.1,
+    'watchdog.max_stamp_jump': 10.0,    # periods a set's stamp may run ahead of the wall
     'diagnostics_rate': 10.0,
 }
 SERVICE_FAILURES = 5      # exceptions in a row after which the service thread gives up
@@ -93,6 +94,9 @@ class FtdotcNode(LifecycleNode):
         self.fault = 'not active'
         self.fault_since = None
         self.needs_reset = True
+        self.force_reset = False         # a fault that leaves the observer unusable
+        self.prev_set = None             # (stamp ns, monotonic receive) of the newest set
+        self.stamp_fault = None
         self.steps = 0
         self.missed = 0
         self.last_u = 0.0
@@ -168,12 +172,19 @@ class FtdotcNode(LifecycleNode):
             self.controller = make_controller(self._params())
             self.stale_timeout = float(self.get_parameter('watchdog.stale_timeout').value)
             self.reset_after = float(self.get_parameter('watchdog.reset_after').value)
+            self.max_stamp_jump = float(self.get_parameter('watchdog.max_stamp_jump').value)
+            if not (math.isfinite(self.max_stamp_jump) and self.max_stamp_jump >= 1.0):
+                raise ParameterError('watchdog.max_stamp_jump', self.max_stamp_jump,
+                                     'must be a finite number of periods >= 1')
+            self._check_finite()
             loop = self.get_parameter('loop').value
             sim_time = bool(self.get_parameter('use_sim_time').value)
             if loop not in ('realtime', 'lockstep'):
                 raise ParameterError('loop', loop, "must be 'realtime' or 'lockstep'")
-            if not self.stale_timeout > 0:
-                raise ParameterError('watchdog.stale_timeout', self.stale_timeout, 'must be > 0')
+            for name, value in (('watchdog.stale_timeout', self.stale_timeout),
+                                ('watchdog.reset_after', self.reset_after)):
+                if not (math.isfinite(value) and value > 0):
+                    raise ParameterError(name, value, 'must be finite and > 0')
         except ParameterError as exc:
             self.get_logger().error(f'configure failed: {exc}')
             self.controller = None
@@ -184,6 +195,16 @@ class FtdotcNode(LifecycleNode):
             f"configured {c.name} ({c.params['mode']}), {c.params['rate_hz']:g} Hz "
             f"{'lockstep' if self.lockstep else 'realtime'} loop, u_max {c.u_max:g} V")
         return TransitionCallbackReturn.SUCCESS
+
+    def _check_finite(self) -> None:
+        """Refuse any non-finite number (``.inf``, ``.nan``) among the parameters."""
+        for name in list(DEFAULT_PARAMS) + list(NODE_PARAMS):
+            value = self.get_parameter(name).value
+            values = list(value) if isinstance(value, (list, tuple)) or hasattr(
+                value, 'tolist') else [value]
+            for v in values:
+                if isinstance(v, float) and not math.isfinite(v):
+                    raise ParameterError(name, value, 'must be finite (not inf or nan)')
 
     def on_activate(self, state) -> TransitionCallbackReturn:
         """Reset the observer from the current measurements and start the loop."""
@@ -283,6 +304,52 @@ class FtdotcNode(LifecycleNode):
                               f'(limit {1e3 * self.stale_timeout:.1f} ms)')
         return meas, None
 
+    def _check_stamp(self, sample):
+        """
+        Return a fault text if the newest set's stamp went back or jumped ahead, else None.
+
+        The stamp of a new set must not be earlier than the previous set's, and
+        not ahead by more than ``watchdog.max_stamp_jump`` periods: in realtime
+        ahead of the system clock (stamps share the controller's clock, by the
+        contract; a driver that paused and resumes is not ahead), in lockstep
+        ahead of the previous set (the rig's time is its own).  A faulty stamp
+        keeps its fault until a set follows it soundly, which then restarts the
+        observer (``force_reset``).
+        """
+        t_ns = sample['piston'][0]
+        prev = self.prev_set
+        if prev is not None and t_ns == prev[0]:
+            return self.stamp_fault
+        self.prev_set = (t_ns, sample['piston'][2])
+        limit = self.max_stamp_jump * self.controller.dt_nominal
+        ahead = (t_ns - (prev[0] if self.lockstep and prev else time.time_ns())) * 1e-9
+        if prev is not None and t_ns < prev[0]:
+            self.stamp_fault = (f'stamp glitch: measurement stamp went back by '
+                                f'{1e-6 * (prev[0] - t_ns):.3f} ms')
+        elif (prev is not None or not self.lockstep) and ahead > limit:
+            self.stamp_fault = (f'stamp glitch: measurement stamp is {1e3 * ahead:.3f} ms '
+                                f'ahead of the {"previous set" if self.lockstep else "clock"} '
+                                f'(limit {1e3 * limit:.3f} ms)')
+        else:
+            self.stamp_fault = None
+        if self.stamp_fault:
+            self.force_reset = True
+        return self.stamp_fault
+
+    def _enter_fault(self, fault: str, error: bool = False) -> None:
+        """Log and report a fault once per kind; command 0 V; restart on recovery."""
+        if self.fault is None or fault.split(':')[0] != self.fault.split(':')[0]:
+            if error:
+                self.get_logger().error(f'watchdog: {fault}; commanding 0 V')
+            else:
+                self.get_logger().warning(f'watchdog: {fault}; commanding 0 V')
+            self.fault_since = time.monotonic()
+            self.fault = fault
+            self.publish_diagnostics()
+        self.fault = fault
+        self.needs_reset = True
+        self.publish_command(self._latest_stamp(), 0.0)
+
     # -- the loop -------------------------------------------------------------
     def tick(self) -> None:
         """One control period: watchdog, controller step, publish."""
@@ -296,41 +363,50 @@ class FtdotcNode(LifecycleNode):
         with self.lock:
             sample = dict(self.latest)
         meas, fault = self._check(sample)
+        if not fault:
+            fault = self._check_stamp(sample)
         if fault:
             # log and report once per kind of fault, not every period
-            if self.fault is None or fault.split(':')[0] != self.fault.split(':')[0]:
-                self.get_logger().warning(f'watchdog: {fault}; commanding 0 V')
-                self.fault_since = time.monotonic()
-                self.fault = fault
-                self.publish_diagnostics()
-            self.fault = fault
-            self.needs_reset = True
-            self.publish_command(self._latest_stamp(), 0.0)
+            self._enter_fault(fault)
             return
         t_ns = sample['piston'][0]
         if t_ns == self.last_stepped_ns:
             return                       # no new sample: the valve holds the last command
+        recovered = None
         if self.needs_reset:
             # a short fault leaves the observer running (dt is measured, so it just
-            # integrates over the gap); a long one restarts it from the measurements
-            long_fault = (self.fault_since is None
-                          or time.monotonic() - self.fault_since > self.reset_after)
-            if self.fault not in (None, 'waiting for measurements'):
-                self.get_logger().info(
-                    'watchdog: measurements sound again, '
-                    + ('restarting the observer' if long_fault else 'resuming'))
-            if long_fault or c.t0 is None:
+            # integrates over the gap); a long one, or one that left the observer
+            # unusable (stamp glitch, non-finite output), restarts it
+            restart = (self.fault_since is None or self.force_reset
+                       or time.monotonic() - self.fault_since > self.reset_after)
+            if restart or c.t0 is None:
                 c.reset(meas, keep_time_origin=c.t0 is not None)
             self.needs_reset = False
-            self.fault = None
-            self.fault_since = None
-            self.publish_diagnostics()
+            self.force_reset = False
+            recovered = 'restarting the observer' if restart else 'resuming'
         u = c.step(meas)
         self.last_u = u
         self.last_stepped_ns = t_ns
         self.steps += 1
         received = max(sample[k][2] for k in ('piston', 'p_load', 'spool'))
         internals = c.internals()
+        bad = {k: v for k, v in internals.items()
+               if isinstance(v, float) and not math.isfinite(v)}
+        if bad or not math.isfinite(u):
+            # Controller.step returns 0 V for a non-finite command; that is a fault
+            # with a name, not a silent 0 V under an OK status: restart the observer
+            # from the next sound set
+            names = ', '.join(f'{k}={v}' for k, v in sorted(bad.items())) or f'u={u}'
+            self.force_reset = True
+            self.last_u = 0.0
+            self._enter_fault(f'non-finite controller output: {names}', error=True)
+            return
+        if recovered:           # only once a step has succeeded again
+            if self.fault not in (None, 'waiting for measurements'):
+                self.get_logger().info(f'watchdog: measurements sound again, {recovered}')
+            self.fault = None
+            self.fault_since = None
+            self.publish_diagnostics()
         internals['latency'] = (time.time_ns() - t_ns) * 1e-9 if not self.lockstep else \
             time.monotonic() - received
         self.publish_command(t_ns, u)
