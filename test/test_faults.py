@@ -383,3 +383,44 @@ def test_bad_input_is_one_line(argv, rc, text, ros_env, tmp_path):
     assert out.returncode == rc, (out.stdout[-1000:], out.stderr[-2000:])
     assert text in out.stderr and 'Traceback' not in out.stderr, out.stderr[-2000:]
     assert len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+# -- recorded runs -------------------------------------------------------------
+
+def test_lockstep_bag_replays_exactly(tmp_path, ros_env):
+    """Safe commands on exit carry rig time; the replay ignores commands outside it."""
+    import numpy as np
+
+    from eha_control import contract
+    from eha_control.analysis.replay import replay, replay_params
+    from eha_control.bag import read_run
+    out = subprocess.run([sys.executable, '-m', 'eha_control', 'demo', '--duration', '0.5',
+                          '--json', '--out', str(tmp_path / 'run')], env=ros_env,
+                         capture_output=True, text=True, timeout=240)
+    assert out.returncode == 0, out.stderr[-3000:]
+    bag = json.loads(out.stdout)['bag']
+    run_ = read_run(bag)
+    meas, cmd = run_.topic(contract.PISTON), run_.topic(contract.VALVE_COMMAND)
+    lo, hi = meas.stamp_ns.min(), meas.stamp_ns.max()
+    assert np.all((cmd.stamp_ns >= lo) & (cmd.stamp_ns <= hi)), 'command off the rig time base'
+    res = replay(run_, replay_params(run_))
+    assert res['notes'] == []
+    for name in ('v_hat', 'd2_hat', 'd3_hat'):
+        row = res['summary'][name]
+        assert row['max_abs_diff_vs_recorded'] <= 1e-9 * max(1.0, row['rms_recorded']), name
+    # a bag recorded before the fix: a 0 V command stamped with the wall clock
+    cmd.stamp_ns = np.append(cmd.stamp_ns, time.time_ns())
+    cmd.receive_ns = np.append(cmd.receive_ns, cmd.receive_ns[-1])
+    for k in cmd.fields:
+        cmd.fields[k] = np.append(cmd.fields[k], 0.0)
+    res = replay(run_, replay_params(run_))
+    assert res['notes'] and 'ignored 1 valve command' in res['notes'][0]
+    assert res['summary']['v_hat']['max_abs_diff_vs_recorded'] <= 1e-9 * max(
+        1.0, res['summary']['v_hat']['rms_recorded'])
+    # the README's form of --set is accepted, as is the short one
+    for key in ('controller.observer.lambda2', 'observer.lambda2'):
+        done = subprocess.run([sys.executable, '-m', 'eha_control', 'replay-observer', bag,
+                               '--set', f'{key}=600', '--json'], env=ros_env,
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr[-2000:]
+        assert json.loads(done.stdout)['overrides'] == {'observer.lambda2': 600}

@@ -64,6 +64,18 @@ def replay(run: Run, params: Dict[str, object],
     piston = run.topic(contract.PISTON)
     cmd = run.topic(contract.VALVE_COMMAND)
     grid = np.unique(cmd.stamp_ns)                     # the stamps the node answered
+    notes = []
+    if len(piston):
+        # a command stamped outside the measurements' time range answers no
+        # measurement (e.g. a safe command on exit stamped with the wall clock in
+        # a lockstep run, before that was fixed at the source): stepping on it
+        # would put a 56-year gap into the observer
+        lo, hi = int(np.min(piston.stamp_ns)), int(np.max(piston.stamp_ns))
+        inside = (grid >= lo) & (grid <= hi)
+        if not inside.all():
+            notes.append(f'ignored {int((~inside).sum())} valve command(s) stamped outside '
+                         f'the measurement time range [{lo * 1e-9:.9f}, {hi * 1e-9:.9f}] s')
+            grid = grid[inside]
     y = zoh(piston, piston.joint('piston'), grid)
     lp = run.topic(contract.LOAD_PRESSURE)
     p = zoh(lp, lp.fields['fluid_pressure'], grid)
@@ -98,7 +110,7 @@ def replay(run: Run, params: Dict[str, object],
             if v is not None:
                 truth[name] = zoh(tr, v, grid)
     return {'t': t, 'replayed': out, 'recorded': recorded, 'truth': truth,
-            'summary': summarize(out, recorded, truth), 'params': params}
+            'summary': summarize(out, recorded, truth), 'params': params, 'notes': notes}
 
 
 def _rms(x):

@@ -27,10 +27,17 @@ def register(sub) -> None:
                        description=__doc__)
     p.add_argument('bag', type=Path)
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
-                   help='override a controller parameter (e.g. observer.lambda2=400)')
+                   help='override a controller parameter (observer.lambda2=400, or as '
+                   'in eha simulate: controller.observer.lambda2=400)')
     p.add_argument('--out', type=Path, help='write replay_observer.png/.json here')
     p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
     p.set_defaults(func=run)
+
+
+def controller_overrides(sets: dict) -> dict:
+    """Accept the scenario form ``controller.observer.lambda2`` as well as ``observer.lambda2``."""
+    return {(k[len('controller.'):] if k.startswith('controller.') else k): v
+            for k, v in sets.items()}
 
 
 def run(args) -> int:
@@ -49,15 +56,18 @@ def run(args) -> int:
         if controller_params(run_.metadata) is None:
             print('eha replay-observer: warning: the bag stores no controller parameters; '
                   'replaying with the defaults (+ --set)', file=sys.stderr)
-        params = replay_params(run_, parse_sets(args.set))
+        overrides = controller_overrides(parse_sets(args.set))
+        params = replay_params(run_, overrides)
         res = replay(run_, params, progress=bar)
     except (BagError, ParameterError) as exc:
         raise UsageError(str(exc)) from None
     finally:
         bar.close()
+    for note in res.get('notes', ()):
+        print(f'eha replay-observer: note: {note}', file=sys.stderr)
     summary = res['summary']
-    doc = {'bag': str(args.bag), 'samples': int(len(res['t'])), 'overrides': parse_sets(
-        args.set), 'estimates': summary}
+    doc = {'bag': str(args.bag), 'samples': int(len(res['t'])), 'overrides': overrides,
+           'estimates': summary, 'notes': res.get('notes', [])}
     if args.out:
         png = plot_replay(res, args.out, args.bag.name)
         doc['plot'] = str(png)

@@ -477,8 +477,15 @@ class FtdotcNode(LifecycleNode):
             services.join(timeout=1.0)
 
     def publish_safe_now(self) -> None:
-        """Command 0 V stamped now: it answers no measurement (deactivate, shutdown)."""
-        self.publish_command(self.get_clock().now().nanoseconds, 0.0)
+        """
+        Command 0 V (deactivate, shutdown, exit), stamped with the newest measurement stamp.
+
+        That keeps the command on the measurements' time base (in lockstep the
+        rig's time, which the node's clock is not unless it uses sim time), as a
+        watchdog's safe command is; before any measurement, the node's clock.
+        """
+        latest = self._latest_stamp()
+        self.publish_command(latest or self.get_clock().now().nanoseconds, 0.0)
 
     def publish_command(self, t_ns: int, u: float) -> None:
         """Publish the valve command; never NaN, always inside ±u_max."""
