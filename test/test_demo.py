@@ -27,6 +27,7 @@ import json
 import os
 from pathlib import Path
 import random
+import signal
 import subprocess
 import sys
 import time
@@ -104,3 +105,42 @@ def test_demo_text_output_names_the_bag(tmp_path, demo_env):
     assert _processes_of_domain(demo_env['ROS_DOMAIN_ID']) == []
     again = _eha(demo_env, 'demo', '--duration', '0.3', '--out', str(tmp_path / 'run'))
     assert again.returncode == 2 and 'exists' in again.stderr   # never overwrites a bag
+
+
+@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGHUP], ids=['SIGTERM', 'SIGHUP'])
+def test_demo_stopped_by_a_signal_stops_its_nodes_and_closes_the_bag(tmp_path, demo_env, sig):
+    out_dir = tmp_path / 'run'
+    log = open(tmp_path / 'demo.log', 'w')
+    demo = subprocess.Popen([sys.executable, '-m', 'eha_control', 'demo', '--duration', '60',
+                             '--out', str(out_dir)], env=demo_env, stdout=log,
+                            stderr=subprocess.STDOUT)
+    try:
+        end = time.monotonic() + 90
+        sim_log = out_dir / 'sim_node.log'
+        while time.monotonic() < end and not (
+                sim_log.exists() and 't = 0.500' in sim_log.read_text(errors='replace')):
+            assert demo.poll() is None, (tmp_path / 'demo.log').read_text()
+            time.sleep(0.1)
+        assert _processes_of_domain(demo_env['ROS_DOMAIN_ID']), 'the nodes are running'
+        t0 = time.monotonic()
+        demo.send_signal(sig)
+        rc = demo.wait(60)
+        stopped_in = time.monotonic() - t0
+    finally:
+        if demo.poll() is None:
+            demo.kill()
+            demo.wait(10)
+        log.close()
+    text = (tmp_path / 'demo.log').read_text()
+    assert rc == 128 + sig, text[-2000:]
+    assert f'stopped by {signal.Signals(sig).name}' in text
+    assert _processes_of_domain(demo_env['ROS_DOMAIN_ID']) == []
+    assert stopped_in < 30, stopped_in
+    from rosbags.highlevel import AnyReader       # closed: readable without recovery
+    bag = out_dir / 'bag'
+    assert (bag / 'metadata.yaml').is_file()
+    with AnyReader([bag]) as reader:
+        topics = {c.topic: c.msgcount for c in reader.connections}
+    assert topics['/eha/piston'] >= 500 and topics['/eha/valve_command'] >= 500
+    print(f'FAULT demo-{signal.Signals(sig).name}: ' + json.dumps(
+        {'exit_s': round(stopped_in, 3), 'piston_messages': topics['/eha/piston']}))

@@ -19,6 +19,11 @@ Starts recorder_node, ftdotc_node and sim_node as three processes (each with a
 parameter file written from the scenario), runs the loop, stops them with
 SIGINT (SIGKILL after a timeout), reads the bag back and prints the metrics
 (the keys of ``eha simulate --json``) and the bag's path.
+
+Stopped with SIGTERM or SIGHUP (or Ctrl-C), it stops its nodes as at the end
+of a run: SIGINT to the rig, the controller and the recorder, in that order (so
+the recorder closes the bag), waits for each (SIGKILL after a timeout), says
+where the bag is and exits with 128 + the signal number.
 """
 
 import json
@@ -70,6 +75,21 @@ class Process:
     def tail(self, n: int = 5) -> str:
         """Return the last lines of the log."""
         return ''.join(self.log_path.read_text().splitlines(keepends=True)[-n:])
+
+
+class Stopped(Exception):
+    """SIGTERM or SIGHUP arrived: stop the nodes and exit."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _raise_stopped(signum, _frame):
+    raise Stopped(signum)
+
+
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
 
 
 def register(sub) -> None:
@@ -130,6 +150,7 @@ def run(args) -> int:
     say(f'eha demo: {scenario.name}, {args.mode}, {scenario.duration:g} s, '
         f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, run directory {out}')
     procs = []
+    previous = {sig: signal.signal(sig, _raise_stopped) for sig in STOP_SIGNALS}
     try:
         rec = Process('recorder', 'eha_control.nodes.recorder_node', files['recorder'], out,
                       env)
@@ -152,9 +173,14 @@ def run(args) -> int:
         rc = rec.stop()
         if rc != 0:
             raise RuntimeError(f'recorder exited with {rc}:\n{rec.tail()}')
+    except Stopped as exc:
+        _stop_all(procs)
+        say(f'eha demo: stopped by {exc}; the nodes were stopped, the bag (if any) is {bag}')
+        return 128 + exc.signum
     finally:
-        for p in procs:
-            p.stop(timeout=5.0)
+        _stop_all(procs)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     traj = read_trajectory(bag)
     domain_events = _domain_events(out / 'sim_node.log')
     metrics = compute_metrics(traj, u_limit=scenario.rig.valve.u_max,
@@ -172,6 +198,14 @@ def run(args) -> int:
         print(f'bag: {bag}')
         print(f'next: eha analyze {bag}')
     return 0 if metrics['finite'] else 1
+
+
+def _stop_all(procs) -> None:
+    """Stop the nodes rig first, recorder last (it closes the bag); never interrupted."""
+    for sig in STOP_SIGNALS:       # a second SIGTERM must not cut the stopping short
+        signal.signal(sig, signal.SIG_IGN)
+    for p in reversed(procs):
+        p.stop(timeout=5.0)
 
 
 def _domain_events(sim_log: Path):
