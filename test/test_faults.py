@@ -31,6 +31,7 @@ A new fault is a function of a few lines and one row in a table.
 
 import gc
 import json
+import signal
 import subprocess
 import sys
 import threading
@@ -257,8 +258,9 @@ def stamp_glitch(offset_s, first, last, every=1, zero_during=True, text='stamp g
         assert 'restarting the observer' in b.log().split(text)[-1], b.log()[-1500:]
         to_safe = first_safe_after(b, t_glitch)
         during = [u for t, u in b.commands_since(t_glitch + to_safe) if t < t_end]
-        after = [u for t, u in b.commands_since(t_end + 0.1)]
-        assert sum(1 for u in after if u != 0.0) > 50, 'no recovery'
+        assert b.wait(lambda: sum(1 for _, u in b.commands_since(t_end + 0.05) if u) >= 50,
+                      10), ('no recovery', b.log()[-1500:])
+        after = [u for t, u in b.commands_since(t_end + 0.05)]
         assert max((abs(u) for u in after), default=0.0) <= 10.0
         if zero_during:           # stamps ahead of the clock: no control while they last
             assert during and all(u == 0.0 for u in during), during[:20]
@@ -268,8 +270,35 @@ def stamp_glitch(offset_s, first, last, every=1, zero_during=True, text='stamp g
     return fault
 
 
+def rig_killed(mode, stale=0.05):
+    """SIGKILL a running sim_node: 0 V and ERROR stale within stale_timeout, also in lockstep."""
+    def fault(b):
+        sim = node_proc('sim_node', b.env, b.tmp_path / 'sim.log', f'mode:={mode}',
+                        'wait_for_subscribers:=2')          # the controller and the listener
+        b.procs.append(sim)
+        b.wait_nonzero(n=300, timeout=60)
+        t_kill = time.monotonic()
+        sim.p.send_signal(signal.SIGKILL)
+        sim.p.wait(5)
+        assert b.wait(lambda: first_safe_after(b, t_kill) is not None
+                      and b.error_seen('stale'), 5), (b.commands_since(t_kill)[-5:],
+                                                      b.log()[-1500:])
+        to_safe = first_safe_after(b, t_kill)
+        time.sleep(0.3)
+        held = [u for t, u in b.commands_since(t_kill + to_safe)]
+        assert held and all(u == 0.0 for u in held), held[:10]
+        # stale after stale_timeout (steady clock), 0 V at the next check; the rest is
+        # scheduling of three processes on a loaded machine and this listener's queue
+        assert to_safe <= stale + 0.1, to_safe
+        return {'time_to_safe_s': to_safe, 'stale_timeout_s': stale,
+                'nonzero_after_safe': sum(1 for u in held if u != 0.0)}
+    return fault
+
+
 NODE_FAULTS = [
     # (name, extra ftdotc_node parameters, inject-and-check function)
+    ('rig-killed-lockstep', ('loop:=lockstep',), rig_killed('lockstep')),
+    ('rig-killed-realtime', (), rig_killed('realtime')),
     ('invalid-lifecycle-requests', ('u_max:=10.0',), invalid_lifecycle_requests),
     ('non-finite-controller-output', ('gains.a3:=1.0e300',), non_finite_controller_output),
     ('stamps-ahead-0.1s-for-20-sets', ('u_max:=10.0',), stamp_glitch(0.1, 300, 319)),
@@ -402,7 +431,7 @@ def test_lockstep_bag_replays_exactly(tmp_path, ros_env):
     run_ = read_run(bag)
     meas, cmd = run_.topic(contract.PISTON), run_.topic(contract.VALVE_COMMAND)
     lo, hi = meas.stamp_ns.min(), meas.stamp_ns.max()
-    assert np.all((cmd.stamp_ns >= lo) & (cmd.stamp_ns <= hi)), 'command off the rig time base'
+    assert np.all((cmd.stamp_ns >= lo) & (cmd.stamp_ns <= hi + 1)), 'command off rig time'
     res = replay(run_, replay_params(run_))
     assert res['notes'] == []
     for name in ('v_hat', 'd2_hat', 'd3_hat'):

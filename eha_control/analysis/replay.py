@@ -19,7 +19,8 @@ Run the controller's observer offline on a recorded run.
 The recorded measurements (piston, load pressure, spool at each measurement
 stamp) and the recorded valve commands drive ``make_controller(params)``
 exactly as the node drove it: one ``step`` per measurement stamp the node
-answered (a valve command with that stamp), in stamp order, the first one
+answered (a valve command with that stamp; a command stamped with no
+measurement stamp, such as a safe command on exit, answers none), in stamp order, the first one
 starting the observer (as ``step`` after construction does), and
 ``command_applied(u_recorded)`` after each step so the observer integrates
 the command the valve really got.  ``params`` are the bag's stored controller
@@ -63,19 +64,18 @@ def replay(run: Run, params: Dict[str, object],
                        'needs the true velocity and derivatives, which a bag does not hold')
     piston = run.topic(contract.PISTON)
     cmd = run.topic(contract.VALVE_COMMAND)
-    grid = np.unique(cmd.stamp_ns)                     # the stamps the node answered
+    # the stamps the node answered: command stamps that are measurement stamps
+    # (a safe command answers no set: in lockstep it is stamped 1 ns after the
+    # newest set, and bags recorded before that carry the wall clock)
+    stamps = np.unique(cmd.stamp_ns)
+    grid = np.intersect1d(stamps, np.unique(piston.stamp_ns))
     notes = []
     if len(piston):
-        # a command stamped outside the measurements' time range answers no
-        # measurement (e.g. a safe command on exit stamped with the wall clock in
-        # a lockstep run, before that was fixed at the source): stepping on it
-        # would put a 56-year gap into the observer
         lo, hi = int(np.min(piston.stamp_ns)), int(np.max(piston.stamp_ns))
-        inside = (grid >= lo) & (grid <= hi)
-        if not inside.all():
-            notes.append(f'ignored {int((~inside).sum())} valve command(s) stamped outside '
-                         f'the measurement time range [{lo * 1e-9:.9f}, {hi * 1e-9:.9f}] s')
-            grid = grid[inside]
+        outside = int(np.sum((stamps < lo) | (stamps > hi + 1)))
+        if outside:
+            notes.append(f'ignored {outside} valve command(s) stamped outside the measurement '
+                         f'time range [{lo * 1e-9:.9f}, {hi * 1e-9:.9f}] s')
     y = zoh(piston, piston.joint('piston'), grid)
     lp = run.topic(contract.LOAD_PRESSURE)
     p = zoh(lp, lp.fields['fluid_pressure'], grid)

@@ -46,6 +46,7 @@ is always clipped to ±u_max.
 """
 
 import math
+import os
 import signal
 import sys
 import threading
@@ -292,16 +293,18 @@ class FtdotcNode(LifecycleNode):
             lo, hi = contract.PLAUSIBLE[name]
             if not lo <= value <= hi:
                 return None, f'{name} = {value:.6g} outside its plausible range [{lo}, {hi}]'
+        # the steady time since the set was received; in realtime also the time
+        # since it was sampled (stamps share the controller's clock, by the
+        # contract), so a backlog of old samples delivered late never counts as
+        # fresh.  In lockstep stamps are the rig's time: the receive age alone (a
+        # rig that stopped answering is as dead as a realtime one).
+        age = time.monotonic() - min(r_y, r_p, r_v)
         if not self.lockstep:
-            # the older of the two ages: since the set was received, and since it was
-            # sampled (stamps share the controller's clock, by the contract), so a
-            # backlog of old samples delivered late never counts as fresh
-            age = max(time.monotonic() - min(r_y, r_p, r_v),
-                      time.time_ns() * 1e-9 - min(t_y, sample['p_load'][0],
-                                                  sample['spool'][0]) * 1e-9)
-            if age > self.stale_timeout:
-                return None, (f'stale measurements: newest set is {1e3 * age:.1f} ms old '
-                              f'(limit {1e3 * self.stale_timeout:.1f} ms)')
+            age = max(age, time.time_ns() * 1e-9 - min(t_y, sample['p_load'][0],
+                                                       sample['spool'][0]) * 1e-9)
+        if age > self.stale_timeout:
+            return None, (f'stale measurements: newest set is {1e3 * age:.1f} ms old '
+                          f'(limit {1e3 * self.stale_timeout:.1f} ms)')
         return meas, None
 
     def _check_stamp(self, sample):
@@ -348,21 +351,23 @@ class FtdotcNode(LifecycleNode):
             self.publish_diagnostics()
         self.fault = fault
         self.needs_reset = True
-        self.publish_command(self._latest_stamp(), 0.0)
+        self.publish_command(self._safe_stamp(), 0.0)
 
     # -- the loop -------------------------------------------------------------
-    def tick(self) -> None:
-        """One control period: watchdog, controller step, publish."""
+    def tick(self, step: bool = True) -> None:
+        """One control period: watchdog, controller step (unless not ``step``), publish."""
         with self.tick_lock:
-            self._tick()
+            self._tick(step)
 
-    def _tick(self) -> None:
+    def _tick(self, step: bool = True) -> None:
         c = self.controller
         if c is None or not self.active:
             return
         with self.lock:
             sample = dict(self.latest)
         meas, fault = self._check(sample)
+        if not fault and not step:
+            return                       # the watchdog between lockstep sets
         if not fault:
             fault = self._check_stamp(sample)
         if fault:
@@ -379,6 +384,9 @@ class FtdotcNode(LifecycleNode):
             # unusable (stamp glitch, non-finite output), restarts it
             restart = (self.fault_since is None or self.force_reset
                        or time.monotonic() - self.fault_since > self.reset_after)
+            if (self.lockstep and not self.force_reset and self.last_stepped_ns is not None
+                    and 0 < t_ns - self.last_stepped_ns <= 1.5e9 * c.dt_nominal):
+                restart = False      # lockstep: the rig only waited; no sample was lost
             if restart or c.t0 is None:
                 c.reset(meas, keep_time_origin=c.t0 is not None)
             self.needs_reset = False
@@ -412,6 +420,14 @@ class FtdotcNode(LifecycleNode):
         self.publish_command(t_ns, u)
         names = [k for k in contract.CONTROLLER_STATE_FIELDS if k in internals]
         self.pub_state.publish(joint_state(t_ns, names, [internals[k] for k in names]))
+
+    def _guarded_tick(self, step: bool = True) -> None:
+        try:
+            self.tick(step)
+        except Exception as exc:  # noqa: BLE001 - never leave the valve at a stale value
+            self.get_logger().error(f'control step failed: {exc!r}; commanding 0 V')
+            self.publish_command(self._latest_stamp(), 0.0)
+            self.needs_reset = True
 
     def spin(self, executor, stop: threading.Event) -> None:
         """
@@ -451,8 +467,18 @@ class FtdotcNode(LifecycleNode):
         deadline = time.monotonic()
         try:
             while not stop.is_set():
-                if not (self.active and not self.lockstep):
-                    self.poll(0.05)           # lockstep steps inside; inactive: keep latest
+                if not self.active:
+                    self.poll(0.05)           # inactive: keep the latest values
+                    deadline = time.monotonic()
+                    continue
+                if self.lockstep:
+                    # steps happen inside poll, on each complete new set; the
+                    # watchdog runs by the steady clock in between: a rig that
+                    # stops answering is stale after watchdog.stale_timeout
+                    self.poll(min(0.05, self.stale_timeout / 4))
+                    if self.last_stepped_ns is not None and \
+                            self._complete_stamp() in (None, self.last_stepped_ns):
+                        self._guarded_tick(step=False)
                     deadline = time.monotonic()
                     continue
                 period = self.controller.dt_nominal
@@ -462,12 +488,7 @@ class FtdotcNode(LifecycleNode):
                     continue
                 if not fresh:
                     self.missed += 1          # a period without a new sample
-                try:
-                    self.tick()
-                except Exception as exc:  # noqa: BLE001 - never leave the valve at a stale value
-                    self.get_logger().error(f'control step failed: {exc!r}; commanding 0 V')
-                    self.publish_command(self._latest_stamp(), 0.0)
-                    self.needs_reset = True
+                self._guarded_tick()
                 deadline = (now + 1.5 * period) if fresh else (deadline + period)
                 if time.monotonic() > deadline:
                     deadline = time.monotonic() + period   # late: no burst of ticks
@@ -484,8 +505,20 @@ class FtdotcNode(LifecycleNode):
         rig's time, which the node's clock is not unless it uses sim time), as a
         watchdog's safe command is; before any measurement, the node's clock.
         """
+        self.publish_command(self._safe_stamp(), 0.0)
+
+    def _safe_stamp(self) -> int:
+        """
+        Stamp of a safe command: the newest measurement stamp (realtime).
+
+        In lockstep that stamp + 1 ns: still rig time, but it answers no set, so
+        the rig does not take it for the answer of a set (it is not), and a bag
+        keeps the command that did answer the last set.
+        """
         latest = self._latest_stamp()
-        self.publish_command(latest or self.get_clock().now().nanoseconds, 0.0)
+        if not latest:
+            return self.get_clock().now().nanoseconds
+        return latest + 1 if getattr(self, 'lockstep', False) else latest
 
     def publish_command(self, t_ns: int, u: float) -> None:
         """Publish the valve command; never NaN, always inside ±u_max."""
@@ -523,6 +556,11 @@ def main(args=None) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    # Fast DDS's shared-memory transport blocks a writer for its port health
+    # check (about 1 s) once a SIGKILLed reader's port is full: measured, the
+    # watchdog's safe command went out 1 s after the rig was killed instead of
+    # 51 ms.  The controller talks UDP (loopback) unless told otherwise.
+    os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
     # our own SIGINT/SIGTERM handling: the safe command must go out while the
     # context is still alive
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
