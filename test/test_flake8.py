@@ -12,15 +12,31 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""ament_flake8 over the package, as colcon test runs it."""
+"""
+ament_flake8 over the package, as colcon test runs it.
 
-from ament_flake8.main import main_with_errors
+It runs in a fresh interpreter: flake8 forks worker processes, and a fork of
+this pytest process (which has run rclpy nodes and their DDS threads) can
+crash or hang in the child.
+"""
+
+from pathlib import Path
+import subprocess
+import sys
+
 import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+RUN = ('import sys\n'
+       'from ament_flake8.main import main_with_errors\n'
+       'rc, errors = main_with_errors(argv=[])\n'
+       'print("\\n".join(errors))\n'
+       'sys.exit(rc)\n')
 
 
 @pytest.mark.flake8
 @pytest.mark.linter
 def test_flake8():
-    rc, errors = main_with_errors(argv=[])
-    assert rc == 0, 'Found %d code style errors / warnings:\n' % len(errors) + \
-        '\n'.join(errors)
+    done = subprocess.run([sys.executable, '-c', RUN], cwd=ROOT, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, 'code style errors / warnings:\n' + done.stdout + done.stderr
