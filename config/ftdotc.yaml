@@ -13,25 +13,27 @@ ftdotc_node:
     robust_form: compensation
     rate_hz: 1000.0
     u_max: 10.0
+    latency_samples: 3
     gains:
       tau: 0.05
       delta_t: 0.15
-      a1: 25.0
-      a2: 40.0
-      a3: 150.0
-      a4: 250.0
-      a5: 350.0
+      a1: 21.0
+      a2: 400.0
+      a3: 29.7
+      a4: 23.0
+      a5: 425.0
       theta2: 0.1
       theta3: 1000000.0
-      theta5: 10.0
+      theta5: 8.28
       phi2: 0.05
       phi3: 100000.0
       phi5: 1.0
       c23: 1.0
       c34: 1.0e-16
-      c45: 0.0001
+      c45: 46.9
+      kv_cancel: 0.0
       antiwindup: 0.0
-      dz_width: 0.01
+      dz_width: 0.0094
       dz_filter_omega: 300.0
     bounds:
       k2: 2.0
@@ -44,7 +46,7 @@ ftdotc_node:
     observer:
       p: 5
       q: 3
-      beta2: 20.0
+      beta2: 18.1
       beta3: 10000.0
       beta5: 50.0
       lambda2: 300.0
@@ -53,9 +55,10 @@ ftdotc_node:
       kappa2: 300.0
       kappa3: 300.0
       kappa5: 300.0
-      filter_omega: 500.0
-      omega_pos: 150.0
-      omega_spool: 600.0
+      filter_omega: 579.0
+      omega_pos: 210.0
+      omega_spool: 883.0
+      kq_adapt_rate: 3.84
     ofcdr:
       L_pos: 1000.0
       L_pressure: 10000000000.0

@@ -27,6 +27,8 @@ Controllers with one small step API shared by the ROS node and the simulator.
 * ``pid``: PID position loop with feed-forward and anti-windup.
 """
 
+import collections
+import dataclasses
 import math
 import time
 from typing import Dict, Optional, Tuple
@@ -54,6 +56,8 @@ class Controller:
         self.u_max = float(params['u_max'])
         self.dt_nominal = 1.0 / float(params['rate_hz'])
         self.reference = make_reference(params)
+        # commands reach the valve this many periods after they are computed
+        self.latency = int(params.get('latency_samples', 0))
         self.t0: Optional[float] = None
         self._internals: Dict[str, float] = {}
 
@@ -69,7 +73,9 @@ class Controller:
         if not (keep_time_origin and self.t0 is not None):
             self.t0 = meas.t
         self.t_prev = meas.t
-        self.u_prev = self.safe_command
+        self.u_prev = self.safe_command     # the command the valve holds over this step
+        # commands computed but not yet at the valve, oldest first
+        self.pending = collections.deque([self.safe_command] * self.latency)
         self._reset(meas)
         self._internals = {}
 
@@ -90,7 +96,11 @@ class Controller:
             u = self.safe_command
         self._saturated(u - u_unsat if math.isfinite(u_unsat) else 0.0, dt)
         self.t_prev = meas.t
-        self.u_prev = u
+        if self.latency:
+            self.pending.append(u)
+            self.u_prev = self.pending.popleft()
+        else:
+            self.u_prev = u
         internals.update({
             'y_ref': ref[0], 'v_ref': ref[1], 'e1': meas.y - ref[0],
             'e2': internals['v_hat'] - ref[1], 'u_unsat': u_unsat, 'period': dt,
@@ -108,7 +118,10 @@ class Controller:
         call this after ``step``.
         """
         if math.isfinite(u):
-            self.u_prev = u
+            if self.latency:
+                self.pending[-1] = u
+            else:
+                self.u_prev = u
 
     def internals(self) -> Dict[str, float]:
         """Return the latest reference, errors, mu, estimates and timing."""
@@ -123,6 +136,34 @@ class Controller:
 
     def _saturated(self, excess: float, dt: float) -> None:
         """Hear how much the valve range clipped this step's command (anti-windup)."""
+
+
+def predict(model: NominalModel, x, dhat, commands, dt: float):
+    """
+    Return the state after the held ``commands`` (one per period dt).
+
+    Integrates the nominal model (2) with Delta_hat held, dx/dt = f(x, u) + Delta_hat,
+    one classical RK4 step per period (the hydraulic mode, about 340 rad/s, is
+    resolved to 1e-4 of its amplitude per step at 1 kHz).
+    """
+    m = model
+    d2, d3, d5 = dhat
+    y, v, p, ve, vd = x
+
+    def f(v, p, ve, vd, u):
+        return (v, m.f2(v, p) + d2, m.f3(v, p, ve) + d3, vd, m.f5(ve, vd, u) + d5)
+    h, h2 = dt, 0.5 * dt
+    for u in commands:
+        a = f(v, p, ve, vd, u)
+        b = f(v + h2 * a[1], p + h2 * a[2], ve + h2 * a[3], vd + h2 * a[4], u)
+        c = f(v + h2 * b[1], p + h2 * b[2], ve + h2 * b[3], vd + h2 * b[4], u)
+        d = f(v + h * c[1], p + h * c[2], ve + h * c[3], vd + h * c[4], u)
+        y += h / 6.0 * (a[0] + 2.0 * (b[0] + c[0]) + d[0])
+        v += h / 6.0 * (a[1] + 2.0 * (b[1] + c[1]) + d[1])
+        p += h / 6.0 * (a[2] + 2.0 * (b[2] + c[2]) + d[2])
+        ve += h / 6.0 * (a[3] + 2.0 * (b[3] + c[3]) + d[3])
+        vd += h / 6.0 * (a[4] + 2.0 * (b[4] + c[4]) + d[4])
+    return (y, v, p, ve, vd)
 
 
 class _ConstantTransformation:
@@ -167,6 +208,8 @@ class BacksteppingController(Controller):
         self.law = BacksteppingLaw(self.model, ChainGains(
             literal=params['robust_form'] == 'literal', **g))
         self.zeta = 0.0
+        self._theta_law = 1.0
+        self.law_model = self.model
 
     def _reset(self, meas: Measurement) -> None:
         self.estimator.reset(meas, self.u_prev)
@@ -179,11 +222,23 @@ class BacksteppingController(Controller):
 
     def _compute(self, meas, t, dt, ref):
         x2, x5, dhat = self.estimator.update(meas, self.u_prev, dt)
-        mu = self.transformation.jet(t)
+        theta = getattr(self.estimator, 'flow_gain', 1.0)
+        if abs(theta - self._theta_law) > 1e-3:
+            # the law and the predictor use the adapted valve gain
+            self._theta_law = theta
+            self.law.model = self.law_model = dataclasses.replace(
+                self.model, k_q=self.model.k_q * theta)
         x = (meas.y, x2, meas.p_load, meas.spool, x5)
+        if self.latency:
+            # the command computed now acts latency periods from now: design it
+            # for the state predicted there (nominal model, Delta_hat held)
+            x = predict(self.law_model, x, dhat, self.pending, self.dt_nominal)
+            t += self.latency * self.dt_nominal
+            ref = self.reference.jet(t)
+        mu = self.transformation.jet(t)
         u = self.law.compute(x, dhat, mu, ref, dt, zeta=self.zeta)
         return u, {'mu': mu[0], 'd2_hat': dhat[0], 'd3_hat': dhat[1], 'd5_hat': dhat[2],
-                   'v_hat': x2, 'spool_rate_hat': x5}
+                   'v_hat': x2, 'spool_rate_hat': x5, 'k_q_ratio': theta}
 
     def _saturated(self, excess: float, dt: float) -> None:
         # auxiliary anti-windup system: zeta' = -a_zeta zeta + k_e w^2 (u_sat - u);

@@ -56,6 +56,7 @@ class ChainGains:
     dz_width: float = 0.01  # smoothing width of the dead-zone inverse (v_e units)
     dz_filter_omega: float = 300.0   # rad/s, command filter of the dead-zone offset
     literal: bool = False   # (dhat + theta) * sgn instead of dhat + theta * sgn
+    kv_cancel: float = 1.0  # fraction of the hydraulic velocity term k_v s2 the law cancels
 
 
 class BacksteppingLaw:
@@ -138,9 +139,11 @@ class BacksteppingLaw:
         # Step 3: x3~ = x3 - Phi_2; Phi_3 = x4 design of (10)/(24).
         x3t = J.sub(X3, phi2)
         rho3 = self._robust(dhat[1], g.theta3, x3t, g.phi3)
-        cross23 = J.scale(g.c23 * am, J.mul(mu, E2t))          # c23 mu (A_P/m) E2~
-        num3 = J.lin((m.k_v, X2), (1.0, J.shift(phi2)), (-1.0, cross23),
-                     (-g.a3, x3t), (-1.0, rho3))
+        cross23 = J.scale(g.c23 * am * g.kv_cancel, J.mul(mu, E2t))   # c23 mu (A_P/m) E2~
+        # k_v x2 = k_v (x2 - s2) + k_v s2: the first part is reference and position
+        # only; the second is the hydraulic coupling, kept (kv_cancel = 0) or cancelled
+        num3 = J.lin((m.k_v, X2), (-m.k_v * (1.0 - g.kv_cancel), s2), (1.0, J.shift(phi2)),
+                     (-1.0, cross23), (-g.a3, x3t), (-1.0, rho3))
         opening = J.div(num3, G)          # the effective opening the flow needs
         if self.dz_filter is None:        # the paper's nominal model (2): Phi_3 = opening
             phi3 = opening

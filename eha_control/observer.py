@@ -162,19 +162,21 @@ class FilteredFrontEnd:
         """Start the filters at steady state on the current measurement."""
         self.svf.reset(self._inputs(meas, u))
 
-    def update(self, meas: Measurement, u_prev: float, dt: float):
+    def update(self, meas: Measurement, u_prev: float, dt: float, flow_gain: float = 1.0):
         """
         Return ((chi, chi', phi) for channels 2, 3, 5).
 
         u_prev is the command held over the step just ended; the SVF's last
         input slot is therefore one sample behind the others, as it should be.
+        ``flow_gain`` multiplies the nominal valve gain c_g in phi_3 (adaptation).
         """
         m = self.model
         s = self.svf.update(self._inputs(meas, u_prev), dt)
+        self.states = s
         fy, fp, fv, fw, fu = s
         w2 = m.omega_v * m.omega_v
         return ((fy[1], fy[2], (-m.b * fy[1] + m.A_p * fp[0]) / m.m),
-                (fp[0], fp[1], -m.k_v * fy[1] + m.c_g * fw[0]),
+                (fp[0], fp[1], -m.k_v * fy[1] + flow_gain * m.c_g * fw[0]),
                 (fv[1], fv[2], -w2 * fv[0] - 2.0 * m.zeta_v * m.omega_v * fv[1]
                  + m.k_e * w2 * fu[0]))
 
@@ -235,6 +237,43 @@ class VelocityObserver:
         return self.v, self.vd
 
 
+class FlowGainAdaptation:
+    """
+    Online estimate of the valve flow-gain ratio theta = k_q(true) / k_q(nominal).
+
+    The filtered channel 3 is an exact linear regression in theta:
+    F[dx3/dt] - phi_3 = (theta - 1) psi + F[rest],  psi = c_g F[h z(v_e)],
+    with every term a filter state (FilteredFrontEnd).  A normalised gradient
+    theta' = gamma psi eps / (psi^2 + psi_n^2), eps = residual - (theta - 1) psi,
+    converges at about gamma (1/s) while the valve is open; it stands still while
+    |psi| < psi_n (an effective opening below 0.2 at the nominal gain), where the
+    flow says more about the overlap than about k_q; theta stays in
+    [THETA_MIN, THETA_MAX].
+    """
+
+    THETA_MIN, THETA_MAX = 0.5, 2.0
+
+    def __init__(self, rate: float, psi_n: float):
+        self.rate = rate
+        self.psi_n2 = psi_n * psi_n
+        self.theta = 1.0
+
+    def reset(self) -> None:
+        """Forget nothing: the flow gain is a property of the rig, kept over restarts."""
+
+    def update(self, residual: float, psi: float, dt: float) -> float:
+        """Advance by dt; returns theta."""
+        if psi * psi < self.psi_n2:
+            # near the dead zone the flow carries the overlap's error, not k_q's
+            return self.theta
+        eps = residual - (self.theta - 1.0) * psi
+        # the step never overshoots the regression's own solution (implicit form)
+        gain = min(self.rate * dt, 1.0) * psi * psi / (psi * psi + self.psi_n2)
+        self.theta += gain * eps / psi
+        self.theta = min(max(self.theta, self.THETA_MIN), self.THETA_MAX)
+        return self.theta
+
+
 class FtdoEstimator:
     """
     FT-DOTC's estimator: front end + FTDO (16)-(17) + velocity observer.
@@ -254,6 +293,11 @@ class FtdoEstimator:
             self.front_end = FullStateFrontEnd(model)
         else:
             self.front_end = FilteredFrontEnd(model, float(params['observer.filter_omega']))
+        rate = float(params.get('observer.kq_adapt_rate', 0.0))
+        self.adaptation = None
+        if rate > 0.0 and use_ftdo and not full_state:
+            self.adaptation = FlowGainAdaptation(rate, 0.2 * model.c_g * math.sqrt(model.P_s))
+        self.model = model
         omega_pos = params['observer.omega_pos' if use_ftdo else 'bounds.omega_pos']
         self.velocity_observer = VelocityObserver(
             model, float(omega_pos), float(params['observer.omega_spool']))
@@ -269,9 +313,23 @@ class FtdoEstimator:
         self.ftdo.reset(self.front_end.channel_states(meas))
         self.velocity_observer.reset(meas.y, meas.spool, meas.p_load)
 
+    @property
+    def flow_gain(self) -> float:
+        """Return the estimated k_q(true) / k_q(nominal) (1 without adaptation)."""
+        return self.adaptation.theta if self.adaptation is not None else 1.0
+
     def update(self, meas: Measurement, u_prev: float, dt: float):
         """Advance by dt; returns (x2_hat, x5_hat, (Delta_hat_2, _3, _5))."""
-        if self.use_ftdo:
+        if self.adaptation is not None:
+            theta_old = self.adaptation.theta
+            inputs = self.front_end.update(meas, u_prev, dt, theta_old)
+            fy, fp, fv, fw, fu = self.front_end.states
+            m = self.model
+            psi = m.c_g * fw[0]
+            # residual of the unadapted nominal model: exactly (theta - 1) psi + rest
+            self.adaptation.update(fp[1] + m.k_v * fy[1] - psi, psi, dt)
+            dhat = self.ftdo.update(inputs, dt)
+        elif self.use_ftdo:
             dhat = self.ftdo.update(self.front_end.update(meas, u_prev, dt), dt)
         else:
             dhat = (0.0, 0.0, 0.0)

@@ -50,20 +50,20 @@ DEFAULT_PARAMS: Dict[str, object] = {
     # transformation (4)/(34) and backstepping gains (36)
     'gains.tau': 0.05,
     'gains.delta_t': 0.15,
-    'gains.a1': 25.0,
-    'gains.a2': 40.0,
-    'gains.a3': 150.0,
-    'gains.a4': 250.0,
-    'gains.a5': 350.0,
+    'gains.a1': 21.0,
+    'gains.a2': 400.0,
+    'gains.a3': 29.7,
+    'gains.a4': 23.0,
+    'gains.a5': 425.0,
     'gains.theta2': 0.1,
     'gains.theta3': 1.0e6,
-    'gains.theta5': 10.0,
+    'gains.theta5': 8.28,
     'gains.phi2': 0.05,
     'gains.phi3': 1.0e5,
     'gains.phi5': 1.0,
     'gains.c23': 1.0,
     'gains.c34': 1.0e-16,
-    'gains.c45': 1.0e-4,
+    'gains.c45': 46.9,
     # Lemma 1: known bounds k_i > |Delta_i| (with the nominal dead zone compensated)
     # and the boundary layers of their smooth signs
     'bounds.k2': 2.0,
@@ -78,7 +78,7 @@ DEFAULT_PARAMS: Dict[str, object] = {
     # FTDO (16)-(17)
     'observer.p': 5,
     'observer.q': 3,
-    'observer.beta2': 20.0,
+    'observer.beta2': 18.1,
     'observer.beta3': 1.0e4,
     'observer.beta5': 50.0,
     'observer.lambda2': 300.0,
@@ -87,9 +87,9 @@ DEFAULT_PARAMS: Dict[str, object] = {
     'observer.kappa2': 300.0,
     'observer.kappa3': 300.0,
     'observer.kappa5': 300.0,
-    'observer.filter_omega': 500.0,
-    'observer.omega_pos': 150.0,
-    'observer.omega_spool': 600.0,
+    'observer.filter_omega': 579.0,
+    'observer.omega_pos': 210.0,
+    'observer.omega_spool': 883.0,
     # ofcdr (reconstruction of [35]): Levant sliding-mode observers; bounds on
     # |dDelta_2/dt|, |dDelta_3/dt|, |dDelta_5/dt|
     'ofcdr.L_pos': 1000.0,
@@ -119,8 +119,11 @@ DEFAULT_PARAMS: Dict[str, object] = {
     'reference.period': 2.0,
     'reference.transition': 0.5,
     'gains.antiwindup': 0.0,
-    'gains.dz_width': 0.01,
+    'gains.dz_width': 0.0094,
     'gains.dz_filter_omega': 300.0,
+    'gains.kv_cancel': 0.0,
+    'latency_samples': 3,
+    'observer.kq_adapt_rate': 3.84,
     **_MODEL,
     **_DEADZONE,
 }
@@ -225,6 +228,9 @@ def validate(params: Dict[str, object]) -> Dict[str, object]:
     _choice(params, 'mode', MODES)
     _choice(params, 'robust_form', ROBUST_FORMS)
     _choice(params, 'reference.type', REFERENCE_TYPES)
+    for name in ('reference.amplitude', 'reference.omega', 'reference.phase',
+                 'reference.offset', 'reference.period', 'reference.transition'):
+        _number(params, name)
     if params['reference.type'] == 'multisine':
         _multisine(params)
     _positive(params, 'rate_hz')
@@ -255,6 +261,21 @@ def validate(params: Dict[str, object]) -> Dict[str, object]:
         _positive(params, name, 'Theta_bar_i > alpha_i^-1(sigma_i) > 0 (Theorem 2)')
     for name in ('gains.phi2', 'gains.phi3', 'gains.phi5'):
         _positive(params, name, 'boundary layer of the smooth sign must be > 0')
+    if not 0.0 <= _number(params, 'gains.kv_cancel') <= 1.0:
+        raise ParameterError('gains.kv_cancel', params['gains.kv_cancel'],
+                             'share of the hydraulic coupling cancelled: 0 <= kv_cancel <= 1')
+    if _number(params, 'gains.kv_cancel') < 1.0 and not _number(params, 'gains.a3') > 1.0 / tau:
+        raise ParameterError('gains.a3', params['gains.a3'],
+                             f'a3 > 1/tau = {1.0 / tau:.6g} when the hydraulic coupling is kept '
+                             '(kv_cancel < 1; docs/derivation.md 10.2)')
+    rate = _number(params, 'observer.kq_adapt_rate')
+    if not 0.0 <= rate <= 0.1 * _number(params, 'rate_hz'):
+        raise ParameterError('observer.kq_adapt_rate', params['observer.kq_adapt_rate'],
+                             'flow-gain adaptation rate 0 <= rate <= 0.1 rate_hz (1/s; 0 = off)')
+    lat = params['latency_samples']
+    if isinstance(lat, bool) or not isinstance(lat, int) or not 0 <= lat <= 20:
+        raise ParameterError('latency_samples', lat,
+                             'an integer number of control periods, 0 <= latency_samples <= 20')
     if not _number(params, 'gains.antiwindup') >= 0.0:
         raise ParameterError('gains.antiwindup', params['gains.antiwindup'],
                              'anti-windup rate must be >= 0 (0 = off)')

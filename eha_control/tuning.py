@@ -111,6 +111,8 @@ def bounds_for(controller: str, params: Dict[str, object]) -> List[Tuple[float, 
         lo, hi = RANGES[name]
         if name == 'gains.a1':
             lo = 1.02 / tau                      # a1 > 1/tau
+        elif name == 'gains.a3' and float(params['gains.kv_cancel']) < 1.0:
+            lo = max(lo, 1.02 / tau)             # a3 > 1/tau with the coupling kept
         elif name == 'gains.a2':
             lo = max(1.02 * (1.0 / tau - b_m), 1.0)   # a2 > 1/tau - b/m, a2 > 0
         out.append((lo, max(hi, 2.0 * lo)))

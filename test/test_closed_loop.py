@@ -121,12 +121,16 @@ def test_saturation_keeps_the_command_in_range():
 
 
 @pytest.mark.slow
-def test_loop_latency_of_two_samples_is_tolerated_three_is_not():
-    """The delay margin the realtime nodes must respect (docs/benchmarks.md)."""
-    _, two = simulate('paper_noise', delay_samples=2)
-    _, three = simulate('paper_noise', delay_samples=3)
+def test_loop_latency_untold_two_tolerated_three_not_default_holds_four():
+    """Latency margin: without latency_samples the first version's, with it 0-4 (10.1)."""
+    untold = {'controller.latency_samples': 0, 'controller.observer.kq_adapt_rate': 0.0}
+    _, two = simulate('paper_noise', delay_samples=2, **untold)
+    _, three = simulate('paper_noise', delay_samples=3, **untold)
     assert two['rms_e1_after_1s'] < 1e-3 and two['max_abs_e1_after_1s'] < 5e-3
     assert three['max_abs_e1_after_1s'] > 5e-3            # the margin is real
+    for delay in (0, 4):
+        _, told = simulate('paper_noise', delay_samples=delay)
+        assert not told['diverged'] and told['rms_e1_after_1s'] < 1e-3, (delay, told)
     with pytest.raises(ValueError, match='delay_samples = -1'):
         load_scenario('paper_tracking', {'delay_samples': -1})
 
@@ -176,7 +180,9 @@ def test_diverged_says_plainly_whether_a_closed_loop_failed():
     assert broken['diverged'] is True
     assert broken['domain_events'] > 0 and broken['sat_frac_after_1s'] > 0.02
     P_s = load_scenario('paper_tracking').rig.plant.P_s
-    assert np.max(np.abs(traj['p_load'])) <= 1.1 * P_s     # was 25-98 P_s
+    # was 25-98 P_s; the paper rig's 1000 V range opens the valve 500x its rating,
+    # so the relief valve needs some overpressure to pass that flow
+    assert np.max(np.abs(traj['p_load'])) <= 1.25 * P_s
 
 
 def test_model_error_reaches_the_true_rig_and_never_the_controller():

@@ -40,7 +40,9 @@ CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'ftdotc.yaml'
     ('observer.lambda2', 0.0, 'class K'),
     ('observer.kappa2', 1000.0, 'kappa * dt < 1'),
     ('observer.filter_omega', 4000.0, 'Nyquist'),
-    ('model.m', float('nan'), 'must be > 0'),
+    ('model.m', float('nan'), 'must be finite'),
+    ('reference.amplitude', float('nan'), 'must be finite'),
+    ('gains.a3', float('inf'), 'must be finite'),
     ('u_max', 0.0, 'must be > 0'),
     ('controller', 'pid9', 'must be one of'),
 ])

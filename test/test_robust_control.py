@@ -1,0 +1,133 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The robustness additions around FT-DOTC (docs/derivation.md section 10).
+
+A small fixed subset of the robustness box (docs/robustness.md) is asserted
+here so that a regression fails the suite; the full box is a benchmark
+(``eha robustness``).  Each run is a short closed loop without ROS.
+"""
+
+import math
+
+import pytest
+
+from eha_control.controllers import make_controller, predict
+from eha_control.params import ParameterError
+from eha_control.scenarios import load_scenario
+from eha_control.simulate import run
+from eha_sim.rig import load_rig, Rig
+
+STICK_SLIP = {'controller.reference.amplitude': 0.005, 'controller.reference.omega': 1.2566}
+
+# (rig scenario, perturbation, bound on RMS e1 after 1 s in m)
+SUBSET = [
+    ('paper_noise', {'rig.model_error.k_q': 1.3}, 1e-3),
+    ('paper_noise', {'rig.model_error.k_q': 0.7}, 1e-3),
+    ('paper_noise', {'rig.model_error.m': 1.3}, 1e-3),
+    ('paper_noise', {'rig.model_error.m': 0.7}, 1e-3),
+    ('paper_noise', {'delay_samples': 4}, 1e-3),
+    ('paper_noise', {'delay_samples': 0, **STICK_SLIP}, 0.05 * 0.005),
+    ('paper_noise', {'rig.model_error.m': 1.2, 'rig.model_error.beta_e': 0.8,
+                     'rig.model_error.k_q': 1.15, 'rig.model_error.coulomb': 1.5,
+                     'rig.model_error.breakaway': 1.5, 'delay_samples': 2}, 1e-3),
+    ('realistic_tracking', {'rig.model_error.k_q': 1.3}, 0.5e-3),
+    ('realistic_tracking', {'rig.model_error.k_q': 0.7}, 0.5e-3),
+    ('realistic_tracking', {'rig.model_error.m': 1.3}, 0.5e-3),
+    ('realistic_tracking', {'delay_samples': 4}, 0.5e-3),
+]
+
+
+def _case_id(scenario: str, perturbation: dict) -> str:
+    return '-'.join([scenario] + [f"{k.rsplit('.', 1)[-1]}{v}" for k, v in perturbation.items()
+                                  if not k.startswith('controller.reference')])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('scenario, perturbation, bound', SUBSET,
+                         ids=[_case_id(s, p) for s, p, _ in SUBSET])
+def test_ftdotc_holds_on_a_perturbed_rig(scenario, perturbation, bound):
+    _, m = run(load_scenario(scenario, {'duration': 4.0, **perturbation}))
+    assert not m['diverged'], m
+    assert m['rms_e1_after_1s'] <= bound, (m['rms_e1_after_1s'], bound)
+
+
+def _flow_gain_after(seconds: float, k_q_error: float) -> float:
+    scenario = load_scenario('paper_noise', {'rig.model_error.k_q': k_q_error})
+    ctrl = make_controller(scenario.controller_params)
+    rig = Rig(scenario.rig, seed=1, nominal=ctrl.model)
+    ctrl.reset(rig.measure())
+    for _ in range(int(seconds * 1000)):
+        rig.advance(ctrl.step(rig.measure()), 1e-3)
+    return ctrl.internals()['k_q_ratio']
+
+
+@pytest.mark.parametrize('k_q_error', [0.75, 1.0, 1.25])
+def test_flow_gain_adaptation_finds_the_true_flow_gain(k_q_error):
+    assert abs(_flow_gain_after(2.0, k_q_error) - k_q_error) < 0.05 * k_q_error
+
+
+def test_an_untold_latency_of_three_samples_is_what_the_predictor_removes():
+    # the mechanism of docs/derivation.md 10.1: with the controller told nothing
+    # (latency_samples = 0) three samples of latency make u_k = v_k - u_(k-3) + u_(k-1)
+    untold = load_scenario('paper_noise', {'duration': 4.0, 'delay_samples': 3,
+                                           'controller.latency_samples': 0,
+                                           'controller.observer.kq_adapt_rate': 0.0})
+    _, m = run(untold)
+    assert m['diverged']
+    told = load_scenario('paper_noise', {'duration': 4.0, 'delay_samples': 3,
+                                         'controller.latency_samples': 3})
+    _, m = run(told)
+    assert not m['diverged'] and m['rms_e1_after_1s'] < 0.5e-3
+
+
+def test_predictor_follows_the_nominal_model():
+    # a rig without friction, dead zone, bias or disturbances is the nominal model
+    smooth = {'friction.coulomb': 0.0, 'friction.breakaway': 0.0, 'valve.deadzone_pos': 0.0,
+              'valve.deadzone_neg': 0.0, 'valve.bias': 0.0,
+              'disturbance.eta_y.amplitude': 0.0, 'disturbance.eta_p_load.amplitude': 0.0,
+              'disturbance.eta_spool.amplitude': 0.0}
+    rig = Rig(load_rig('paper', smooth), noise=False)
+    rig.x = [0.1, 0.2, 2.0e6, 0.5, 3.0]
+    commands = [1.0, 1.5, 0.5, -0.5]
+    predicted = predict(rig.params.nominal, tuple(rig.x), (0.0, 0.0, 0.0), commands, 1e-3)
+    for u in commands:
+        rig.advance(u, 1e-3)
+    scale = (1e-3, 1e-2, 1e5, 1e-2, 1.0)
+    for p, x, s in zip(predicted, rig.x, scale):
+        assert abs(p - x) / s < 0.01, (predicted, rig.x)
+
+
+def test_latency_samples_delay_what_the_observer_integrates():
+    ctrl = make_controller({'latency_samples': 2})
+    meas = Rig(load_rig('paper'), noise=False).measure()
+    ctrl.reset(meas)
+    sent = []
+    for k in range(5):
+        meas.t = k * 1e-3
+        sent.append(ctrl.step(meas))
+        # the valve now holds the command of two periods ago
+        assert ctrl.u_prev == (sent[-3] if k >= 2 else 0.0)
+
+
+@pytest.mark.parametrize('name, value', [
+    ('gains.kv_cancel', -0.1), ('gains.kv_cancel', 1.5), ('gains.kv_cancel', math.nan),
+    ('latency_samples', -1), ('latency_samples', 2.5), ('latency_samples', 50),
+    ('observer.kq_adapt_rate', -1.0), ('observer.kq_adapt_rate', 2000.0),
+])
+def test_robustness_parameters_are_refused_outside_their_rules(name, value):
+    with pytest.raises(ParameterError) as err:
+        make_controller({name: value})
+    assert name in str(err.value)
