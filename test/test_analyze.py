@@ -34,6 +34,7 @@ from eha_control import cli
 from eha_control.analysis.plots import image_stats
 from eha_control.analysis.report import ProgressBar
 from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
+from eha_control.params import DEFAULT_PARAMS
 from eha_control.metrics import compute_metrics
 
 SIM_EXTRA = ('controller', 'scenario', 'mode', 'domain_events', 'sat_frac_after_1s')
@@ -108,7 +109,7 @@ def test_analyze_plots_are_real_images(sim_bag, tmp_path, capsys):
     report = (tmp_path / 'report.md').read_text()
     for n in names:
         assert f']({n})' in report
-    assert '| J |' in report and '"gains.a1": 25.0' in report
+    assert '| J |' in report and f'"gains.a1": {DEFAULT_PARAMS["gains.a1"]}' in report
     assert '## Loop timing' in report and 'measurement_period.jitter_p99' in report
 
 

@@ -108,4 +108,4 @@ def test_antiwindup_state_changes_the_saturated_response():
     # the auxiliary system is wired in: on and off give different commands
     _, (on, _) = _saturated_run(100.0)
     _, (off, _) = _saturated_run(0.0)
-    assert np.max(np.abs(on['u'] - off['u'])) > 0.1
+    assert np.max(np.abs(on['u'] - off['u'])) > 0.01

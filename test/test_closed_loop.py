@@ -81,7 +81,10 @@ def test_paper_observer_estimates_enter_and_stay_in_their_bands():
 
 @pytest.mark.slow
 def test_full_state_mode_checks_law_and_observer_in_isolation():
-    traj, metrics = simulate('paper_tracking', mode='full_state')
+    # the true states, and the truth about latency (the simulator has none): an
+    # observer with exact derivatives books a wrongly assumed latency at once
+    traj, metrics = simulate('paper_tracking', mode='full_state',
+                             **{'controller.latency_samples': 0})
     assert metrics['mode'] == 'full_state'
     e1_max, e1_rms, e2_max = tracking_errors(traj)
     assert e1_max < 2e-3 and e1_rms < 5e-4 and e2_max < 0.05
@@ -121,13 +124,10 @@ def test_saturation_keeps_the_command_in_range():
 
 
 @pytest.mark.slow
-def test_loop_latency_untold_two_tolerated_three_not_default_holds_four():
-    """Latency margin: without latency_samples the first version's, with it 0-4 (10.1)."""
-    untold = {'controller.latency_samples': 0, 'controller.observer.kq_adapt_rate': 0.0}
-    _, two = simulate('paper_noise', delay_samples=2, **untold)
-    _, three = simulate('paper_noise', delay_samples=3, **untold)
-    assert two['rms_e1_after_1s'] < 1e-3 and two['max_abs_e1_after_1s'] < 5e-3
-    assert three['max_abs_e1_after_1s'] > 5e-3            # the margin is real
+def test_loop_latency_untold_diverges_default_holds_zero_to_four():
+    """Latency: the controller told nothing diverges at 3 samples, the default holds 0-4 (10.1)."""
+    _, untold = simulate('paper_noise', delay_samples=3, **{'controller.latency_samples': 0})
+    assert untold['diverged']
     for delay in (0, 4):
         _, told = simulate('paper_noise', delay_samples=delay)
         assert not told['diverged'] and told['rms_e1_after_1s'] < 1e-3, (delay, told)

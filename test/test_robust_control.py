@@ -79,20 +79,6 @@ def test_flow_gain_adaptation_finds_the_true_flow_gain(k_q_error):
     assert abs(_flow_gain_after(2.0, k_q_error) - k_q_error) < 0.05 * k_q_error
 
 
-def test_an_untold_latency_of_three_samples_is_what_the_predictor_removes():
-    # the mechanism of docs/derivation.md 10.1: with the controller told nothing
-    # (latency_samples = 0) three samples of latency make u_k = v_k - u_(k-3) + u_(k-1)
-    untold = load_scenario('paper_noise', {'duration': 4.0, 'delay_samples': 3,
-                                           'controller.latency_samples': 0,
-                                           'controller.observer.kq_adapt_rate': 0.0})
-    _, m = run(untold)
-    assert m['diverged']
-    told = load_scenario('paper_noise', {'duration': 4.0, 'delay_samples': 3,
-                                         'controller.latency_samples': 3})
-    _, m = run(told)
-    assert not m['diverged'] and m['rms_e1_after_1s'] < 0.5e-3
-
-
 def test_predictor_follows_the_nominal_model():
     # a rig without friction, dead zone, bias or disturbances is the nominal model
     smooth = {'friction.coulomb': 0.0, 'friction.breakaway': 0.0, 'valve.deadzone_pos': 0.0,
