@@ -62,8 +62,12 @@ def main(argv=None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except (UsageError, FileNotFoundError, ValueError) as exc:
+    except (UsageError, ValueError) as exc:
         print(f'eha {args.command}: error: {exc}', file=sys.stderr)
+        return 2
+    except OSError as exc:   # a file or directory given on the command line
+        where = f': {exc.filename}' if exc.filename else ''
+        print(f'eha {args.command}: error{where}: {exc.strerror or exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f'eha {args.command}: interrupted', file=sys.stderr)

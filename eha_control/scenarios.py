@@ -30,7 +30,7 @@ from typing import Callable, Dict, Optional
 
 import yaml
 
-from eha_control.params import flatten, load_params_file, merged, validate
+from eha_control.params import flatten, load_params_file, merged, ParameterError, validate
 from eha_control.resources import config_dir, resolve_config
 from eha_sim.params import deep_merge, load_rig, RigParams
 
@@ -64,11 +64,50 @@ def list_scenarios():
     return out
 
 
-def _open_loop(spec: Optional[dict]) -> Optional[Callable[[float], float]]:
+# Top-level scenario keys (the module docstring says what each means).
+SCENARIO_KEYS = ('control_rate', 'controller', 'delay_samples', 'description', 'duration',
+                 'mode', 'noise', 'open_loop', 'rig', 'rig_overrides', 'seed')
+OPEN_LOOP_KEYS = ('amplitude', 'omega', 'type')
+MAX_DURATION = 3600.0       # s: an offline run this long already takes hours
+MIN_PERIODS = 2             # a run shorter than two control periods has no metrics
+
+
+def _check_keys(tree: dict, where) -> None:
+    """Refuse scenario keys that match nothing (``durration``, ``open_loop.omeg``)."""
+    for key, value in tree.items():
+        top = str(key).split('.')[0]
+        if top not in SCENARIO_KEYS:
+            raise ValueError(f'{where(key)}unknown scenario key {top!r} '
+                             f'(known: {", ".join(SCENARIO_KEYS)})')
+        if top == 'open_loop':
+            sub = str(key).split('.')[1:]
+            names = sub[:1] if sub else (list(value) if isinstance(value, dict) else [])
+            for name in names:
+                if name not in OPEN_LOOP_KEYS:
+                    raise ValueError(f'{where(key)}unknown scenario key '
+                                     f'{"open_loop." + str(name)!r} '
+                                     f'(known: {", ".join(OPEN_LOOP_KEYS)})')
+
+
+def _number(value, name: str, rule: str, ok) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not ok(float(value)):
+        shown = f'{value:g}' if isinstance(value, float) else repr(value)
+        raise ValueError(f'{name} = {shown} must be {rule}')
+    return float(value)
+
+
+def _open_loop(spec) -> Optional[Callable[[float], float]]:
     if not spec:
         return None
+    if not isinstance(spec, dict):
+        raise ValueError(f'open_loop must be a mapping (type, amplitude, omega), not {spec!r}')
     if spec.get('type', 'sine') != 'sine':
         raise ValueError(f"open_loop.type = {spec.get('type')!r} must be 'sine'")
+    for key in ('amplitude', 'omega'):
+        if key not in spec:
+            raise ValueError(f'open_loop lacks the key {key!r}')
+        _number(spec[key], f'open_loop.{key}', 'a finite number', math.isfinite)
     a, w = float(spec['amplitude']), float(spec['omega'])
     return lambda t: a * math.sin(w * t)
 
@@ -80,27 +119,102 @@ def _delay(value) -> int:
     return int(value)
 
 
+def check_duration(duration, control_rate: float) -> float:
+    """Return ``duration`` if finite, >= MIN_PERIODS control periods and <= MAX_DURATION."""
+    low = MIN_PERIODS / control_rate
+    return _number(duration, 'duration',
+                   f'finite and >= {MIN_PERIODS} control periods ({low:g} s at '
+                   f'{control_rate:g} Hz) and <= {MAX_DURATION:g} s',
+                   lambda d: math.isfinite(d) and low <= d <= MAX_DURATION)
+
+
+def _check_noise_power(rig: RigParams) -> None:
+    for name in ('y', 'p_load', 'spool'):
+        power = getattr(rig.noise, 'power_' + name)
+        if not (math.isfinite(power) and power >= 0.0):
+            raise ValueError(f'rig.noise.power.{name} = {power!r} must be finite and >= 0')
+
+
 def default_controller_params() -> Dict[str, object]:
     """DEFAULT_PARAMS overlaid with config/ftdotc.yaml (the node's parameter file)."""
     return merged(load_params_file(config_dir() / 'ftdotc.yaml'))
 
 
+def _read_tree(path: Path) -> dict:
+    try:
+        with open(path) as f:
+            tree = yaml.safe_load(f)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        at = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        problem = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
+        raise ValueError(f'not valid YAML{at}: {problem}') from None
+    if tree is None:
+        return {}
+    if not isinstance(tree, dict):
+        raise ValueError(f'must be a mapping of scenario keys, not a {type(tree).__name__}')
+    return tree
+
+
 def load_scenario(name_or_path: str, overrides: Optional[dict] = None) -> Scenario:
-    """Load a scenario by name or path and apply dotted ``--set`` style overrides."""
+    """
+    Load a scenario by name or path and apply dotted ``--set`` style overrides.
+
+    Every problem (unknown key, a value outside its rule, a file that is not a
+    scenario) raises ValueError with one line naming the file or ``--set``.
+    """
     path = resolve_config('scenarios', str(name_or_path))
-    with open(path) as f:
-        tree = yaml.safe_load(f) or {}
+    overrides = overrides or {}
+
+    def where(text: str) -> str:
+        key = text.split(' = ')[0] if ' = ' in text else text.split("'")[1:2] or ['']
+        top = (key if isinstance(key, str) else key[0]).split('.')[0]
+        return '--set: ' if any(str(k).split('.')[0] == top for k in overrides) \
+            else f'{path}: '
+
+    try:
+        tree = _read_tree(path)
+    except ValueError as exc:
+        raise ValueError(f'{path}: {exc}') from None
+    _check_keys(tree, lambda key: f'{path}: ')
+    _check_keys(overrides, lambda key: f'--set {key}: ')
+    try:
+        return _resolve(path, tree, overrides)
+    except ParameterError:
+        raise
+    except FileNotFoundError as exc:
+        raise ValueError(f'{path}: {exc}') from None
+    except ValueError as exc:
+        raise ValueError(f'{where(str(exc))}{exc}') from None
+
+
+def _resolve(path: Path, tree: dict, overrides: dict) -> Scenario:
     rig_tree_overrides = {}
     scenario_overrides = {}
-    for key, value in (overrides or {}).items():
+    for key, value in overrides.items():
         if key.startswith('rig.'):
             rig_tree_overrides[key[4:]] = value
         else:
             scenario_overrides[key] = value
     tree = deep_merge(tree, scenario_overrides)
+    for key in ('controller', 'rig_overrides'):
+        if not isinstance(tree.get(key) or {}, dict):
+            raise ValueError(f'{key} must be a mapping of overrides, not {tree[key]!r}')
+    if not isinstance(tree.get('rig', 'paper'), str):
+        raise ValueError(f"rig = {tree['rig']!r} must be a rig name or YAML file")
     rig_overrides = deep_merge(tree.get('rig_overrides') or {}, rig_tree_overrides)
     rig = load_rig(tree.get('rig', 'paper'), rig_overrides)
-    control_rate = float(tree.get('control_rate', 1000.0))
+    control_rate = _number(tree.get('control_rate', 1000.0), 'control_rate',
+                           'finite and > 0', lambda r: math.isfinite(r) and r > 0.0)
+    duration = check_duration(tree.get('duration', 10.0), control_rate)
+    noise = tree.get('noise', False)
+    if not isinstance(noise, bool):
+        raise ValueError(f'noise = {noise!r} must be a boolean (true or false)')
+    if noise:
+        _check_noise_power(rig)
+    seed = tree.get('seed', 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f'seed = {seed!r} must be an integer >= 0')
     params = default_controller_params()
     params.update(rig.nominal.as_params())
     # the valve's nominal overlap is known from its data sheet (docs/derivation.md)
@@ -117,10 +231,10 @@ def load_scenario(name_or_path: str, overrides: Optional[dict] = None) -> Scenar
         description=' '.join(str(tree.get('description', '')).split()),
         rig=rig, rig_file=resolve_config('rigs', str(tree.get('rig', 'paper'))),
         rig_overrides=rig_overrides,
-        duration=float(tree.get('duration', 10.0)),
+        duration=duration,
         control_rate=control_rate,
-        seed=int(tree.get('seed', 0)),
-        noise=bool(tree.get('noise', False)),
+        seed=seed,
+        noise=noise,
         controller_params=params,
         open_loop=_open_loop(tree.get('open_loop')),
         delay_samples=_delay(tree.get('delay_samples', 0)),

@@ -285,10 +285,61 @@ def _validate(p: RigParams) -> None:
                          f'{p.stroke.y_max}')
 
 
+# Keys a rig file may leave out (rig_from_tree has defaults for them); every other
+# override key must exist in the rig's YAML tree, and model_error.* is checked by
+# _model_errors.
+OPTIONAL_RIG_KEYS = frozenset(
+    ['name', 'description', 'model_error', 'relief', 'relief.k_r', 'relief.vent_rate_max',
+     'stroke', 'integrator', 'integrator.rate_hz', 'disturbance']
+    + [f'stroke.{k}' for k in ('y_min', 'y_max', 'stiffness', 'damping')]
+    + [f'disturbance.{eta}{k}' for eta in ('eta_y', 'eta_p_load', 'eta_spool')
+       for k in ('', '.amplitude', '.omega', '.phase')])
+
+
+def _children(tree, dotted: str) -> list:
+    """Return the keys below ``dotted`` (the tree's and the optional ones)."""
+    node = tree
+    for k in dotted.split('.') if dotted else ():
+        node = node.get(k) if isinstance(node, dict) else None
+    known = set(node) if isinstance(node, dict) else set()
+    depth = len(dotted.split('.')) if dotted else 0
+    known.update(k.split('.')[depth] for k in OPTIONAL_RIG_KEYS
+                 if k.startswith(dotted + '.' if dotted else '') and len(k.split('.')) > depth)
+    return sorted(str(k) for k in known)
+
+
+def check_override_keys(tree: dict, overrides: Optional[dict], prefix: str = '') -> None:
+    """Refuse override keys that name nothing in the rig tree (``friction.columb``)."""
+    for key, value in (overrides or {}).items():
+        dotted = prefix + str(key)
+        if dotted == 'model_error' or dotted.startswith('model_error.'):
+            continue
+        parts = dotted.split('.')
+        node, found = tree, True
+        for k in parts:
+            if isinstance(node, dict) and k in node:
+                node = node[k]
+            else:
+                found = False
+                break
+        if not found and dotted not in OPTIONAL_RIG_KEYS:
+            parent = '.'.join(parts[:-1])
+            raise ValueError(
+                f'unknown rig key {"rig." + dotted!r} (known keys of '
+                f'{"rig." + parent if parent else "rig"}: '
+                f'{", ".join(_children(tree, parent)) or "none"})')
+        if isinstance(value, dict):
+            check_override_keys(tree, value, dotted + '.')
+
+
 def load_rig(name_or_path: str, overrides: Optional[dict] = None) -> RigParams:
     """Load ``config/rigs/<name>.yaml`` (or a YAML path) and apply dotted overrides."""
     path = resolve_config('rigs', str(name_or_path))
     with open(path) as f:
         tree = yaml.safe_load(f)
+    if not isinstance(tree, dict):
+        raise ValueError(f'rig file {path}: must be a mapping of rig sections, '
+                         f'not {type(tree).__name__}')
+    check_override_keys(tree, overrides)
     tree = deep_merge(tree, overrides)
     return rig_from_tree(tree, Path(path).stem)

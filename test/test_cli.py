@@ -74,3 +74,17 @@ def test_bad_input_is_refused_with_a_clear_message(args, message):
     assert out.returncode == 2
     assert message in out.stderr
     assert 'Traceback' not in out.stderr
+
+
+def test_simulate_prints_its_result_before_failing_on_out(tmp_path):
+    """An --out that cannot be written costs one line, not the finished run."""
+    out = eha('simulate', '--set', 'duration=0.05', '--out', '/proc/eha_out')
+    assert out.returncode == 2
+    assert 'rms_e1' in out.stdout and 'Traceback' not in out.stderr
+    assert out.stderr.strip().splitlines() == [
+        'eha simulate: error: --out /proc/eha_out: cannot write the run (No such file or '
+        'directory); the metrics above are complete']
+    (tmp_path / 'f').write_text('')
+    out = eha('simulate', '--set', 'duration=0.05', '--out', str(tmp_path / 'f'), '--json')
+    assert out.returncode == 2 and out.stdout == ''     # refused before it ran
+    assert 'exists and is not a directory' in out.stderr

@@ -401,17 +401,59 @@ def test_bad_node_parameters_refuse_to_start(module, params, text, ros_env):
     assert text in log and 'Traceback' not in log, log[-2000:]
 
 
+# (file name, YAML text, text of the one-line error): a scenario file a user wrote
+BAD_SCENARIO_FILES = [
+    ('syntax', 'duration: [1\nrig: paper\n', 'syntax.yaml: not valid YAML'),
+    ('alist', '- duration: 1\n', 'alist.yaml: must be a mapping of scenario keys, not a list'),
+    ('ctrl5', 'controller: 5\n', 'ctrl5.yaml: controller must be a mapping'),
+    ('norig', 'rig: nosuch\n', "norig.yaml: rig 'nosuch' not found"),
+    ('badol', 'open_loop: {type: sine}\n', 'badol.yaml: open_loop lacks the key'),
+    ('typo', 'duraton: 1\n', "typo.yaml: unknown scenario key 'duraton'"),
+]
+
+
 BAD_INPUT = [
     # (eha arguments, exit code, text of the one-line error on stderr)
     (('simulate', '--set', 'controller.gains.a3=.inf', '--set', 'duration=0.1'), 2,
      'gains.a3 = inf violates the rule: must be finite'),
     (('simulate', '--set', 'controller.gains.a1=.nan', '--set', 'duration=0.1'), 2,
      'gains.a1 = nan violates the rule'),
+    # --set keys that match nothing (they used to run the default scenario, exit 0)
+    (('simulate', '--set', 'durration=0.5'), 2, "unknown scenario key 'durration'"),
+    (('simulate', '--set', 'controler.gains.a1=1e6'), 2, "unknown scenario key 'controler'"),
+    (('simulate', '--set', 'rig.friction.columb=800'), 2,
+     "unknown rig key 'rig.friction.columb'"),
+    (('simulate', '--set', 'foo=1'), 2, "unknown scenario key 'foo'"),
+    (('simulate', '--set', 'open_loop.omeg=1'), 2, "unknown scenario key 'open_loop.omeg'"),
+    # values outside their rule (ZeroDivisionError, MemoryError, OverflowError, ...)
+    *[(('simulate', '--set', f'duration={v}'), 2, f'duration = {shown} must be finite')
+      for v, shown in (('0', '0'), ('0.0005', '0.0005'), ('1e9', '1e+09'), ('.inf', 'inf'),
+                       ('-1', '-1'), ('.nan', 'nan'))],
+    (('simulate', '--set', 'control_rate=0'), 2, 'control_rate = 0 must be finite and > 0'),
+    (('simulate', '--set', 'noise="false"'), 2, "noise = 'false' must be a boolean"),
+    (('simulate', '--set', 'seed=x'), 2, "seed = 'x' must be an integer"),
+    (('simulate', '--set', 'rig.noise.power.y=-1', '--set', 'noise=true'), 2,
+     'rig.noise.power.y = -1'),
+    (('check-driver', '--rate', '0'), 2, '--rate 0 must be finite and > 0'),
+    (('demo', '--duration', '0'), 2, 'duration = 0 must be finite'),
+    (('demo', '--duration', '-1'), 2, 'duration = -1 must be finite'),
+    (('demo', '--duration', '1e9'), 2, 'duration = 1e+09 must be finite'),
+    (('demo', '--controller', 'nosuch'), 2, "controller = 'nosuch'"),
+    # --out that cannot be written: one line (simulate prints its result first)
+    (('simulate', '--set', 'duration=0.05', '--out', 'afile'), 2, 'afile'),
+    (('simulate', '--set', 'duration=0.05', '--out', '/proc/eha_out'), 2, '/proc/eha_out'),
+    (('demo', '--duration', '0.05', '--out', 'afile'), 2, 'afile'),
+    # bad scenario files (written by the test from BAD_SCENARIO_FILES)
+    *[(('simulate', '--scenario', f'{name}.yaml'), 2, text)
+      for name, _, text in BAD_SCENARIO_FILES],
 ]
 
 
 @pytest.mark.parametrize('argv,rc,text', BAD_INPUT, ids=[' '.join(c[0]) for c in BAD_INPUT])
 def test_bad_input_is_one_line(argv, rc, text, ros_env, tmp_path):
+    (tmp_path / 'afile').write_text('a file where a directory is expected\n')
+    for name, content, _ in BAD_SCENARIO_FILES:
+        (tmp_path / f'{name}.yaml').write_text(content)
     out = subprocess.run([sys.executable, '-m', 'eha_control', *argv], env=ros_env,
                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert out.returncode == rc, (out.stdout[-1000:], out.stderr[-2000:])

@@ -50,6 +50,7 @@ import threading
 import time
 
 from eha_control import contract
+from eha_control.cli import UsageError
 
 PASS, FAIL, WARN = 'PASS', 'FAIL', 'WARN'
 # Discovery on a loaded machine or a busy network takes seconds: a slow driver
@@ -257,6 +258,11 @@ def run(args) -> int:
 
     from eha_control.nodes.common import CONTROL_SUB_QOS, joint_state, PUBLISH_QOS
 
+    for name in ('duration', 'rate', 'max_age', 'discovery'):
+        value = getattr(args, name, None)
+        if value is not None and not (math.isfinite(value) and value > 0.0):
+            flag = '--' + name.replace('_', '-')
+            raise UsageError(f'{flag} {value:g} must be finite and > 0')
     types = {contract.JOINT_STATE: JointState, contract.FLUID_PRESSURE: FluidPressure}
     rclpy.init(args=[])
     node = rclpy.create_node('eha_check_driver')

@@ -40,7 +40,7 @@ import yaml
 from eha_control import contract
 from eha_control.cli import UsageError
 from eha_control.commands.simulate import format_table, parse_sets
-from eha_control.params import nest
+from eha_control.params import CONTROLLERS, nest
 
 
 def _params_file(path: Path, node: str, params: dict) -> Path:
@@ -112,8 +112,14 @@ def run(args) -> int:
     from eha_control.metrics import compute_metrics
     from eha_control.scenarios import load_scenario
 
+    # every refusal comes before a node starts or a directory is made
+    if args.controller is not None and args.controller not in CONTROLLERS:
+        raise UsageError(f'--controller: controller = {args.controller!r} is not one of '
+                         f'{", ".join(CONTROLLERS)}')
+    if args.out is not None and args.out.exists() and not args.out.is_dir():
+        raise UsageError(f'--out {args.out}: exists and is not a directory')
     overrides = parse_sets(args.set)
-    if args.duration:
+    if args.duration is not None:     # --duration 0 used to mean "the scenario's"
         overrides['duration'] = args.duration
     scenario = load_scenario(args.scenario, overrides)
     if scenario.open_loop is not None:

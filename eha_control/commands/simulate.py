@@ -82,6 +82,8 @@ def run(args) -> int:
     from eha_control.simulate import run as simulate
 
     scenario = load_scenario(args.scenario, parse_sets(args.set))
+    if args.out is not None and args.out.exists() and not args.out.is_dir():
+        raise UsageError(f'--out {args.out}: exists and is not a directory')
     show = sys.stderr.isatty() and not args.json
 
     def progress(frac: float) -> None:
@@ -92,16 +94,21 @@ def run(args) -> int:
     traj, metrics = simulate(scenario, controller=args.controller, progress=progress)
     if show:
         print(file=sys.stderr)
-    if args.out:
-        args.out.mkdir(parents=True, exist_ok=True)
-        traj.write_csv(args.out / 'trajectory.csv')
-        (args.out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
     if args.json:
-        print(json.dumps(metrics))
+        print(json.dumps(metrics), flush=True)
     else:
         print(f'scenario {scenario.name} ({metrics["mode"]}), controller {metrics["controller"]}, '
               f'{scenario.duration:g} s')
-        print(format_table(metrics))
-        if args.out:
+        print(format_table(metrics), flush=True)
+    if args.out:
+        # the result is printed first: a failing --out loses nothing that finished
+        try:
+            args.out.mkdir(parents=True, exist_ok=True)
+            traj.write_csv(args.out / 'trajectory.csv')
+            (args.out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
+        except OSError as exc:
+            raise UsageError(f'--out {args.out}: cannot write the run ({exc.strerror or exc}); '
+                             'the metrics above are complete') from None
+        if not args.json:
             print(f'wrote {args.out / "trajectory.csv"} and {args.out / "metrics.json"}')
     return 0 if metrics['finite'] else 1
