@@ -500,3 +500,59 @@ def test_lockstep_bag_replays_exactly(tmp_path, ros_env):
                               capture_output=True, text=True, timeout=120)
         assert done.returncode == 0, done.stderr[-2000:]
         assert json.loads(done.stdout)['overrides'] == {'observer.lambda2': 600}
+
+
+# -- bags a user hands to the analysis -------------------------------------------
+
+def _short_cut_bag(tmp_path, duration=0.3, frac=0.5):
+    from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
+    bag = tmp_path / 'bag'
+    write_trajectory_bag(synthetic_trajectory(duration, seed=8), bag)
+    data = next(bag.glob('*.mcap')).read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[:int(len(data) * frac)])
+    return cut
+
+
+def test_analyze_of_a_short_truncated_bag_reports_without_plots(tmp_path, capsys,
+                                                              monkeypatch):
+    """Periods equal to the last bit ("Too many bins") used to lose the whole analysis."""
+    import numpy as np
+
+    from eha_control import cli
+    from eha_control.analysis import timing
+    real = timing.loop_timing
+
+    def last_bit_periods(run_):
+        out = real(run_)
+        out['_controller_period'] = np.array([1e-3, 1e-3, np.nextafter(1e-3, 1.0)] * 20)
+        return out
+
+    monkeypatch.setattr(timing, 'loop_timing', last_bit_periods)
+    cut = _short_cut_bag(tmp_path)
+    assert cli.main(['analyze', str(cut), '--out', str(tmp_path / 'o'), '--json']) == 0
+    captured = capsys.readouterr()
+    res = json.loads(captured.out)
+    assert 'plots skipped (Too many bins' in captured.err
+    assert res['bag']['truncated'] and 'J' in res and res['plots'] == []
+    assert (tmp_path / 'o' / 'report.md').is_file()
+
+
+def test_compare_warns_about_runs_it_cannot_rank(tmp_path, capsys):
+    """Different scenarios or durations, and truncated bags, are named, one line per run."""
+    from eha_control import cli
+    from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
+    for name, scenario, duration in (('a', 'paper_tracking', 1.0), ('b', 'paper_noise', 1.0),
+                                     ('c', 'paper_tracking', 0.6), ('e', 'paper_tracking', 1.0)):
+        write_trajectory_bag(synthetic_trajectory(duration, seed=3), tmp_path / name,
+                             metadata={'scenario': scenario})
+    data = next((tmp_path / 'a').glob('*.mcap')).read_bytes()
+    (tmp_path / 'd.mcap').write_bytes(data[:int(len(data) * 0.6)])
+    bags = [str(tmp_path / n) for n in ('a', 'b', 'c', 'd.mcap', 'e')]
+    assert cli.main(['compare', *bags, '--out', str(tmp_path / 'cmp'), '--no-plots']) == 0
+    err = [line for line in capsys.readouterr().err.splitlines() if 'warning' in line]
+    assert len(err) == 3, err
+    assert any(' b: scenario paper_noise (the first run: paper_tracking)' in e for e in err)
+    assert any(' c: duration 0.599 s (the first run: 0.999 s)' in e for e in err)
+    assert any(' d.mcap: ' in e and 'incomplete bag: ' in e for e in err)
+    assert 'warning: b: scenario paper_noise' in (tmp_path / 'cmp' / 'compare.md').read_text()

@@ -51,6 +51,14 @@ def run(args) -> int:
         result = analyze_bag(args.bag, out=out, plots=not args.no_plots, progress=bar)
     except BagError as exc:
         raise UsageError(str(exc)) from None
+    except (ValueError, FloatingPointError) as exc:
+        if args.no_plots:
+            raise
+        # a plot matplotlib/numpy cannot draw (a short bag: periods equal to the last
+        # bit give "Too many bins") must not cost the analysis: report without plots
+        print(f'eha analyze: warning: plots skipped ({exc})', file=sys.stderr)
+        result = analyze_bag(args.bag, out=out, plots=False)
+        result['plots_skipped'] = str(exc)
     finally:
         bar.close()
     b = result['bag']

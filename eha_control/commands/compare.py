@@ -18,6 +18,7 @@
 import json
 import math
 from pathlib import Path
+import sys
 from typing import List
 
 from eha_control.cli import UsageError
@@ -56,6 +57,23 @@ def _sort_key(row):
     return (j is None or not math.isfinite(j), j if j is not None else 0.0)
 
 
+def comparability(row: dict, ref: dict):
+    """Return why ``row`` is not comparable with the reference run by J, or None."""
+    why = []
+    if row is not ref and row['scenario'] != ref['scenario']:
+        why.append(f'scenario {row["scenario"] or "unknown"} (the first run: '
+                   f'{ref["scenario"] or "unknown"})')
+    d, d_ref = row.get('duration'), ref.get('duration')
+    if row is not ref and d is not None and d_ref is not None \
+            and abs(d - d_ref) > max(0.01 * d_ref, 2e-3):
+        why.append(f'duration {d:.4g} s (the first run: {d_ref:.4g} s)')
+    if not row['complete']:
+        why.append(f'incomplete bag: {row["bag_summary"]}')
+    if not why:
+        return None
+    return f'{row["run"]}: ' + '; '.join(why) + ' - its J is not comparable'
+
+
 def compare(paths, out: Path, plots: bool = True):
     """Analyse each bag (no per-run plots), write compare.md/.json and overlays."""
     from eha_control.analysis.report import analyze_bag
@@ -72,7 +90,11 @@ def compare(paths, out: Path, plots: bool = True):
         mp = res['timing'].get('measurement_period') or {}
         row['missed_fraction'] = mp.get('missed_fraction')
         row['complete'] = res['bag']['closed'] and not res['bag']['truncated']
+        row['scenario'] = (res.get('parameters') or {}).get('scenario')
+        row['bag_summary'] = res['bag']['summary']
         rows.append(row)
+    for row in rows:
+        row['warning'] = comparability(row, rows[0])
     names = [r['run'] for r in rows]
     if len(set(names)) != len(names):   # same basename in different places
         for r in rows:
@@ -109,6 +131,11 @@ def render(rows, pngs, out: Path) -> str:
             _fmt(r['missed_fraction'])]
         lines.append('| ' + ' | '.join(cells) + ' |')
     lines.append('')
+    for r in rows:
+        if r.get('warning'):
+            lines += [f'* warning: {r["warning"]}']
+    if any(r.get('warning') for r in rows):
+        lines.append('')
     for p in pngs:
         lines += [f'![{Path(p).stem}]({Path(p).relative_to(out)})', '']
     return '\n'.join(lines)
@@ -133,6 +160,9 @@ def run(args) -> int:
         rows, _ = compare(args.bags, args.out, plots=not args.no_plots)
     except BagError as exc:
         raise UsageError(str(exc)) from None
+    for r in rows:      # one line per run whose J cannot be ranked with the others
+        if r.get('warning'):
+            print(f'eha compare: warning: {r["warning"]}', file=sys.stderr)
     if args.json:
         print(json.dumps({'runs': rows}))
         return 0
