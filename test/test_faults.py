@@ -514,8 +514,8 @@ def _short_cut_bag(tmp_path, duration=0.3, frac=0.5):
     return cut
 
 
-def test_analyze_of_a_short_truncated_bag_reports_without_plots(tmp_path, capsys,
-                                                              monkeypatch):
+def test_analyze_of_a_short_truncated_bag_reports_without_plots(
+        tmp_path, capsys, monkeypatch):
     """Periods equal to the last bit ("Too many bins") used to lose the whole analysis."""
     import numpy as np
 
