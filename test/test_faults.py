@@ -31,6 +31,7 @@ A new fault is a function of a few lines and one row in a table.
 
 import gc
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -556,3 +557,53 @@ def test_compare_warns_about_runs_it_cannot_rank(tmp_path, capsys):
     assert any(' c: duration 0.599 s (the first run: 0.999 s)' in e for e in err)
     assert any(' d.mcap: ' in e and 'incomplete bag: ' in e for e in err)
     assert 'warning: b: scenario paper_noise' in (tmp_path / 'cmp' / 'compare.md').read_text()
+
+
+# -- security hygiene: a bag is data from elsewhere ------------------------------
+
+@pytest.mark.parametrize('entry', ['ABS', '../outside/outside.mcap', 'sub/../../outside/o.mcap'])
+def test_bag_metadata_paths_outside_the_bag_are_refused(entry, tmp_path, capsys):
+    """metadata.yaml used to make ``eha analyze`` read an MCAP file anywhere."""
+    import yaml
+
+    from eha_control import cli
+    from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
+    write_trajectory_bag(synthetic_trajectory(0.3, seed=2), tmp_path / 'bag')
+    write_trajectory_bag(synthetic_trajectory(0.3, seed=2), tmp_path / 'outside')
+    outside = next((tmp_path / 'outside').glob('*.mcap'))
+    (tmp_path / 'outside' / 'o.mcap').write_bytes(outside.read_bytes())
+    outside.rename(tmp_path / 'outside' / 'outside.mcap')
+    for f in (tmp_path / 'bag').glob('*.mcap'):
+        f.unlink()                      # nothing but the listed file could be read
+    meta_path = tmp_path / 'bag' / 'metadata.yaml'
+    meta = yaml.safe_load(meta_path.read_text())
+    listed = str(tmp_path / 'outside' / 'outside.mcap') if entry == 'ABS' else entry
+    meta['rosbag2_bagfile_information']['relative_file_paths'] = [listed]
+    meta_path.write_text(yaml.safe_dump(meta))
+    assert cli.main(['analyze', str(tmp_path / 'bag'), '--out', str(tmp_path / 'o'),
+                     '--no-plots']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and repr(listed) in err[0], err
+    assert ('is absolute' if entry == 'ABS' else 'points outside the bag directory') in err[0]
+
+
+def test_replay_node_imports_message_modules_only_from_the_allow_list(tmp_path, ros_env):
+    from eha_control.bag.writer import BagWriter
+    from eha_control.nodes.replay_node import allowed_msg_class
+    from sensor_msgs.msg import JointState
+    assert allowed_msg_class('sensor_msgs/msg/JointState') is JointState
+    for bad, rule in (('os/msg/Path', "package 'os' is not one of the allowed"),
+                      ('lifecycle_msgs/msg/State', "package 'lifecycle_msgs' is not one"),
+                      ('sensor_msgs/msg/__loader__', 'not of the form pkg/msg/Name'),
+                      ('../x/msg/Y', 'not of the form'), ('sensor_msgs/msg/Nope', 'has no Nope')):
+        with pytest.raises(ValueError, match=re.escape(rule)):
+            allowed_msg_class(bad)
+    with BagWriter(tmp_path / 'bag') as w:      # a bag whose schema names another package
+        w.add_topic('/eha/other', 'lifecycle_msgs/msg/State')
+        w.write('/eha/other', 1000, bytes([0, 1, 0, 0, 3, 0, 0, 0, 2, 0, 0, 0, 97, 0]))
+    p = subprocess.run([sys.executable, '-m', 'eha_control.nodes.replay_node', '--ros-args',
+                        '-p', f'bag:={tmp_path / "bag"}'], env=ros_env, capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 2, p.stderr[-2000:]
+    assert "'lifecycle_msgs/msg/State' (topic /eha/other) refused" in p.stderr + p.stdout
+    assert 'Traceback' not in p.stderr

@@ -156,6 +156,21 @@ class Run:
 
 # ------------------------------------------------------------------ files
 
+def _inside(bag: Path, relative) -> Path:
+    """Return ``bag / relative``; refuse a path that leaves the bag directory."""
+    if not isinstance(relative, str) or not relative:
+        raise BagError(f'{bag}/metadata.yaml: relative_file_paths entry {relative!r} '
+                       'is not a file name')
+    if Path(relative).is_absolute():
+        raise BagError(f'{bag}/metadata.yaml: relative_file_paths entry {relative!r} is '
+                       'absolute; a bag reads only files inside its directory')
+    target = (bag / relative).resolve()
+    if not target.is_relative_to(bag.resolve()):
+        raise BagError(f'{bag}/metadata.yaml: relative_file_paths entry {relative!r} '
+                       'points outside the bag directory; a bag reads only files inside it')
+    return bag / relative
+
+
 def bag_files(path: Path) -> Tuple[List[Path], Optional[dict]]:
     """Return the ``.mcap`` files of a bag directory or file, and its metadata.yaml."""
     path = Path(path)
@@ -177,7 +192,7 @@ def bag_files(path: Path) -> Tuple[List[Path], Optional[dict]]:
         storage = info.get('storage_identifier', 'mcap')
         if storage != 'mcap':
             raise BagError(f'{path}: storage {storage!r} is not supported (only mcap)')
-        files = [path / p for p in info.get('relative_file_paths', [])]
+        files = [_inside(path, p) for p in info.get('relative_file_paths') or []]
         files = [f for f in files if f.is_file()] or sorted(path.glob('*.mcap'))
     else:
         files = sorted(path.glob('*.mcap'))

@@ -41,6 +41,8 @@ comes from a dedicated thread that sleeps to absolute deadlines; the node
 exits when the bag is done, logging how late the messages were published.
 """
 
+import importlib
+import re
 import sys
 import threading
 import time
@@ -113,13 +115,12 @@ class Replayer:
         self.pubs = {}
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        from eha_control.nodes.recorder_node import _msg_class
         for t in sorted(wanted):
-            self.pubs[t] = node.create_publisher(_msg_class(info.topics[t]),
+            self.pubs[t] = node.create_publisher(allowed_msg_class(info.topics[t], t),
                                                  _rename(t, namespace), qos)
         self.clock_pub = None
         if clock:
-            self.clock_pub = node.create_publisher(_msg_class(contract.CLOCK_TYPE),
+            self.clock_pub = node.create_publisher(allowed_msg_class(contract.CLOCK_TYPE),
                                                    contract.CLOCK, qos)
         self.published = 0
         self.clock_published = 0
@@ -173,6 +174,30 @@ class Replayer:
             if self.first_publish is None:
                 self.first_publish = self.last_publish
             self.published += 1
+
+
+# The message packages a bag's schemas may name: the topic contract's and /clock's.
+# A bag is data from elsewhere, so its schema names never choose what is imported.
+ALLOWED_MSG_PACKAGES = ('sensor_msgs', 'std_msgs', 'diagnostic_msgs', 'builtin_interfaces',
+                        'rosgraph_msgs')
+_MSG_TYPE = re.compile(r'^([a-z][a-z0-9_]*)/msg/([A-Z][A-Za-z0-9]*)$')
+
+
+def allowed_msg_class(msgtype: str, topic: str = ''):
+    """Return the class of ``pkg/msg/Name`` if ``pkg`` is allowed; ValueError otherwise."""
+    where = f' (topic {topic})' if topic else ''
+    m = _MSG_TYPE.match(str(msgtype))
+    if not m:
+        raise ValueError(f'message type {msgtype!r}{where} is not of the form pkg/msg/Name')
+    pkg, name = m.groups()
+    if pkg not in ALLOWED_MSG_PACKAGES:
+        raise ValueError(f'message type {msgtype!r}{where} refused: package {pkg!r} is not '
+                         f'one of the allowed {", ".join(ALLOWED_MSG_PACKAGES)}')
+    module = importlib.import_module(f'{pkg}.msg')
+    cls = getattr(module, name, None)
+    if cls is None:
+        raise ValueError(f'message type {msgtype!r}{where}: {pkg}.msg has no {name}')
+    return cls
 
 
 def main(args=None) -> int:
