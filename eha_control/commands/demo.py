@@ -26,6 +26,7 @@ the recorder closes the bag), waits for each (SIGKILL after a timeout), says
 where the bag is and exits with 128 + the signal number.
 """
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -110,7 +111,7 @@ def run(args) -> int:
     from eha_control import __version__
     from eha_control.bag import read_trajectory
     from eha_control.metrics import compute_metrics
-    from eha_control.scenarios import load_scenario
+    from eha_control.scenarios import check_duration, load_scenario
 
     # every refusal comes before a node starts or a directory is made
     if args.controller is not None and args.controller not in CONTROLLERS:
@@ -118,10 +119,13 @@ def run(args) -> int:
                          f'{", ".join(CONTROLLERS)}')
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise UsageError(f'--out {args.out}: exists and is not a directory')
-    overrides = parse_sets(args.set)
+    scenario = load_scenario(args.scenario, parse_sets(args.set))
     if args.duration is not None:     # --duration 0 used to mean "the scenario's"
-        overrides['duration'] = args.duration
-    scenario = load_scenario(args.scenario, overrides)
+        try:
+            duration = check_duration(args.duration, scenario.control_rate)
+        except ValueError as exc:
+            raise UsageError(f'--duration: {exc}') from None
+        scenario = dataclasses.replace(scenario, duration=duration)
     if scenario.open_loop is not None:
         raise UsageError(f'scenario {scenario.name} is open loop; eha demo runs closed loops')
     out = args.out or Path('runs') / f'{scenario.name}-{time.strftime("%Y%m%d-%H%M%S")}'
