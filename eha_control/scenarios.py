@@ -167,10 +167,15 @@ def load_scenario(name_or_path: str, overrides: Optional[dict] = None) -> Scenar
     overrides = overrides or {}
 
     def where(text: str) -> str:
-        key = text.split(' = ')[0] if ' = ' in text else text.split("'")[1:2] or ['']
-        top = (key if isinstance(key, str) else key[0]).split('.')[0]
-        return '--set: ' if any(str(k).split('.')[0] == top for k in overrides) \
-            else f'{path}: '
+        """Blame ``--set`` if the key the error names came from it, else the file."""
+        if text.startswith('unknown rig key'):
+            key = text.split("'")[1]
+        else:
+            key = text.split(' = ')[0].split()[-1] if ' = ' in text else ''
+        names = {key, 'rig.' + key}
+        from_set = any(str(k) in names or any(n.startswith(str(k) + '.') for n in names)
+                       for k in overrides)
+        return '--set: ' if from_set else f'{path}: '
 
     try:
         tree = _read_tree(path)

@@ -410,6 +410,9 @@ BAD_SCENARIO_FILES = [
     ('norig', 'rig: nosuch\n', "norig.yaml: rig 'nosuch' not found"),
     ('badol', 'open_loop: {type: sine}\n', 'badol.yaml: open_loop lacks the key'),
     ('typo', 'duraton: 1\n', "typo.yaml: unknown scenario key 'duraton'"),
+    ('rigtypo', 'rig_overrides: {friction: {columb: 1}}\n',
+     "rigtypo.yaml: unknown rig key 'rig.friction.columb'"),
+    ('dur0', 'duration: 0\n', 'dur0.yaml: duration = 0 must be finite'),
 ]
 
 
@@ -447,6 +450,11 @@ BAD_INPUT = [
     # bad scenario files (written by the test from BAD_SCENARIO_FILES)
     *[(('simulate', '--scenario', f'{name}.yaml'), 2, text)
       for name, _, text in BAD_SCENARIO_FILES],
+    # the error blames where the key came from: the file, not an unrelated --set
+    (('simulate', '--scenario', 'rigtypo.yaml', '--set', 'rig.friction.coulomb=1'), 2,
+     "rigtypo.yaml: unknown rig key 'rig.friction.columb'"),
+    (('simulate', '--scenario', 'dur0.yaml', '--set', 'duration=0.001'), 2,
+     '--set: duration = 0.001 must be finite'),
 ]
 
 
