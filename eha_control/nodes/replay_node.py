@@ -158,6 +158,9 @@ class Replayer:
             when = log_ns if self.timing == 'receive' else stamp
             if start_wall is None:
                 start_wall, start_bag = time.monotonic(), when
+                # the deadlines count from here, so the span does too: the
+                # first publish itself may be late on a loaded machine
+                self.first_publish = start_wall
             target = start_wall + (when - start_bag) * 1e-9 / self.rate
             delay = target - time.monotonic()
             if delay > 0:
@@ -171,8 +174,6 @@ class Replayer:
                 last_clock = stamp
             pub.publish(bytes(data))
             self.last_publish = time.monotonic()
-            if self.first_publish is None:
-                self.first_publish = self.last_publish
             self.published += 1
 
 
