@@ -13,7 +13,6 @@ ftdotc_node:
     robust_form: compensation
     rate_hz: 1000.0
     u_max: 10.0
-    latency_samples: 3
     gains:
       tau: 0.05
       delta_t: 0.15
@@ -31,10 +30,10 @@ ftdotc_node:
       c23: 1.0
       c34: 1.0e-16
       c45: 46.9
-      kv_cancel: 0.0
       antiwindup: 0.0
       dz_width: 0.0094
       dz_filter_omega: 300.0
+      kv_cancel: 0.0
     bounds:
       k2: 2.0
       k3: 2000000.0
@@ -96,6 +95,7 @@ ftdotc_node:
       - 0.0
       period: 2.0
       transition: 0.5
+    latency_samples: 3
     model:
       m: 440.0
       A_p: 0.01
