@@ -296,6 +296,71 @@ def rig_killed(mode, stale=0.05):
     return fault
 
 
+class NanBurstDriver(Driver):
+    """A driver whose piston value is NaN for the sets ``nan(k)`` says (else 0.0)."""
+
+    def __init__(self, listener, nan):
+        self.nan = nan
+        super().__init__(listener)
+
+    def _run(self):
+        from eha_control.nodes.common import fluid_pressure, joint_state
+        while self.alive:
+            if not self.running.wait(0.05):
+                continue
+            t_ns = time.time_ns()
+            y = float('nan') if self.nan(self.k) else 0.0
+            self.k += 1
+            self.pubs[0].publish(joint_state(t_ns, ['piston'], [y]))
+            self.pubs[1].publish(fluid_pressure(t_ns, 1.0e5))
+            self.pubs[2].publish(joint_state(t_ns, ['spool'], [0.0]))
+            self.sent.append((time.monotonic(), t_ns))
+            time.sleep(self.period)
+
+
+def watchdog_latches(bursts=8, start=300, cycle=150, burst=20):
+    """
+    Alternate NaN bursts and sound sets: the watchdog latches after latch_faults.
+
+    Each burst of ``burst`` NaN sets is followed by ``cycle - burst`` sound ones;
+    the first burst is a single short fault (control resumes); the fifth entry
+    within watchdog.latch_window latches: 0 V and ERROR "latched" while sound
+    sets keep coming, until deactivate + activate.
+    """
+    end = start + bursts * cycle
+
+    def nan(k):
+        return start <= k < end and (k - start) % cycle < burst
+
+    def fault(b):
+        d = b.driver = NanBurstDriver(b.listener, nan)
+        assert d.matched(), b.log()
+        d.running.set()
+        b.wait_nonzero(n=200)
+        assert b.wait(lambda: len(d.sent) > end + 300, 60)
+        t_first = d.sent[start][0]
+        t_second = d.sent[start + cycle][0]
+        t_end = d.sent[end][0]
+        latched = b.wait(lambda: b.error_seen('latched'), 5)
+        assert latched, (b.listener.diagnostics[-5:], b.log()[-1500:])
+        # a single short fault resumes: control between the first and second burst
+        between = [u for t, u in b.commands_since(t_first + 0.05) if t < t_second]
+        assert any(u != 0.0 for u in between), b.log()[-1500:]
+        time.sleep(0.3)
+        after = [u for _, u in b.commands_since(t_end + 0.05)]
+        assert len(after) > 50 and all(u == 0.0 for u in after), after[:20]
+        assert 'latched after 5 faults' in b.log()
+        # the explicit reset: deactivate + activate resumes control on sound sets
+        assert b.transition(DEACTIVATE) is True, b.log()[-1500:]
+        t_reset = time.monotonic()
+        assert b.transition(ACTIVATE) is True, b.log()[-1500:]
+        b.wait_nonzero(n=50, since=t_reset)
+        assert 'latch reset by activate' in b.log()
+        return {'zero_commands_while_latched': len(after),
+                'nonzero_while_latched': sum(1 for u in after if u != 0.0)}
+    return fault
+
+
 NODE_FAULTS = [
     # (name, extra ftdotc_node parameters, inject-and-check function)
     ('rig-killed-lockstep', ('loop:=lockstep',), rig_killed('lockstep')),
@@ -311,6 +376,7 @@ NODE_FAULTS = [
     # watchdog does not latch yet: issue 9 item 6)
     ('stamps-interleaved-plus-1h', ('u_max:=10.0',),
      stamp_glitch(3600.0, 300, 500, 2, zero_during=False)),
+    ('watchdog-latches-after-5-nan-bursts', ('u_max:=10.0',), watchdog_latches()),
 ]
 
 
@@ -387,6 +453,17 @@ BAD_NODE_PARAMS = [
     ('ftdotc_node', ('reference.amplitude:=.nan',),
      'reference.amplitude = nan violates the rule: must be finite'),
     ('ftdotc_node', ('watchdog.max_stamp_jump:=0.5',), 'watchdog.max_stamp_jump = 0.5'),
+    # used before configure (tracebacks from rclpy's timer and topic-name checks)
+    ('ftdotc_node', ('diagnostics_rate:=-1',),
+     'parameter diagnostics_rate = -1 violates the rule: must be a finite number > 0'),
+    ('ftdotc_node', ('namespace:=bad ns',),
+     "parameter namespace = 'bad ns' violates the rule: must be a ROS namespace"),
+    ('ftdotc_node', ('namespace:=/eha//x',),
+     "parameter namespace = '/eha//x' violates the rule: must be a ROS namespace"),
+    ('ftdotc_node', ('watchdog.latch_faults:=-1',),
+     'parameter watchdog.latch_faults = -1 violates the rule: must be an integer >= 0'),
+    ('ftdotc_node', ('watchdog.latch_window:=0.0',),
+     'parameter watchdog.latch_window = 0.0 violates the rule: must be a finite number > 0'),
 ]
 
 
@@ -400,6 +477,34 @@ def test_bad_node_parameters_refuse_to_start(module, params, text, ros_env):
     log = out.stdout + out.stderr
     assert out.returncode == 2, log[-2000:]
     assert text in log and 'Traceback' not in log, log[-2000:]
+
+
+# recorder_node parameters (bag:= is added, in the test's directory): the line it must log
+BAD_RECORDER_PARAMS = [
+    (('queue_depth:=-5',),
+     'parameter queue_depth = -5 violates the rule: must be an integer >= 1'),
+    (('namespace:=bad ns',),
+     "parameter namespace = 'bad ns' violates the rule: must be a ROS namespace"),
+    (('chunk_bytes:=0',), 'parameter chunk_bytes = 0 violates the rule'),
+    (('flush_period:=-1.0',), 'parameter flush_period = -1.0 violates the rule'),
+]
+
+
+@pytest.mark.parametrize('params,text', BAD_RECORDER_PARAMS,
+                         ids=[' '.join(c[0]) for c in BAD_RECORDER_PARAMS])
+def test_bad_recorder_parameters_refuse_to_start_and_leave_no_bag(
+        params, text, ros_env, tmp_path):
+    bag = tmp_path / 'bag'
+    args = [sys.executable, '-m', 'eha_control.nodes.recorder_node', '--ros-args',
+            '-p', f'bag:={bag}']
+    for p in params:
+        args += ['-p', p]
+    out = subprocess.run(args, env=ros_env, capture_output=True, text=True, timeout=60)
+    log = out.stdout + out.stderr
+    assert out.returncode == 2, log[-2000:]
+    assert text in log and 'Traceback' not in log, log[-2000:]
+    assert len([ln for ln in log.splitlines() if ln.strip()]) == 1, log
+    assert not bag.exists(), list(bag.iterdir())
 
 
 # (file name, YAML text, text of the one-line error): a scenario file a user wrote

@@ -28,8 +28,12 @@ QoS of the contract:
 import math
 
 from builtin_interfaces.msg import Time
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from sensor_msgs.msg import FluidPressure, JointState
+
+from eha_control import contract
+from eha_control.params import ParameterError
 
 PUBLISH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE,
@@ -89,3 +93,40 @@ def joint_value(msg: JointState, name: str, field: str = 'position') -> float:
         return float(values[i])
     except (ValueError, IndexError):
         return math.nan
+
+
+def check_namespace(namespace, name: str = 'namespace') -> str:
+    """
+    Return ``namespace`` if every contract topic under it is a valid ROS name.
+
+    Raise :class:`ParameterError` naming the parameter, the value and the rule
+    otherwise (rclpy would raise deep inside create_publisher).
+    """
+    if not isinstance(namespace, str):
+        raise ParameterError(name, namespace, 'must be a string (a ROS namespace such as /eha)')
+    for topic in (contract.PISTON, contract.VALVE_COMMAND):
+        full = contract.topic(namespace, topic)
+        # a relative name as the node expands it (in the root namespace)
+        error = (_rclpy.rclpy_get_validation_error_for_topic_name(full)
+                 or _rclpy.rclpy_get_validation_error_for_full_topic_name(
+                     full if full.startswith(('/', '~')) else '/' + full))
+        if error is not None:
+            raise ParameterError(name, namespace,
+                                 f'must be a ROS namespace such as /eha ({error[0]})')
+    return namespace
+
+
+def check_number(name: str, value, low: float, integer: bool = False,
+                 strict: bool = True) -> float:
+    """
+    Return ``value`` if it is a finite number > ``low`` (>= if not ``strict``).
+
+    ``integer`` also requires an int.  Raise :class:`ParameterError` otherwise.
+    """
+    kind = 'an integer' if integer else 'a finite number'
+    rule = f'must be {kind} {">" if strict else ">="} {low:g}'
+    ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
+    if isinstance(value, bool) or not ok_type or not math.isfinite(value) or (
+            value <= low if strict else value < low):
+        raise ParameterError(name, value, rule)
+    return value

@@ -40,11 +40,15 @@ command 0 V at the next period, report ERROR on /diagnostics, and hold that
 until the measurements are sound again; after a fault longer than
 ``watchdog.reset_after`` s it then restarts the observer from them (the
 reference keeps its time base), after a shorter one it resumes.  The command
-is always clipped to ±u_max.
+is always clipped to ±u_max.  ``watchdog.latch_faults`` entries into a fault
+(from controlling) within ``watchdog.latch_window`` s latch it: 0 V and ERROR
+"latched" until the explicit reset, a lifecycle deactivate + activate
+(``watchdog.latch_faults: 0`` never latches).
 ``autostart`` (default true) configures and activates on start, so
 ``ros2 run eha_control ftdotc_node`` alone runs the controller.
 """
 
+import collections
 import math
 import os
 import signal
@@ -58,8 +62,8 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 from eha_control import contract
 from eha_control.controllers import make_controller
-from eha_control.nodes.common import (CONTROL_SUB_QOS, joint_state, joint_value, PUBLISH_QOS,
-                                      stamp_ns)
+from eha_control.nodes.common import (check_namespace, check_number, CONTROL_SUB_QOS,
+                                      joint_state, joint_value, PUBLISH_QOS, stamp_ns)
 from eha_control.nodes.rt import PolledSubscriptions, realtime_interpreter
 from eha_control.params import DEFAULT_PARAMS, ParameterError
 from eha_control.signals import Measurement
@@ -71,6 +75,8 @@ NODE_PARAMS = {
     'watchdog.stale_timeout': 0.05,
     'watchdog.reset_after': 0.1,
     'watchdog.max_stamp_jump': 10.0,    # periods a set's stamp may run ahead of the wall
+    'watchdog.latch_faults': 5,         # fault entries within latch_window that latch (0: never)
+    'watchdog.latch_window': 10.0,      # s
     'diagnostics_rate': 10.0,
 }
 SERVICE_FAILURES = 5      # exceptions in a row after which the service thread gives up
@@ -86,7 +92,14 @@ class FtdotcNode(LifecycleNode):
         anything = ParameterDescriptor(dynamic_typing=True)   # validated in configure
         for name, default in {**DEFAULT_PARAMS, **NODE_PARAMS}.items():
             self.declare_parameter(name, default, anything)
-        ns = self.get_parameter('namespace').value
+        # the two parameters used before configure: refused here, main exits 2
+        try:
+            ns = check_namespace(self.get_parameter('namespace').value)
+            rate = check_number('diagnostics_rate',
+                                self.get_parameter('diagnostics_rate').value, 0.0)
+        except ParameterError:
+            self.destroy_node()
+            raise
         self.controller = None
         self.active = False
         self.lock = threading.Lock()
@@ -98,6 +111,9 @@ class FtdotcNode(LifecycleNode):
         self.force_reset = False         # a fault that leaves the observer unusable
         self.prev_set = None             # (stamp ns, monotonic receive) of the newest set
         self.stamp_fault = None
+        self.latched = None              # the latch's reason; cleared by activate
+        self.fault_entries = collections.deque()   # monotonic times of fault entries
+        self.latch_faults, self.latch_window = 5, 10.0
         self.steps = 0
         self.missed = 0
         self.last_u = 0.0
@@ -116,8 +132,7 @@ class FtdotcNode(LifecycleNode):
                 ('spool', 'spool', JointState, contract.SPOOL)):
             self.polled.add(msg_type, contract.topic(ns, name), CONTROL_SUB_QOS)
             self.inputs.append((key, joint))
-        rate = float(self.get_parameter('diagnostics_rate').value or 10.0)
-        self.create_timer(1.0 / rate, self.publish_diagnostics)
+        self.create_timer(1.0 / float(rate), self.publish_diagnostics)
         self.interface_lost = False
         self._guard_change_state()
 
@@ -186,6 +201,12 @@ class FtdotcNode(LifecycleNode):
                                 ('watchdog.reset_after', self.reset_after)):
                 if not (math.isfinite(value) and value > 0):
                     raise ParameterError(name, value, 'must be finite and > 0')
+            self.latch_faults = check_number(
+                'watchdog.latch_faults', self.get_parameter('watchdog.latch_faults').value,
+                0, integer=True, strict=False)
+            self.latch_window = float(check_number(
+                'watchdog.latch_window', self.get_parameter('watchdog.latch_window').value,
+                0.0))
         except ParameterError as exc:
             self.get_logger().error(f'configure failed: {exc}')
             self.controller = None
@@ -210,6 +231,11 @@ class FtdotcNode(LifecycleNode):
     def on_activate(self, state) -> TransitionCallbackReturn:
         """Reset the observer from the current measurements and start the loop."""
         self.needs_reset = True
+        if self.latched:
+            self.get_logger().info('watchdog: latch reset by activate')
+            self.force_reset = True      # the observer restarts from the current set
+        self.latched = None              # deactivate + activate is the explicit reset
+        self.fault_entries.clear()
         self.fault = 'waiting for measurements'
         self.active = True
         self.deadline = time.monotonic()
@@ -341,6 +367,16 @@ class FtdotcNode(LifecycleNode):
 
     def _enter_fault(self, fault: str, error: bool = False) -> None:
         """Log and report a fault once per kind; command 0 V; restart on recovery."""
+        if self.fault is None and self.latch_faults > 0:
+            # an entry into a fault from controlling: enough of them latch
+            now = time.monotonic()
+            entries = self.fault_entries
+            entries.append(now)
+            while entries and now - entries[0] > self.latch_window:
+                entries.popleft()
+            if len(entries) >= self.latch_faults:
+                self._latch(fault)
+                return
         if self.fault is None or fault.split(':')[0] != self.fault.split(':')[0]:
             if error:
                 self.get_logger().error(f'watchdog: {fault}; commanding 0 V')
@@ -353,6 +389,19 @@ class FtdotcNode(LifecycleNode):
         self.needs_reset = True
         self.publish_command(self._safe_stamp(), 0.0)
 
+    def _latch(self, fault: str) -> None:
+        """Latch the watchdog: 0 V and ERROR until deactivate + activate."""
+        self.latched = (f'latched after {len(self.fault_entries)} faults within '
+                        f'{self.latch_window:g} s (last: {fault}); '
+                        f'deactivate + activate to reset')
+        self.fault = self.latched
+        self.last_u = 0.0                # a re-sent lockstep set is answered with 0 V
+        self.fault_since = time.monotonic()
+        self.needs_reset = True
+        self.get_logger().error(f'watchdog: {self.latched}; commanding 0 V')
+        self.publish_command(self._safe_stamp(), 0.0)
+        self.publish_diagnostics()
+
     # -- the loop -------------------------------------------------------------
     def tick(self, step: bool = True) -> None:
         """One control period: watchdog, controller step (unless not ``step``), publish."""
@@ -362,6 +411,9 @@ class FtdotcNode(LifecycleNode):
     def _tick(self, step: bool = True) -> None:
         c = self.controller
         if c is None or not self.active:
+            return
+        if self.latched:
+            self.publish_command(self._safe_stamp(), 0.0)   # until the explicit reset
             return
         with self.lock:
             sample = dict(self.latest)
@@ -568,7 +620,12 @@ def main(args=None) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    node = FtdotcNode()
+    try:
+        node = FtdotcNode()
+    except ParameterError as exc:
+        rclpy.logging.get_logger('ftdotc_node').error(f'refusing to start: {exc}')
+        rclpy.try_shutdown()
+        return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     rc = 0

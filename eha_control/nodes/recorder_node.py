@@ -22,6 +22,9 @@ Node parameters (all optional except ``bag``):
 * ``metadata_json`` (string, ``{}``): the run's parameters (gains, rig, scenario),
   stored in the bag's metadata with the package version added.
 * ``record_clock`` (bool, true): also record ``/clock``.
+Every parameter is checked before the bag directory is made: a bad one is one
+log line naming it, its value and the rule, exit 2, and no directory.
+
 * ``queue_depth`` (int, 1000): depth of each RELIABLE subscription (1 s at 1 kHz).
 * ``chunk_bytes`` (int, 65536) and ``chunk_seconds`` (double, 0.1): the chunk
   policy; a SIGKILL loses at most the open chunk, i.e. at most
@@ -40,6 +43,7 @@ Losses are counted from gaps in each topic's ``publication_sequence_number``
 
 import json
 import os
+import shutil
 import socket
 import sys
 import time
@@ -47,7 +51,9 @@ import time
 from eha_control import __version__, contract
 from eha_control.bag.reader import RECORDER_STATS_KEY
 from eha_control.bag.writer import BagWriter, CHUNK_BYTES, CHUNK_SECONDS, contract_qos
+from eha_control.nodes.common import check_namespace, check_number
 from eha_control.nodes.rt import PolledSubscriptions
+from eha_control.params import ParameterError
 
 TOPICS = (
     (contract.PISTON, contract.JOINT_STATE),
@@ -88,7 +94,6 @@ class Recorder:
     """The rclpy part: subscriptions that hand bytes to a :class:`BagWriter`."""
 
     def __init__(self, node):
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         self.node = node
         p = {name: node.declare_parameter(name, default).value for name, default in (
             ('bag', ''), ('namespace', contract.DEFAULT_NAMESPACE), ('metadata_json', '{}'),
@@ -96,10 +101,27 @@ class Recorder:
             ('chunk_seconds', CHUNK_SECONDS), ('flush_period', 0.05))}
         if not p['bag']:
             raise ValueError('parameter "bag" (output directory) is required')
-        ns = p['namespace']
+        # every check before the bag directory exists: a refusal leaves nothing
+        ns = check_namespace(p['namespace'])
+        check_number('queue_depth', p['queue_depth'], 1, integer=True, strict=False)
+        check_number('chunk_bytes', p['chunk_bytes'], 1, integer=True, strict=False)
+        check_number('chunk_seconds', p['chunk_seconds'], 0.0)
+        check_number('flush_period', p['flush_period'], 0.0)
+        if not isinstance(p['record_clock'], bool):
+            raise ParameterError('record_clock', p['record_clock'], 'must be a boolean')
         meta = run_metadata(p['metadata_json'], ns)
         self.writer = BagWriter(p['bag'], metadata=meta, chunk_bytes=int(p['chunk_bytes']),
                                 chunk_seconds=float(p['chunk_seconds']))
+        try:
+            self._subscribe(node, p, ns)
+        except Exception:
+            # nothing was recorded: do not leave an empty bag behind
+            self.writer.close()
+            shutil.rmtree(self.writer.path, ignore_errors=True)
+            raise
+
+    def _subscribe(self, node, p: dict, ns: str) -> None:
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(p['queue_depth']),
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
