@@ -372,9 +372,9 @@ NODE_FAULTS = [
      stamp_glitch(-0.02, 300, 319, zero_during=False)),
     # every other set +1 h: a loop that falls behind takes only the newest set and
     # may see several sound sets in a row and resume between glitches; what it
-    # guarantees is the named fault, the restart and bounded commands (the
-    # watchdog does not latch yet: issue 9 item 6)
-    ('stamps-interleaved-plus-1h', ('u_max:=10.0',),
+    # guarantees is the named fault, the restart and bounded commands; the latch
+    # is off here (it is what the next row tests: five such resumes would latch)
+    ('stamps-interleaved-plus-1h', ('u_max:=10.0', 'watchdog.latch_faults:=0'),
      stamp_glitch(3600.0, 300, 500, 2, zero_during=False)),
     ('watchdog-latches-after-5-nan-bursts', ('u_max:=10.0',), watchdog_latches()),
 ]
