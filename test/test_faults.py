@@ -318,25 +318,30 @@ class NanBurstDriver(Driver):
             time.sleep(self.period)
 
 
-def watchdog_latches(bursts=8, start=300, cycle=150, burst=20):
+def watchdog_latches(bursts=8, cycle=150, burst=20):
     """
     Alternate NaN bursts and sound sets: the watchdog latches after latch_faults.
 
     Each burst of ``burst`` NaN sets is followed by ``cycle - burst`` sound ones;
     the first burst is a single short fault (control resumes); the fifth entry
     within watchdog.latch_window latches: 0 V and ERROR "latched" while sound
-    sets keep coming, until deactivate + activate.
+    sets keep coming, until deactivate + activate.  The bursts start only once
+    the loop commands (on a loaded machine it may take a while to get there).
     """
-    end = start + bursts * cycle
+    armed = {}
 
     def nan(k):
-        return start <= k < end and (k - start) % cycle < burst
+        start = armed.get('start')
+        return start is not None and start <= k < start + bursts * cycle \
+            and (k - start) % cycle < burst
 
     def fault(b):
         d = b.driver = NanBurstDriver(b.listener, nan)
         assert d.matched(), b.log()
         d.running.set()
         b.wait_nonzero(n=200)
+        start = armed['start'] = len(d.sent) + 10
+        end = start + bursts * cycle
         assert b.wait(lambda: len(d.sent) > end + 300, 60)
         t_first = d.sent[start][0]
         t_second = d.sent[start + cycle][0]
