@@ -188,8 +188,13 @@ class Progress:
 
 
 def run_parallel(func: Callable, items: Sequence, jobs: int,
-                 progress: Optional[Callable[[int], None]] = None) -> List:
-    """Apply ``func`` to ``items`` in ``jobs`` processes; results in input order."""
+                 progress: Optional[Callable[[int], None]] = None,
+                 mp_context=None, initializer: Optional[Callable[[], None]] = None) -> List:
+    """
+    Apply ``func`` to ``items`` in ``jobs`` processes; results in input order.
+
+    ``mp_context`` and ``initializer`` go to the ProcessPoolExecutor.
+    """
     results: List = [None] * len(items)
     if progress:
         progress(0)
@@ -199,7 +204,8 @@ def run_parallel(func: Callable, items: Sequence, jobs: int,
             if progress:
                 progress(i + 1)
         return results
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp_context,
+                             initializer=initializer) as pool:
         futures = {pool.submit(func, item): i for i, item in enumerate(items)}
         for done, fut in enumerate(as_completed(futures), 1):
             results[futures[fut]] = fut.result()

@@ -96,11 +96,9 @@ class Controller:
             u = self.safe_command
         self._saturated(u - u_unsat if math.isfinite(u_unsat) else 0.0, dt)
         self.t_prev = meas.t
-        if self.latency:
-            self.pending.append(u)
-            self.u_prev = self.pending.popleft()
-        else:
-            self.u_prev = u
+        # the valve now holds the command sent latency periods ago (this one if 0)
+        self.pending.append(u)
+        self.u_prev = self.pending.popleft()
         internals.update({
             'y_ref': ref[0], 'v_ref': ref[1], 'e1': meas.y - ref[0],
             'e2': internals['v_hat'] - ref[1], 'u_unsat': u_unsat, 'period': dt,
@@ -118,7 +116,7 @@ class Controller:
         call this after ``step``.
         """
         if math.isfinite(u):
-            if self.latency:
+            if self.pending:        # it reaches the valve later
                 self.pending[-1] = u
             else:
                 self.u_prev = u

@@ -256,10 +256,7 @@ class FlowGainAdaptation:
     def __init__(self, rate: float, psi_n: float):
         self.rate = rate
         self.psi_n2 = psi_n * psi_n
-        self.theta = 1.0
-
-    def reset(self) -> None:
-        """Forget nothing: the flow gain is a property of the rig, kept over restarts."""
+        self.theta = 1.0   # kept over observer resets: a property of the rig
 
     def update(self, residual: float, psi: float, dt: float) -> float:
         """Advance by dt; returns theta."""
@@ -321,8 +318,8 @@ class FtdoEstimator:
     def update(self, meas: Measurement, u_prev: float, dt: float):
         """Advance by dt; returns (x2_hat, x5_hat, (Delta_hat_2, _3, _5))."""
         if self.adaptation is not None:
-            theta_old = self.adaptation.theta
-            inputs = self.front_end.update(meas, u_prev, dt, theta_old)
+            # phi_3 with the estimate of the last step, then the estimate moves on
+            inputs = self.front_end.update(meas, u_prev, dt, self.adaptation.theta)
             fy, fp, fv, fw, fu = self.front_end.states
             m = self.model
             psi = m.c_g * fw[0]

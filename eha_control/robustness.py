@@ -34,7 +34,6 @@ base scenario's unperturbed values in every variant.  Runs go to a process pool
 (``comparison.run_case`` per run, single-threaded BLAS in every worker).
 """
 
-from concurrent.futures import as_completed, ProcessPoolExecutor
 from dataclasses import dataclass
 import json
 import math
@@ -412,33 +411,22 @@ def run_pool(func: Callable, items: Sequence, workers: int,
     The workers are spawned with one BLAS thread each (the environment is set
     before they import numpy), so ``workers`` processes use ``workers`` cores.
     """
-    results: List = [None] * len(items)
-    if progress:
-        progress(0)
+    from eha_control.comparison import run_parallel
+
     if workers <= 1:
-        for i, item in enumerate(items):
-            results[i] = func(item)
-            if progress:
-                progress(i + 1)
-        return results
+        return run_parallel(func, items, workers, progress)
     saved = {k: os.environ.get(k) for k in BLAS_ENV}
     _init_worker()
     try:
-        ctx = multiprocessing.get_context('spawn')
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                 initializer=_init_worker) as pool:
-            futures = {pool.submit(func, item): i for i, item in enumerate(items)}
-            for done, fut in enumerate(as_completed(futures), 1):
-                results[futures[fut]] = fut.result()
-                if progress:
-                    progress(done)
+        return run_parallel(func, items, workers, progress,
+                            mp_context=multiprocessing.get_context('spawn'),
+                            initializer=_init_worker)
     finally:
         for k, v in saved.items():
             if v is None:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-    return results
 
 
 # -- summaries -----------------------------------------------------------

@@ -17,7 +17,16 @@
 from pathlib import Path
 import signal
 import subprocess
+import sys
 import time
+
+
+def node_args(module: str, *params: str) -> list:
+    """Command line of ``eha_control.nodes.<module>`` with ``-p name:=value`` parameters."""
+    args = [sys.executable, '-m', f'eha_control.nodes.{module}', '--ros-args']
+    for p in params:
+        args += ['-p', p]
+    return args
 
 
 class Proc:

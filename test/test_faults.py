@@ -40,7 +40,7 @@ import time
 
 import pytest
 
-from rosproc import Proc
+from rosproc import node_args, Proc
 from test_nodes import Listener
 
 pytestmark = pytest.mark.ros
@@ -183,10 +183,7 @@ class Bench:
 
 
 def node_proc(module, env, log, *params):
-    args = [sys.executable, '-m', f'eha_control.nodes.{module}', '--ros-args']
-    for p in params:
-        args += ['-p', p]
-    return Proc(args, env, log)
+    return Proc(node_args(module, *params), env, log)
 
 
 def first_safe_after(bench, t):
@@ -475,10 +472,8 @@ BAD_NODE_PARAMS = [
 @pytest.mark.parametrize('module,params,text', BAD_NODE_PARAMS,
                          ids=[' '.join(c[1]) for c in BAD_NODE_PARAMS])
 def test_bad_node_parameters_refuse_to_start(module, params, text, ros_env):
-    args = [sys.executable, '-m', f'eha_control.nodes.{module}', '--ros-args']
-    for p in params:
-        args += ['-p', p]
-    out = subprocess.run(args, env=ros_env, capture_output=True, text=True, timeout=60)
+    out = subprocess.run(node_args(module, *params), env=ros_env, capture_output=True,
+                         text=True, timeout=60)
     log = out.stdout + out.stderr
     assert out.returncode == 2, log[-2000:]
     assert text in log and 'Traceback' not in log, log[-2000:]
@@ -500,11 +495,8 @@ BAD_RECORDER_PARAMS = [
 def test_bad_recorder_parameters_refuse_to_start_and_leave_no_bag(
         params, text, ros_env, tmp_path):
     bag = tmp_path / 'bag'
-    args = [sys.executable, '-m', 'eha_control.nodes.recorder_node', '--ros-args',
-            '-p', f'bag:={bag}']
-    for p in params:
-        args += ['-p', p]
-    out = subprocess.run(args, env=ros_env, capture_output=True, text=True, timeout=60)
+    out = subprocess.run(node_args('recorder_node', f'bag:={bag}', *params), env=ros_env,
+                         capture_output=True, text=True, timeout=60)
     log = out.stdout + out.stderr
     assert out.returncode == 2, log[-2000:]
     assert text in log and 'Traceback' not in log, log[-2000:]

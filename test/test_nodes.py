@@ -38,7 +38,7 @@ import pytest
 from eha_control.bag import read_run
 from eha_control.scenarios import load_scenario
 from eha_control.simulate import run
-from rosproc import Proc
+from rosproc import node_args, Proc
 
 pytestmark = pytest.mark.ros
 
@@ -49,10 +49,7 @@ def eha(env, *args, timeout=300):
 
 
 def node(module, env, log, *params):
-    args = [sys.executable, '-m', f'eha_control.nodes.{module}', '--ros-args']
-    for p in params:
-        args += ['-p', p]
-    return Proc(args, env, log)
+    return Proc(node_args(module, *params), env, log)
 
 
 def test_lockstep_loop_over_topics_equals_the_offline_simulation(tmp_path, ros_env):
