@@ -1,10 +1,10 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see setup.py for the full text).
+# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
 #
 # Parameters of ftdotc_node:
 #   ros2 run eha_control ftdotc_node --ros-args --params-file config/ftdotc.yaml
 # The offline simulator reads the same file.  Generated from
-# eha_control/params.py by tools/write_ftdotc_yaml.py; docs/derivation.md
+# eha_control/control/params.py by tools/write_ftdotc_yaml.py; docs/derivation.md
 # explains every gain and docs/parameters.md the model values.
 ftdotc_node:
   ros__parameters:

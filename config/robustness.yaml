@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see setup.py for the full text).
+# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
 #
 # The robustness box of `eha robustness` (docs/robustness.md), defined once.
 #

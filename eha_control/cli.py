@@ -26,16 +26,13 @@ import importlib
 import sys
 
 from eha_control import __version__
+from eha_control.errors import UsageError
 
 COMMAND_MODULES = (
     'scenarios', 'simulate', 'demo', 'check_driver',
     'analyze', 'compare', 'replay_observer',
     'compare_controllers', 'tune', 'bench', 'robustness',
 )
-
-
-class UsageError(Exception):
-    """A bad argument or input file: printed as one line, exit code 2."""
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -30,7 +30,7 @@ from typing import Dict, Optional
 
 import yaml
 
-from eha_control.model import NominalModel
+from eha_control.control.model import NominalModel
 from eha_control.resources import resolve_config
 
 

@@ -26,8 +26,8 @@ from typing import Dict, Optional, Tuple
 
 import numpy as np
 
-from eha_control.model import NominalModel
-from eha_control.signals import Measurement
+from eha_control.control.model import NominalModel
+from eha_control.control.signals import Measurement
 from eha_sim.params import load_rig, RigParams  # noqa: F401 - re-exported
 
 

@@ -16,7 +16,7 @@
 """
 ``eha analyze`` / ``compare`` / ``replay-observer`` on bags of known content.
 
-The simulated bag is the offline closed loop (``eha_control.simulate.run`` of
+The simulated bag is the offline closed loop (``eha_sim.simulate.run`` of
 ``paper_tracking``, 2 s) written as the contract topics.  Tolerance for the
 metrics: relative 1e-9 (t passes through integer nanoseconds; all values are
 float64 through CDR).
@@ -34,16 +34,16 @@ from eha_control import cli
 from eha_control.analysis.plots import image_stats
 from eha_control.analysis.report import ProgressBar
 from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
-from eha_control.params import DEFAULT_PARAMS
-from eha_control.metrics import compute_metrics
+from eha_control.control.params import DEFAULT_PARAMS
+from eha_control.analysis.metrics import compute_metrics
 
 SIM_EXTRA = ('controller', 'scenario', 'mode', 'domain_events', 'sat_frac_after_1s')
 
 
 @pytest.fixture(scope='module')
 def sim_bag(tmp_path_factory):
-    from eha_control.scenarios import load_scenario
-    from eha_control.simulate import run
+    from eha_sim.scenarios import load_scenario
+    from eha_sim.simulate import run
     sc = load_scenario('paper_tracking', {'duration': 2.0})
     traj, metrics = run(sc)
     bag = tmp_path_factory.mktemp('sim') / 'paper_tracking'
@@ -67,7 +67,7 @@ def test_analyze_metrics_equal_simulation(sim_bag, tmp_path, capsys):
     exact (1e-9) against the source trajectory with t rounded to ns, and
     within one sample in 1000 (1e-3) against the raw simulation metrics.
     """
-    from eha_control.trajectory import Trajectory
+    from eha_control.analysis.trajectory import Trajectory
     bag, traj, sim_metrics = sim_bag
     res = _cli_json(capsys, 'analyze', str(bag), '--out', str(tmp_path), '--json')
     expected = {k: v for k, v in sim_metrics.items() if k not in SIM_EXTRA}

@@ -36,7 +36,7 @@ from eha_control.bag import cdr
 from eha_control.bag.recover import recover
 from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
 from eha_control.bag.writer import typestore
-from eha_control.metrics import compute_metrics
+from eha_control.analysis.metrics import compute_metrics
 
 TS = typestore()
 
@@ -94,7 +94,7 @@ def contract_messages(traj, ns='/eha', frame_id='rig_frame'):
 
 
 def _subset(traj):
-    from eha_control.trajectory import Trajectory
+    from eha_control.analysis.trajectory import Trajectory
     keep = ('t', 'y', 'y_ref', 'v', 'v_ref', 'p_load', 'spool', 'u',
             'd2', 'd3', 'd5', 'd2_hat', 'd3_hat', 'd5_hat', 'v_hat')
     return Trajectory({c: traj[c] for c in keep})

@@ -25,9 +25,9 @@ import functools
 import numpy as np
 import pytest
 
-from eha_control.comparison import run_parallel
-from eha_control.scenarios import load_scenario
-from eha_control.simulate import run
+from eha_control.studies.comparison import run_parallel
+from eha_sim.scenarios import load_scenario
+from eha_sim.simulate import run
 
 # controller: (RMS e1 t > 1 s [m], max|e1| t > 1 s [m], max|u| [V]);
 # measured 0.76 / 1.94 mm / 9.0 V (ofcdr), 0.18 / 1.57 mm / 8.9 V (eso),

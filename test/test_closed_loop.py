@@ -25,8 +25,8 @@ import functools
 import numpy as np
 import pytest
 
-from eha_control.scenarios import load_scenario
-from eha_control.simulate import run
+from eha_sim.scenarios import load_scenario
+from eha_sim.simulate import run
 
 
 @functools.lru_cache(maxsize=None)

@@ -21,9 +21,9 @@ import sys
 
 import pytest
 
-from eha_control.comparison import claim, variants
-from eha_control.scenarios import load_scenario
-from eha_control.simulate import run
+from eha_control.studies.comparison import claim, variants
+from eha_sim.scenarios import load_scenario
+from eha_sim.simulate import run
 
 
 @pytest.fixture(scope='module')

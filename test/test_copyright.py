@@ -31,8 +31,13 @@ SKIP_DIRS = {'.venv', 'build', 'install', 'log', '.git', '__pycache__', 'runs'}
 def _files():
     for pattern in CHECKED:
         for path in ROOT.rglob(pattern):
-            if not SKIP_DIRS.intersection(path.relative_to(ROOT).parts):
-                yield path
+            if SKIP_DIRS.intersection(path.relative_to(ROOT).parts):
+                continue
+            if path.name == 'setup.py' and (path.parent / 'package.xml').exists():
+                continue   # ament_copyright skips the package-level setup.py
+            if path.stat().st_size == 0:
+                continue   # and empty files
+            yield path
 
 
 @pytest.mark.linter
@@ -48,4 +53,6 @@ def test_copyright():
                if 'Copyright' not in p.read_text()[:600]
                or 'Apache License' not in p.read_text()[:1200]]
     assert not missing, f'files without the licence header: {missing}'
+    licence = (ROOT / 'LICENSE').read_text()
+    assert 'Apache License' in licence and 'Version 2.0, January 2004' in licence
     assert len(list(_files())) > 20, 'the check found suspiciously few files'

@@ -25,8 +25,8 @@ import math
 import numpy as np
 import pytest
 
-from eha_control.controllers import make_controller
-from eha_control.params import DEFAULT_PARAMS
+from eha_control.control.controllers import make_controller
+from eha_control.control.params import DEFAULT_PARAMS
 
 # a constant load Delta_2 < 0 keeps P_L positive: h(x3) = sqrt(P_s - |x3|) has a kink at 0
 DHAT = (-50.0, 2.0e6, 100.0)

@@ -19,9 +19,9 @@ import math
 import numpy as np
 import pytest
 
-from eha_control import jets as J
-from eha_control.reference import make_reference, MultiSine, SmoothSteps
-from eha_control.transformation import Transformation
+from eha_control.control import jets as J
+from eha_control.control.reference import make_reference, MultiSine, SmoothSteps
+from eha_control.control.transformation import Transformation
 
 
 def poly_jet(c, t):

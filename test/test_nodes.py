@@ -36,8 +36,8 @@ import numpy as np
 import pytest
 
 from eha_control.bag import read_run
-from eha_control.scenarios import load_scenario
-from eha_control.simulate import run
+from eha_sim.scenarios import load_scenario
+from eha_sim.simulate import run
 from rosproc import node_args, Proc
 
 pytestmark = pytest.mark.ros

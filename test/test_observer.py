@@ -19,8 +19,8 @@ import math
 import numpy as np
 import pytest
 
-from eha_control.filters import CommandFilter, StateVariableFilter
-from eha_control.observer import FtdoChannel, FtdoChannelGains, sig
+from eha_control.control.filters import CommandFilter, StateVariableFilter
+from eha_control.control.observer import FtdoChannel, FtdoChannelGains, sig
 
 
 def test_sig_is_the_real_odd_root():

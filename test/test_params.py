@@ -18,8 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from eha_control.controllers import make_controller
-from eha_control.params import DEFAULT_PARAMS, load_params_file, ParameterError
+from eha_control.control.controllers import make_controller
+from eha_control.control.params import DEFAULT_PARAMS, load_params_file, ParameterError
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'ftdotc.yaml'
 

@@ -24,10 +24,10 @@ import math
 
 import pytest
 
-from eha_control.controllers import make_controller, predict
-from eha_control.params import ParameterError
-from eha_control.scenarios import load_scenario
-from eha_control.simulate import run
+from eha_control.control.controllers import make_controller, predict
+from eha_control.control.params import ParameterError
+from eha_sim.scenarios import load_scenario
+from eha_sim.simulate import run
 from eha_sim.rig import load_rig, Rig
 
 STICK_SLIP = {'controller.reference.amplitude': 0.005, 'controller.reference.omega': 1.2566}

@@ -21,11 +21,11 @@ import sys
 
 import pytest
 
-from eha_control.params import ParameterError
-from eha_control.reference import make_reference
-from eha_control.robustness import (BoxError, corner_count, expand, load_box, peak_velocity,
-                                    select_axes, stats)
-from eha_control.scenarios import load_scenario
+from eha_control.control.params import ParameterError
+from eha_control.control.reference import make_reference
+from eha_control.studies.robustness import (BoxError, corner_count, expand, load_box,
+                                            peak_velocity, select_axes, stats)
+from eha_sim.scenarios import load_scenario
 
 TINY_BOX = """\
 axes:

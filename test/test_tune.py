@@ -22,12 +22,12 @@ import numpy as np
 import pytest
 
 from eha_control.commands.compare_controllers import load_gains
-from eha_control.controllers import make_controller, PidController
-from eha_control.params import load_params_file, merged, ParameterError, validate
-from eha_control.scenarios import load_scenario
-from eha_control.simulate import run
-from eha_control.tuning import (bounds_for, COST_INVALID, evaluate, Objective,
-                                planned_evaluations, SPACES)
+from eha_control.control.controllers import make_controller, PidController
+from eha_control.control.params import load_params_file, merged, ParameterError, validate
+from eha_sim.scenarios import load_scenario
+from eha_sim.simulate import run
+from eha_control.studies.tuning import (bounds_for, COST_INVALID, evaluate, Objective,
+                                        planned_evaluations, SPACES)
 
 POOR = {'pid.kp': 3.0, 'pid.ki': 0.5, 'pid.kd': 0.001}
 

@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-Regenerate config/ftdotc.yaml from eha_control.params.DEFAULT_PARAMS.
+Regenerate config/ftdotc.yaml from eha_control.control.params.DEFAULT_PARAMS.
 
 The file is the node's parameter file and documents the defaults; a test
 checks that the two agree, so change DEFAULT_PARAMS and run this script.
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import yaml
 
-from eha_control.params import DEFAULT_PARAMS, nest
+from eha_control.control.params import DEFAULT_PARAMS, nest
 
 HEADER = """\
 # Copyright 2026 The eha_control authors
@@ -32,7 +32,7 @@ HEADER = """\
 # Parameters of ftdotc_node:
 #   ros2 run eha_control ftdotc_node --ros-args --params-file config/ftdotc.yaml
 # The offline simulator reads the same file.  Generated from
-# eha_control/params.py by tools/write_ftdotc_yaml.py; docs/derivation.md
+# eha_control/control/params.py by tools/write_ftdotc_yaml.py; docs/derivation.md
 # explains every gain and docs/parameters.md the model values.
 """
 

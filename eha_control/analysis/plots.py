@@ -26,7 +26,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from eha_control.trajectory import Trajectory
+from eha_control.analysis.trajectory import Trajectory
 
 MAX_POINTS = 4000
 DPI = 100

@@ -53,8 +53,8 @@ def replay_params(run: Run, overrides: Optional[Dict] = None) -> Dict[str, objec
 def replay(run: Run, params: Dict[str, object],
            progress: Optional[Callable[[int, int], None]] = None) -> Dict[str, object]:
     """Replay; return stamps, replayed and recorded estimates, truth and comparisons."""
-    from eha_control.controllers import make_controller
-    from eha_control.signals import Measurement
+    from eha_control.control.controllers import make_controller
+    from eha_control.control.signals import Measurement
 
     check_contract(run)
     ctrl = make_controller(params)

@@ -17,7 +17,7 @@
 Analyse one bag: metrics, loop timing, observer errors, plots and ``report.md``.
 
 :func:`analyze_bag` is what ``eha analyze`` runs; ``eha compare`` and the
-benchmark call it too.  Metrics are exactly :func:`eha_control.metrics.compute_metrics`
+benchmark call it too.  Metrics are exactly :func:`eha_control.analysis.metrics.compute_metrics`
 of the trajectory :func:`eha_control.bag.trajectory_from_run` builds.
 """
 
@@ -30,7 +30,7 @@ from typing import Dict, Optional
 
 from eha_control.analysis import timing
 from eha_control.bag import read_run, trajectory_from_run
-from eha_control.metrics import compute_metrics
+from eha_control.analysis.metrics import compute_metrics
 
 # (key, unit) of the metrics table, in order (same keys as ``eha simulate``).
 METRIC_UNITS = (

@@ -39,7 +39,7 @@ import numpy as np
 
 from eha_control import contract
 from eha_control.bag.reader import Run
-from eha_control.trajectory import Trajectory
+from eha_control.analysis.trajectory import Trajectory
 
 
 def _stats(x: np.ndarray, prefix: str = '') -> Dict[str, Optional[float]]:

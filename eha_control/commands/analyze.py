@@ -19,7 +19,7 @@ import json
 from pathlib import Path
 import sys
 
-from eha_control.cli import UsageError
+from eha_control.errors import UsageError
 
 
 def default_out(bag: Path) -> Path:

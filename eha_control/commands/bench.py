@@ -29,7 +29,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Run the benchmark and print it (Markdown, or JSON)."""
-    from eha_control.benchmark import bench, format_report
+    from eha_control.studies.benchmark import bench, format_report
 
     def say(text: str) -> None:
         print(f'eha bench: {text} ...', file=sys.stderr, flush=True)

@@ -50,7 +50,7 @@ import threading
 import time
 
 from eha_control import contract
-from eha_control.cli import UsageError
+from eha_control.errors import UsageError
 
 PASS, FAIL, WARN = 'PASS', 'FAIL', 'WARN'
 # Discovery on a loaded machine or a busy network takes seconds: a slow driver

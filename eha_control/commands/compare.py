@@ -21,7 +21,7 @@ from pathlib import Path
 import sys
 from typing import List
 
-from eha_control.cli import UsageError
+from eha_control.errors import UsageError
 
 COLUMNS = (('J', ''), ('rms_e1', 'm'), ('rms_e2', 'm/s'), ('max_abs_e1_after_1s', 'm'),
            ('t_conv_e1', 's'), ('u_rms', 'V'), ('u_tv', 'V'), ('rmse_d2', 'm/s^2'),

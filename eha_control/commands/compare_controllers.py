@@ -18,13 +18,13 @@ import json
 from pathlib import Path
 import sys
 
-from eha_control.cli import UsageError
-from eha_control.params import CONTROLLERS
+from eha_control.errors import UsageError
+from eha_control.control.params import CONTROLLERS
 
 
 def register(sub) -> None:
     """Add the ``compare-controllers`` sub-command."""
-    from eha_control.comparison import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS
+    from eha_control.studies.comparison import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS
 
     p = sub.add_parser(
         'compare-controllers',
@@ -53,8 +53,8 @@ def register(sub) -> None:
 
 def load_gains(paths) -> dict:
     """Gain files -> {controller: scenario overrides}; one file per controller."""
-    from eha_control.comparison import gain_overrides
-    from eha_control.params import load_params_file
+    from eha_control.studies.comparison import gain_overrides
+    from eha_control.control.params import load_params_file
 
     gains = {}
     for path in paths:
@@ -70,9 +70,9 @@ def load_gains(paths) -> dict:
 
 def run(args) -> int:
     """Run the comparison, print the Markdown table (or JSON), write the files."""
-    from eha_control.comparison import compare_controllers, variants
-    from eha_control.params import ParameterError
-    from eha_control.scenarios import load_scenario
+    from eha_control.studies.comparison import compare_controllers, variants
+    from eha_control.control.params import ParameterError
+    from eha_sim.scenarios import load_scenario
 
     if args.seeds < 1:
         raise UsageError('--seeds must be >= 1')

@@ -39,9 +39,9 @@ import time
 import yaml
 
 from eha_control import contract
-from eha_control.cli import UsageError
+from eha_control.errors import UsageError
 from eha_control.commands.simulate import format_table, parse_sets
-from eha_control.params import CONTROLLERS, nest
+from eha_control.control.params import CONTROLLERS, nest
 
 
 def _params_file(path: Path, node: str, params: dict) -> Path:
@@ -110,8 +110,8 @@ def run(args) -> int:
     """Run the three nodes, then analyse the bag."""
     from eha_control import __version__
     from eha_control.bag import read_trajectory
-    from eha_control.metrics import compute_metrics
-    from eha_control.scenarios import check_duration, load_scenario
+    from eha_control.analysis.metrics import compute_metrics
+    from eha_sim.scenarios import check_duration, load_scenario
 
     # every refusal comes before a node starts or a directory is made
     if args.controller is not None and args.controller not in CONTROLLERS:

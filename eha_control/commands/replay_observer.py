@@ -18,7 +18,7 @@
 import json
 from pathlib import Path
 
-from eha_control.cli import UsageError
+from eha_control.errors import UsageError
 
 
 def register(sub) -> None:
@@ -48,7 +48,7 @@ def run(args) -> int:
     from eha_control.analysis.report import controller_params, ProgressBar
     from eha_control.bag import BagError, read_run
     from eha_control.commands.simulate import parse_sets
-    from eha_control.params import ParameterError
+    from eha_control.control.params import ParameterError
 
     bar = ProgressBar(f'replaying {args.bag.name}')
     try:

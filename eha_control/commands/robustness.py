@@ -18,8 +18,8 @@ import json
 from pathlib import Path
 import sys
 
-from eha_control.cli import UsageError
-from eha_control.params import CONTROLLERS
+from eha_control.errors import UsageError
+from eha_control.control.params import CONTROLLERS
 
 
 def register(sub) -> None:
@@ -67,7 +67,8 @@ def _names(text: str, what: str, allowed, one: str) -> list:
 
 def run(args) -> int:
     """Check the arguments, run the box, print the tables (or JSON), write the files."""
-    from eha_control.robustness import _jsonable, BoxError, load_box, robustness, select_axes
+    from eha_control.studies.robustness import (_jsonable, BoxError, load_box, robustness,
+                                                select_axes)
 
     controllers = _names(args.controllers, 'controllers', CONTROLLERS, 'controller')
     try:

@@ -14,7 +14,7 @@
 
 """``eha scenarios``: list the scenarios in config/scenarios."""
 
-from eha_control.scenarios import list_scenarios
+from eha_sim.scenarios import list_scenarios
 
 
 def register(sub) -> None:

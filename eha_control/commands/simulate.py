@@ -20,8 +20,8 @@ import sys
 
 import yaml
 
-from eha_control.cli import UsageError
-from eha_control.params import CONTROLLERS
+from eha_control.errors import UsageError
+from eha_control.control.params import CONTROLLERS
 
 # Keys shown in the metrics table, in order, with units.
 TABLE = (
@@ -78,8 +78,8 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Simulate, print metrics, optionally write files."""
-    from eha_control.scenarios import load_scenario
-    from eha_control.simulate import run as simulate
+    from eha_sim.scenarios import load_scenario
+    from eha_sim.simulate import run as simulate
 
     scenario = load_scenario(args.scenario, parse_sets(args.set))
     if args.out is not None and args.out.exists() and not args.out.is_dir():

@@ -18,9 +18,9 @@ import json
 from pathlib import Path
 import sys
 
-from eha_control.cli import UsageError
+from eha_control.errors import UsageError
 from eha_control.commands.simulate import parse_sets
-from eha_control.params import CONTROLLERS
+from eha_control.control.params import CONTROLLERS
 
 
 def register(sub) -> None:
@@ -50,10 +50,10 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Tune, print before/after, write the parameter file."""
-    from eha_control.comparison import gain_overrides, Progress
-    from eha_control.params import load_params_file, ParameterError
-    from eha_control.tuning import (before_after, Objective, planned_evaluations, SPACES,
-                                    tune, write_yaml)
+    from eha_control.studies.comparison import gain_overrides, Progress
+    from eha_control.control.params import load_params_file, ParameterError
+    from eha_control.studies.tuning import (before_after, Objective,
+                                            planned_evaluations, SPACES, tune, write_yaml)
 
     if args.budget < 5:
         raise UsageError('--budget must be >= 5 simulations')

@@ -33,7 +33,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 from sensor_msgs.msg import FluidPressure, JointState
 
 from eha_control import contract
-from eha_control.params import ParameterError
+from eha_control.control.params import ParameterError
 
 PUBLISH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE,

@@ -61,12 +61,12 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 from eha_control import contract
-from eha_control.controllers import make_controller
+from eha_control.control.controllers import make_controller
 from eha_control.nodes.common import (check_namespace, check_number, CONTROL_SUB_QOS,
                                       joint_state, joint_value, PUBLISH_QOS, stamp_ns)
 from eha_control.nodes.rt import PolledSubscriptions, realtime_interpreter
-from eha_control.params import DEFAULT_PARAMS, ParameterError
-from eha_control.signals import Measurement
+from eha_control.control.params import DEFAULT_PARAMS, ParameterError
+from eha_control.control.signals import Measurement
 
 NODE_PARAMS = {
     'namespace': contract.DEFAULT_NAMESPACE,

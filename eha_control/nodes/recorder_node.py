@@ -53,7 +53,7 @@ from eha_control.bag.reader import RECORDER_STATS_KEY
 from eha_control.bag.writer import BagWriter, CHUNK_BYTES, CHUNK_SECONDS, contract_qos
 from eha_control.nodes.common import check_namespace, check_number
 from eha_control.nodes.rt import PolledSubscriptions
-from eha_control.params import ParameterError
+from eha_control.control.params import ParameterError
 
 TOPICS = (
     (contract.PISTON, contract.JOINT_STATE),

@@ -21,7 +21,7 @@ dhat_i = 0 and theta_i = k_i for Lemma 1, or the paper's literal
 rho_i = (dhat_i + theta_i) * tanh(sigma_i / phi_i).  docs/derivation.md derives
 every line; equation numbers refer to the paper.
 
-All virtual controls are time jets (eha_control.jets), so their time
+All virtual controls are time jets (eha_control.control.jets), so their time
 derivatives are exact along the disturbance-corrected nominal model
 dx/dt = f(x) + Delta_hat (Delta_hat held constant over the step).
 """
@@ -30,9 +30,9 @@ from dataclasses import dataclass
 import math
 from typing import Dict, Sequence
 
-from eha_control import jets as J
-from eha_control.filters import CommandFilter
-from eha_control.model import NominalModel
+from eha_control.control import jets as J
+from eha_control.control.filters import CommandFilter
+from eha_control.control.model import NominalModel
 
 
 @dataclass(frozen=True)

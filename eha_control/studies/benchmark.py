@@ -32,7 +32,6 @@ The software's own performance (``eha bench``), measured side by side in one run
 """
 
 import cProfile
-import importlib.util
 import io
 import math
 import os
@@ -47,7 +46,7 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
-from eha_control.comparison import default_jobs, run_parallel
+from eha_control.studies.comparison import default_jobs, run_parallel
 
 PERIOD_1KHZ = 1e-3
 TARGET_STEP_FRACTION = 0.03
@@ -77,8 +76,8 @@ def machine() -> Dict[str, object]:
 def record_measurements(controller: str, scenario: str = 'paper_tracking',
                         duration: float = 2.0) -> tuple:
     """Close the loop once; return (the scenario's controller params, measurements)."""
-    from eha_control.controllers import make_controller
-    from eha_control.scenarios import load_scenario
+    from eha_control.control.controllers import make_controller
+    from eha_sim.scenarios import load_scenario
     from eha_sim.rig import Rig
 
     sc = load_scenario(scenario, {'duration': duration, 'controller.controller': controller})
@@ -107,7 +106,7 @@ def _stats(ns: np.ndarray) -> Dict[str, float]:
 def step_times(controllers: Sequence[str] = CONTROLLERS, duration: float = 2.0,
                repeats: int = 2) -> Dict[str, object]:
     """Replay recorded measurements through fresh controllers, interleaved; time each step."""
-    from eha_control.controllers import make_controller
+    from eha_control.control.controllers import make_controller
 
     recordings = {c: record_measurements(c, duration=duration) for c in controllers}
     n = min(len(m) for _, m in recordings.values())
@@ -141,7 +140,7 @@ def step_times(controllers: Sequence[str] = CONTROLLERS, duration: float = 2.0,
 def profile_step(controller: str = 'ftdotc', duration: float = 2.0,
                  top: int = 12) -> List[Dict[str, object]]:
     """Profile ``step`` (cProfile) replaying a recording: where the time goes."""
-    from eha_control.controllers import make_controller
+    from eha_control.control.controllers import make_controller
 
     params, recording = record_measurements(controller, duration=duration)
     ctrl = make_controller(params)
@@ -164,8 +163,8 @@ def profile_step(controller: str = 'ftdotc', duration: float = 2.0,
 def simulator_speed(scenario: str = 'paper_tracking',
                     controller: str = 'ftdotc') -> Dict[str, float]:
     """Wall time of one full scenario as a multiple of real time."""
-    from eha_control.scenarios import load_scenario
-    from eha_control.simulate import run
+    from eha_sim.scenarios import load_scenario
+    from eha_sim.simulate import run
 
     sc = load_scenario(scenario, {'controller.controller': controller})
     t0 = time.perf_counter()
@@ -180,8 +179,8 @@ def simulator_speed(scenario: str = 'paper_tracking',
 
 
 def _variant_run(task: dict) -> float:
-    from eha_control.scenarios import load_scenario
-    from eha_control.simulate import run
+    from eha_sim.scenarios import load_scenario
+    from eha_sim.simulate import run
 
     _, m = run(load_scenario(task['scenario'], task['overrides']))
     return m['J'] if m['J'] is not None else math.nan
@@ -209,39 +208,17 @@ def batch_throughput(n: int = 6, duration: float = 2.0, jobs: Optional[int] = No
             'identical_results': same}
 
 
-def _demo_options() -> set:
-    from eha_control.cli import build_parser
-
-    parser = build_parser()
-    for action in parser._subparsers._group_actions:          # noqa: SLF001
-        demo = action.choices.get('demo')
-        if demo is not None:
-            return {o for a in demo._actions for o in a.option_strings}   # noqa: SLF001
-    return set()
-
-
 def ros_loop(duration: float = 3.0, modes: Sequence[str] = ('lockstep', 'realtime'),
              timeout: float = 180.0) -> Dict[str, object]:
     """Run a short ``eha demo`` per mode and read its bag; or say why not."""
-    if importlib.util.find_spec('eha_control.commands.demo') is None:
-        return {'available': False,
-                'reason': 'eha_control.commands.demo does not exist in this build'}
     from eha_control.analysis.timing import loop_timing, public
     from eha_control.bag.reader import read_run
 
-    options = _demo_options()
     out: Dict[str, object] = {'available': True, 'modes': {}}
     for mode in modes:
         with tempfile.TemporaryDirectory(prefix='eha_bench_') as tmp:
-            cmd = [sys.executable, '-m', 'eha_control', 'demo', '--scenario', 'paper_tracking']
-            if '--mode' in options:
-                cmd += ['--mode', mode]
-            if '--set' in options:
-                cmd += ['--set', f'duration={duration:g}']
-            elif '--duration' in options:
-                cmd += ['--duration', f'{duration:g}']
-            if '--out' in options:
-                cmd += ['--out', tmp]
+            cmd = [sys.executable, '-m', 'eha_control', 'demo', '--scenario', 'paper_tracking',
+                   '--mode', mode, '--set', f'duration={duration:g}', '--out', tmp]
             t0 = time.perf_counter()
             try:
                 proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True,
@@ -284,8 +261,8 @@ def bench(quick: bool = False, ros: bool = True,
 
 
 def _quick_speed() -> Dict[str, float]:
-    from eha_control.scenarios import load_scenario
-    from eha_control.simulate import run
+    from eha_sim.scenarios import load_scenario
+    from eha_sim.simulate import run
 
     sc = load_scenario('paper_tracking', {'duration': 1.0})
     t0 = time.perf_counter()

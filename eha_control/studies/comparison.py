@@ -16,7 +16,7 @@
 Controller comparison: every controller x scenario variant x seed, in parallel.
 
 The logic of ``eha compare-controllers`` (no ROS).  A *case* is one closed-loop
-simulation (``eha_control.simulate.run``); cases run in a process pool and
+simulation (``eha_sim.simulate.run``); cases run in a process pool and
 return their metrics and a decimated trace of e1, e2 and u.  Variants of a
 scenario (``variants``):
 
@@ -76,7 +76,7 @@ def default_jobs() -> int:
 
 def variants(scenario: str) -> List[Tuple[str, Dict[str, object]]]:
     """Return (name, load_scenario overrides) of every variant of ``scenario``."""
-    from eha_control.scenarios import load_scenario
+    from eha_sim.scenarios import load_scenario
 
     base = load_scenario(scenario)
     fr, va = base.rig.friction, base.rig.valve
@@ -111,7 +111,7 @@ def make_cases(scenarios: Sequence[str], controllers: Sequence[str], seeds: int,
                variant_names: Optional[Sequence[str]] = None,
                extra: Optional[Dict[str, object]] = None) -> List[dict]:
     """Return every case: controller x scenario variant x seed (noise variant only)."""
-    from eha_control.scenarios import load_scenario
+    from eha_sim.scenarios import load_scenario
 
     cases = []
     for scenario in scenarios:
@@ -136,8 +136,8 @@ def make_cases(scenarios: Sequence[str], controllers: Sequence[str], seeds: int,
 
 def run_case(case: dict) -> dict:
     """Simulate one case (in a worker process): metrics and a decimated trace."""
-    from eha_control.scenarios import load_scenario
-    from eha_control.simulate import run
+    from eha_sim.scenarios import load_scenario
+    from eha_sim.simulate import run
 
     start = time.perf_counter()
     scenario = load_scenario(case['scenario'], case['overrides'])

@@ -27,7 +27,7 @@ from typing import Dict, Optional
 
 import yaml
 
-from eha_control.reference import REFERENCE_TYPES
+from eha_control.control.reference import REFERENCE_TYPES
 
 CONTROLLERS = ('ftdotc', 'lemma1', 'ofcdr', 'eso', 'pid')
 MODES = ('output_feedback', 'full_state')

@@ -40,8 +40,8 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from eha_control.comparison import default_jobs
-from eha_control.params import nest
+from eha_control.studies.comparison import default_jobs
+from eha_control.control.params import nest
 
 # Gains tuned per controller (ROS parameter names).
 _CHAIN = ('gains.a1', 'gains.a2', 'gains.a3', 'gains.a4', 'gains.a5')
@@ -121,9 +121,9 @@ def bounds_for(controller: str, params: Dict[str, object]) -> List[Tuple[float, 
 
 def evaluate(task: dict) -> dict:
     """Simulate one candidate (in a worker): cost, terms and metrics."""
-    from eha_control.params import ParameterError
-    from eha_control.scenarios import load_scenario
-    from eha_control.simulate import run
+    from eha_control.control.params import ParameterError
+    from eha_sim.scenarios import load_scenario
+    from eha_sim.simulate import run
 
     start = time.perf_counter()
     gains = task['gains']
@@ -237,7 +237,7 @@ def tune(controller: str, scenario: str = 'paper_tracking', budget: int = 60,
 
     from scipy.optimize import differential_evolution
 
-    from eha_control.scenarios import load_scenario
+    from eha_sim.scenarios import load_scenario
 
     if controller not in SPACES:
         raise ValueError(f'no tuning space for controller {controller!r}')
@@ -308,7 +308,7 @@ def before_after(result: TuneResult) -> List[Tuple[str, str, str, str]]:
 
 
 LICENCE = ('# Copyright 2026 The eha_control authors\n'
-           '# Licensed under the Apache License, Version 2.0 (see setup.py for the full text).')
+           '# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).')
 
 
 def write_yaml(result: TuneResult, path, licence: str = LICENCE) -> None:

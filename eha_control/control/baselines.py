@@ -32,8 +32,8 @@ docs/baselines.md gives the equations and the gains.
 import math
 from typing import Tuple
 
-from eha_control.model import NominalModel
-from eha_control.signals import Measurement
+from eha_control.control.model import NominalModel
+from eha_control.control.signals import Measurement
 
 
 def _sig(x: float, p: float) -> float:

@@ -22,7 +22,7 @@ Controllers with one small step API shared by the ROS node and the simulator.
 * ``ftdotc``: FTDO (16)-(17) + FT-DOTC law (22)-(24).
 * ``lemma1``: the backstepping law with known bounds k_i (8)-(14), no observer.
 * ``ofcdr``: reconstruction of the paper's benchmark [35]: the same chain with
-  mu = 1 around Levant differentiators (eha_control/baselines.py).
+  mu = 1 around Levant differentiators (eha_control/control/baselines.py).
 * ``eso``: the same chain around linear extended state observers.
 * ``pid``: PID position loop with feed-forward and anti-windup.
 """
@@ -33,15 +33,15 @@ import math
 import time
 from typing import Dict, Optional, Tuple
 
-from eha_control.baselines import EsoEstimator, LevantEstimator, PidLaw
-from eha_control.law import BacksteppingLaw, ChainGains
-from eha_control.model import NominalModel
-from eha_control.observer import FtdoEstimator
-from eha_control.params import (DEFAULT_PARAMS, load_params_file, merged,  # noqa: F401
-                                ParameterError, validate)
-from eha_control.reference import make_reference
-from eha_control.signals import Measurement
-from eha_control.transformation import Transformation
+from eha_control.control.baselines import EsoEstimator, LevantEstimator, PidLaw
+from eha_control.control.law import BacksteppingLaw, ChainGains
+from eha_control.control.model import NominalModel
+from eha_control.control.observer import FtdoEstimator
+from eha_control.control.params import (DEFAULT_PARAMS,  # noqa: F401
+                                        load_params_file, merged, ParameterError, validate)
+from eha_control.control.reference import make_reference
+from eha_control.control.signals import Measurement
+from eha_control.control.transformation import Transformation
 
 
 class Controller:

@@ -258,7 +258,7 @@ def nominal_point(box: Box) -> Dict[str, float]:
 
 def pinned_model(scenario: str) -> Dict[str, object]:
     """Return the base scenario's controller model.* values as overrides (kept fixed)."""
-    from eha_control.scenarios import load_scenario
+    from eha_sim.scenarios import load_scenario
 
     params = load_scenario(scenario).controller_params
     return {'controller.' + k: v for k, v in params.items() if k.startswith('model.')}
@@ -307,7 +307,7 @@ def expand(box: Box, rig: str, samples: Optional[int] = None, seed: Optional[int
     value), ``seed`` (noise) and ``overrides`` for ``load_scenario``.  With
     ``corners=False`` only the Monte Carlo sample.
     """
-    from eha_control.scenarios import load_scenario
+    from eha_sim.scenarios import load_scenario
 
     rb = box.rigs[rig]
     samples = box.samples if samples is None else samples
@@ -349,7 +349,7 @@ def check_variants(variants: Sequence[dict]) -> None:
 
     Catches a rig that does not know a model_error key before any run starts.
     """
-    from eha_control.scenarios import load_scenario
+    from eha_sim.scenarios import load_scenario
 
     seen = set()
     for v in variants:
@@ -365,8 +365,8 @@ def check_variants(variants: Sequence[dict]) -> None:
 
 def peak_velocity(scenario: str, reference: dict, duration: float) -> float:
     """Return max |y_d'| over [0, duration] of a box reference on its scenario."""
-    from eha_control.reference import make_reference
-    from eha_control.scenarios import load_scenario
+    from eha_control.control.reference import make_reference
+    from eha_sim.scenarios import load_scenario
 
     sc = load_scenario(scenario, {'controller.reference.' + k: v
                                   for k, v in reference.items()})
@@ -385,7 +385,7 @@ def diverged(metrics: dict) -> bool:
 
 def run_variant(case: dict) -> dict:
     """Run one case in a worker (``comparison.run_case``): its record, no trace."""
-    from eha_control.comparison import run_case
+    from eha_control.studies.comparison import run_case
 
     r = run_case(case)
     m = r['metrics']
@@ -411,7 +411,7 @@ def run_pool(func: Callable, items: Sequence, workers: int,
     The workers are spawned with one BLAS thread each (the environment is set
     before they import numpy), so ``workers`` processes use ``workers`` cores.
     """
-    from eha_control.comparison import run_parallel
+    from eha_control.studies.comparison import run_parallel
 
     if workers <= 1:
         return run_parallel(func, items, workers, progress)
@@ -639,7 +639,7 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
     per-variant ``records``; ``wall_time``; ``markdown``).  Infinite values are
     null in the JSON file.
     """
-    from eha_control.comparison import Progress
+    from eha_control.studies.comparison import Progress
 
     workers = workers or os.cpu_count() or 1
     samples = box.samples if samples is None else samples

@@ -41,9 +41,9 @@ from dataclasses import dataclass
 import math
 from typing import Tuple
 
-from eha_control.filters import StateVariableFilter
-from eha_control.model import NominalModel
-from eha_control.signals import Measurement
+from eha_control.control.filters import StateVariableFilter
+from eha_control.control.model import NominalModel
+from eha_control.control.signals import Measurement
 
 
 def sig(e: float, gamma: float) -> float:

@@ -26,10 +26,10 @@ from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
-from eha_control.controllers import make_controller
-from eha_control.metrics import compute_metrics
-from eha_control.scenarios import Scenario
-from eha_control.trajectory import Trajectory
+from eha_control.control.controllers import make_controller
+from eha_control.analysis.metrics import compute_metrics
+from eha_sim.scenarios import Scenario
+from eha_control.analysis.trajectory import Trajectory
 from eha_sim.rig import Rig
 
 LOGGED = ('t', 'y', 'y_ref', 'v', 'v_ref', 'p_load', 'spool', 'u', 'u_unsat', 'mu',

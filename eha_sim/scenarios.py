@@ -30,7 +30,7 @@ from typing import Callable, Dict, Optional
 
 import yaml
 
-from eha_control.params import flatten, load_params_file, merged, ParameterError, validate
+from eha_control.control.params import flatten, load_params_file, merged, ParameterError, validate
 from eha_control.resources import config_dir, resolve_config
 from eha_sim.params import deep_merge, load_rig, RigParams
 
