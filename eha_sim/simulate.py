@@ -15,22 +15,30 @@
 """
 The offline closed loop: the rig model and a controller, sample by sample.
 
-The same ``Controller.step`` that the ROS node calls runs here at the control
-rate; the rig integrates the held command between samples.  The command goes
+The same supervisor and ``Controller.step`` that the ROS node runs step here
+at the control rate (a lockstep loop whose steady clock is the rig's time);
+the rig integrates the held command between samples.  The command goes
 through ``Rig.sanitize_command`` (the valve's range, NaN -> 0 V) exactly as in
-``sim_node``, and the controller is told when it was changed.  No ROS needed.
+``sim_node``, and the controller is told when it was changed.  ``inject``
+alters what the loop receives (NaN, stale, late or missing samples), so every
+watchdog rule runs offline.  No ROS needed.
 """
 
 import collections
+import dataclasses
 from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
-from eha_control.control.controllers import make_controller
 from eha_control.analysis.metrics import compute_metrics
-from eha_sim.scenarios import Scenario
 from eha_control.analysis.trajectory import Trajectory
+from eha_control.control.controllers import make_controller
+from eha_control.control.supervisor import Fault, Limits, Policy, Sample, Supervisor
 from eha_sim.rig import Rig
+from eha_sim.scenarios import Scenario
+
+# inject(k, samples, now) -> (samples, now): what the loop receives at sample k
+Inject = Callable[[int, Dict[str, Sample], float], Tuple[Dict[str, Sample], float]]
 
 LOGGED = ('t', 'y', 'y_ref', 'v', 'v_ref', 'p_load', 'spool', 'u', 'u_unsat', 'mu',
           'v_hat', 'spool_rate', 'spool_rate_hat',
@@ -38,12 +46,17 @@ LOGGED = ('t', 'y', 'y_ref', 'v', 'v_ref', 'p_load', 'spool', 'u', 'u_unsat', 'm
 
 
 def run(scenario: Scenario, controller: Optional[str] = None,
-        progress: Optional[Callable[[float], None]] = None) -> Tuple[Trajectory, Dict]:
+        progress: Optional[Callable[[float], None]] = None,
+        inject: Optional[Inject] = None) -> Tuple[Trajectory, Dict]:
     """Simulate ``scenario``; returns the trajectory and its metrics."""
     params = dict(scenario.controller_params)
     if controller:
         params['controller'] = controller
     ctrl = make_controller(params)
+    sup = Supervisor(ctrl, Policy.from_params(params), Limits.from_params(params),
+                     lockstep=True)
+    sup.activate()
+    events = []
     rig = Rig(scenario.rig, seed=scenario.seed, noise=scenario.noise, nominal=ctrl.model)
     dt = 1.0 / scenario.control_rate
     n = int(round(scenario.duration * scenario.control_rate)) + 1
@@ -53,20 +66,32 @@ def run(scenario: Scenario, controller: Optional[str] = None,
     # loop latency: the valve gets each command delay_samples periods late (a
     # realtime rig applies the command of sample k at k + 1 or k + 2)
     pending = collections.deque([0.0] * scenario.delay_samples)
+    u_held = 0.0
     for k in range(n):
         meas = rig.measure(full_state=full_state)
         truth = rig.truth()
-        if k == 0:
-            ctrl.reset(meas)      # activation, as the node does it, outside the timed step
-        u = ctrl.step(meas)
+        # the node's view: stamps in ns (sim_node stamps rig time), received now
+        t_ns = int(round(meas.t * 1e9))
+        meas = dataclasses.replace(meas, t=t_ns / 1e9)
+        now = meas.t
+        samples = {'piston': Sample(t_ns, meas.y, now), 'p_load': Sample(t_ns, meas.p_load, now),
+                   'spool': Sample(t_ns, meas.spool, now)}
+        if inject is not None:
+            samples, now = inject(k, samples, now)
+        intact = all(samples.get(key) == Sample(t_ns, getattr(meas, attr), meas.t)
+                     for key, attr in (('piston', 'y'), ('p_load', 'p_load'),
+                                       ('spool', 'spool')))
+        out = sup.tick(samples, now, t_ns, meas=meas if intact else None)
+        events.extend((k, e) for e in out.events)
+        u = u_held if out.u is None else out.u        # hold: the valve keeps the command
         if scenario.open_loop is not None:
             u = scenario.open_loop(rig.t)
         # the valve's command range, as sim_node applies it: what is logged as u
         # and what (delay_samples later) reaches the valve
         u_valid, clipped = rig.sanitize_command(u)
-        if scenario.open_loop is not None or clipped:
+        if out.stepped and (scenario.open_loop is not None or clipped):
             ctrl.command_applied(u_valid)
-        u = u_valid
+        u = u_held = u_valid
         internals = ctrl.internals()
         x = rig.x
         row = {
@@ -92,6 +117,13 @@ def run(scenario: Scenario, controller: Optional[str] = None,
     metrics = compute_metrics(traj, u_limit=scenario.rig.valve.u_max,
                               domain_events=rig.domain_events,
                               closed_loop=scenario.open_loop is None)
+    # the supervisor's verdict: a latched run failed whatever its errors say
+    metrics['faults'] = sup.fault_entries
+    metrics['latched'] = sup.fault is Fault.LATCHED
+    if metrics['latched']:
+        metrics['diverged'] = True
+    metrics['events'] = [f'{k / scenario.control_rate:.4f} s {e.level}: {e.text}'
+                         for k, e in events]
     metrics['controller'] = ctrl.name
     metrics['scenario'] = scenario.name
     metrics['mode'] = params['mode']

@@ -178,7 +178,9 @@ def test_diverged_says_plainly_whether_a_closed_loop_failed():
     traj, broken = simulate('paper_tracking', duration=3.0, **{'controller.gains.a5': 1e6})
     assert broken['finite'] is True                # finite alone would hide it
     assert broken['diverged'] is True
-    assert broken['domain_events'] > 0 and broken['sat_frac_after_1s'] > 0.02
+    assert broken['domain_events'] > 0
+    # the supervisor stops it: the piston leaves the stroke window, 0 V from then on
+    assert broken['faults'] >= 1 and 'outside the stroke window' in broken['events'][0]
     P_s = load_scenario('paper_tracking').rig.plant.P_s
     # was 25-98 P_s; the paper rig's 1000 V range opens the valve 500x its rating,
     # so the relief valve needs some overpressure to pass that flow

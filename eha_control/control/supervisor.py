@@ -1,0 +1,393 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The supervisor: timing and health around a controller, ROS-free (ros2_control's manager).
+
+A loop (the ROS node, the offline simulator) hands it the newest sample of each
+measured output and the clocks; it decides, once per period, *step or hold*:
+
+    samples, now ──► checks: complete set? finite? plausible? stale? stamp sane?
+                         │ fault                        │ sound
+                         ▼                              ▼
+                   0 V, fault named,            reset/resume rules ──► Controller.step
+                   latch after N entries              │
+                                                      ▼
+                                          output finite? ──► u, stamp
+
+Faults are a ``Fault`` kind plus a detail text; the loop logs the ``events``
+and reports ``status``.  Recovery: a fault shorter than ``reset_after`` resumes
+the observer (dt is measured, it integrates over the gap), a longer one, or one
+that left the observer unusable (stamp glitch, non-finite output), restarts it
+from the next sound set.  ``latch_faults`` entries into a fault within
+``latch_window`` latch: 0 V until ``activate`` (the explicit reset).  The clocks
+are arguments, so every rule runs offline in microseconds and is unit-tested.
+"""
+
+import collections
+from dataclasses import dataclass
+import enum
+import math
+from typing import Dict, List, Mapping, NamedTuple, Optional, Tuple
+
+from eha_control.control.signals import Measurement
+
+INPUTS = ('piston', 'p_load', 'spool')     # the measured outputs y, P_L, v_e
+
+
+class Fault(enum.Enum):
+    """Why the supervisor is not stepping the controller (NONE: it is)."""
+
+    NONE = 'controlling'
+    INACTIVE = 'not active'
+    WAITING = 'waiting for measurements'
+    NON_FINITE = 'non-finite measurement'
+    IMPLAUSIBLE = 'implausible measurement'
+    STALE = 'stale measurements'
+    STAMP = 'stamp glitch'
+    CONTROLLER = 'non-finite controller output'
+    STEP_FAILED = 'control step failed'
+    COMMANDER = 'second commander'
+    LATCHED = 'latched'
+
+    @property
+    def is_error(self) -> bool:
+        """Return True for a fault (ERROR on /diagnostics), False for OK/WARN states."""
+        return self not in (Fault.NONE, Fault.INACTIVE, Fault.WAITING)
+
+
+class Sample(NamedTuple):
+    """The newest sample of one measured output."""
+
+    stamp_ns: int       # the driver's stamp (sampling time)
+    value: float        # SI units (v_e units for the spool)
+    received: float     # s, the loop's steady clock when it arrived
+
+
+class Event(NamedTuple):
+    """A line for the log: 'info', 'warning' or 'error'."""
+
+    level: str
+    text: str
+
+
+class Output(NamedTuple):
+    """What the loop publishes this period: ``u`` at ``stamp_ns``, or nothing (hold)."""
+
+    u: Optional[float]          # None: hold (no new sample, the valve keeps the last command)
+    stamp_ns: int
+    stepped: bool               # the controller stepped (publish its internals)
+    events: Tuple[Event, ...]   # log lines; non-empty when the status changed
+
+
+@dataclass(frozen=True)
+class Policy:
+    """The watchdog's timing and latch rules (``watchdog.*`` parameters)."""
+
+    stale_timeout: float = 0.05     # s, a set older than this (steady clock) is stale
+    reset_after: float = 0.1        # s, a fault longer than this restarts the observer
+    max_stamp_jump: float = 10.0    # periods a stamp may run ahead
+    latch_faults: int = 5           # fault entries within latch_window that latch (0: never)
+    latch_window: float = 10.0      # s
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, object]) -> 'Policy':
+        """Take the ``watchdog.*`` keys present in ``params``; defaults for the others."""
+        kw = {f: params[f'watchdog.{f}'] for f in cls.__dataclass_fields__
+              if f'watchdog.{f}' in params}
+        return cls(**kw)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Plausible ranges of the measured outputs, from the rig's configuration."""
+
+    position: Tuple[float, float] = (-2.0, 2.0)     # m, the stroke window
+    pressure: float = 1.2e7                         # Pa, |P_L| above it is implausible
+    spool: float = 9.8                              # v_e units, |v_e| above it
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, object]) -> 'Limits':
+        """
+        Build from the ``limits.*`` keys and the nominal model.
+
+        |P_L| <= P_s physically (the relief valve) and |v_e| <= k_e u_max (the
+        valve's full opening for the full command, plus its small overshoot):
+        ``limits.pressure_trip`` and ``limits.spool_margin`` are the factors
+        beyond which a reading is a sensor fault rather than noise.
+        """
+        d = cls()
+        lo = float(params.get('limits.position_min', d.position[0]))
+        hi = float(params.get('limits.position_max', d.position[1]))
+        pressure = float(params.get('limits.pressure_trip', 1.2)) * float(
+            params.get('model.P_s', d.pressure / 1.2))
+        spool = float(params.get('limits.spool_margin', 2.0)) * float(
+            params.get('model.k_e', 0.49)) * float(params.get('u_max', 10.0))
+        return cls((lo, hi), pressure, spool)
+
+    def check(self, y: float, p_load: float, spool: float) -> Optional[str]:
+        """Return the first value outside its range, as a fault detail, or None."""
+        lo, hi = self.position
+        if not lo <= y <= hi:
+            return f'piston = {y:.6g} m outside the stroke window [{lo:g}, {hi:g}]'
+        if abs(p_load) > self.pressure:
+            return f'load_pressure = {p_load:.6g} Pa beyond ±{self.pressure:.6g} Pa'
+        if abs(spool) > self.spool:
+            return f'spool = {spool:.6g} beyond ±{self.spool:g}'
+        return None
+
+
+class Supervisor:
+    """Decide step or hold each period, name faults, restart and latch by the rules."""
+
+    def __init__(self, controller, policy: Policy = Policy(), limits: Limits = Limits(),
+                 lockstep: bool = False):
+        self.controller = controller
+        self.policy = policy
+        self.limits = limits
+        self.lockstep = lockstep
+        self.fault, self.detail = Fault.INACTIVE, ''
+        self.last_stepped_ns: Optional[int] = None
+        self.last_u = 0.0
+        self.steps = 0
+        self.fault_entries = 0          # entries into a fault from controlling, all time
+        self._entries: collections.deque = collections.deque()
+        self._fault_since: Optional[float] = None
+        self._needs_reset = True
+        self._force_reset = False
+        self._prev_stamp: Optional[int] = None
+        self._stamp_fault: Optional[str] = None
+        self._events: List[Event] = []
+
+    # -- lifecycle ------------------------------------------------------------
+    def activate(self) -> List[Event]:
+        """Start supervising; clears a latch (the explicit reset)."""
+        events = []
+        if self.fault is Fault.LATCHED:
+            events.append(Event('info', 'watchdog: latch reset by activate'))
+            self._force_reset = True     # the observer restarts from the current set
+        self._entries.clear()
+        self._needs_reset = True
+        self._set(Fault.WAITING, '')
+        return events
+
+    def deactivate(self) -> None:
+        """Stop supervising: the loop commands the safe value."""
+        self._set(Fault.INACTIVE, '')
+
+    @property
+    def active(self) -> bool:
+        """Return True between activate and deactivate."""
+        return self.fault is not Fault.INACTIVE
+
+    def status(self) -> Tuple[str, str]:
+        """Return (level, message) for /diagnostics: 'ok', 'warn' or 'error'."""
+        if self.fault is Fault.NONE:
+            return 'ok', 'controlling'
+        if not self.fault.is_error:
+            return 'warn', self.fault.value
+        return 'error', 'watchdog: ' + self.detail
+
+    def commanders(self, others: int, detail: str = '') -> List[Event]:
+        """
+        Tell how many other publishers the command topic has (the graph).
+
+        One is a fault that latches at once: two commanders fight over the valve,
+        which is a configuration error to fix, not a glitch to ride through.
+        """
+        self._events = []
+        if others <= 0 or not self.active or self.fault is Fault.LATCHED:
+            return []
+        return self._latch(f'second commander: {others} other publisher(s) on the '
+                           f'command topic{": " + detail if detail else ""}')
+
+    # -- one period -------------------------------------------------------------
+    def tick(self, samples: Mapping[str, Optional[Sample]], now: float, wall_ns: int,
+             step: bool = True, meas: Optional[Measurement] = None) -> Output:
+        """
+        Decide this period's command from the newest samples.
+
+        ``now``: the steady clock (s); ``wall_ns``: the clock stamps share in
+        realtime (ignored in lockstep, where stamps are the rig's time).  With
+        ``step`` False only the watchdog runs (a lockstep loop between sets).
+        ``meas``: a full-state Measurement of the same sample (simulator only).
+        """
+        self._events = []
+        if not self.active:
+            return self._out(None, wall_ns)
+        if self.fault is Fault.LATCHED:
+            return self._out(0.0, self._safe_stamp(samples, wall_ns))
+        fault, detail, m = self._check(samples, now, wall_ns, meas)
+        if step and fault is not Fault.WAITING:
+            # every new set's stamp, sound or not: a gap after a fault is no glitch
+            stamp_fault, stamp_detail = self._check_stamp(samples['piston'].stamp_ns, wall_ns)
+            if fault is Fault.NONE:
+                fault, detail = stamp_fault, stamp_detail
+        elif fault is Fault.NONE:
+            return self._out(None, wall_ns)     # the watchdog between lockstep sets
+        if fault is not Fault.NONE:
+            return self._enter(fault, detail, now, self._safe_stamp(samples, wall_ns))
+        t_ns = samples['piston'].stamp_ns
+        if t_ns == self.last_stepped_ns:
+            return self._out(None, t_ns)        # no new sample: the valve holds
+        c = self.controller
+        recovered = None
+        if self._needs_reset:
+            restart = (self._fault_since is None or self._force_reset
+                       or now - self._fault_since > self.policy.reset_after)
+            if (self.lockstep and not self._force_reset and self.last_stepped_ns is not None
+                    and 0 < t_ns - self.last_stepped_ns <= 1.5e9 * c.dt_nominal):
+                restart = False      # lockstep: the rig only waited; no sample was lost
+            if restart or c.t0 is None:
+                c.reset(m, keep_time_origin=c.t0 is not None)
+            self._needs_reset = self._force_reset = False
+            recovered = 'restarting the observer' if restart else 'resuming'
+        try:
+            u = c.step(m)
+        except Exception as exc:  # noqa: BLE001 - never leave the valve at a stale value
+            self._force_reset = True
+            return self._enter(Fault.STEP_FAILED, f'control step failed: {exc!r}', now, t_ns)
+        self.last_stepped_ns = t_ns
+        self.steps += 1
+        bad = {k: v for k, v in c.internals().items()
+               if isinstance(v, float) and not math.isfinite(v)}
+        if bad or not math.isfinite(u):
+            # Controller.step returns 0 V for a non-finite command: a fault with a
+            # name, not a silent 0 V under an OK status; restart from the next set
+            names = ', '.join(f'{k}={v}' for k, v in sorted(bad.items())) or f'u={u}'
+            self._force_reset = True
+            self.last_u = 0.0
+            return self._enter(Fault.CONTROLLER, f'non-finite controller output: {names}',
+                               now, t_ns)
+        self.last_u = u
+        if recovered:                           # only once a step has succeeded again
+            if self.fault is not Fault.WAITING:
+                self._log('info', f'watchdog: measurements sound again, {recovered}')
+            self._fault_since = None
+            self._set(Fault.NONE, '')
+        return self._out(u, t_ns, stepped=True)
+
+    # -- checks -----------------------------------------------------------------
+    def _check(self, samples, now, wall_ns, meas) -> Tuple[Fault, str, Optional[Measurement]]:
+        missing = [k for k in INPUTS if samples.get(k) is None]
+        if missing:
+            return Fault.WAITING, f'no measurement yet on {missing}', None
+        s_y, s_p, s_v = (samples[k] for k in INPUTS)
+        y, p, v = s_y.value, s_p.value, s_v.value
+        if not all(math.isfinite(x) for x in (y, p, v)):
+            return Fault.NON_FINITE, f'non-finite measurement: y={y}, p_load={p}, spool={v}', None
+        implausible = self.limits.check(y, p, v)
+        if implausible:
+            return Fault.IMPLAUSIBLE, f'implausible measurement: {implausible}', None
+        # age: since the set was received (steady clock); in realtime also since
+        # it was sampled (stamps share the controller's clock, by the contract),
+        # so a backlog delivered late never counts as fresh.  In lockstep stamps
+        # are the rig's time: the receive age alone.
+        age = now - min(s.received for s in (s_y, s_p, s_v))
+        if not self.lockstep:
+            age = max(age, (wall_ns - min(s.stamp_ns for s in (s_y, s_p, s_v))) * 1e-9)
+        if age > self.policy.stale_timeout:
+            return Fault.STALE, (f'stale measurements: newest set is {1e3 * age:.1f} ms old '
+                                 f'(limit {1e3 * self.policy.stale_timeout:.1f} ms)'), None
+        if meas is None:
+            meas = Measurement(t=s_y.stamp_ns / 1e9, y=y, p_load=p, spool=v)
+        return Fault.NONE, '', meas
+
+    def _check_stamp(self, t_ns: int, wall_ns: int) -> Tuple[Fault, str]:
+        """
+        A new set's stamp must not go back, nor run ahead by more than max_stamp_jump periods.
+
+        Ahead of the wall clock in realtime (a driver that paused is not ahead),
+        of the previous set in lockstep (the rig's time is its own).  The fault
+        lasts until a set follows soundly, which then restarts the observer.
+        """
+        prev = self._prev_stamp
+        if prev is not None and t_ns == prev:
+            return (Fault.STAMP, self._stamp_fault) if self._stamp_fault else (Fault.NONE, '')
+        self._prev_stamp = t_ns
+        limit = self.policy.max_stamp_jump * self.controller.dt_nominal
+        ahead = (t_ns - (prev if self.lockstep and prev is not None else wall_ns)) * 1e-9
+        if prev is not None and t_ns < prev:
+            self._stamp_fault = (f'stamp glitch: measurement stamp went back by '
+                                 f'{1e-6 * (prev - t_ns):.3f} ms')
+        elif (prev is not None or not self.lockstep) and ahead > limit:
+            self._stamp_fault = (f'stamp glitch: measurement stamp is {1e3 * ahead:.3f} ms '
+                                 f'ahead of the {"previous set" if self.lockstep else "clock"} '
+                                 f'(limit {1e3 * limit:.3f} ms)')
+        else:
+            self._stamp_fault = None
+        if self._stamp_fault:
+            self._force_reset = True
+            return Fault.STAMP, self._stamp_fault
+        return Fault.NONE, ''
+
+    # -- faults -----------------------------------------------------------------
+    def _enter(self, fault: Fault, detail: str, now: float, stamp_ns: int) -> Output:
+        """Command 0 V; log once per kind; count entries from controlling and latch."""
+        if self.fault is Fault.NONE and fault.is_error:
+            self.fault_entries += 1
+            if self.policy.latch_faults > 0:
+                entries = self._entries
+                entries.append(now)
+                while entries and now - entries[0] > self.policy.latch_window:
+                    entries.popleft()
+                if len(entries) >= self.policy.latch_faults:
+                    self._latch(detail)
+                    return self._out(0.0, stamp_ns)
+        if fault is not self.fault:
+            if fault.is_error:
+                level = 'error' if fault in (Fault.CONTROLLER, Fault.STEP_FAILED) else 'warning'
+                self._log(level, f'watchdog: {detail}; commanding 0 V')
+            self._fault_since = now
+        self._set(fault, detail)
+        self._needs_reset = True
+        if self.controller.t0 is not None:
+            self.controller.command_applied(0.0)    # what the valve holds over the gap
+        return self._out(0.0, stamp_ns)
+
+    def _latch(self, last: str) -> List[Event]:
+        n = len(self._entries)
+        why = (f'latched after {n} faults within {self.policy.latch_window:g} s '
+               f'(last: {last})' if n else f'latched: {last}')
+        self.last_u = 0.0                # a re-sent lockstep set is answered with 0 V
+        self._needs_reset = True
+        self._set(Fault.LATCHED, f'{why}; deactivate + activate to reset')
+        self._log('error', f'watchdog: {self.detail}; commanding 0 V')
+        return list(self._events)
+
+    def _set(self, fault: Fault, detail: str) -> None:
+        self.fault, self.detail = fault, detail
+
+    def _log(self, level: str, text: str) -> None:
+        self._events.append(Event(level, text))
+
+    def _out(self, u, stamp_ns: int, stepped: bool = False) -> Output:
+        return Output(u, stamp_ns, stepped, tuple(self._events))
+
+    def _safe_stamp(self, samples: Mapping[str, Optional[Sample]], wall_ns: int) -> int:
+        """
+        Stamp a safe command with the newest measurement stamp (the loop's time base).
+
+        In lockstep that stamp + 1 ns: still rig time, but it answers no set, so
+        a bag keeps the command that did answer the last set.
+        """
+        latest = max((s.stamp_ns for s in samples.values() if s is not None), default=0)
+        if not latest:
+            return wall_ns
+        return latest + 1 if self.lockstep else latest
+
+
+def samples_of(latest: Dict[str, Tuple[int, float, float]]) -> Dict[str, Sample]:
+    """Turn a loop's ``{key: (stamp_ns, value, received)}`` into Samples."""
+    return {k: Sample(*v) for k, v in latest.items()}

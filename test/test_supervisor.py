@@ -1,0 +1,237 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The supervisor's rules, offline: step or hold, named faults, restart, resume, latch.
+
+The clocks are arguments, so each rule is checked by constructing the samples
+and times that trigger it; the closed-loop cases run the offline simulator
+with ``inject`` (what the loop receives) in place of a faulty driver.
+"""
+
+import math
+
+import pytest
+
+from eha_control.control.controllers import make_controller
+from eha_control.control.params import DEFAULT_PARAMS
+from eha_control.control.supervisor import Fault, Limits, Policy, Sample, Supervisor
+from eha_sim.scenarios import load_scenario
+from eha_sim.simulate import run
+
+PERIOD_NS = 1_000_000
+
+
+def sets(k, y=0.0, p=0.0, v=0.0, received=None):
+    t_ns = k * PERIOD_NS
+    now = t_ns * 1e-9 if received is None else received
+    return {'piston': Sample(t_ns, y, now), 'p_load': Sample(t_ns, p, now),
+            'spool': Sample(t_ns, v, now)}
+
+
+def supervisor(**policy):
+    params = dict(DEFAULT_PARAMS, u_max=10.0)
+    sup = Supervisor(make_controller(params), Policy(**policy), Limits.from_params(params),
+                     lockstep=True)
+    sup.activate()
+    return sup
+
+
+def tick(sup, k, **kw):
+    s = sets(k, **kw)
+    return sup.tick(s, s['piston'].received, s['piston'].stamp_ns)
+
+
+def test_steps_each_new_set_and_holds_on_a_repeated_stamp():
+    sup = supervisor()
+    assert not supervisor().tick({}, 0.0, 0).stepped
+    first = tick(sup, 0)
+    assert first.stepped and sup.fault is Fault.NONE and math.isfinite(first.u)
+    again = sup.tick(sets(0), 0.0005, 0)
+    assert again.u is None and not again.stepped        # hold: no new sample
+    assert tick(sup, 1).stepped and sup.steps == 2
+
+
+def test_inactive_commands_nothing_and_waiting_names_the_missing_topics():
+    sup = Supervisor(make_controller(dict(DEFAULT_PARAMS)))
+    assert sup.tick(sets(0), 0.0, 0).u is None and sup.status() == ('warn', 'not active')
+    sup.activate()
+    out = sup.tick({'piston': Sample(0, 0.0, 0.0)}, 0.0, 0)
+    assert out.u == 0.0 and sup.fault is Fault.WAITING and sup.status()[0] == 'warn'
+
+
+@pytest.mark.parametrize('values,fault,text', [
+    ({'y': math.nan}, Fault.NON_FINITE, 'non-finite measurement: y=nan'),
+    ({'p': -math.inf}, Fault.NON_FINITE, 'p_load=-inf'),
+    ({'p': 1.3e7}, Fault.IMPLAUSIBLE, 'load_pressure = 1.3e+07 Pa beyond ±1.2e+07 Pa'),
+    ({'y': 2.5}, Fault.IMPLAUSIBLE, 'piston = 2.5 m outside the stroke window [-2, 2]'),
+    ({'v': -10.0}, Fault.IMPLAUSIBLE, 'spool = -10 beyond ±9.8'),
+])
+def test_a_bad_value_is_a_named_fault_with_0_V_logged_once(values, fault, text):
+    sup = supervisor()
+    for k in range(5):
+        tick(sup, k)
+    out = tick(sup, 5, **values)
+    assert out.u == 0.0 and sup.fault is fault and text in sup.detail
+    assert sup.status() == ('error', 'watchdog: ' + sup.detail)
+    assert [e.level for e in out.events] == ['warning'] and text in out.events[0].text
+    assert tick(sup, 6, **values).events == ()           # once per kind, not every period
+
+
+def test_limits_come_from_the_configuration():
+    params = dict(DEFAULT_PARAMS, **{'model.P_s': 2.1e7, 'u_max': 5.0, 'limits.pressure_trip':
+                                     1.1, 'limits.position_min': -0.1,
+                                     'limits.position_max': 0.3})
+    limits = Limits.from_params(params)
+    assert limits.position == (-0.1, 0.3)
+    assert limits.pressure == pytest.approx(1.1 * 2.1e7)
+    assert limits.spool == pytest.approx(2.0 * params['model.k_e'] * 5.0)
+    assert limits.check(0.2, 2.0e7, 1.0) is None
+    assert 'stroke window' in limits.check(0.31, 0.0, 0.0)
+
+
+def test_a_short_fault_resumes_a_long_one_restarts_the_observer():
+    sup = supervisor(reset_after=0.1)
+    for k in range(10):
+        tick(sup, k)
+    tick(sup, 10, y=math.nan)
+    out = tick(sup, 11)                                   # 1 ms later
+    assert out.stepped and 'resuming' in out.events[0].text and sup.fault is Fault.NONE
+    tick(sup, 12, y=math.nan)
+    for k in range(13, 300):                              # 0.29 s of NaN
+        tick(sup, k, y=math.nan)
+    out = tick(sup, 300)
+    assert out.stepped and 'restarting the observer' in out.events[0].text
+
+
+def test_stale_by_the_steady_clock_even_in_lockstep():
+    sup = supervisor(stale_timeout=0.05)
+    tick(sup, 0)
+    out = sup.tick(sets(0), 0.2, 0, step=False)          # the rig stopped answering
+    assert out.u == 0.0 and sup.fault is Fault.STALE and 'stale measurements' in sup.detail
+    assert '200.0 ms old' in sup.detail
+
+
+def test_realtime_staleness_counts_the_stamp_age():
+    params = dict(DEFAULT_PARAMS)
+    sup = Supervisor(make_controller(params), Policy(stale_timeout=0.05), lockstep=False)
+    sup.activate()
+    s = sets(1000, received=10.0)                         # received now, sampled 80 ms ago
+    out = sup.tick(s, 10.0, s['piston'].stamp_ns + 80_000_000)
+    assert out.u == 0.0 and sup.fault is Fault.STALE
+
+
+@pytest.mark.parametrize('stamps,text', [
+    ((0, 1, 2, 1), 'went back by 1.000 ms'),
+    ((0, 1, 2, 200), 'ahead of the previous set'),
+])
+def test_stamp_glitches_are_faults_and_restart_the_observer(stamps, text):
+    sup = supervisor()
+    for k in stamps:
+        out = tick(sup, k)
+    assert out.u == 0.0 and sup.fault is Fault.STAMP and text in sup.detail
+    out = tick(sup, max(stamps) + 1)
+    assert out.stepped and 'restarting the observer' in out.events[0].text
+
+
+def test_the_latch_holds_0_V_until_activate():
+    sup = supervisor(latch_faults=3, latch_window=10.0)
+    k = 0
+    for _ in range(3):
+        tick(sup, k)
+        tick(sup, k + 1, y=math.nan)
+        k += 2
+    assert sup.fault is Fault.LATCHED and 'latched after 3 faults' in sup.detail
+    out = tick(sup, k)
+    assert out.u == 0.0 and not out.stepped               # sound, but latched
+    events = sup.activate()
+    assert 'latch reset by activate' in events[0].text
+    out = tick(sup, k + 1)
+    assert out.stepped and 'restarting' not in ''.join(e.text for e in out.events)
+
+
+def test_faults_outside_the_window_do_not_latch():
+    sup = supervisor(latch_faults=2, latch_window=0.01)
+    for k in range(200):                                  # a NaN every 20 ms
+        tick(sup, k, y=math.nan if k % 20 == 1 else 0.0)
+    assert sup.fault is not Fault.LATCHED and sup.fault_entries == 10
+
+
+def test_a_second_commander_latches_at_once():
+    sup = supervisor()
+    tick(sup, 0)
+    events = sup.commanders(1, '/other_node')
+    assert sup.fault is Fault.LATCHED and 'second commander' in events[0].text
+    assert '/other_node' in sup.detail
+    assert tick(sup, 1).u == 0.0
+
+
+def test_a_non_finite_controller_output_is_a_fault_not_a_silent_0_V():
+    params = dict(DEFAULT_PARAMS, **{'gains.a3': 1.0e300})
+    sup = Supervisor(make_controller(params), lockstep=True)
+    sup.activate()
+    out = None
+    for k in range(50):
+        out = tick(sup, k, y=0.01 * k, p=1e5)
+        if sup.fault is Fault.CONTROLLER:
+            break
+    assert out.u == 0.0 and 'non-finite controller output' in sup.detail
+    assert out.events[0].level == 'error'
+
+
+# -- the same rules in the offline closed loop ------------------------------------
+def scenario(duration=3.0):
+    return load_scenario('paper_tracking', overrides={'duration': duration, 'noise': False})
+
+
+def test_offline_nan_burst_is_a_fault_then_the_loop_recovers():
+    def nan_burst(k, samples, now):
+        if 2000 <= k < 2010:
+            samples = dict(samples, piston=samples['piston']._replace(value=math.nan))
+        return samples, now
+
+    traj, m = run(scenario(), inject=nan_burst)
+    assert m['faults'] == 1 and not m['latched']
+    assert 'non-finite measurement' in m['events'][0] and m['events'][0].startswith('2.0000 s')
+    assert 'resuming' in m['events'][1]
+    assert all(traj['u'][2000:2010] == 0.0)
+    # 10 ms at 0 V under a 440 kg load moving at up to 1 m/s: a transient of a few
+    # cm (measured 51 mm), tracking again within the second (measured 65 um)
+    e1 = abs(traj['y'] - traj['y_ref'])
+    assert e1[2000:].max() < 0.1 and e1[2500:].max() < 5e-4
+
+
+def test_offline_stale_driver_restarts_the_observer_after_reset_after():
+    def frozen(k, samples, now):
+        if 1500 <= k < 1700:                               # the driver stops for 0.2 s
+            return {key: s._replace(stamp_ns=1499 * PERIOD_NS, received=1.499)
+                    for key, s in samples.items()}, now
+        return samples, now
+
+    traj, m = run(scenario(), inject=frozen)
+    assert any('stale measurements' in e for e in m['events'])
+    assert any('restarting the observer' in e for e in m['events'])
+    assert math.isfinite(m['rms_e1_after_1s']) and not m['diverged']
+
+
+def test_offline_repeated_faults_latch_and_the_run_is_failed():
+    def bursts(k, samples, now):
+        if k >= 1000 and k % 100 < 3:
+            samples = dict(samples, p_load=samples['p_load']._replace(value=5e8))
+        return samples, now
+
+    traj, m = run(scenario(), inject=bursts)
+    assert m['latched'] and m['diverged'] and m['faults'] == 5
+    assert 'latched after 5 faults' in m['events'][-1]
+    assert all(traj['u'][1500:] == 0.0)
