@@ -37,7 +37,8 @@ from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
 from eha_control.control.params import DEFAULT_PARAMS
 from eha_control.analysis.metrics import compute_metrics
 
-SIM_EXTRA = ('controller', 'scenario', 'mode', 'domain_events', 'sat_frac_after_1s')
+SIM_EXTRA = ('controller', 'scenario', 'mode', 'domain_events', 'sat_frac_after_1s',
+             'faults', 'latched', 'events')   # the supervisor's: analyze has them in 'supervision'
 
 
 @pytest.fixture(scope='module')

@@ -81,6 +81,10 @@ def test_demo_json_bag_and_clean_stop(tmp_path, demo_env):
     assert offline.returncode == 0, offline.stderr[-2000:]
     offline_keys = set(json.loads(offline.stdout.strip().splitlines()[-1]))
     assert offline_keys - set(metrics) == set(), 'demo reports every key of simulate'
+    # the supervisor's record, read back from the bag's /diagnostics: controlling,
+    # no fault (the controller stops before the rig: no stale fault at the end)
+    assert metrics['faults'] == 0 and metrics['latched'] is False, metrics['events']
+    assert any(e.endswith('ok: controlling') for e in metrics['events']), metrics['events']
     assert metrics['finite'] and metrics['samples'] == 1001
     bag = Path(metrics['bag'])
     assert bag.is_dir() and (bag / 'metadata.yaml').is_file() and list(bag.glob('*.mcap'))

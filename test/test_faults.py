@@ -363,6 +363,34 @@ def watchdog_latches(bursts=8, cycle=150, burst=20):
     return fault
 
 
+def second_commander(b):
+    """Another node publishes the command topic: the controller latches at 0 V and names it."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from eha_control.nodes.common import joint_state, PUBLISH_QOS
+    b.start_driver()
+    b.wait_nonzero()
+    rogue = rclpy.create_node('rogue_commander', context=b.listener.context)
+    pub = rogue.create_publisher(JointState, '/eha/valve_command', PUBLISH_QOS)
+    t0 = time.monotonic()
+    try:
+        ok = b.wait(lambda: b.error_seen('second commander'), 20)
+        assert ok, (b.listener.diagnostics[-3:], b.log()[-1500:])
+        t_seen = time.monotonic()
+        for _ in range(20):
+            pub.publish(joint_state(time.time_ns(), ['valve'], effort=[7.77]))
+            time.sleep(0.01)
+        time.sleep(0.2)
+        ours = [u for _, u in b.commands_since(t_seen) if u != 7.77]
+        assert len(ours) > 50 and all(u == 0.0 for u in ours), ours[:10]
+        assert 'second commander: 1 other publisher(s) on the command topic: /rogue_commander' \
+            in b.log()
+    finally:
+        rogue.destroy_node()
+    return {'time_to_detect_s': t_seen - t0, 'nonzero_after': sum(1 for u in ours if u)}
+
+
 NODE_FAULTS = [
     # (name, extra ftdotc_node parameters, inject-and-check function)
     ('rig-killed-lockstep', ('loop:=lockstep',), rig_killed('lockstep')),
@@ -379,6 +407,7 @@ NODE_FAULTS = [
     ('stamps-interleaved-plus-1h', ('u_max:=10.0', 'watchdog.latch_faults:=0'),
      stamp_glitch(3600.0, 300, 500, 2, zero_during=False)),
     ('watchdog-latches-after-5-nan-bursts', ('u_max:=10.0',), watchdog_latches()),
+    ('second-commander-latches', ('u_max:=10.0',), second_commander),
 ]
 
 

@@ -155,6 +155,8 @@ def test_the_latch_holds_0_V_until_activate():
     assert sup.fault is Fault.LATCHED and 'latched after 3 faults' in sup.detail
     out = tick(sup, k)
     assert out.u == 0.0 and not out.stepped               # sound, but latched
+    sup.deactivate()
+    assert sup.status() == ('warn', 'not active')
     events = sup.activate()
     assert 'latch reset by activate' in events[0].text
     out = tick(sup, k + 1)

@@ -30,6 +30,7 @@ from typing import Dict, Optional
 
 from eha_control.analysis import timing
 from eha_control.bag import read_run, trajectory_from_run
+from eha_control.analysis.health import supervision
 from eha_control.analysis.metrics import compute_metrics
 
 # (key, unit) of the metrics table, in order (same keys as ``eha simulate``).
@@ -90,6 +91,7 @@ def analyze_bag(path, out: Optional[Path] = None, plots: bool = True,
     obs = timing.observer_errors(traj)
     result: Dict[str, object] = dict(metrics)
     result['controller'] = _controller_name(run.metadata)
+    result['supervision'] = supervision(run.diagnostics)
     result['timing'] = timing.public(loop)
     result['observer'] = obs
     info = run.info

@@ -109,8 +109,9 @@ def register(sub) -> None:
 def run(args) -> int:
     """Run the three nodes, then analyse the bag."""
     from eha_control import __version__
-    from eha_control.bag import read_trajectory
+    from eha_control.analysis.health import supervision
     from eha_control.analysis.metrics import compute_metrics
+    from eha_control.bag import read_run, trajectory_from_run
     from eha_sim.scenarios import check_duration, load_scenario
 
     # every refusal comes before a node starts or a directory is made
@@ -191,10 +192,16 @@ def run(args) -> int:
         _stop_all(procs)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    traj = read_trajectory(bag)
+    recorded = read_run(bag)
+    traj = trajectory_from_run(recorded)
     domain_events = _domain_events(out / 'sim_node.log')
     metrics = compute_metrics(traj, u_limit=scenario.rig.valve.u_max,
                               domain_events=domain_events)
+    # until the rig's last sample: it ends the run, the controller's stale fault follows
+    rig_end = int(recorded.topic('piston').receive_ns.max())
+    metrics.update(supervision(recorded.diagnostics, until_ns=rig_end))
+    if metrics['latched']:
+        metrics['diverged'] = True       # as eha simulate says it
     metrics.update({'controller': controller['controller'], 'scenario': scenario.name,
                     'mode': controller['mode'], 'loop': args.mode, 'bag': str(bag),
                     'domain_events': domain_events})
@@ -211,10 +218,15 @@ def run(args) -> int:
 
 
 def _stop_all(procs) -> None:
-    """Stop the nodes rig first, recorder last (it closes the bag); never interrupted."""
+    """
+    Stop the controller first (0 V), then the rig, the recorder last (it closes the bag).
+
+    Never interrupted.  The controller goes first so that the bag ends with its
+    safe command rather than with a watchdog fault about a rig that went away.
+    """
     for sig in STOP_SIGNALS:       # a second SIGTERM must not cut the stopping short
         signal.signal(sig, signal.SIG_IGN)
-    for p in reversed(procs):
+    for p in sorted(reversed(procs), key=lambda p: p.name != 'ftdotc_node'):
         p.stop(timeout=5.0)
 
 

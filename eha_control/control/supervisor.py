@@ -169,21 +169,24 @@ class Supervisor:
         self._prev_stamp: Optional[int] = None
         self._stamp_fault: Optional[str] = None
         self._events: List[Event] = []
+        self._was_latched = False
 
     # -- lifecycle ------------------------------------------------------------
     def activate(self) -> List[Event]:
         """Start supervising; clears a latch (the explicit reset)."""
         events = []
-        if self.fault is Fault.LATCHED:
+        if self.fault is Fault.LATCHED or self._was_latched:
             events.append(Event('info', 'watchdog: latch reset by activate'))
             self._force_reset = True     # the observer restarts from the current set
         self._entries.clear()
         self._needs_reset = True
+        self._was_latched = False
         self._set(Fault.WAITING, '')
         return events
 
     def deactivate(self) -> None:
-        """Stop supervising: the loop commands the safe value."""
+        """Stop supervising: the loop commands the safe value (a latch is remembered)."""
+        self._was_latched = self._was_latched or self.fault is Fault.LATCHED
         self._set(Fault.INACTIVE, '')
 
     @property

@@ -34,21 +34,20 @@ controller integrates with the measured stamp interval.  ``loop: lockstep``
 (or ``use_sim_time: true``) steps once per complete measurement set with a new
 stamp, and answers a re-sent set with the command it already computed.
 
-Watchdog: a measurement set that is stale (older than ``watchdog.stale_timeout``
-s by the steady clock), NaN or out of its plausible range makes the node
-command 0 V at the next period, report ERROR on /diagnostics, and hold that
-until the measurements are sound again; after a fault longer than
-``watchdog.reset_after`` s it then restarts the observer from them (the
-reference keeps its time base), after a shorter one it resumes.  The command
-is always clipped to ±u_max.  ``watchdog.latch_faults`` entries into a fault
-(from controlling) within ``watchdog.latch_window`` s latch it: 0 V and ERROR
-"latched" until the explicit reset, a lifecycle deactivate + activate
-(``watchdog.latch_faults: 0`` never latches).
+Supervision is ``control/supervisor.py`` (ROS-free, the same the offline
+simulator runs): a stale (``watchdog.stale_timeout``, steady clock, also in
+lockstep), non-finite or implausible set (``limits.*``: stroke window, |P_L|
+against model P_s, spool against k_e u_max), a stamp glitch or a non-finite
+controller output is a named fault: 0 V at the next period, ERROR on
+/diagnostics, observer restart or resume by ``watchdog.reset_after``; entries
+into faults latch (``watchdog.latch_faults`` within ``watchdog.latch_window``)
+until deactivate + activate.  Another publisher on the command topic (the
+graph, checked at the diagnostics rate) latches at once.  The command is
+always clipped to ±u_max.
 ``autostart`` (default true) configures and activates on start, so
 ``ros2 run eha_control ftdotc_node`` alone runs the controller.
 """
 
-import collections
 import math
 import os
 import signal
@@ -66,7 +65,7 @@ from eha_control.nodes.common import (check_namespace, check_number, CONTROL_SUB
                                       joint_state, joint_value, PUBLISH_QOS, stamp_ns)
 from eha_control.nodes.rt import PolledSubscriptions, realtime_interpreter
 from eha_control.control.params import DEFAULT_PARAMS, ParameterError
-from eha_control.control.signals import Measurement
+from eha_control.control.supervisor import INPUTS, Limits, Policy, samples_of, Supervisor
 
 NODE_PARAMS = {
     'namespace': contract.DEFAULT_NAMESPACE,
@@ -77,6 +76,10 @@ NODE_PARAMS = {
     'watchdog.max_stamp_jump': 10.0,    # periods a set's stamp may run ahead of the wall
     'watchdog.latch_faults': 5,         # fault entries within latch_window that latch (0: never)
     'watchdog.latch_window': 10.0,      # s
+    'limits.position_min': -2.0,        # m, the stroke window
+    'limits.position_max': 2.0,         # m
+    'limits.pressure_trip': 1.2,        # |P_L| above this fraction of model.P_s is implausible
+    'limits.spool_margin': 2.0,         # |v_e| above this multiple of k_e u_max is implausible
     'diagnostics_rate': 10.0,
 }
 SERVICE_FAILURES = 5      # exceptions in a row after which the service thread gives up
@@ -101,22 +104,12 @@ class FtdotcNode(LifecycleNode):
             self.destroy_node()
             raise
         self.controller = None
+        self.sup = None                  # the supervisor, built by configure
         self.active = False
+        self.lockstep = False
         self.lock = threading.Lock()
         self.latest = {}                 # topic -> (stamp_ns, value, monotonic receive)
-        self.last_stepped_ns = None
-        self.fault = 'not active'
-        self.fault_since = None
-        self.needs_reset = True
-        self.force_reset = False         # a fault that leaves the observer unusable
-        self.prev_set = None             # (stamp ns, monotonic receive) of the newest set
-        self.stamp_fault = None
-        self.latched = None              # the latch's reason; cleared by activate
-        self.fault_entries = collections.deque()   # monotonic times of fault entries
-        self.latch_faults, self.latch_window = 5, 10.0
-        self.steps = 0
         self.missed = 0
-        self.last_u = 0.0
         self.tick_lock = threading.RLock()   # a step never interleaves with a transition
         self.pub_command = self.create_publisher(
             JointState, contract.topic(ns, contract.VALVE_COMMAND), PUBLISH_QOS)
@@ -132,7 +125,8 @@ class FtdotcNode(LifecycleNode):
                 ('spool', 'spool', JointState, contract.SPOOL)):
             self.polled.add(msg_type, contract.topic(ns, name), CONTROL_SUB_QOS)
             self.inputs.append((key, joint))
-        self.create_timer(1.0 / float(rate), self.publish_diagnostics)
+        self.command_topic = contract.topic(ns, contract.VALVE_COMMAND)
+        self.create_timer(1.0 / float(rate), self._graph_and_diagnostics)
         self.interface_lost = False
         self._guard_change_state()
 
@@ -183,35 +177,38 @@ class FtdotcNode(LifecycleNode):
         return out
 
     def on_configure(self, state) -> TransitionCallbackReturn:
-        """Validate the parameters and build the controller."""
+        """Validate the parameters; build the controller and its supervisor."""
         try:
-            self.controller = make_controller(self._params())
-            self.stale_timeout = float(self.get_parameter('watchdog.stale_timeout').value)
-            self.reset_after = float(self.get_parameter('watchdog.reset_after').value)
-            self.max_stamp_jump = float(self.get_parameter('watchdog.max_stamp_jump').value)
-            if not (math.isfinite(self.max_stamp_jump) and self.max_stamp_jump >= 1.0):
-                raise ParameterError('watchdog.max_stamp_jump', self.max_stamp_jump,
+            params = self._params()
+            controller = make_controller(params)
+            node = {name: self.get_parameter(name).value for name in NODE_PARAMS}
+            jump = node['watchdog.max_stamp_jump']
+            if not (isinstance(jump, (int, float)) and math.isfinite(jump) and jump >= 1.0):
+                raise ParameterError('watchdog.max_stamp_jump', jump,
                                      'must be a finite number of periods >= 1')
             self._check_finite()
-            loop = self.get_parameter('loop').value
+            loop = node['loop']
             sim_time = bool(self.get_parameter('use_sim_time').value)
             if loop not in ('realtime', 'lockstep'):
                 raise ParameterError('loop', loop, "must be 'realtime' or 'lockstep'")
-            for name, value in (('watchdog.stale_timeout', self.stale_timeout),
-                                ('watchdog.reset_after', self.reset_after)):
-                if not (math.isfinite(value) and value > 0):
-                    raise ParameterError(name, value, 'must be finite and > 0')
-            self.latch_faults = check_number(
-                'watchdog.latch_faults', self.get_parameter('watchdog.latch_faults').value,
-                0, integer=True, strict=False)
-            self.latch_window = float(check_number(
-                'watchdog.latch_window', self.get_parameter('watchdog.latch_window').value,
-                0.0))
+            for name in ('watchdog.stale_timeout', 'watchdog.reset_after'):
+                check_number(name, node[name], 0.0)
+            check_number('watchdog.latch_faults', node['watchdog.latch_faults'], 0,
+                         integer=True, strict=False)
+            check_number('watchdog.latch_window', node['watchdog.latch_window'], 0.0)
+            for name in ('limits.pressure_trip', 'limits.spool_margin'):
+                check_number(name, node[name], 0.0)
+            if not node['limits.position_min'] < node['limits.position_max']:
+                raise ParameterError('limits.position_min', node['limits.position_min'],
+                                     'must be below limits.position_max')
         except ParameterError as exc:
             self.get_logger().error(f'configure failed: {exc}')
             self.controller = None
             return TransitionCallbackReturn.FAILURE
+        self.controller = controller
         self.lockstep = loop == 'lockstep' or sim_time
+        self.sup = Supervisor(controller, Policy.from_params(node),
+                              Limits.from_params({**params, **node}), lockstep=self.lockstep)
         c = self.controller
         self.get_logger().info(
             f"configured {c.name} ({c.params['mode']}), {c.params['rate_hz']:g} Hz "
@@ -230,15 +227,9 @@ class FtdotcNode(LifecycleNode):
 
     def on_activate(self, state) -> TransitionCallbackReturn:
         """Reset the observer from the current measurements and start the loop."""
-        self.needs_reset = True
-        if self.latched:
-            self.get_logger().info('watchdog: latch reset by activate')
-            self.force_reset = True      # the observer restarts from the current set
-        self.latched = None              # deactivate + activate is the explicit reset
-        self.fault_entries.clear()
-        self.fault = 'waiting for measurements'
-        self.active = True
-        self.deadline = time.monotonic()
+        with self.tick_lock:
+            self._log(self.sup.activate())   # clears a latch: the explicit reset
+            self.active = True
         self.get_logger().info('active')
         return super().on_activate(state)
 
@@ -266,7 +257,8 @@ class FtdotcNode(LifecycleNode):
         with self.tick_lock:
             self.active = False
             self.publish_safe_now()
-            self.fault = 'not active'
+            if self.sup is not None:
+                self.sup.deactivate()
 
     # -- measurements ---------------------------------------------------------
     def on_measurement(self, key: str, msg, joint) -> None:
@@ -278,16 +270,16 @@ class FtdotcNode(LifecycleNode):
             stamp = self._complete_stamp()
             if stamp is None:
                 return
-            if stamp != self.last_stepped_ns:
+            if stamp != self.sup.last_stepped_ns:
                 self.tick()
             elif key == 'spool':
                 # the rig re-sent a set we answered: our command was lost (discovery)
-                self.publish_command(stamp, self.last_u)
+                self.publish_command(stamp, self.sup.last_u)
 
     def _complete_stamp(self):
         """Return the stamp shared by the three newest samples, or None."""
         with self.lock:
-            s = [self.latest.get(k) for k in ('piston', 'p_load', 'spool')]
+            s = [self.latest.get(k) for k in INPUTS]
         if all(s) and s[0][0] == s[1][0] == s[2][0]:
             return s[0][0]
         return None
@@ -298,188 +290,53 @@ class FtdotcNode(LifecycleNode):
             key, joint = self.inputs[index]
             self.on_measurement(key, msg, joint)
         stamp = self._complete_stamp()
-        return stamp is not None and stamp != self.last_stepped_ns
+        return stamp is not None and stamp != self.sup.last_stepped_ns
 
     def _latest_stamp(self) -> int:
         with self.lock:
             return max((v[0] for v in self.latest.values()), default=0)
 
-    def _check(self, sample):
-        """Return (Measurement or None, fault text or None)."""
-        if any(sample.get(k) is None for k in ('piston', 'p_load', 'spool')):
-            missing = [k for k in ('piston', 'p_load', 'spool') if sample.get(k) is None]
-            return None, f'no measurement yet on {missing}'
-        (t_y, y, r_y), (_, p, r_p), (_, v, r_v) = (
-            sample['piston'], sample['p_load'], sample['spool'])
-        meas = Measurement(t=t_y / 1e9, y=y, p_load=p, spool=v)   # division: exact k ms
-        if not meas.is_sound():
-            return None, f'non-finite measurement: y={y}, p_load={p}, spool={v}'
-        for name, value in ((contract.PISTON, y), (contract.LOAD_PRESSURE, p),
-                            (contract.SPOOL, v)):
-            lo, hi = contract.PLAUSIBLE[name]
-            if not lo <= value <= hi:
-                return None, f'{name} = {value:.6g} outside its plausible range [{lo}, {hi}]'
-        # the steady time since the set was received; in realtime also the time
-        # since it was sampled (stamps share the controller's clock, by the
-        # contract), so a backlog of old samples delivered late never counts as
-        # fresh.  In lockstep stamps are the rig's time: the receive age alone (a
-        # rig that stopped answering is as dead as a realtime one).
-        age = time.monotonic() - min(r_y, r_p, r_v)
-        if not self.lockstep:
-            age = max(age, time.time_ns() * 1e-9 - min(t_y, sample['p_load'][0],
-                                                       sample['spool'][0]) * 1e-9)
-        if age > self.stale_timeout:
-            return None, (f'stale measurements: newest set is {1e3 * age:.1f} ms old '
-                          f'(limit {1e3 * self.stale_timeout:.1f} ms)')
-        return meas, None
-
-    def _check_stamp(self, sample):
-        """
-        Return a fault text if the newest set's stamp went back or jumped ahead, else None.
-
-        The stamp of a new set must not be earlier than the previous set's, and
-        not ahead by more than ``watchdog.max_stamp_jump`` periods: in realtime
-        ahead of the system clock (stamps share the controller's clock, by the
-        contract; a driver that paused and resumes is not ahead), in lockstep
-        ahead of the previous set (the rig's time is its own).  A faulty stamp
-        keeps its fault until a set follows it soundly, which then restarts the
-        observer (``force_reset``).
-        """
-        t_ns = sample['piston'][0]
-        prev = self.prev_set
-        if prev is not None and t_ns == prev[0]:
-            return self.stamp_fault
-        self.prev_set = (t_ns, sample['piston'][2])
-        limit = self.max_stamp_jump * self.controller.dt_nominal
-        ahead = (t_ns - (prev[0] if self.lockstep and prev else time.time_ns())) * 1e-9
-        if prev is not None and t_ns < prev[0]:
-            self.stamp_fault = (f'stamp glitch: measurement stamp went back by '
-                                f'{1e-6 * (prev[0] - t_ns):.3f} ms')
-        elif (prev is not None or not self.lockstep) and ahead > limit:
-            self.stamp_fault = (f'stamp glitch: measurement stamp is {1e3 * ahead:.3f} ms '
-                                f'ahead of the {"previous set" if self.lockstep else "clock"} '
-                                f'(limit {1e3 * limit:.3f} ms)')
-        else:
-            self.stamp_fault = None
-        if self.stamp_fault:
-            self.force_reset = True
-        return self.stamp_fault
-
-    def _enter_fault(self, fault: str, error: bool = False) -> None:
-        """Log and report a fault once per kind; command 0 V; restart on recovery."""
-        if self.fault is None and self.latch_faults > 0:
-            # an entry into a fault from controlling: enough of them latch
-            now = time.monotonic()
-            entries = self.fault_entries
-            entries.append(now)
-            while entries and now - entries[0] > self.latch_window:
-                entries.popleft()
-            if len(entries) >= self.latch_faults:
-                self._latch(fault)
-                return
-        if self.fault is None or fault.split(':')[0] != self.fault.split(':')[0]:
-            if error:
-                self.get_logger().error(f'watchdog: {fault}; commanding 0 V')
-            else:
-                self.get_logger().warning(f'watchdog: {fault}; commanding 0 V')
-            self.fault_since = time.monotonic()
-            self.fault = fault
-            self.publish_diagnostics()
-        self.fault = fault
-        self.needs_reset = True
-        self.publish_command(self._safe_stamp(), 0.0)
-
-    def _latch(self, fault: str) -> None:
-        """Latch the watchdog: 0 V and ERROR until deactivate + activate."""
-        self.latched = (f'latched after {len(self.fault_entries)} faults within '
-                        f'{self.latch_window:g} s (last: {fault}); '
-                        f'deactivate + activate to reset')
-        self.fault = self.latched
-        self.last_u = 0.0                # a re-sent lockstep set is answered with 0 V
-        self.fault_since = time.monotonic()
-        self.needs_reset = True
-        self.get_logger().error(f'watchdog: {self.latched}; commanding 0 V')
-        self.publish_command(self._safe_stamp(), 0.0)
-        self.publish_diagnostics()
-
     # -- the loop -------------------------------------------------------------
     def tick(self, step: bool = True) -> None:
-        """One control period: watchdog, controller step (unless not ``step``), publish."""
+        """One control period: the supervisor decides (unless not ``step``), publish."""
         with self.tick_lock:
-            self._tick(step)
+            if self.controller is None or not self.active:
+                return
+            with self.lock:
+                samples = samples_of(self.latest)
+            out = self.sup.tick(samples, time.monotonic(), time.time_ns(), step)
+            if out.u is not None:
+                self.publish_command(out.stamp_ns, out.u)
+            if out.stepped:
+                internals = self.controller.internals()
+                internals['latency'] = (
+                    time.monotonic() - max(s.received for s in samples.values())
+                    if self.lockstep else (time.time_ns() - out.stamp_ns) * 1e-9)
+                names = [k for k in contract.CONTROLLER_STATE_FIELDS if k in internals]
+                self.pub_state.publish(
+                    joint_state(out.stamp_ns, names, [internals[k] for k in names]))
+            if out.events:
+                self._log(out.events)
+                self.publish_diagnostics()
 
-    def _tick(self, step: bool = True) -> None:
-        c = self.controller
-        if c is None or not self.active:
-            return
-        if self.latched:
-            self.publish_command(self._safe_stamp(), 0.0)   # until the explicit reset
-            return
-        with self.lock:
-            sample = dict(self.latest)
-        meas, fault = self._check(sample)
-        if not fault and not step:
-            return                       # the watchdog between lockstep sets
-        if not fault:
-            fault = self._check_stamp(sample)
-        if fault:
-            # log and report once per kind of fault, not every period
-            self._enter_fault(fault)
-            return
-        t_ns = sample['piston'][0]
-        if t_ns == self.last_stepped_ns:
-            return                       # no new sample: the valve holds the last command
-        recovered = None
-        if self.needs_reset:
-            # a short fault leaves the observer running (dt is measured, so it just
-            # integrates over the gap); a long one, or one that left the observer
-            # unusable (stamp glitch, non-finite output), restarts it
-            restart = (self.fault_since is None or self.force_reset
-                       or time.monotonic() - self.fault_since > self.reset_after)
-            if (self.lockstep and not self.force_reset and self.last_stepped_ns is not None
-                    and 0 < t_ns - self.last_stepped_ns <= 1.5e9 * c.dt_nominal):
-                restart = False      # lockstep: the rig only waited; no sample was lost
-            if restart or c.t0 is None:
-                c.reset(meas, keep_time_origin=c.t0 is not None)
-            self.needs_reset = False
-            self.force_reset = False
-            recovered = 'restarting the observer' if restart else 'resuming'
-        u = c.step(meas)
-        self.last_u = u
-        self.last_stepped_ns = t_ns
-        self.steps += 1
-        received = max(sample[k][2] for k in ('piston', 'p_load', 'spool'))
-        internals = c.internals()
-        bad = {k: v for k, v in internals.items()
-               if isinstance(v, float) and not math.isfinite(v)}
-        if bad or not math.isfinite(u):
-            # Controller.step returns 0 V for a non-finite command; that is a fault
-            # with a name, not a silent 0 V under an OK status: restart the observer
-            # from the next sound set
-            names = ', '.join(f'{k}={v}' for k, v in sorted(bad.items())) or f'u={u}'
-            self.force_reset = True
-            self.last_u = 0.0
-            self._enter_fault(f'non-finite controller output: {names}', error=True)
-            return
-        if recovered:           # only once a step has succeeded again
-            if self.fault not in (None, 'waiting for measurements'):
-                self.get_logger().info(f'watchdog: measurements sound again, {recovered}')
-            self.fault = None
-            self.fault_since = None
-            self.publish_diagnostics()
-        internals['latency'] = (time.time_ns() - t_ns) * 1e-9 if not self.lockstep else \
-            time.monotonic() - received
-        self.publish_command(t_ns, u)
-        names = [k for k in contract.CONTROLLER_STATE_FIELDS if k in internals]
-        self.pub_state.publish(joint_state(t_ns, names, [internals[k] for k in names]))
+    def _log(self, events) -> None:
+        # one call site per severity: rclpy refuses a second severity at one site
+        logger = self.get_logger()
+        for level, text in events:
+            if level == 'error':
+                logger.error(text)
+            elif level == 'warning':
+                logger.warning(text)
+            else:
+                logger.info(text)
 
     def _guarded_tick(self, step: bool = True) -> None:
         try:
             self.tick(step)
         except Exception as exc:  # noqa: BLE001 - never leave the valve at a stale value
-            self.get_logger().error(f'control step failed: {exc!r}; commanding 0 V')
+            self.get_logger().error(f'control step failed: {exc!r}; commanding 0 V\n'
+                                    + traceback.format_exc())
             self.publish_command(self._latest_stamp(), 0.0)
-            self.needs_reset = True
 
     def spin(self, executor, stop: threading.Event) -> None:
         """
@@ -527,9 +384,9 @@ class FtdotcNode(LifecycleNode):
                     # steps happen inside poll, on each complete new set; the
                     # watchdog runs by the steady clock in between: a rig that
                     # stops answering is stale after watchdog.stale_timeout
-                    self.poll(min(0.05, self.stale_timeout / 4))
-                    if self.last_stepped_ns is not None and \
-                            self._complete_stamp() in (None, self.last_stepped_ns):
+                    self.poll(min(0.05, self.sup.policy.stale_timeout / 4))
+                    if self.sup.last_stepped_ns is not None and \
+                            self._complete_stamp() in (None, self.sup.last_stepped_ns):
                         self._guarded_tick(step=False)
                     deadline = time.monotonic()
                     continue
@@ -580,20 +437,31 @@ class FtdotcNode(LifecycleNode):
         u = min(max(u, -limit), limit)
         self.pub_command.publish(joint_state(t_ns, ['valve'], effort=[u]))
 
+    def _graph_and_diagnostics(self) -> None:
+        """Timer: look for another commander on the command topic, then report."""
+        if self.active and self.sup is not None:
+            others = [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                      for i in self.get_publishers_info_by_topic(self.command_topic)
+                      if (i.node_name, i.node_namespace) != (self.get_name(),
+                                                             self.get_namespace())]
+            if others:
+                with self.tick_lock:
+                    self._log(self.sup.commanders(len(others), ', '.join(sorted(others))))
+                    self.publish_safe_now()
+        self.publish_diagnostics()
+
     def publish_diagnostics(self) -> None:
         """Report state, watchdog and loop counters on /diagnostics."""
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         status = DiagnosticStatus()
         status.name = 'eha_control: ftdotc_node'
         status.hardware_id = 'eha'
-        if self.fault is None:
-            status.level, status.message = DiagnosticStatus.OK, 'controlling'
-        elif self.fault in ('not active', 'waiting for measurements'):
-            status.level, status.message = DiagnosticStatus.WARN, self.fault
-        else:
-            status.level, status.message = DiagnosticStatus.ERROR, 'watchdog: ' + self.fault
+        level, status.message = self.sup.status() if self.sup else ('warn', 'not active')
+        status.level = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN,
+                        'error': DiagnosticStatus.ERROR}[level]
         status.values = [KeyValue(key=k, value=str(v)) for k, v in (
-            ('steps', self.steps), ('missed_periods', self.missed),
+            ('steps', self.sup.steps if self.sup else 0), ('missed_periods', self.missed),
+            ('fault', self.sup.fault.name if self.sup else 'INACTIVE'),
             ('controller', self.controller.name if self.controller else 'none'))]
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
@@ -650,7 +518,8 @@ def main(args=None) -> int:
             rc = 1
         node.pub_command.wait_for_all_acked(Duration(seconds=0.5))
         node.pub_state.wait_for_all_acked(Duration(seconds=0.5))
-        print(f'ftdotc_node: stopped after {node.steps} steps, {node.missed} missed periods',
+        steps = node.sup.steps if node.sup else 0
+        print(f'ftdotc_node: stopped after {steps} steps, {node.missed} missed periods',
               file=sys.stderr, flush=True)
         node.destroy_node()
         rclpy.try_shutdown()
