@@ -50,6 +50,7 @@ def main(argv=None) -> int:
     from sensor_msgs.msg import FluidPressure, JointState
 
     from eha_control import contract
+    from eha_control.nodes.rt import LoopTimer
 
     rclpy.init()
     node = rclpy.create_node('contract_publisher')
@@ -85,18 +86,15 @@ def main(argv=None) -> int:
     truth_names = list(contract.SIM_TRUTH_FIELDS)
 
     def loop():
-        t0 = time.monotonic()
+        # Late (this process was descheduled): the timer skips the missed
+        # periods instead of publishing them in a burst, as a driver would.  A
+        # burst of more than the writer's history depth per topic is lost at
+        # the DDS level before the subscriber ever sees it.
+        timer = LoopTimer(period)
         for k in range(n):
-            target = t0 + k * period
-            delay = target - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            elif delay < -2 * period:
-                # Late (this process was descheduled): re-anchor instead of
-                # publishing the missed periods in a burst, as a driver would.
-                # A burst of more than the writer's history depth per topic is
-                # lost at the DDS level before the subscriber ever sees it.
-                t0 -= delay
+            if k:
+                timer.next()
+            timer.wait()
             if args.wall_stamps:
                 ns_stamp = time.time_ns()
             else:

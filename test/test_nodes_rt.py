@@ -28,7 +28,7 @@ import time
 
 import pytest
 
-from eha_control.nodes.rt import LoopTimer, PolledSubscriptions, sleep_until
+from eha_control.nodes.rt import LoopTimer, PolledSubscriptions
 
 pytestmark = pytest.mark.ros
 
@@ -106,17 +106,47 @@ def test_wake_interrupts_a_long_wait(ros):
     polled.destroy()
 
 
+class FakeClock:
+    """A steady clock the test moves: sleeping advances it exactly."""
+
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+    def sleep(self, dt):
+        self.t += dt
+
+
 def test_loop_timer_keeps_absolute_deadlines_and_counts_missed_periods():
-    period = 0.002
-    timer = LoopTimer(period)
+    clock, period = FakeClock(), 0.002
+    timer = LoopTimer(period, clock=clock, sleep=clock.sleep)
     start = timer.deadline
     for _ in range(20):
-        sleep_until(timer.next())
-    assert timer.missed == 0
-    assert abs(timer.deadline - (start + 20 * period)) < 1e-9   # no drift: t0 + k T
-    time.sleep(4.5 * period)          # a stall of four and a half periods
+        timer.next()
+        assert timer.wait() == 0.0
+    assert timer.missed == 0 and clock.t == pytest.approx(start + 20 * period)
+    assert timer.deadline == pytest.approx(start + 20 * period, abs=1e-12)  # no drift
+    clock.t += 4.5 * period               # a stall of four and a half periods
     timer.next()
-    assert timer.missed in (3, 4)
-    assert -period < timer.remaining() <= period   # at most one late tick, no burst
+    assert timer.missed == 3
+    assert -period < timer.remaining() <= 0        # at most one late tick, no burst
+    assert timer.wait() == pytest.approx(0.5 * period)
     timer.next()
-    assert 0 < timer.remaining() <= period         # then back on the grid
+    assert timer.remaining() == pytest.approx(0.5 * period)   # then back on the grid
+
+
+def test_loop_timer_waits_in_poll_until_the_deadline():
+    clock = FakeClock()
+    timer = LoopTimer(0.01, clock=clock, sleep=clock.sleep)
+    timer.at(clock.t + 0.01)
+    timeouts = []
+
+    def poll(timeout):                   # a wait set: a message arrives half-way
+        timeouts.append(timeout)
+        clock.sleep(timeout / 2 if timeout > 0.004 else timeout)
+        return 1
+
+    assert timer.wait(poll) == 0.0
+    assert timeouts == pytest.approx([0.01, 0.005, 0.0025]) and clock.t == pytest.approx(100.01)

@@ -63,7 +63,7 @@ from eha_control import contract
 from eha_control.control.controllers import make_controller
 from eha_control.nodes.common import (check_namespace, check_number, CONTROL_SUB_QOS,
                                       joint_state, joint_value, PUBLISH_QOS, stamp_ns)
-from eha_control.nodes.rt import PolledSubscriptions, realtime_interpreter
+from eha_control.nodes.rt import LoopTimer, PolledSubscriptions, realtime_interpreter
 from eha_control.control.params import DEFAULT_PARAMS, ParameterError
 from eha_control.control.supervisor import INPUTS, Limits, Policy, samples_of, Supervisor
 
@@ -373,34 +373,34 @@ class FtdotcNode(LifecycleNode):
                         return
         services = threading.Thread(target=serve, daemon=True)
         services.start()
-        deadline = time.monotonic()
+        timer = LoopTimer()
         try:
             while not stop.is_set():
-                if not self.active:
-                    self.poll(0.05)           # inactive: keep the latest values
-                    deadline = time.monotonic()
-                    continue
-                if self.lockstep:
-                    # steps happen inside poll, on each complete new set; the
-                    # watchdog runs by the steady clock in between: a rig that
-                    # stops answering is stale after watchdog.stale_timeout
-                    self.poll(min(0.05, self.sup.policy.stale_timeout / 4))
-                    if self.sup.last_stepped_ns is not None and \
+                if not self.active or self.lockstep:
+                    # inactive: keep the latest values.  Lockstep: steps happen
+                    # inside poll, on each complete new set; the watchdog runs by
+                    # the steady clock in between (a rig that stops answering is
+                    # stale after watchdog.stale_timeout)
+                    self.poll(0.05 if not self.active else
+                              min(0.05, self.sup.policy.stale_timeout / 4))
+                    if self.active and self.sup.last_stepped_ns is not None and \
                             self._complete_stamp() in (None, self.sup.last_stepped_ns):
                         self._guarded_tick(step=False)
-                    deadline = time.monotonic()
+                    timer.at(time.monotonic())
                     continue
-                period = self.controller.dt_nominal
-                fresh = self.poll(max(0.0, deadline - time.monotonic()))
+                # realtime: step on a complete new set, at the latest at the deadline
+                timer.period = self.controller.dt_nominal
+                fresh = self.poll(max(0.0, timer.remaining()))
                 now = time.monotonic()
-                if not fresh and now < deadline:
+                if not fresh and now < timer.deadline:
                     continue
                 if not fresh:
                     self.missed += 1          # a period without a new sample
                 self._guarded_tick()
-                deadline = (now + 1.5 * period) if fresh else (deadline + period)
-                if time.monotonic() > deadline:
-                    deadline = time.monotonic() + period   # late: no burst of ticks
+                if fresh:
+                    timer.at(now + 1.5 * timer.period)
+                else:
+                    timer.next()              # late: skipped, no burst of ticks
         finally:
             stop.set()
             self.polled.wake()

@@ -147,6 +147,8 @@ class Replayer:
             self.done.set()
 
     def _run(self) -> None:
+        from eha_control.nodes.rt import LoopTimer
+        timer = LoopTimer()
         start_wall = None
         start_bag = None
         last_clock = None
@@ -157,17 +159,15 @@ class Replayer:
             stamp = stamp_of(data) if msgtype in STAMPED and len(data) >= 12 else log_ns
             when = log_ns if self.timing == 'receive' else stamp
             if start_wall is None:
-                start_wall, start_bag = time.monotonic(), when
+                start_wall, start_bag = timer.at(time.monotonic()), when
                 # the deadlines count from here, so the span does too: the
                 # first publish itself may be late on a loaded machine
                 self.first_publish = start_wall
-            target = start_wall + (when - start_bag) * 1e-9 / self.rate
-            delay = target - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            elif delay < -1e-3:
-                self.late.append(-delay)
-            self.schedule = target - start_wall
+            timer.at(start_wall + (when - start_bag) * 1e-9 / self.rate)
+            late = timer.wait()
+            if late > 1e-3:
+                self.late.append(late)
+            self.schedule = timer.deadline - start_wall
             if self.clock_pub is not None and stamp != last_clock:
                 self.clock_pub.publish(encode_clock(stamp))
                 self.clock_published += 1

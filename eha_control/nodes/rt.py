@@ -28,9 +28,9 @@ the messages itself:
   neither waits on them nor takes their messages; ``wait(timeout)`` returns
   every message that arrived, with its receive time; ``wake()`` interrupts a
   wait from another thread (shutdown, lifecycle transitions).
-* ``sleep_until(deadline)``: absolute-deadline sleep on the steady clock.
-* ``LoopTimer``: absolute deadlines ``t0 + k * period``; a late tick does not
-  burst (missed periods are skipped and counted).
+* ``LoopTimer``: absolute deadlines on the steady clock, periodic
+  (``t0 + k * period``; a late tick does not burst, missed periods are
+  skipped and counted) or set; every loop of the package waits with it.
 
 The executor keeps serving parameters, lifecycle services and timers in its
 own thread; publishing from the loop thread is allowed.  Only
@@ -39,7 +39,7 @@ own thread; publishing from the loop thread is allowed.  Only
 
 import sys
 import time
-from typing import List, Tuple
+from typing import Callable, List, Optional, Tuple
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -130,19 +130,26 @@ class PolledSubscriptions:
         self._wait_set = None
 
 
-def sleep_until(deadline: float) -> None:
-    """Sleep to an absolute ``time.monotonic()`` deadline (returns at once if past)."""
-    delay = deadline - time.monotonic()
-    if delay > 0:
-        time.sleep(delay)
-
-
 class LoopTimer:
-    """Absolute deadlines t0 + k * period on the steady clock, with missed-period counting."""
+    """
+    Absolute deadlines on the steady clock: the one deadline helper of every loop.
 
-    def __init__(self, period: float, start: float = None):
+    Periodic: ``next()`` advances by one period (t0 + k T, no drift); deadlines
+    already more than a period past are skipped and counted in ``missed`` (a
+    late loop does not burst).  Or set: ``at(deadline)``, a deadline computed
+    elsewhere (1.5 periods after a fresh step, a bag message's time).
+    ``wait(poll)`` blocks until the deadline, inside ``poll(timeout)`` when
+    given (a wait set taking messages meanwhile), and returns how late it
+    returned.  The clock and sleep are
+    arguments so that the rules are tested without depending on the machine.
+    """
+
+    def __init__(self, period: float = 0.0, start: Optional[float] = None,
+                 clock: Callable[[], float] = time.monotonic,
+                 sleep: Callable[[float], None] = time.sleep):
         self.period = float(period)
-        self.deadline = time.monotonic() if start is None else start
+        self.clock, self.sleep = clock, sleep
+        self.deadline = clock() if start is None else start
         self.ticks = 0
         self.missed = 0
 
@@ -150,16 +157,29 @@ class LoopTimer:
         """Advance to the next deadline; skip (and count) the ones already past."""
         self.deadline += self.period
         self.ticks += 1
-        late = time.monotonic() - self.deadline
-        if late > self.period:
+        late = self.clock() - self.deadline
+        if late > self.period > 0:
             skipped = int(late // self.period)
             self.missed += skipped
             self.deadline += skipped * self.period
         return self.deadline
 
+    def at(self, deadline: float) -> float:
+        """Set the deadline."""
+        self.deadline = deadline
+        return deadline
+
     def remaining(self) -> float:
-        """Seconds to the current deadline (negative when late)."""
-        return self.deadline - time.monotonic()
+        """Seconds to the deadline (negative when late)."""
+        return self.deadline - self.clock()
+
+    def wait(self, poll: Optional[Callable[[float], object]] = None) -> float:
+        """Block until the deadline (in ``poll`` if given); return how late (s, >= 0)."""
+        while True:
+            remaining = self.remaining()
+            if remaining <= 0:
+                return -remaining
+            (poll or self.sleep)(remaining)
 
 
 def realtime_interpreter(switch_interval: float = 2e-4) -> None:

@@ -45,7 +45,7 @@ import time
 from eha_control import contract
 from eha_control.nodes.common import (COMMAND_SUB_QOS, fluid_pressure, joint_state,
                                       joint_value, PUBLISH_QOS, seconds_to_ns, stamp_ns)
-from eha_control.nodes.rt import PolledSubscriptions, realtime_interpreter
+from eha_control.nodes.rt import LoopTimer, PolledSubscriptions, realtime_interpreter
 from eha_sim.rig import load_rig, Rig, RigDiverged
 
 
@@ -176,8 +176,8 @@ class SimNode:
         Between deadlines the loop thread waits for commands on its own wait set.
         """
         period = self.dt
-        next_deadline = time.monotonic()
-        last = next_deadline
+        timer = LoopTimer(period)
+        last = timer.deadline
         timeout = float(self.p['command_timeout'])
         duration = float(self.p['duration'])
         while not self.finished.is_set() and self.node.context.ok():
@@ -197,14 +197,8 @@ class SimNode:
                 print(f'sim_node: t = {self.rig.t:.3f} s', file=sys.stderr, flush=True)
             if duration > 0 and self.rig.t >= duration:
                 self.finished.set()
-            next_deadline += period
-            while True:
-                remaining = next_deadline - time.monotonic()
-                if remaining <= 0:
-                    break
-                self.poll(remaining)
-            if time.monotonic() - next_deadline > period:
-                next_deadline = time.monotonic()   # missed: skip, do not burst
+            timer.next()                 # missed deadlines are skipped, not burst
+            timer.wait(self.poll)        # commands are taken while waiting
 
 
 def main(args=None) -> int:
