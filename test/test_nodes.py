@@ -70,6 +70,27 @@ def test_lockstep_loop_over_topics_equals_the_offline_simulation(tmp_path, ros_e
         assert metrics[key] == pytest.approx(offline[key], rel=1e-6), key
 
 
+def test_lockstep_parity_with_a_model_override_and_loop_latency(tmp_path, ros_env):
+    """
+    A controller.model.* override and delay_samples reach both paths alike.
+
+    The truth's Delta is defined against the controller's nominal model in both
+    (rmse_d* would differ otherwise), and sim_node delays the valve by
+    delay_samples sets as the offline loop does.
+    """
+    sets = {'duration': 1.0, 'controller.model.m': 528.0, 'delay_samples': 2}
+    args = [a for k, v in sets.items() for a in ('--set', f'{k}={v}')]
+    out = eha(ros_env, 'demo', '--scenario', 'paper_tracking', '--json',
+              '--out', str(tmp_path / 'run'), *args)
+    assert out.returncode == 0, out.stderr[-3000:]
+    ros = json.loads(out.stdout)
+    _, offline = run(load_scenario('paper_tracking', sets))
+    _, plain = run(load_scenario('paper_tracking', {'duration': 1.0}))
+    for key in ('rms_e1', 'u_tv', 'rmse_d2', 'rmse_d3', 'rmse_d5'):
+        assert ros[key] == pytest.approx(offline[key], rel=1e-6), key
+    assert offline['rmse_d2'] != pytest.approx(plain['rmse_d2'], rel=1e-3)   # it mattered
+
+
 def test_realtime_run_at_1khz_records_its_loop_timing(tmp_path, ros_env):
     out = eha(ros_env, 'demo', '--mode', 'realtime', '--duration', '2', '--json',
               '--out', str(tmp_path / 'run'))

@@ -129,6 +129,9 @@ def run(args) -> int:
         scenario = dataclasses.replace(scenario, duration=duration)
     if scenario.open_loop is not None:
         raise UsageError(f'scenario {scenario.name} is open loop; eha demo runs closed loops')
+    if scenario.delay_samples and args.mode != 'lockstep':
+        raise UsageError(f'delay_samples = {scenario.delay_samples} needs --mode lockstep '
+                         '(a realtime loop over ROS has its own latency)')
     out = args.out or Path('runs') / f'{scenario.name}-{time.strftime("%Y%m%d-%H%M%S")}'
     out.mkdir(parents=True, exist_ok=True)
     bag = out / 'bag'
@@ -155,6 +158,10 @@ def run(args) -> int:
             'rig': str(scenario.rig_file), 'rig_overrides': json.dumps(scenario.rig_overrides),
             'seed': scenario.seed, 'noise': scenario.noise, 'mode': args.mode,
             'rate_hz': scenario.control_rate, 'duration': scenario.duration,
+            'delay_samples': scenario.delay_samples,
+            # Delta's truth against the controller's nominal model, as eha simulate
+            'nominal_model': json.dumps({k: v for k, v in controller.items()
+                                         if k.startswith('model.')}),
             'wait_for_subscribers': 2}),   # the controller and the recorder
     }
     say = (lambda *a: print(*a, file=sys.stderr, flush=True))

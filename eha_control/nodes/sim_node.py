@@ -37,12 +37,14 @@ A NaN or out-of-range command is never applied: a throttled warning names it
 and the safe (or clipped) value is used.
 """
 
+import collections
 import json
 import sys
 import threading
 import time
 
 from eha_control import contract
+from eha_control.control.model import NominalModel
 from eha_control.nodes.common import (COMMAND_SUB_QOS, fluid_pressure, joint_state,
                                       joint_value, PUBLISH_QOS, seconds_to_ns, stamp_ns)
 from eha_control.nodes.rt import LoopTimer, PolledSubscriptions, realtime_interpreter
@@ -61,14 +63,27 @@ class SimNode:
             ('rate_hz', 1000.0), ('namespace', contract.DEFAULT_NAMESPACE),
             ('mode', 'lockstep'), ('duration', 0.0), ('command_timeout', 0.05),
             ('resend_period', 0.5), ('wait_for_subscribers', 1),
-            ('wait_timeout', 20.0))}
+            ('wait_timeout', 20.0), ('delay_samples', 0), ('nominal_model', '{}'))}
         if p['mode'] not in ('lockstep', 'realtime'):
             raise ValueError(f"parameter mode = {p['mode']!r} must be 'lockstep' or 'realtime'")
         if not p['rate_hz'] > 0:
             raise ValueError(f"parameter rate_hz = {p['rate_hz']} must be > 0")
+        if not (isinstance(p['delay_samples'], int) and p['delay_samples'] >= 0):
+            raise ValueError(f"parameter delay_samples = {p['delay_samples']!r} must be an "
+                             'integer >= 0')
+        if p['delay_samples'] and p['mode'] != 'lockstep':
+            raise ValueError(f"parameter delay_samples = {p['delay_samples']} needs mode "
+                             "'lockstep' (a realtime loop has its own latency)")
         self.p = p
-        self.rig = Rig(load_rig(p['rig'], json.loads(p['rig_overrides'] or '{}')),
-                       seed=int(p['seed']), noise=bool(p['noise']))
+        rig = load_rig(p['rig'], json.loads(p['rig_overrides'] or '{}'))
+        # the truth's Delta is defined against the controller's nominal model, as
+        # eha simulate defines it (model.* keys; none: the rig's nominal values)
+        nominal = json.loads(p['nominal_model'] or '{}')
+        self.rig = Rig(rig, seed=int(p['seed']), noise=bool(p['noise']),
+                       nominal=NominalModel.from_params(
+                           {**rig.nominal.as_params(), **nominal}) if nominal else None)
+        # lockstep latency: each answer reaches the valve delay_samples sets later
+        self.pending = collections.deque([0.0] * int(p['delay_samples']))
         self.dt = 1.0 / float(p['rate_hz'])
         self.lockstep = p['mode'] == 'lockstep'
         ns = p['namespace']
@@ -127,6 +142,9 @@ class SimNode:
         if self.finished.is_set():
             self.done.set()          # the last set is answered (and so recorded)
             return
+        if self.pending:
+            self.pending.append(u)
+            u = self.pending.popleft()
         self.advance(u)
         self.publish()
 
