@@ -150,3 +150,55 @@ def test_loop_timer_waits_in_poll_until_the_deadline():
 
     assert timer.wait(poll) == 0.0
     assert timeouts == pytest.approx([0.01, 0.005, 0.0025]) and clock.t == pytest.approx(100.01)
+
+
+def test_realtime_options_apply_to_the_loop_thread_only():
+    """SCHED_FIFO and affinity on the calling thread; a thread it starts can go back."""
+    from eha_control.nodes.rt import apply_realtime, normal_scheduling, RealtimeOptions
+    seen, warnings = {}, []
+
+    def loop():
+        cpu = sorted(os.sched_getaffinity(0))[-1]
+        seen['applied'] = apply_realtime(
+            RealtimeOptions(cpus=(cpu,), lock_memory=False, gc='default'), warnings.append)
+        seen['policy'] = os.sched_getscheduler(0)
+        seen['affinity'] = os.sched_getaffinity(0)
+
+        def child():
+            normal_scheduling()
+            seen['child'] = os.sched_getscheduler(0)
+        t = threading.Thread(target=child)
+        t.start()
+        t.join()
+        seen['cpu'] = cpu
+
+    t = threading.Thread(target=loop)
+    t.start()
+    t.join()
+    if warnings:                                   # not root: the refusal is one line
+        assert 'refused' in warnings[0] and 'rtprio' in warnings[0]
+        pytest.skip(warnings[0])
+    assert seen['policy'] == os.SCHED_FIFO and seen['child'] == os.SCHED_OTHER
+    assert seen['affinity'] == {seen['cpu']}
+    assert seen['applied'][0] == 'SCHED_FIFO priority 50'
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER     # this thread is untouched
+
+
+def test_realtime_refusals_are_one_warning_and_bad_options_name_the_rule(monkeypatch):
+    from eha_control.control.params import ParameterError
+    from eha_control.nodes import rt
+
+    def refuse(*_):
+        raise PermissionError(1, 'Operation not permitted')
+    monkeypatch.setattr(rt.os, 'sched_setscheduler', refuse)
+    warnings = []
+    done = rt.apply_realtime(rt.RealtimeOptions(lock_memory=False, gc='default'),
+                             warnings.append)
+    assert done == [] and len(warnings) == 1
+    assert 'SCHED_FIFO priority 50 refused (Operation not permitted)' in warnings[0]
+    for bad, text in ((dict(policy='deadline'), 'realtime.policy'),
+                      (dict(priority=0), 'must be an integer 1..99'),
+                      (dict(cpus=(4096,)), 'must be CPUs this process may use'),
+                      (dict(gc='off'), 'realtime.gc')):
+        with pytest.raises(ParameterError, match=text):
+            rt.RealtimeOptions(**bad)

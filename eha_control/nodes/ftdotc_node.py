@@ -63,7 +63,9 @@ from eha_control import contract
 from eha_control.control.controllers import make_controller
 from eha_control.nodes.common import (check_namespace, check_number, CONTROL_SUB_QOS,
                                       joint_state, joint_value, PUBLISH_QOS, stamp_ns)
-from eha_control.nodes.rt import LoopTimer, PolledSubscriptions, realtime_interpreter
+from eha_control.nodes.rt import (apply_realtime, LoopTimer, normal_scheduling,
+                                  PolledSubscriptions, RealtimeOptions, realtime_interpreter,
+                                  SafePointCollector)
 from eha_control.control.params import DEFAULT_PARAMS, ParameterError
 from eha_control.control.supervisor import INPUTS, Limits, Policy, samples_of, Supervisor
 
@@ -81,6 +83,11 @@ NODE_PARAMS = {
     'limits.pressure_trip': 1.2,        # |P_L| above this fraction of model.P_s is implausible
     'limits.spool_margin': 2.0,         # |v_e| above this multiple of k_e u_max is implausible
     'diagnostics_rate': 10.0,
+    'realtime.policy': 'fifo',          # the loop thread's scheduling: fifo, rr or other
+    'realtime.priority': 50,            # ros2_control's default
+    'realtime.cpus': [],                # CPU affinity of the loop thread ([]: any)
+    'realtime.lock_memory': True,       # mlockall
+    'realtime.gc': 'freeze',            # freeze: collect young garbage at a safe point only
 }
 SERVICE_FAILURES = 5      # exceptions in a row after which the service thread gives up
 
@@ -100,6 +107,11 @@ class FtdotcNode(LifecycleNode):
             ns = check_namespace(self.get_parameter('namespace').value)
             rate = check_number('diagnostics_rate',
                                 self.get_parameter('diagnostics_rate').value, 0.0)
+            self.realtime = RealtimeOptions.from_params({
+                k: (list(v) if isinstance(v, (bytes, list, tuple)) or hasattr(v, 'tolist')
+                    else v)
+                for k in NODE_PARAMS if k.startswith('realtime.')
+                for v in [self.get_parameter(k).value]})
         except ParameterError:
             self.destroy_node()
             raise
@@ -350,6 +362,7 @@ class FtdotcNode(LifecycleNode):
             # never die silently: an exception out of a service or timer callback
             # is logged and serving goes on; if serving keeps failing, the
             # lifecycle and parameter interface is lost: command 0 V and stop
+            normal_scheduling()          # below the loop: it only serves requests
             failures = 0
             while not stop.is_set():
                 try:
@@ -371,6 +384,9 @@ class FtdotcNode(LifecycleNode):
                         stop.set()
                         self.polled.wake()
                         return
+        applied = apply_realtime(self.realtime, self.get_logger().warning)
+        self.get_logger().info(f'loop thread: {", ".join(applied) or "no realtime options"}')
+        collect = SafePointCollector()
         services = threading.Thread(target=serve, daemon=True)
         services.start()
         timer = LoopTimer()
@@ -386,6 +402,7 @@ class FtdotcNode(LifecycleNode):
                     if self.active and self.sup.last_stepped_ns is not None and \
                             self._complete_stamp() in (None, self.sup.last_stepped_ns):
                         self._guarded_tick(step=False)
+                    collect()
                     timer.at(time.monotonic())
                     continue
                 # realtime: step on a complete new set, at the latest at the deadline
@@ -397,6 +414,7 @@ class FtdotcNode(LifecycleNode):
                 if not fresh:
                     self.missed += 1          # a period without a new sample
                 self._guarded_tick()
+                collect()                     # the safe point: the command is out
                 if fresh:
                     timer.at(now + 1.5 * timer.period)
                 else:

@@ -37,12 +37,18 @@ own thread; publishing from the loop thread is allowed.  Only
 ``_rclpy.WaitSet`` (the binding every rclpy executor uses) is not public API.
 """
 
+import ctypes
+from dataclasses import dataclass
+import gc
+import os
 import sys
 import time
 from typing import Callable, List, Optional, Tuple
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+from eha_control.control.params import ParameterError
 
 
 class _NeverExecuted(CallbackGroup):
@@ -180,6 +186,118 @@ class LoopTimer:
             if remaining <= 0:
                 return -remaining
             (poll or self.sleep)(remaining)
+
+
+# -- realtime options of a loop thread ---------------------------------------
+
+POLICIES = {'fifo': 'SCHED_FIFO', 'rr': 'SCHED_RR', 'other': 'SCHED_OTHER'}
+GC_MODES = ('freeze', 'default')
+RT_FIX = ('allow realtime priorities for this user (/etc/security/limits.conf: '
+          '"@realtime - rtprio 98" and "@realtime - memlock unlimited", then log in '
+          'again) or give the process CAP_SYS_NICE and CAP_IPC_LOCK')
+
+
+@dataclass(frozen=True)
+class RealtimeOptions:
+    """How a loop thread runs (``realtime.*`` parameters; ros2_control's defaults)."""
+
+    policy: str = 'fifo'            # fifo, rr or other (normal scheduling)
+    priority: int = 50              # 1..99, ros2_control's control_node default
+    cpus: Tuple[int, ...] = ()      # CPU affinity of the loop thread; () = any
+    lock_memory: bool = True        # mlockall: no page faults in the loop
+    gc: str = 'freeze'              # freeze: no collector pauses inside a period
+
+    def __post_init__(self):
+        if self.policy not in POLICIES:
+            raise ParameterError('realtime.policy', self.policy,
+                                 f'must be one of {", ".join(POLICIES)}')
+        if not (isinstance(self.priority, int) and 1 <= self.priority <= 99):
+            raise ParameterError('realtime.priority', self.priority, 'must be an integer 1..99')
+        if self.gc not in GC_MODES:
+            raise ParameterError('realtime.gc', self.gc, f'must be one of {", ".join(GC_MODES)}')
+        if not isinstance(self.lock_memory, bool):
+            raise ParameterError('realtime.lock_memory', self.lock_memory, 'must be true or false')
+        usable = sorted(os.sched_getaffinity(0))
+        if any(c not in usable for c in self.cpus):
+            raise ParameterError('realtime.cpus', list(self.cpus),
+                                 f'must be CPUs this process may use: {usable}')
+
+    @classmethod
+    def from_params(cls, params) -> 'RealtimeOptions':
+        """Take the ``realtime.*`` keys present in ``params``."""
+        kw = {f: params[f'realtime.{f}'] for f in cls.__dataclass_fields__
+              if f'realtime.{f}' in params and params[f'realtime.{f}'] is not None}
+        if 'cpus' in kw:
+            cpus = kw['cpus']
+            if not all(isinstance(c, int) for c in cpus):
+                raise ParameterError('realtime.cpus', cpus, 'must be a list of CPU numbers')
+            kw['cpus'] = tuple(cpus)
+        return cls(**kw)
+
+
+def apply_realtime(options: RealtimeOptions, warn) -> List[str]:
+    """
+    Apply ``options`` to the calling thread (memory locking: the process).
+
+    Returns what was applied, one phrase each; what the OS refuses is one
+    ``warn`` line with the reason and the fix, and the loop runs on without it.
+    """
+    done = []
+    if options.policy != 'other':
+        policy = getattr(os, POLICIES[options.policy])
+        try:
+            os.sched_setscheduler(0, policy, os.sched_param(int(options.priority)))
+            done.append(f'{POLICIES[options.policy]} priority {options.priority}')
+        except OSError as exc:
+            warn(f'realtime: {POLICIES[options.policy]} priority {options.priority} refused '
+                 f'({exc.strerror}); the loop runs at normal priority. Fix: {RT_FIX}')
+    if options.cpus:
+        os.sched_setaffinity(0, options.cpus)
+        done.append(f'CPU {",".join(map(str, options.cpus))}')
+    if options.lock_memory:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+            done.append('memory locked')
+        else:
+            err = ctypes.get_errno()
+            warn(f'realtime: mlockall refused ({os.strerror(err)}); page faults may stall '
+                 f'the loop. Fix: {RT_FIX}')
+    if options.gc == 'freeze':
+        # objects alive now (modules, the controller) are never scanned again;
+        # automatic collections stop and the loop collects young garbage at
+        # its safe point (after the command went out), see collect()
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        done.append('gc frozen')
+    return done
+
+
+def normal_scheduling() -> None:
+    """Return the calling thread to normal scheduling (threads inherit the creator's)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (OSError, AttributeError):
+        pass
+
+
+class SafePointCollector:
+    """Collect the youngest generation at a loop's safe point, every ``every`` calls."""
+
+    def __init__(self, every: int = 100):
+        self.every, self.calls, self.pauses = every, 0, []
+
+    def __call__(self) -> None:
+        if gc.isenabled():
+            return                       # automatic collection: nothing to do here
+        self.calls += 1
+        if self.calls % self.every == 0:
+            t0 = time.perf_counter()
+            gc.collect(0)
+            self.pauses.append(time.perf_counter() - t0)
+
+
+MCL_CURRENT, MCL_FUTURE = 1, 2
 
 
 def realtime_interpreter(switch_interval: float = 2e-4) -> None:

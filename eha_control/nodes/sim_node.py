@@ -47,7 +47,9 @@ from eha_control import contract
 from eha_control.control.model import NominalModel
 from eha_control.nodes.common import (COMMAND_SUB_QOS, fluid_pressure, joint_state,
                                       joint_value, PUBLISH_QOS, seconds_to_ns, stamp_ns)
-from eha_control.nodes.rt import LoopTimer, PolledSubscriptions, realtime_interpreter
+from eha_control.nodes.rt import (apply_realtime, LoopTimer, normal_scheduling,
+                                  PolledSubscriptions, RealtimeOptions, realtime_interpreter,
+                                  SafePointCollector)
 from eha_sim.rig import load_rig, Rig, RigDiverged
 
 
@@ -63,7 +65,9 @@ class SimNode:
             ('rate_hz', 1000.0), ('namespace', contract.DEFAULT_NAMESPACE),
             ('mode', 'lockstep'), ('duration', 0.0), ('command_timeout', 0.05),
             ('resend_period', 0.5), ('wait_for_subscribers', 1),
-            ('wait_timeout', 20.0), ('delay_samples', 0), ('nominal_model', '{}'))}
+            ('wait_timeout', 20.0), ('delay_samples', 0), ('nominal_model', '{}'),
+            ('realtime.policy', 'fifo'), ('realtime.priority', 50), ('realtime.cpus', []),
+            ('realtime.lock_memory', True), ('realtime.gc', 'freeze'))}
         if p['mode'] not in ('lockstep', 'realtime'):
             raise ValueError(f"parameter mode = {p['mode']!r} must be 'lockstep' or 'realtime'")
         if not p['rate_hz'] > 0:
@@ -74,6 +78,10 @@ class SimNode:
         if p['delay_samples'] and p['mode'] != 'lockstep':
             raise ValueError(f"parameter delay_samples = {p['delay_samples']} needs mode "
                              "'lockstep' (a realtime loop has its own latency)")
+        self.realtime = RealtimeOptions.from_params(
+            {k: list(v) if isinstance(v, (bytes, list, tuple)) or hasattr(v, 'tolist') else v
+             for k, v in p.items() if k.startswith('realtime.')})
+        self.collect = SafePointCollector()
         self.p = p
         rig = load_rig(p['rig'], json.loads(p['rig_overrides'] or '{}'))
         # the truth's Delta is defined against the controller's nominal model, as
@@ -215,6 +223,7 @@ class SimNode:
                 print(f'sim_node: t = {self.rig.t:.3f} s', file=sys.stderr, flush=True)
             if duration > 0 and self.rig.t >= duration:
                 self.finished.set()
+            self.collect()               # the safe point: the set is out
             timer.next()                 # missed deadlines are skipped, not burst
             timer.wait(self.poll)        # commands are taken while waiting
 
@@ -230,7 +239,7 @@ def main(args=None) -> int:
     node = rclpy.create_node('sim_node')
     try:
         sim = SimNode(node)
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, FileNotFoundError) as exc:   # ParameterError is a ValueError
         node.get_logger().error(str(exc))
         node.destroy_node()
         rclpy.try_shutdown()
@@ -241,13 +250,16 @@ def main(args=None) -> int:
     serving.set()
 
     def serve():        # parameter services only; the loop below does the I/O
+        normal_scheduling()
         while serving.is_set() and rclpy.ok():
             try:
                 executor.spin_once(timeout_sec=0.05)
             except Exception:  # noqa: BLE001 - shutdown races end the service thread
                 return
+    applied = apply_realtime(sim.realtime, node.get_logger().warning)
     services = threading.Thread(target=serve, daemon=True)
     services.start()
+    node.get_logger().info(f'loop thread: {", ".join(applied) or "no realtime options"}')
     node.get_logger().info(
         f"rig {sim.p['rig']} in {sim.p['mode']} mode at {sim.p['rate_hz']:g} Hz, "
         f"topics under {sim.p['namespace']}")
@@ -269,6 +281,7 @@ def main(args=None) -> int:
         while rclpy.ok() and not sim.done.is_set():
             if not sim.poll(0.05) and sim.lockstep:
                 sim.resend()
+            sim.collect()
             if sim.finished.is_set() and not sim.lockstep:
                 break
             if sim.finished.is_set() and sim.finished_at is None:
