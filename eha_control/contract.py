@@ -47,7 +47,7 @@ SIM_TRUTH = 'sim/truth'
 SIM_TRUTH_FIELDS = ('velocity', 'spool_rate', 'd2', 'd3', 'd5')
 
 DIAGNOSTICS = '/diagnostics'       # diagnostic_msgs/DiagnosticArray (absolute name)
-CLOCK = '/clock'                   # rosgraph_msgs/Clock, lockstep mode only
+CLOCK = '/clock'                   # rosgraph_msgs/Clock, lockstep loop only
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLUID_PRESSURE = 'sensor_msgs/msg/FluidPressure'

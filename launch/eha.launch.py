@@ -19,19 +19,20 @@ Launch the simulated rig, the controller and the recorder on a lab machine.
 Needs ``launch`` and ``launch_ros`` (part of /opt/ros/jazzy; not on PyPI, so
 the ROS-free equivalent here is ``eha demo``)::
 
-    ros2 launch eha_control eha.launch.py mode:=realtime bag:=runs/lab-1
+    ros2 launch eha_control eha.launch.py loop:=realtime bag:=runs/lab-1
     ros2 launch eha_control eha.launch.py sim:=false    # a real valve driver instead
 
 The controller reads ``config/ftdotc.yaml`` (or ``params:=FILE``) and
 configures and activates itself (``autostart``); ``ros2 lifecycle set
 /ftdotc_node deactivate`` commands the valve to 0 V.  ``bag:=''`` records nothing.
+``mode:=`` is the former name of ``loop:=`` (until the next release).
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, LogInfo
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import LifecycleNode, Node
@@ -40,13 +41,20 @@ from launch_ros.actions import LifecycleNode, Node
 def generate_launch_description():
     """Return the three nodes; sim_node and recorder_node are optional."""
     share = get_package_share_directory('eha_control')
-    mode = LaunchConfiguration('mode')
+    former = LaunchConfiguration('mode')      # the former name of loop
+    loop = PythonExpression(["'", former, "' or '", LaunchConfiguration('loop'), "'"])
     namespace = LaunchConfiguration('namespace')
     bag = LaunchConfiguration('bag')
-    lockstep = PythonExpression(["'", mode, "' == 'lockstep'"])
+    lockstep = PythonExpression(["'", loop, "' == 'lockstep'"])
     return LaunchDescription([
-        DeclareLaunchArgument('mode', default_value='realtime',
+        DeclareLaunchArgument('loop', default_value='realtime',
                               description='realtime (wall clock) or lockstep (sim time)'),
+        DeclareLaunchArgument('mode', default_value='',
+                              description='deprecated: use loop (goes in the next release)'),
+        # Jazzy's launch has no warning-level action (LogWarning came after it)
+        LogInfo(msg='launch argument mode:= is deprecated, use loop:= (the old name goes '
+                    'in the next release)',
+                condition=IfCondition(PythonExpression(["'", former, "' != ''"]))),
         DeclareLaunchArgument('namespace', default_value='/eha'),
         DeclareLaunchArgument('rig', default_value='paper',
                               description='rig name in config/rigs or a YAML path'),
@@ -58,13 +66,13 @@ def generate_launch_description():
                               description='bag directory to record to (empty: no recording)'),
         Node(package='eha_control', executable='sim_node', name='sim_node', output='screen',
              condition=IfCondition(LaunchConfiguration('sim')),
-             parameters=[{'mode': mode, 'rig': LaunchConfiguration('rig'),
+             parameters=[{'loop': loop, 'rig': LaunchConfiguration('rig'),
                           'namespace': namespace}]),
         LifecycleNode(package='eha_control', executable='ftdotc_node', name='ftdotc_node',
                       namespace='', output='screen',
                       parameters=[LaunchConfiguration('params'),
                                   {'namespace': namespace, 'autostart': True,
-                                   'loop': mode, 'use_sim_time': lockstep}]),
+                                   'loop': loop, 'use_sim_time': lockstep}]),
         Node(package='eha_control', executable='recorder_node', name='recorder',
              output='screen', condition=IfCondition(PythonExpression(["'", bag, "' != ''"])),
              parameters=[{'bag': bag, 'namespace': namespace}]),

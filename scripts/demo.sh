@@ -5,7 +5,7 @@
 # Set up ./.venv (first run only), then run the main job: the simulated rig,
 # the FT-DOTC controller and the recorder as three ROS 2 processes, the closed
 # loop recorded to an MCAP bag, and the run's metrics computed from the bag.
-# Extra arguments go to `eha demo` (e.g. --scenario paper_noise --mode realtime).
+# Extra arguments go to `eha demo` (e.g. --scenario paper_noise --loop realtime).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 bash "$root/scripts/setup.sh"

@@ -161,9 +161,9 @@ def test_check_driver_passes_against_the_simulated_rig(tmp_path, driver_env, sta
     # (that is measured with eha check-driver separately and reported)
     log = tmp_path / 'sim.log'
     sim = _start(started, [sys.executable, '-m', 'eha_control.nodes.sim_node', '--ros-args',
-                           '-p', 'mode:=realtime', '-p', 'rate_hz:=100.0'],
+                           '-p', 'loop:=realtime', '-p', 'rate_hz:=100.0'],
                  driver_env, log)
-    _wait_for(log, 'realtime mode', sim)
+    _wait_for(log, 'realtime loop', sim)
     rc, report, rows = _check_driver(driver_env, '--rate', '100', '--probe')
     # how regularly and how promptly a realtime rig publishes depends on the load of
     # the machine (a busy core delays it by tens of ms): those two rows are measured

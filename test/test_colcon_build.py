@@ -130,7 +130,7 @@ def test_installed_nodes_start_and_close_the_loop(install, tmp_path):
         while 'active' not in ctl_log.read_text():
             assert ctl.poll() is None and time.monotonic() < end, ctl_log.read_text()
             time.sleep(0.1)
-        sim = subprocess.Popen([str(lib / 'sim_node'), '--ros-args', '-p', 'mode:=lockstep',
+        sim = subprocess.Popen([str(lib / 'sim_node'), '--ros-args', '-p', 'loop:=lockstep',
                                 '-p', 'duration:=1.0', '-p', 'noise:=false'],
                                env=env, stdout=sim_fh, stderr=subprocess.STDOUT, cwd=tmp_path)
         rc = sim.wait(120)             # lockstep: exits when the duration is reached

@@ -71,7 +71,7 @@ def test_lockstep_loop_over_topics_equals_the_offline_simulation(tmp_path, ros_e
 
 
 def test_realtime_run_at_1khz_records_its_loop_timing(tmp_path, ros_env):
-    out = eha(ros_env, 'demo', '--mode', 'realtime', '--duration', '2', '--json',
+    out = eha(ros_env, 'demo', '--loop', 'realtime', '--duration', '2', '--json',
               '--out', str(tmp_path / 'run'))
     assert out.returncode == 0, out.stderr[-3000:]
     metrics = json.loads(out.stdout)
@@ -147,7 +147,7 @@ def test_watchdog_commands_the_safe_value_when_the_rig_dies(tmp_path, ros_env, p
                    f'watchdog.stale_timeout:={stale}')
         procs.append(ctl)
         ctl.wait_for('active', 30)
-        sim = node('sim_node', ros_env, tmp_path / 'sim.log', 'mode:=realtime',
+        sim = node('sim_node', ros_env, tmp_path / 'sim.log', 'loop:=realtime',
                    'wait_for_subscribers:=2')      # the controller and this listener
         procs.append(sim)
         deadline = time.monotonic() + 30

@@ -39,8 +39,9 @@ import time
 import yaml
 
 from eha_control import contract
-from eha_control.errors import UsageError
 from eha_control.commands.simulate import format_table, parse_sets
+from eha_control.deprecation import DeprecatedOption
+from eha_control.errors import UsageError
 from eha_control.control.params import CONTROLLERS, nest
 
 
@@ -91,6 +92,7 @@ def _raise_stopped(signum, _frame):
 
 
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+LOOPS = ('lockstep', 'realtime')
 
 
 def register(sub) -> None:
@@ -98,7 +100,9 @@ def register(sub) -> None:
     p = sub.add_parser('demo', help='closed loop over ROS 2 topics, recorded to MCAP')
     p.add_argument('--scenario', default='paper_tracking')
     p.add_argument('--duration', type=float, help='seconds of rig time (default: scenario)')
-    p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
+    p.add_argument('--loop', choices=LOOPS, default='lockstep',
+                   help='lockstep (sim time, deterministic) or realtime (wall clock)')
+    p.add_argument('--mode', choices=LOOPS, dest='loop', action=DeprecatedOption, new='--loop')
     p.add_argument('--controller', help='override the controller (ftdotc, lemma1, ...)')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
     p.add_argument('--out', type=Path, help='run directory (default: runs/<scenario>-<time>)')
@@ -136,12 +140,12 @@ def run(args) -> int:
     controller = dict(scenario.controller_params)
     if args.controller:
         controller['controller'] = args.controller
-    lockstep = args.mode == 'lockstep'
+    lockstep = args.loop == 'lockstep'
     env = dict(os.environ)
     env.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 101)))
     # the nodes do scalar work; a BLAS thread pool per process only steals the cores
     env.setdefault('OPENBLAS_NUM_THREADS', '1')
-    metadata = {'scenario': scenario.name, 'mode': args.mode, 'seed': scenario.seed,
+    metadata = {'scenario': scenario.name, 'loop': args.loop, 'seed': scenario.seed,
                 'noise': scenario.noise, 'duration': scenario.duration,
                 'rig': scenario.rig.source, 'controller_params': controller,
                 'package': {'name': 'eha_control', 'version': __version__}}
@@ -149,15 +153,15 @@ def run(args) -> int:
         'recorder': _params_file(out / 'recorder.yaml', 'recorder', {
             'bag': str(bag), 'metadata_json': json.dumps(metadata)}),
         'ftdotc_node': _params_file(out / 'ftdotc_node.yaml', 'ftdotc_node', {
-            **controller, 'loop': args.mode, 'autostart': True}),
+            **controller, 'loop': args.loop, 'autostart': True}),
         'sim_node': _params_file(out / 'sim_node.yaml', 'sim_node', {
             'rig': str(scenario.rig_file), 'rig_overrides': json.dumps(scenario.rig_overrides),
-            'seed': scenario.seed, 'noise': scenario.noise, 'mode': args.mode,
+            'seed': scenario.seed, 'noise': scenario.noise, 'loop': args.loop,
             'rate_hz': scenario.control_rate, 'duration': scenario.duration,
             'wait_for_subscribers': 2}),   # the controller and the recorder
     }
     say = (lambda *a: print(*a, file=sys.stderr, flush=True))
-    say(f'eha demo: {scenario.name}, {args.mode}, {scenario.duration:g} s, '
+    say(f'eha demo: {scenario.name}, {args.loop} loop, {scenario.duration:g} s, '
         f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, run directory {out}')
     procs = []
     previous = {sig: signal.signal(sig, _raise_stopped) for sig in STOP_SIGNALS}
@@ -196,13 +200,13 @@ def run(args) -> int:
     metrics = compute_metrics(traj, u_limit=scenario.rig.valve.u_max,
                               domain_events=domain_events)
     metrics.update({'controller': controller['controller'], 'scenario': scenario.name,
-                    'mode': controller['mode'], 'loop': args.mode, 'bag': str(bag),
+                    'mode': controller['mode'], 'loop': args.loop, 'bag': str(bag),
                     'domain_events': domain_events})
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
     if args.json:
         print(json.dumps(metrics))
     else:
-        print(f'scenario {scenario.name}, controller {metrics["controller"]}, {args.mode} loop '
+        print(f'scenario {scenario.name}, controller {metrics["controller"]}, {args.loop} loop '
               f'over ROS 2 topics, {metrics["duration"]:.3f} s recorded')
         print(format_table(metrics))
         print(f'bag: {bag}')

@@ -34,6 +34,7 @@ from sensor_msgs.msg import FluidPressure, JointState
 
 from eha_control import contract
 from eha_control.control.params import ParameterError
+from eha_control.deprecation import message
 
 PUBLISH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE,
@@ -130,3 +131,17 @@ def check_number(name: str, value, low: float, integer: bool = False,
             value <= low if strict else value < low):
         raise ParameterError(name, value, rule)
     return value
+
+
+def former_parameter(node, old: str, new: str, value, kind):
+    """
+    Return ``old``'s value if it was set (logging that ``new`` replaces it), else ``value``.
+
+    ``value`` is what the node read under ``new``; ``kind`` the rclpy parameter
+    type of ``old``, declared without a default so that "not set" is visible.
+    """
+    former = node.declare_parameter(old, kind).value
+    if former is None:
+        return value
+    node.get_logger().warning(message(f'parameter {old!r}', repr(new)))
+    return former

@@ -21,7 +21,8 @@ ground truth on ``sim/truth``, and applies the command of ``valve_command``.
 
 Parameters: ``rig`` (name in config/rigs or a YAML path), ``rig_overrides``
 (JSON of dotted keys), ``seed``, ``noise``, ``rate_hz`` (1000), ``namespace``
-(/eha), ``duration`` (s of simulated time, 0 = run until stopped), ``mode``:
+(/eha), ``duration`` (s of simulated time, 0 = run until stopped), ``loop``
+(``mode`` until the next release):
 
 * ``lockstep``: publishes ``/clock`` and the measurement set stamped t_k, waits
   for the command whose header.stamp is t_k, then advances one period:
@@ -43,8 +44,9 @@ import threading
 import time
 
 from eha_control import contract
-from eha_control.nodes.common import (COMMAND_SUB_QOS, fluid_pressure, joint_state,
-                                      joint_value, PUBLISH_QOS, seconds_to_ns, stamp_ns)
+from eha_control.nodes.common import (COMMAND_SUB_QOS, fluid_pressure, former_parameter,
+                                      joint_state, joint_value, PUBLISH_QOS, seconds_to_ns,
+                                      stamp_ns)
 from eha_control.nodes.rt import PolledSubscriptions, realtime_interpreter
 from eha_sim.rig import load_rig, Rig, RigDiverged
 
@@ -53,24 +55,26 @@ class SimNode:
     """Wraps a ``Rig`` in publishers and a command subscription."""
 
     def __init__(self, node):
+        from rclpy.parameter import Parameter
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import FluidPressure, JointState
         self.node = node
         p = {name: node.declare_parameter(name, default).value for name, default in (
             ('rig', 'paper'), ('rig_overrides', '{}'), ('seed', 1), ('noise', True),
             ('rate_hz', 1000.0), ('namespace', contract.DEFAULT_NAMESPACE),
-            ('mode', 'lockstep'), ('duration', 0.0), ('command_timeout', 0.05),
+            ('loop', 'lockstep'), ('duration', 0.0), ('command_timeout', 0.05),
             ('resend_period', 0.5), ('wait_for_subscribers', 1),
             ('wait_timeout', 20.0))}
-        if p['mode'] not in ('lockstep', 'realtime'):
-            raise ValueError(f"parameter mode = {p['mode']!r} must be 'lockstep' or 'realtime'")
+        p['loop'] = former_parameter(node, 'mode', 'loop', p['loop'], Parameter.Type.STRING)
+        if p['loop'] not in ('lockstep', 'realtime'):
+            raise ValueError(f"parameter loop = {p['loop']!r} must be 'lockstep' or 'realtime'")
         if not p['rate_hz'] > 0:
             raise ValueError(f"parameter rate_hz = {p['rate_hz']} must be > 0")
         self.p = p
         self.rig = Rig(load_rig(p['rig'], json.loads(p['rig_overrides'] or '{}')),
                        seed=int(p['seed']), noise=bool(p['noise']))
         self.dt = 1.0 / float(p['rate_hz'])
-        self.lockstep = p['mode'] == 'lockstep'
+        self.lockstep = p['loop'] == 'lockstep'
         ns = p['namespace']
         self.topic = {name: contract.topic(ns, name) for name in (
             contract.PISTON, contract.LOAD_PRESSURE, contract.SPOOL, contract.SIM_TRUTH,
@@ -237,7 +241,7 @@ def main(args=None) -> int:
     services = threading.Thread(target=serve, daemon=True)
     services.start()
     node.get_logger().info(
-        f"rig {sim.p['rig']} in {sim.p['mode']} mode at {sim.p['rate_hz']:g} Hz, "
+        f"rig {sim.p['rig']} in a {sim.p['loop']} loop at {sim.p['rate_hz']:g} Hz, "
         f"topics under {sim.p['namespace']}")
     # start only when the controller (and a recorder, if asked for) listen:
     # discovery takes a while, and a lockstep run must not start unrecorded

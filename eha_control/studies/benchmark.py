@@ -26,8 +26,8 @@ The software's own performance (``eha bench``), measured side by side in one run
 * Batch: parameter variants (true mass 0.8 ... 1.2 x nominal) run one after
   another in this process, then in a process pool; runs per second and the
   speed-up.
-* ROS loop: if ``eha demo`` exists, a short demo in lockstep and real-time
-  mode, its bag read back with ``eha_control.bag.read_run`` and
+* ROS loop: if ``eha demo`` exists, a short demo per loop (lockstep and
+  realtime), its bag read back with ``eha_control.bag.read_run`` and
   ``eha_control.analysis.timing.loop_timing``; otherwise "not available".
 """
 
@@ -208,32 +208,32 @@ def batch_throughput(n: int = 6, duration: float = 2.0, jobs: Optional[int] = No
             'identical_results': same}
 
 
-def ros_loop(duration: float = 3.0, modes: Sequence[str] = ('lockstep', 'realtime'),
+def ros_loop(duration: float = 3.0, loops: Sequence[str] = ('lockstep', 'realtime'),
              timeout: float = 180.0) -> Dict[str, object]:
-    """Run a short ``eha demo`` per mode and read its bag; or say why not."""
+    """Run a short ``eha demo`` per loop and read its bag; or say why not."""
     from eha_control.analysis.timing import loop_timing, public
     from eha_control.bag.reader import read_run
 
-    out: Dict[str, object] = {'available': True, 'modes': {}}
-    for mode in modes:
+    out: Dict[str, object] = {'available': True, 'loops': {}}
+    for loop in loops:
         with tempfile.TemporaryDirectory(prefix='eha_bench_') as tmp:
             cmd = [sys.executable, '-m', 'eha_control', 'demo', '--scenario', 'paper_tracking',
-                   '--mode', mode, '--set', f'duration={duration:g}', '--out', tmp]
+                   '--loop', loop, '--set', f'duration={duration:g}', '--out', tmp]
             t0 = time.perf_counter()
             try:
                 proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True,
                                       timeout=timeout)
             except subprocess.TimeoutExpired:
-                out['modes'][mode] = {'error': f'timed out after {timeout:g} s'}
+                out['loops'][loop] = {'error': f'timed out after {timeout:g} s'}
                 continue
             wall = time.perf_counter() - t0
             bags = sorted({p.parent for p in Path(tmp).rglob('*.mcap')})
             if proc.returncode != 0 or not bags:
-                out['modes'][mode] = {'error': f'exit {proc.returncode}, {len(bags)} bag(s): '
+                out['loops'][loop] = {'error': f'exit {proc.returncode}, {len(bags)} bag(s): '
                                       + (proc.stderr or proc.stdout)[-400:], 'command': cmd}
                 continue
             timing = public(loop_timing(read_run(bags[-1])))
-            out['modes'][mode] = {'command': cmd, 'wall': wall, 'simulated': duration,
+            out['loops'][loop] = {'command': cmd, 'wall': wall, 'simulated': duration,
                                   'speed': duration / wall, 'timing': timing}
     return out
 
@@ -322,15 +322,15 @@ def format_report(doc: Dict[str, object]) -> str:
     if not ros.get('available'):
         lines.append(f'Not available: {ros.get("reason")}.')
     else:
-        for mode, r in ros['modes'].items():
+        for loop, r in ros['loops'].items():
             if 'error' in r:
-                lines.append(f'- {mode}: failed: {r["error"]}')
+                lines.append(f'- {loop}: failed: {r["error"]}')
                 continue
             t = r['timing']
             mp = t.get('measurement_period', {})
             lat = t.get('latency_observed', {})
             lines.append(
-                f'- {mode}: {r["simulated"]:g} s in {r["wall"]:.1f} s ({r["speed"]:.2f}x, '
+                f'- {loop}: {r["simulated"]:g} s in {r["wall"]:.1f} s ({r["speed"]:.2f}x, '
                 f'including start-up); jitter median {1e6 * mp.get("jitter_median", math.nan):.0f}'
                 f' us, p99 {1e6 * mp.get("jitter_p99", math.nan):.0f} us; missed periods '
                 f'{mp.get("missed", "n/a")} ({100 * mp.get("missed_fraction", math.nan):.2f} %); '
