@@ -16,9 +16,9 @@
 """
 One word per concept, and the former names that still work for one release.
 
-``loop`` (lockstep/realtime) in ``eha demo``, sim_node and the launch file.
-The former ``--mode`` and ``mode:=`` keep working with a one-line deprecation
-notice.
+``loop`` (lockstep/realtime) in ``eha demo``, sim_node and the launch file;
+``speed`` for replay_node's pacing.  The former ``--mode``, ``mode:=`` and
+``rate:=`` keep working with a one-line deprecation notice.
 """
 
 import importlib.util
@@ -74,6 +74,19 @@ def test_sim_node_loop_parameter_and_its_former_name(param, warned, ros_env):
     assert rc == 2, log
     assert "parameter loop = 'sometimes' must be 'lockstep' or 'realtime'" in log
     assert ("parameter 'mode' is deprecated, use 'loop'" in log) is warned, log
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('param, warned', [('speed', False), ('rate', True)])
+def test_replay_node_speed_parameter_and_its_former_name(param, warned, ros_env, tmp_path):
+    from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
+    write_trajectory_bag(synthetic_trajectory(0.2, seed=4), tmp_path / 'bag')
+    rc, log = _node('replay_node', ros_env, f'bag:={tmp_path / "bag"}', f'{param}:=4.0')
+    assert rc == 0, log
+    assert 'at 4.0x' in log and 'schedule 0.04' in log, log
+    assert ("parameter 'rate' is deprecated, use 'speed'" in log) is warned, log
+    rc, log = _node('replay_node', ros_env, f'bag:={tmp_path / "bag"}', f'{param}:=0.0')
+    assert rc == 2 and 'speed must be > 0, got 0.0' in log, log
 
 
 # -- the launch file, with launch and launch_ros stood in for (not on PyPI) ---------

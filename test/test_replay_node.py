@@ -39,7 +39,7 @@ def test_replay_node_timing_clock_and_payloads(tmp_path, ros_env, procs):
     out = tmp_path / 'again'
     rec = start_recorder(out, ros_env, tmp_path, procs, record_clock='true')
     args = [sys.executable, '-m', 'eha_control.nodes.replay_node', '--ros-args',
-            '-p', f'bag:={src}', '-p', 'rate:=2.0', '-p', 'clock:=true',
+            '-p', f'bag:={src}', '-p', 'speed:=2.0', '-p', 'clock:=true',
             '-p', 'wait_for_subscribers:=10.0']
     rep = Proc(args, ros_env, tmp_path / 'replay.log')
     procs.append(rep)

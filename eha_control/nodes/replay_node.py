@@ -16,12 +16,13 @@
 """
 Republish a recorded bag with its original timing: ``ros2 run eha_control replay_node``.
 
-``ros2 run eha_control replay_node --ros-args -p bag:=BAG [-p rate:=2.0] [-p clock:=true]``
+``ros2 run eha_control replay_node --ros-args -p bag:=BAG [-p speed:=2.0] [-p clock:=true]``
 
 Node parameters (all optional except ``bag``):
 
 * ``bag`` (string): bag directory or ``.mcap`` file (an unclosed bag is fine).
-* ``rate`` (double, 1.0): speed factor; 2.0 plays twice as fast.
+* ``speed`` (double, 1.0): 2.0 plays twice as fast (``rate`` until the next release;
+  a rate is in Hz everywhere else).
 * ``timing`` (``receive`` | ``stamp``, ``receive``): pace by the recorded receive
   (MCAP log) times, as ``ros2 bag play`` does, or by the header stamps.
 * ``clock`` (bool, false): publish ``/clock`` once per distinct time step, i.e.
@@ -92,17 +93,17 @@ def _rename(topic: str, namespace: Optional[str]) -> str:
 class Replayer:
     """Publish a bag's messages from a thread, paced by receive time or stamp."""
 
-    def __init__(self, node, bag: str, rate: float = 1.0, timing: str = 'receive',
+    def __init__(self, node, bag: str, speed: float = 1.0, timing: str = 'receive',
                  clock: bool = False, topics: Sequence[str] = (),
                  namespace: Optional[str] = None):
-        if rate <= 0:
-            raise ValueError(f'rate must be > 0, got {rate}')
+        if not speed > 0:
+            raise ValueError(f'speed must be > 0, got {speed}')
         if timing not in ('receive', 'stamp'):
             raise ValueError(f"timing must be 'receive' or 'stamp', got {timing!r}")
         from eha_control.bag.reader import read_run
         self.node = node
         self.bag = bag
-        self.rate = rate
+        self.speed = speed
         self.timing = timing
         self.clock = clock
         self.namespace = namespace
@@ -126,7 +127,7 @@ class Replayer:
         self.clock_published = 0
         self.late = []
         self.first_publish = self.last_publish = None    # monotonic, sender side
-        self.schedule = 0.0          # seconds the bag's timing asks for, at ``rate``
+        self.schedule = 0.0          # seconds the bag's timing asks for, at ``speed``
         self.done = threading.Event()
         self.error: Optional[BaseException] = None
 
@@ -161,7 +162,7 @@ class Replayer:
                 # the deadlines count from here, so the span does too: the
                 # first publish itself may be late on a loaded machine
                 self.first_publish = start_wall
-            target = start_wall + (when - start_bag) * 1e-9 / self.rate
+            target = start_wall + (when - start_bag) * 1e-9 / self.speed
             delay = target - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
@@ -206,17 +207,20 @@ def main(args=None) -> int:
     import rclpy
     from rclpy.parameter import Parameter
 
+    from eha_control.nodes.common import former_parameter
+
     rclpy.init(args=args)
     node = rclpy.create_node('replay')
     p = {name: node.declare_parameter(name, default).value for name, default in (
-        ('bag', ''), ('rate', 1.0), ('timing', 'receive'), ('clock', False),
+        ('bag', ''), ('speed', 1.0), ('timing', 'receive'), ('clock', False),
         ('namespace', ''), ('wait_for_subscribers', 0.0))}
+    p['speed'] = former_parameter(node, 'rate', 'speed', p['speed'], Parameter.Type.DOUBLE)
     topics = node.declare_parameter('topics', Parameter.Type.STRING_ARRAY).value or []
     log = node.get_logger()
     try:
         if not p['bag']:
             raise ValueError('parameter "bag" is required')
-        rep = Replayer(node, p['bag'], float(p['rate']), p['timing'], bool(p['clock']),
+        rep = Replayer(node, p['bag'], float(p['speed']), p['timing'], bool(p['clock']),
                        list(topics), p['namespace'] or None)
     except Exception as exc:  # noqa: BLE001 - BagError, ValueError: report and exit
         log.error(str(exc))
@@ -226,7 +230,7 @@ def main(args=None) -> int:
     if p['wait_for_subscribers'] > 0 and not rep.wait_for_subscribers(
             float(p['wait_for_subscribers'])):
         log.warning('not every topic has a subscriber; replaying anyway')
-    log.info(f'replaying {p["bag"]} ({len(rep.pubs)} topics) at {rep.rate}x, '
+    log.info(f'replaying {p["bag"]} ({len(rep.pubs)} topics) at {rep.speed}x, '
              f'timing by {rep.timing}' + (', publishing /clock' if rep.clock else ''))
     th = threading.Thread(target=rep.run, daemon=True)
     th.start()
