@@ -21,7 +21,7 @@ import sys
 
 import pytest
 
-from eha_control.studies.comparison import claim, variants
+from eha_control.studies.compare_controllers import claim, variants
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run
 

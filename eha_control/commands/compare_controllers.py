@@ -24,7 +24,7 @@ from eha_control.control.params import CONTROLLERS
 
 def register(sub) -> None:
     """Add the ``compare-controllers`` sub-command."""
-    from eha_control.studies.comparison import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS
+    from eha_control.studies.compare_controllers import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS
 
     p = sub.add_parser(
         'compare-controllers',
@@ -53,7 +53,7 @@ def register(sub) -> None:
 
 def load_gains(paths) -> dict:
     """Gain files -> {controller: scenario overrides}; one file per controller."""
-    from eha_control.studies.comparison import gain_overrides
+    from eha_control.studies.compare_controllers import gain_overrides
     from eha_control.control.params import load_params_file
 
     gains = {}
@@ -70,7 +70,7 @@ def load_gains(paths) -> dict:
 
 def run(args) -> int:
     """Run the comparison, print the Markdown table (or JSON), write the files."""
-    from eha_control.studies.comparison import compare_controllers, variants
+    from eha_control.studies.compare_controllers import compare_controllers, variants
     from eha_control.control.params import ParameterError
     from eha_sim.scenarios import load_scenario
 

@@ -50,7 +50,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Tune, print before/after, write the parameter file."""
-    from eha_control.studies.comparison import gain_overrides, Progress
+    from eha_control.studies.compare_controllers import gain_overrides, Progress
     from eha_control.control.params import load_params_file, ParameterError
     from eha_control.studies.tuning import (before_after, Objective,
                                             planned_evaluations, SPACES, tune, write_yaml)

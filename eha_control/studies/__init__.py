@@ -12,4 +12,4 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Studies over many closed-loop runs: comparison, tuning, robustness box, benchmarks."""
+"""Studies over many closed-loop runs: controllers compared, tuning, robustness, benchmarks."""

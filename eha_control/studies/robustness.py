@@ -31,7 +31,7 @@ Monte Carlo section.  ``expand`` turns it into variants:
 
 Only the rig changes: the controller's ``model.*`` parameters are pinned to the
 base scenario's unperturbed values in every variant.  Runs go to a process pool
-(``comparison.run_case`` per run, single-threaded BLAS in every worker).
+(``compare_controllers.run_case`` per run, single-threaded BLAS in every worker).
 """
 
 from dataclasses import dataclass
@@ -384,8 +384,8 @@ def diverged(metrics: dict) -> bool:
 
 
 def run_variant(case: dict) -> dict:
-    """Run one case in a worker (``comparison.run_case``): its record, no trace."""
-    from eha_control.studies.comparison import run_case
+    """Run one case in a worker (``compare_controllers.run_case``): its record, no trace."""
+    from eha_control.studies.compare_controllers import run_case
 
     r = run_case(case)
     m = r['metrics']
@@ -411,7 +411,7 @@ def run_pool(func: Callable, items: Sequence, workers: int,
     The workers are spawned with one BLAS thread each (the environment is set
     before they import numpy), so ``workers`` processes use ``workers`` cores.
     """
-    from eha_control.studies.comparison import run_parallel
+    from eha_control.studies.compare_controllers import run_parallel
 
     if workers <= 1:
         return run_parallel(func, items, workers, progress)
@@ -639,7 +639,7 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
     per-variant ``records``; ``wall_time``; ``markdown``).  Infinite values are
     null in the JSON file.
     """
-    from eha_control.studies.comparison import Progress
+    from eha_control.studies.compare_controllers import Progress
 
     workers = workers or os.cpu_count() or 1
     samples = box.samples if samples is None else samples
