@@ -25,7 +25,7 @@ import functools
 import numpy as np
 import pytest
 
-from eha_control.studies.compare_controllers import run_parallel
+from eha_control.studies.pool import run_parallel
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run
 

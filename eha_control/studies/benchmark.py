@@ -46,7 +46,7 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
-from eha_control.studies.compare_controllers import default_jobs, run_parallel
+from eha_control.studies.pool import default_jobs, run_parallel
 
 PERIOD_1KHZ = 1e-3
 TARGET_STEP_FRACTION = 0.03

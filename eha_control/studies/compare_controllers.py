@@ -32,16 +32,16 @@ deterministic and run once; ``noise`` runs once per seed and the tables give
 mean +- standard deviation over seeds.
 """
 
-from concurrent.futures import as_completed, ProcessPoolExecutor
 import json
 import math
-import os
 from pathlib import Path
 import sys
 import time
-from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple
+from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
+
+from eha_control.studies.pool import default_jobs, run_parallel
 
 DEFAULT_SCENARIOS = ('paper_tracking', 'realistic_tracking')
 DEFAULT_CONTROLLERS = ('ftdotc', 'ofcdr', 'eso', 'pid', 'lemma1')
@@ -63,15 +63,6 @@ COLUMNS = (
     ('u_max', 'u_max [V]', 1.0, '.2f'),
     ('u_tv', 'TV(u) [V]', 1.0, '.1f'),
 )
-
-
-def default_jobs() -> int:
-    """Worker processes: the available cores, at most 2 (a shared machine)."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:       # not on Linux
-        cores = os.cpu_count() or 1
-    return max(1, min(2, cores))
 
 
 def variants(scenario: str) -> List[Tuple[str, Dict[str, object]]]:
@@ -185,33 +176,6 @@ class Progress:
         elif int(10 * frac) > self.last_decile:
             self.last_decile = int(10 * frac)
             print(text, file=self.stream, flush=True)
-
-
-def run_parallel(func: Callable, items: Sequence, jobs: int,
-                 progress: Optional[Callable[[int], None]] = None,
-                 mp_context=None, initializer: Optional[Callable[[], None]] = None) -> List:
-    """
-    Apply ``func`` to ``items`` in ``jobs`` processes; results in input order.
-
-    ``mp_context`` and ``initializer`` go to the ProcessPoolExecutor.
-    """
-    results: List = [None] * len(items)
-    if progress:
-        progress(0)
-    if jobs <= 1:
-        for i, item in enumerate(items):
-            results[i] = func(item)
-            if progress:
-                progress(i + 1)
-        return results
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp_context,
-                             initializer=initializer) as pool:
-        futures = {pool.submit(func, item): i for i, item in enumerate(items)}
-        for done, fut in enumerate(as_completed(futures), 1):
-            results[futures[fut]] = fut.result()
-            if progress:
-                progress(done)
-    return results
 
 
 # -- aggregation ---------------------------------------------------------

@@ -411,7 +411,7 @@ def run_pool(func: Callable, items: Sequence, workers: int,
     The workers are spawned with one BLAS thread each (the environment is set
     before they import numpy), so ``workers`` processes use ``workers`` cores.
     """
-    from eha_control.studies.compare_controllers import run_parallel
+    from eha_control.studies.pool import run_parallel
 
     if workers <= 1:
         return run_parallel(func, items, workers, progress)

@@ -40,7 +40,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from eha_control.studies.compare_controllers import default_jobs
+from eha_control.studies.pool import default_jobs
 from eha_control.control.params import nest
 
 # Gains tuned per controller (ROS parameter names).
