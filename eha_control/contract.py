@@ -49,6 +49,7 @@ SIM_TRUTH_FIELDS = ('velocity', 'spool_rate', 'd2', 'd3', 'd5')
 DIAGNOSTICS = '/diagnostics'       # diagnostic_msgs/DiagnosticArray (absolute name)
 CLOCK = '/clock'                   # rosgraph_msgs/Clock, lockstep loop only
 
+# message types, one name each (CLOCK is the topic, CLOCK_TYPE its type; bag/cdr.py uses these)
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLUID_PRESSURE = 'sensor_msgs/msg/FluidPressure'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'

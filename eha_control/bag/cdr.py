@@ -36,13 +36,12 @@ from typing import Dict, List, NamedTuple, Sequence, Tuple
 
 import numpy as np
 
+from eha_control.contract import CLOCK_TYPE, FLUID_PRESSURE, JOINT_STATE
+
 ENCAPSULATION_LE = b'\x00\x01\x00\x00'
 _HDR = 4
 
-JOINT_STATE = 'sensor_msgs/msg/JointState'
-FLUID_PRESSURE = 'sensor_msgs/msg/FluidPressure'
-CLOCK = 'rosgraph_msgs/msg/Clock'
-DECODABLE = (JOINT_STATE, FLUID_PRESSURE, CLOCK)
+DECODABLE = (JOINT_STATE, FLUID_PRESSURE, CLOCK_TYPE)
 
 JOINT_KINDS = ('position', 'velocity', 'effort')
 
@@ -103,7 +102,7 @@ def layout_of(msgtype: str, buf: bytes, start: int, length: int) -> Layout:
     start, end = 0, length
     numeric = [(_HDR, 8)]  # the stamp: int32 sec + uint32 nanosec
     fields: Dict[str, int] = {}
-    if msgtype == CLOCK:
+    if msgtype == CLOCK_TYPE:
         if length < _HDR + 8:
             raise CdrError('Clock payload too short')
         frame = ''
