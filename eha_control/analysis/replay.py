@@ -14,7 +14,10 @@
 
 
 """
-Run the controller's observer offline on a recorded run.
+Re-run the controller's observer offline on a recorded run (``eha replay-observer``).
+
+Not to be confused with ``nodes/replay_node.py``, which republishes a bag on ROS
+topics.
 
 The recorded measurements (piston, load pressure, spool at each measurement
 stamp) and the recorded valve commands drive ``make_controller(params)``
@@ -42,7 +45,7 @@ TRUTH_OF = {'d2_hat': 'd2', 'd3_hat': 'd3', 'd5_hat': 'd5', 'v_hat': 'velocity',
 
 
 def replay_params(run: Run, overrides: Optional[Dict] = None) -> Dict[str, object]:
-    """Return the parameters to replay with: stored controller params + overrides."""
+    """Return the parameters of the re-run: stored controller params + overrides."""
     from eha_control.analysis.report import controller_params
     params = dict(controller_params(run.metadata) or {})
     params.setdefault('controller', 'ftdotc')
@@ -52,7 +55,7 @@ def replay_params(run: Run, overrides: Optional[Dict] = None) -> Dict[str, objec
 
 def replay(run: Run, params: Dict[str, object],
            progress: Optional[Callable[[int, int], None]] = None) -> Dict[str, object]:
-    """Replay; return stamps, replayed and recorded estimates, truth and comparisons."""
+    """Re-run; return stamps, re-run ("replayed") and recorded estimates, truth, comparisons."""
     from eha_control.control.controllers import make_controller
     from eha_control.control.signals import Measurement
 

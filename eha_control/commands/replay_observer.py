@@ -13,7 +13,7 @@
 # limitations under the License.
 
 
-"""``eha replay-observer BAG``: run the FTDO offline on recorded data and compare."""
+"""``eha replay-observer BAG``: re-run the observer on a recorded bag and compare (no ROS)."""
 
 import json
 from pathlib import Path
@@ -23,7 +23,7 @@ from eha_control.errors import UsageError
 
 def register(sub) -> None:
     """Add the ``replay-observer`` sub-command."""
-    p = sub.add_parser('replay-observer', help='run the observer offline on a recorded bag',
+    p = sub.add_parser('replay-observer', help='re-run the observer on a recorded bag',
                        description=__doc__)
     p.add_argument('bag', type=Path)
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
@@ -41,7 +41,7 @@ def controller_overrides(sets: dict) -> dict:
 
 
 def run(args) -> int:
-    """Replay and print the comparison table."""
+    """Re-run the observer and print the comparison table."""
     import sys
 
     from eha_control.analysis.replay import plot_replay, replay, replay_params

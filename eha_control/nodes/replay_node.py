@@ -16,6 +16,9 @@
 """
 Republish a recorded bag with its original timing: ``ros2 run eha_control replay_node``.
 
+(``eha replay-observer`` is the other reader of bags in time order: it re-runs the
+observer offline, analysis/replay.py.)
+
 ``ros2 run eha_control replay_node --ros-args -p bag:=BAG [-p speed:=2.0] [-p clock:=true]``
 
 Node parameters (all optional except ``bag``):
