@@ -26,6 +26,8 @@ import io
 import json
 import math
 import os
+from pathlib import Path
+import re
 
 import numpy as np
 import pytest
@@ -35,7 +37,7 @@ from eha_control.analysis.plots import image_stats
 from eha_control.analysis.report import ProgressBar
 from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
 from eha_control.control.params import DEFAULT_PARAMS
-from eha_control.analysis.metrics import compute_metrics
+from eha_control.analysis.metrics import compute_metrics, markdown_table, METRIC
 
 SIM_EXTRA = ('controller', 'scenario', 'mode', 'domain_events', 'sat_frac_after_1s')
 
@@ -174,6 +176,25 @@ def test_progress_bar_draws_when_slow(monkeypatch):
     bar = ProgressBar('reading x', delay=60.0, stream=quiet)
     bar(5, 10)
     assert quiet.getvalue() == ''
+
+
+def test_one_metric_table_for_every_report_and_the_docs(sim_bag):
+    """Every key a run reports or a table prints is in METRICS; docs/analysis.md shows it."""
+    from eha_control.commands import compare
+    from eha_control.studies import compare_controllers, robustness, tuning
+    _, traj, metrics = sim_bag
+    run_labels = {'controller', 'scenario', 'mode'}
+    assert set(metrics) - run_labels <= set(METRIC)
+    assert set(compute_metrics(traj, u_limit=10.0, domain_events=0)) <= set(METRIC)
+    printed = (set(compare.COLUMNS) | {k for k, _, _ in compare_controllers.COLUMNS}
+               | {k for k, _ in tuning.REPORT_KEYS} | set(robustness.RECORD_KEYS))
+    assert printed <= set(METRIC)
+    root = Path(__file__).resolve().parent.parent
+    assert markdown_table() in (root / 'docs' / 'analysis.md').read_text(), (
+        'docs/analysis.md: the metrics table is stale; paste analysis.metrics.markdown_table()')
+    readme = (root / 'README.md').read_text()
+    named = readme[readme.index('Metrics (stable JSON keys'):readme.index('### Results')]
+    assert set(re.findall(r'`([A-Za-z0-9_]+)`', named)) <= set(METRIC)
 
 
 def test_compare_orders_runs_by_J(tmp_path, capsys):

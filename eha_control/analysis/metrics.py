@@ -16,11 +16,13 @@
 Performance metrics of a run, with stable JSON keys.
 
 One implementation serves ``eha simulate``, ``eha demo`` and ``eha analyze``.
-Errors are in SI units: e1 = y - y_ref (m), e2 = v - v_ref (m/s).
+Errors are in SI units: e1 = y - y_ref (m), e2 = v - v_ref (m/s).  ``METRICS``
+is the one table of keys, units and meanings every report prints from (and
+docs/analysis.md shows, test_analyze checks that it is the same).
 """
 
 import math
-from typing import Dict, Optional
+from typing import Dict, NamedTuple, Optional, Sequence
 
 import numpy as np
 
@@ -41,6 +43,80 @@ DIVERGED_SAT_FRACTION = 0.02
 # An observer estimate has converged when |d_hat - d| stays below this fraction
 # of the channel's peak |d| over the run.
 BAND_D_FRACTION = 0.1
+
+
+class Metric(NamedTuple):
+    """One metric: its JSON key, SI unit ('' for none), short heading and meaning."""
+
+    key: str
+    unit: str
+    label: str
+    description: str
+
+
+_D_UNITS = (('d2', 'm/s^2'), ('d3', 'Pa/s'), ('d5', '1/s^2'))
+
+METRICS = (
+    Metric('J', '', 'J', "the paper's Table 2 index: the Euclidean norm of rms_e1 and rms_e2"),
+    Metric('rms_e1', 'm', 'RMS e1', 'RMS of the position error e1 = y - y_ref'),
+    Metric('rms_e1_after_1s', 'm', 'RMS e1 t>1s', 'RMS of e1 after the first second'),
+    Metric('max_abs_e1_after_1s', 'm', 'max|e1| t>1s', 'largest |e1| after the first second'),
+    Metric('rms_e2', 'm/s', 'RMS e2', 'RMS of the velocity error e2 = v - v_ref'),
+    Metric('t_conv_e1', 's', 't_conv e1',
+           'time after which |e1| stays inside band_e1 (null: never)'),
+    Metric('t_conv_e2', 's', 't_conv e2',
+           'time after which |e2| stays inside band_e2 (null: never)'),
+    Metric('u_rms', 'V', 'u_rms', 'RMS of the valve command u'),
+    Metric('u_max', 'V', 'u_max', 'largest |u|'),
+    Metric('u_tv', 'V', 'TV(u)', 'total variation of u: the sum of |u_k+1 - u_k|'),
+) + tuple(m for ch, unit in _D_UNITS for m in (
+    Metric(f'rmse_{ch}', unit, f'RMSE {ch}',
+           f'RMS observer error {ch}_hat - {ch} (where the truth is known)'),
+    Metric(f't_conv_{ch}', 's', f't_conv {ch}',
+           f'time after which |{ch}_hat - {ch}| stays inside band_{ch} (null: never)'),
+)) + (
+    Metric('sat_frac_after_1s', '', 'sat. frac t>1s',
+           "share of the samples after 1 s with |u| at the valve's limit (simulated rig)"),
+    Metric('domain_events', '', 'domain events',
+           'rig sub-steps at |P_L| >= P_s, where its relief valve opens (simulated rig)'),
+    Metric('diverged', '', 'diverged', 'not finite, a domain event, more than 2 % saturated, '
+           'or |e1| > 0.1 m after 1 s'),
+    Metric('duration', 's', 'duration', 'time from the first to the last sample'),
+    Metric('samples', '', 'samples', 'number of samples'),
+    Metric('finite', '', 'finite', 'every signal finite'),
+    Metric('band_e1', 'm', 'band e1', 'the convergence band of e1 (5 mm)'),
+    Metric('band_e2', 'm/s', 'band e2', 'the convergence band of e2 (0.05 m/s)'),
+) + tuple(m for ch, unit in _D_UNITS for m in (
+    Metric(f'band_{ch}', unit, f'band {ch}', f'the convergence band of {ch}: 10 % of max |{ch}|'),
+    Metric(f't_enter_{ch}', 's', f't_enter {ch}',
+           f'first time |{ch}_hat - {ch}| is inside band_{ch} (the paper\'s convergence time)'),
+    Metric(f'inband_{ch}', '', f'inband {ch}',
+           f'share of the samples inside band_{ch} from t_enter_{ch} on'),
+))
+METRIC = {m.key: m for m in METRICS}
+# the per-run table of eha simulate, demo and analyze and of report.md: J to finite
+SUMMARY = tuple(m.key for m in METRICS[:METRICS.index(METRIC['finite']) + 1])
+_SCALE = {('m', 'mm'): 1e3}
+
+
+def scale(key: str, unit: str) -> float:
+    """Return the factor from ``key``'s SI unit to ``unit`` (1 for the SI unit itself)."""
+    si = METRIC[key].unit
+    return 1.0 if unit == si else _SCALE[(si, unit)]
+
+
+def heading(key: str, unit: Optional[str] = None) -> str:
+    """Return ``key``'s short heading with its unit: ``RMS e1 [mm]``, ``J``."""
+    unit = METRIC[key].unit if unit is None else unit
+    return f'{METRIC[key].label} [{unit}]' if unit else METRIC[key].label
+
+
+def markdown_table(keys: Sequence[str] = tuple(METRIC)) -> str:
+    """Return the table of ``keys`` (all) as Markdown: key, unit, meaning."""
+    rows = ['| key | unit | meaning |', '|---|---|---|']
+    rows += [f'| `{k}` | {METRIC[k].unit or "-"} | '
+             + METRIC[k].description.replace('|', '\\|') + ' |' for k in keys]
+    return '\n'.join(rows) + '\n'
 
 
 def _rms(x: np.ndarray) -> float:
@@ -78,7 +154,7 @@ def compute_metrics(traj: Trajectory, band_e1: float = BAND_E1,
                     domain_events: Optional[int] = None,
                     closed_loop: bool = True) -> Dict[str, object]:
     """
-    Compute the metric set of a trajectory (keys are stable; see the README).
+    Compute the metric set of a trajectory (stable keys: ``METRICS``).
 
     ``u_limit`` is the valve's command range (V): with it ``sat_frac_after_1s``
     is the fraction of samples after 1 s with |u| >= SAT_LEVEL * u_limit

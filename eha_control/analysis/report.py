@@ -30,16 +30,7 @@ from typing import Dict, Optional
 
 from eha_control.analysis import timing
 from eha_control.bag import read_run, trajectory_from_run
-from eha_control.analysis.metrics import compute_metrics
-
-# (key, unit) of the metrics table, in order (same keys as ``eha simulate``).
-METRIC_UNITS = (
-    ('J', ''), ('rms_e1', 'm'), ('rms_e1_after_1s', 'm'), ('max_abs_e1_after_1s', 'm'),
-    ('rms_e2', 'm/s'), ('t_conv_e1', 's'), ('t_conv_e2', 's'), ('u_rms', 'V'),
-    ('u_max', 'V'), ('u_tv', 'V'), ('rmse_d2', 'm/s^2'), ('t_conv_d2', 's'),
-    ('rmse_d3', 'Pa/s'), ('t_conv_d3', 's'), ('rmse_d5', '1/s^2'), ('t_conv_d5', 's'),
-    ('duration', 's'), ('samples', ''), ('finite', ''),
-)
+from eha_control.analysis.metrics import compute_metrics, METRIC, SUMMARY
 
 
 class ProgressBar:
@@ -151,9 +142,9 @@ def render_report(result: Dict, pngs, out: Path) -> str:
     if b['truncated'] or not b['closed']:
         lines += ['> **Warning:** the bag was not closed properly; see "Read" above.', '']
     lines += ['## Metrics', '', '| metric | value | unit |', '|---|---|---|']
-    for key, unit in METRIC_UNITS:
+    for key in SUMMARY:
         if key in result:
-            lines.append(f'| {key} | {_fmt(result[key])} | {unit} |')
+            lines.append(f'| {key} | {_fmt(result[key])} | {METRIC[key].unit} |')
     lines += ['', f'Bands: e1 {result.get("band_e1")} m, e2 {result.get("band_e2")} m/s.', '']
     lines += ['## Loop timing', '', '| quantity | value |', '|---|---|']
     for sect, vals in result['timing'].items():

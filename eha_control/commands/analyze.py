@@ -42,8 +42,9 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Analyse the bag and print a summary (or JSON)."""
-    from eha_control.analysis.report import analyze_bag, METRIC_UNITS, ProgressBar
+    from eha_control.analysis.report import analyze_bag, ProgressBar
     from eha_control.bag import BagError
+    from eha_control.commands.simulate import format_table
 
     out = args.out or default_out(args.bag)
     bar = ProgressBar(f'reading {args.bag.name}')
@@ -68,11 +69,7 @@ def run(args) -> int:
         print(json.dumps(result, default=str))
         return 0
     print(f'{b["path"]}: {b["summary"]}')
-    for key, unit in METRIC_UNITS:
-        if key in result:
-            v = result[key]
-            v = f'{v:.6g}' if isinstance(v, float) else v
-            print(f'  {key:<22} {v} {unit}')
+    print(format_table(result))
     mp = result['timing'].get('measurement_period')
     if mp:
         print(f'  loop: {mp["rate_hz"]:.1f} Hz, jitter p99 {mp["jitter_p99"] * 1e3:.3f} ms, '

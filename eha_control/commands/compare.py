@@ -21,11 +21,11 @@ from pathlib import Path
 import sys
 from typing import List
 
+from eha_control.analysis.metrics import METRIC
 from eha_control.errors import UsageError
 
-COLUMNS = (('J', ''), ('rms_e1', 'm'), ('rms_e2', 'm/s'), ('max_abs_e1_after_1s', 'm'),
-           ('t_conv_e1', 's'), ('u_rms', 'V'), ('u_tv', 'V'), ('rmse_d2', 'm/s^2'),
-           ('rmse_d3', 'Pa/s'), ('rmse_d5', '1/s^2'), ('duration', 's'))
+COLUMNS = ('J', 'rms_e1', 'rms_e2', 'max_abs_e1_after_1s', 't_conv_e1', 'u_rms', 'u_tv',
+           'rmse_d2', 'rmse_d3', 'rmse_d5', 'duration')
 
 
 def find_bags(paths) -> List[Path]:
@@ -83,7 +83,7 @@ def compare(paths, out: Path, plots: bool = True):
     rows = []
     for bag in bags:
         res = analyze_bag(bag, out=None, plots=False)
-        row = {k: res.get(k) for k, _ in COLUMNS}
+        row = {k: res.get(k) for k in COLUMNS}
         row['run'] = bag.name
         row['path'] = str(bag)
         row['controller'] = res.get('controller')
@@ -121,13 +121,13 @@ def _fmt(v):
 
 def render(rows, pngs, out: Path) -> str:
     """Return the Markdown comparison (ranked by J, best first)."""
-    head = ['rank', 'run', 'controller'] + [f'{k} [{u}]' if u else k for k, u in COLUMNS] + [
-        'missed periods']
+    head = ['rank', 'run', 'controller'] + [
+        f'{k} [{METRIC[k].unit}]' if METRIC[k].unit else k for k in COLUMNS] + ['missed periods']
     lines = ['# Run comparison (ordered by J, best first)', '',
              '| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
     for r in rows:
         cells = [str(r['rank']), f'`{r["run"]}`' + ('' if r['complete'] else ' (incomplete)'),
-                 r['controller'] or '?'] + [_fmt(r[k]) for k, _ in COLUMNS] + [
+                 r['controller'] or '?'] + [_fmt(r[k]) for k in COLUMNS] + [
             _fmt(r['missed_fraction'])]
         lines.append('| ' + ' | '.join(cells) + ' |')
     lines.append('')

@@ -20,17 +20,9 @@ import sys
 
 import yaml
 
-from eha_control.errors import UsageError
+from eha_control.analysis.metrics import METRIC, SUMMARY
 from eha_control.control.params import CONTROLLERS
-
-# Keys shown in the metrics table, in order, with units.
-TABLE = (
-    ('J', ''), ('rms_e1', 'm'), ('rms_e1_after_1s', 'm'), ('max_abs_e1_after_1s', 'm'),
-    ('rms_e2', 'm/s'), ('t_conv_e1', 's'), ('t_conv_e2', 's'), ('u_rms', 'V'),
-    ('u_max', 'V'), ('u_tv', 'V'), ('rmse_d2', 'm/s^2'), ('t_conv_d2', 's'),
-    ('rmse_d3', 'Pa/s'), ('t_conv_d3', 's'), ('rmse_d5', '1/s^2'), ('t_conv_d5', 's'),
-    ('sat_frac_after_1s', ''), ('domain_events', ''), ('finite', ''), ('diverged', ''),
-)
+from eha_control.errors import UsageError
 
 
 def parse_sets(items) -> dict:
@@ -51,14 +43,14 @@ def parse_sets(items) -> dict:
 
 
 def format_table(metrics: dict) -> str:
-    """Return the metrics as an aligned two-column table."""
+    """Return the summary metrics (eha simulate, demo, analyze) as an aligned table."""
     lines = []
-    for key, unit in TABLE:
+    for key in SUMMARY:
         if key not in metrics:
             continue
         v = metrics[key]
         text = 'n/a (never)' if v is None else (f'{v:.6g}' if isinstance(v, float) else str(v))
-        lines.append(f'  {key:<22} {text:>14} {unit}')
+        lines.append(f'  {key:<22} {text:>14} {METRIC[key].unit}')
     return '\n'.join(lines)
 
 

@@ -41,6 +41,7 @@ from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from eha_control.analysis.metrics import heading, scale
 from eha_control.studies.pool import default_jobs, run_parallel
 
 DEFAULT_SCENARIOS = ('paper_tracking', 'realistic_tracking')
@@ -50,18 +51,12 @@ ERROR = 0.2
 DEADZONE_WIDENING = 1.5
 TRACE_POINTS = 2000
 
-# Table columns: metric key, header, scale to the displayed unit, format.
+# Table columns: metric key, displayed unit, format (headings: analysis.metrics.METRICS).
 COLUMNS = (
-    ('J', 'J', 1.0, '.4f'),
-    ('rms_e1', 'RMS e1 [mm]', 1e3, '.3f'),
-    ('rms_e1_after_1s', 'RMS e1 t>1s [mm]', 1e3, '.3f'),
-    ('max_abs_e1_after_1s', 'max|e1| t>1s [mm]', 1e3, '.3f'),
-    ('rms_e2', 'RMS e2 [m/s]', 1.0, '.4f'),
-    ('t_conv_e1', 't_conv e1 [s]', 1.0, '.3f'),
-    ('t_conv_e2', 't_conv e2 [s]', 1.0, '.3f'),
-    ('u_rms', 'u_rms [V]', 1.0, '.2f'),
-    ('u_max', 'u_max [V]', 1.0, '.2f'),
-    ('u_tv', 'TV(u) [V]', 1.0, '.1f'),
+    ('J', '', '.4f'), ('rms_e1', 'mm', '.3f'), ('rms_e1_after_1s', 'mm', '.3f'),
+    ('max_abs_e1_after_1s', 'mm', '.3f'), ('rms_e2', 'm/s', '.4f'), ('t_conv_e1', 's', '.3f'),
+    ('t_conv_e2', 's', '.3f'), ('u_rms', 'V', '.2f'), ('u_max', 'V', '.2f'),
+    ('u_tv', 'V', '.1f'),
 )
 
 
@@ -196,7 +191,7 @@ def aggregate(results: Iterable[dict]) -> Dict[Tuple[str, str, str], dict]:
     for key, rs in groups.items():
         stats = {'n': len(rs), 'seeds': [r['seed'] for r in rs],
                  'finite': all(r['metrics']['finite'] for r in rs)}
-        for k, _, _, _ in COLUMNS:
+        for k, _, _ in COLUMNS:
             x = np.array([_value(r['metrics'], k) for r in rs])
             if np.all(np.isfinite(x)):
                 stats[k] = {'mean': float(np.mean(x)), 'sd': float(np.std(x)),
@@ -208,12 +203,12 @@ def aggregate(results: Iterable[dict]) -> Dict[Tuple[str, str, str], dict]:
     return out
 
 
-def _cell(stat: dict, scale: float, fmt: str) -> str:
+def _cell(stat: dict, factor: float, fmt: str) -> str:
     if stat['mean'] is None:
         return 'never' if stat.get('non_finite') else 'n/a'
-    text = format(stat['mean'] * scale, fmt)
-    if stat['sd'] and stat['sd'] * scale >= 0.5 * 10 ** -int(fmt[1:-1]):
-        text += ' ± ' + format(stat['sd'] * scale, fmt)
+    text = format(stat['mean'] * factor, fmt)
+    if stat['sd'] and stat['sd'] * factor >= 0.5 * 10 ** -int(fmt[1:-1]):
+        text += ' ± ' + format(stat['sd'] * factor, fmt)
     return text
 
 
@@ -284,10 +279,11 @@ def markdown(agg: Dict[Tuple[str, str, str], dict], scenarios: Sequence[str],
                                       cs[1]['rms_e1_after_1s']['mean'] or 0.0))
             n = max(s['n'] for _, s in rows)
             lines += [f'## {scenario} / {variant} ({n} run(s) per controller)', '',
-                      '| controller | ' + ' | '.join(h for _, h, _, _ in COLUMNS) + ' |',
+                      '| controller | ' + ' | '.join(heading(k, u) for k, u, _ in COLUMNS)
+                      + ' |',
                       '|---' * (len(COLUMNS) + 1) + '|']
             for c, s in rows:
-                cells = [_cell(s[k], scale, fmt) for k, _, scale, fmt in COLUMNS]
+                cells = [_cell(s[k], scale(k, u), fmt) for k, u, fmt in COLUMNS]
                 flag = '' if s['finite'] else ' (non-finite!)'
                 lines.append(f'| {c}{flag} | ' + ' | '.join(cells) + ' |')
             lines.append('')
@@ -304,8 +300,8 @@ def robustness_table(agg, scenario: str, controllers: Sequence[str],
     lines = [f'### {scenario}: RMS e1 for t > 1 s [mm] across variants', '',
              '| controller | ' + ' | '.join(present) + ' |', '|---' * (len(present) + 1) + '|']
     for c in controllers:
-        cells = [_cell(agg[(scenario, v, c)][key], 1e3, '.3f') if (scenario, v, c) in agg
-                 else '-' for v in present]
+        cells = [_cell(agg[(scenario, v, c)][key], scale(key, 'mm'), '.3f')
+                 if (scenario, v, c) in agg else '-' for v in present]
         lines.append(f'| {c} | ' + ' | '.join(cells) + ' |')
     return lines + ['']
 

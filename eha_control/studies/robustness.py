@@ -46,6 +46,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 import yaml
 
+from eha_control.analysis.metrics import heading, scale
 from eha_control.resources import config_dir
 
 # rig.model_error keys a multiplier axis may name: the plant's, and the
@@ -480,10 +481,13 @@ def table(records: Sequence[dict], box: Box, rig: str, controller: str) -> str:
             box.axis(r['axis']).label(r['value']) if r['kind'] == 'corner' else 'Monte Carlo')
         rows.setdefault(key, []).append(r)
     sat = any('sat_frac_after_1s' in r for r in records)
-    head = ['perturbation', 'runs', 'diverged', 'worst RMS e1 t>1s [mm]',
-            'worst max|e1| t>1s [mm]', 'u_max [V]', 'TV(u) [V]']
+    # (metric, displayed unit, format) of the worst-case columns
+    columns = [('rms_e1_after_1s', 'mm', '.3f'), ('max_abs_e1_after_1s', 'mm', '.3f'),
+               ('u_max', 'V', '.1f'), ('u_tv', 'V', '.0f')]
     if sat:
-        head.append('sat. frac t>1s')
+        columns.append(('sat_frac_after_1s', '', '.3f'))
+    head = ['perturbation', 'runs', 'diverged'] + [
+        ('worst ' if k.endswith('e1_after_1s') else '') + heading(k, u) for k, u, _ in columns]
     s = stats(records, rb.target)
     lines = [f'### {controller} on {rig} ({rb.scenario}; target RMS e1 after 1 s '
              f'{1e3 * rb.target:g} mm)', '',
@@ -501,12 +505,8 @@ def table(records: Sequence[dict], box: Box, rig: str, controller: str) -> str:
     for key, rs in rows.items():
         if key == 'Monte Carlo':
             key = f'Monte Carlo ({len(rs)} combined)'
-        cells = [key, str(len(rs)), str(sum(r['diverged'] for r in rs)),
-                 _fmt(worst(rs, 'rms_e1_after_1s'), 1e3),
-                 _fmt(worst(rs, 'max_abs_e1_after_1s'), 1e3),
-                 _fmt(worst(rs, 'u_max'), 1.0, '.1f'), _fmt(worst(rs, 'u_tv'), 1.0, '.0f')]
-        if sat:
-            cells.append(_fmt(worst(rs, 'sat_frac_after_1s'), 1.0, '.3f'))
+        cells = [key, str(len(rs)), str(sum(r['diverged'] for r in rs))] + [
+            _fmt(worst(rs, k), scale(k, u), fmt) for k, u, fmt in columns]
         lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines) + '\n'
 

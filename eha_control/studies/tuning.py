@@ -40,8 +40,9 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from eha_control.studies.pool import default_jobs
+from eha_control.analysis.metrics import scale
 from eha_control.control.params import nest
+from eha_control.studies.pool import default_jobs
 
 # Gains tuned per controller (ROS parameter names).
 _CHAIN = ('gains.a1', 'gains.a2', 'gains.a3', 'gains.a4', 'gains.a5')
@@ -286,20 +287,21 @@ def tune(controller: str, scenario: str = 'paper_tracking', budget: int = 60,
                       time.perf_counter() - t_start, jobs, bounds)
 
 
-REPORT_KEYS = (('cost', '', 1.0), ('J', '', 1.0), ('rms_e1_after_1s', 'mm', 1e3),
-               ('max_abs_e1_after_1s', 'mm', 1e3), ('rms_e1', 'mm', 1e3),
-               ('rms_e2', 'm/s', 1.0), ('t_conv_e1', 's', 1.0), ('t_conv_e2', 's', 1.0),
-               ('u_max', 'V', 1.0), ('u_tv', 'V', 1.0), ('u_rms', 'V', 1.0))
+# the metrics a tuning reports, each in its displayed unit (after the cost)
+REPORT_KEYS = (('J', ''), ('rms_e1_after_1s', 'mm'), ('max_abs_e1_after_1s', 'mm'),
+               ('rms_e1', 'mm'), ('rms_e2', 'm/s'), ('t_conv_e1', 's'), ('t_conv_e2', 's'),
+               ('u_max', 'V'), ('u_tv', 'V'), ('u_rms', 'V'))
 
 
 def before_after(result: TuneResult) -> List[Tuple[str, str, str, str]]:
     """Rows (metric, unit, before, after) for printing."""
     rows = []
-    for key, unit, scale in REPORT_KEYS:
+    for key, unit in (('cost', ''),) + REPORT_KEYS:
+        factor = 1.0 if key == 'cost' else scale(key, unit)
         vals = []
         for r in (result.before, result.best):
             v = r['cost'] if key == 'cost' else (r['metrics'] or {}).get(key)
-            vals.append('n/a' if v is None else f'{v * scale:.4g}')
+            vals.append('n/a' if v is None else f'{v * factor:.4g}')
         rows.append((key, unit, vals[0], vals[1]))
     for name in result.names:
         rows.append((name, '', f'{result.before["gains"][name]:.4g}',
