@@ -34,9 +34,9 @@ import pytest
 
 from eha_control import cli
 from eha_control.analysis.plots import image_stats
-from eha_control.analysis.report import ProgressBar
 from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
 from eha_control.control.params import DEFAULT_PARAMS
+from eha_control.progress import Progress
 from eha_control.analysis.metrics import compute_metrics, markdown_table, METRIC
 
 SIM_EXTRA = ('controller', 'scenario', 'mode', 'domain_events', 'sat_frac_after_1s')
@@ -164,18 +164,33 @@ def test_analyze_error_messages(tmp_path, capsys):
            '/eha/controller/state' in err
 
 
-def test_progress_bar_draws_when_slow(monkeypatch):
+def test_progress_draws_when_slow(monkeypatch):
     monkeypatch.setenv('EHA_PROGRESS', '1')
     s = io.StringIO()
-    bar = ProgressBar('reading x', delay=0.0, stream=s)
-    bar(5, 10)
-    bar(10, 10)
+    bar = Progress('reading x', unit='MB', scale=1e-6, delay=0.0, stream=s)
+    bar(5e6, 10e6)
+    bar(10e6, 10e6)
     bar.close()
-    assert '50.0 %' in s.getvalue() and '100.0 %' in s.getvalue()
+    assert '50.0 % (5/10 MB)' in s.getvalue() and '100.0 %' in s.getvalue()
+    assert s.getvalue().endswith('\n')
     quiet = io.StringIO()
-    bar = ProgressBar('reading x', delay=60.0, stream=quiet)
+    bar = Progress('reading x', delay=60.0, stream=quiet)
     bar(5, 10)
     assert quiet.getvalue() == ''
+
+
+def test_progress_logs_tenths_when_not_a_terminal(monkeypatch):
+    monkeypatch.delenv('EHA_PROGRESS', raising=False)
+    s = io.StringIO()
+    bar = Progress('runs', 20, log=True, stream=s)
+    for done in range(21):
+        bar(done)
+    lines = s.getvalue().splitlines()
+    assert len(lines) == 11 and lines[-1].startswith('runs [' + '#' * 30 + '] 100.0 % (20/20)')
+    silent = io.StringIO()
+    bar = Progress('runs', 20, stream=silent)
+    bar(10)
+    assert silent.getvalue() == ''
 
 
 def test_one_metric_table_for_every_report_and_the_docs(sim_bag):

@@ -24,39 +24,12 @@ of the trajectory :func:`eha_control.bag.trajectory_from_run` builds.
 import json
 import os
 from pathlib import Path
-import sys
 import time
 from typing import Dict, Optional
 
 from eha_control.analysis import timing
 from eha_control.bag import read_run, trajectory_from_run
 from eha_control.analysis.metrics import compute_metrics, METRIC, SUMMARY
-
-
-class ProgressBar:
-    """A one-line progress bar on stderr, shown only once reading takes > ``delay`` s."""
-
-    def __init__(self, label: str, delay: float = 0.5, stream=None):
-        self.label = label
-        self.delay = delay
-        self.stream = stream or sys.stderr
-        self.start = time.monotonic()
-        self.shown = False
-        self.enabled = self.stream.isatty() or os.environ.get('EHA_PROGRESS') == '1'
-
-    def __call__(self, done: int, total: int) -> None:
-        if not self.enabled or time.monotonic() - self.start < self.delay:
-            return
-        frac = done / total if total else 1.0
-        bar = '#' * int(30 * frac)
-        mb = total / 1e6
-        print(f'\r{self.label} [{bar:<30}] {100 * frac:5.1f} % of {mb:.1f} MB', end='',
-              file=self.stream, flush=True)
-        self.shown = True
-
-    def close(self) -> None:
-        if self.shown:
-            print(file=self.stream, flush=True)
 
 
 def _fmt(v) -> str:

@@ -42,12 +42,13 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Analyse the bag and print a summary (or JSON)."""
-    from eha_control.analysis.report import analyze_bag, ProgressBar
+    from eha_control.analysis.report import analyze_bag
     from eha_control.bag import BagError
     from eha_control.commands.simulate import format_table
+    from eha_control.progress import Progress
 
     out = args.out or default_out(args.bag)
-    bar = ProgressBar(f'reading {args.bag.name}')
+    bar = Progress(f'reading {args.bag.name}', unit='MB', scale=1e-6, delay=0.5)
     try:
         result = analyze_bag(args.bag, out=out, plots=not args.no_plots, progress=bar)
     except BagError as exc:

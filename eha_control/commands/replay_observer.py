@@ -45,24 +45,28 @@ def run(args) -> int:
     import sys
 
     from eha_control.analysis.replay import plot_replay, replay, replay_params
-    from eha_control.analysis.report import controller_params, ProgressBar
+    from eha_control.analysis.report import controller_params
     from eha_control.bag import BagError, read_run
     from eha_control.commands.simulate import parse_sets
     from eha_control.control.params import ParameterError
+    from eha_control.progress import Progress
 
-    bar = ProgressBar(f'replaying {args.bag.name}')
+    reading = Progress(f'reading {args.bag.name}', unit='MB', scale=1e-6, delay=0.5)
+    rerun = Progress('re-running the observer', delay=0.5)
     try:
-        run_ = read_run(args.bag, progress=bar)
+        run_ = read_run(args.bag, progress=reading)
+        reading.close()
         if controller_params(run_.metadata) is None:
             print('eha replay-observer: warning: the bag stores no controller parameters; '
                   'replaying with the defaults (+ --set)', file=sys.stderr)
         overrides = controller_overrides(parse_sets(args.set))
         params = replay_params(run_, overrides)
-        res = replay(run_, params, progress=bar)
+        res = replay(run_, params, progress=rerun)
     except (BagError, ParameterError) as exc:
         raise UsageError(str(exc)) from None
     finally:
-        bar.close()
+        reading.close()
+        rerun.close()
     for note in res.get('notes', ()):
         print(f'eha replay-observer: note: {note}', file=sys.stderr)
     summary = res['summary']

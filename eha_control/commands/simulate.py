@@ -16,13 +16,13 @@
 
 import json
 from pathlib import Path
-import sys
 
 import yaml
 
 from eha_control.analysis.metrics import METRIC, SUMMARY
 from eha_control.control.params import CONTROLLERS
 from eha_control.errors import UsageError
+from eha_control.progress import Progress
 
 
 def parse_sets(items) -> dict:
@@ -76,16 +76,10 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario, parse_sets(args.set))
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise UsageError(f'--out {args.out}: exists and is not a directory')
-    show = sys.stderr.isatty() and not args.json
-
-    def progress(frac: float) -> None:
-        if show:
-            bar = '#' * int(30 * frac)
-            print(f'\r[{bar:<30}] {100 * frac:5.1f} %', end='', file=sys.stderr, flush=True)
-
-    traj, metrics = simulate(scenario, controller=args.controller, progress=progress)
-    if show:
-        print(file=sys.stderr)
+    bar = Progress('simulate', scenario.duration, unit='s')
+    traj, metrics = simulate(scenario, controller=args.controller, progress=None if args.json
+                             else lambda frac: bar(frac * scenario.duration))
+    bar.close()
     if args.json:
         print(json.dumps(metrics), flush=True)
     else:

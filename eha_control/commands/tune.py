@@ -50,7 +50,8 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Tune, print before/after, write the parameter file."""
-    from eha_control.studies.compare_controllers import gain_overrides, Progress
+    from eha_control.progress import Progress
+    from eha_control.studies.compare_controllers import gain_overrides
     from eha_control.control.params import load_params_file, ParameterError
     from eha_control.studies.tuning import (before_after, Objective,
                                             planned_evaluations, SPACES, tune, write_yaml)
@@ -64,7 +65,8 @@ def run(args) -> int:
             raise UsageError(f'{args.start} holds {controller} gains, not {args.controller}')
     overrides.update(parse_sets(args.set))
     objective = Objective(u_limit=args.max_u, tv_limit=args.max_tv)
-    bar = Progress(f'tune {args.controller}', planned_evaluations(args.controller, args.budget))
+    bar = Progress(f'tune {args.controller}', planned_evaluations(args.controller, args.budget),
+                   log=True)
 
     def progress(done: int, best: float) -> None:
         bar.label = f'tune {args.controller} (best cost {best:.4g})'

@@ -35,13 +35,13 @@ mean +- standard deviation over seeds.
 import json
 import math
 from pathlib import Path
-import sys
 import time
 from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from eha_control.analysis.metrics import heading, scale
+from eha_control.progress import Progress
 from eha_control.studies.pool import default_jobs, run_parallel
 
 DEFAULT_SCENARIOS = ('paper_tracking', 'realistic_tracking')
@@ -142,35 +142,6 @@ def run_case(case: dict) -> dict:
     out.update(metrics=metrics, trace=trace, wall_time=time.perf_counter() - start,
                sim_duration=scenario.duration)
     return out
-
-
-class Progress:
-    """
-    A progress bar on stderr: ``done/total`` with the elapsed time and an estimate.
-
-    Redrawn in place on a terminal; elsewhere one line per tenth of the work.
-    """
-
-    def __init__(self, label: str, total: int, stream=None):
-        self.label, self.total = label, total
-        self.stream = stream or sys.stderr
-        self.tty = self.stream.isatty()
-        self.start = time.monotonic()
-        self.last_decile = -1
-
-    def __call__(self, done: int) -> None:
-        frac = done / self.total if self.total else 1.0
-        elapsed = time.monotonic() - self.start
-        eta = elapsed / done * (self.total - done) if done else float('nan')
-        bar = '#' * int(30 * frac)
-        text = (f'{self.label} [{bar:<30}] {done}/{self.total} {elapsed:6.1f} s'
-                + (f', ~{eta:.0f} s left' if done and done < self.total else ''))
-        if self.tty:
-            print('\r' + text, end='\n' if done >= self.total else '', file=self.stream,
-                  flush=True)
-        elif int(10 * frac) > self.last_decile:
-            self.last_decile = int(10 * frac)
-            print(text, file=self.stream, flush=True)
 
 
 # -- aggregation ---------------------------------------------------------
@@ -375,7 +346,7 @@ def compare_controllers(scenarios: Sequence[str] = DEFAULT_SCENARIOS,
     """
     jobs = jobs or default_jobs()
     cases = make_cases(scenarios, controllers, seeds, duration, gains, variant_names)
-    bar = Progress('compare-controllers', len(cases)) if progress else None
+    bar = Progress('compare-controllers', len(cases), log=True) if progress else None
     start = time.perf_counter()
     results = run_parallel(run_case, cases, jobs, bar)
     wall = time.perf_counter() - start

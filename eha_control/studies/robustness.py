@@ -47,6 +47,7 @@ import numpy as np
 import yaml
 
 from eha_control.analysis.metrics import heading, scale
+from eha_control.progress import Progress
 from eha_control.resources import config_dir
 
 # rig.model_error keys a multiplier axis may name: the plant's, and the
@@ -639,8 +640,6 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
     per-variant ``records``; ``wall_time``; ``markdown``).  Infinite values are
     null in the JSON file.
     """
-    from eha_control.studies.compare_controllers import Progress
-
     workers = workers or os.cpu_count() or 1
     samples = box.samples if samples is None else samples
     seed = box.seed if seed is None else seed
@@ -652,7 +651,7 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
         for v in variants:
             for c in controllers:
                 cases.append(dict(v, controller=c, variant=v['name']))
-    bar = Progress('robustness', len(cases)) if progress else None
+    bar = Progress('robustness', len(cases), log=True) if progress else None
     start = time.perf_counter()
     records = run_pool(run_variant, cases, workers, bar)
     wall = time.perf_counter() - start
