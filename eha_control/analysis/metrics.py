@@ -26,6 +26,7 @@ from typing import Dict, NamedTuple, Optional, Sequence
 
 import numpy as np
 
+from eha_control.analysis.stats import rms
 from eha_control.analysis.trajectory import Trajectory
 
 # Bands that define the convergence times t_conv_e1, t_conv_e2 (stated in the
@@ -119,10 +120,6 @@ def markdown_table(keys: Sequence[str] = tuple(METRIC)) -> str:
     return '\n'.join(rows) + '\n'
 
 
-def _rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else float('nan')
-
-
 def convergence_time(t: np.ndarray, err: np.ndarray, band: float) -> float:
     """
     Return the first time after which |err| stays inside ``band`` to the end.
@@ -174,13 +171,13 @@ def compute_metrics(traj: Trajectory, band_e1: float = BAND_E1,
     if 'y_ref' in traj and 'y' in traj:
         e1 = traj['y'] - traj['y_ref']
         after = t >= t[0] + 1.0
-        m['rms_e1'] = _rms(e1)
-        m['rms_e1_after_1s'] = _rms(e1[after])
+        m['rms_e1'] = rms(e1)
+        m['rms_e1_after_1s'] = rms(e1[after])
         m['max_abs_e1_after_1s'] = float(np.max(np.abs(e1[after]))) if after.any() else None
         m['t_conv_e1'] = convergence_time(t, e1, band_e1) - t[0]
     if 'v_ref' in traj and 'v' in traj:
         e2 = traj['v'] - traj['v_ref']
-        m['rms_e2'] = _rms(e2)
+        m['rms_e2'] = rms(e2)
         m['t_conv_e2'] = convergence_time(t, e2, band_e2) - t[0]
         if 'rms_e1' in m:
             # The paper's Table 2 index: Euclidean norm of the two RMS errors
@@ -188,7 +185,7 @@ def compute_metrics(traj: Trajectory, band_e1: float = BAND_E1,
             m['J'] = math.hypot(m['rms_e1'], m['rms_e2'])
     if 'u' in traj:
         u = traj['u']
-        m['u_rms'] = _rms(u)
+        m['u_rms'] = rms(u)
         m['u_max'] = float(np.max(np.abs(u))) if len(u) else None
         m['u_tv'] = float(np.sum(np.abs(np.diff(u))))
     sat = None
@@ -208,7 +205,7 @@ def compute_metrics(traj: Trajectory, band_e1: float = BAND_E1,
         if ch in traj and ch + '_hat' in traj:
             err = traj[ch + '_hat'] - traj[ch]
             band = BAND_D_FRACTION * float(np.max(np.abs(traj[ch])))
-            m['rmse_' + ch] = _rms(err)
+            m['rmse_' + ch] = rms(err)
             m['band_' + ch] = band
             m['t_conv_' + ch] = convergence_time(t, err, band) - t[0]
             # the paper's convergence times are first entries into the band

@@ -36,6 +36,7 @@ from typing import Callable, Dict, Optional
 import numpy as np
 
 from eha_control import contract
+from eha_control.analysis.stats import finite_rms
 from eha_control.bag.align import check_contract, zoh
 from eha_control.bag.reader import BagError, Run
 
@@ -116,27 +117,22 @@ def replay(run: Run, params: Dict[str, object],
             'summary': summarize(out, recorded, truth), 'params': params, 'notes': notes}
 
 
-def _rms(x):
-    x = x[np.isfinite(x)]
-    return float(np.sqrt(np.mean(x * x))) if len(x) else None
-
-
 def summarize(replayed, recorded, truth) -> Dict[str, Dict[str, Optional[float]]]:
     """Per estimate: RMS/max of replay - recorded, and RMSE of both against truth."""
     out = {}
     for name, rep in replayed.items():
-        row: Dict[str, Optional[float]] = {'rms_replayed': _rms(rep)}
+        row: Dict[str, Optional[float]] = {'rms_replayed': finite_rms(rep)}
         if name in recorded:
             diff = rep - recorded[name]
             fin = np.isfinite(diff)
-            row['rms_recorded'] = _rms(recorded[name])
-            row['rms_diff_vs_recorded'] = _rms(diff)
+            row['rms_recorded'] = finite_rms(recorded[name])
+            row['rms_diff_vs_recorded'] = finite_rms(diff)
             row['max_abs_diff_vs_recorded'] = float(np.max(np.abs(diff[fin]))) if fin.any() \
                 else None
         if name in truth:
-            row['rmse_replayed_vs_truth'] = _rms(rep - truth[name])
+            row['rmse_replayed_vs_truth'] = finite_rms(rep - truth[name])
             if name in recorded:
-                row['rmse_recorded_vs_truth'] = _rms(recorded[name] - truth[name])
+                row['rmse_recorded_vs_truth'] = finite_rms(recorded[name] - truth[name])
         out[name] = row
     return out
 

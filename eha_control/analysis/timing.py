@@ -38,18 +38,9 @@ from typing import Dict, Optional
 import numpy as np
 
 from eha_control import contract
-from eha_control.bag.reader import Run
+from eha_control.analysis.stats import finite_rms, spread
 from eha_control.analysis.trajectory import Trajectory
-
-
-def _stats(x: np.ndarray, prefix: str = '') -> Dict[str, Optional[float]]:
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    if not len(x):
-        return {prefix + 'n': 0}
-    return {prefix + 'n': int(len(x)), prefix + 'median': float(np.median(x)),
-            prefix + 'p99': float(np.percentile(x, 99)), prefix + 'max': float(np.max(x)),
-            prefix + 'mean': float(np.mean(x))}
+from eha_control.bag.reader import Run
 
 
 def loop_timing(run: Run) -> Dict[str, object]:
@@ -90,7 +81,7 @@ def loop_timing(run: Run) -> Dict[str, object]:
         idx = np.searchsorted(ps, cmd.stamp_ns)
         ok = (idx < len(ps)) & (ps[np.minimum(idx, len(ps) - 1)] == cmd.stamp_ns)
         lat = (cmd.receive_ns[ok] - pr[idx[ok]]) * 1e-9
-        out['latency_observed'] = _stats(lat)
+        out['latency_observed'] = spread(lat)
         out['_latency_observed'] = lat
     if run.has(contract.CONTROLLER_STATE):
         st = run.topic(contract.CONTROLLER_STATE)
@@ -98,7 +89,7 @@ def loop_timing(run: Run) -> Dict[str, object]:
                           ('compute_time', 'compute_time')):
             vals = st.fields.get('position.' + key)
             if vals is not None:
-                out[name] = _stats(vals)
+                out[name] = spread(vals)
                 if key == 'period':
                     out['_controller_period'] = vals
     if run.recorder:
@@ -122,9 +113,8 @@ def observer_errors(traj: Trajectory) -> Dict[str, Dict[str, Optional[float]]]:
             fin = np.isfinite(err)
             peak = float(np.max(np.abs(traj[truth]))) if len(t) else math.nan
             out[truth] = {
-                'rmse': float(np.sqrt(np.mean(err[fin] ** 2))) if fin.any() else None,
-                'rmse_after_1s': (float(np.sqrt(np.mean(err[fin & after] ** 2)))
-                                  if (fin & after).any() else None),
+                'rmse': finite_rms(err),
+                'rmse_after_1s': finite_rms(err[after]),
                 'max_abs_after_1s': (float(np.max(np.abs(err[fin & after])))
                                      if (fin & after).any() else None),
                 'peak_truth': peak,

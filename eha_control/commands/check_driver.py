@@ -50,6 +50,7 @@ import threading
 import time
 
 from eha_control import contract
+from eha_control.analysis.stats import rank_percentile
 from eha_control.errors import UsageError
 
 PASS, FAIL, WARN = 'PASS', 'FAIL', 'WARN'
@@ -85,18 +86,6 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _percentile(values, q: float) -> float:
-    if not values:
-        return math.nan
-    s = sorted(values)
-    i = min(len(s) - 1, max(0, int(math.ceil(q / 100.0 * len(s))) - 1))
-    return s[i]
-
-
-def _median(values) -> float:
-    return _percentile(values, 50.0)
-
-
 class Row:
     """One (topic, check) result."""
 
@@ -128,14 +117,14 @@ def evaluate_samples(name: str, samples, rate: float, max_age: float):
         rows.append(Row(name, 'rate', FAIL, 'fewer than 3 distinct stamps'))
         rows.append(Row(name, 'regularity', FAIL, 'fewer than 3 distinct stamps'))
     else:
-        med = _median(positive)
+        med = rank_percentile(positive, 50.0)
         measured = 1.0 / med
         ok = abs(measured - rate) <= 0.1 * rate
         rows.append(Row(name, 'rate', PASS if ok else FAIL,
                         f'{measured:.1f} Hz from the median stamp interval '
                         f'(expected {rate:g} Hz +-10 %)'))
         dev = [abs(d - period) for d in positive]
-        p99 = _percentile(dev, 99.0)
+        p99 = rank_percentile(dev, 99.0)
         gaps = sum(1 for d in positive if d > 1.5 * period)
         ok = p99 <= 0.5 * period and gaps <= 0.01 * len(positive)
         rows.append(Row(name, 'regularity', PASS if ok else FAIL,
@@ -149,7 +138,7 @@ def evaluate_samples(name: str, samples, rate: float, max_age: float):
                     f'{same} repeated (frozen) and {back} decreasing stamps in '
                     f'{len(intervals)} intervals'))
     ages = [abs(s[1] - s[0]) * 1e-9 for s in samples]
-    p99 = _percentile(ages, 99.0)
+    p99 = rank_percentile(ages, 99.0)
     rows.append(Row(name, 'stamp_age', PASS if p99 <= max_age else FAIL,
                     f'p99 |receive - stamp| {1e3 * p99:.3f} ms (limit {1e3 * max_age:g} ms)'))
     values = [s[2] for s in samples]

@@ -53,6 +53,7 @@ import time
 from typing import Iterator, Optional, Sequence, Tuple
 
 from eha_control import contract
+from eha_control.analysis.stats import rank_percentile
 from eha_control.bag.cdr import encode_clock, stamp_of
 
 STAMPED = {contract.JOINT_STATE, contract.FLUID_PRESSURE, contract.DIAGNOSTIC_ARRAY}
@@ -246,8 +247,8 @@ def main(args=None) -> int:
     if rep.error is not None:
         log.error(f'replay failed: {rep.error}')
         code = 1
-    late = sorted(rep.late)
-    p99 = late[int(0.99 * (len(late) - 1))] if late else 0.0
+    late = rep.late
+    p99 = rank_percentile(late, 99.0) if late else 0.0
     span = (rep.last_publish - rep.first_publish) if rep.first_publish is not None else 0.0
     print(f'replay_node: published {rep.published} messages and {rep.clock_published} '
           f'/clock in {span:.6f} s (schedule {rep.schedule:.6f} s); {len(late)} more '

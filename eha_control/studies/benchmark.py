@@ -46,6 +46,7 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
+from eha_control.analysis.stats import spread
 from eha_control.studies.pool import default_jobs, run_parallel
 
 PERIOD_1KHZ = 1e-3
@@ -97,12 +98,6 @@ def record_measurements(controller: str, scenario: str = 'paper_tracking',
     return sc.controller_params, recorded
 
 
-def _stats(ns: np.ndarray) -> Dict[str, float]:
-    s = ns * 1e-9
-    return {'median': float(np.median(s)), 'p99': float(np.percentile(s, 99)),
-            'max': float(np.max(s)), 'mean': float(np.mean(s)), 'n': int(len(s))}
-
-
 def step_times(controllers: Sequence[str] = CONTROLLERS, duration: float = 2.0,
                repeats: int = 2) -> Dict[str, object]:
     """Replay recorded measurements through fresh controllers, interleaved; time each step."""
@@ -123,7 +118,7 @@ def step_times(controllers: Sequence[str] = CONTROLLERS, duration: float = 2.0,
                 t0 = perf()
                 ctrl.step(meas)
                 times[c].append(perf() - t0)
-    out = {c: _stats(np.array(v, dtype=float)) for c, v in times.items()}
+    out = {c: spread(np.array(v, dtype=float) * 1e-9) for c, v in times.items()}
     ref = out.get('ftdotc')
     for c, s in out.items():
         if ref:

@@ -41,6 +41,7 @@ from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 import numpy as np
 
 from eha_control.analysis.metrics import heading, scale
+from eha_control.analysis.stats import mean_sd
 from eha_control.progress import Progress
 from eha_control.studies.pool import default_jobs, run_parallel
 
@@ -165,8 +166,7 @@ def aggregate(results: Iterable[dict]) -> Dict[Tuple[str, str, str], dict]:
         for k, _, _ in COLUMNS:
             x = np.array([_value(r['metrics'], k) for r in rs])
             if np.all(np.isfinite(x)):
-                stats[k] = {'mean': float(np.mean(x)), 'sd': float(np.std(x)),
-                            'min': float(np.min(x)), 'max': float(np.max(x))}
+                stats[k] = mean_sd(x)
             else:
                 stats[k] = {'mean': None, 'sd': None, 'min': None, 'max': None,
                             'non_finite': int(np.sum(~np.isfinite(x)))}
