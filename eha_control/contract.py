@@ -61,7 +61,6 @@ MEASUREMENT_TOPICS = (
     (LOAD_PRESSURE, FLUID_PRESSURE, None),
     (SPOOL, JOINT_STATE, 'spool'),
 )
-COMMAND_TOPIC = (VALVE_COMMAND, JOINT_STATE, 'valve')
 
 # Plausible ranges a driver's values must stay inside (check-driver, watchdog).
 PLAUSIBLE = {

@@ -28,7 +28,7 @@ import numpy as np
 
 from eha_control.control.model import NominalModel
 from eha_control.control.signals import Measurement
-from eha_sim.params import load_rig, RigParams  # noqa: F401 - re-exported
+from eha_sim.params import RigParams
 
 
 class RigDiverged(RuntimeError):

@@ -28,7 +28,8 @@ from eha_control.control.controllers import make_controller, predict
 from eha_control.control.params import ParameterError
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run
-from eha_sim.rig import load_rig, Rig
+from eha_sim.params import load_rig
+from eha_sim.rig import Rig
 
 STICK_SLIP = {'controller.reference.amplitude': 0.005, 'controller.reference.omega': 1.2566}
 

@@ -65,10 +65,3 @@ class Trajectory:
             w.writerow(order)
             for row in data:
                 w.writerow([repr(float(x)) for x in row])
-
-    @classmethod
-    def read_csv(cls, path: Path) -> 'Trajectory':
-        with open(path, newline='') as f:
-            header = next(csv.reader(f))
-        data = np.loadtxt(path, delimiter=',', skiprows=1, ndmin=2)
-        return cls({name: data[:, i] for i, name in enumerate(header)})

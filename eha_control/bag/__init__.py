@@ -19,12 +19,8 @@ rosbag2 MCAP bags of the topic contract: a crash-safe writer and a fast reader.
 ROS-free: ``rosbags`` writes, ``mcap`` walks the file, numpy decodes the CDR.
 """
 
-from eha_control.bag.align import check_contract, missing_topics, read_trajectory
-from eha_control.bag.align import trajectory_from_run
-from eha_control.bag.reader import BagError, BagInfo, read_run, Run, TopicData
+from eha_control.bag.align import read_trajectory, trajectory_from_run
+from eha_control.bag.reader import BagError, read_run
 from eha_control.bag.writer import BagWriter
 
-__all__ = [
-    'BagError', 'BagInfo', 'BagWriter', 'Run', 'TopicData', 'check_contract',
-    'missing_topics', 'read_run', 'read_trajectory', 'trajectory_from_run',
-]
+__all__ = ['BagError', 'BagWriter', 'read_run', 'read_trajectory', 'trajectory_from_run']

@@ -81,12 +81,6 @@ def _first_stamp(td: TopicData, mask: Optional[np.ndarray] = None) -> int:
     return int(s.min()) if len(s) else np.iinfo(np.int64).max
 
 
-def state_field(run: Run, name: str) -> Optional[np.ndarray]:
-    """Return a controller/state field (values in position[]), or None."""
-    td = run.topic(contract.CONTROLLER_STATE)
-    return td.fields.get('position.' + name)
-
-
 def trajectory_from_run(run: Run) -> Trajectory:
     """Align a run's contract topics on the measurement stamps (see module doc)."""
     check_contract(run)

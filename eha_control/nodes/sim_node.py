@@ -48,7 +48,8 @@ from eha_control.nodes.common import (COMMAND_SUB_QOS, fluid_pressure, former_pa
                                       joint_state, joint_value, PUBLISH_QOS, seconds_to_ns,
                                       stamp_ns)
 from eha_control.nodes.rt import PolledSubscriptions, realtime_interpreter
-from eha_sim.rig import load_rig, Rig, RigDiverged
+from eha_sim.params import load_rig
+from eha_sim.rig import Rig, RigDiverged
 
 
 class SimNode:
