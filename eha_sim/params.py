@@ -67,40 +67,37 @@ RELIEF_K_R = 1e-7
 RELIEF_VENT_RATE_MAX = 5e4
 
 
+def friction_force(v: float, coulomb: float, breakaway: float, v_stribeck: float,
+                   v_smooth: float) -> float:
+    """
+    Return the smooth Coulomb + Stribeck friction F_f(v) in N (viscous b is in the model).
+
+    (F_C + (F_S - F_C) exp(-(v / v_s)^2)) tanh(v / v_smooth); plain floats, as
+    the rig's right-hand side calls it in its hot loop (and skips it for a rig
+    without friction, whose v_s may be 0).
+    """
+    r = v / v_stribeck
+    return (coulomb + (breakaway - coulomb) * math.exp(-r * r)) * math.tanh(v / v_smooth)
+
+
 @dataclass(frozen=True)
 class Friction:
-    """Smooth Coulomb + Stribeck friction (viscous b is in the model)."""
+    """The parameters of ``friction_force``."""
 
     coulomb: float      # N
     breakaway: float    # N, peak static friction
     v_stribeck: float   # m/s
     v_smooth: float     # m/s, tanh smoothing of sign(v)
 
-    def force(self, v: float) -> float:
-        """Return F_f(v) in N."""
-        if self.coulomb == 0.0 and self.breakaway == 0.0:
-            return 0.0
-        r = v / self.v_stribeck
-        mag = self.coulomb + (self.breakaway - self.coulomb) * math.exp(-r * r)
-        return mag * math.tanh(v / self.v_smooth)
-
 
 @dataclass(frozen=True)
 class Valve:
-    """Valve characteristic Psi(v_e): flow gain with a possibly asymmetric dead zone."""
+    """The true valve: its (possibly asymmetric) dead zone, spool bias and command range."""
 
     deadzone_pos: float   # v_e units, no flow for 0 <= v_e < deadzone_pos
     deadzone_neg: float   # v_e units, no flow for -deadzone_neg < v_e <= 0
     bias: float           # v_e0, spool position bias
     u_max: float          # V, command range the valve accepts
-
-    def psi(self, k_q: float, v_e: float) -> float:
-        """Return Psi(v_e) of (1), m^3/(s sqrt(Pa))."""
-        if v_e > self.deadzone_pos:
-            return k_q * (v_e - self.deadzone_pos)
-        if v_e < -self.deadzone_neg:
-            return k_q * (v_e + self.deadzone_neg)
-        return 0.0
 
 
 @dataclass(frozen=True)

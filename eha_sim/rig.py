@@ -26,9 +26,9 @@ from typing import Dict, Optional, Tuple
 
 import numpy as np
 
-from eha_control.control.model import NominalModel
+from eha_control.control.model import dead_zone, NominalModel
 from eha_control.control.signals import Measurement
-from eha_sim.params import RigParams
+from eha_sim.params import friction_force, RigParams
 
 
 class RigDiverged(RuntimeError):
@@ -109,24 +109,18 @@ class Rig:
         inv_vent_rate = 1.0 / p.relief.vent_rate_max
         (ay, wy, py), (ap, wp, pp), (av, wv, pv) = (
             (e.amplitude, e.omega, e.phase) for e in (p.eta_y, p.eta_p_load, p.eta_spool))
-        exp, tanh, sqrt, sin = math.exp, math.tanh, math.sqrt, math.sin
+        friction, sqrt, sin = friction_force, math.sqrt, math.sin
 
         def rhs(t, y, v, pL, ve, vd, u):
             force = A * pL - b * v
             if has_friction:
-                r = v / vs
-                force -= (fc + (fs - fc) * exp(-r * r)) * tanh(v / vc)
+                force -= friction(v, fc, fs, vs, vc)
             if stroke is not None:
                 if y > stroke.y_max:
                     force -= stroke.stiffness * (y - stroke.y_max) + stroke.damping * max(v, 0.0)
                 elif y < stroke.y_min:
                     force -= stroke.stiffness * (y - stroke.y_min) + stroke.damping * min(v, 0.0)
-            if ve > dz_p:
-                opening = ve - dz_p
-            elif ve < -dz_n:
-                opening = ve + dz_n
-            else:
-                opening = 0.0
+            opening = dead_zone(ve, dz_p, dz_n)
             root_arg = Ps - abs(pL)
             if root_arg >= 0.0:
                 # (1) as printed: the paper's orifice law inside its domain

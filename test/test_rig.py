@@ -19,7 +19,7 @@ import math
 import numpy as np
 import pytest
 
-from eha_sim.params import load_rig
+from eha_sim.params import friction_force, load_rig
 from eha_sim.rig import Rig
 
 SMOOTH = {  # no kinks: friction, dead zone, bias and disturbances off
@@ -72,7 +72,9 @@ def test_constant_opening_moves_the_piston_at_the_orifice_flow():
     flow = pl.k_q * (ve - va.deadzone_pos) * math.sqrt(pl.P_s - abs(pL))
     assert v == pytest.approx(flow / pl.A_p, rel=1e-4)               # Q = A_P dy/dt
     # and the load pressure balances viscous and Coulomb friction
-    assert pL * pl.A_p == pytest.approx(pl.b * v + params.friction.force(v), rel=1e-3)
+    fr = params.friction
+    friction = friction_force(v, fr.coulomb, fr.breakaway, fr.v_stribeck, fr.v_smooth)
+    assert pL * pl.A_p == pytest.approx(pl.b * v + friction, rel=1e-3)
 
 
 def test_noise_is_seeded_band_limited_and_has_the_stated_power():

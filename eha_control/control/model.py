@@ -30,6 +30,20 @@ from typing import Dict
 H_FLOOR_FRACTION = 0.01
 
 
+def dead_zone(x: float, pos: float, neg: float) -> float:
+    """
+    Return the spool opening past an overlap: x - pos above pos, x + neg below -neg, else 0.
+
+    The one dead-zone formula: the rig's true valve (eha_sim/rig.py) and the
+    nominal model's overlap (``NominalModel.opening``) both use it.
+    """
+    if x > pos:
+        return x - pos
+    if x < -neg:
+        return x + neg
+    return 0.0
+
+
 @dataclass(frozen=True)
 class NominalModel:
     """Nominal parameters of (2), SI units."""
@@ -55,11 +69,7 @@ class NominalModel:
         knows its valve's overlap puts it here and the FTDO is left with the
         mismatch only (see docs/derivation.md, "Dead zone").
         """
-        if x4 > self.deadzone_pos:
-            return x4 - self.deadzone_pos
-        if x4 < -self.deadzone_neg:
-            return x4 + self.deadzone_neg
-        return 0.0
+        return dead_zone(x4, self.deadzone_pos, self.deadzone_neg)
 
     def opening_slope(self, x4: float) -> float:
         """Return d opening / d x4 (0 inside the dead zone, 1 outside)."""

@@ -174,11 +174,10 @@ class FilteredFrontEnd:
         s = self.svf.update(self._inputs(meas, u_prev), dt)
         self.states = s
         fy, fp, fv, fw, fu = s
-        w2 = m.omega_v * m.omega_v
-        return ((fy[1], fy[2], (-m.b * fy[1] + m.A_p * fp[0]) / m.m),
+        # (2) is linear in the filtered states: phi_i = f_i of them (F[h z] for phi_3)
+        return ((fy[1], fy[2], m.f2(fy[1], fp[0])),
                 (fp[0], fp[1], -m.k_v * fy[1] + flow_gain * m.c_g * fw[0]),
-                (fv[1], fv[2], -w2 * fv[0] - 2.0 * m.zeta_v * m.omega_v * fv[1]
-                 + m.k_e * w2 * fu[0]))
+                (fv[1], fv[2], m.f5(fv[0], fv[1], fu[0])))
 
     def channel_states(self, meas: Measurement):
         """Return the channel states at a reset (velocities zero at steady state)."""
