@@ -33,25 +33,11 @@ import math
 from typing import Tuple
 
 from eha_control.control.model import NominalModel
-from eha_control.control.signals import Measurement
+from eha_control.control.signals import first_order_hold, Measurement
 
 
 def _sig(x: float, p: float) -> float:
     return math.copysign(abs(x) ** p, x)
-
-
-def held_ramp(previous, meas: Measurement, n: int):
-    """
-    Yield (y, P_L, v_e) at the end of each of n sub-steps between two samples.
-
-    First-order hold: the measurements are samples of continuous signals, so
-    they are interpolated linearly from the previous sample to this one.
-    """
-    y0, p0, v0 = previous
-    dy, dp, dv = meas.y - y0, meas.p_load - p0, meas.spool - v0
-    for j in range(n):
-        frac = (j + 1) / n
-        yield y0 + frac * dy, p0 + frac * dp, v0 + frac * dv
 
 
 class LevantObserver:
@@ -120,7 +106,7 @@ class LevantEstimator:
         m = self.model
         n = self.SUBSTEPS
         h = dt / n
-        for y, p, ve in held_ramp(self.previous, meas, n):
+        for y, p, ve in first_order_hold(self.previous, meas, n):
             v, vd = self.pos.z[1], self.spool.z[1]
             steps = ((self.pos, self.pos.derivative(y, m.f2(v, p))),
                      (self.pressure, self.pressure.derivative(p, m.f3(v, p, ve))),
@@ -165,7 +151,7 @@ class EsoEstimator:
         m = self.model
         n = self.SUBSTEPS
         h = dt / n
-        for y, p, ve in held_ramp(self.previous, meas, n):
+        for y, p, ve in first_order_hold(self.previous, meas, n):
             ey, ep, ev = y - self.y, p - self.p, ve - self.ve
             dy = self.v + self.l_pos[0] * ey
             dv = m.f2(self.v, p) + self.d2 + self.l_pos[1] * ey

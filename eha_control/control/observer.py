@@ -43,7 +43,7 @@ from typing import Tuple
 
 from eha_control.control.filters import StateVariableFilter
 from eha_control.control.model import NominalModel
-from eha_control.control.signals import Measurement
+from eha_control.control.signals import first_order_hold, Measurement
 
 
 def sig(e: float, gamma: float) -> float:
@@ -217,11 +217,7 @@ class VelocityObserver:
         m = self.model
         n = self.SUBSTEPS
         h = dt / n
-        y0, p0, v0 = self._previous
-        dy_, dp_, dv_ = meas.y - y0, meas.p_load - p0, meas.spool - v0
-        for j in range(n):
-            frac = (j + 0.5) / n
-            y, p, ve = y0 + frac * dy_, p0 + frac * dp_, v0 + frac * dv_
+        for y, p, ve in first_order_hold(self._previous, meas, n, at=0.5):
             ey = y - self.y
             ev = ve - self.ve
             dy = self.v + self.l_pos[0] * ey

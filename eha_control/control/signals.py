@@ -16,6 +16,7 @@
 
 from dataclasses import dataclass
 import math
+from typing import Iterator, Tuple
 
 NAN = float('nan')
 
@@ -48,3 +49,19 @@ class Measurement:
         """Return True when the full-state fields are all finite."""
         return all(math.isfinite(v) for v in (
             self.velocity, self.spool_rate, self.accel, self.p_load_rate, self.spool_accel))
+
+
+def first_order_hold(previous: Tuple[float, float, float], meas: Measurement, n: int,
+                     at: float = 1.0) -> Iterator[Tuple[float, float, float]]:
+    """
+    Yield (y, P_L, v_e) at (j + at) / n of the way from ``previous`` to ``meas``, j < n.
+
+    The measured outputs are samples of continuous signals, so an estimator that
+    integrates in n sub-steps between two samples interpolates them linearly
+    (first-order hold): ``at=1`` gives each sub-step's end, ``at=0.5`` its middle.
+    """
+    y0, p0, v0 = previous
+    dy, dp, dv = meas.y - y0, meas.p_load - p0, meas.spool - v0
+    for j in range(n):
+        frac = (j + at) / n
+        yield y0 + frac * dy, p0 + frac * dp, v0 + frac * dv
