@@ -79,7 +79,7 @@ class Rig:
         self.u = 0.0
         self.domain_events = 0          # samples where |P_L| reached P_s
         self._rng = np.random.default_rng(self.seed)
-        self._noise_index = None
+        self._noise_index: Optional[int] = None
         self._noise = (0.0, 0.0, 0.0)
 
     @property
@@ -167,11 +167,10 @@ class Rig:
             t += h
             if abs(x[2]) >= P_s:
                 self.domain_events += 1
-        x = list(x)
         if not all(math.isfinite(a) for a in x):
-            raise RigDiverged(f'rig state became non-finite at t = {t:.6f} s: {x}')
+            raise RigDiverged(f'rig state became non-finite at t = {t:.6f} s: {list(x)}')
         # sample times on the 1 ns grid of ROS stamps: no drift from summing h
-        self.x, self.t, self.u = x, round(self.t + dt, 9), u
+        self.x, self.t, self.u = list(x), round(self.t + dt, 9), u
 
     def sanitize_command(self, u: float) -> Tuple[float, Optional[str]]:
         """Return (value to apply, warning): NaN -> 0 V, out of range -> clipped."""

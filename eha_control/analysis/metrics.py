@@ -22,7 +22,7 @@ docs/analysis.md shows, test_analyze checks that it is the same).
 """
 
 import math
-from typing import Dict, NamedTuple, Optional, Sequence
+from typing import Any, Dict, NamedTuple, Optional, Sequence
 
 import numpy as np
 
@@ -165,9 +165,9 @@ def compute_metrics(traj: Trajectory, band_e1: float = BAND_E1,
     """
     t = traj['t']
     finite = all(bool(np.all(np.isfinite(traj[c]))) for c in traj.names)
-    m: Dict[str, object] = {'duration': float(t[-1] - t[0]) if len(t) else 0.0,
-                            'samples': len(t), 'finite': finite,
-                            'band_e1': band_e1, 'band_e2': band_e2}
+    m: Dict[str, Any] = {'duration': float(t[-1] - t[0]) if len(t) else 0.0,
+                         'samples': len(t), 'finite': finite,
+                         'band_e1': band_e1, 'band_e2': band_e2}
     if 'y_ref' in traj and 'y' in traj:
         e1 = traj['y'] - traj['y_ref']
         after = t >= t[0] + 1.0

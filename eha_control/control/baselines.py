@@ -32,6 +32,7 @@ docs/baselines.md gives the equations and the gains.
 import math
 from typing import Tuple
 
+from eha_control.control.interfaces import Estimate
 from eha_control.control.model import NominalModel
 from eha_control.control.signals import first_order_hold, Measurement
 
@@ -59,6 +60,7 @@ class LevantObserver:
             raise ValueError(f'observer order {order} must be 1 or 2')
         self.order = order
         L = lipschitz
+        self.k: Tuple[float, ...]
         if order == 2:
             self.k = (2.0 * L ** (1 / 3), 2.12 * L ** (2 / 3), 1.1 * L)
         else:
@@ -101,7 +103,7 @@ class LevantEstimator:
         self.spool.reset(meas.spool)
         self.previous = (meas.y, meas.p_load, meas.spool)
 
-    def update(self, meas: Measurement, u_prev: float, dt: float):
+    def update(self, meas: Measurement, u_prev: float, dt: float) -> Estimate:
         """Return (x2_hat, x5_hat, Delta_hat)."""
         m = self.model
         n = self.SUBSTEPS
@@ -146,7 +148,7 @@ class EsoEstimator:
         self.ve, self.vd, self.d5 = meas.spool, 0.0, 0.0
         self.previous = (meas.y, meas.p_load, meas.spool)
 
-    def update(self, meas: Measurement, u_prev: float, dt: float):
+    def update(self, meas: Measurement, u_prev: float, dt: float) -> Estimate:
         """Return (x2_hat, x5_hat, Delta_hat)."""
         m = self.model
         n = self.SUBSTEPS

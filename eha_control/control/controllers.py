@@ -34,6 +34,7 @@ import time
 from typing import Dict, Optional, Tuple
 
 from eha_control.control.baselines import EsoEstimator, LevantEstimator, PidLaw
+from eha_control.control.interfaces import Estimator, Jet, Params, TimeTransformation
 from eha_control.control.law import BacksteppingLaw, ChainGains
 from eha_control.control.model import NominalModel
 from eha_control.control.observer import FtdoEstimator
@@ -49,7 +50,7 @@ class Controller:
 
     safe_command = 0.0
 
-    def __init__(self, params: Dict[str, object]):
+    def __init__(self, params: Params):
         self.params = params
         self.name = str(params['controller'])
         self.model = NominalModel.from_params(params)
@@ -87,6 +88,7 @@ class Controller:
         dt = meas.t - self.t_prev
         if not dt > 0.0:
             dt = self.dt_nominal    # first sample after reset, or a repeated stamp
+        assert self.t0 is not None          # reset set it
         t = meas.t - self.t0
         ref = self.reference.jet(t)
         u_unsat, internals = self._compute(meas, t, dt, ref)
@@ -169,7 +171,7 @@ class _ConstantTransformation:
 
     mu_max = 1.0
 
-    def jet(self, t: float) -> tuple:
+    def jet(self, t: float) -> Jet:
         return (1.0, 0.0, 0.0, 0.0)
 
 
@@ -181,7 +183,10 @@ class BacksteppingController(Controller):
     eso: the same chain (mu = 1) around the baselines' observers.
     """
 
-    def __init__(self, params: Dict[str, object]):
+    transformation: TimeTransformation
+    estimator: Estimator
+
+    def __init__(self, params: Params):
         super().__init__(params)
         full_state = params['mode'] == 'full_state'
         g = {k.split('.', 1)[1]: float(v) for k, v in params.items()
@@ -251,7 +256,7 @@ class BacksteppingController(Controller):
 class PidController(Controller):
     """PID position loop (baseline): no model, no observer."""
 
-    def __init__(self, params: Dict[str, object]):
+    def __init__(self, params: Params):
         super().__init__(params)
         if params['mode'] == 'full_state':
             raise ParameterError('mode', 'full_state', 'full_state is for ftdotc and lemma1')
@@ -281,4 +286,4 @@ CONTROLLER_TYPES = {
 def make_controller(params: Optional[Dict[str, object]] = None) -> Controller:
     """Validate ``params`` (merged over DEFAULT_PARAMS) and build the controller."""
     full = validate(merged(params))
-    return CONTROLLER_TYPES[full['controller']](full)
+    return CONTROLLER_TYPES[str(full['controller'])](full)

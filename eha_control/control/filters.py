@@ -19,6 +19,8 @@ Both filters integrate with the measured dt (ROS timers skip periods; the
 discretisation is recomputed when dt changes and cached).
 """
 
+from typing import Dict, Tuple
+
 import numpy as np
 from scipy.linalg import expm
 
@@ -35,7 +37,7 @@ class _HoldDiscretisation:
 
     def __init__(self, a: np.ndarray, b: np.ndarray):
         self._a, self._b = a, b
-        self._cache = {}
+        self._cache: Dict[float, Tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def discrete(self, dt: float):
         """Return (Ad^T, Gamma, Lambda) for the step dt (cached to 0.1 us)."""
@@ -72,7 +74,7 @@ class StateVariableFilter:
         self._hold = _HoldDiscretisation(
             np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-w ** 3, -3 * w * w, -3 * w]]),
             np.array([0.0, 0.0, w ** 3]))
-        self._scalars = {}
+        self._scalars: Dict[float, Tuple[float, ...]] = {}
 
     def _coefficients(self, dt: float):
         key = round(dt, 7)
@@ -133,7 +135,7 @@ class CommandFilter:
         self.omega = w
         self._hold = _HoldDiscretisation(np.array([[0.0, 1.0], [-w * w, -2.0 * w]]),
                                          np.array([0.0, w * w]))
-        self._scalars = {}
+        self._scalars: Dict[float, Tuple[float, ...]] = {}
         self.reset(0.0)
 
     def prepare(self, dt: float) -> None:

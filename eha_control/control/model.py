@@ -24,6 +24,8 @@ from dataclasses import dataclass, fields
 import math
 from typing import Dict
 
+from eha_control.control.interfaces import Params
+
 # Where the orifice term sqrt(P_s - |P_L|) is evaluated, |P_L| is capped at
 # (1 - H_FLOOR_FRACTION) * P_s: the law divides by it (24), and a zero there
 # would command an infinite spool opening.
@@ -76,7 +78,7 @@ class NominalModel:
         return 1.0 if (x4 > self.deadzone_pos or x4 < -self.deadzone_neg) else 0.0
 
     @classmethod
-    def from_params(cls, params: Dict[str, object], prefix: str = 'model.') -> 'NominalModel':
+    def from_params(cls, params: Params, prefix: str = 'model.') -> 'NominalModel':
         """Build from flat dotted parameters (``model.m`` ...)."""
         return cls(**{f.name: float(params[prefix + f.name]) for f in fields(cls)
                       if prefix + f.name in params})

@@ -42,6 +42,7 @@ import math
 from typing import Tuple
 
 from eha_control.control.filters import StateVariableFilter
+from eha_control.control.interfaces import Channel, Disturbances, Estimate, FrontEnd
 from eha_control.control.model import NominalModel
 from eha_control.control.signals import first_order_hold, Measurement
 
@@ -109,14 +110,16 @@ class Ftdo:
         for ch, chi in zip(self.channels, chis):
             ch.reset(chi)
 
-    def update(self, inputs, dt: float) -> Tuple[float, float, float]:
+    def update(self, inputs, dt: float) -> Disturbances:
         """Advance all channels; ``inputs`` = ((chi, chi', phi) for channels 2, 3, 5)."""
-        return tuple(ch.update(c, cd, ph, dt) for ch, (c, cd, ph) in zip(self.channels, inputs))
+        d2, d3, d5 = (ch.update(c, cd, ph, dt) for ch, (c, cd, ph) in zip(self.channels, inputs))
+        return d2, d3, d5
 
     @property
-    def dhat(self) -> Tuple[float, float, float]:
+    def dhat(self) -> Disturbances:
         """Return the latest (Delta_hat_2, Delta_hat_3, Delta_hat_5)."""
-        return tuple(ch.dhat for ch in self.channels)
+        d2, d3, d5 = (ch.dhat for ch in self.channels)
+        return d2, d3, d5
 
 
 class FullStateFrontEnd:
@@ -125,14 +128,18 @@ class FullStateFrontEnd:
     def __init__(self, model: NominalModel):
         self.model = model
 
+    def prepare(self, dt: float) -> None:
+        """Nothing to precompute."""
+
     def reset(self, meas: Measurement, u: float) -> None:
         """Nothing to reset: the full state is given every sample."""
         if not meas.has_full_state():
             raise ValueError('full_state mode needs the true velocity, spool rate and '
                              'derivatives in every measurement (simulation only)')
 
-    def update(self, meas: Measurement, u_prev: float, dt: float):
-        """Return ((chi, chi', phi) x3 channels, state estimate x1..x5)."""
+    def update(self, meas: Measurement, u_prev: float,
+               dt: float) -> Tuple[Channel, Channel, Channel]:
+        """Return ((chi, chi', phi) for channels 2, 3, 5)."""
         m = self.model
         x = (meas.y, meas.velocity, meas.p_load, meas.spool, meas.spool_rate)
         inputs = ((x[1], meas.accel, m.f2(x[1], x[2])),
@@ -140,7 +147,7 @@ class FullStateFrontEnd:
                   (x[4], meas.spool_accel, m.f5(x[3], x[4], u_prev)))
         return inputs
 
-    def channel_states(self, meas: Measurement):
+    def channel_states(self, meas: Measurement) -> Tuple[float, float, float]:
         """Return the channel states chi_2, chi_3, chi_5 at a reset."""
         return (meas.velocity, meas.p_load, meas.spool_rate)
 
@@ -158,11 +165,16 @@ class FilteredFrontEnd:
         return (meas.y, meas.p_load, meas.spool,
                 m.orifice_root(meas.p_load) * m.opening(meas.spool), u)
 
+    def prepare(self, dt: float) -> None:
+        """Precompute the filters' discretisation for the nominal period."""
+        self.svf.prepare(dt)
+
     def reset(self, meas: Measurement, u: float) -> None:
         """Start the filters at steady state on the current measurement."""
         self.svf.reset(self._inputs(meas, u))
 
-    def update(self, meas: Measurement, u_prev: float, dt: float, flow_gain: float = 1.0):
+    def update(self, meas: Measurement, u_prev: float, dt: float,
+               flow_gain: float = 1.0) -> Tuple[Channel, Channel, Channel]:
         """
         Return ((chi, chi', phi) for channels 2, 3, 5).
 
@@ -179,7 +191,7 @@ class FilteredFrontEnd:
                 (fp[0], fp[1], -m.k_v * fy[1] + flow_gain * m.c_g * fw[0]),
                 (fv[1], fv[2], m.f5(fv[0], fv[1], fu[0])))
 
-    def channel_states(self, meas: Measurement):
+    def channel_states(self, meas: Measurement) -> Tuple[float, float, float]:
         """Return the channel states at a reset (velocities zero at steady state)."""
         return (0.0, meas.p_load, 0.0)
 
@@ -274,6 +286,8 @@ class FtdoEstimator:
     is Lemma 1's: no disturbance estimate, velocities from the observer alone.
     """
 
+    front_end: FrontEnd       # FullStateFrontEnd or FilteredFrontEnd
+
     def __init__(self, model: NominalModel, params, full_state: bool, use_ftdo: bool = True):
         self.full_state = full_state
         self.use_ftdo = use_ftdo
@@ -296,8 +310,7 @@ class FtdoEstimator:
 
     def prepare(self, dt: float) -> None:
         """Precompute discretisations for the nominal period."""
-        if not self.full_state:
-            self.front_end.svf.prepare(dt)
+        self.front_end.prepare(dt)
 
     def reset(self, meas: Measurement, u: float) -> None:
         """Start from the current measurements."""
@@ -310,12 +323,15 @@ class FtdoEstimator:
         """Return the estimated k_q(true) / k_q(nominal) (1 without adaptation)."""
         return self.adaptation.theta if self.adaptation is not None else 1.0
 
-    def update(self, meas: Measurement, u_prev: float, dt: float):
+    def update(self, meas: Measurement, u_prev: float, dt: float) -> Estimate:
         """Advance by dt; returns (x2_hat, x5_hat, (Delta_hat_2, _3, _5))."""
+        dhat: Disturbances
         if self.adaptation is not None:
+            front_end = self.front_end
+            assert isinstance(front_end, FilteredFrontEnd)    # as __init__ chose it
             # phi_3 with the estimate of the last step, then the estimate moves on
-            inputs = self.front_end.update(meas, u_prev, dt, self.adaptation.theta)
-            fy, fp, fv, fw, fu = self.front_end.states
+            inputs = front_end.update(meas, u_prev, dt, self.adaptation.theta)
+            fy, fp, fv, fw, fu = front_end.states
             m = self.model
             psi = m.c_g * fw[0]
             # residual of the unadapted nominal model: exactly (theta - 1) psi + rest

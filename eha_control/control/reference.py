@@ -27,6 +27,8 @@ from typing import Sequence, Tuple
 
 import numpy as np
 
+from eha_control.control.interfaces import Params
+
 ORDER = 5   # highest derivative a reference provides
 
 
@@ -97,7 +99,7 @@ class SmoothSteps(Reference):
 REFERENCE_TYPES = ('sine', 'multisine', 'steps', 'zero')
 
 
-def make_reference(params: dict) -> Reference:
+def make_reference(params: Params) -> Reference:
     """Build the reference from flat ``reference.*`` parameters."""
     kind = params['reference.type']
     if kind == 'sine':

@@ -24,6 +24,8 @@ once t/tau exceeds about 709.
 
 import math
 
+from eha_control.control.interfaces import Jet
+
 
 class Transformation:
     """mu(t) and its derivatives, t measured from the controller's start."""
@@ -40,7 +42,7 @@ class Transformation:
         self.delta_t = delta_t
         self.mu_max = 0.5 * (math.exp(delta_t / tau) + 1.0)
 
-    def jet(self, t: float) -> tuple:
+    def jet(self, t: float) -> Jet:
         """Return (mu, mu', mu'', mu''') at t (zero derivatives after the cap)."""
         if t > self.delta_t:
             return (self.mu_max, 0.0, 0.0, 0.0)
