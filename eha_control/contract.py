@@ -47,8 +47,9 @@ SIM_TRUTH = 'sim/truth'
 SIM_TRUTH_FIELDS = ('velocity', 'spool_rate', 'd2', 'd3', 'd5')
 
 DIAGNOSTICS = '/diagnostics'       # diagnostic_msgs/DiagnosticArray (absolute name)
-CLOCK = '/clock'                   # rosgraph_msgs/Clock, lockstep mode only
+CLOCK = '/clock'                   # rosgraph_msgs/Clock, lockstep loop only
 
+# message types, one name each (CLOCK is the topic, CLOCK_TYPE its type; bag/cdr.py uses these)
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLUID_PRESSURE = 'sensor_msgs/msg/FluidPressure'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
@@ -60,7 +61,6 @@ MEASUREMENT_TOPICS = (
     (LOAD_PRESSURE, FLUID_PRESSURE, None),
     (SPOOL, JOINT_STATE, 'spool'),
 )
-COMMAND_TOPIC = (VALVE_COMMAND, JOINT_STATE, 'valve')
 
 # Plausible ranges a driver's values must stay inside (check-driver, watchdog).
 PLAUSIBLE = {

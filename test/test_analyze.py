@@ -26,16 +26,18 @@ import io
 import json
 import math
 import os
+from pathlib import Path
+import re
 
 import numpy as np
 import pytest
 
 from eha_control import cli
 from eha_control.analysis.plots import image_stats
-from eha_control.analysis.report import ProgressBar
 from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
 from eha_control.control.params import DEFAULT_PARAMS
-from eha_control.analysis.metrics import compute_metrics
+from eha_control.progress import Progress
+from eha_control.analysis.metrics import compute_metrics, markdown_table, METRIC
 
 SIM_EXTRA = ('controller', 'scenario', 'mode', 'domain_events', 'sat_frac_after_1s',
              'faults', 'latched', 'events')   # the supervisor's: analyze has them in 'supervision'
@@ -163,18 +165,52 @@ def test_analyze_error_messages(tmp_path, capsys):
            '/eha/controller/state' in err
 
 
-def test_progress_bar_draws_when_slow(monkeypatch):
+def test_progress_draws_when_slow(monkeypatch):
     monkeypatch.setenv('EHA_PROGRESS', '1')
     s = io.StringIO()
-    bar = ProgressBar('reading x', delay=0.0, stream=s)
-    bar(5, 10)
-    bar(10, 10)
+    bar = Progress('reading x', unit='MB', scale=1e-6, delay=0.0, stream=s)
+    bar(5e6, 10e6)
+    bar(10e6, 10e6)
     bar.close()
-    assert '50.0 %' in s.getvalue() and '100.0 %' in s.getvalue()
+    assert '50.0 % (5/10 MB)' in s.getvalue() and '100.0 %' in s.getvalue()
+    assert s.getvalue().endswith('\n')
     quiet = io.StringIO()
-    bar = ProgressBar('reading x', delay=60.0, stream=quiet)
+    bar = Progress('reading x', delay=60.0, stream=quiet)
     bar(5, 10)
     assert quiet.getvalue() == ''
+
+
+def test_progress_logs_tenths_when_not_a_terminal(monkeypatch):
+    monkeypatch.delenv('EHA_PROGRESS', raising=False)
+    s = io.StringIO()
+    bar = Progress('runs', 20, log=True, stream=s)
+    for done in range(21):
+        bar(done)
+    lines = s.getvalue().splitlines()
+    assert len(lines) == 11 and lines[-1].startswith('runs [' + '#' * 30 + '] 100.0 % (20/20)')
+    silent = io.StringIO()
+    bar = Progress('runs', 20, stream=silent)
+    bar(10)
+    assert silent.getvalue() == ''
+
+
+def test_one_metric_table_for_every_report_and_the_docs(sim_bag):
+    """Every key a run reports or a table prints is in METRICS; docs/analysis.md shows it."""
+    from eha_control.commands import compare
+    from eha_control.studies import compare_controllers, robustness, tuning
+    _, traj, metrics = sim_bag
+    run_labels = {'controller', 'scenario', 'mode'}
+    assert set(metrics) - run_labels <= set(METRIC)
+    assert set(compute_metrics(traj, u_limit=10.0, domain_events=0)) <= set(METRIC)
+    printed = (set(compare.COLUMNS) | {k for k, _, _ in compare_controllers.COLUMNS}
+               | {k for k, _ in tuning.REPORT_KEYS} | set(robustness.RECORD_KEYS))
+    assert printed <= set(METRIC)
+    root = Path(__file__).resolve().parent.parent
+    assert markdown_table() in (root / 'docs' / 'analysis.md').read_text(), (
+        'docs/analysis.md: the metrics table is stale; paste analysis.metrics.markdown_table()')
+    readme = (root / 'README.md').read_text()
+    named = readme[readme.index('Metrics (stable JSON keys'):readme.index('### Results')]
+    assert set(re.findall(r'`([A-Za-z0-9_]+)`', named)) <= set(METRIC)
 
 
 def test_compare_orders_runs_by_J(tmp_path, capsys):

@@ -14,7 +14,10 @@
 
 
 """
-Run the controller's observer offline on a recorded run.
+Re-run the controller's observer offline on a recorded run (``eha replay-observer``).
+
+Not to be confused with ``nodes/replay_node.py``, which republishes a bag on ROS
+topics.
 
 The recorded measurements (piston, load pressure, spool at each measurement
 stamp) and the recorded valve commands drive ``make_controller(params)``
@@ -33,6 +36,7 @@ from typing import Callable, Dict, Optional
 import numpy as np
 
 from eha_control import contract
+from eha_control.analysis.stats import finite_rms
 from eha_control.bag.align import check_contract, zoh
 from eha_control.bag.reader import BagError, Run
 
@@ -42,7 +46,7 @@ TRUTH_OF = {'d2_hat': 'd2', 'd3_hat': 'd3', 'd5_hat': 'd5', 'v_hat': 'velocity',
 
 
 def replay_params(run: Run, overrides: Optional[Dict] = None) -> Dict[str, object]:
-    """Return the parameters to replay with: stored controller params + overrides."""
+    """Return the parameters of the re-run: stored controller params + overrides."""
     from eha_control.analysis.report import controller_params
     params = dict(controller_params(run.metadata) or {})
     params.setdefault('controller', 'ftdotc')
@@ -52,7 +56,7 @@ def replay_params(run: Run, overrides: Optional[Dict] = None) -> Dict[str, objec
 
 def replay(run: Run, params: Dict[str, object],
            progress: Optional[Callable[[int, int], None]] = None) -> Dict[str, object]:
-    """Replay; return stamps, replayed and recorded estimates, truth and comparisons."""
+    """Re-run; return stamps, re-run ("replayed") and recorded estimates, truth, comparisons."""
     from eha_control.control.controllers import make_controller
     from eha_control.control.signals import Measurement
 
@@ -113,27 +117,22 @@ def replay(run: Run, params: Dict[str, object],
             'summary': summarize(out, recorded, truth), 'params': params, 'notes': notes}
 
 
-def _rms(x):
-    x = x[np.isfinite(x)]
-    return float(np.sqrt(np.mean(x * x))) if len(x) else None
-
-
 def summarize(replayed, recorded, truth) -> Dict[str, Dict[str, Optional[float]]]:
     """Per estimate: RMS/max of replay - recorded, and RMSE of both against truth."""
     out = {}
     for name, rep in replayed.items():
-        row: Dict[str, Optional[float]] = {'rms_replayed': _rms(rep)}
+        row: Dict[str, Optional[float]] = {'rms_replayed': finite_rms(rep)}
         if name in recorded:
             diff = rep - recorded[name]
             fin = np.isfinite(diff)
-            row['rms_recorded'] = _rms(recorded[name])
-            row['rms_diff_vs_recorded'] = _rms(diff)
+            row['rms_recorded'] = finite_rms(recorded[name])
+            row['rms_diff_vs_recorded'] = finite_rms(diff)
             row['max_abs_diff_vs_recorded'] = float(np.max(np.abs(diff[fin]))) if fin.any() \
                 else None
         if name in truth:
-            row['rmse_replayed_vs_truth'] = _rms(rep - truth[name])
+            row['rmse_replayed_vs_truth'] = finite_rms(rep - truth[name])
             if name in recorded:
-                row['rmse_recorded_vs_truth'] = _rms(recorded[name] - truth[name])
+                row['rmse_recorded_vs_truth'] = finite_rms(recorded[name] - truth[name])
         out[name] = row
     return out
 

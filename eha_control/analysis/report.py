@@ -24,49 +24,13 @@ of the trajectory :func:`eha_control.bag.trajectory_from_run` builds.
 import json
 import os
 from pathlib import Path
-import sys
 import time
 from typing import Dict, Optional
 
 from eha_control.analysis import timing
 from eha_control.bag import read_run, trajectory_from_run
 from eha_control.analysis.health import supervision
-from eha_control.analysis.metrics import compute_metrics
-
-# (key, unit) of the metrics table, in order (same keys as ``eha simulate``).
-METRIC_UNITS = (
-    ('J', ''), ('rms_e1', 'm'), ('rms_e1_after_1s', 'm'), ('max_abs_e1_after_1s', 'm'),
-    ('rms_e2', 'm/s'), ('t_conv_e1', 's'), ('t_conv_e2', 's'), ('u_rms', 'V'),
-    ('u_max', 'V'), ('u_tv', 'V'), ('rmse_d2', 'm/s^2'), ('t_conv_d2', 's'),
-    ('rmse_d3', 'Pa/s'), ('t_conv_d3', 's'), ('rmse_d5', '1/s^2'), ('t_conv_d5', 's'),
-    ('duration', 's'), ('samples', ''), ('finite', ''),
-)
-
-
-class ProgressBar:
-    """A one-line progress bar on stderr, shown only once reading takes > ``delay`` s."""
-
-    def __init__(self, label: str, delay: float = 0.5, stream=None):
-        self.label = label
-        self.delay = delay
-        self.stream = stream or sys.stderr
-        self.start = time.monotonic()
-        self.shown = False
-        self.enabled = self.stream.isatty() or os.environ.get('EHA_PROGRESS') == '1'
-
-    def __call__(self, done: int, total: int) -> None:
-        if not self.enabled or time.monotonic() - self.start < self.delay:
-            return
-        frac = done / total if total else 1.0
-        bar = '#' * int(30 * frac)
-        mb = total / 1e6
-        print(f'\r{self.label} [{bar:<30}] {100 * frac:5.1f} % of {mb:.1f} MB', end='',
-              file=self.stream, flush=True)
-        self.shown = True
-
-    def close(self) -> None:
-        if self.shown:
-            print(file=self.stream, flush=True)
+from eha_control.analysis.metrics import compute_metrics, METRIC, SUMMARY
 
 
 def _fmt(v) -> str:
@@ -153,9 +117,9 @@ def render_report(result: Dict, pngs, out: Path) -> str:
     if b['truncated'] or not b['closed']:
         lines += ['> **Warning:** the bag was not closed properly; see "Read" above.', '']
     lines += ['## Metrics', '', '| metric | value | unit |', '|---|---|---|']
-    for key, unit in METRIC_UNITS:
+    for key in SUMMARY:
         if key in result:
-            lines.append(f'| {key} | {_fmt(result[key])} | {unit} |')
+            lines.append(f'| {key} | {_fmt(result[key])} | {METRIC[key].unit} |')
     lines += ['', f'Bands: e1 {result.get("band_e1")} m, e2 {result.get("band_e2")} m/s.', '']
     lines += ['## Loop timing', '', '| quantity | value |', '|---|---|']
     for sect, vals in result['timing'].items():

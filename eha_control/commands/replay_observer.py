@@ -13,7 +13,7 @@
 # limitations under the License.
 
 
-"""``eha replay-observer BAG``: run the FTDO offline on recorded data and compare."""
+"""``eha replay-observer BAG``: re-run the observer on a recorded bag and compare (no ROS)."""
 
 import json
 from pathlib import Path
@@ -23,7 +23,7 @@ from eha_control.errors import UsageError
 
 def register(sub) -> None:
     """Add the ``replay-observer`` sub-command."""
-    p = sub.add_parser('replay-observer', help='run the observer offline on a recorded bag',
+    p = sub.add_parser('replay-observer', help='re-run the observer on a recorded bag',
                        description=__doc__)
     p.add_argument('bag', type=Path)
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
@@ -41,28 +41,32 @@ def controller_overrides(sets: dict) -> dict:
 
 
 def run(args) -> int:
-    """Replay and print the comparison table."""
+    """Re-run the observer and print the comparison table."""
     import sys
 
     from eha_control.analysis.replay import plot_replay, replay, replay_params
-    from eha_control.analysis.report import controller_params, ProgressBar
+    from eha_control.analysis.report import controller_params
     from eha_control.bag import BagError, read_run
     from eha_control.commands.simulate import parse_sets
     from eha_control.control.params import ParameterError
+    from eha_control.progress import Progress
 
-    bar = ProgressBar(f'replaying {args.bag.name}')
+    reading = Progress(f'reading {args.bag.name}', unit='MB', scale=1e-6, delay=0.5)
+    rerun = Progress('re-running the observer', delay=0.5)
     try:
-        run_ = read_run(args.bag, progress=bar)
+        run_ = read_run(args.bag, progress=reading)
+        reading.close()
         if controller_params(run_.metadata) is None:
             print('eha replay-observer: warning: the bag stores no controller parameters; '
                   'replaying with the defaults (+ --set)', file=sys.stderr)
         overrides = controller_overrides(parse_sets(args.set))
         params = replay_params(run_, overrides)
-        res = replay(run_, params, progress=bar)
+        res = replay(run_, params, progress=rerun)
     except (BagError, ParameterError) as exc:
         raise UsageError(str(exc)) from None
     finally:
-        bar.close()
+        reading.close()
+        rerun.close()
     for note in res.get('notes', ()):
         print(f'eha replay-observer: note: {note}', file=sys.stderr)
     summary = res['summary']

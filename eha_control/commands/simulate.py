@@ -16,21 +16,13 @@
 
 import json
 from pathlib import Path
-import sys
 
 import yaml
 
-from eha_control.errors import UsageError
+from eha_control.analysis.metrics import METRIC, SUMMARY
 from eha_control.control.params import CONTROLLERS
-
-# Keys shown in the metrics table, in order, with units.
-TABLE = (
-    ('J', ''), ('rms_e1', 'm'), ('rms_e1_after_1s', 'm'), ('max_abs_e1_after_1s', 'm'),
-    ('rms_e2', 'm/s'), ('t_conv_e1', 's'), ('t_conv_e2', 's'), ('u_rms', 'V'),
-    ('u_max', 'V'), ('u_tv', 'V'), ('rmse_d2', 'm/s^2'), ('t_conv_d2', 's'),
-    ('rmse_d3', 'Pa/s'), ('t_conv_d3', 's'), ('rmse_d5', '1/s^2'), ('t_conv_d5', 's'),
-    ('sat_frac_after_1s', ''), ('domain_events', ''), ('finite', ''), ('diverged', ''),
-)
+from eha_control.errors import UsageError
+from eha_control.progress import Progress
 
 
 def parse_sets(items) -> dict:
@@ -51,14 +43,14 @@ def parse_sets(items) -> dict:
 
 
 def format_table(metrics: dict) -> str:
-    """Return the metrics as an aligned two-column table."""
+    """Return the summary metrics (eha simulate, demo, analyze) as an aligned table."""
     lines = []
-    for key, unit in TABLE:
+    for key in SUMMARY:
         if key not in metrics:
             continue
         v = metrics[key]
         text = 'n/a (never)' if v is None else (f'{v:.6g}' if isinstance(v, float) else str(v))
-        lines.append(f'  {key:<22} {text:>14} {unit}')
+        lines.append(f'  {key:<22} {text:>14} {METRIC[key].unit}')
     return '\n'.join(lines)
 
 
@@ -84,16 +76,10 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario, parse_sets(args.set))
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise UsageError(f'--out {args.out}: exists and is not a directory')
-    show = sys.stderr.isatty() and not args.json
-
-    def progress(frac: float) -> None:
-        if show:
-            bar = '#' * int(30 * frac)
-            print(f'\r[{bar:<30}] {100 * frac:5.1f} %', end='', file=sys.stderr, flush=True)
-
-    traj, metrics = simulate(scenario, controller=args.controller, progress=progress)
-    if show:
-        print(file=sys.stderr)
+    bar = Progress('simulate', scenario.duration, unit='s')
+    traj, metrics = simulate(scenario, controller=args.controller, progress=None if args.json
+                             else lambda frac: bar(frac * scenario.duration))
+    bar.close()
     if args.json:
         print(json.dumps(metrics), flush=True)
     else:

@@ -24,10 +24,26 @@ from dataclasses import dataclass, fields
 import math
 from typing import Dict
 
+from eha_control.control.interfaces import Params
+
 # Where the orifice term sqrt(P_s - |P_L|) is evaluated, |P_L| is capped at
 # (1 - H_FLOOR_FRACTION) * P_s: the law divides by it (24), and a zero there
 # would command an infinite spool opening.
 H_FLOOR_FRACTION = 0.01
+
+
+def dead_zone(x: float, pos: float, neg: float) -> float:
+    """
+    Return the spool opening past an overlap: x - pos above pos, x + neg below -neg, else 0.
+
+    The one dead-zone formula: the rig's true valve (eha_sim/rig.py) and the
+    nominal model's overlap (``NominalModel.opening``) both use it.
+    """
+    if x > pos:
+        return x - pos
+    if x < -neg:
+        return x + neg
+    return 0.0
 
 
 @dataclass(frozen=True)
@@ -55,18 +71,14 @@ class NominalModel:
         knows its valve's overlap puts it here and the FTDO is left with the
         mismatch only (see docs/derivation.md, "Dead zone").
         """
-        if x4 > self.deadzone_pos:
-            return x4 - self.deadzone_pos
-        if x4 < -self.deadzone_neg:
-            return x4 + self.deadzone_neg
-        return 0.0
+        return dead_zone(x4, self.deadzone_pos, self.deadzone_neg)
 
     def opening_slope(self, x4: float) -> float:
         """Return d opening / d x4 (0 inside the dead zone, 1 outside)."""
         return 1.0 if (x4 > self.deadzone_pos or x4 < -self.deadzone_neg) else 0.0
 
     @classmethod
-    def from_params(cls, params: Dict[str, object], prefix: str = 'model.') -> 'NominalModel':
+    def from_params(cls, params: Params, prefix: str = 'model.') -> 'NominalModel':
         """Build from flat dotted parameters (``model.m`` ...)."""
         return cls(**{f.name: float(params[prefix + f.name]) for f in fields(cls)
                       if prefix + f.name in params})

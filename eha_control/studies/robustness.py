@@ -31,7 +31,7 @@ Monte Carlo section.  ``expand`` turns it into variants:
 
 Only the rig changes: the controller's ``model.*`` parameters are pinned to the
 base scenario's unperturbed values in every variant.  Runs go to a process pool
-(``comparison.run_case`` per run, single-threaded BLAS in every worker).
+(``compare_controllers.run_case`` per run, single-threaded BLAS in every worker).
 """
 
 from dataclasses import dataclass
@@ -46,6 +46,8 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 import yaml
 
+from eha_control.analysis.metrics import heading, scale
+from eha_control.progress import Progress
 from eha_control.resources import config_dir
 
 # rig.model_error keys a multiplier axis may name: the plant's, and the
@@ -384,8 +386,8 @@ def diverged(metrics: dict) -> bool:
 
 
 def run_variant(case: dict) -> dict:
-    """Run one case in a worker (``comparison.run_case``): its record, no trace."""
-    from eha_control.studies.comparison import run_case
+    """Run one case in a worker (``compare_controllers.run_case``): its record, no trace."""
+    from eha_control.studies.compare_controllers import run_case
 
     r = run_case(case)
     m = r['metrics']
@@ -411,7 +413,7 @@ def run_pool(func: Callable, items: Sequence, workers: int,
     The workers are spawned with one BLAS thread each (the environment is set
     before they import numpy), so ``workers`` processes use ``workers`` cores.
     """
-    from eha_control.studies.comparison import run_parallel
+    from eha_control.studies.pool import run_parallel
 
     if workers <= 1:
         return run_parallel(func, items, workers, progress)
@@ -480,10 +482,13 @@ def table(records: Sequence[dict], box: Box, rig: str, controller: str) -> str:
             box.axis(r['axis']).label(r['value']) if r['kind'] == 'corner' else 'Monte Carlo')
         rows.setdefault(key, []).append(r)
     sat = any('sat_frac_after_1s' in r for r in records)
-    head = ['perturbation', 'runs', 'diverged', 'worst RMS e1 t>1s [mm]',
-            'worst max|e1| t>1s [mm]', 'u_max [V]', 'TV(u) [V]']
+    # (metric, displayed unit, format) of the worst-case columns
+    columns = [('rms_e1_after_1s', 'mm', '.3f'), ('max_abs_e1_after_1s', 'mm', '.3f'),
+               ('u_max', 'V', '.1f'), ('u_tv', 'V', '.0f')]
     if sat:
-        head.append('sat. frac t>1s')
+        columns.append(('sat_frac_after_1s', '', '.3f'))
+    head = ['perturbation', 'runs', 'diverged'] + [
+        ('worst ' if k.endswith('e1_after_1s') else '') + heading(k, u) for k, u, _ in columns]
     s = stats(records, rb.target)
     lines = [f'### {controller} on {rig} ({rb.scenario}; target RMS e1 after 1 s '
              f'{1e3 * rb.target:g} mm)', '',
@@ -501,12 +506,8 @@ def table(records: Sequence[dict], box: Box, rig: str, controller: str) -> str:
     for key, rs in rows.items():
         if key == 'Monte Carlo':
             key = f'Monte Carlo ({len(rs)} combined)'
-        cells = [key, str(len(rs)), str(sum(r['diverged'] for r in rs)),
-                 _fmt(worst(rs, 'rms_e1_after_1s'), 1e3),
-                 _fmt(worst(rs, 'max_abs_e1_after_1s'), 1e3),
-                 _fmt(worst(rs, 'u_max'), 1.0, '.1f'), _fmt(worst(rs, 'u_tv'), 1.0, '.0f')]
-        if sat:
-            cells.append(_fmt(worst(rs, 'sat_frac_after_1s'), 1.0, '.3f'))
+        cells = [key, str(len(rs)), str(sum(r['diverged'] for r in rs))] + [
+            _fmt(worst(rs, k), scale(k, u), fmt) for k, u, fmt in columns]
         lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines) + '\n'
 
@@ -639,8 +640,6 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
     per-variant ``records``; ``wall_time``; ``markdown``).  Infinite values are
     null in the JSON file.
     """
-    from eha_control.studies.comparison import Progress
-
     workers = workers or os.cpu_count() or 1
     samples = box.samples if samples is None else samples
     seed = box.seed if seed is None else seed
@@ -652,7 +651,7 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
         for v in variants:
             for c in controllers:
                 cases.append(dict(v, controller=c, variant=v['name']))
-    bar = Progress('robustness', len(cases)) if progress else None
+    bar = Progress('robustness', len(cases), log=True) if progress else None
     start = time.perf_counter()
     records = run_pool(run_variant, cases, workers, bar)
     wall = time.perf_counter() - start

@@ -32,16 +32,18 @@ deterministic and run once; ``noise`` runs once per seed and the tables give
 mean +- standard deviation over seeds.
 """
 
-from concurrent.futures import as_completed, ProcessPoolExecutor
 import json
 import math
-import os
 from pathlib import Path
-import sys
 import time
-from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple
+from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
+
+from eha_control.analysis.metrics import heading, scale
+from eha_control.analysis.stats import mean_sd
+from eha_control.progress import Progress
+from eha_control.studies.pool import default_jobs, run_parallel
 
 DEFAULT_SCENARIOS = ('paper_tracking', 'realistic_tracking')
 DEFAULT_CONTROLLERS = ('ftdotc', 'ofcdr', 'eso', 'pid', 'lemma1')
@@ -50,28 +52,13 @@ ERROR = 0.2
 DEADZONE_WIDENING = 1.5
 TRACE_POINTS = 2000
 
-# Table columns: metric key, header, scale to the displayed unit, format.
+# Table columns: metric key, displayed unit, format (headings: analysis.metrics.METRICS).
 COLUMNS = (
-    ('J', 'J', 1.0, '.4f'),
-    ('rms_e1', 'RMS e1 [mm]', 1e3, '.3f'),
-    ('rms_e1_after_1s', 'RMS e1 t>1s [mm]', 1e3, '.3f'),
-    ('max_abs_e1_after_1s', 'max|e1| t>1s [mm]', 1e3, '.3f'),
-    ('rms_e2', 'RMS e2 [m/s]', 1.0, '.4f'),
-    ('t_conv_e1', 't_conv e1 [s]', 1.0, '.3f'),
-    ('t_conv_e2', 't_conv e2 [s]', 1.0, '.3f'),
-    ('u_rms', 'u_rms [V]', 1.0, '.2f'),
-    ('u_max', 'u_max [V]', 1.0, '.2f'),
-    ('u_tv', 'TV(u) [V]', 1.0, '.1f'),
+    ('J', '', '.4f'), ('rms_e1', 'mm', '.3f'), ('rms_e1_after_1s', 'mm', '.3f'),
+    ('max_abs_e1_after_1s', 'mm', '.3f'), ('rms_e2', 'm/s', '.4f'), ('t_conv_e1', 's', '.3f'),
+    ('t_conv_e2', 's', '.3f'), ('u_rms', 'V', '.2f'), ('u_max', 'V', '.2f'),
+    ('u_tv', 'V', '.1f'),
 )
-
-
-def default_jobs() -> int:
-    """Worker processes: the available cores, at most 2 (a shared machine)."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:       # not on Linux
-        cores = os.cpu_count() or 1
-    return max(1, min(2, cores))
 
 
 def variants(scenario: str) -> List[Tuple[str, Dict[str, object]]]:
@@ -158,62 +145,6 @@ def run_case(case: dict) -> dict:
     return out
 
 
-class Progress:
-    """
-    A progress bar on stderr: ``done/total`` with the elapsed time and an estimate.
-
-    Redrawn in place on a terminal; elsewhere one line per tenth of the work.
-    """
-
-    def __init__(self, label: str, total: int, stream=None):
-        self.label, self.total = label, total
-        self.stream = stream or sys.stderr
-        self.tty = self.stream.isatty()
-        self.start = time.monotonic()
-        self.last_decile = -1
-
-    def __call__(self, done: int) -> None:
-        frac = done / self.total if self.total else 1.0
-        elapsed = time.monotonic() - self.start
-        eta = elapsed / done * (self.total - done) if done else float('nan')
-        bar = '#' * int(30 * frac)
-        text = (f'{self.label} [{bar:<30}] {done}/{self.total} {elapsed:6.1f} s'
-                + (f', ~{eta:.0f} s left' if done and done < self.total else ''))
-        if self.tty:
-            print('\r' + text, end='\n' if done >= self.total else '', file=self.stream,
-                  flush=True)
-        elif int(10 * frac) > self.last_decile:
-            self.last_decile = int(10 * frac)
-            print(text, file=self.stream, flush=True)
-
-
-def run_parallel(func: Callable, items: Sequence, jobs: int,
-                 progress: Optional[Callable[[int], None]] = None,
-                 mp_context=None, initializer: Optional[Callable[[], None]] = None) -> List:
-    """
-    Apply ``func`` to ``items`` in ``jobs`` processes; results in input order.
-
-    ``mp_context`` and ``initializer`` go to the ProcessPoolExecutor.
-    """
-    results: List = [None] * len(items)
-    if progress:
-        progress(0)
-    if jobs <= 1:
-        for i, item in enumerate(items):
-            results[i] = func(item)
-            if progress:
-                progress(i + 1)
-        return results
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp_context,
-                             initializer=initializer) as pool:
-        futures = {pool.submit(func, item): i for i, item in enumerate(items)}
-        for done, fut in enumerate(as_completed(futures), 1):
-            results[futures[fut]] = fut.result()
-            if progress:
-                progress(done)
-    return results
-
-
 # -- aggregation ---------------------------------------------------------
 def _value(m: dict, key: str) -> float:
     v = m.get(key)
@@ -232,11 +163,10 @@ def aggregate(results: Iterable[dict]) -> Dict[Tuple[str, str, str], dict]:
     for key, rs in groups.items():
         stats = {'n': len(rs), 'seeds': [r['seed'] for r in rs],
                  'finite': all(r['metrics']['finite'] for r in rs)}
-        for k, _, _, _ in COLUMNS:
+        for k, _, _ in COLUMNS:
             x = np.array([_value(r['metrics'], k) for r in rs])
             if np.all(np.isfinite(x)):
-                stats[k] = {'mean': float(np.mean(x)), 'sd': float(np.std(x)),
-                            'min': float(np.min(x)), 'max': float(np.max(x))}
+                stats[k] = mean_sd(x)
             else:
                 stats[k] = {'mean': None, 'sd': None, 'min': None, 'max': None,
                             'non_finite': int(np.sum(~np.isfinite(x)))}
@@ -244,12 +174,12 @@ def aggregate(results: Iterable[dict]) -> Dict[Tuple[str, str, str], dict]:
     return out
 
 
-def _cell(stat: dict, scale: float, fmt: str) -> str:
+def _cell(stat: dict, factor: float, fmt: str) -> str:
     if stat['mean'] is None:
         return 'never' if stat.get('non_finite') else 'n/a'
-    text = format(stat['mean'] * scale, fmt)
-    if stat['sd'] and stat['sd'] * scale >= 0.5 * 10 ** -int(fmt[1:-1]):
-        text += ' ± ' + format(stat['sd'] * scale, fmt)
+    text = format(stat['mean'] * factor, fmt)
+    if stat['sd'] and stat['sd'] * factor >= 0.5 * 10 ** -int(fmt[1:-1]):
+        text += ' ± ' + format(stat['sd'] * factor, fmt)
     return text
 
 
@@ -320,10 +250,11 @@ def markdown(agg: Dict[Tuple[str, str, str], dict], scenarios: Sequence[str],
                                       cs[1]['rms_e1_after_1s']['mean'] or 0.0))
             n = max(s['n'] for _, s in rows)
             lines += [f'## {scenario} / {variant} ({n} run(s) per controller)', '',
-                      '| controller | ' + ' | '.join(h for _, h, _, _ in COLUMNS) + ' |',
+                      '| controller | ' + ' | '.join(heading(k, u) for k, u, _ in COLUMNS)
+                      + ' |',
                       '|---' * (len(COLUMNS) + 1) + '|']
             for c, s in rows:
-                cells = [_cell(s[k], scale, fmt) for k, _, scale, fmt in COLUMNS]
+                cells = [_cell(s[k], scale(k, u), fmt) for k, u, fmt in COLUMNS]
                 flag = '' if s['finite'] else ' (non-finite!)'
                 lines.append(f'| {c}{flag} | ' + ' | '.join(cells) + ' |')
             lines.append('')
@@ -340,8 +271,8 @@ def robustness_table(agg, scenario: str, controllers: Sequence[str],
     lines = [f'### {scenario}: RMS e1 for t > 1 s [mm] across variants', '',
              '| controller | ' + ' | '.join(present) + ' |', '|---' * (len(present) + 1) + '|']
     for c in controllers:
-        cells = [_cell(agg[(scenario, v, c)][key], 1e3, '.3f') if (scenario, v, c) in agg
-                 else '-' for v in present]
+        cells = [_cell(agg[(scenario, v, c)][key], scale(key, 'mm'), '.3f')
+                 if (scenario, v, c) in agg else '-' for v in present]
         lines.append(f'| {c} | ' + ' | '.join(cells) + ' |')
     return lines + ['']
 
@@ -415,7 +346,7 @@ def compare_controllers(scenarios: Sequence[str] = DEFAULT_SCENARIOS,
     """
     jobs = jobs or default_jobs()
     cases = make_cases(scenarios, controllers, seeds, duration, gains, variant_names)
-    bar = Progress('compare-controllers', len(cases)) if progress else None
+    bar = Progress('compare-controllers', len(cases), log=True) if progress else None
     start = time.perf_counter()
     results = run_parallel(run_case, cases, jobs, bar)
     wall = time.perf_counter() - start
