@@ -26,14 +26,14 @@ watchdog rule runs offline.  No ROS needed.
 
 import collections
 import dataclasses
-from typing import Callable, Dict, Optional, Tuple
+from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
 from eha_control.analysis.metrics import compute_metrics
 from eha_control.analysis.trajectory import Trajectory
 from eha_control.control.controllers import make_controller
-from eha_control.control.supervisor import Fault, Limits, Policy, Sample, Supervisor
+from eha_control.control.supervisor import Event, Fault, Limits, Policy, Sample, Supervisor
 from eha_sim.rig import Rig
 from eha_sim.scenarios import Scenario
 
@@ -56,7 +56,7 @@ def run(scenario: Scenario, controller: Optional[str] = None,
     sup = Supervisor(ctrl, Policy.from_params(params), Limits.from_params(params),
                      lockstep=True)
     sup.activate()
-    events = []
+    events: List[Tuple[int, Event]] = []
     rig = Rig(scenario.rig, seed=scenario.seed, noise=scenario.noise, nominal=ctrl.model)
     dt = 1.0 / scenario.control_rate
     n = int(round(scenario.duration * scenario.control_rate)) + 1

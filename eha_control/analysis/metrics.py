@@ -81,7 +81,10 @@ METRICS = (
     Metric('domain_events', '', 'domain events',
            'rig sub-steps at |P_L| >= P_s, where its relief valve opens (simulated rig)'),
     Metric('diverged', '', 'diverged', 'not finite, a domain event, more than 2 % saturated, '
-           'or |e1| > 0.1 m after 1 s'),
+           '|e1| > 0.1 m after 1 s, or the supervisor latched'),
+    Metric('faults', '', 'faults', "the supervisor's entries from controlling into a fault"),
+    Metric('latched', '', 'latched', 'the supervisor ended the run latched (0 V until reset)'),
+    Metric('events', '', 'events', "the supervisor's changes of status, one line each"),
     Metric('duration', 's', 'duration', 'time from the first to the last sample'),
     Metric('samples', '', 'samples', 'number of samples'),
     Metric('finite', '', 'finite', 'every signal finite'),

@@ -39,7 +39,7 @@ import collections
 from dataclasses import dataclass
 import enum
 import math
-from typing import Dict, List, Mapping, NamedTuple, Optional, Tuple
+from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Tuple
 
 from eha_control.control.signals import Measurement
 
@@ -104,8 +104,8 @@ class Policy:
     @classmethod
     def from_params(cls, params: Mapping[str, object]) -> 'Policy':
         """Take the ``watchdog.*`` keys present in ``params``; defaults for the others."""
-        kw = {f: params[f'watchdog.{f}'] for f in cls.__dataclass_fields__
-              if f'watchdog.{f}' in params}
+        kw: Dict[str, Any] = {f: params[f'watchdog.{f}'] for f in cls.__dataclass_fields__
+                              if f'watchdog.{f}' in params}
         return cls(**kw)
 
 
@@ -128,12 +128,14 @@ class Limits:
         beyond which a reading is a sensor fault rather than noise.
         """
         d = cls()
-        lo = float(params.get('limits.position_min', d.position[0]))
-        hi = float(params.get('limits.position_max', d.position[1]))
-        pressure = float(params.get('limits.pressure_trip', 1.2)) * float(
-            params.get('model.P_s', d.pressure / 1.2))
-        spool = float(params.get('limits.spool_margin', 2.0)) * float(
-            params.get('model.k_e', 0.49)) * float(params.get('u_max', 10.0))
+
+        def number(key: str, default: float) -> float:
+            return float(params.get(key, default))  # type: ignore[arg-type]
+        lo = number('limits.position_min', d.position[0])
+        hi = number('limits.position_max', d.position[1])
+        pressure = number('limits.pressure_trip', 1.2) * number('model.P_s', d.pressure / 1.2)
+        spool = (number('limits.spool_margin', 2.0) * number('model.k_e', 0.49)
+                 * number('u_max', 10.0))
         return cls((lo, hi), pressure, spool)
 
     def check(self, y: float, p_load: float, spool: float) -> Optional[str]:
@@ -232,16 +234,18 @@ class Supervisor:
         if self.fault is Fault.LATCHED:
             return self._out(0.0, self._safe_stamp(samples, wall_ns))
         fault, detail, m = self._check(samples, now, wall_ns, meas)
-        if step and fault is not Fault.WAITING:
+        piston = samples.get('piston')
+        if step and piston is not None and fault is not Fault.WAITING:
             # every new set's stamp, sound or not: a gap after a fault is no glitch
-            stamp_fault, stamp_detail = self._check_stamp(samples['piston'].stamp_ns, wall_ns)
+            stamp_fault, stamp_detail = self._check_stamp(piston.stamp_ns, wall_ns)
             if fault is Fault.NONE:
                 fault, detail = stamp_fault, stamp_detail
         elif fault is Fault.NONE:
             return self._out(None, wall_ns)     # the watchdog between lockstep sets
         if fault is not Fault.NONE:
             return self._enter(fault, detail, now, self._safe_stamp(samples, wall_ns))
-        t_ns = samples['piston'].stamp_ns
+        assert piston is not None and m is not None      # a sound set has all three
+        t_ns = piston.stamp_ns
         if t_ns == self.last_stepped_ns:
             return self._out(None, t_ns)        # no new sample: the valve holds
         c = self.controller
@@ -309,7 +313,7 @@ class Supervisor:
 
     def _check_stamp(self, t_ns: int, wall_ns: int) -> Tuple[Fault, str]:
         """
-        A new set's stamp must not go back, nor run ahead by more than max_stamp_jump periods.
+        Check that a new set's stamp neither goes back nor jumps ahead (max_stamp_jump).
 
         Ahead of the wall clock in realtime (a driver that paused is not ahead),
         of the previous set in lockstep (the rig's time is its own).  The fault
