@@ -19,9 +19,16 @@ recorder_node against a real rclpy publisher: SIGINT, SIGTERM and SIGKILL.
 Each test gets its own ROS_DOMAIN_ID and ends every process it starts by PID.
 The publisher (bench/contract_publisher.py) sends every contract topic at 1 kHz
 with deterministic values, so losses and reordering are visible exactly.
+
+The bag writer on a full disk: a real, small tmpfs (``tmpfs()``, skipped where
+mounting is not permitted), the bag read back by ``mcap`` and ``rosbags``.
+The recorder process on a full disk is a row of test_faults.py.
 """
 
+import contextlib
+import errno
 import json
+import os
 from pathlib import Path
 import random
 import signal
@@ -38,7 +45,7 @@ from rosbags.highlevel import AnyReader
 
 from eha_control.bag import read_run
 from eha_control.bag.recover import recover
-from eha_control.bag.writer import typestore
+from eha_control.bag.writer import BagWriteError, BagWriter, RESERVE_NAME, typestore
 from rosproc import Proc
 
 pytestmark = pytest.mark.ros
@@ -190,3 +197,189 @@ def test_recorder_refuses_existing_bag(tmp_path, ros_env):
                        timeout=60)
     assert p.returncode == 2
     assert b'exists already' in p.stderr + p.stdout
+
+
+# -- the writer on a full disk -----------------------------------------------------
+
+@contextlib.contextmanager
+def tmpfs(path: Path, size: str):
+    """Mount a tmpfs of ``size`` (mount's syntax: 1m) at ``path``; always unmounted."""
+    path.mkdir(parents=True, exist_ok=True)
+    try:
+        done = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs',
+                               str(path)], capture_output=True, text=True, timeout=30)
+    except FileNotFoundError:
+        pytest.skip('no mount command: the disk-full tests need a small tmpfs')
+    if done.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs here ({done.stderr.strip()}); the disk-full '
+                    'tests need root or CAP_SYS_ADMIN')
+    try:
+        yield path
+    finally:
+        for _ in range(50):           # a process that was just killed may still hold it
+            if subprocess.run(['umount', str(path)], capture_output=True).returncode == 0:
+                break
+            time.sleep(0.1)
+        else:
+            subprocess.run(['umount', '-l', str(path)], capture_output=True)
+
+
+def _piston(k: int) -> bytes:
+    """Return a CDR JointState whose position is k (so every message is identifiable)."""
+    ts = typestore()
+    t = ts.types['builtin_interfaces/msg/Time'](k // 1000, (k % 1000) * 1_000_000)
+    msg = ts.types['sensor_msgs/msg/JointState'](
+        ts.types['std_msgs/msg/Header'](t, ''), ['piston'], np.array([float(k)]),
+        np.array([], dtype=float), np.array([], dtype=float))
+    return bytes(ts.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
+
+
+def _fill(path: Path) -> None:
+    """Write a file until the file system is full (another writer of the disk)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT)
+    try:
+        while True:
+            os.write(fd, b'x' * 4096)
+    except OSError as exc:
+        assert exc.errno == errno.ENOSPC, exc
+    finally:
+        os.close(fd)
+
+
+def _write_until_full(w: BagWriter, start: int = 0, limit: int = 200_000):
+    """Write piston messages until the writer refuses; return (messages accepted, error)."""
+    for k in range(start, limit):
+        try:
+            w.write('/eha/piston', k * 1_000_000 + 1, _piston(k))
+        except BagWriteError as exc:
+            return k + 1, exc       # the message that failed is kept too
+    raise AssertionError(f'{limit} messages fitted: the disk never filled')
+
+
+def _positions_mcap(mcap: Path, seekable: bool = True):
+    with open(mcap, 'rb') as f:
+        reader = (make_reader(f, decoder_factories=[DecoderFactory()]) if seekable else
+                  NonSeekingReader(f, decoder_factories=[DecoderFactory()]))
+        out = []
+        try:
+            for _, _, _, msg in reader.iter_decoded_messages(log_time_order=False):
+                out.append(msg.position[0])
+        except EndOfFile:
+            pass
+    return out
+
+
+@pytest.mark.parametrize('who', ['itself', 'another-writer'])
+def test_writer_on_a_full_disk_closes_with_every_accepted_message(who, tmp_path):
+    """ENOSPC from the kernel: one-line error, the bag complete and readable, nothing lost."""
+    with tmpfs(tmp_path / 'disk', '1m') as disk:
+        bag = disk / 'bag'
+        w = BagWriter(bag, metadata={'scenario': 'full'})
+        w.add_topic('/eha/piston', 'sensor_msgs/msg/JointState')
+        start = 0
+        if who == 'another-writer':     # the disk fills under the bag: 0 bytes free
+            for start in range(500):
+                w.write('/eha/piston', start * 1_000_000 + 1, _piston(start))
+            start += 1
+            _fill(disk / 'filler')
+        n, exc = _write_until_full(w, start)
+        assert exc.errno == errno.ENOSPC
+        assert str(exc) == f'cannot write bag {bag}: [Errno 28] No space left on device'
+        with pytest.raises(BagWriteError, match='the bag failed before'):
+            w.write('/eha/piston', n * 1_000_000 + 1, _piston(n))   # refused, not kept
+        w.close()
+        assert sorted(p.name for p in bag.iterdir()) == ['bag.mcap', 'metadata.yaml']
+        assert w.counts == {'/eha/piston': n}
+        # independent readers: every accepted message, in order, the summary present
+        assert _positions_mcap(bag / 'bag.mcap') == [float(k) for k in range(n)]
+        with AnyReader([bag], default_typestore=typestore()) as r:
+            assert r.message_count == n
+            assert sum(1 for _ in r.messages()) == n
+        run = read_run(bag)
+        assert run.info.closed and run.metadata['scenario'] == 'full'
+        print(f'FULL DISK ({who}): {n} messages kept, '
+              f'{(bag / "bag.mcap").stat().st_size} bytes')
+
+
+@pytest.mark.parametrize('room', ['for-the-summary', 'for-nothing'])
+def test_writer_without_its_reserve_loses_only_the_open_chunk(room, tmp_path, monkeypatch):
+    """
+    The reserve lost (disabled here): one-line error, every complete chunk readable.
+
+    for-nothing: another writer takes at once what cutting a failed write frees.
+    """
+    from eha_control.bag import writer
+    monkeypatch.setattr(writer._McapStorage, 'release_reserve', lambda self: None)
+    with tmpfs(tmp_path / 'disk', '1m') as disk:
+        if room == 'for-nothing':
+            rewind = writer._McapStorage._rewind
+            fills = iter(range(1000))
+
+            def rewind_and_fill(self):
+                rewind(self)
+                _fill(disk / f'filler{next(fills)}')
+            monkeypatch.setattr(writer._McapStorage, '_rewind', rewind_and_fill)
+        bag = disk / 'bag'
+        # for-nothing: many chunks, so the summary needs more than the last page's slack
+        w = BagWriter(bag, chunk_bytes=512 if room == 'for-nothing' else 64 * 1024)
+        w.add_topic('/eha/piston', 'sensor_msgs/msg/JointState')
+        for k in range(500):
+            w.write('/eha/piston', k * 1_000_000 + 1, _piston(k))
+        w.flush()                     # these 500 are a complete chunk
+        _fill(disk / 'filler')
+        n, _ = _write_until_full(w, 500)
+        with pytest.raises(BagWriteError) as info:
+            w.close()
+        msg = str(info.value)
+        assert '\n' not in msg and f'cannot write bag {bag}' in msg, msg
+        assert 'metadata.yaml not written' in msg, msg
+        assert ('last complete chunk' if room == 'for-nothing' else 'file is complete') in msg
+        assert not (bag / 'metadata.yaml').exists()
+        kept = _positions_mcap(bag / 'bag.mcap', seekable=room == 'for-the-summary')
+        assert 500 <= len(kept) < n and kept == [float(k) for k in range(len(kept))]
+        counts = recover(bag, tmp_path / 'recovered')
+        assert counts == {'/eha/piston': len(kept)}
+        print(f'NO RESERVE ({room}): {len(kept)} of {n} messages kept')
+
+
+def test_writer_drops_an_open_chunk_bigger_than_its_reserve_and_counts_it(
+        tmp_path, monkeypatch):
+    """A chunk that does not fit even into the freed reserve: dropped, counted, bag closed."""
+    from eha_control.bag import writer
+    chunk = 400 * 1024      # a reserve for the summary only (~128 kB), not for the chunk
+    monkeypatch.setattr(writer, 'RESERVE_BASE', writer.RESERVE_BASE - (2 * chunk + 16 * 1024))
+    with tmpfs(tmp_path / 'disk', '1m') as disk:
+        bag = disk / 'bag'
+        w = BagWriter(bag, chunk_bytes=chunk, chunk_seconds=60.0)
+        w.add_topic('/eha/piston', 'sensor_msgs/msg/JointState')
+        n, _ = _write_until_full(w)
+        _fill(disk / 'filler')      # another writer takes what cutting the failed chunk freed
+        w.close()
+        kept = _positions_mcap(bag / 'bag.mcap')
+        assert w.dropped > 0 and len(kept) == n - w.dropped
+        assert kept == [float(k) for k in range(len(kept))]
+        assert w.counts == {'/eha/piston': len(kept)}
+        with AnyReader([bag], default_typestore=typestore()) as r:
+            assert r.message_count == len(kept) and sum(1 for _ in r.messages()) == len(kept)
+
+
+def test_writer_on_a_disk_full_at_the_start_leaves_nothing(tmp_path):
+    with tmpfs(tmp_path / 'disk', '1m') as disk:
+        _fill(disk / 'filler')
+        with pytest.raises(BagWriteError, match='nothing was recorded'):
+            BagWriter(disk / 'bag')
+        assert not (disk / 'bag').exists()
+
+
+def test_writer_keeps_the_free_space_it_is_told_to(tmp_path):
+    """keep_free: the writer stops as on ENOSPC while that much is still free."""
+    with tmpfs(tmp_path / 'disk', '1m') as disk:
+        w = BagWriter(disk / 'bag', keep_free=300 * 1024)
+        w.add_topic('/eha/piston', 'sensor_msgs/msg/JointState')
+        n, exc = _write_until_full(w)
+        assert exc.errno == errno.ENOSPC and 'are kept free' in str(exc)
+        st = os.statvfs(disk)
+        assert st.f_bavail * st.f_frsize >= 300 * 1024 - 2 * 64 * 1024   # checked per chunk
+        w.close()
+        assert not (disk / 'bag' / RESERVE_NAME).exists()
+        assert _positions_mcap(disk / 'bag' / 'bag.mcap') == [float(k) for k in range(n)]
