@@ -24,6 +24,12 @@ Stopped with SIGTERM or SIGHUP (or Ctrl-C), it stops its nodes as at the end
 of a run: SIGINT to the rig, the controller and the recorder, in that order (so
 the recorder closes the bag), waits for each (SIGKILL after a timeout), says
 where the bag is and exits with 128 + the signal number.
+
+A node that dies before it is stopped (the recorder on a full disk, say) stops
+the run early: the others are stopped as above (the controller commands 0 V on
+its way out), one line ``eha demo: error: <node> exited with <code> ...: <its
+error>`` names it, and the exit code is 1.  The recorder closes the bag with
+what it recorded before the fault; the line says where it is.
 """
 
 import dataclasses
@@ -175,18 +181,29 @@ def run(args) -> int:
             _wait_for(rec, f'matched {contract.topic(contract.DEFAULT_NAMESPACE, topic)}', 20.0)
         sim = Process('sim_node', 'eha_control.nodes.sim_node', files['sim_node'], out, env)
         procs.append(sim)
-        _follow(sim, scenario.duration, lockstep, say)
+        _follow(sim, scenario.duration, lockstep, say, watch=(rec, ctl))
         sim.stop()
         time.sleep(0.5)   # the last commands reach the recorder
+        _check_alive(rec, ctl)
         ctl.stop()
         time.sleep(0.3)
+        _check_alive(rec)
         rc = rec.stop()
         if rc != 0:
-            raise RuntimeError(f'recorder exited with {rc}:\n{rec.tail()}')
+            raise NodeFailed(rec, rc)
     except Stopped as exc:
         _stop_all(procs)
         say(f'eha demo: stopped by {exc}; the nodes were stopped, the bag (if any) is {bag}')
         return 128 + exc.signum
+    except NodeFailed as exc:
+        _stop_all(procs)
+        rig_t = _rig_time(out / 'sim_node.log')
+        when = '' if rig_t is None else f' at {rig_t:g} s of rig time'
+        saved = (f'; bag: {bag}' if (bag / 'metadata.yaml').is_file()
+                 and str(bag) not in str(exc) else '')
+        say(f'eha demo: error: {exc}; the run was stopped{when} (the other nodes were '
+            f'stopped, the controller commanding 0 V){saved}')
+        return 1
     finally:
         _stop_all(procs)
         for sig, handler in previous.items():
@@ -208,6 +225,42 @@ def run(args) -> int:
         print(f'bag: {bag}')
         print(f'next: eha analyze {bag}')
     return 0 if metrics['finite'] else 1
+
+
+class NodeFailed(Exception):
+    """A node exited on its own (or failed to start): one line naming it and why."""
+
+    def __init__(self, proc: 'Process', rc: int, what: str = 'exited'):
+        super().__init__(f'{proc.name} {what} with {rc}: {_last_error(proc)}')
+        self.proc = proc
+
+
+def _last_error(proc: 'Process') -> str:
+    """Return the node's last ERROR log line without its prefix (else its last line)."""
+    lines = [ln for ln in proc.log_path.read_text(errors='replace').splitlines() if ln.strip()]
+    errors = [ln for ln in lines if '[ERROR]' in ln]
+    line = (errors or lines or ['(no output)'])[-1]
+    return line.split(']: ', 1)[1] if ']: ' in line else line
+
+
+def _check_alive(*procs) -> None:
+    for p in procs:
+        rc = p.proc.poll()
+        if rc is not None:
+            raise NodeFailed(p, rc)
+
+
+def _rig_time(sim_log: Path):
+    """Return the rig time of sim_node's last progress line (None if none)."""
+    if not sim_log.is_file():
+        return None
+    for line in reversed(sim_log.read_text(errors='replace').splitlines()):
+        if 't = ' in line:
+            try:
+                return float(line.split('t = ')[1].split()[0])
+            except (IndexError, ValueError):
+                return None
+    return None
 
 
 def _stop_all(procs) -> None:
@@ -233,23 +286,25 @@ def _wait_for(proc: Process, text: str, timeout: float) -> None:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         if proc.proc.poll() is not None:
-            raise RuntimeError(f'{proc.name} exited with {proc.proc.returncode}:\n{proc.tail()}')
+            raise NodeFailed(proc, proc.proc.returncode)
         if text in proc.log_path.read_text():
             return
         time.sleep(0.1)
     raise RuntimeError(f'{proc.name} did not report {text!r} within {timeout} s:\n{proc.tail()}')
 
 
-def _follow(sim: Process, duration: float, lockstep: bool, say) -> None:
+def _follow(sim: Process, duration: float, lockstep: bool, say, watch=()) -> None:
     """
     Show progress from the sim's log until it finishes.
 
     In both modes the rig stops itself at ``duration`` of rig time, which in
-    realtime mode starts only once its subscribers are matched.
+    realtime mode starts only once its subscribers are matched.  A node of
+    ``watch`` that exits meanwhile raises :class:`NodeFailed`.
     """
     start = time.monotonic()
     shown = -1.0
     while sim.proc.poll() is None:
+        _check_alive(*watch)
         lines = [ln for ln in sim.log_path.read_text().splitlines() if 't = ' in ln]
         t = float(lines[-1].split('t = ')[1].split()[0]) if lines else 0.0
         if sys.stderr.isatty() and t != shown:

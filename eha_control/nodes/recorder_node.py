@@ -32,6 +32,16 @@ log line naming it, its value and the rule, exit 2, and no directory.
   ``chunk_bytes``), plus whatever DDS had delivered but the node not yet taken.
 * ``flush_period`` (double, 0.05): timer that closes a stale chunk when no
   message arrives.
+* ``keep_free_bytes`` (int, 262144): stop recording, as on a full disk, when
+  less than this is free on the bag's file system (checked at every chunk), so
+  the run's logs on the same disk can still be written; 0: only a real ENOSPC.
+
+A full disk (ENOSPC) or any other error writing the bag stops the recording:
+the bag is closed with every message received before the fault (the writer
+keeps a reserve for the last chunk, the summary and ``metadata.yaml``, see
+bag/writer.py), one ERROR line names the bag and the error, the same text goes
+to ``/diagnostics`` (level ERROR, name ``eha_control: recorder_node``: the
+recorder publishes only then) and the node exits with 1.
 
 Subscriptions take serialised bytes (``raw=True``); each is written as it
 arrives with the middleware's receive time (system clock, ns) as the MCAP log
@@ -50,7 +60,8 @@ import time
 
 from eha_control import __version__, contract
 from eha_control.bag.reader import RECORDER_STATS_KEY
-from eha_control.bag.writer import BagWriter, CHUNK_BYTES, CHUNK_SECONDS, contract_qos
+from eha_control.bag.writer import BagWriteError, BagWriter, CHUNK_BYTES, CHUNK_SECONDS
+from eha_control.bag.writer import contract_qos
 from eha_control.nodes.common import check_namespace, check_number
 from eha_control.nodes.rt import PolledSubscriptions
 from eha_control.control.params import ParameterError
@@ -64,6 +75,7 @@ TOPICS = (
     (contract.SIM_TRUTH, contract.JOINT_STATE),
     (contract.DIAGNOSTICS, contract.DIAGNOSTIC_ARRAY),
 )
+KEEP_FREE_BYTES = 256 * 1024
 
 
 def _msg_class(msgtype: str):
@@ -98,7 +110,8 @@ class Recorder:
         p = {name: node.declare_parameter(name, default).value for name, default in (
             ('bag', ''), ('namespace', contract.DEFAULT_NAMESPACE), ('metadata_json', '{}'),
             ('record_clock', True), ('queue_depth', 1000), ('chunk_bytes', CHUNK_BYTES),
-            ('chunk_seconds', CHUNK_SECONDS), ('flush_period', 0.05))}
+            ('chunk_seconds', CHUNK_SECONDS), ('flush_period', 0.05),
+            ('keep_free_bytes', KEEP_FREE_BYTES))}
         if not p['bag']:
             raise ValueError('parameter "bag" (output directory) is required')
         # every check before the bag directory exists: a refusal leaves nothing
@@ -107,11 +120,14 @@ class Recorder:
         check_number('chunk_bytes', p['chunk_bytes'], 1, integer=True, strict=False)
         check_number('chunk_seconds', p['chunk_seconds'], 0.0)
         check_number('flush_period', p['flush_period'], 0.0)
+        check_number('keep_free_bytes', p['keep_free_bytes'], 0, integer=True, strict=False)
         if not isinstance(p['record_clock'], bool):
             raise ParameterError('record_clock', p['record_clock'], 'must be a boolean')
         meta = run_metadata(p['metadata_json'], ns)
         self.writer = BagWriter(p['bag'], metadata=meta, chunk_bytes=int(p['chunk_bytes']),
-                                chunk_seconds=float(p['chunk_seconds']))
+                                chunk_seconds=float(p['chunk_seconds']),
+                                keep_free=int(p['keep_free_bytes']))
+        self.path = self.writer.path
         try:
             self._subscribe(node, p, ns)
         except Exception:
@@ -121,6 +137,7 @@ class Recorder:
             raise
 
     def _subscribe(self, node, p: dict, ns: str) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(p['queue_depth']),
                          reliability=ReliabilityPolicy.RELIABLE,
@@ -140,8 +157,8 @@ class Recorder:
             self.polled.add(_msg_class(typ), full, qos, raw=True)
             self.callbacks.append(self._callback(full))
         self.subs = self.polled.subs
+        self.pub_diag = node.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         self.timer = node.create_timer(float(p['flush_period']), self.writer.flush_if_stale)
-        self.path = self.writer.path
         # say once per topic when a publisher is matched: a launcher can wait for
         # "matched <topic>" before it starts the loop (eha demo does)
         self.unmatched = {full: sub for (full, _), sub in zip(topics, self.subs)}
@@ -158,7 +175,8 @@ class Recorder:
 
     def _report_matches(self) -> None:
         for topic, sub in list(self.unmatched.items()):
-            if sub.get_publisher_count() > 0:
+            own = 1 if topic == contract.DIAGNOSTICS else 0    # our own publisher
+            if sub.get_publisher_count() > own:
                 self.node.get_logger().info(f'matched {topic}')
                 del self.unmatched[topic]
         if not self.unmatched:
@@ -183,13 +201,33 @@ class Recorder:
             write(topic, t or time.time_ns(), data)
         return cb
 
-    def close(self) -> dict:
-        """Close the bag (with counts and drops in its custom_data); return the stats."""
+    def close(self, fault: Exception = None) -> dict:
+        """
+        Close the bag (with counts and drops in its custom_data); return the stats.
+
+        ``fault``: why the recording stopped early (stored as ``error``).
+        Raises :class:`BagWriteError` if the bag could not be finished.
+        """
         stats = {'counts': dict(self.writer.counts), 'drops': dict(self.drops),
                  'stopped_unix_ns': time.time_ns()}
+        if fault is not None:
+            stats['error'] = str(fault)
         self.writer.set_custom_data(RECORDER_STATS_KEY, json.dumps(stats, sort_keys=True))
         self.writer.close()
+        stats['counts'] = dict(self.writer.counts)   # a chunk that did not fit is not counted
         return stats
+
+    def report_error(self, message: str) -> None:
+        """Say ``message`` on /diagnostics at level ERROR (and wait for it to be taken)."""
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+        from rclpy.duration import Duration
+        status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name='eha_control: recorder_node',
+                                  message=message, hardware_id='eha',
+                                  values=[KeyValue(key='bag', value=str(self.path))])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        self.pub_diag.publish(msg)
+        self.pub_diag.wait_for_all_acked(Duration(seconds=0.5))
 
 
 def main(args=None) -> int:
@@ -201,38 +239,65 @@ def main(args=None) -> int:
     node = rclpy.create_node('recorder')
     try:
         rec = Recorder(node)
-    except (ValueError, FileExistsError) as exc:
+    except (ValueError, FileExistsError, BagWriteError) as exc:
         node.get_logger().error(str(exc))
         node.destroy_node()
         rclpy.try_shutdown()
-        return 2
+        return 1 if isinstance(exc, BagWriteError) else 2
     if os.environ.get('EHA_RECORDER_EXECUTOR', 'single') == 'events':
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()
     else:
         executor = SingleThreadedExecutor()
     executor.add_node(node)
+    fault = None
     try:
         while rclpy.ok():
             rec.poll(0.02)
             executor.spin_once(timeout_sec=0.0)   # the flush and match timers
+    except BagWriteError as exc:               # disk full, I/O error: stop, keep the data
+        fault = exc
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:  # noqa: BLE001 - a signal shut the context down mid-wait
         if rclpy.ok():
             raise
     finally:
-        stats = rec.close()
-        total = sum(stats['counts'].values())
-        print(f'recorder_node: closed {rec.path} with {total} messages: '
-              + ', '.join(f'{t}={n}' for t, n in stats['counts'].items())
-              + f'; drops (publication sequence gaps): {sum(stats["drops"].values())} '
-              + json.dumps({t: d for t, d in stats['drops'].items() if d}),
-              file=sys.stderr, flush=True)
+        try:
+            stats, closed = rec.close(fault), None
+        except BagWriteError as exc:
+            stats, closed = None, exc
+        if fault is None and closed is None:
+            _say(f'recorder_node: closed {rec.path} with {sum(stats["counts"].values())} '
+                 'messages: ' + ', '.join(f'{t}={n}' for t, n in stats['counts'].items())
+                 + f'; drops (publication sequence gaps): {sum(stats["drops"].values())} '
+                 + json.dumps({t: d for t, d in stats['drops'].items() if d}))
+        else:
+            if closed is None:
+                lost = rec.writer.dropped
+                line = (f'{fault}; recording stopped, the bag is closed with the '
+                        f'{sum(stats["counts"].values())} messages received before '
+                        '(metadata.yaml written)' + (
+                            f'; the last {lost} did not fit and are lost' if lost else ''))
+            else:
+                line = f'{fault}; {closed}' if fault is not None else str(closed)
+            node.get_logger().error(line)
+            try:
+                rec.report_error(line)
+            except Exception:  # noqa: BLE001 - the context may be going down (a signal)
+                pass
         executor.shutdown(timeout_sec=0.1) if hasattr(executor, 'shutdown') else None
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return 0 if fault is None and closed is None else 1
+
+
+def _say(line: str) -> None:
+    """Print a line on stderr; a full disk under the log must not raise here."""
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except OSError:
+        pass
 
 
 if __name__ == '__main__':
