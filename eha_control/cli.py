@@ -19,6 +19,12 @@ Each command module defines ``register(subparsers)``, which adds its parser and
 sets ``func`` (a callable taking the parsed args and returning an exit code).
 Modules import heavy dependencies (rclpy, matplotlib) inside ``func`` so that
 ``eha --help`` and the ROS-free commands start fast.
+
+Every user error is one line on stderr, ``eha <command>: error: ...`` naming
+the argument, the value and the rule, and exit code 2: the UsageError and
+ValueError of a command, and argparse's own errors (a bad choice, a value of
+the wrong type, an unknown argument), which argparse would print after a
+usage block.
 """
 
 import argparse
@@ -35,8 +41,16 @@ COMMAND_MODULES = (
 )
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with the project's rule for usage errors: one line, exit 2."""
+
+    def error(self, message: str):
+        """Print ``<prog>: error: <message>`` (no usage block) and exit 2."""
+        self.exit(2, f'{self.prog}: error: {message} (see {self.prog} --help)\n')
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog='eha', description='FT-DOTC control of an electro-hydraulic actuator.')
     parser.add_argument('--version', action='version', version=__version__)
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
@@ -53,7 +67,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:     # blame the sub-command they were given to
+        commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        where = commands.choices.get(args.command, parser) if args.command else parser
+        where.error(f'unrecognized arguments: {" ".join(extra)}')
     if not getattr(args, 'func', None):
         parser.print_help()
         return 2

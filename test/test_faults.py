@@ -713,7 +713,26 @@ BAD_INPUT = [
     (('demo', '--duration', '0'), 2, 'duration = 0 must be finite'),
     (('demo', '--duration', '-1'), 2, 'duration = -1 must be finite'),
     (('demo', '--duration', '1e9'), 2, 'duration = 1e+09 must be finite'),
-    (('demo', '--controller', 'nosuch'), 2, "controller = 'nosuch'"),
+    # a bad choice, a value of the wrong type, an unknown argument: argparse's own
+    # errors, one line naming the argument, the value and the choices or the type
+    *[(argv, 2, f"eha {argv[0]}: error: argument {argv[-2]}: invalid choice: 'nosuch' "
+                "(choose from 'ftdotc', 'lemma1', 'ofcdr', 'eso', 'pid')")
+      for argv in (('simulate', '--controller', 'nosuch'), ('demo', '--controller', 'nosuch'),
+                   ('tune', '--controller', 'nosuch'),
+                   ('compare-controllers', '--controllers', 'nosuch'))],
+    (('demo', '--mode', 'nosuch'), 2,
+     "eha demo: error: argument --mode: invalid choice: 'nosuch' (choose from 'lockstep', "
+     "'realtime')"),
+    (('robustness', '--controllers', 'ftdotc,nosuch'), 2,
+     "eha robustness: error: unknown controller 'nosuch'; allowed: ftdotc, lemma1, ofcdr"),
+    (('robustness', '--rig', 'nosuch'), 2, "unknown rig 'nosuch'; allowed: paper, realistic"),
+    (('check-driver', '--rate', 'fast'), 2,
+     "eha check-driver: error: argument --rate: invalid float value: 'fast'"),
+    (('simulate', '--durration', '3'), 2,
+     'eha simulate: error: unrecognized arguments: --durration 3'),
+    (('simulate', '--set'), 2, 'eha simulate: error: argument --set: expected one argument'),
+    (('tune',), 2, 'eha tune: error: the following arguments are required: --controller'),
+    (('nosuch',), 2, "eha: error: argument COMMAND: invalid choice: 'nosuch' (choose from"),
     # --out that cannot be written: one line (simulate prints its result first)
     (('simulate', '--set', 'duration=0.05', '--out', 'afile'), 2, 'afile'),
     (('simulate', '--set', 'duration=0.05', '--out', '/proc/eha_out'), 2, '/proc/eha_out'),

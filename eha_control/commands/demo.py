@@ -105,7 +105,7 @@ def register(sub) -> None:
     p.add_argument('--scenario', default='paper_tracking')
     p.add_argument('--duration', type=float, help='seconds of rig time (default: scenario)')
     p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
-    p.add_argument('--controller', help='override the controller (ftdotc, lemma1, ...)')
+    p.add_argument('--controller', choices=CONTROLLERS, help='override the controller')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
     p.add_argument('--out', type=Path, help='run directory (default: runs/<scenario>-<time>)')
     p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
@@ -119,10 +119,8 @@ def run(args) -> int:
     from eha_control.analysis.metrics import compute_metrics
     from eha_sim.scenarios import check_duration, load_scenario
 
-    # every refusal comes before a node starts or a directory is made
-    if args.controller is not None and args.controller not in CONTROLLERS:
-        raise UsageError(f'--controller: controller = {args.controller!r} is not one of '
-                         f'{", ".join(CONTROLLERS)}')
+    # every refusal comes before a node starts or a directory is made (a bad
+    # --controller or --mode is argparse's: one line, exit 2)
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise UsageError(f'--out {args.out}: exists and is not a directory')
     scenario = load_scenario(args.scenario, parse_sets(args.set))
