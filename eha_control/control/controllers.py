@@ -83,13 +83,22 @@ class Controller:
         """Return the saturated valve command for this sample (volts)."""
         start = time.perf_counter()
         if self.t0 is None:
+            if not meas.is_sound():
+                return self.safe_command     # nothing to start from yet
             self.reset(meas)
         dt = meas.t - self.t_prev
         if not dt > 0.0:
             dt = self.dt_nominal    # first sample after reset, or a repeated stamp
         t = meas.t - self.t0
-        ref = self.reference.jet(t)
-        u_unsat, internals = self._compute(meas, t, dt, ref)
+        try:
+            ref = self.reference.jet(t)
+            u_unsat, internals = self._compute(meas, t, dt, ref)
+        except (ArithmeticError, ValueError):
+            # overflow, division by zero or a math domain error on absurd values: a
+            # non-finite command like any other (0 V, and the node restarts)
+            ref, u_unsat = (math.nan,) * 5, math.nan
+            internals = dict.fromkeys(('mu', 'd2_hat', 'd3_hat', 'd5_hat', 'v_hat',
+                                       'spool_rate_hat'), math.nan)
         if math.isfinite(u_unsat):
             u = min(max(u_unsat, -self.u_max), self.u_max)
         else:
