@@ -301,10 +301,13 @@ def validate(params: Dict[str, object]) -> Dict[str, object]:
         lam = _number(params, f'observer.lambda{i}')
         kap = _number(params, f'observer.kappa{i}')
         if lam < 0.0 or kap < 0.0 or lam + kap <= 0.0:
+            # name the one that is negative (lambda when both are zero)
+            name, val, other = ((f'observer.kappa{i}', kap, f'lambda = {lam}') if kap < 0.0 <= lam
+                                else (f'observer.lambda{i}', lam, f'kappa = {kap}'))
             raise ParameterError(
-                f'observer.lambda{i}', lam,
+                name, val,
                 f'alpha_{i}(r) = lambda r^1/2 + kappa r must be class K: lambda, kappa >= 0, '
-                f'not both zero (kappa = {kap})')
+                f'not both zero ({other})')
         if kap / _number(params, 'rate_hz') >= 1.0:
             raise ParameterError(f'observer.kappa{i}', kap,
                                  f'kappa * dt < 1 for a stable discrete update '
