@@ -259,6 +259,9 @@ def rig_from_tree(tree: dict, name: str = 'custom') -> RigParams:
         )
     except KeyError as exc:
         raise ValueError(f'rig configuration {name!r} lacks the key {exc}') from None
+    except (TypeError, AttributeError) as exc:    # a section or value of the wrong type
+        raise ValueError(f'rig configuration {name!r}: a value has the wrong type ({exc})') \
+            from None
     _validate(params)
     return params
 
@@ -308,6 +311,16 @@ def _children(tree, dotted: str) -> list:
     return sorted(str(k) for k in known)
 
 
+def _numeric(value) -> bool:
+    """Return True for a finite number, or a string float() reads as one (YAML 1.1: 1e5)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except (ValueError, OverflowError):
+        return False
+
+
 def check_override_keys(tree: dict, overrides: Optional[dict], prefix: str = '') -> None:
     """Refuse override keys that name nothing in the rig tree (``friction.columb``)."""
     for key, value in (overrides or {}).items():
@@ -328,6 +341,12 @@ def check_override_keys(tree: dict, overrides: Optional[dict], prefix: str = '')
                 f'unknown rig key {"rig." + dotted!r} (known keys of '
                 f'{"rig." + parent if parent else "rig"}: '
                 f'{", ".join(_children(tree, parent)) or "none"})')
+        # a section replaced by a scalar, a number by anything else: say which
+        if found and isinstance(node, dict) and not isinstance(value, dict):
+            raise ValueError(f'rig.{dotted} = {value!r} must be a mapping (keys: '
+                             f'{", ".join(_children(tree, dotted))})')
+        if found and _numeric(node) and not _numeric(value):
+            raise ValueError(f'rig.{dotted} = {value!r} must be a finite number')
         if isinstance(value, dict):
             check_override_keys(tree, value, dotted + '.')
 
