@@ -16,6 +16,7 @@
 
 import json
 from pathlib import Path
+import re
 import sys
 
 import yaml
@@ -33,14 +34,29 @@ TABLE = (
 )
 
 
+KEY = re.compile(r'[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_+-]+)*')
+
+
 def parse_sets(items) -> dict:
-    """``KEY=VALUE`` strings -> dict, values parsed as YAML scalars."""
+    """
+    ``KEY=VALUE`` strings -> dict, values parsed as YAML scalars.
+
+    A key that is not a dotted name, or a value that is not YAML, is a
+    UsageError naming the item (one line).
+    """
     out = {}
     for item in items or ():
         if '=' not in item:
             raise UsageError(f'--set {item!r}: expected KEY=VALUE')
         key, value = item.split('=', 1)
-        parsed = yaml.safe_load(value)
+        if not KEY.fullmatch(key.strip()):
+            raise UsageError(f'--set {item!r}: the key {key!r} must be a dotted name such as '
+                             'controller.gains.a1')
+        try:
+            parsed = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            problem = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
+            raise UsageError(f'--set {item!r}: the value is not valid YAML ({problem})') from None
         if isinstance(parsed, str):      # YAML 1.1 reads 1e5 as a string
             try:
                 parsed = float(parsed)
@@ -78,6 +94,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Simulate, print metrics, optionally write files."""
+    from eha_sim.rig import RigDiverged
     from eha_sim.scenarios import load_scenario
     from eha_sim.simulate import run as simulate
 
@@ -91,7 +108,12 @@ def run(args) -> int:
             bar = '#' * int(30 * frac)
             print(f'\r[{bar:<30}] {100 * frac:5.1f} %', end='', file=sys.stderr, flush=True)
 
-    traj, metrics = simulate(scenario, controller=args.controller, progress=progress)
+    try:
+        traj, metrics = simulate(scenario, controller=args.controller, progress=progress)
+    except RigDiverged as exc:      # the plant itself went non-finite: no result to show
+        print(('\n' if show else '') + f'eha simulate: error: {exc}; the run has no result',
+              file=sys.stderr)
+        return 1
     if show:
         print(file=sys.stderr)
     if args.json:
