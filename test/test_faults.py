@@ -575,11 +575,13 @@ def demo_disk_full(disk, env, tmp_path, procs):
     sim_log = (out / 'sim_node.log').read_text(errors='replace')
     stopped_at = float(sim_log.split('stopped at t = ')[1].split()[0])
     assert stopped_at < 30.0, sim_log[-1000:]          # stopped early, not at the end
-    # the bag: closed, the rig's sets 1 ms apart up to the fault (lockstep: rig time)
+    # the bag: closed, the rig's sets 1 ms apart up to the fault (lockstep: rig time;
+    # a set the rig re-sent because no command came appears twice)
     topics = _read_back(out / 'bag')
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
               for m in topics['/eha/piston']]
-    assert len(stamps) > 100 and all(b - a == 1_000_000 for a, b in zip(stamps, stamps[1:]))
+    assert len(stamps) > 100
+    assert all(b - a in (0, 1_000_000) for a, b in zip(stamps, stamps[1:])), 'a gap'
     # the controller's last command is 0 V, and nothing but 0 V after its first one
     # following the fault (the recorder's ERROR line, in wall time)
     wall_fault = float(rec_log.split('[ERROR] [')[1].split(']')[0])
@@ -588,10 +590,12 @@ def demo_disk_full(disk, env, tmp_path, procs):
     safe = [i for i, (_, u) in enumerate(after) if u == 0.0]
     assert safe and all(u == 0.0 for _, u in after[safe[0]:]), after[-5:]
     assert listener.commands[-1][1] == 0.0
-    recorded_s = (stamps[-1] - stamps[0]) * 1e-9
+    # (the bag may start late here: this test's listener is one of the two piston
+    # subscribers sim_node waits for, so the rig can start before the recorder hears it)
     return {'exit_code': done.returncode, 'wall_s': round(wall, 2),
-            'rig_stopped_at_s': stopped_at, 'recorded_rig_s': round(recorded_s, 3),
-            'unrecorded_rig_s': round(stopped_at - stamps[-1] * 1e-9, 3),
+            'rig_stopped_at_s': stopped_at, 'recorded_rig_s': [round(stamps[0] * 1e-9, 3),
+                                                               round(stamps[-1] * 1e-9, 3)],
+            'unrecorded_after_fault_rig_s': round(stopped_at - stamps[-1] * 1e-9, 3),
             'time_to_safe_s': round(after[safe[0]][0] - t_fault, 3),
             'fault_to_demo_exit_s': round(t0 + wall - t_fault, 3)}
 
