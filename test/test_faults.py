@@ -569,7 +569,9 @@ def demo_disk_full(disk, env, tmp_path, procs):
     assert errors[0].startswith('eha demo: error: recorder exited with 1: cannot write bag '
                                 f'{out / "bag"}: [Errno 28] No space left on device'), errors
     assert 'the run was stopped at ' in errors[0]
-    assert _processes_of_domain(env['ROS_DOMAIN_ID']) == []
+    # this run's nodes (their parameter files are in out): another session's tests on
+    # this machine may have drawn the same ROS_DOMAIN_ID
+    assert [p for p in _processes_of_domain(env['ROS_DOMAIN_ID']) if str(out) in p[1]] == []
     rec_log = (out / 'recorder.log').read_text(errors='replace')
     assert len(_error_lines(rec_log)) == 1 and 'Traceback' not in rec_log, rec_log[-2000:]
     sim_log = (out / 'sim_node.log').read_text(errors='replace')
