@@ -89,8 +89,9 @@ def run(scenario: Scenario, controller: Optional[str] = None,
         # the valve's command range, as sim_node applies it: what is logged as u
         # and what (delay_samples later) reaches the valve
         u_valid, clipped = rig.sanitize_command(u)
-        if out.stepped and (scenario.open_loop is not None or clipped):
-            ctrl.command_applied(u_valid)
+        if ctrl.t0 is not None and (not out.stepped or scenario.open_loop is not None
+                                    or clipped):
+            ctrl.command_applied(u_valid)     # a safe or held command reached the valve
         u = u_held = u_valid
         internals = ctrl.internals()
         x = rig.x

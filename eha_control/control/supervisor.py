@@ -83,7 +83,13 @@ class Event(NamedTuple):
 
 
 class Output(NamedTuple):
-    """What the loop publishes this period: ``u`` at ``stamp_ns``, or nothing (hold)."""
+    """
+    What the loop publishes this period: ``u`` at ``stamp_ns``, or nothing (hold).
+
+    A safe command (``u`` set, not ``stepped``) that really reaches the valve
+    (realtime, the simulator) is the loop's to tell the controller
+    (``command_applied``); a lockstep rig never takes it for an answer.
+    """
 
     u: Optional[float]          # None: hold (no new sample, the valve keeps the last command)
     stamp_ns: int
@@ -359,8 +365,6 @@ class Supervisor:
             self._fault_since = now
         self._set(fault, detail)
         self._needs_reset = True
-        if self.controller.t0 is not None:
-            self.controller.command_applied(0.0)    # what the valve holds over the gap
         return self._out(0.0, stamp_ns)
 
     def _latch(self, last: str) -> List[Event]:

@@ -319,6 +319,8 @@ class FtdotcNode(LifecycleNode):
             out = self.sup.tick(samples, time.monotonic(), time.time_ns(), step)
             if out.u is not None:
                 self.publish_command(out.stamp_ns, out.u)
+                if not out.stepped and not self.lockstep and self.controller.t0 is not None:
+                    self.controller.command_applied(out.u)   # the valve holds the safe value
             if out.stepped:
                 internals = self.controller.internals()
                 internals['latency'] = (
