@@ -56,7 +56,7 @@ def test_demo_former_mode_option_from_the_command_line():
     assert len(lines) == 2, out.stderr
     assert lines[0] == ('eha demo: warning: --mode is deprecated, use --loop (the old name '
                         'goes in the next release)')
-    assert "controller = 'nosuch'" in lines[1]
+    assert "invalid choice: 'nosuch'" in lines[1]
 
 
 def _node(module, env, *params, timeout=60):

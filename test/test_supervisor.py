@@ -163,6 +163,17 @@ def test_the_latch_holds_0_V_until_activate():
     assert out.stepped and 'restarting' not in ''.join(e.text for e in out.events)
 
 
+def test_a_pausing_lockstep_rig_never_latches():
+    sup = supervisor(latch_faults=2, stale_timeout=0.05)
+    for k in range(10):
+        s = sets(k, received=float(k))
+        sup.tick(s, 0.0 + k, s['piston'].stamp_ns)              # each set answered at once
+        sup.tick(s, 0.5 + k, s['piston'].stamp_ns, step=False)  # then 0.5 s of nothing
+    assert sup.fault is Fault.STALE and sup.fault_entries == 10
+    s = sets(10, received=10.0)
+    assert sup.tick(s, 10.0, s['piston'].stamp_ns).stepped      # resumes, no latch
+
+
 def test_faults_outside_the_window_do_not_latch():
     sup = supervisor(latch_faults=2, latch_window=0.01)
     for k in range(200):                                  # a NaN every 20 ms

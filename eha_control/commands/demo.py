@@ -281,14 +281,15 @@ def _rig_time(sim_log: Path):
 
 def _stop_all(procs) -> None:
     """
-    Stop the controller first (0 V), then the rig, the recorder last (it closes the bag).
+    Stop the rig first, then the controller, the recorder last (it closes the bag).
 
-    Never interrupted.  The controller goes first so that the bag ends with its
-    safe command rather than with a watchdog fault about a rig that went away.
+    Never interrupted.  The controller outlives the rig by a watchdog period or
+    more, so it commands 0 V at every period until it stops (its stale fault
+    after the rig's end is not counted: see ``supervision(until_ns)``).
     """
     for sig in STOP_SIGNALS:       # a second SIGTERM must not cut the stopping short
         signal.signal(sig, signal.SIG_IGN)
-    for p in sorted(reversed(procs), key=lambda p: p.name != 'ftdotc_node'):
+    for p in reversed(procs):
         p.stop(timeout=5.0)
 
 

@@ -350,7 +350,10 @@ class Supervisor:
         """Command 0 V; log once per kind; count entries from controlling and latch."""
         if self.fault is Fault.NONE and fault.is_error:
             self.fault_entries += 1
-            if self.policy.latch_faults > 0:
+            # a lockstep rig that pauses (a loaded machine: sim time waits) loses
+            # no sample and resumes where it was: stale entries do not latch there
+            counts = not (self.lockstep and fault is Fault.STALE)
+            if self.policy.latch_faults > 0 and counts:
                 entries = self._entries
                 entries.append(now)
                 while entries and now - entries[0] > self.policy.latch_window:
