@@ -4,108 +4,113 @@
 # Parameters of ftdotc_node:
 #   ros2 run eha_control ftdotc_node --ros-args --params-file config/ftdotc.yaml
 # The offline simulator reads the same file.  Generated from
-# eha_control/control/params.py by tools/write_ftdotc_yaml.py; docs/derivation.md
-# explains every gain and docs/parameters.md the model values.
+# eha_control/control/spec.py by tools/write_ftdotc_yaml.py; docs/parameters.md
+# lists every rule, docs/derivation.md explains every gain.
 ftdotc_node:
   ros__parameters:
-    controller: ftdotc
-    mode: output_feedback
-    robust_form: compensation
-    rate_hz: 1000.0
-    u_max: 10.0
-    gains:
-      tau: 0.05
-      delta_t: 0.15
-      a1: 21.0
-      a2: 400.0
-      a3: 29.7
-      a4: 23.0
-      a5: 425.0
-      theta2: 0.1
-      theta3: 1000000.0
-      theta5: 8.28
-      phi2: 0.05
-      phi3: 100000.0
-      phi5: 1.0
-      c23: 1.0
-      c34: 1.0e-16
-      c45: 46.9
-      antiwindup: 0.0
-      dz_width: 0.0094
-      dz_filter_omega: 300.0
-      kv_cancel: 0.0
-    bounds:
-      k2: 2.0
-      k3: 2000000.0
-      k5: 1500.0
-      phi2: 0.05
-      phi3: 100000.0
-      phi5: 20.0
-      omega_pos: 800.0
-    observer:
-      p: 5
-      q: 3
-      beta2: 18.1
-      beta3: 10000.0
-      beta5: 50.0
-      lambda2: 300.0
-      lambda3: 3000000.0
-      lambda5: 100.0
-      kappa2: 300.0
-      kappa3: 300.0
-      kappa5: 300.0
-      filter_omega: 579.0
-      omega_pos: 210.0
-      omega_spool: 883.0
-      kq_adapt_rate: 3.84
-    ofcdr:
-      L_pos: 1000.0
-      L_pressure: 10000000000.0
-      L_spool: 10000.0
-    eso:
-      omega_pos: 150.0
-      omega_pressure: 500.0
-      omega_spool: 600.0
-    pid:
-      kp: 25.0
-      ki: 100.0
-      kd: 0.0
-      tf: 0.005
-      kff: 1.0
-      kaw: 1.0
-    reference:
-      type: sine
-      amplitude: 1.0
-      omega: 1.0
-      phase: 0.0
-      offset: 0.0
-      amplitudes:
-      - 0.5
-      - 0.25
-      omegas:
-      - 1.0
-      - 3.0
-      phases:
-      - 0.0
-      - 0.0
-      levels:
-      - 0.0
-      - 0.05
-      - -0.05
-      - 0.0
-      period: 2.0
-      transition: 0.5
-    latency_samples: 3
-    model:
-      m: 440.0
-      A_p: 0.01
-      V0: 0.004
-      beta_e: 1000000000.0
-      k_e: 0.49
-      omega_v: 152.0
-      zeta_v: 0.92
-      P_s: 10000000.0
-      b: 2000.0
-      k_q: 1.0e-06
-      deadzone_pos: 0.3
-      deadzone_neg: 0.3
+    controller: ftdotc  # the controller that runs (control/spec.py REGISTRY)
+    mode: output_feedback  # output_feedback: y, P_L, v_e measured; full_state: the simulator's true states (the paper's proofs)
+    robust_form: compensation  # rho_i = Delta_hat + Theta tanh (compensation) or (Delta_hat + Theta) tanh (literal, as printed; derivation G9)
+    rate_hz: 1000.0  # [Hz] control rate: the nominal period of every discretisation and of the predictor
+    u_max: 10.0  # [V] valve command range: u is clipped to +-u_max
+    latency_samples: 3  # [periods] loop latency assumed: observers integrate the command the valve holds, the law acts on the state predicted that far (derivation 10.1)
+    namespace: /eha  # namespace of the contract topics (start)
+    autostart: true  # configure and activate on start (start)
+    loop: realtime  # realtime: step on a new set or at a deadline; lockstep: one step per set (a simulated rig)
+    diagnostics_rate: 10.0  # [Hz] rate of /diagnostics (start)
+    gains:  # Transformation (4)/(34) and the backstepping chain (8)-(14), (22)-(24); rules (36).
+      tau: 0.05  # [s] time constant of mu(t) (4): the constant printed as "t" in (4), (34), (36)
+      delta_t: 0.15  # [s] mu(t) is held at mu(delta_t) after delta_t (34)
+      a1: 21.0  # [1/s] position stage: Phi_1 = -a1 E1 (live)
+      a2: 400.0  # [1/s] velocity stage (8) (live)
+      a3: 29.7  # [1/s] pressure stage (10)/(24) (live)
+      a4: 23.0  # [1/s] spool position stage (12) (live)
+      a5: 425.0  # [1/s] spool rate stage (14)/(22) (live)
+      theta2: 0.1  # [m/s^2] robust gain Theta_bar_2 of the velocity stage (22) (live)
+      theta3: 1000000.0  # [Pa/s] robust gain Theta_bar_3 of the pressure stage (24) (live)
+      theta5: 8.28  # [1/s^2] robust gain Theta_bar_5 of the spool stage (22) (live)
+      phi2: 0.05  # [m/s] boundary layer of tanh(E2~/phi2), the smooth sgn (G8) (live)
+      phi3: 100000.0  # [Pa] boundary layer of tanh(x3~/phi3) (live)
+      phi5: 1.0  # [1/s] boundary layer of tanh(x5~/phi5) (live)
+      c23: 1.0  # Lyapunov weight of the pressure stage (derivation G7) (live)
+      c34: 1.0e-16  # Lyapunov weight of the spool position stage (G7) (live)
+      c45: 46.9  # Lyapunov weight of the spool rate stage (G7) (live)
+      antiwindup: 0.0  # [1/s] rate of the anti-windup state zeta (0 = off; derivation 5a) (live)
+      dz_width: 0.0094  # [v_e] smoothing width of the dead-zone inverse (derivation 6) (live)
+      dz_filter_omega: 300.0  # [rad/s] bandwidth of the command filter of the dead-zone offset
+      kv_cancel: 0.0  # share of the hydraulic coupling k_v s2 the law cancels (1 = the paper's chain; derivation 10.2) (live)
+    bounds:  # Lemma 1: known bounds k_i > |Delta_i| and their smooth signs (controller lemma1).
+      k2: 2.0  # [m/s^2] bound k_2 > |Delta_2| (friction, eta_y) (live)
+      k3: 2000000.0  # [Pa/s] bound k_3 > |Delta_3| with the nominal dead zone compensated (live)
+      k5: 1500.0  # [1/s^2] bound k_5 > |Delta_5| (spool bias, eta_ve) (live)
+      phi2: 0.05  # [m/s] boundary layer of k_2 tanh(E2~/phi2) (live)
+      phi3: 100000.0  # [Pa] boundary layer of k_3 tanh(x3~/phi3) (live)
+      phi5: 20.0  # [1/s] boundary layer of k_5 tanh(x5~/phi5) (live)
+      omega_pos: 800.0  # [rad/s] velocity observer poles without Delta_hat (biased by 2 |Delta_2| / omega_pos, so faster)
+    observer:  # FTDO (16)-(17), its output-feedback front end and velocity observer (derivation 4).
+      p: 5  # denominator of the exponent q/p of sig(e)^(q/p) (16)
+      q: 3  # numerator of the exponent q/p (16)
+      beta2: 18.1  # beta_2 of (16), velocity channel
+      beta3: 10000.0  # beta_3 of (16), pressure channel
+      beta5: 50.0  # beta_5 of (16), spool channel
+      lambda2: 300.0  # sqrt gain lambda_2 of alpha_2(r) = lambda r^1/2 + kappa r (G12)
+      lambda3: 3000000.0  # sqrt gain lambda_3 of alpha_3(r) = lambda r^1/2 + kappa r (G12)
+      lambda5: 100.0  # sqrt gain lambda_5 of alpha_5(r) = lambda r^1/2 + kappa r (G12)
+      kappa2: 300.0  # [1/s] linear gain kappa_2 of alpha_2(r)
+      kappa3: 300.0  # [1/s] linear gain kappa_3 of alpha_3(r)
+      kappa5: 300.0  # [1/s] linear gain kappa_5 of alpha_5(r)
+      filter_omega: 579.0  # [rad/s] bandwidth of the state-variable filter w^3/(s + w)^3 of output feedback (FTDO delay about 3/w)
+      omega_pos: 210.0  # [rad/s] double pole of the position injection of the velocity observer (G11)
+      omega_spool: 883.0  # [rad/s] double pole of the spool injection of the spool-rate observer (G11)
+      kq_adapt_rate: 3.84  # [1/s] rate of the online estimate of k_q(true) / k_q(nominal) (0 = off; derivation 10.3)
+    ofcdr:  # ofcdr (reconstruction of [35]): Levant observers, bounds on |dDelta_i/dt|.
+      L_pos: 1000.0  # [m/s^3] bound on |dDelta_2/dt|, position channel
+      L_pressure: 10000000000.0  # [Pa/s^2] bound on |dDelta_3/dt|, pressure channel
+      L_spool: 10000.0  # [1/s^3] bound on |dDelta_5/dt|, spool channel
+    eso:  # eso: linear extended state observers, all poles at -omega.
+      omega_pos: 150.0  # [rad/s] poles of the observer of y, velocity, Delta_2
+      omega_pressure: 500.0  # [rad/s] poles of the observer of P_L, Delta_3
+      omega_spool: 600.0  # [rad/s] poles of the observer of v_e, its rate, Delta_5
+    pid:  # pid: gains per unit of K = k_q k_e sqrt(P_s) / A_P (m/s per V): one set, both rigs.
+      kp: 25.0  # [1/s] proportional gain (live)
+      ki: 100.0  # [1/s^2] integral gain (live)
+      kd: 0.0  # derivative gain (on the filtered measurement) (live)
+      tf: 0.005  # [s] time constant of the derivative filter
+      kff: 1.0  # velocity feed-forward gain (live)
+      kaw: 1.0  # back-calculation anti-windup gain (live)
+    reference:  # The reference y_d(t), C^5 (control/reference.py).
+      type: sine  # sine, multisine, steps (C^5 transitions) or zero
+      amplitude: 1.0  # [m] sine: amplitude
+      omega: 1.0  # [rad/s] sine: angular frequency
+      phase: 0.0  # [rad] sine: phase
+      offset: 0.0  # [m] sine, multisine, zero: constant added
+      amplitudes: [0.5, 0.25]  # [m] multisine: amplitudes
+      omegas: [1.0, 3.0]  # [rad/s] multisine: angular frequencies
+      phases: [0.0, 0.0]  # [rad] multisine: phases
+      levels: [0.0, 0.05, -0.05, 0.0]  # [m] steps: the levels, one per period
+      period: 2.0  # [s] steps: time from one level to the next
+      transition: 0.5  # [s] steps: duration of each C^5 transition
+    model:  # The nominal model (2) the observer and the law use (the fields of NominalModel).
+      m: 440.0  # [kg] moving mass
+      A_p: 0.01  # [m^2] piston area
+      V0: 0.004  # [m^3] chamber volume at centre
+      beta_e: 1000000000.0  # [Pa] effective bulk modulus (the paper's rho)
+      k_e: 0.49  # valve input gain (v_e per V)
+      omega_v: 152.0  # [rad/s] valve natural frequency
+      zeta_v: 0.92  # valve damping ratio
+      P_s: 10000000.0  # [Pa] supply pressure
+      b: 2000.0  # [N s/m] viscous friction
+      k_q: 1.0e-06  # [m^3/(s V sqrt(Pa))] valve flow gain
+      deadzone_pos: 0.3  # [v_e] nominal valve overlap, opening side (0: the paper's linear valve)
+      deadzone_neg: 0.3  # [v_e] nominal valve overlap, closing side
+    watchdog:  # When ftdotc_node stops controlling (0 V) and when it comes back (topic-contract.md).
+      stale_timeout: 0.05  # [s] a measurement set older than this is stale: 0 V
+      reset_after: 0.1  # [s] a fault longer than this restarts the observer on recovery, a shorter one resumes
+      max_stamp_jump: 10.0  # [periods] how far a set's stamp may run ahead (of the clock in realtime, of the previous set in lockstep)
+      latch_faults: 5  # fault entries within latch_window that latch 0 V until deactivate + activate (0: never)
+      latch_window: 10.0  # [s] the window of latch_faults
+    limits:  # Plausible measurements: outside these the watchdog commands 0 V.
+      position_min: -2.0  # [m] lowest plausible piston position
+      position_max: 2.0  # [m] highest plausible piston position
+      pressure_trip: 1.2  # |P_L| above pressure_trip * model.P_s is implausible
+      spool_max: 20.0  # [v_e] |v_e| above this is implausible

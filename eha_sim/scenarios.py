@@ -30,7 +30,8 @@ from typing import Callable, Dict, Optional
 
 import yaml
 
-from eha_control.control.params import flatten, load_params_file, merged, ParameterError, validate
+from eha_control.control.params import (controller_part, flatten, load_params_file, merged,
+                                        ParameterError, validate)
 from eha_control.resources import config_dir, resolve_config
 from eha_sim.params import deep_merge, load_rig, RigParams
 
@@ -137,7 +138,7 @@ def _check_noise_power(rig: RigParams) -> None:
 
 def default_controller_params() -> Dict[str, object]:
     """DEFAULT_PARAMS overlaid with config/ftdotc.yaml (the node's parameter file)."""
-    return merged(load_params_file(config_dir() / 'ftdotc.yaml'))
+    return merged(controller_part(load_params_file(config_dir() / 'ftdotc.yaml')))
 
 
 def _read_tree(path: Path) -> dict:

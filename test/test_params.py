@@ -14,12 +14,14 @@
 
 """Parameter validation: the tuning rules (36) and the FTDO's conditions refuse bad sets."""
 
+import importlib.util
 from pathlib import Path
 
 import pytest
 
 from eha_control.control.controllers import make_controller
-from eha_control.control.params import DEFAULT_PARAMS, load_params_file, ParameterError
+from eha_control.control.params import (DEFAULT_PARAMS, load_params_file, NODE_PARAMS,
+                                        ParameterError)
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'ftdotc.yaml'
 
@@ -69,7 +71,25 @@ def test_boolean_is_not_a_gain():
         make_controller({'gains.a3': True})
 
 
+def _generator():
+    """tools/write_ftdotc_yaml.py as a module (tools/ is not a package)."""
+    path = CONFIG.parent.parent / 'tools' / 'write_ftdotc_yaml.py'
+    module_spec = importlib.util.spec_from_file_location('write_ftdotc_yaml', path)
+    module = importlib.util.module_from_spec(module_spec)
+    module_spec.loader.exec_module(module)
+    return module
+
+
 def test_the_default_set_is_valid_and_equals_config_ftdotc_yaml():
     make_controller()
-    assert load_params_file(CONFIG) == DEFAULT_PARAMS, (
+    assert load_params_file(CONFIG) == {**DEFAULT_PARAMS, **NODE_PARAMS}
+
+
+def test_config_and_docs_are_generated_from_the_spec():
+    tool = _generator()
+    assert CONFIG.read_text() == tool.render_yaml(), (
         'config/ftdotc.yaml is stale: run tools/write_ftdotc_yaml.py')
+    docs = tool.DOCS_PATH.read_text()
+    assert docs == tool.render_docs(docs), (
+        'the table in docs/parameters.md is stale: run tools/write_ftdotc_yaml.py')
+    assert '| `gains.a1` | float | `21.0` | 1/s | live | a1 > 1/tau = 20 (36) |' in docs

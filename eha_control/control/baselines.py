@@ -32,6 +32,7 @@ docs/baselines.md gives the equations and the gains.
 import math
 from typing import Tuple
 
+from eha_control.control import spec
 from eha_control.control.model import NominalModel
 from eha_control.control.signals import Measurement
 
@@ -99,11 +100,11 @@ class LevantEstimator:
 
     SUBSTEPS = 10
 
-    def __init__(self, model: NominalModel, params):
+    def __init__(self, model: NominalModel, gains: spec.Ofcdr):
         self.model = model
-        self.pos = LevantObserver(2, float(params['ofcdr.L_pos']))
-        self.pressure = LevantObserver(1, float(params['ofcdr.L_pressure']))
-        self.spool = LevantObserver(2, float(params['ofcdr.L_spool']))
+        self.pos = LevantObserver(2, gains.L_pos)
+        self.pressure = LevantObserver(1, gains.L_pressure)
+        self.spool = LevantObserver(2, gains.L_spool)
 
     def prepare(self, dt: float) -> None:
         """Nothing to precompute."""
@@ -142,10 +143,9 @@ class EsoEstimator:
 
     SUBSTEPS = 8
 
-    def __init__(self, model: NominalModel, params):
+    def __init__(self, model: NominalModel, gains: spec.Eso):
         self.model = model
-        w1, w2, w3 = (float(params['eso.' + k])
-                      for k in ('omega_pos', 'omega_pressure', 'omega_spool'))
+        w1, w2, w3 = gains.omega_pos, gains.omega_pressure, gains.omega_spool
         self.l_pos = (3 * w1, 3 * w1 * w1, w1 ** 3)
         self.l_p = (2 * w2, w2 * w2)
         self.l_sp = (3 * w3, 3 * w3 * w3, w3 ** 3)
@@ -194,12 +194,18 @@ class PidLaw:
     u = kff y_d' + kp e + ki int(e) + kd (y_d' - filtered dy/dt).
     """
 
-    def __init__(self, params, velocity_gain: float):
-        kp, ki, kd, self.tf, kff, self.kaw = (
-            float(params['pid.' + k]) for k in ('kp', 'ki', 'kd', 'tf', 'kff', 'kaw'))
-        # normalised gains (1/s, 1/s^2, -, -) -> volts per metre etc.
-        self.kp, self.ki, self.kd, self.kff = (g / velocity_gain for g in (kp, ki, kd, kff))
+    def __init__(self, gains: spec.Pid, velocity_gain: float):
+        self.velocity_gain = velocity_gain
+        self.tf = gains.tf
+        self.retune(gains)
         self.reset(0.0)
+
+    def retune(self, gains: spec.Pid) -> None:
+        """Take new gains from the next step on; the integral and the filter keep their state."""
+        # normalised gains (1/s, 1/s^2, -, -) -> volts per metre etc.
+        self.kp, self.ki, self.kd, self.kff = (
+            g / self.velocity_gain for g in (gains.kp, gains.ki, gains.kd, gains.kff))
+        self.kaw = gains.kaw
 
     def reset(self, y: float) -> None:
         """Zero integral, derivative filter at rest at y."""

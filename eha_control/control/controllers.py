@@ -15,9 +15,12 @@
 """
 Controllers with one small step API shared by the ROS node and the simulator.
 
-``make_controller(params)`` validates a flat parameter dict and returns a
-``Controller``: ``reset(meas)`` at activation, ``step(meas) -> u`` every sample
-(integrating with the measured dt), ``internals()`` for the state topic.
+``make_controller(params)`` validates a flat parameter dict (or the typed
+groups) and returns a ``Controller``: ``reset(meas)`` at activation,
+``step(meas) -> u`` every sample (integrating with the measured dt),
+``internals()`` for the state topic, ``retune(settings)`` for a live change of
+its gains.  The controllers are those of ``spec.REGISTRY``, built from its
+entries: ESTIMATORS and LAWS below hold the pieces.
 
 * ``ftdotc``: FTDO (16)-(17) + FT-DOTC law (22)-(24).
 * ``lemma1``: the backstepping law with known bounds k_i (8)-(14), no observer.
@@ -31,16 +34,17 @@ import collections
 import dataclasses
 import math
 import time
-from typing import Dict, Optional, Tuple
+from typing import Dict, Mapping, Optional, Tuple, Union
 
 from eha_control.control.baselines import EsoEstimator, LevantEstimator, PidLaw
 from eha_control.control.law import BacksteppingLaw, ChainGains
 from eha_control.control.model import NominalModel
 from eha_control.control.observer import FtdoEstimator
-from eha_control.control.params import (DEFAULT_PARAMS,  # noqa: F401
-                                        load_params_file, merged, ParameterError, validate)
+from eha_control.control.params import (fixed_changes, flat, merged, ParameterError, typed,
+                                        validate)
 from eha_control.control.reference import make_reference
 from eha_control.control.signals import Measurement
+from eha_control.control.spec import Params, REGISTRY
 from eha_control.control.transformation import Transformation
 
 
@@ -49,17 +53,38 @@ class Controller:
 
     safe_command = 0.0
 
-    def __init__(self, params: Dict[str, object]):
-        self.params = params
-        self.name = str(params['controller'])
-        self.model = NominalModel.from_params(params)
-        self.u_max = float(params['u_max'])
-        self.dt_nominal = 1.0 / float(params['rate_hz'])
-        self.reference = make_reference(params)
+    def __init__(self, settings: Params):
+        self.settings = settings
+        control = settings.control
+        self.name = control.controller
+        self.kind = REGISTRY[self.name]
+        self.model = NominalModel(**dataclasses.asdict(settings.model))
+        self.u_max = control.u_max
+        self.dt_nominal = 1.0 / control.rate_hz
+        self.reference = make_reference(settings.reference)
         # commands reach the valve this many periods after they are computed
-        self.latency = int(params.get('latency_samples', 0))
+        self.latency = control.latency_samples
         self.t0: Optional[float] = None
         self._internals: Dict[str, float] = {}
+
+    @property
+    def params(self) -> Dict[str, object]:
+        """Return the flat parameters the controller runs with."""
+        return flat(self.settings)
+
+    def retune(self, settings: Params) -> None:
+        """
+        Take the live gains of ``settings`` from the next step on (bumpless).
+
+        Only parameters the spec marks live may differ from the running ones:
+        no observer state, filter or time origin is reset, so the next command
+        differs from the unchanged one by what the new gains imply.
+        """
+        fixed = fixed_changes(self.params, flat(settings))
+        if fixed:
+            raise ParameterError(fixed[0], flat(settings)[fixed[0]], 'needs reconfigure')
+        self.settings = settings
+        self._retune(settings)
 
     def reset(self, meas: Measurement, keep_time_origin: bool = False) -> None:
         """
@@ -135,6 +160,9 @@ class Controller:
     def _saturated(self, excess: float, dt: float) -> None:
         """Hear how much the valve range clipped this step's command (anti-windup)."""
 
+    def _retune(self, settings: Params) -> None:
+        raise NotImplementedError
+
 
 def predict(model: NominalModel, x, dhat, commands, dt: float):
     """
@@ -181,33 +209,22 @@ class BacksteppingController(Controller):
     eso: the same chain (mu = 1) around the baselines' observers.
     """
 
-    def __init__(self, params: Dict[str, object]):
-        super().__init__(params)
-        full_state = params['mode'] == 'full_state'
-        g = {k.split('.', 1)[1]: float(v) for k, v in params.items()
-             if k.startswith('gains.')}
-        if self.name == 'lemma1':   # rho_i = k_i sgn(sigma_i)
-            for i in (2, 3, 5):
-                g[f'theta{i}'] = float(params[f'bounds.k{i}'])
-                g[f'phi{i}'] = float(params[f'bounds.phi{i}'])
-        tau, delta_t = g.pop('tau'), g.pop('delta_t')
-        self.antiwindup = g.pop('antiwindup')
-        if self.name in ('ftdotc', 'lemma1'):
-            self.transformation = Transformation(tau, delta_t)
-            self.estimator = FtdoEstimator(self.model, params, full_state,
-                                           use_ftdo=self.name == 'ftdotc')
-        else:
-            if full_state:
-                raise ParameterError('mode', 'full_state',
-                                     f'full_state is for ftdotc and lemma1, not {self.name}')
-            self.transformation = _ConstantTransformation()
-            self.estimator = (LevantEstimator if self.name == 'ofcdr'
-                              else EsoEstimator)(self.model, params)
-        self.law = BacksteppingLaw(self.model, ChainGains(
-            literal=params['robust_form'] == 'literal', **g))
+    def __init__(self, settings: Params):
+        super().__init__(settings)
+        full_state = settings.control.mode == 'full_state'
+        g = settings.gains
+        self.antiwindup = g.antiwindup
+        self.transformation = (Transformation(g.tau, g.delta_t) if self.kind.transformation
+                               else _ConstantTransformation())
+        self.estimator = ESTIMATORS[self.kind.estimator](self.model, settings, full_state)
+        self.law = BacksteppingLaw(self.model, chain_gains(settings))
         self.zeta = 0.0
         self._theta_law = 1.0
         self.law_model = self.model
+
+    def _retune(self, settings: Params) -> None:
+        self.antiwindup = settings.gains.antiwindup
+        self.law.retune(chain_gains(settings))
 
     def _reset(self, meas: Measurement) -> None:
         self.estimator.reset(meas, self.u_prev)
@@ -251,14 +268,15 @@ class BacksteppingController(Controller):
 class PidController(Controller):
     """PID position loop (baseline): no model, no observer."""
 
-    def __init__(self, params: Dict[str, object]):
-        super().__init__(params)
-        if params['mode'] == 'full_state':
-            raise ParameterError('mode', 'full_state', 'full_state is for ftdotc and lemma1')
+    def __init__(self, settings: Params):
+        super().__init__(settings)
         m = self.model
         # gains are given per unit of the valve-cylinder velocity gain
         # K = k_q k_e sqrt(P_s) / A_P (m/s per V), so one set fits both rigs
-        self.law = PidLaw(params, m.k_q * m.k_e * math.sqrt(m.P_s) / m.A_p)
+        self.law = PidLaw(settings.pid, m.k_q * m.k_e * math.sqrt(m.P_s) / m.A_p)
+
+    def _retune(self, settings: Params) -> None:
+        self.law.retune(settings.pid)
 
     def _reset(self, meas: Measurement) -> None:
         self.law.reset(meas.y)
@@ -269,16 +287,32 @@ class PidController(Controller):
                    'v_hat': v, 'spool_rate_hat': 0.0}
 
 
-CONTROLLER_TYPES = {
-    'ftdotc': BacksteppingController,
-    'lemma1': BacksteppingController,
-    'ofcdr': BacksteppingController,
-    'eso': BacksteppingController,
-    'pid': PidController,
+def chain_gains(settings: Params) -> ChainGains:
+    """Return the chain's gains: gains.*, with Lemma 1's bounds as its robust terms."""
+    g = settings.gains
+    values = {f.name: getattr(g, f.name) for f in dataclasses.fields(ChainGains)
+              if hasattr(g, f.name)}
+    if REGISTRY[settings.control.controller].estimator == 'bounds':   # rho_i = k_i sgn(sigma_i)
+        b = settings.bounds
+        values.update(theta2=b.k2, theta3=b.k3, theta5=b.k5, phi2=b.phi2, phi3=b.phi3,
+                      phi5=b.phi5)
+    return ChainGains(literal=settings.control.robust_form == 'literal', **values)
+
+
+# The pieces spec.REGISTRY names: estimators (model, settings, full_state) and laws.
+ESTIMATORS = {
+    'ftdo': lambda model, s, full_state: FtdoEstimator(model, s.observer, full_state),
+    'bounds': lambda model, s, full_state: FtdoEstimator(
+        model, s.observer, full_state, use_ftdo=False, omega_pos=s.bounds.omega_pos),
+    'levant': lambda model, s, full_state: LevantEstimator(model, s.ofcdr),
+    'eso': lambda model, s, full_state: EsoEstimator(model, s.eso),
 }
+LAWS = {'chain': BacksteppingController, 'pid': PidController}
+CONTROLLER_TYPES = {name: LAWS[kind.law] for name, kind in REGISTRY.items()}
 
 
-def make_controller(params: Optional[Dict[str, object]] = None) -> Controller:
-    """Validate ``params`` (merged over DEFAULT_PARAMS) and build the controller."""
-    full = validate(merged(params))
-    return CONTROLLER_TYPES[full['controller']](full)
+def make_controller(params: Union[None, Mapping[str, object], Params] = None) -> Controller:
+    """Validate ``params`` (flat over DEFAULT_PARAMS, or typed); build the controller."""
+    full = validate(flat(params) if isinstance(params, Params) else merged(params))
+    settings = typed(full)
+    return CONTROLLER_TYPES[settings.control.controller](settings)

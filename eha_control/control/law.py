@@ -64,13 +64,24 @@ class BacksteppingLaw:
 
     def __init__(self, model: NominalModel, gains: ChainGains):
         self.model = model
-        self.g = gains
-        # Phi_2 = (m/A_P) [R - k1 e1 - k2 e2 - rho_2]: (8) after mu cancels.
-        self.k1 = 1.0 + gains.a1 * (gains.a2 + model.b / model.m)
-        self.k2 = gains.a1 + gains.a2
+        self.retune(gains)
         self.last: Dict[str, float] = {}
         has_dz = model.deadzone_pos > 0.0 or model.deadzone_neg > 0.0
         self.dz_filter = CommandFilter(gains.dz_filter_omega) if has_dz else None
+
+    def retune(self, gains: ChainGains) -> None:
+        """
+        Use ``gains`` from the next ``compute`` on (a live change: bumpless).
+
+        The law keeps no state that depends on its gains but the dead-zone
+        filter, whose bandwidth is not retuned (a reconfigure changes it).
+        """
+        if hasattr(self, 'g') and gains.dz_filter_omega != self.g.dz_filter_omega:
+            raise ValueError('gains.dz_filter_omega changes only with a reconfigure')
+        self.g = gains
+        # Phi_2 = (m/A_P) [R - k1 e1 - k2 e2 - rho_2]: (8) after mu cancels.
+        self.k1 = 1.0 + gains.a1 * (gains.a2 + self.model.b / self.model.m)
+        self.k2 = gains.a1 + gains.a2
 
     def reset(self) -> None:
         """Forget the dead-zone filter state (at controller activation)."""

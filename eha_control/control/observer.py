@@ -39,8 +39,9 @@ keeps the discrete FTDO chattering-free.
 
 from dataclasses import dataclass
 import math
-from typing import Tuple
+from typing import Optional, Tuple
 
+from eha_control.control import spec
 from eha_control.control.filters import StateVariableFilter
 from eha_control.control.model import NominalModel
 from eha_control.control.signals import Measurement
@@ -279,25 +280,26 @@ class FtdoEstimator:
     is Lemma 1's: no disturbance estimate, velocities from the observer alone.
     """
 
-    def __init__(self, model: NominalModel, params, full_state: bool, use_ftdo: bool = True):
+    def __init__(self, model: NominalModel, gains: spec.Observer, full_state: bool,
+                 use_ftdo: bool = True, omega_pos: Optional[float] = None):
         self.full_state = full_state
         self.use_ftdo = use_ftdo
-        self.ftdo = Ftdo(int(params['observer.p']), int(params['observer.q']), tuple(
-            FtdoChannelGains(float(params[f'observer.beta{i}']),
-                             float(params[f'observer.lambda{i}']),
-                             float(params[f'observer.kappa{i}'])) for i in (2, 3, 5)))
+        g = gains
+        self.ftdo = Ftdo(g.p, g.q, (FtdoChannelGains(g.beta2, g.lambda2, g.kappa2),
+                                    FtdoChannelGains(g.beta3, g.lambda3, g.kappa3),
+                                    FtdoChannelGains(g.beta5, g.lambda5, g.kappa5)))
         if full_state:
             self.front_end = FullStateFrontEnd(model)
         else:
-            self.front_end = FilteredFrontEnd(model, float(params['observer.filter_omega']))
-        rate = float(params.get('observer.kq_adapt_rate', 0.0))
+            self.front_end = FilteredFrontEnd(model, g.filter_omega)
         self.adaptation = None
-        if rate > 0.0 and use_ftdo and not full_state:
-            self.adaptation = FlowGainAdaptation(rate, 0.2 * model.c_g * math.sqrt(model.P_s))
+        if g.kq_adapt_rate > 0.0 and use_ftdo and not full_state:
+            self.adaptation = FlowGainAdaptation(g.kq_adapt_rate,
+                                                 0.2 * model.c_g * math.sqrt(model.P_s))
         self.model = model
-        omega_pos = params['observer.omega_pos' if use_ftdo else 'bounds.omega_pos']
+        # Lemma 1 (no Delta_hat) brings its own, faster position injection
         self.velocity_observer = VelocityObserver(
-            model, float(omega_pos), float(params['observer.omega_spool']))
+            model, g.omega_pos if omega_pos is None else omega_pos, g.omega_spool)
 
     def prepare(self, dt: float) -> None:
         """Precompute discretisations for the nominal period."""

@@ -13,120 +13,28 @@
 # limitations under the License.
 
 """
-Controller parameters: defaults, loading from ROS parameter files, validation.
+The spec's edge: flat dotted parameters, their validation and parameter files.
 
 Names are flat and dotted exactly as the ROS parameters of ``ftdotc_node``
-(``gains.a1``, ``observer.beta2`` ...), so one file (config/ftdotc.yaml) serves
-the node and the offline simulator.  Validation enforces the tuning rules (36)
-and names the parameter, its value and the rule when it refuses a set.
+(``gains.a1``, ``observer.beta2`` ...): the form of YAML files, of ROS and of
+``--set``.  ``typed`` turns a validated flat set into the typed groups of
+control/spec.py that the components take.  ``validate`` checks every value on
+its own (type, finite, its own rules), then the rules between values (rule
+(36), Nyquist, ...), and names the parameter, its value and the rule when it
+refuses.  ``load_params_file`` reads a ROS 2 parameter file as rcl does.
 """
 
+from dataclasses import dataclass, fields
+import difflib
 import math
 from pathlib import Path
-from typing import Dict, Optional
+import re
+from typing import Dict, Mapping, Optional, Tuple
 
 import yaml
 
-from eha_control.control.reference import REFERENCE_TYPES
-
-CONTROLLERS = ('ftdotc', 'lemma1', 'ofcdr', 'eso', 'pid')
-MODES = ('output_feedback', 'full_state')
-ROBUST_FORMS = ('compensation', 'literal')
-
-# Nominal model defaults: the paper rig (config/rigs/paper.yaml).
-_MODEL = {
-    'model.m': 440.0, 'model.A_p': 0.01, 'model.V0': 0.004, 'model.beta_e': 1.0e9,
-    'model.k_e': 0.49, 'model.omega_v': 152.0, 'model.zeta_v': 0.92, 'model.P_s': 1.0e7,
-    'model.b': 2000.0, 'model.k_q': 1.0e-6,
-}
-_DEADZONE = {'model.deadzone_pos': 0.3, 'model.deadzone_neg': 0.3}
-
-DEFAULT_PARAMS: Dict[str, object] = {
-    'controller': 'ftdotc',
-    'mode': 'output_feedback',
-    'robust_form': 'compensation',
-    'rate_hz': 1000.0,
-    'u_max': 10.0,
-    # transformation (4)/(34) and backstepping gains (36)
-    'gains.tau': 0.05,
-    'gains.delta_t': 0.15,
-    'gains.a1': 21.0,
-    'gains.a2': 400.0,
-    'gains.a3': 29.7,
-    'gains.a4': 23.0,
-    'gains.a5': 425.0,
-    'gains.theta2': 0.1,
-    'gains.theta3': 1.0e6,
-    'gains.theta5': 8.28,
-    'gains.phi2': 0.05,
-    'gains.phi3': 1.0e5,
-    'gains.phi5': 1.0,
-    'gains.c23': 1.0,
-    'gains.c34': 1.0e-16,
-    'gains.c45': 46.9,
-    # Lemma 1: known bounds k_i > |Delta_i| (with the nominal dead zone compensated)
-    # and the boundary layers of their smooth signs
-    'bounds.k2': 2.0,
-    'bounds.k3': 2.0e6,
-    'bounds.k5': 1500.0,
-    'bounds.phi2': 0.05,
-    'bounds.phi3': 1.0e5,
-    'bounds.phi5': 20.0,
-    # without Delta_hat the velocity observer is biased by 2 |Delta_2| / omega_pos,
-    # so Lemma 1 in output feedback uses a faster one
-    'bounds.omega_pos': 800.0,
-    # FTDO (16)-(17)
-    'observer.p': 5,
-    'observer.q': 3,
-    'observer.beta2': 18.1,
-    'observer.beta3': 1.0e4,
-    'observer.beta5': 50.0,
-    'observer.lambda2': 300.0,
-    'observer.lambda3': 3.0e6,
-    'observer.lambda5': 100.0,
-    'observer.kappa2': 300.0,
-    'observer.kappa3': 300.0,
-    'observer.kappa5': 300.0,
-    'observer.filter_omega': 579.0,
-    'observer.omega_pos': 210.0,
-    'observer.omega_spool': 883.0,
-    # ofcdr (reconstruction of [35]): Levant sliding-mode observers; bounds on
-    # |dDelta_2/dt|, |dDelta_3/dt|, |dDelta_5/dt|
-    'ofcdr.L_pos': 1000.0,
-    'ofcdr.L_pressure': 1.0e10,
-    'ofcdr.L_spool': 1.0e4,
-    # eso: extended state observers, all poles at -omega
-    'eso.omega_pos': 150.0,
-    'eso.omega_pressure': 500.0,
-    'eso.omega_spool': 600.0,
-    # pid: gains per unit of K = k_q k_e sqrt(P_s) / A_P (m/s per V)
-    'pid.kp': 25.0,
-    'pid.ki': 100.0,
-    'pid.kd': 0.0,
-    'pid.tf': 0.005,
-    'pid.kff': 1.0,
-    'pid.kaw': 1.0,
-    # reference trajectory
-    'reference.type': 'sine',
-    'reference.amplitude': 1.0,
-    'reference.omega': 1.0,
-    'reference.phase': 0.0,
-    'reference.offset': 0.0,
-    'reference.amplitudes': [0.5, 0.25],
-    'reference.omegas': [1.0, 3.0],
-    'reference.phases': [0.0, 0.0],
-    'reference.levels': [0.0, 0.05, -0.05, 0.0],
-    'reference.period': 2.0,
-    'reference.transition': 0.5,
-    'gains.antiwindup': 0.0,
-    'gains.dz_width': 0.0094,
-    'gains.dz_filter_omega': 300.0,
-    'gains.kv_cancel': 0.0,
-    'latency_samples': 3,
-    'observer.kq_adapt_rate': 3.84,
-    **_MODEL,
-    **_DEADZONE,
-}
+from eha_control.control import spec
+from eha_control.control.spec import CONTROLLERS, MODES, Params, ROBUST_FORMS  # noqa: F401
 
 
 class ParameterError(ValueError):
@@ -135,6 +43,169 @@ class ParameterError(ValueError):
     def __init__(self, name: str, value, rule: str):
         self.name, self.value, self.rule = name, value, rule
         super().__init__(f'parameter {name} = {value!r} violates the rule: {rule}')
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One flat parameter of the spec."""
+
+    name: str
+    group: str              # attribute of spec.Params ('' for ftdotc_node's own)
+    default: object         # flat form: lists, not tuples
+    kind: type              # float, int, str, bool or list
+    unit: str
+    description: str
+    rules: Tuple[spec.Rule, ...]
+    change: str             # spec.LIVE, spec.CONFIGURE or spec.START
+    search: Optional[Tuple[float, float]]
+
+
+def _entries(group: str, cls) -> Dict[str, Entry]:
+    out = {}
+    for f in fields(cls):
+        kind = list if isinstance(f.default, tuple) else type(f.default)
+        out[cls.PREFIX + f.name] = Entry(
+            cls.PREFIX + f.name, group, list(f.default) if kind is list else f.default, kind,
+            f.metadata['unit'], f.metadata['description'], f.metadata['rules'],
+            f.metadata['change'], f.metadata['search'])
+    return out
+
+
+# The controller's parameters (what make_controller, the simulator and the
+# watchdog read) and ftdotc_node's own (the process: namespace, loop, ...).
+SPEC: Dict[str, Entry] = {}
+for _f in fields(Params):
+    SPEC.update(_entries(_f.name, _f.type))
+NODE_SPEC: Dict[str, Entry] = _entries('', spec.Node)
+ALL_SPEC: Dict[str, Entry] = {**SPEC, **NODE_SPEC}
+DEFAULT_PARAMS: Dict[str, object] = {n: e.default for n, e in SPEC.items()}
+NODE_PARAMS: Dict[str, object] = {n: e.default for n, e in NODE_SPEC.items()}
+
+
+def _type_error(e: Entry, value) -> Optional[str]:
+    """Return the rule a value of the wrong type breaks (bool is not a number)."""
+    number = not isinstance(value, bool) and isinstance(value, (int, float))
+    if e.kind is float:
+        if not number:
+            return 'must be a number'
+        return None if math.isfinite(value) else 'must be finite (not inf or nan)'
+    if e.kind is list:
+        if not isinstance(value, (list, tuple)) or not value:
+            return 'must be a non-empty list of numbers'
+        ok = all(not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+                 for v in value)
+        return None if ok else 'every element must be a finite number'
+    if e.kind is int and (isinstance(value, bool) or not isinstance(value, int)):
+        return 'must be an integer'
+    if not isinstance(value, e.kind):
+        return f'must be a {"boolean" if e.kind is bool else "string"}'
+    return None
+
+
+def check_value(name: str, value, params: Mapping = DEFAULT_PARAMS,
+                spec_: Mapping[str, Entry] = ALL_SPEC) -> None:
+    """Check one value on its own (type, finite, its own rules); raise ParameterError."""
+    e = spec_[name]
+    broken = _type_error(e, value)
+    for rule in e.rules:
+        if broken:
+            break
+        if not rule.uses and not rule.check(value, params):
+            broken = rule.describe(params)
+    if broken:
+        raise ParameterError(name, value, broken)
+
+
+def validate(params: Dict[str, object], spec_: Mapping[str, Entry] = SPEC) -> Dict[str, object]:
+    """Check every rule of ``spec_``; return the params unchanged or raise ParameterError."""
+    for name in spec_:
+        check_value(name, params[name], params, spec_)
+    # every value is sound on its own: the rules between values can compute
+    for name, e in spec_.items():
+        for rule in e.rules:
+            if rule.uses and not rule.check(params[name], params):
+                raise ParameterError(name, params[name], rule.describe(params))
+    return params
+
+
+def typed(params: Mapping[str, object]) -> Params:
+    """Turn a validated flat set into the typed groups (floats, tuples)."""
+    groups = {}
+    for f in fields(Params):
+        cls = f.type
+        values = {}
+        for g in fields(cls):
+            kind, value = type(g.default), params[cls.PREFIX + g.name]
+            values[g.name] = (tuple(float(v) for v in value) if kind is tuple
+                              else float(value) if kind is float else value)
+        groups[f.name] = cls(**values)
+    return Params(**groups)
+
+
+def flat(settings: Params) -> Dict[str, object]:
+    """Turn the typed groups into the flat dotted form (lists); inverse of typed."""
+    out = {}
+    for f in fields(Params):
+        group = getattr(settings, f.name)
+        for g in fields(group):
+            value = getattr(group, g.name)
+            out[group.PREFIX + g.name] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
+def unknown_rule(name: str, known=DEFAULT_PARAMS) -> str:
+    """Return the rule an unknown name breaks, naming the nearest known one."""
+    if name in NODE_PARAMS and name not in known:
+        return 'a setting of the ftdotc_node process, not a controller parameter'
+    nearest = difflib.get_close_matches(name, list(known), n=1, cutoff=0.0)
+    return 'unknown parameter name' + (f' (did you mean {nearest[0]}?)' if nearest else '')
+
+
+def merged(overrides: Optional[Dict[str, object]] = None) -> Dict[str, object]:
+    """Return DEFAULT_PARAMS with overrides; unknown names are refused."""
+    params = dict(DEFAULT_PARAMS)
+    for name, value in (overrides or {}).items():
+        if name not in DEFAULT_PARAMS:
+            raise ParameterError(name, value, unknown_rule(name))
+        params[name] = value
+    return params
+
+
+def controller_part(flat_params: Mapping[str, object]) -> Dict[str, object]:
+    """Return a node parameter set without ftdotc_node's own settings (for merged)."""
+    return {k: v for k, v in flat_params.items() if k not in NODE_PARAMS}
+
+
+def fixed_changes(current: Mapping, new: Mapping, spec_: Mapping[str, Entry] = ALL_SPEC) -> list:
+    """Return the names in ``new`` whose value changes and that may not change live."""
+    return [n for n, v in new.items()
+            if n in spec_ and spec_[n].change != spec.LIVE and v != current.get(n)]
+
+
+def review(current: Mapping, changes: Mapping, configured: bool) -> Optional[str]:
+    """
+    Return why a node refuses to change its parameters (the rule broken), or None.
+
+    Before configure a change is checked on its own (configure checks the
+    set); once a controller is built the new set must obey every rule, and
+    only live parameters may change: the rest needs a reconfigure (or, for
+    ftdotc_node's start settings, a new start).
+    """
+    candidate = {**current, **changes}
+    try:
+        if configured:
+            validate(candidate, ALL_SPEC)
+        for name, value in changes.items():
+            if name in ALL_SPEC:
+                check_value(name, value, candidate)
+    except ParameterError as exc:
+        return str(exc)
+    fixed = fixed_changes(current, changes) if configured else []
+    if fixed:
+        needs = ('a restart of ftdotc_node' if ALL_SPEC[fixed[0]].change == spec.START else
+                 'reconfigure (deactivate, cleanup, set, configure)')
+        return f'{", ".join(fixed)}: needs {needs}'
+    return None
 
 
 def flatten(tree: dict, prefix: str = '') -> Dict[str, object]:
@@ -149,10 +220,10 @@ def flatten(tree: dict, prefix: str = '') -> Dict[str, object]:
     return out
 
 
-def nest(flat: Dict[str, object]) -> dict:
+def nest(flat_params: Dict[str, object]) -> dict:
     """Flat dotted keys -> nested dict (the ROS parameter file layout); inverse of flatten."""
     tree: dict = {}
-    for key, value in flat.items():
+    for key, value in flat_params.items():
         node = tree
         parts = key.split('.')
         for p in parts[:-1]:
@@ -161,160 +232,111 @@ def nest(flat: Dict[str, object]) -> dict:
     return tree
 
 
+# -- ROS 2 parameter files, read as rcl reads them ------------------------------
+
+_TRUE = {'y', 'Y', 'yes', 'Yes', 'YES', 'true', 'True', 'TRUE', 'on', 'On', 'ON'}
+_FALSE = {'n', 'N', 'no', 'No', 'NO', 'false', 'False', 'FALSE', 'off', 'Off', 'OFF'}
+_INT = re.compile(r'[+-]?(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)\Z')          # strtol, base 0
+_FLOAT = re.compile(r'[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|inf(inity)?|nan)\Z', re.I)
+_HEX_FLOAT = re.compile(r'[+-]?0[xX]([0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)'
+                        r'([pP][+-]?\d+)?\Z')
+_YAML_INF_NAN = re.compile(r'[+-]?\.(inf|Inf|INF)\Z|\.(nan|NaN|NAN)\Z')
+
+
+def _rcl_scalar(text: str):
+    """Type an unquoted scalar as rcl's parser does (``1e5`` is a double, ``~`` a string)."""
+    if text in _TRUE or text in _FALSE:
+        return text in _TRUE
+    if _INT.match(text):
+        digits = text.lstrip('+-')
+        base = 16 if digits[:2] in ('0x', '0X') else 8 if len(digits) > 1 else 10
+        value = int(digits, base) * (-1 if text.startswith('-') else 1)
+        if -2 ** 63 <= value < 2 ** 63:
+            return value          # out of int64 range strtol fails and strtod reads it
+    if _YAML_INF_NAN.match(text):
+        return float(text.replace('.', ''))
+    if _FLOAT.match(text) or _HEX_FLOAT.match(text):
+        value = float.fromhex(text) if _HEX_FLOAT.match(text) else float(text)
+        if not math.isinf(value) or 'inf' in text.lower():
+            return value          # an overflow (1e400) is ERANGE: rcl keeps the string
+    return text
+
+
+class _RclLoader(yaml.SafeLoader):
+    """YAML with rcl's types: plain scalars through _rcl_scalar, keys as written."""
+
+    yaml_implicit_resolvers = {}      # every plain scalar arrives as a string
+
+    def construct_mapping(self, node, deep=False):
+        return {k.value if isinstance(k, yaml.ScalarNode) else self.construct_object(k, deep):
+                self.construct_object(v, deep) for k, v in node.value}
+
+
+def _construct_scalar(loader, node):
+    if node.style is None and node.value == '':
+        raise ValueError(f'no value at line {node.start_mark.line + 1}')
+    return node.value if node.style else _rcl_scalar(node.value)
+
+
+_RclLoader.add_constructor('tag:yaml.org,2002:str', _construct_scalar)
+
+
+def _sections(tree: dict, namespace: str = ''):
+    """Yield (node name, parameters) of a parameter file; a name may nest in namespaces."""
+    for key, body in tree.items():
+        name = f'{namespace}/{str(key).lstrip("/")}' if namespace else str(key)
+        if not isinstance(body, dict) or not body:
+            raise ValueError(f'section {name!r} holds no ros__parameters')
+        if 'ros__parameters' not in body:
+            yield from _sections(body, name)
+        elif set(body) != {'ros__parameters'}:
+            raise ValueError(f'section {name!r}: ros__parameters must be its only key')
+        else:
+            yield name, body['ros__parameters'] or {}
+
+
+def _section_matches(section: str, fqn: str) -> bool:
+    """Match a section name as rcl does: ``/**`` any number of tokens, ``/*`` one."""
+    tokens = (section if section.startswith('/') else '/' + section).split('/')[1:]
+    pattern = ''.join('(/[^/]+)*' if t == '**' else '/[^/]+' if t == '*' else '/' + re.escape(t)
+                      for t in tokens)
+    return re.fullmatch(pattern, fqn) is not None
+
+
+def _check_sequences(path, flat_params: Dict[str, object]) -> None:
+    for name, value in flat_params.items():
+        if isinstance(value, list):
+            kinds = {type(v) for v in value}
+            if not value or len(kinds) > 1 or not kinds <= {bool, int, float, str}:
+                raise ValueError(f'{path}: {name}: a parameter list needs elements of one '
+                                 f'type (rcl refuses {value!r})')
+
+
 def load_params_file(path, node: str = 'ftdotc_node') -> Dict[str, object]:
-    """Read a ROS 2 parameter file: the ``node`` section, else ``/**``, flattened."""
-    with open(Path(path)) as f:
-        tree = yaml.safe_load(f) or {}
-    for section in (node, '/' + node, '/**'):
-        if section in tree and 'ros__parameters' in tree[section]:
-            return flatten(tree[section]['ros__parameters'])
-    raise ValueError(f'{path}: no "{node}: ros__parameters:" or "/**:" section')
+    """
+    Read a ROS 2 parameter file: the flat parameters the node ``node`` gets from it.
 
-
-def merged(overrides: Optional[Dict[str, object]] = None) -> Dict[str, object]:
-    """Return DEFAULT_PARAMS with overrides; unknown names are refused."""
-    params = dict(DEFAULT_PARAMS)
-    for name, value in (overrides or {}).items():
-        if name not in DEFAULT_PARAMS:
-            raise ParameterError(name, value, 'unknown parameter name (see config/ftdotc.yaml)')
-        params[name] = value
-    return params
-
-
-def _number(params, name: str) -> float:
-    value = params[name]
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(name, value, 'must be a number')
-    if not math.isfinite(value):
-        raise ParameterError(name, value, 'must be finite (not inf or nan)')
-    return float(value)
-
-
-def _positive(params, name: str, rule: str = 'must be > 0') -> float:
-    value = _number(params, name)
-    if not value > 0.0:          # also refuses NaN
-        raise ParameterError(name, params[name], rule)
-    return value
-
-
-def _choice(params, name: str, choices) -> str:
-    if params[name] not in choices:
-        raise ParameterError(name, params[name], f'must be one of {", ".join(choices)}')
-    return params[name]
-
-
-def _number_list(params, name: str) -> list:
-    value = params[name]
-    if not isinstance(value, (list, tuple)) or not value:
-        raise ParameterError(name, value, 'must be a non-empty list of numbers')
-    for v in value:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ParameterError(name, value, 'every element must be a finite number')
-    return list(value)
-
-
-def _multisine(params) -> None:
-    """reference.amplitudes, .omegas and .phases: finite lists of one length."""
-    n = len(_number_list(params, 'reference.amplitudes'))
-    for name in ('reference.omegas', 'reference.phases'):
-        if len(_number_list(params, name)) != n:
-            raise ParameterError(name, params[name],
-                                 f'one element per reference.amplitudes entry ({n})')
-
-
-def validate(params: Dict[str, object]) -> Dict[str, object]:
-    """Check every rule; return the params unchanged or raise ParameterError."""
-    _choice(params, 'controller', CONTROLLERS)
-    _choice(params, 'mode', MODES)
-    _choice(params, 'robust_form', ROBUST_FORMS)
-    _choice(params, 'reference.type', REFERENCE_TYPES)
-    for name in ('reference.amplitude', 'reference.omega', 'reference.phase',
-                 'reference.offset', 'reference.period', 'reference.transition'):
-        _number(params, name)
-    if params['reference.type'] == 'multisine':
-        _multisine(params)
-    _positive(params, 'rate_hz')
-    _positive(params, 'u_max')
-    for name in _MODEL:
-        _positive(params, name)
-    for name in _DEADZONE:
-        if not _number(params, name) >= 0.0:
-            raise ParameterError(name, params[name], 'dead zone width must be >= 0')
-    _positive(params, 'gains.dz_width', 'smoothing width of the dead-zone inverse > 0')
-    tau = _positive(params, 'gains.tau', 'tau > 0 (the constant printed as "t" in (4))')
-    _positive(params, 'gains.delta_t', 'delta_t > 0 (34)')
-    if _number(params, 'gains.delta_t') / tau > 700.0:
-        raise ParameterError('gains.delta_t', params['gains.delta_t'],
-                             f'delta_t / tau <= 700 so mu_max fits a double (tau = {tau})')
-    a1 = _number(params, 'gains.a1')
-    if not a1 > 1.0 / tau:
-        raise ParameterError('gains.a1', params['gains.a1'],
-                             f'a1 > 1/tau = {1.0 / tau:.6g} (36)')
-    b_m = _number(params, 'model.b') / _number(params, 'model.m')
-    a2 = _number(params, 'gains.a2')
-    if not (a2 > 1.0 / tau - b_m and a2 > 0.0):
-        raise ParameterError('gains.a2', params['gains.a2'],
-                             f'a2 > 1/tau - b/m = {1.0 / tau - b_m:.6g} and a2 > 0 (36)')
-    for i in (3, 4, 5):
-        _positive(params, f'gains.a{i}', f'a{i} > 0 (36)')
-    for name in ('gains.theta2', 'gains.theta3', 'gains.theta5'):
-        _positive(params, name, 'Theta_bar_i > alpha_i^-1(sigma_i) > 0 (Theorem 2)')
-    for name in ('gains.phi2', 'gains.phi3', 'gains.phi5'):
-        _positive(params, name, 'boundary layer of the smooth sign must be > 0')
-    if not 0.0 <= _number(params, 'gains.kv_cancel') <= 1.0:
-        raise ParameterError('gains.kv_cancel', params['gains.kv_cancel'],
-                             'share of the hydraulic coupling cancelled: 0 <= kv_cancel <= 1')
-    if _number(params, 'gains.kv_cancel') < 1.0 and not _number(params, 'gains.a3') > 1.0 / tau:
-        raise ParameterError('gains.a3', params['gains.a3'],
-                             f'a3 > 1/tau = {1.0 / tau:.6g} when the hydraulic coupling is kept '
-                             '(kv_cancel < 1; docs/derivation.md 10.2)')
-    rate = _number(params, 'observer.kq_adapt_rate')
-    if not 0.0 <= rate <= 0.1 * _number(params, 'rate_hz'):
-        raise ParameterError('observer.kq_adapt_rate', params['observer.kq_adapt_rate'],
-                             'flow-gain adaptation rate 0 <= rate <= 0.1 rate_hz (1/s; 0 = off)')
-    lat = params['latency_samples']
-    if isinstance(lat, bool) or not isinstance(lat, int) or not 0 <= lat <= 20:
-        raise ParameterError('latency_samples', lat,
-                             'an integer number of control periods, 0 <= latency_samples <= 20')
-    if not _number(params, 'gains.antiwindup') >= 0.0:
-        raise ParameterError('gains.antiwindup', params['gains.antiwindup'],
-                             'anti-windup rate must be >= 0 (0 = off)')
-    for name in ('ofcdr.L_pos', 'ofcdr.L_pressure', 'ofcdr.L_spool', 'pid.tf'):
-        _positive(params, name)
-    for name in ('pid.kp', 'pid.ki', 'pid.kd', 'pid.kff', 'pid.kaw'):
-        if not _number(params, name) >= 0.0:
-            raise ParameterError(name, params[name], 'PID gains must be >= 0')
-    for name in ('gains.c23', 'gains.c34', 'gains.c45'):
-        _positive(params, name, 'cross-coupling weight must be > 0 (a Lyapunov weight)')
-    for name in ('bounds.k2', 'bounds.k3', 'bounds.k5'):
-        _positive(params, name, 'k_i > |Delta_i| > 0 (Lemma 1)')
-    for name in ('bounds.phi2', 'bounds.phi3', 'bounds.phi5'):
-        _positive(params, name, 'boundary layer of the smooth sign must be > 0')
-    p, q = params['observer.p'], params['observer.q']
-    for name, v in (('observer.p', p), ('observer.q', q)):
-        if isinstance(v, bool) or not isinstance(v, int) or v <= 0 or v % 2 == 0:
-            raise ParameterError(name, v, 'p and q must be positive odd integers (16)')
-    if not p > q:
-        raise ParameterError('observer.q', q, f'p > q, so q must be < p = {p} (16)')
-    for i in (2, 3, 5):
-        _positive(params, f'observer.beta{i}', 'beta > 0 (16)')
-        lam = _number(params, f'observer.lambda{i}')
-        kap = _number(params, f'observer.kappa{i}')
-        if lam < 0.0 or kap < 0.0 or lam + kap <= 0.0:
-            raise ParameterError(
-                f'observer.lambda{i}', lam,
-                f'alpha_{i}(r) = lambda r^1/2 + kappa r must be class K: lambda, kappa >= 0, '
-                f'not both zero (kappa = {kap})')
-        if kap / _number(params, 'rate_hz') >= 1.0:
-            raise ParameterError(f'observer.kappa{i}', kap,
-                                 f'kappa * dt < 1 for a stable discrete update '
-                                 f'(rate_hz = {params["rate_hz"]})')
-    nyquist = 3.141592653589793 * _number(params, 'rate_hz')
-    for name in ('observer.filter_omega', 'observer.omega_pos', 'observer.omega_spool',
-                 'bounds.omega_pos', 'eso.omega_pos', 'eso.omega_pressure', 'eso.omega_spool',
-                 'gains.dz_filter_omega'):
-        w = _positive(params, name)
-        if w >= nyquist:
-            raise ParameterError(name, w, f'must be below the Nyquist rate pi * rate_hz = '
-                                 f'{nyquist:.6g} rad/s')
-    return params
+    As rcl: every section whose name matches the node's fully qualified name
+    (``ftdotc_node``, ``/ftdotc_node``, ``/**``, ``/**/ftdotc_node``, ``/*``)
+    applies, in file order, a later one overriding an earlier one; scalars are
+    typed as rcl types them.  A file that sets nothing for the node is refused.
+    """
+    fqn = node if node.startswith('/') else '/' + node
+    try:
+        with open(Path(path)) as f:
+            tree = yaml.load(f, Loader=_RclLoader) or {}
+        if not isinstance(tree, dict):
+            raise ValueError('a parameter file is a mapping of node names')
+        out: Dict[str, object] = {}
+        matched = False
+        for section, parameters in _sections(tree):
+            if _section_matches(section, fqn):
+                matched = True
+                out.update(flatten(parameters))
+    except (yaml.YAMLError, ValueError) as exc:
+        raise ValueError(f'{path}: {str(exc).splitlines()[0]}') from None
+    if not matched:
+        raise ValueError(f'{path}: no section for {fqn} (such as "{node.lstrip("/")}:" or '
+                         '"/**:" with ros__parameters)')
+    _check_sequences(path, out)
+    return out

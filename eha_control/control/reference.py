@@ -23,9 +23,12 @@ polynomial whose first five derivatives vanish at both ends.
 
 from dataclasses import dataclass
 import math
-from typing import Sequence, Tuple
+from typing import Mapping, Sequence, Tuple, Union
 
 import numpy as np
+
+from eha_control.control import spec
+from eha_control.control.spec import REFERENCE_TYPES
 
 ORDER = 5   # highest derivative a reference provides
 
@@ -94,32 +97,17 @@ class SmoothSteps(Reference):
                      / self.transition ** k for k in range(ORDER + 1))
 
 
-REFERENCE_TYPES = ('sine', 'multisine', 'steps', 'zero')
-
-
-def make_reference(params: dict) -> Reference:
-    """Build the reference from flat ``reference.*`` parameters."""
-    kind = params['reference.type']
-    if kind == 'sine':
-        return MultiSine([float(params['reference.amplitude'])],
-                         [float(params['reference.omega'])],
-                         [float(params['reference.phase'])],
-                         float(params['reference.offset']))
-    if kind == 'multisine':
-        amps = [float(a) for a in params['reference.amplitudes']]
-        omegas = [float(w) for w in params['reference.omegas']]
-        phases = [float(p) for p in params.get('reference.phases', [0.0] * len(amps))]
-        if len(amps) != len(omegas) or not amps:
-            raise ValueError('reference.amplitudes and reference.omegas must be non-empty '
-                             f'lists of one length, got {amps} and {omegas}')
-        if len(phases) != len(amps) or not all(map(math.isfinite, phases)):
-            raise ValueError('reference.phases must be finite, one per reference.amplitudes '
-                             f'entry, got {phases} for {len(amps)} amplitudes')
-        return MultiSine(amps, omegas, phases, float(params['reference.offset']))
-    if kind == 'steps':
-        levels = [float(v) for v in params['reference.levels']]
-        return SmoothSteps(levels, float(params['reference.period']),
-                           float(params['reference.transition']))
-    if kind == 'zero':
-        return MultiSine([], [], [], float(params['reference.offset']))
-    raise ValueError(f"reference.type = {kind!r} must be one of {REFERENCE_TYPES}")
+def make_reference(ref: Union[spec.Reference, Mapping]) -> Reference:
+    """Build the reference from its typed group (or flat ``reference.*`` parameters)."""
+    if isinstance(ref, Mapping):      # the flat form, over the defaults, validated
+        from eha_control.control.params import merged, typed, validate
+        ref = typed(validate(merged(ref))).reference
+    if ref.type == 'sine':
+        return MultiSine([ref.amplitude], [ref.omega], [ref.phase], ref.offset)
+    if ref.type == 'multisine':
+        return MultiSine(list(ref.amplitudes), list(ref.omegas), list(ref.phases), ref.offset)
+    if ref.type == 'steps':
+        return SmoothSteps(list(ref.levels), ref.period, ref.transition)
+    if ref.type == 'zero':
+        return MultiSine([], [], [], ref.offset)
+    raise ValueError(f"reference.type = {ref.type!r} must be one of {REFERENCE_TYPES}")

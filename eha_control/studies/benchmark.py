@@ -46,12 +46,12 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
+from eha_control.control.spec import CONTROLLERS
 from eha_control.studies.comparison import default_jobs, run_parallel
 
 PERIOD_1KHZ = 1e-3
 TARGET_STEP_FRACTION = 0.03
 TARGET_REALTIME = 20.0
-CONTROLLERS = ('ftdotc', 'lemma1', 'ofcdr', 'eso', 'pid')
 
 
 def machine() -> Dict[str, object]:

@@ -43,8 +43,10 @@ from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from eha_control.control.spec import CONTROLLERS
+
 DEFAULT_SCENARIOS = ('paper_tracking', 'realistic_tracking')
-DEFAULT_CONTROLLERS = ('ftdotc', 'ofcdr', 'eso', 'pid', 'lemma1')
+DEFAULT_CONTROLLERS = CONTROLLERS
 PARAMETER_ERRORS = (('m', 'm'), ('beta', 'beta_e'), ('kq', 'k_q'))
 ERROR = 0.2
 DEADZONE_WIDENING = 1.5

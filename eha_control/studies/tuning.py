@@ -40,31 +40,17 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from eha_control.control.params import nest, SPEC
+from eha_control.control.spec import REGISTRY
 from eha_control.studies.comparison import default_jobs
-from eha_control.control.params import nest
 
-# Gains tuned per controller (ROS parameter names).
-_CHAIN = ('gains.a1', 'gains.a2', 'gains.a3', 'gains.a4', 'gains.a5')
-SPACES: Dict[str, Tuple[str, ...]] = {
-    'ftdotc': _CHAIN + ('observer.lambda2', 'observer.filter_omega'),
-    'lemma1': _CHAIN + ('bounds.omega_pos',),
-    'ofcdr': _CHAIN + ('ofcdr.L_pos', 'ofcdr.L_pressure', 'ofcdr.L_spool'),
-    'eso': _CHAIN + ('eso.omega_pos', 'eso.omega_pressure', 'eso.omega_spool'),
-    'pid': ('pid.kp', 'pid.ki', 'pid.kd'),
-}
-# Search ranges; a1 and a2 get their lower bound from the rules (36).  Bandwidths
-# stay below 0.9 x the Nyquist rate pi * rate_hz (1 kHz: 2827 rad/s).
-RANGES: Dict[str, Tuple[float, float]] = {
-    'gains.a1': (0.0, 200.0), 'gains.a2': (0.0, 400.0), 'gains.a3': (20.0, 1500.0),
-    'gains.a4': (30.0, 2500.0), 'gains.a5': (40.0, 3500.0),
-    'observer.lambda2': (30.0, 3000.0), 'observer.filter_omega': (100.0, 2800.0),
-    'bounds.omega_pos': (100.0, 2800.0),
-    'ofcdr.L_pos': (10.0, 1.0e5), 'ofcdr.L_pressure': (1.0e8, 1.0e12),
-    'ofcdr.L_spool': (1.0e2, 1.0e6),
-    'eso.omega_pos': (30.0, 2800.0), 'eso.omega_pressure': (50.0, 2800.0),
-    'eso.omega_spool': (50.0, 2800.0),
-    'pid.kp': (1.0, 300.0), 'pid.ki': (0.1, 1.0e4), 'pid.kd': (1.0e-3, 3.0),
-}
+# Gains tuned per controller (ROS parameter names) and their search ranges: the
+# spec's registry and the ``search`` of each parameter.  a1 and a2 get their
+# lower bound from the rules (36); bandwidths stay below 0.9 x the Nyquist rate
+# pi * rate_hz (1 kHz: 2827 rad/s).
+SPACES: Dict[str, Tuple[str, ...]] = {name: c.tuning for name, c in REGISTRY.items()}
+RANGES: Dict[str, Tuple[float, float]] = {name: e.search for name, e in SPEC.items()
+                                          if e.search is not None}
 
 PENALTY = 100.0
 COST_INVALID = 1.0e4       # refused by the rules (36) / validation

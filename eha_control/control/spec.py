@@ -1,0 +1,505 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The parameter spec: every parameter of ftdotc_node, declared once.
+
+Each group is a frozen dataclass whose fields carry the default, the unit, a
+one-line description, the rules the value obeys and when a change applies:
+``live`` (a running controller takes it at its next step), ``configure`` (a
+reconfigure: cleanup, configure) or ``start`` (a node start).  ``REGISTRY``
+lists the controllers: what each is built from, the groups it reads and the
+gains ``eha tune`` searches.  Everything else is derived from here: defaults
+and validation (params.py), the ROS declarations (nodes/parameters.py),
+config/ftdotc.yaml and the table of docs/parameters.md
+(tools/write_ftdotc_yaml.py), the tuning spaces (studies/tuning.py).
+"""
+
+from dataclasses import dataclass, field
+import math
+from typing import Any, Callable, ClassVar, Mapping, Optional, Tuple, Union
+
+from eha_control import contract
+
+LIVE, CONFIGURE, START = 'live', 'configure', 'start'
+REFERENCE_TYPES = ('sine', 'multisine', 'steps', 'zero')   # control/reference.py builds them
+
+
+@dataclass(frozen=True)
+class Rule:
+    """A condition on a parameter and the text a refusal names."""
+
+    check: Callable[[Any, Mapping[str, Any]], bool]     # (value, all parameters) -> ok
+    text: Union[str, Callable[[Mapping[str, Any]], str]]  # callable: the numbers it names
+    uses: Tuple[str, ...] = ()     # the other parameters it reads; () = the value alone
+    low: float = -math.inf         # the bound it implies, as a ROS range (inclusive)
+    high: float = math.inf
+
+    def describe(self, params: Mapping[str, Any]) -> str:
+        """Return the rule's text, with the numbers of ``params`` where it names any."""
+        return self.text(params) if callable(self.text) else self.text
+
+
+def above(low: float, text: str = 'must be > 0') -> Rule:
+    """Return the rule value > low (as a ROS range only: >= low)."""
+    return Rule(lambda v, p: v > low, text, low=low)
+
+
+def at_least(low: float, text: str) -> Rule:
+    """Return the rule value >= low."""
+    return Rule(lambda v, p: v >= low, text, low=low)
+
+
+def within(low: float, high: float, text: str) -> Rule:
+    """Return the rule low <= value <= high."""
+    return Rule(lambda v, p: low <= v <= high, text, low=low, high=high)
+
+
+def one_of(choices: Tuple[str, ...], text: str = '') -> Rule:
+    """Return the rule: value is one of ``choices``."""
+    return Rule(lambda v, p: v in choices, text or f'must be one of {", ".join(choices)}')
+
+
+def odd() -> Rule:
+    """Return the rule of (16): p and q are positive odd integers."""
+    return Rule(lambda v, p: v > 0 and v % 2 == 1,
+                'p and q must be positive odd integers (16)', low=1)
+
+
+def below_nyquist() -> Rule:
+    """Return the rule: a discretised bandwidth stays below pi * rate_hz."""
+    return Rule(lambda v, p: v < math.pi * p['rate_hz'],
+                lambda p: 'must be below the Nyquist rate pi * rate_hz = '
+                          f'{math.pi * p["rate_hz"]:.6g} rad/s', uses=('rate_hz',))
+
+
+def param(default, unit: str, description: str, *rules: Rule, change: str = CONFIGURE,
+          search: Optional[Tuple[float, float]] = None):
+    """Declare a parameter: a dataclass field whose metadata is its spec."""
+    return field(default=default, metadata={
+        'unit': unit, 'description': description, 'rules': rules, 'change': change,
+        'search': search})    # search: the range ``eha tune`` searches (log-space)
+
+
+# -- the controllers -----------------------------------------------------------
+
+@dataclass(frozen=True)
+class ControllerType:
+    """One controller: what it is built from, what it reads, what ``eha tune`` searches."""
+
+    summary: str
+    estimator: str                # 'ftdo', 'bounds' (no disturbance estimate), 'levant', 'eso'
+    law: str                      # 'chain' (backstepping (8)-(14), (22)-(24)) or 'pid'
+    groups: Tuple[str, ...]       # parameter groups read besides control, model, reference
+    tuning: Tuple[str, ...]       # the gains ``eha tune`` searches
+    transformation: bool = False  # mu(t) of (4)/(34); otherwise mu = 1
+    full_state: bool = False      # may run with mode full_state (the simulator's states)
+
+
+_CHAIN = ('gains.a1', 'gains.a2', 'gains.a3', 'gains.a4', 'gains.a5')
+REGISTRY = {
+    'ftdotc': ControllerType(
+        'FTDO (16)-(17) + FT-DOTC law (22)-(24)', 'ftdo', 'chain', ('gains', 'observer'),
+        _CHAIN + ('observer.lambda2', 'observer.filter_omega'), True, True),
+    'lemma1': ControllerType(
+        'the chain with known bounds k_i (8)-(14), no disturbance observer', 'bounds',
+        'chain', ('gains', 'bounds', 'observer'), _CHAIN + ('bounds.omega_pos',), True, True),
+    'ofcdr': ControllerType(
+        'reconstruction of the benchmark [35]: the chain (mu = 1), Levant observers',
+        'levant', 'chain', ('gains', 'ofcdr'),
+        _CHAIN + ('ofcdr.L_pos', 'ofcdr.L_pressure', 'ofcdr.L_spool')),
+    'eso': ControllerType(
+        'the chain (mu = 1) around linear extended state observers', 'eso', 'chain',
+        ('gains', 'eso'), _CHAIN + ('eso.omega_pos', 'eso.omega_pressure', 'eso.omega_spool')),
+    'pid': ControllerType(
+        'PID position loop with feed-forward and anti-windup', '', 'pid', ('pid',),
+        ('pid.kp', 'pid.ki', 'pid.kd')),
+}
+CONTROLLERS = tuple(REGISTRY)
+MODES = ('output_feedback', 'full_state')
+ROBUST_FORMS = ('compensation', 'literal')
+LOOPS = ('realtime', 'lockstep')
+
+
+def _full_state_allowed() -> Rule:
+    names = [n for n, c in REGISTRY.items() if c.full_state]
+    return Rule(lambda v, p: v != 'full_state' or REGISTRY[p['controller']].full_state,
+                lambda p: f'full_state is for {" and ".join(names)}, not {p["controller"]}',
+                uses=('controller',))
+
+
+# -- the groups ----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Control:
+    """What every controller shares: which one, its mode, rate, command range, latency."""
+
+    PREFIX: ClassVar[str] = ''
+
+    controller: str = param('ftdotc', '', 'the controller that runs (control/spec.py REGISTRY)',
+                            one_of(CONTROLLERS))
+    mode: str = param('output_feedback', '', 'output_feedback: y, P_L, v_e measured; '
+                      "full_state: the simulator's true states (the paper's proofs)",
+                      one_of(MODES), _full_state_allowed())
+    robust_form: str = param('compensation', '', 'rho_i = Delta_hat + Theta tanh (compensation) '
+                             'or (Delta_hat + Theta) tanh (literal, as printed; derivation G9)',
+                             one_of(ROBUST_FORMS))
+    rate_hz: float = param(1000.0, 'Hz', 'control rate: the nominal period of every '
+                           'discretisation and of the predictor', above(0.0))
+    u_max: float = param(10.0, 'V', 'valve command range: u is clipped to +-u_max', above(0.0))
+    latency_samples: int = param(
+        3, 'periods', 'loop latency assumed: observers integrate the command the valve holds, '
+        'the law acts on the state predicted that far (derivation 10.1)',
+        within(0, 20, 'an integer number of control periods, 0 <= latency_samples <= 20'))
+
+
+def _gain(name: str, default: float, unit: str, description: str, *rules: Rule,
+          search=None):
+    return param(default, unit, description, above(0.0, f'{name} > 0 (36)'), *rules,
+                 change=LIVE, search=search)
+
+
+def _over_tau(name: str, minus_b_m: bool = False) -> Rule:
+    """(36): a1 > 1/tau, a2 > 1/tau - b/m."""
+    def bound(p):
+        return 1.0 / p['gains.tau'] - (p['model.b'] / p['model.m'] if minus_b_m else 0.0)
+    expr = '1/tau - b/m' if minus_b_m else '1/tau'
+    return Rule(lambda v, p: v > bound(p), lambda p: f'{name} > {expr} = {bound(p):.6g} (36)',
+                uses=('gains.tau', 'model.b', 'model.m'))
+
+
+_THETA = 'Theta_bar_i > alpha_i^-1(sigma_i) > 0 (Theorem 2)'
+_LAYER = 'boundary layer of the smooth sign must be > 0'
+_WEIGHT = 'cross-coupling weight must be > 0 (a Lyapunov weight)'
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Transformation (4)/(34) and the backstepping chain (8)-(14), (22)-(24); rules (36)."""
+
+    PREFIX: ClassVar[str] = 'gains.'
+
+    tau: float = param(0.05, 's', 'time constant of mu(t) (4): the constant printed as "t" '
+                       'in (4), (34), (36)',
+                       above(0.0, 'tau > 0 (the constant printed as "t" in (4))'))
+    delta_t: float = param(
+        0.15, 's', 'mu(t) is held at mu(delta_t) after delta_t (34)',
+        above(0.0, 'delta_t > 0 (34)'),
+        Rule(lambda v, p: v / p['gains.tau'] <= 700.0,
+             lambda p: f'delta_t / tau <= 700 so mu_max fits a double (tau = {p["gains.tau"]})',
+             uses=('gains.tau',)))
+    a1: float = param(21.0, '1/s', 'position stage: Phi_1 = -a1 E1', _over_tau('a1'),
+                      change=LIVE, search=(0.0, 200.0))
+    a2: float = _gain('a2', 400.0, '1/s', 'velocity stage (8)', _over_tau('a2', True),
+                      search=(0.0, 400.0))
+    a3: float = _gain(
+        'a3', 29.7, '1/s', 'pressure stage (10)/(24)',
+        Rule(lambda v, p: p['gains.kv_cancel'] >= 1.0 or v > 1.0 / p['gains.tau'],
+             lambda p: f'a3 > 1/tau = {1.0 / p["gains.tau"]:.6g} when the hydraulic coupling '
+                       'is kept (kv_cancel < 1; docs/derivation.md 10.2)',
+             uses=('gains.kv_cancel', 'gains.tau')), search=(20.0, 1500.0))
+    a4: float = _gain('a4', 23.0, '1/s', 'spool position stage (12)', search=(30.0, 2500.0))
+    a5: float = _gain('a5', 425.0, '1/s', 'spool rate stage (14)/(22)', search=(40.0, 3500.0))
+    theta2: float = param(0.1, 'm/s^2', 'robust gain Theta_bar_2 of the velocity stage (22)',
+                          above(0.0, _THETA), change=LIVE)
+    theta3: float = param(1.0e6, 'Pa/s', 'robust gain Theta_bar_3 of the pressure stage (24)',
+                          above(0.0, _THETA), change=LIVE)
+    theta5: float = param(8.28, '1/s^2', 'robust gain Theta_bar_5 of the spool stage (22)',
+                          above(0.0, _THETA), change=LIVE)
+    phi2: float = param(0.05, 'm/s', 'boundary layer of tanh(E2~/phi2), the smooth sgn (G8)',
+                        above(0.0, _LAYER), change=LIVE)
+    phi3: float = param(1.0e5, 'Pa', 'boundary layer of tanh(x3~/phi3)', above(0.0, _LAYER),
+                        change=LIVE)
+    phi5: float = param(1.0, '1/s', 'boundary layer of tanh(x5~/phi5)', above(0.0, _LAYER),
+                        change=LIVE)
+    c23: float = param(1.0, '', 'Lyapunov weight of the pressure stage (derivation G7)',
+                       above(0.0, _WEIGHT), change=LIVE)
+    c34: float = param(1.0e-16, '', 'Lyapunov weight of the spool position stage (G7)',
+                       above(0.0, _WEIGHT), change=LIVE)
+    c45: float = param(46.9, '', 'Lyapunov weight of the spool rate stage (G7)',
+                       above(0.0, _WEIGHT), change=LIVE)
+    antiwindup: float = param(0.0, '1/s', 'rate of the anti-windup state zeta (0 = off; '
+                              'derivation 5a)',
+                              at_least(0.0, 'anti-windup rate must be >= 0 (0 = off)'),
+                              change=LIVE)
+    dz_width: float = param(0.0094, 'v_e', 'smoothing width of the dead-zone inverse '
+                            '(derivation 6)',
+                            above(0.0, 'smoothing width of the dead-zone inverse > 0'),
+                            change=LIVE)
+    dz_filter_omega: float = param(300.0, 'rad/s', 'bandwidth of the command filter of the '
+                                   'dead-zone offset', above(0.0), below_nyquist())
+    kv_cancel: float = param(0.0, '', 'share of the hydraulic coupling k_v s2 the law cancels '
+                             "(1 = the paper's chain; derivation 10.2)",
+                             within(0.0, 1.0, 'share of the hydraulic coupling cancelled: '
+                                    '0 <= kv_cancel <= 1'), change=LIVE)
+
+
+_BOUND = 'k_i > |Delta_i| > 0 (Lemma 1)'
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Lemma 1: known bounds k_i > |Delta_i| and their smooth signs (controller lemma1)."""
+
+    PREFIX: ClassVar[str] = 'bounds.'
+
+    k2: float = param(2.0, 'm/s^2', 'bound k_2 > |Delta_2| (friction, eta_y)',
+                      above(0.0, _BOUND), change=LIVE)
+    k3: float = param(2.0e6, 'Pa/s', 'bound k_3 > |Delta_3| with the nominal dead zone '
+                      'compensated', above(0.0, _BOUND), change=LIVE)
+    k5: float = param(1500.0, '1/s^2', 'bound k_5 > |Delta_5| (spool bias, eta_ve)',
+                      above(0.0, _BOUND), change=LIVE)
+    phi2: float = param(0.05, 'm/s', 'boundary layer of k_2 tanh(E2~/phi2)',
+                        above(0.0, _LAYER), change=LIVE)
+    phi3: float = param(1.0e5, 'Pa', 'boundary layer of k_3 tanh(x3~/phi3)',
+                        above(0.0, _LAYER), change=LIVE)
+    phi5: float = param(20.0, '1/s', 'boundary layer of k_5 tanh(x5~/phi5)',
+                        above(0.0, _LAYER), change=LIVE)
+    omega_pos: float = param(800.0, 'rad/s', 'velocity observer poles without Delta_hat '
+                             '(biased by 2 |Delta_2| / omega_pos, so faster)',
+                             above(0.0), below_nyquist(), search=(100.0, 2800.0))
+
+
+def _class_k(i: int) -> Rule:
+    return Rule(lambda v, p: v + p[f'observer.kappa{i}'] > 0.0,
+                lambda p: f'alpha_{i}(r) = lambda r^1/2 + kappa r must be class K: lambda, '
+                          f'kappa >= 0, not both zero (kappa = {p[f"observer.kappa{i}"]})',
+                uses=(f'observer.kappa{i}',))
+
+
+def _lam(i: int, default: float, search=None):
+    return param(default, '', f'sqrt gain lambda_{i} of alpha_{i}(r) = lambda r^1/2 + kappa r '
+                 '(G12)', at_least(0.0, f'alpha_{i}(r) must be class K: lambda >= 0'),
+                 _class_k(i), search=search)
+
+
+def _kappa(i: int):
+    return param(300.0, '1/s', f'linear gain kappa_{i} of alpha_{i}(r)',
+                 at_least(0.0, f'alpha_{i}(r) must be class K: kappa >= 0'),
+                 Rule(lambda v, p: v / p['rate_hz'] < 1.0,
+                      lambda p: 'kappa * dt < 1 for a stable discrete update '
+                                f'(rate_hz = {p["rate_hz"]})', uses=('rate_hz',)))
+
+
+_ADAPT = 'flow-gain adaptation rate 0 <= rate <= 0.1 rate_hz (1/s; 0 = off)'
+
+
+@dataclass(frozen=True)
+class Observer:
+    """FTDO (16)-(17), its output-feedback front end and velocity observer (derivation 4)."""
+
+    PREFIX: ClassVar[str] = 'observer.'
+
+    p: int = param(5, '', 'denominator of the exponent q/p of sig(e)^(q/p) (16)', odd())
+    q: int = param(3, '', 'numerator of the exponent q/p (16)', odd(),
+                   Rule(lambda v, p: p['observer.p'] > v,
+                        lambda p: f'p > q, so q must be < p = {p["observer.p"]} (16)',
+                        uses=('observer.p',)))
+    beta2: float = param(18.1, '', 'beta_2 of (16), velocity channel', above(0.0, 'beta > 0 (16)'))
+    beta3: float = param(1.0e4, '', 'beta_3 of (16), pressure channel',
+                         above(0.0, 'beta > 0 (16)'))
+    beta5: float = param(50.0, '', 'beta_5 of (16), spool channel', above(0.0, 'beta > 0 (16)'))
+    lambda2: float = _lam(2, 300.0, search=(30.0, 3000.0))
+    lambda3: float = _lam(3, 3.0e6)
+    lambda5: float = _lam(5, 100.0)
+    kappa2: float = _kappa(2)
+    kappa3: float = _kappa(3)
+    kappa5: float = _kappa(5)
+    filter_omega: float = param(579.0, 'rad/s', 'bandwidth of the state-variable filter '
+                                'w^3/(s + w)^3 of output feedback (FTDO delay about 3/w)',
+                                above(0.0), below_nyquist(), search=(100.0, 2800.0))
+    omega_pos: float = param(210.0, 'rad/s', 'double pole of the position injection of the '
+                             'velocity observer (G11)', above(0.0), below_nyquist())
+    omega_spool: float = param(883.0, 'rad/s', 'double pole of the spool injection of the '
+                               'spool-rate observer (G11)', above(0.0), below_nyquist())
+    kq_adapt_rate: float = param(
+        3.84, '1/s', 'rate of the online estimate of k_q(true) / k_q(nominal) (0 = off; '
+        'derivation 10.3)', at_least(0.0, _ADAPT),
+        Rule(lambda v, p: v <= 0.1 * p['rate_hz'], _ADAPT, uses=('rate_hz',)))
+
+
+@dataclass(frozen=True)
+class Ofcdr:
+    """ofcdr (reconstruction of [35]): Levant observers, bounds on |dDelta_i/dt|."""
+
+    PREFIX: ClassVar[str] = 'ofcdr.'
+
+    L_pos: float = param(1000.0, 'm/s^3', 'bound on |dDelta_2/dt|, position channel',
+                         above(0.0), search=(10.0, 1.0e5))
+    L_pressure: float = param(1.0e10, 'Pa/s^2', 'bound on |dDelta_3/dt|, pressure channel',
+                              above(0.0), search=(1.0e8, 1.0e12))
+    L_spool: float = param(1.0e4, '1/s^3', 'bound on |dDelta_5/dt|, spool channel',
+                           above(0.0), search=(1.0e2, 1.0e6))
+
+
+@dataclass(frozen=True)
+class Eso:
+    """eso: linear extended state observers, all poles at -omega."""
+
+    PREFIX: ClassVar[str] = 'eso.'
+
+    omega_pos: float = param(150.0, 'rad/s', 'poles of the observer of y, velocity, Delta_2',
+                             above(0.0), below_nyquist(), search=(30.0, 2800.0))
+    omega_pressure: float = param(500.0, 'rad/s', 'poles of the observer of P_L, Delta_3',
+                                  above(0.0), below_nyquist(), search=(50.0, 2800.0))
+    omega_spool: float = param(600.0, 'rad/s', 'poles of the observer of v_e, its rate, '
+                               'Delta_5', above(0.0), below_nyquist(), search=(50.0, 2800.0))
+
+
+_PID = 'PID gains must be >= 0'
+
+
+@dataclass(frozen=True)
+class Pid:
+    """pid: gains per unit of K = k_q k_e sqrt(P_s) / A_P (m/s per V): one set, both rigs."""
+
+    PREFIX: ClassVar[str] = 'pid.'
+
+    kp: float = param(25.0, '1/s', 'proportional gain', at_least(0.0, _PID), change=LIVE,
+                      search=(1.0, 300.0))
+    ki: float = param(100.0, '1/s^2', 'integral gain', at_least(0.0, _PID), change=LIVE,
+                      search=(0.1, 1.0e4))
+    kd: float = param(0.0, '', 'derivative gain (on the filtered measurement)',
+                      at_least(0.0, _PID), change=LIVE, search=(1.0e-3, 3.0))
+    tf: float = param(0.005, 's', 'time constant of the derivative filter', above(0.0))
+    kff: float = param(1.0, '', 'velocity feed-forward gain', at_least(0.0, _PID), change=LIVE)
+    kaw: float = param(1.0, '', 'back-calculation anti-windup gain', at_least(0.0, _PID),
+                       change=LIVE)
+
+
+def _per_amplitude() -> Rule:
+    """Return the rule: a multisine has one omega and one phase per amplitude."""
+    return Rule(lambda v, p: p['reference.type'] != 'multisine'
+                or len(v) == len(p['reference.amplitudes']),
+                lambda p: f'one element per reference.amplitudes entry '
+                          f'({len(p["reference.amplitudes"])})',
+                uses=('reference.type', 'reference.amplitudes'))
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The reference y_d(t), C^5 (control/reference.py)."""
+
+    PREFIX: ClassVar[str] = 'reference.'
+
+    type: str = param('sine', '', 'sine, multisine, steps (C^5 transitions) or zero',
+                      one_of(REFERENCE_TYPES))
+    amplitude: float = param(1.0, 'm', 'sine: amplitude')
+    omega: float = param(1.0, 'rad/s', 'sine: angular frequency')
+    phase: float = param(0.0, 'rad', 'sine: phase')
+    offset: float = param(0.0, 'm', 'sine, multisine, zero: constant added')
+    amplitudes: Tuple[float, ...] = param((0.5, 0.25), 'm', 'multisine: amplitudes')
+    omegas: Tuple[float, ...] = param((1.0, 3.0), 'rad/s', 'multisine: angular frequencies',
+                                      _per_amplitude())
+    phases: Tuple[float, ...] = param((0.0, 0.0), 'rad', 'multisine: phases',
+                                      _per_amplitude())
+    levels: Tuple[float, ...] = param((0.0, 0.05, -0.05, 0.0), 'm', 'steps: the levels, one '
+                                      'per period')
+    period: float = param(2.0, 's', 'steps: time from one level to the next', above(0.0))
+    transition: float = param(0.5, 's', 'steps: duration of each C^5 transition', above(0.0))
+
+
+_POSITIVE = 'must be > 0'
+
+
+@dataclass(frozen=True)
+class Model:
+    """The nominal model (2) the observer and the law use (the fields of NominalModel)."""
+
+    PREFIX: ClassVar[str] = 'model.'
+
+    m: float = param(440.0, 'kg', 'moving mass', above(0.0))
+    A_p: float = param(0.01, 'm^2', 'piston area', above(0.0))
+    V0: float = param(0.004, 'm^3', 'chamber volume at centre', above(0.0))
+    beta_e: float = param(1.0e9, 'Pa', "effective bulk modulus (the paper's rho)", above(0.0))
+    k_e: float = param(0.49, '', 'valve input gain (v_e per V)', above(0.0))
+    omega_v: float = param(152.0, 'rad/s', 'valve natural frequency', above(0.0))
+    zeta_v: float = param(0.92, '', 'valve damping ratio', above(0.0))
+    P_s: float = param(1.0e7, 'Pa', 'supply pressure', above(0.0))
+    b: float = param(2000.0, 'N s/m', 'viscous friction', above(0.0))
+    k_q: float = param(1.0e-6, 'm^3/(s V sqrt(Pa))', 'valve flow gain', above(0.0))
+    deadzone_pos: float = param(0.3, 'v_e', "nominal valve overlap, opening side (0: the paper's "
+                                'linear valve)', at_least(0.0, 'dead zone width must be >= 0'))
+    deadzone_neg: float = param(0.3, 'v_e', 'nominal valve overlap, closing side',
+                                at_least(0.0, 'dead zone width must be >= 0'))
+
+
+@dataclass(frozen=True)
+class Watchdog:
+    """When ftdotc_node stops controlling (0 V) and when it comes back (topic-contract.md)."""
+
+    PREFIX: ClassVar[str] = 'watchdog.'
+
+    stale_timeout: float = param(0.05, 's', 'a measurement set older than this is stale: 0 V',
+                                 above(0.0, 'must be finite and > 0'))
+    reset_after: float = param(0.1, 's', 'a fault longer than this restarts the observer on '
+                               'recovery, a shorter one resumes',
+                               above(0.0, 'must be finite and > 0'))
+    max_stamp_jump: float = param(10.0, 'periods', "how far a set's stamp may run ahead (of the "
+                                  'clock in realtime, of the previous set in lockstep)',
+                                  at_least(1.0, 'must be a finite number of periods >= 1'))
+    latch_faults: int = param(5, '', 'fault entries within latch_window that latch 0 V until '
+                              'deactivate + activate (0: never)',
+                              at_least(0, 'must be an integer >= 0'))
+    latch_window: float = param(10.0, 's', 'the window of latch_faults',
+                                above(0.0, 'must be a finite number > 0'))
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Plausible measurements: outside these the watchdog commands 0 V."""
+
+    PREFIX: ClassVar[str] = 'limits.'
+
+    position_min: float = param(-2.0, 'm', 'lowest plausible piston position')
+    position_max: float = param(2.0, 'm', 'highest plausible piston position', Rule(
+        lambda v, p: v > p['limits.position_min'],
+        lambda p: f'position_min < position_max (position_min = {p["limits.position_min"]})',
+        uses=('limits.position_min',)))
+    pressure_trip: float = param(1.2, '', '|P_L| above pressure_trip * model.P_s is '
+                                 'implausible', above(0.0))
+    spool_max: float = param(20.0, 'v_e', '|v_e| above this is implausible', above(0.0))
+
+
+@dataclass(frozen=True)
+class Node:
+    """ftdotc_node's own settings: the process, not the controller."""
+
+    PREFIX: ClassVar[str] = ''
+
+    namespace: str = param(contract.DEFAULT_NAMESPACE, '', 'namespace of the contract topics',
+                           change=START)
+    autostart: bool = param(True, '', 'configure and activate on start', change=START)
+    loop: str = param('realtime', '', 'realtime: step on a new set or at a deadline; lockstep: '
+                      'one step per set (a simulated rig)',
+                      one_of(LOOPS, "must be 'realtime' or 'lockstep'"))
+    diagnostics_rate: float = param(10.0, 'Hz', 'rate of /diagnostics',
+                                    above(0.0, 'must be a finite number > 0'), change=START)
+
+
+@dataclass(frozen=True)
+class Params:
+    """Every controller-side group, typed: what make_controller and the watchdog read."""
+
+    control: Control = Control()
+    gains: Gains = Gains()
+    bounds: Bounds = Bounds()
+    observer: Observer = Observer()
+    ofcdr: Ofcdr = Ofcdr()
+    eso: Eso = Eso()
+    pid: Pid = Pid()
+    reference: Reference = Reference()
+    model: Model = Model()
+    watchdog: Watchdog = Watchdog()
+    limits: Limits = Limits()
