@@ -31,6 +31,7 @@ from typing import Dict, Optional
 import yaml
 
 from eha_control.control.model import NominalModel
+from eha_control.control.params import nearest
 from eha_control.resources import resolve_config
 
 
@@ -199,7 +200,8 @@ def _model_errors(errors, plant_keys) -> Dict[str, float]:
     for key, value in errors.items():
         if key not in plant_keys and key not in RIG_ERRORS:
             raise ValueError(f'model_error.{key}: unknown plant parameters or rig effects '
-                             f'[{key!r}]; allowed keys: {", ".join(allowed)}')
+                             f'[{key!r}] (did you mean {nearest(str(key), allowed)}?); '
+                             f'allowed keys: {", ".join(allowed)}')
         rule = RIG_ERRORS[key][1] if key in RIG_ERRORS else '> 0'
         try:
             factor = float(value)
@@ -296,38 +298,51 @@ OPTIONAL_RIG_KEYS = frozenset(
        for k in ('', '.amplitude', '.omega', '.phase')])
 
 
-def _children(tree, dotted: str) -> list:
-    """Return the keys below ``dotted`` (the tree's and the optional ones)."""
-    node = tree
-    for k in dotted.split('.') if dotted else ():
-        node = node.get(k) if isinstance(node, dict) else None
-    known = set(node) if isinstance(node, dict) else set()
+# Sections a rig file may set to null: no end stops, the default relief, no model error.
+NULLABLE_RIG_SECTIONS = ('stroke', 'relief', 'model_error')
+
+
+def rig_keys(tree: dict, prefix: str = '') -> set:
+    """Return every dotted key of a rig tree (sections and values) and the optional ones."""
+    keys = set() if prefix else set(OPTIONAL_RIG_KEYS)
+    for key, value in tree.items():
+        keys.add(prefix + str(key))
+        if isinstance(value, dict):
+            keys |= rig_keys(value, prefix + str(key) + '.')
+    return keys
+
+
+def _children(known: set, dotted: str) -> list:
+    """Return the keys directly below ``dotted``."""
     depth = len(dotted.split('.')) if dotted else 0
-    known.update(k.split('.')[depth] for k in OPTIONAL_RIG_KEYS
-                 if k.startswith(dotted + '.' if dotted else '') and len(k.split('.')) > depth)
-    return sorted(str(k) for k in known)
+    return sorted({k.split('.')[depth] for k in known
+                   if k.startswith(dotted + '.' if dotted else '') and len(k.split('.')) > depth})
 
 
 def check_override_keys(tree: dict, overrides: Optional[dict], prefix: str = '') -> None:
-    """Refuse override keys that name nothing in the rig tree (``friction.columb``)."""
+    """
+    Refuse override keys that name nothing in the rig tree (``friction.columb``).
+
+    The error names the nearest key; a section replaced by a value (``friction:
+    5``) is refused too.  ``model_error.*`` has its own check (_model_errors).
+    """
+    known = rig_keys(tree)
     for key, value in (overrides or {}).items():
         dotted = prefix + str(key)
         if dotted == 'model_error' or dotted.startswith('model_error.'):
             continue
-        parts = dotted.split('.')
-        node, found = tree, True
-        for k in parts:
-            if isinstance(node, dict) and k in node:
-                node = node[k]
-            else:
-                found = False
-                break
-        if not found and dotted not in OPTIONAL_RIG_KEYS:
-            parent = '.'.join(parts[:-1])
-            raise ValueError(
-                f'unknown rig key {"rig." + dotted!r} (known keys of '
-                f'{"rig." + parent if parent else "rig"}: '
-                f'{", ".join(_children(tree, parent)) or "none"})')
+        parent = '.'.join(dotted.split('.')[:-1])
+        if dotted not in known:
+            below = _children(known, parent)
+            where = (f'known keys of rig.{parent}: {", ".join(below)}' if below else
+                     f'rig.{parent} is a value, not a section' if parent else 'no keys')
+            raise ValueError(f'unknown rig key {"rig." + dotted!r} (did you mean '
+                             f'rig.{nearest(dotted, known)}? {where})')
+        section = _children(known, dotted)
+        if section and not isinstance(value, dict) and not (
+                value is None and dotted in NULLABLE_RIG_SECTIONS):
+            raise ValueError(f'rig key {"rig." + dotted!r} is a section ({", ".join(section)}), '
+                             f'not a value: {value!r}')
         if isinstance(value, dict):
             check_override_keys(tree, value, dotted + '.')
 

@@ -26,12 +26,13 @@ only observes).  ``--set`` overrides use the same tree: ``duration=5``,
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
+import re
 from typing import Callable, Dict, Optional
 
 import yaml
 
 from eha_control.control.params import (controller_part, flatten, load_params_file, merged,
-                                        ParameterError, validate)
+                                        nearest, ParameterError, validate)
 from eha_control.resources import config_dir, resolve_config
 from eha_sim.params import deep_merge, load_rig, RigParams
 
@@ -78,16 +79,17 @@ def _check_keys(tree: dict, where) -> None:
     for key, value in tree.items():
         top = str(key).split('.')[0]
         if top not in SCENARIO_KEYS:
-            raise ValueError(f'{where(key)}unknown scenario key {top!r} '
-                             f'(known: {", ".join(SCENARIO_KEYS)})')
+            raise ValueError(f'{where(key)}unknown scenario key {top!r} (did you mean '
+                             f'{nearest(top, SCENARIO_KEYS)}? known: {", ".join(SCENARIO_KEYS)})')
         if top == 'open_loop':
             sub = str(key).split('.')[1:]
             names = sub[:1] if sub else (list(value) if isinstance(value, dict) else [])
             for name in names:
                 if name not in OPEN_LOOP_KEYS:
                     raise ValueError(f'{where(key)}unknown scenario key '
-                                     f'{"open_loop." + str(name)!r} '
-                                     f'(known: {", ".join(OPEN_LOOP_KEYS)})')
+                                     f'{"open_loop." + str(name)!r} (did you mean open_loop.'
+                                     f'{nearest(str(name), OPEN_LOOP_KEYS)}? '
+                                     f'known: {", ".join(OPEN_LOOP_KEYS)})')
 
 
 def _number(value, name: str, rule: str, ok) -> float:
@@ -169,13 +171,15 @@ def load_scenario(name_or_path: str, overrides: Optional[dict] = None) -> Scenar
 
     def where(text: str) -> str:
         """Blame ``--set`` if the key the error names came from it, else the file."""
-        if text.startswith('unknown rig key'):
-            key = text.split("'")[1]
+        rig_key = re.search(r"rig key '(rig\.[^']+)'|^(model_error\.[^:]+):", text)
+        if rig_key:
+            key = rig_key.group(1) or 'rig.' + rig_key.group(2)
         else:
             key = text.split(' = ')[0].split()[-1] if ' = ' in text else ''
         names = {key, 'rig.' + key}
-        from_set = any(str(k) in names or any(n.startswith(str(k) + '.') for n in names)
-                       for k in overrides)
+        # rig_overrides.X in --set is rig.X
+        sets = {re.sub(r'^rig_overrides\.', 'rig.', str(k)) for k in overrides}
+        from_set = any(n == k or n.startswith(k + '.') for n in names for k in sets)
         return '--set: ' if from_set else f'{path}: '
 
     try:

@@ -153,12 +153,18 @@ def flat(settings: Params) -> Dict[str, object]:
     return out
 
 
+def nearest(name: str, known) -> str:
+    """Return the known name closest to ``name`` (difflib), or '' if there is none."""
+    close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.0)
+    return close[0] if close else ''
+
+
 def unknown_rule(name: str, known=DEFAULT_PARAMS) -> str:
     """Return the rule an unknown name breaks, naming the nearest known one."""
     if name in NODE_PARAMS and name not in known:
         return 'a setting of the ftdotc_node process, not a controller parameter'
-    nearest = difflib.get_close_matches(name, list(known), n=1, cutoff=0.0)
-    return 'unknown parameter name' + (f' (did you mean {nearest[0]}?)' if nearest else '')
+    near = nearest(name, known)
+    return 'unknown parameter name' + (f' (did you mean {near}?)' if near else '')
 
 
 def merged(overrides: Optional[Dict[str, object]] = None) -> Dict[str, object]:
