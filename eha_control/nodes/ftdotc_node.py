@@ -15,8 +15,14 @@
 """
 The FT-DOTC controller as a managed (lifecycle) node: ``ros2 run eha_control ftdotc_node``.
 
-* configure: declares and validates every parameter of config/ftdotc.yaml; an
+* start: declares every parameter of the spec (control/spec.py) typed, each with
+  its own descriptor (nodes/parameters.py); a value of the wrong type, not
+  finite or outside its own bound refuses to start (exit 2, one line).
+* configure: validates the set (rules (36) and every rule between values); an
   invalid set fails the transition, logging the parameter, its value and the rule.
+* ``ros2 param set`` on a configured node: a live gain (gains.a1 ...) applies
+  from the next step, the observer keeps its state; anything else is refused
+  with the rule it breaks or "needs reconfigure" (rate_hz, mode, controller, ...).
 * activate: resets the observer from the current measurements and starts the loop.
 * deactivate, shutdown, error, SIGINT/SIGTERM: command the safe (null) value 0 V.
 
@@ -57,28 +63,18 @@ import threading
 import time
 import traceback
 
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 from eha_control import contract
 from eha_control.control.controllers import make_controller
-from eha_control.nodes.common import (check_namespace, check_number, CONTROL_SUB_QOS,
-                                      joint_state, joint_value, PUBLISH_QOS, stamp_ns)
-from eha_control.nodes.rt import PolledSubscriptions, realtime_interpreter
-from eha_control.control.params import DEFAULT_PARAMS, ParameterError
+from eha_control.control.params import ALL_SPEC, ParameterError, review, typed, validate
 from eha_control.control.signals import Measurement
+from eha_control.nodes import parameters
+from eha_control.nodes.common import (check_namespace, CONTROL_SUB_QOS, joint_state,
+                                      joint_value, PUBLISH_QOS, stamp_ns)
+from eha_control.nodes.rt import PolledSubscriptions, realtime_interpreter
 
-NODE_PARAMS = {
-    'namespace': contract.DEFAULT_NAMESPACE,
-    'autostart': True,
-    'loop': 'realtime',
-    'watchdog.stale_timeout': 0.05,
-    'watchdog.reset_after': 0.1,
-    'watchdog.max_stamp_jump': 10.0,    # periods a set's stamp may run ahead of the wall
-    'watchdog.latch_faults': 5,         # fault entries within latch_window that latch (0: never)
-    'watchdog.latch_window': 10.0,      # s
-    'diagnostics_rate': 10.0,
-}
 SERVICE_FAILURES = 5      # exceptions in a row after which the service thread gives up
 
 
@@ -89,17 +85,18 @@ class FtdotcNode(LifecycleNode):
         super().__init__('ftdotc_node', **kwargs)
         from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import FluidPressure, JointState
-        anything = ParameterDescriptor(dynamic_typing=True)   # validated in configure
-        for name, default in {**DEFAULT_PARAMS, **NODE_PARAMS}.items():
-            self.declare_parameter(name, default, anything)
-        # the two parameters used before configure: refused here, main exits 2
         try:
+            foreign = parameters.declare(self)   # typed, each value checked on its own
             ns = check_namespace(self.get_parameter('namespace').value)
-            rate = check_number('diagnostics_rate',
-                                self.get_parameter('diagnostics_rate').value, 0.0)
         except ParameterError:
             self.destroy_node()
             raise
+        for name in foreign:
+            self.get_logger().warning(f'parameter {name} is not a parameter of ftdotc_node: '
+                                      'ignored')
+        rate = self.get_parameter('diagnostics_rate').value
+        self.add_pre_set_parameters_callback(parameters.coerce_all)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.controller = None
         self.active = False
         self.lock = threading.Lock()
@@ -172,41 +169,44 @@ class FtdotcNode(LifecycleNode):
 
     # -- parameters and transitions ------------------------------------------
     def _params(self):
-        out = {}
-        for name in DEFAULT_PARAMS:
-            value = self.get_parameter(name).value
-            if hasattr(value, 'tolist'):
-                value = value.tolist()
-            elif isinstance(value, (list, tuple)) or type(value).__name__ == 'array':
-                value = list(value)
-            out[name] = value
-        return out
+        """Return every parameter of the spec (the controller's and the node's own)."""
+        return parameters.current(self)
+
+    def _on_set_parameters(self, changed) -> SetParametersResult:
+        """
+        Apply a live gain change bumplessly, or refuse it with the rule or "needs reconfigure".
+
+        rclpy has already refused a wrong type, a value outside its range and a
+        read-only parameter; ``review`` checks the rules of the whole new set.
+        """
+        changes = {p.name: parameters.plain(p.value) for p in changed if p.name in ALL_SPEC}
+        if not changes:
+            return SetParametersResult(successful=True)
+        current = self._params()
+        reason = review(current, changes, configured=self.controller is not None)
+        if reason:
+            self.get_logger().warning(f'parameter change refused: {reason}')
+            return SetParametersResult(successful=False, reason=reason)
+        if self.controller is not None:
+            with self.tick_lock:             # between two steps, never inside one
+                self.controller.retune(typed({**current, **changes}))
+            self.get_logger().info('applied from the next step: ' + ', '.join(
+                f'{k} = {v!r}' for k, v in changes.items()))
+        return SetParametersResult(successful=True)
 
     def on_configure(self, state) -> TransitionCallbackReturn:
         """Validate the parameters and build the controller."""
         try:
-            self.controller = make_controller(self._params())
-            self.stale_timeout = float(self.get_parameter('watchdog.stale_timeout').value)
-            self.reset_after = float(self.get_parameter('watchdog.reset_after').value)
-            self.max_stamp_jump = float(self.get_parameter('watchdog.max_stamp_jump').value)
-            if not (math.isfinite(self.max_stamp_jump) and self.max_stamp_jump >= 1.0):
-                raise ParameterError('watchdog.max_stamp_jump', self.max_stamp_jump,
-                                     'must be a finite number of periods >= 1')
-            self._check_finite()
-            loop = self.get_parameter('loop').value
+            params = validate(self._params(), ALL_SPEC)
+            settings = typed(params)
+            self.controller = make_controller(settings)
+            watchdog = settings.watchdog
+            self.stale_timeout = watchdog.stale_timeout
+            self.reset_after = watchdog.reset_after
+            self.max_stamp_jump = watchdog.max_stamp_jump
+            self.latch_faults, self.latch_window = watchdog.latch_faults, watchdog.latch_window
+            loop = params['loop']
             sim_time = bool(self.get_parameter('use_sim_time').value)
-            if loop not in ('realtime', 'lockstep'):
-                raise ParameterError('loop', loop, "must be 'realtime' or 'lockstep'")
-            for name, value in (('watchdog.stale_timeout', self.stale_timeout),
-                                ('watchdog.reset_after', self.reset_after)):
-                if not (math.isfinite(value) and value > 0):
-                    raise ParameterError(name, value, 'must be finite and > 0')
-            self.latch_faults = check_number(
-                'watchdog.latch_faults', self.get_parameter('watchdog.latch_faults').value,
-                0, integer=True, strict=False)
-            self.latch_window = float(check_number(
-                'watchdog.latch_window', self.get_parameter('watchdog.latch_window').value,
-                0.0))
         except ParameterError as exc:
             self.get_logger().error(f'configure failed: {exc}')
             self.controller = None
@@ -217,16 +217,6 @@ class FtdotcNode(LifecycleNode):
             f"configured {c.name} ({c.params['mode']}), {c.params['rate_hz']:g} Hz "
             f"{'lockstep' if self.lockstep else 'realtime'} loop, u_max {c.u_max:g} V")
         return TransitionCallbackReturn.SUCCESS
-
-    def _check_finite(self) -> None:
-        """Refuse any non-finite number (``.inf``, ``.nan``) among the parameters."""
-        for name in list(DEFAULT_PARAMS) + list(NODE_PARAMS):
-            value = self.get_parameter(name).value
-            values = list(value) if isinstance(value, (list, tuple)) or hasattr(
-                value, 'tolist') else [value]
-            for v in values:
-                if isinstance(v, float) and not math.isfinite(v):
-                    raise ParameterError(name, value, 'must be finite (not inf or nan)')
 
     def on_activate(self, state) -> TransitionCallbackReturn:
         """Reset the observer from the current measurements and start the loop."""
