@@ -85,9 +85,17 @@ def _cell(text: str) -> str:
 def render_table() -> str:
     """Return the Markdown tables of every group (rules with the defaults' numbers)."""
     kinds = {float: 'float', int: 'int', str: 'string', bool: 'bool', list: 'float[]'}
-    out = [BEGIN, '']
+    out = [BEGIN, '', '**The controllers** (`spec.REGISTRY`, `controller`):', '',
+           '| controller | what it is | estimator | law | groups it reads | `eha tune` searches |',
+           '|---|---|---|---|---|---|']
+    for name, c in spec.REGISTRY.items():
+        out.append(f'| `{name}` | {c.summary} | {c.estimator or "-"} | {c.law} | '
+                   f'{", ".join(c.groups)} | {", ".join(f"`{g}`" for g in c.tuning)} |')
+    out.append('')
     for attr, cls in GROUPS:
-        out += [f'**{attr}** — {cls.__doc__.strip()}', '',
+        readers = [n for n, c in spec.REGISTRY.items() if attr in c.groups]
+        read_by = f' Read by {", ".join(readers)}.' if readers else ''
+        out += [f'**{attr}** — {cls.__doc__.strip()}{read_by}', '',
                 '| parameter | type | default | unit | change | rules | description |',
                 '|---|---|---|---|---|---|---|']
         for f in fields(cls):

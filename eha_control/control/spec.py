@@ -135,7 +135,8 @@ LOOPS = ('realtime', 'lockstep')
 def _full_state_allowed() -> Rule:
     names = [n for n, c in REGISTRY.items() if c.full_state]
     return Rule(lambda v, p: v != 'full_state' or REGISTRY[p['controller']].full_state,
-                lambda p: f'full_state is for {" and ".join(names)}, not {p["controller"]}',
+                lambda p: f'full_state is for {" and ".join(names)} '
+                          f'(controller = {p["controller"]})',
                 uses=('controller',))
 
 
