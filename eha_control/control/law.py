@@ -28,7 +28,7 @@ dx/dt = f(x) + Delta_hat (Delta_hat held constant over the step).
 
 from dataclasses import dataclass
 import math
-from typing import Dict, Sequence
+from typing import Dict, Optional, Sequence
 
 from eha_control.control import jets as J
 from eha_control.control.filters import CommandFilter
@@ -64,13 +64,25 @@ class BacksteppingLaw:
 
     def __init__(self, model: NominalModel, gains: ChainGains):
         self.model = model
-        self.g = gains
-        # Phi_2 = (m/A_P) [R - k1 e1 - k2 e2 - rho_2]: (8) after mu cancels.
-        self.k1 = 1.0 + gains.a1 * (gains.a2 + model.b / model.m)
-        self.k2 = gains.a1 + gains.a2
+        self.retune(gains)
         self.last: Dict[str, float] = {}
         has_dz = model.deadzone_pos > 0.0 or model.deadzone_neg > 0.0
         self.dz_filter = CommandFilter(gains.dz_filter_omega) if has_dz else None
+
+    def retune(self, gains: ChainGains) -> None:
+        """
+        Use ``gains`` from the next ``compute`` on (a live change: bumpless).
+
+        The law keeps no state that depends on its gains but the dead-zone
+        filter, whose bandwidth is not retuned (a reconfigure changes it).
+        """
+        current: Optional[ChainGains] = getattr(self, 'g', None)
+        if current is not None and gains.dz_filter_omega != current.dz_filter_omega:
+            raise ValueError('gains.dz_filter_omega changes only with a reconfigure')
+        self.g = gains
+        # Phi_2 = (m/A_P) [R - k1 e1 - k2 e2 - rho_2]: (8) after mu cancels.
+        self.k1 = 1.0 + gains.a1 * (gains.a2 + self.model.b / self.model.m)
+        self.k2 = gains.a1 + gains.a2
 
     def reset(self) -> None:
         """Forget the dead-zone filter state (at controller activation)."""

@@ -15,8 +15,14 @@
 """
 The FT-DOTC controller as a managed (lifecycle) node: ``ros2 run eha_control ftdotc_node``.
 
-* configure: declares and validates every parameter of config/ftdotc.yaml; an
+* start: declares every parameter of the spec (control/spec.py) typed, each with
+  its own descriptor (nodes/parameters.py); a value of the wrong type, not
+  finite or outside its own bound refuses to start (exit 2, one line).
+* configure: validates the set (rules (36) and every rule between values); an
   invalid set fails the transition, logging the parameter, its value and the rule.
+* ``ros2 param set`` on a configured node: a live gain (gains.a1 ...) applies
+  from the next step, the observer keeps its state; anything else is refused
+  with the rule it breaks or "needs reconfigure" (rate_hz, mode, controller, ...).
 * activate: resets the observer from the current measurements and starts the loop.
 * deactivate, shutdown, error, SIGINT/SIGTERM: command the safe (null) value 0 V.
 
@@ -56,39 +62,20 @@ import threading
 import time
 import traceback
 
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 from eha_control import contract
 from eha_control.control.controllers import make_controller
-from eha_control.nodes.common import (check_namespace, check_number, CONTROL_SUB_QOS,
-                                      joint_state, joint_value, PUBLISH_QOS, stamp_ns)
+from eha_control.control.params import ALL_SPEC, ParameterError, review, typed, validate
+from eha_control.control.supervisor import INPUTS, Limits, Policy, samples_of, Supervisor
+from eha_control.nodes import parameters
+from eha_control.nodes.common import (check_namespace, CONTROL_SUB_QOS, joint_state,
+                                      joint_value, PUBLISH_QOS, stamp_ns)
 from eha_control.nodes.rt import (apply_realtime, LoopTimer, normal_scheduling,
                                   PolledSubscriptions, RealtimeOptions, realtime_interpreter,
                                   SafePointCollector)
-from eha_control.control.params import DEFAULT_PARAMS, ParameterError
-from eha_control.control.supervisor import INPUTS, Limits, Policy, samples_of, Supervisor
 
-NODE_PARAMS = {
-    'namespace': contract.DEFAULT_NAMESPACE,
-    'autostart': True,
-    'loop': 'realtime',
-    'watchdog.stale_timeout': 0.05,
-    'watchdog.reset_after': 0.1,
-    'watchdog.max_stamp_jump': 10.0,    # periods a set's stamp may run ahead of the wall
-    'watchdog.latch_faults': 5,         # fault entries within latch_window that latch (0: never)
-    'watchdog.latch_window': 10.0,      # s
-    'limits.position_min': -2.0,        # m, the stroke window
-    'limits.position_max': 2.0,         # m
-    'limits.pressure_trip': 1.2,        # |P_L| above this fraction of model.P_s is implausible
-    'limits.spool_margin': 2.0,         # |v_e| above this multiple of k_e u_max is implausible
-    'diagnostics_rate': 10.0,
-    'realtime.policy': 'fifo',          # the loop thread's scheduling: fifo, rr or other
-    'realtime.priority': 50,            # ros2_control's default
-    'realtime.cpus': [],                # CPU affinity of the loop thread ([]: any)
-    'realtime.lock_memory': True,       # mlockall
-    'realtime.gc': 'freeze',            # freeze: collect young garbage at a safe point only
-}
 SERVICE_FAILURES = 5      # exceptions in a row after which the service thread gives up
 
 
@@ -99,22 +86,20 @@ class FtdotcNode(LifecycleNode):
         super().__init__('ftdotc_node', **kwargs)
         from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import FluidPressure, JointState
-        anything = ParameterDescriptor(dynamic_typing=True)   # validated in configure
-        for name, default in {**DEFAULT_PARAMS, **NODE_PARAMS}.items():
-            self.declare_parameter(name, default, anything)
-        # the two parameters used before configure: refused here, main exits 2
         try:
+            foreign = parameters.declare(self)   # typed, each value checked on its own
             ns = check_namespace(self.get_parameter('namespace').value)
-            rate = check_number('diagnostics_rate',
-                                self.get_parameter('diagnostics_rate').value, 0.0)
-            self.realtime = RealtimeOptions.from_params({
-                k: (list(v) if isinstance(v, (bytes, list, tuple)) or hasattr(v, 'tolist')
-                    else v)
-                for k in NODE_PARAMS if k.startswith('realtime.')
-                for v in [self.get_parameter(k).value]})
+            self.realtime = RealtimeOptions.from_params(
+                {k: self.get_parameter(k).value for k in ALL_SPEC if k.startswith('realtime.')})
         except ParameterError:
             self.destroy_node()
             raise
+        for name in foreign:
+            self.get_logger().warning(f'parameter {name} is not a parameter of ftdotc_node: '
+                                      'ignored')
+        rate = self.get_parameter('diagnostics_rate').value
+        self.add_pre_set_parameters_callback(parameters.coerce_all)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.controller = None
         self.sup = None                  # the supervisor, built by configure
         self.active = False
@@ -178,64 +163,51 @@ class FtdotcNode(LifecycleNode):
 
     # -- parameters and transitions ------------------------------------------
     def _params(self):
-        out = {}
-        for name in DEFAULT_PARAMS:
-            value = self.get_parameter(name).value
-            if hasattr(value, 'tolist'):
-                value = value.tolist()
-            elif isinstance(value, (list, tuple)) or type(value).__name__ == 'array':
-                value = list(value)
-            out[name] = value
-        return out
+        """Return every parameter of the spec (the controller's and the node's own)."""
+        return parameters.current(self)
+
+    def _on_set_parameters(self, changed) -> SetParametersResult:
+        """
+        Apply a live gain change bumplessly, or refuse it with the rule or "needs reconfigure".
+
+        rclpy has already refused a wrong type, a value outside its range and a
+        read-only parameter; ``review`` checks the rules of the whole new set.
+        """
+        changes = {p.name: parameters.plain(p.value) for p in changed if p.name in ALL_SPEC}
+        if not changes:
+            return SetParametersResult(successful=True)
+        current = self._params()
+        reason = review(current, changes, configured=self.controller is not None)
+        if reason:
+            self.get_logger().warning(f'parameter change refused: {reason}')
+            return SetParametersResult(successful=False, reason=reason)
+        if self.controller is not None:
+            with self.tick_lock:             # between two steps, never inside one
+                self.controller.retune(typed({**current, **changes}))
+            self.get_logger().info('applied from the next step: ' + ', '.join(
+                f'{k} = {v!r}' for k, v in changes.items()))
+        return SetParametersResult(successful=True)
 
     def on_configure(self, state) -> TransitionCallbackReturn:
         """Validate the parameters; build the controller and its supervisor."""
         try:
-            params = self._params()
-            controller = make_controller(params)
-            node = {name: self.get_parameter(name).value for name in NODE_PARAMS}
-            jump = node['watchdog.max_stamp_jump']
-            if not (isinstance(jump, (int, float)) and math.isfinite(jump) and jump >= 1.0):
-                raise ParameterError('watchdog.max_stamp_jump', jump,
-                                     'must be a finite number of periods >= 1')
-            self._check_finite()
-            loop = node['loop']
+            params = validate(self._params(), ALL_SPEC)
+            controller = make_controller(typed(params))
+            loop = params['loop']
             sim_time = bool(self.get_parameter('use_sim_time').value)
-            if loop not in ('realtime', 'lockstep'):
-                raise ParameterError('loop', loop, "must be 'realtime' or 'lockstep'")
-            for name in ('watchdog.stale_timeout', 'watchdog.reset_after'):
-                check_number(name, node[name], 0.0)
-            check_number('watchdog.latch_faults', node['watchdog.latch_faults'], 0,
-                         integer=True, strict=False)
-            check_number('watchdog.latch_window', node['watchdog.latch_window'], 0.0)
-            for name in ('limits.pressure_trip', 'limits.spool_margin'):
-                check_number(name, node[name], 0.0)
-            if not node['limits.position_min'] < node['limits.position_max']:
-                raise ParameterError('limits.position_min', node['limits.position_min'],
-                                     'must be below limits.position_max')
         except ParameterError as exc:
             self.get_logger().error(f'configure failed: {exc}')
             self.controller = None
             return TransitionCallbackReturn.FAILURE
         self.controller = controller
         self.lockstep = loop == 'lockstep' or sim_time
-        self.sup = Supervisor(controller, Policy.from_params(node),
-                              Limits.from_params({**params, **node}), lockstep=self.lockstep)
+        self.sup = Supervisor(controller, Policy.from_params(params), Limits.from_params(params),
+                              lockstep=self.lockstep)
         c = self.controller
         self.get_logger().info(
             f"configured {c.name} ({c.params['mode']}), {c.params['rate_hz']:g} Hz "
             f"{'lockstep' if self.lockstep else 'realtime'} loop, u_max {c.u_max:g} V")
         return TransitionCallbackReturn.SUCCESS
-
-    def _check_finite(self) -> None:
-        """Refuse any non-finite number (``.inf``, ``.nan``) among the parameters."""
-        for name in list(DEFAULT_PARAMS) + list(NODE_PARAMS):
-            value = self.get_parameter(name).value
-            values = list(value) if isinstance(value, (list, tuple)) or hasattr(
-                value, 'tolist') else [value]
-            for v in values:
-                if isinstance(v, float) and not math.isfinite(v):
-                    raise ParameterError(name, value, 'must be finite (not inf or nan)')
 
     def on_activate(self, state) -> TransitionCallbackReturn:
         """Reset the observer from the current measurements and start the loop."""

@@ -229,9 +229,12 @@ class RealtimeOptions:
               if f'realtime.{f}' in params and params[f'realtime.{f}'] is not None}
         if 'cpus' in kw:
             cpus = kw['cpus']
-            if not all(isinstance(c, int) for c in cpus):
-                raise ParameterError('realtime.cpus', cpus, 'must be a list of CPU numbers')
-            kw['cpus'] = tuple(cpus)
+            try:
+                kw['cpus'] = tuple(int(c) for c in (
+                    cpus.replace(',', ' ').split() if isinstance(cpus, str) else cpus))
+            except (TypeError, ValueError):
+                raise ParameterError('realtime.cpus', cpus, 'must be CPU numbers, comma-separated '
+                                     '("" for any)') from None
         return cls(**kw)
 
 

@@ -70,7 +70,7 @@ class SimNode:
             ('loop', 'lockstep'), ('duration', 0.0), ('command_timeout', 0.05),
             ('resend_period', 0.5), ('wait_for_subscribers', 1),
             ('wait_timeout', 20.0), ('delay_samples', 0), ('nominal_model', '{}'),
-            ('realtime.policy', 'fifo'), ('realtime.priority', 50), ('realtime.cpus', []),
+            ('realtime.policy', 'fifo'), ('realtime.priority', 50), ('realtime.cpus', ''),
             ('realtime.lock_memory', True), ('realtime.gc', 'freeze'))}
         p['loop'] = former_parameter(node, 'mode', 'loop', p['loop'], Parameter.Type.STRING)
         if p['loop'] not in ('lockstep', 'realtime'):
@@ -84,8 +84,7 @@ class SimNode:
             raise ValueError(f"parameter delay_samples = {p['delay_samples']} needs loop "
                              "'lockstep' (a realtime loop has its own latency)")
         self.realtime = RealtimeOptions.from_params(
-            {k: list(v) if isinstance(v, (bytes, list, tuple)) or hasattr(v, 'tolist') else v
-             for k, v in p.items() if k.startswith('realtime.')})
+            {k: v for k, v in p.items() if k.startswith('realtime.')})
         self.collect = SafePointCollector()
         self.p = p
         rig = load_rig(p['rig'], json.loads(p['rig_overrides'] or '{}'))
