@@ -15,8 +15,17 @@
 """
 eha_control: FTDO + FT-DOTC control of an electro-hydraulic actuator.
 
-The algorithms (nominal model, transformation, observer, control law, metrics)
-live in ROS-free modules; ``eha_control.nodes`` holds the thin ROS 2 adapters.
+    valve driver ──y, P_L, v_e──► nodes/ftdotc_node ──u──► valve driver
+    (eha_sim rig,                  │  control/supervisor: step or hold,
+     a real valve)                 │    faults, limits, latch
+                                   │  control/controllers: Controller.step
+                                   │    observer (FTDO) ─► Δ̂ ─► law (22)-(24)
+                                   └─► recorder_node ──► bag/ ──► analysis/
+    eha_sim/simulate.py runs the same supervisor and Controller offline;
+    studies/ run it many times (comparison, tuning, robustness, bench).
+
+control/, analysis/, bag/, studies/ and eha_sim/ import no ROS; nodes/ are
+the rclpy adapters; commands/ are the ``eha`` sub-commands.
 """
 
 __version__ = '0.1.0'

@@ -118,14 +118,44 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Run the three nodes, then analyse the bag."""
-    from eha_control import __version__
-    from eha_control.analysis.health import supervision
-    from eha_control.analysis.metrics import compute_metrics
-    from eha_control.bag import read_run, trajectory_from_run
+    scenario = _scenario(args)
+    out = args.out or Path('runs') / f'{scenario.name}-{time.strftime("%Y%m%d-%H%M%S")}'
+    out.mkdir(parents=True, exist_ok=True)
+    bag = out / 'bag'
+    if bag.exists():
+        raise UsageError(f'{bag} exists; choose another --out')
+    controller = dict(scenario.controller_params)
+    if args.controller:
+        controller['controller'] = args.controller
+    env = dict(os.environ)
+    env.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 101)))
+    # the nodes do scalar work; a BLAS thread pool per process only steals the cores
+    env.setdefault('OPENBLAS_NUM_THREADS', '1')
+    files = _node_files(out, bag, scenario, controller, args.loop)
+    say = (lambda *a: print(*a, file=sys.stderr, flush=True))
+    say(f'eha demo: {scenario.name}, {args.loop} loop, {scenario.duration:g} s, '
+        f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, run directory {out}')
+    rc = _run_nodes(files, out, bag, env, scenario.duration, args.loop == 'lockstep', say)
+    if rc is not None:
+        return rc
+    metrics = _metrics(bag, out, scenario, controller, args.loop)
+    (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        print(f'scenario {scenario.name}, controller {metrics["controller"]}, {args.loop} loop '
+              f'over ROS 2 topics, {metrics["duration"]:.3f} s recorded')
+        print(format_table(metrics))
+        print(f'bag: {bag}')
+        print(f'next: eha analyze {bag}')
+    return 0 if metrics['finite'] else 1
+
+
+def _scenario(args):
+    """Load the scenario; every refusal comes before a node starts or a directory is made."""
     from eha_sim.scenarios import check_duration, load_scenario
 
-    # every refusal comes before a node starts or a directory is made (a bad
-    # --controller or --mode is argparse's: one line, exit 2)
+    # (a bad --controller or --loop is argparse's: one line, exit 2)
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise UsageError(f'--out {args.out}: exists and is not a directory')
     scenario = load_scenario(args.scenario, parse_sets(args.set))
@@ -140,31 +170,25 @@ def run(args) -> int:
     if scenario.delay_samples and args.loop != 'lockstep':
         raise UsageError(f'delay_samples = {scenario.delay_samples} needs --loop lockstep '
                          '(a realtime loop over ROS has its own latency)')
-    out = args.out or Path('runs') / f'{scenario.name}-{time.strftime("%Y%m%d-%H%M%S")}'
-    out.mkdir(parents=True, exist_ok=True)
-    bag = out / 'bag'
-    if bag.exists():
-        raise UsageError(f'{bag} exists; choose another --out')
-    controller = dict(scenario.controller_params)
-    if args.controller:
-        controller['controller'] = args.controller
-    lockstep = args.loop == 'lockstep'
-    env = dict(os.environ)
-    env.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 101)))
-    # the nodes do scalar work; a BLAS thread pool per process only steals the cores
-    env.setdefault('OPENBLAS_NUM_THREADS', '1')
-    metadata = {'scenario': scenario.name, 'loop': args.loop, 'seed': scenario.seed,
+    return scenario
+
+
+def _node_files(out: Path, bag: Path, scenario, controller: dict, loop: str) -> dict:
+    """Write the three nodes' parameter files; return their paths by node."""
+    from eha_control import __version__
+
+    metadata = {'scenario': scenario.name, 'loop': loop, 'seed': scenario.seed,
                 'noise': scenario.noise, 'duration': scenario.duration,
                 'rig': scenario.rig.source, 'controller_params': controller,
                 'package': {'name': 'eha_control', 'version': __version__}}
-    files = {
+    return {
         'recorder': _params_file(out / 'recorder.yaml', 'recorder', {
             'bag': str(bag), 'metadata_json': json.dumps(metadata)}),
         'ftdotc_node': _params_file(out / 'ftdotc_node.yaml', 'ftdotc_node', {
-            **controller, 'loop': args.loop, 'autostart': True}),
+            **controller, 'loop': loop, 'autostart': True}),
         'sim_node': _params_file(out / 'sim_node.yaml', 'sim_node', {
             'rig': str(scenario.rig_file), 'rig_overrides': json.dumps(scenario.rig_overrides),
-            'seed': scenario.seed, 'noise': scenario.noise, 'loop': args.loop,
+            'seed': scenario.seed, 'noise': scenario.noise, 'loop': loop,
             'rate_hz': scenario.control_rate, 'duration': scenario.duration,
             'delay_samples': scenario.delay_samples,
             # Delta's truth against the controller's nominal model, as eha simulate
@@ -172,9 +196,11 @@ def run(args) -> int:
                                          if k.startswith('model.')}),
             'wait_for_subscribers': 2}),   # the controller and the recorder
     }
-    say = (lambda *a: print(*a, file=sys.stderr, flush=True))
-    say(f'eha demo: {scenario.name}, {args.loop} loop, {scenario.duration:g} s, '
-        f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, run directory {out}')
+
+
+def _run_nodes(files: dict, out: Path, bag: Path, env: dict, duration: float,
+               lockstep: bool, say):
+    """Start recorder, controller and rig; follow the run; None when it ended well."""
     procs = []
     previous = {sig: signal.signal(sig, _raise_stopped) for sig in STOP_SIGNALS}
     try:
@@ -191,7 +217,7 @@ def run(args) -> int:
             _wait_for(rec, f'matched {contract.topic(contract.DEFAULT_NAMESPACE, topic)}', 20.0)
         sim = Process('sim_node', 'eha_control.nodes.sim_node', files['sim_node'], out, env)
         procs.append(sim)
-        _follow(sim, scenario.duration, lockstep, say, watch=(rec, ctl))
+        _follow(sim, duration, lockstep, say, watch=(rec, ctl))
         sim.stop()
         time.sleep(0.5)   # the last commands reach the recorder
         _check_alive(rec, ctl)
@@ -218,10 +244,18 @@ def run(args) -> int:
         _stop_all(procs)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+    return None
+
+
+def _metrics(bag: Path, out: Path, scenario, controller: dict, loop: str) -> dict:
+    """Return the run's metrics from its bag, with the supervisor's record (as simulate)."""
+    from eha_control.analysis.health import supervision
+    from eha_control.analysis.metrics import compute_metrics
+    from eha_control.bag import read_run, trajectory_from_run
+
     recorded = read_run(bag)
-    traj = trajectory_from_run(recorded)
     domain_events = _domain_events(out / 'sim_node.log')
-    metrics = compute_metrics(traj, u_limit=scenario.rig.valve.u_max,
+    metrics = compute_metrics(trajectory_from_run(recorded), u_limit=scenario.rig.valve.u_max,
                               domain_events=domain_events)
     # until the rig's last sample: it ends the run, the controller's stale fault follows
     rig_end = int(recorded.topic('piston').receive_ns.max())
@@ -229,18 +263,9 @@ def run(args) -> int:
     if metrics['latched']:
         metrics['diverged'] = True       # as eha simulate says it
     metrics.update({'controller': controller['controller'], 'scenario': scenario.name,
-                    'mode': controller['mode'], 'loop': args.loop, 'bag': str(bag),
+                    'mode': controller['mode'], 'loop': loop, 'bag': str(bag),
                     'domain_events': domain_events})
-    (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
-    if args.json:
-        print(json.dumps(metrics))
-    else:
-        print(f'scenario {scenario.name}, controller {metrics["controller"]}, {args.loop} loop '
-              f'over ROS 2 topics, {metrics["duration"]:.3f} s recorded')
-        print(format_table(metrics))
-        print(f'bag: {bag}')
-        print(f'next: eha analyze {bag}')
-    return 0 if metrics['finite'] else 1
+    return metrics
 
 
 class NodeFailed(Exception):

@@ -72,9 +72,9 @@ from eha_control.control.supervisor import INPUTS, Limits, Policy, samples_of, S
 from eha_control.nodes import parameters
 from eha_control.nodes.common import (check_namespace, CONTROL_SUB_QOS, joint_state,
                                       joint_value, PUBLISH_QOS, stamp_ns)
-from eha_control.nodes.rt import (apply_realtime, LoopTimer, normal_scheduling,
-                                  PolledSubscriptions, RealtimeOptions, realtime_interpreter,
-                                  SafePointCollector)
+from eha_control.nodes.rt import (apply_realtime, LoopTimer, PolledSubscriptions,
+                                  RealtimeOptions, realtime_interpreter, SafePointCollector,
+                                  serve)
 
 SERVICE_FAILURES = 5      # exceptions in a row after which the service thread gives up
 
@@ -332,37 +332,17 @@ class FtdotcNode(LifecycleNode):
         after the last step (watchdog, newest values); lockstep: step on each
         complete new set.
         """
-        def serve():
-            # never die silently: an exception out of a service or timer callback
-            # is logged and serving goes on; if serving keeps failing, the
-            # lifecycle and parameter interface is lost: command 0 V and stop
-            normal_scheduling()          # below the loop: it only serves requests
-            failures = 0
-            while not stop.is_set():
-                try:
-                    executor.spin_once(timeout_sec=0.05)
-                    failures = 0
-                except Exception as exc:  # noqa: BLE001
-                    if stop.is_set() or not self.context.ok():
-                        return
-                    failures += 1
-                    self.get_logger().error(
-                        f'service thread: {exc!r} caught ({failures} in a row)\n'
-                        + traceback.format_exc())
-                    if failures >= SERVICE_FAILURES:
-                        self.get_logger().error(
-                            'service thread: lifecycle and parameter services lost; '
-                            'commanding 0 V and stopping')
-                        self.interface_lost = True
-                        self._stop()
-                        stop.set()
-                        self.polled.wake()
-                        return
         applied = apply_realtime(self.realtime, self.get_logger().warning)
         self.get_logger().info(f'loop thread: {", ".join(applied) or "no realtime options"}')
         collect = SafePointCollector()
-        services = threading.Thread(target=serve, daemon=True)
-        services.start()
+
+        def lost():
+            self.interface_lost = True
+            self._stop()
+            stop.set()
+            self.polled.wake()
+        services = serve(executor, stop, self.context, self.get_logger(), lost,
+                         SERVICE_FAILURES)
         timer = LoopTimer()
         try:
             while not stop.is_set():

@@ -42,7 +42,9 @@ from dataclasses import dataclass
 import gc
 import os
 import sys
+import threading
 import time
+import traceback
 from typing import Callable, List, Optional, Tuple
 
 from rclpy.callback_groups import CallbackGroup
@@ -188,6 +190,38 @@ class LoopTimer:
             (poll or self.sleep)(remaining)
 
 
+def serve(executor, stop, context, logger, on_lost: Callable[[], None],
+          failures_allowed: int = 5) -> threading.Thread:
+    """
+    Spin ``executor`` in a thread of normal priority until ``stop`` is set.
+
+    Never dies silently: an exception out of a service or timer callback is
+    logged and serving goes on; ``failures_allowed`` in a row mean the node's
+    services are lost: ``on_lost()`` (command the safe value, stop the loop).
+    """
+    def run():
+        normal_scheduling()              # below the loop: it only serves requests
+        failures = 0
+        while not stop.is_set():
+            try:
+                executor.spin_once(timeout_sec=0.05)
+                failures = 0
+            except Exception as exc:  # noqa: BLE001
+                if stop.is_set() or not context.ok():
+                    return
+                failures += 1
+                logger.error(f'service thread: {exc!r} caught ({failures} in a row)\n'
+                             + traceback.format_exc())
+                if failures >= failures_allowed:
+                    logger.error('service thread: lifecycle and parameter services lost; '
+                                 'commanding 0 V and stopping')
+                    on_lost()
+                    return
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread
+
+
 # -- realtime options of a loop thread ---------------------------------------
 
 POLICIES = {'fifo': 'SCHED_FIFO', 'rr': 'SCHED_RR', 'other': 'SCHED_OTHER'}
@@ -258,8 +292,11 @@ def apply_realtime(options: RealtimeOptions, warn) -> List[str]:
         os.sched_setaffinity(0, options.cpus)
         done.append(f'CPU {",".join(map(str, options.cpus))}')
     if options.lock_memory:
+        # MCL_ONFAULT: lock pages as the loop touches them; without it mlockall
+        # pre-faults every mapped page (measured: 51 -> 444 MB RSS per node)
         libc = ctypes.CDLL(None, use_errno=True)
-        if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+        if (libc.mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) == 0
+                or libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0):
             done.append('memory locked')
         else:
             err = ctypes.get_errno()
@@ -300,7 +337,7 @@ class SafePointCollector:
             self.pauses.append(time.perf_counter() - t0)
 
 
-MCL_CURRENT, MCL_FUTURE = 1, 2
+MCL_CURRENT, MCL_FUTURE, MCL_ONFAULT = 1, 2, 4
 
 
 def realtime_interpreter(switch_interval: float = 2e-4) -> None:
