@@ -101,7 +101,7 @@ def run(scenario: Scenario, controller: Optional[str] = None,
             'd5': truth['d5'],
         }
         for name in LOGGED:
-            log[name][k] = row[name] if name in row else internals[name]
+            log[name][k] = row[name] if name in row else internals.get(name, np.nan)
         if progress and k % report_every == 0:
             progress(k / (n - 1))
         if k < n - 1:

@@ -32,6 +32,7 @@ error>`` names it, and the exit code is 1.  The recorder closes the bag with
 what it recorded before the fault; the line says where it is.
 """
 
+import argparse
 import dataclasses
 import json
 import os
@@ -60,13 +61,15 @@ def _params_file(path: Path, node: str, params: dict) -> Path:
 class Process:
     """A node process with its log file; stopped by PID."""
 
-    def __init__(self, name: str, module: str, params: Path, out: Path, env: dict):
+    def __init__(self, name: str, module: str, params: Path, out: Path, env: dict,
+                 nice: int = 0):
         self.name = name
         self.log_path = out / f'{name}.log'
         self.log = open(self.log_path, 'w')
         self.proc = subprocess.Popen(
             [sys.executable, '-m', module, '--ros-args', '--params-file', str(params)],
-            stdout=self.log, stderr=subprocess.STDOUT, env=env)
+            stdout=self.log, stderr=subprocess.STDOUT, env=env,
+            preexec_fn=(lambda: os.nice(nice)) if nice else None)
 
     def stop(self, timeout: float = 10.0) -> int:
         """SIGINT, then SIGKILL if it does not exit within timeout."""
@@ -98,6 +101,34 @@ def _raise_stopped(signum, _frame):
 
 
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+RECORDER_NICE = 10        # the recorder never takes a core from the loops
+# the realtime.* parameters each --realtime option turns on (off: the spec's "off" value)
+REALTIME = {'fifo': ('realtime.policy', 'fifo', 'other'),
+            'cpus': ('realtime.cpus', None, ''),
+            'mlock': ('realtime.lock_memory', True, False),
+            'gc': ('realtime.gc', 'freeze', 'default')}
+
+
+def _realtime_options(text: str) -> tuple:
+    """Parse --realtime: all, none or a comma-separated subset of REALTIME."""
+    if text in ('all', 'none'):
+        return tuple(REALTIME) if text == 'all' else ()
+    chosen = tuple(t.strip() for t in text.split(',') if t.strip())
+    bad = [t for t in chosen if t not in REALTIME]
+    if bad:
+        raise argparse.ArgumentTypeError(
+            f'{",".join(bad)} is not a realtime option (all, none, {", ".join(REALTIME)})')
+    return chosen
+
+
+def _realtime_params(chosen: tuple, cpu: int) -> dict:
+    """The realtime.* parameters of one loop node; ``cpu`` is its core when pinned."""
+    out = {}
+    for option, (name, on, off) in REALTIME.items():
+        out[name] = (str(cpu) if on is None else on) if option in chosen else off
+    return out
+
+
 LOOPS = ('lockstep', 'realtime')
 
 
@@ -111,6 +142,9 @@ def register(sub) -> None:
     p.add_argument('--mode', choices=LOOPS, dest='loop', action=DeprecatedOption, new='--loop')
     p.add_argument('--controller', choices=CONTROLLERS, help='override the controller')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
+    p.add_argument('--realtime', default='all', type=_realtime_options, metavar='OPTIONS',
+                   help='realtime options of the controller and rig loops: all (default), '
+                        'none, or a comma-separated subset of ' + ', '.join(REALTIME))
     p.add_argument('--out', type=Path, help='run directory (default: runs/<scenario>-<time>)')
     p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
     p.set_defaults(func=run)
@@ -131,7 +165,7 @@ def run(args) -> int:
     env.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 101)))
     # the nodes do scalar work; a BLAS thread pool per process only steals the cores
     env.setdefault('OPENBLAS_NUM_THREADS', '1')
-    files = _node_files(out, bag, scenario, controller, args.loop)
+    files = _node_files(out, bag, scenario, controller, args.loop, args.realtime)
     say = (lambda *a: print(*a, file=sys.stderr, flush=True))
     say(f'eha demo: {scenario.name}, {args.loop} loop, {scenario.duration:g} s, '
         f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, run directory {out}')
@@ -173,10 +207,13 @@ def _scenario(args):
     return scenario
 
 
-def _node_files(out: Path, bag: Path, scenario, controller: dict, loop: str) -> dict:
+def _node_files(out: Path, bag: Path, scenario, controller: dict, loop: str,
+                realtime: tuple = tuple(REALTIME)) -> dict:
     """Write the three nodes' parameter files; return their paths by node."""
     from eha_control import __version__
 
+    # pinned: the controller on the last core, the rig on the first
+    cpus = sorted(os.sched_getaffinity(0))
     metadata = {'scenario': scenario.name, 'loop': loop, 'seed': scenario.seed,
                 'noise': scenario.noise, 'duration': scenario.duration,
                 'rig': scenario.rig.source, 'controller_params': controller,
@@ -185,7 +222,8 @@ def _node_files(out: Path, bag: Path, scenario, controller: dict, loop: str) -> 
         'recorder': _params_file(out / 'recorder.yaml', 'recorder', {
             'bag': str(bag), 'metadata_json': json.dumps(metadata)}),
         'ftdotc_node': _params_file(out / 'ftdotc_node.yaml', 'ftdotc_node', {
-            **controller, 'loop': loop, 'autostart': True}),
+            **controller, 'loop': loop, 'autostart': True,
+            **_realtime_params(realtime, cpus[-1])}),
         'sim_node': _params_file(out / 'sim_node.yaml', 'sim_node', {
             'rig': str(scenario.rig_file), 'rig_overrides': json.dumps(scenario.rig_overrides),
             'seed': scenario.seed, 'noise': scenario.noise, 'loop': loop,
@@ -194,7 +232,8 @@ def _node_files(out: Path, bag: Path, scenario, controller: dict, loop: str) -> 
             # Delta's truth against the controller's nominal model, as eha simulate
             'nominal_model': json.dumps({k: v for k, v in controller.items()
                                          if k.startswith('model.')}),
-            'wait_for_subscribers': 2}),   # the controller and the recorder
+            'wait_for_subscribers': 2,     # the controller and the recorder
+            **_realtime_params(realtime, cpus[0])}),
     }
 
 
@@ -205,7 +244,7 @@ def _run_nodes(files: dict, out: Path, bag: Path, env: dict, duration: float,
     previous = {sig: signal.signal(sig, _raise_stopped) for sig in STOP_SIGNALS}
     try:
         rec = Process('recorder', 'eha_control.nodes.recorder_node', files['recorder'], out,
-                      env)
+                      env, nice=RECORDER_NICE)
         procs.append(rec)
         _wait_for(rec, 'recording', 20.0)
         ctl = Process('ftdotc_node', 'eha_control.nodes.ftdotc_node', files['ftdotc_node'],

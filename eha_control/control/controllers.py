@@ -39,7 +39,7 @@ from typing import Callable, Dict, Mapping, Optional, Tuple, Union
 from eha_control.control.baselines import EsoEstimator, LevantEstimator, PidLaw
 from eha_control.control.interfaces import Estimator, Jet, TimeTransformation
 from eha_control.control.law import BacksteppingLaw, ChainGains
-from eha_control.control.model import NominalModel
+from eha_control.control.model import H_FLOOR_FRACTION, NominalModel
 from eha_control.control.observer import FtdoEstimator
 from eha_control.control.params import (fixed_changes, flat, merged, ParameterError, typed,
                                         validate)
@@ -183,12 +183,22 @@ def predict(model: NominalModel, x, dhat, commands, dt: float):
     one classical RK4 step per period (the hydraulic mode, about 340 rad/s, is
     resolved to 1e-4 of its amplitude per step at 1 kHz).
     """
-    m = model
     d2, d3, d5 = dhat
     y, v, p, ve, vd = x
+    # the model's f2, f3, f5 with their constants bound once: the same
+    # arithmetic in the same order (bit-identical), a third of the step's cost
+    visc, a_p, mass, k_v, c_g = model.b, model.A_p, model.m, model.k_v, model.c_g
+    p_s, floor = model.P_s, H_FLOOR_FRACTION * model.P_s
+    pos, neg = model.deadzone_pos, model.deadzone_neg
+    w2 = model.omega_v * model.omega_v
+    zw, kw2 = 2.0 * model.zeta_v * model.omega_v, model.k_e * w2
+    sqrt = math.sqrt
 
     def f(v, p, ve, vd, u):
-        return (v, m.f2(v, p) + d2, m.f3(v, p, ve) + d3, vd, m.f5(ve, vd, u) + d5)
+        opening = ve - pos if ve > pos else ve + neg if ve < -neg else 0.0
+        return (v, (-visc * v + a_p * p) / mass + d2,
+                -k_v * v + c_g * sqrt(max(p_s - abs(p), floor)) * opening + d3,
+                vd, -w2 * ve - zw * vd + kw2 * u + d5)
     h, h2 = dt, 0.5 * dt
     for u in commands:
         a = f(v, p, ve, vd, u)

@@ -289,7 +289,10 @@ class FtdotcNode(LifecycleNode):
             with self.lock:
                 samples = samples_of(self.latest)
             out = self.sup.tick(samples, time.monotonic(), time.time_ns(), step)
-            if out.u is not None:
+            # lockstep: a fault's 0 V once, when it begins (a rig that waits needs
+            # no more; a flood of them would push its set's answer out of its queue)
+            once = self.lockstep and not out.stepped and not out.events
+            if out.u is not None and not once:
                 self.publish_command(out.stamp_ns, out.u)
                 if not out.stepped and not self.lockstep and self.controller.t0 is not None:
                     self.controller.command_applied(out.u)   # the valve holds the safe value

@@ -283,7 +283,10 @@ def main(args=None) -> int:
         if not sim.lockstep:
             sim.run_realtime()
         while rclpy.ok() and not sim.done.is_set():
-            if not sim.poll(0.05) and sim.lockstep:
+            sim.poll(0.05)
+            if sim.lockstep:
+                # by the time since the set went out, whatever else arrived: a
+                # controller's 0 V between sets is no answer to it
                 sim.resend()
             sim.collect()
             if sim.finished.is_set() and not sim.lockstep:
