@@ -18,7 +18,9 @@
 Starts recorder_node, ftdotc_node and sim_node as three processes (each with a
 parameter file written from the scenario), runs the loop, stops them with
 SIGINT (SIGKILL after a timeout), reads the bag back and prints the metrics
-(the keys of ``eha simulate --json``) and the bag's path.
+(the keys of ``eha simulate --json``) and the bag's path.  ``--rig-prefix CMD``
+starts sim_node under a command that execs it (``ip netns exec rig``: the rig
+in another network namespace, docs/topic-contract.md "Across two hosts").
 
 Stopped with SIGTERM or SIGHUP (or Ctrl-C), it stops its nodes as at the end
 of a run: SIGINT to the rig, the controller and the recorder, in that order (so
@@ -31,6 +33,8 @@ import json
 import os
 from pathlib import Path
 import random
+import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -53,12 +57,13 @@ def _params_file(path: Path, node: str, params: dict) -> Path:
 class Process:
     """A node process with its log file; stopped by PID."""
 
-    def __init__(self, name: str, module: str, params: Path, out: Path, env: dict):
+    def __init__(self, name: str, module: str, params: Path, out: Path, env: dict,
+                 prefix=()):
         self.name = name
         self.log_path = out / f'{name}.log'
         self.log = open(self.log_path, 'w')
         self.proc = subprocess.Popen(
-            [sys.executable, '-m', module, '--ros-args', '--params-file', str(params)],
+            [*prefix, sys.executable, '-m', module, '--ros-args', '--params-file', str(params)],
             stdout=self.log, stderr=subprocess.STDOUT, env=env)
 
     def stop(self, timeout: float = 10.0) -> int:
@@ -103,6 +108,9 @@ def register(sub) -> None:
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
     p.add_argument('--out', type=Path, help='run directory (default: runs/<scenario>-<time>)')
     p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
+    p.add_argument('--rig-prefix', metavar='CMD', default='',
+                   help="start sim_node under this command, which must exec it "
+                        "(e.g. 'ip netns exec rig', 'taskset -c 1')")
     p.set_defaults(func=run)
 
 
@@ -118,6 +126,12 @@ def run(args) -> int:
     if args.controller is not None and args.controller not in CONTROLLERS:
         raise UsageError(f'--controller: controller = {args.controller!r} is not one of '
                          f'{", ".join(CONTROLLERS)}')
+    try:
+        rig_prefix = shlex.split(args.rig_prefix)
+    except ValueError as exc:
+        raise UsageError(f'--rig-prefix {args.rig_prefix!r}: {exc}') from None
+    if rig_prefix and shutil.which(rig_prefix[0]) is None:
+        raise UsageError(f'--rig-prefix: {rig_prefix[0]!r} not found')
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise UsageError(f'--out {args.out}: exists and is not a directory')
     scenario = load_scenario(args.scenario, parse_sets(args.set))
@@ -181,7 +195,8 @@ def run(args) -> int:
         # the recorder hears the controller before the rig starts: no unrecorded start
         for topic in (contract.VALVE_COMMAND, contract.CONTROLLER_STATE):
             _wait_for(rec, f'matched {contract.topic(contract.DEFAULT_NAMESPACE, topic)}', 20.0)
-        sim = Process('sim_node', 'eha_control.nodes.sim_node', files['sim_node'], out, env)
+        sim = Process('sim_node', 'eha_control.nodes.sim_node', files['sim_node'], out, env,
+                      rig_prefix)
         procs.append(sim)
         _follow(sim, scenario.duration, lockstep, say)
         sim.stop()
