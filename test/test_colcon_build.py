@@ -79,6 +79,7 @@ def test_install_tree_has_the_ament_layout(install):
             ).is_file()
     assert (pkg / 'share' / 'eha_control' / 'package.xml').is_file()
     assert (pkg / 'share' / 'eha_control' / 'config' / 'ftdotc.yaml').is_file()
+    assert (pkg / 'share' / 'eha_control' / 'config' / 'fastdds_udp.xml').is_file()
     assert list((pkg / 'share' / 'eha_control' / 'config' / 'rigs').glob('*.yaml'))
     for exe in ('sim_node', 'ftdotc_node', 'recorder_node', 'eha'):
         path = pkg / 'lib' / 'eha_control' / exe
