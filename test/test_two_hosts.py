@@ -193,10 +193,13 @@ def test_lockstep_loop_across_two_hosts_equals_the_offline_simulation(hosts, udp
     # The lockstep rig waits for each answer, but the watchdog's stale check runs
     # on the wall clock: a stall of the loaded machine longer than the default
     # 50 ms is a stale fault whose 0 V the observer integrates, although the
-    # rig, which only waited, never applied it (measured here under load: four
-    # such faults, rms_e1 off by 6e-4 relative; it is load, not the link, and
-    # the one-host loop is exposed alike).  5 s keeps the watchdog (a rig gone
-    # for 5 s still faults) and makes the parity independent of the load.
+    # rig, which only waited, never applied it (its stamp answers no set).
+    # Measured here under load: four such faults, rms_e1 off by 6e-4 relative.
+    # It is load, not the link: on one host a 200 ms SIGSTOP of sim_node does
+    # the same (and the 0 V stream can push the answer out of the rig's
+    # command queue and starve its re-send: the loop stood 38 s).  5 s keeps
+    # the watchdog (a rig gone for 5 s still faults) and makes the parity
+    # independent of the load.
     sets = {'duration': 1.5}
     before = hosts.counters('rig')
     bag = lockstep_across(hosts, udp_env, tmp_path, sets, stale_timeout=5.0)
