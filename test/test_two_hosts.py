@@ -151,7 +151,7 @@ def lockstep_across(hosts, env, out: Path, sets: dict, stale_timeout: float) -> 
             'watchdog.stale_timeout': stale_timeout}),
         'sim_node': params_file(out / 'sim_node.yaml', 'sim_node', {
             'rig': str(scenario.rig_file), 'rig_overrides': json.dumps(scenario.rig_overrides),
-            'seed': scenario.seed, 'noise': scenario.noise, 'mode': 'lockstep',
+            'seed': scenario.seed, 'noise': scenario.noise,   # lockstep: sim_node's default
             'rate_hz': scenario.control_rate, 'duration': scenario.duration,
             'delay_samples': scenario.delay_samples,
             'nominal_model': json.dumps({k: v for k, v in controller.items()
@@ -192,14 +192,13 @@ def test_lockstep_loop_across_two_hosts_equals_the_offline_simulation(hosts, udp
                                                                       tmp_path):
     # The lockstep rig waits for each answer, but the watchdog's stale check runs
     # on the wall clock: a stall of the loaded machine longer than the default
-    # 50 ms is a stale fault whose 0 V the observer integrates, although the
-    # rig, which only waited, never applied it (its stamp answers no set).
-    # Measured here under load: four such faults, rms_e1 off by 6e-4 relative.
-    # It is load, not the link: on one host a 200 ms SIGSTOP of sim_node does
-    # the same (and the 0 V stream can push the answer out of the rig's
-    # command queue and starve its re-send: the loop stood 38 s).  5 s keeps
-    # the watchdog (a rig gone for 5 s still faults) and makes the parity
-    # independent of the load.
+    # 50 ms is a stale fault.  Until 21c405a the observer integrated its 0 V,
+    # which the rig, that only waited, never applied (measured here under load:
+    # four such faults, rms_e1 off by 6e-4 relative).  Still: the 0 V sent every
+    # 12.5 ms can push the answer out of the rig's command queue and starve its
+    # re-send (on one host, after a 200 ms SIGSTOP of sim_node, the loop stood
+    # 38 s).  It is load, not the link.  5 s keeps the watchdog (a rig gone for
+    # 5 s still faults) and the run independent of the load.
     sets = {'duration': 1.5}
     before = hosts.counters('rig')
     bag = lockstep_across(hosts, udp_env, tmp_path, sets, stale_timeout=5.0)
