@@ -18,7 +18,9 @@
 Starts recorder_node, ftdotc_node and sim_node as three processes (each with a
 parameter file written from the scenario), runs the loop, stops them with
 SIGINT (SIGKILL after a timeout), reads the bag back and prints the metrics
-(the keys of ``eha simulate --json``) and the bag's path.
+(the keys of ``eha simulate --json``) and the bag's path.  ``--rig-prefix CMD``
+starts sim_node under a command that execs it (``ip netns exec rig``: the rig
+in another network namespace, docs/topic-contract.md "Across two hosts").
 
 Stopped with SIGTERM or SIGHUP (or Ctrl-C), it stops its nodes as at the end
 of a run: SIGINT to the rig, the controller and the recorder, in that order (so
@@ -38,6 +40,8 @@ import json
 import os
 from pathlib import Path
 import random
+import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -62,12 +66,12 @@ class Process:
     """A node process with its log file; stopped by PID."""
 
     def __init__(self, name: str, module: str, params: Path, out: Path, env: dict,
-                 nice: int = 0):
+                 nice: int = 0, prefix=()):
         self.name = name
         self.log_path = out / f'{name}.log'
         self.log = open(self.log_path, 'w')
         self.proc = subprocess.Popen(
-            [sys.executable, '-m', module, '--ros-args', '--params-file', str(params)],
+            [*prefix, sys.executable, '-m', module, '--ros-args', '--params-file', str(params)],
             stdout=self.log, stderr=subprocess.STDOUT, env=env,
             preexec_fn=(lambda: os.nice(nice)) if nice else None)
 
@@ -147,12 +151,21 @@ def register(sub) -> None:
                         'none, or a comma-separated subset of ' + ', '.join(REALTIME))
     p.add_argument('--out', type=Path, help='run directory (default: runs/<scenario>-<time>)')
     p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
+    p.add_argument('--rig-prefix', metavar='CMD', default='',
+                   help="start sim_node under this command, which must exec it "
+                        "(e.g. 'ip netns exec rig', 'taskset -c 1')")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     """Run the three nodes, then analyse the bag."""
     scenario = _scenario(args)
+    try:
+        rig_prefix = shlex.split(args.rig_prefix)
+    except ValueError as exc:
+        raise UsageError(f'--rig-prefix {args.rig_prefix!r}: {exc}') from None
+    if rig_prefix and shutil.which(rig_prefix[0]) is None:
+        raise UsageError(f'--rig-prefix: {rig_prefix[0]!r} not found')
     out = args.out or Path('runs') / f'{scenario.name}-{time.strftime("%Y%m%d-%H%M%S")}'
     out.mkdir(parents=True, exist_ok=True)
     bag = out / 'bag'
@@ -169,7 +182,8 @@ def run(args) -> int:
     say = (lambda *a: print(*a, file=sys.stderr, flush=True))
     say(f'eha demo: {scenario.name}, {args.loop} loop, {scenario.duration:g} s, '
         f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, run directory {out}')
-    rc = _run_nodes(files, out, bag, env, scenario.duration, args.loop == 'lockstep', say)
+    rc = _run_nodes(files, out, bag, env, scenario.duration, args.loop == 'lockstep', say,
+                    rig_prefix)
     if rc is not None:
         return rc
     metrics = _metrics(bag, out, scenario, controller, args.loop)
@@ -238,7 +252,7 @@ def _node_files(out: Path, bag: Path, scenario, controller: dict, loop: str,
 
 
 def _run_nodes(files: dict, out: Path, bag: Path, env: dict, duration: float,
-               lockstep: bool, say):
+               lockstep: bool, say, rig_prefix=()):
     """Start recorder, controller and rig; follow the run; None when it ended well."""
     procs = []
     previous = {sig: signal.signal(sig, _raise_stopped) for sig in STOP_SIGNALS}
@@ -254,7 +268,8 @@ def _run_nodes(files: dict, out: Path, bag: Path, env: dict, duration: float,
         # the recorder hears the controller before the rig starts: no unrecorded start
         for topic in (contract.VALVE_COMMAND, contract.CONTROLLER_STATE):
             _wait_for(rec, f'matched {contract.topic(contract.DEFAULT_NAMESPACE, topic)}', 20.0)
-        sim = Process('sim_node', 'eha_control.nodes.sim_node', files['sim_node'], out, env)
+        sim = Process('sim_node', 'eha_control.nodes.sim_node', files['sim_node'], out, env,
+                      prefix=rig_prefix)
         procs.append(sim)
         _follow(sim, duration, lockstep, say, watch=(rec, ctl))
         sim.stop()
