@@ -291,7 +291,8 @@ def rig_killed(mode, stale=0.05):
                                                       b.log()[-1500:])
         to_safe = first_safe_after(b, t_kill)
         time.sleep(0.3)
-        held = [u for t, u in b.commands_since(t_kill + to_safe)]
+        # from the first 0 V on, nothing else (lockstep sends it once: the rig waits)
+        held = [u for t, u in b.commands_since(t_kill) if t >= t_kill + to_safe]
         assert held and all(u == 0.0 for u in held), held[:10]
         # stale after stale_timeout (steady clock), 0 V at the next check; the rest is
         # scheduling of three processes on a loaded machine and this listener's queue
@@ -751,12 +752,13 @@ BAD_INPUT = [
     (('simulate', '--set', 'x=!!python/object 1'), 2, 'the value is not valid YAML'),
     (('simulate', '--set', '=5'), 2, "--set '=5': the key '' must be a dotted name"),
     (('simulate', '--set', 'rig.friction=5'), 2,
-     'rig.friction = 5 must be a mapping (keys: breakaway, coulomb, v_smooth, v_stribeck)'),
+     "rig key 'rig.friction' is a section (breakaway, coulomb, v_smooth, v_stribeck), "
+     'not a value: 5'),
     (('simulate', '--set', 'rig.plant.m=null'), 2, 'rig.plant.m = None must be a finite number'),
     (('simulate', '--set', 'rig.friction.coulomb=1e400'), 2,
      'rig.friction.coulomb = inf must be a finite number'),
     (('simulate', '--set', 'controller.observer.kappa2=-1'), 2,
-     'parameter observer.kappa2 = -1.0 violates the rule'),
+     'parameter observer.kappa2 = -1 violates the rule: alpha_2(r) must be class K'),
     (('simulate', '--set', 'rig.plant.m=0.001', '--set', 'duration=0.05'), 1,
      'eha simulate: error: rig state became non-finite at t = '),
     (('check-driver', '--rate', '0'), 2, '--rate 0 must be finite and > 0'),

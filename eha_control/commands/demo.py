@@ -126,7 +126,7 @@ def _realtime_options(text: str) -> tuple:
 
 
 def _realtime_params(chosen: tuple, cpu: int) -> dict:
-    """The realtime.* parameters of one loop node; ``cpu`` is its core when pinned."""
+    """Return the realtime.* parameters of one loop node; ``cpu`` is its core when pinned."""
     out = {}
     for option, (name, on, off) in REALTIME.items():
         out[name] = (str(cpu) if on is None else on) if option in chosen else off
