@@ -285,6 +285,16 @@ def apply_realtime(options: RealtimeOptions, warn) -> List[str]:
         try:
             os.sched_setscheduler(0, policy, os.sched_param(int(options.priority)))
             done.append(f'{POLICIES[options.policy]} priority {options.priority}')
+            # the middleware's threads (started by rclpy.init, before this) deliver
+            # the loop's samples: at normal priority they are the latency
+            others = _middleware_threads()
+            for tid in others:
+                try:
+                    os.sched_setscheduler(tid, policy, os.sched_param(int(options.priority)))
+                except OSError:
+                    pass             # a thread that ended meanwhile
+            if others:
+                done.append(f'{len(others)} middleware threads too')
         except OSError as exc:
             warn(f'realtime: {POLICIES[options.policy]} priority {options.priority} refused '
                  f'({exc.strerror}); the loop runs at normal priority. Fix: {RT_FIX}')
@@ -311,6 +321,15 @@ def apply_realtime(options: RealtimeOptions, warn) -> List[str]:
         gc.disable()
         done.append('gc frozen')
     return done
+
+
+def _middleware_threads() -> List[int]:
+    """Return the thread ids of this process other than the calling thread."""
+    me = threading.get_native_id()
+    try:
+        return [int(t) for t in os.listdir('/proc/self/task') if int(t) != me]
+    except OSError:
+        return []
 
 
 def normal_scheduling() -> None:
