@@ -29,7 +29,7 @@ import difflib
 import math
 from pathlib import Path
 import re
-from typing import Dict, Mapping, Optional, Tuple
+from typing import Any, Dict, Mapping, Optional, Tuple
 
 import yaml
 
@@ -60,12 +60,13 @@ class Entry:
     search: Optional[Tuple[float, float]]
 
 
-def _entries(group: str, cls) -> Dict[str, Entry]:
+def _entries(group: str, cls: Any) -> Dict[str, Entry]:
     out = {}
     for f in fields(cls):
-        kind = list if isinstance(f.default, tuple) else type(f.default)
+        default: Any = f.default
+        kind = list if isinstance(default, tuple) else type(default)
         out[cls.PREFIX + f.name] = Entry(
-            cls.PREFIX + f.name, group, list(f.default) if kind is list else f.default, kind,
+            cls.PREFIX + f.name, group, list(default) if kind is list else default, kind,
             f.metadata['unit'], f.metadata['description'], f.metadata['rules'],
             f.metadata['change'], f.metadata['search'])
     return out
@@ -132,12 +133,13 @@ def typed(params: Mapping[str, object]) -> Params:
     """Turn a validated flat set into the typed groups (floats, tuples)."""
     groups = {}
     for f in fields(Params):
-        cls = f.type
+        cls: Any = f.type
         values = {}
         for g in fields(cls):
             kind, value = type(g.default), params[cls.PREFIX + g.name]
-            values[g.name] = (tuple(float(v) for v in value) if kind is tuple
-                              else float(value) if kind is float else value)
+            value_: Any = value
+            values[g.name] = (tuple(float(v) for v in value_) if kind is tuple
+                              else float(value_) if kind is float else value_)
         groups[f.name] = cls(**values)
     return Params(**groups)
 
@@ -263,16 +265,16 @@ def _rcl_scalar(text: str):
     if _YAML_INF_NAN.match(text):
         return float(text.replace('.', ''))
     if _FLOAT.match(text) or _HEX_FLOAT.match(text):
-        value = float.fromhex(text) if _HEX_FLOAT.match(text) else float(text)
-        if not math.isinf(value) or 'inf' in text.lower():
-            return value          # an overflow (1e400) is ERANGE: rcl keeps the string
+        number = float.fromhex(text) if _HEX_FLOAT.match(text) else float(text)
+        if not math.isinf(number) or 'inf' in text.lower():
+            return number         # an overflow (1e400) is ERANGE: rcl keeps the string
     return text
 
 
 class _RclLoader(yaml.SafeLoader):
     """YAML with rcl's types: plain scalars through _rcl_scalar, keys as written."""
 
-    yaml_implicit_resolvers = {}      # every plain scalar arrives as a string
+    yaml_implicit_resolvers: Dict[Any, Any] = {}   # every plain scalar arrives as a string
 
     def construct_mapping(self, node, deep=False):
         return {k.value if isinstance(k, yaml.ScalarNode) else self.construct_object(k, deep):
