@@ -244,11 +244,7 @@ def main(args=None) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
         return 1 if isinstance(exc, BagWriteError) else 2
-    if os.environ.get('EHA_RECORDER_EXECUTOR', 'single') == 'events':
-        from rclpy.experimental import EventsExecutor
-        executor = EventsExecutor()
-    else:
-        executor = SingleThreadedExecutor()
+    executor = SingleThreadedExecutor()
     executor.add_node(node)
     fault = None
     try:
