@@ -72,9 +72,9 @@ from eha_control.control.supervisor import INPUTS, Limits, Policy, samples_of, S
 from eha_control.nodes import parameters
 from eha_control.nodes.common import (check_namespace, CONTROL_SUB_QOS, joint_state,
                                       joint_value, PUBLISH_QOS, stamp_ns)
-from eha_control.nodes.rt import (apply_realtime, LoopTimer, PolledSubscriptions,
-                                  RealtimeOptions, realtime_interpreter, SafePointCollector,
-                                  serve)
+from eha_control.nodes.rt import (apply_realtime, LoopTimer, middleware_threads,
+                                  PolledSubscriptions, RealtimeOptions, realtime_interpreter,
+                                  SafePointCollector, serve)
 
 SERVICE_FAILURES = 5      # exceptions in a row after which the service thread gives up
 
@@ -335,7 +335,8 @@ class FtdotcNode(LifecycleNode):
         after the last step (watchdog, newest values); lockstep: step on each
         complete new set.
         """
-        applied = apply_realtime(self.realtime, self.get_logger().warning)
+        applied = apply_realtime(self.realtime, self.get_logger().warning,
+                                 middleware_threads())
         self.get_logger().info(f'loop thread: {", ".join(applied) or "no realtime options"}')
         collect = SafePointCollector()
 

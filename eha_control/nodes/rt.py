@@ -45,7 +45,7 @@ import sys
 import threading
 import time
 import traceback
-from typing import Callable, List, Optional, Tuple
+from typing import Callable, List, Optional, Sequence, Tuple
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -272,9 +272,12 @@ class RealtimeOptions:
         return cls(**kw)
 
 
-def apply_realtime(options: RealtimeOptions, warn) -> List[str]:
+def apply_realtime(options: RealtimeOptions, warn, threads: Sequence[int] = ()) -> List[str]:
     """
     Apply ``options`` to the calling thread (memory locking: the process).
+
+    ``threads``: other thread ids to schedule alike (``middleware_threads()``:
+    the DDS threads that deliver the loop's samples).
 
     Returns what was applied, one phrase each; what the OS refuses is one
     ``warn`` line with the reason and the fix, and the loop runs on without it.
@@ -285,16 +288,13 @@ def apply_realtime(options: RealtimeOptions, warn) -> List[str]:
         try:
             os.sched_setscheduler(0, policy, os.sched_param(int(options.priority)))
             done.append(f'{POLICIES[options.policy]} priority {options.priority}')
-            # the middleware's threads (started by rclpy.init, before this) deliver
-            # the loop's samples: at normal priority they are the latency
-            others = _middleware_threads()
-            for tid in others:
+            for tid in threads:
                 try:
                     os.sched_setscheduler(tid, policy, os.sched_param(int(options.priority)))
                 except OSError:
                     pass             # a thread that ended meanwhile
-            if others:
-                done.append(f'{len(others)} middleware threads too')
+            if threads:
+                done.append(f'{len(threads)} middleware threads too')
         except OSError as exc:
             warn(f'realtime: {POLICIES[options.policy]} priority {options.priority} refused '
                  f'({exc.strerror}); the loop runs at normal priority. Fix: {RT_FIX}')
@@ -323,8 +323,14 @@ def apply_realtime(options: RealtimeOptions, warn) -> List[str]:
     return done
 
 
-def _middleware_threads() -> List[int]:
-    """Return the thread ids of this process other than the calling thread."""
+def middleware_threads() -> List[int]:
+    """
+    Return the ids of this process's other threads (call it from the loop thread).
+
+    In a node that runs its loop in the main thread before starting any other,
+    these are the middleware's (started by rclpy.init): they deliver the loop's
+    samples, and at normal priority they are its latency.
+    """
     me = threading.get_native_id()
     try:
         return [int(t) for t in os.listdir('/proc/self/task') if int(t) != me]

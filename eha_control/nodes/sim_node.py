@@ -49,9 +49,9 @@ from eha_control.control.model import NominalModel
 from eha_control.nodes.common import (COMMAND_SUB_QOS, fluid_pressure, former_parameter,
                                       joint_state, joint_value, PUBLISH_QOS, seconds_to_ns,
                                       stamp_ns)
-from eha_control.nodes.rt import (apply_realtime, LoopTimer, normal_scheduling,
-                                  PolledSubscriptions, RealtimeOptions, realtime_interpreter,
-                                  SafePointCollector)
+from eha_control.nodes.rt import (apply_realtime, LoopTimer, middleware_threads,
+                                  normal_scheduling, PolledSubscriptions, RealtimeOptions,
+                                  realtime_interpreter, SafePointCollector)
 from eha_sim.params import load_rig
 from eha_sim.rig import Rig, RigDiverged
 
@@ -260,7 +260,7 @@ def main(args=None) -> int:
                 executor.spin_once(timeout_sec=0.05)
             except Exception:  # noqa: BLE001 - shutdown races end the service thread
                 return
-    applied = apply_realtime(sim.realtime, node.get_logger().warning)
+    applied = apply_realtime(sim.realtime, node.get_logger().warning, middleware_threads())
     services = threading.Thread(target=serve, daemon=True)
     services.start()
     node.get_logger().info(f'loop thread: {", ".join(applied) or "no realtime options"}')
