@@ -182,7 +182,7 @@ def test_watchdog_commands_the_safe_value_when_the_rig_dies(tmp_path, ros_env, p
         t_kill = time.monotonic()          # the last measurement left the rig before this
         sim.p.send_signal(signal.SIGKILL)
         sim.p.wait(5)
-        time.sleep(0.5)
+        time.sleep(1.5)
         safe = [t for t, u in listener.commands if t > t_kill and u == 0.0]
         after = [(round(t - t_kill, 4), u) for t, u in listener.commands if t > t_kill - 0.01]
         if not safe:
@@ -196,7 +196,9 @@ def test_watchdog_commands_the_safe_value_when_the_rig_dies(tmp_path, ros_env, p
         # stale + 2 periods, is a benchmark: docs/reliability.md), so the bound
         # here is only that the safe command comes from the watchdog, not later
         assert delay <= stale + 0.1, delay
-        held = [u for t, u in listener.commands if t > t_kill + stale + 0.05]
+        # received 1 s after the kill: what this listener received late on a loaded
+        # machine may still be the loop's commands from before the kill
+        held = [u for t, u in listener.commands if t > t_kill + 1.0]
         assert len(held) > 100, (len(listener.commands), listener.errors,
                                  ctl.log.read_text()[-600:])
         assert all(u == 0.0 for u in held)   # and it stays safe

@@ -66,14 +66,13 @@ class Process:
     """A node process with its log file; stopped by PID."""
 
     def __init__(self, name: str, module: str, params: Path, out: Path, env: dict,
-                 nice: int = 0, prefix=()):
+                 prefix=()):
         self.name = name
         self.log_path = out / f'{name}.log'
         self.log = open(self.log_path, 'w')
         self.proc = subprocess.Popen(
             [*prefix, sys.executable, '-m', module, '--ros-args', '--params-file', str(params)],
-            stdout=self.log, stderr=subprocess.STDOUT, env=env,
-            preexec_fn=(lambda: os.nice(nice)) if nice else None)
+            stdout=self.log, stderr=subprocess.STDOUT, env=env)
 
     def stop(self, timeout: float = 10.0) -> int:
         """SIGINT, then SIGKILL if it does not exit within timeout."""
@@ -105,7 +104,6 @@ def _raise_stopped(signum, _frame):
 
 
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
-RECORDER_NICE = 10        # the recorder never takes a core from the loops
 # the realtime.* parameters each --realtime option turns on (off: the spec's "off" value)
 REALTIME = {'fifo': ('realtime.policy', 'fifo', 'other'),
             'cpus': ('realtime.cpus', None, ''),
@@ -258,7 +256,7 @@ def _run_nodes(files: dict, out: Path, bag: Path, env: dict, duration: float,
     previous = {sig: signal.signal(sig, _raise_stopped) for sig in STOP_SIGNALS}
     try:
         rec = Process('recorder', 'eha_control.nodes.recorder_node', files['recorder'], out,
-                      env, nice=RECORDER_NICE)
+                      env)
         procs.append(rec)
         _wait_for(rec, 'recording', 20.0)
         ctl = Process('ftdotc_node', 'eha_control.nodes.ftdotc_node', files['ftdotc_node'],

@@ -335,9 +335,13 @@ class FtdotcNode(LifecycleNode):
         after the last step (watchdog, newest values); lockstep: step on each
         complete new set.
         """
-        applied = apply_realtime(self.realtime, self.get_logger().warning,
-                                 middleware_threads())
-        self.get_logger().info(f'loop thread: {", ".join(applied) or "no realtime options"}')
+        # a lockstep loop runs flat out: at SCHED_FIFO it would starve the
+        # recorder (measured: gaps in the bag under load); the options are the
+        # realtime loop's
+        applied = [] if self.lockstep else apply_realtime(
+            self.realtime, self.get_logger().warning, middleware_threads())
+        self.get_logger().info(f'loop thread: {", ".join(applied) or "no realtime options"}'
+                               + (' (lockstep)' if self.lockstep else ''))
         collect = SafePointCollector()
 
         def lost():

@@ -260,7 +260,9 @@ def main(args=None) -> int:
                 executor.spin_once(timeout_sec=0.05)
             except Exception:  # noqa: BLE001 - shutdown races end the service thread
                 return
-    applied = apply_realtime(sim.realtime, node.get_logger().warning, middleware_threads())
+    # lockstep runs flat out: at SCHED_FIFO it would starve the recorder
+    applied = [] if sim.lockstep else apply_realtime(sim.realtime, node.get_logger().warning,
+                                                     middleware_threads())
     services = threading.Thread(target=serve, daemon=True)
     services.start()
     node.get_logger().info(f'loop thread: {", ".join(applied) or "no realtime options"}')
