@@ -70,8 +70,11 @@ class SimNode:
             ('loop', 'lockstep'), ('duration', 0.0), ('command_timeout', 0.05),
             ('resend_period', 0.5), ('wait_for_subscribers', 1),
             ('wait_timeout', 20.0), ('delay_samples', 0), ('nominal_model', '{}'),
-            ('realtime.policy', 'fifo'), ('realtime.priority', 50), ('realtime.cpus', ''),
-            ('realtime.lock_memory', True), ('realtime.gc', 'freeze'))}
+            # a simulator: normal scheduling unless asked (eha demo --realtime asks); its
+            # 10 kHz RK4 at SCHED_FIFO met the kernel's realtime throttling on a
+            # loaded machine (50 ms stalls every second)
+            ('realtime.policy', 'other'), ('realtime.priority', 50), ('realtime.cpus', ''),
+            ('realtime.lock_memory', False), ('realtime.gc', 'default'))}
         p['loop'] = former_parameter(node, 'mode', 'loop', p['loop'], Parameter.Type.STRING)
         if p['loop'] not in ('lockstep', 'realtime'):
             raise ValueError(f"parameter loop = {p['loop']!r} must be 'lockstep' or 'realtime'")
