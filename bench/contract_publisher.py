@@ -41,7 +41,8 @@ def main(argv=None) -> int:
     ap.add_argument('--clock', action='store_true')
     ap.add_argument('--wall-stamps', action='store_true')
     ap.add_argument('--wait', type=float, default=10.0)
-    ap.add_argument('--depth', type=int, default=10, help='publisher history depth')
+    ap.add_argument('--depth', type=int, default=1000,
+                    help='publisher history depth (1000, as the contract publishers)')
     args = ap.parse_args(argv)
 
     import rclpy
