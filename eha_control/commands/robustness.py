@@ -67,8 +67,8 @@ def _names(text: str, what: str, allowed, one: str) -> list:
 
 def run(args) -> int:
     """Check the arguments, run the box, print the tables (or JSON), write the files."""
-    from eha_control.studies.robustness import (_jsonable, BoxError, load_box, robustness,
-                                                select_axes)
+    from eha_control.studies.pool import jsonable
+    from eha_control.studies.robustness import BoxError, load_box, robustness, select_axes
 
     controllers = _names(args.controllers, 'controllers', CONTROLLERS, 'controller')
     try:
@@ -92,7 +92,7 @@ def run(args) -> int:
     except BoxError as exc:
         raise UsageError(str(exc)) from None
     if args.json:
-        print(json.dumps(_jsonable({k: v for k, v in doc.items() if k != 'markdown'})))
+        print(json.dumps(jsonable({k: v for k, v in doc.items() if k != 'markdown'})))
     else:
         print(doc['markdown'])
     print(f'eha robustness: {doc["runs"]} runs in {doc["wall_time"]:.1f} s; wrote '

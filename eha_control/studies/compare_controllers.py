@@ -44,7 +44,7 @@ from eha_control.analysis.metrics import heading, scale
 from eha_control.analysis.stats import mean_sd
 from eha_control.control.spec import CONTROLLERS
 from eha_control.progress import Progress
-from eha_control.studies.pool import default_jobs, run_parallel
+from eha_control.studies.pool import default_jobs, jsonable, run_parallel
 
 DEFAULT_SCENARIOS = ('paper_tracking', 'realistic_tracking')
 DEFAULT_CONTROLLERS = CONTROLLERS
@@ -321,16 +321,6 @@ def _safe(name: str) -> str:
     return name.replace('+', 'plus').replace('-', 'minus').replace('%', 'pct')
 
 
-def _jsonable(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    return x
-
-
 def compare_controllers(scenarios: Sequence[str] = DEFAULT_SCENARIOS,
                         controllers: Sequence[str] = DEFAULT_CONTROLLERS,
                         seeds: int = 3, out: Optional[Path] = None,
@@ -379,6 +369,6 @@ def compare_controllers(scenarios: Sequence[str] = DEFAULT_SCENARIOS,
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         (out / 'comparison.md').write_text(text)
-        (out / 'comparison.json').write_text(json.dumps(_jsonable(doc), indent=1) + '\n')
+        (out / 'comparison.json').write_text(json.dumps(jsonable(doc), indent=1) + '\n')
         doc['plots'] = [str(p) for p in plot_overlays(results, out)] if plots else []
     return doc

@@ -16,6 +16,7 @@
 """Many closed-loop runs at once: a process pool that keeps the input order."""
 
 from concurrent.futures import as_completed, ProcessPoolExecutor
+import math
 import os
 from typing import Callable, List, Optional, Sequence
 
@@ -54,3 +55,14 @@ def run_parallel(func: Callable, items: Sequence, jobs: int,
             if progress:
                 progress(done)
     return results
+
+
+def jsonable(x):
+    """Return ``x`` with non-finite floats as None, for the studies' JSON files."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    return x

@@ -49,6 +49,7 @@ import yaml
 from eha_control.analysis.metrics import heading, scale
 from eha_control.progress import Progress
 from eha_control.resources import config_dir
+from eha_control.studies.pool import jsonable
 
 # rig.model_error keys a multiplier axis may name: the plant's, and the
 # rig-side ones of eha_sim/params.py (friction, dead zone, bias, noise level)
@@ -617,16 +618,6 @@ def plot(records: Sequence[dict], box: Box, rigs: Sequence[str],
     return path
 
 
-def _jsonable(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    return x
-
-
 def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
                samples: Optional[int] = None, seed: Optional[int] = None,
                duration: Optional[float] = None, workers: Optional[int] = None,
@@ -681,5 +672,5 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
         out.mkdir(parents=True, exist_ok=True)
         doc['plot'] = str(plot(records, box, rigs, controllers, out / 'robustness.png'))
         doc['results'] = str(out / 'results.json')
-        (out / 'results.json').write_text(json.dumps(_jsonable(doc), indent=1) + '\n')
+        (out / 'results.json').write_text(json.dumps(jsonable(doc), indent=1) + '\n')
     return doc
