@@ -19,7 +19,7 @@ Benchmark ``eha analyze``-style reading of a long bag (not a unit test).
 ``python bench/bench_analyze.py [--minutes 10] [--rate 1000] [--keep DIR]``
 
 Writes a bag of every contract topic (piston, load_pressure, spool,
-valve_command, controller/state with 14 fields, sim/truth, /clock, and
+valve_command, ftdotc_node/state with 14 fields, sim/truth, /clock, and
 /diagnostics at 1 Hz) with the recorder's BagWriter and chunk policy, then
 times, in a fresh process each: (1) ``read_run`` alone, (2) ``read_run`` +
 ``trajectory_from_run`` + ``compute_metrics`` + loop timing (``analyze_bag``

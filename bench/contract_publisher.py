@@ -17,7 +17,7 @@
 Publish synthetic contract traffic at a fixed rate (recorder tests and benchmarks).
 
 ``python bench/contract_publisher.py --rate 1000 --duration 5 [--namespace /eha]``
-publishes piston, load_pressure, spool, valve_command, controller/state,
+publishes piston, load_pressure, spool, valve_command, ftdotc_node/state,
 sim/truth (and /clock with ``--clock``) once per period from a thread that sleeps
 to absolute deadlines (re-anchored when it falls behind), stamps ``k * period``
 (sim time from 0) or wall time with

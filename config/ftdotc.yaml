@@ -5,8 +5,9 @@
 #   ros2 run eha_control ftdotc_node --ros-args --params-file config/ftdotc.yaml
 # The offline simulator reads the same file.  Generated from
 # eha_control/control/spec.py by tools/write_ftdotc_yaml.py; docs/parameters.md
-# lists every rule, docs/derivation.md explains every gain.
-ftdotc_node:
+# lists every rule, docs/derivation.md explains every gain.  "/**/ftdotc_node"
+# applies in any namespace (the node runs in /eha unless -r __ns:=/rig3 moves it).
+/**/ftdotc_node:
   ros__parameters:
     controller: ftdotc  # the controller that runs (control/spec.py REGISTRY)
     mode: output_feedback  # output_feedback: y, P_L, v_e measured; full_state: the simulator's true states (the paper's proofs)
@@ -14,7 +15,7 @@ ftdotc_node:
     rate_hz: 1000.0  # [Hz] control rate: the nominal period of every discretisation and of the predictor
     u_max: 10.0  # [V] valve command range: u is clipped to +-u_max
     latency_samples: 3  # [periods] loop latency assumed: observers integrate the command the valve holds, the law acts on the state predicted that far (derivation 10.1)
-    namespace: /eha  # namespace of the contract topics (start)
+    namespace: ''  # deprecated: put the contract topics under this namespace; '' = the node's own (move it with -r __ns:=/rig3) (start)
     autostart: true  # configure and activate on start (start)
     loop: realtime  # realtime: step on a new set or at a deadline; lockstep: one step per set (a simulated rig)
     diagnostics_rate: 10.0  # [Hz] rate of /diagnostics (start)

@@ -20,10 +20,12 @@ each field are constants that the nodes, the recorder, the bag reader and
 ``eha check-driver`` share.  The README's "Topic contract" section documents the
 same table for people writing a driver.
 
-All names are relative to the namespace (default ``/eha``) so they remap.
+Every name is relative: a node resolves it in its own namespace (``/eha``
+unless ``-r __ns:=/rig3``, launch ``namespace=`` or ``PushRosNamespace`` moves
+it), and each one remaps on its own (``-r piston:=/rig3/y``).
 """
 
-DEFAULT_NAMESPACE = '/eha'
+DEFAULT_NAMESPACE = '/eha'   # the namespace every node of the package starts in
 
 # Measurements, published by the driver.  Every message carries header.stamp =
 # the sample time of the value.
@@ -35,8 +37,10 @@ SPOOL = 'spool'                    # sensor_msgs/JointState, name ['spool'], pos
 # measurement set it was computed from (so latency is measurable end to end).
 VALVE_COMMAND = 'valve_command'    # sensor_msgs/JointState, name ['valve'], effort [u] V
 
-# Controller internals: a named, stamped vector (JointState.name / .position).
-CONTROLLER_STATE = 'controller/state'
+# Controller internals: a named, stamped vector (JointState.name / .position),
+# published private (``~/state``), so in the namespace under the node's name.
+CONTROLLER_NODE = 'ftdotc_node'
+CONTROLLER_STATE = CONTROLLER_NODE + '/state'
 CONTROLLER_STATE_FIELDS = (
     'y_ref', 'v_ref', 'e1', 'e2', 'mu', 'd2_hat', 'd3_hat', 'd5_hat',
     'v_hat', 'spool_rate_hat', 'u_unsat', 'period', 'compute_time', 'latency',
@@ -48,6 +52,9 @@ SIM_TRUTH_FIELDS = ('velocity', 'spool_rate', 'd2', 'd3', 'd5')
 
 DIAGNOSTICS = '/diagnostics'       # diagnostic_msgs/DiagnosticArray (absolute name)
 CLOCK = '/clock'                   # rosgraph_msgs/Clock, lockstep loop only
+
+# names that bags of version 0.1 used (the bag reader still finds them)
+FORMER_TOPICS = {CONTROLLER_STATE: 'controller/state'}
 
 # message types, one name each (CLOCK is the topic, CLOCK_TYPE its type; bag/cdr.py uses these)
 JOINT_STATE = 'sensor_msgs/msg/JointState'

@@ -24,7 +24,7 @@ the ROS-free equivalent here is ``eha demo``)::
 
 The controller reads ``config/ftdotc.yaml`` (or ``params:=FILE``) and
 configures and activates itself (``autostart``); ``ros2 lifecycle set
-/ftdotc_node deactivate`` commands the valve to 0 V.  ``bag:=''`` records nothing.
+/eha/ftdotc_node deactivate`` commands the valve to 0 V.  ``bag:=''`` records nothing.
 ``mode:=`` is the former name of ``loop:=`` (until the next release).
 """
 
@@ -55,7 +55,8 @@ def generate_launch_description():
         LogInfo(msg='launch argument mode:= is deprecated, use loop:= (the old name goes '
                     'in the next release)',
                 condition=IfCondition(PythonExpression(["'", former, "' != ''"]))),
-        DeclareLaunchArgument('namespace', default_value='/eha'),
+        DeclareLaunchArgument('namespace', default_value='/eha',
+                              description='namespace of the nodes and so of their topics'),
         DeclareLaunchArgument('rig', default_value='paper',
                               description='rig name in config/rigs or a YAML path'),
         DeclareLaunchArgument('sim', default_value='true',
@@ -65,15 +66,14 @@ def generate_launch_description():
         DeclareLaunchArgument('bag', default_value='',
                               description='bag directory to record to (empty: no recording)'),
         Node(package='eha_control', executable='sim_node', name='sim_node', output='screen',
-             condition=IfCondition(LaunchConfiguration('sim')),
-             parameters=[{'loop': loop, 'rig': LaunchConfiguration('rig'),
-                          'namespace': namespace}]),
+             namespace=namespace, condition=IfCondition(LaunchConfiguration('sim')),
+             parameters=[{'loop': loop, 'rig': LaunchConfiguration('rig')}]),
         LifecycleNode(package='eha_control', executable='ftdotc_node', name='ftdotc_node',
-                      namespace='', output='screen',
+                      namespace=namespace, output='screen',
                       parameters=[LaunchConfiguration('params'),
-                                  {'namespace': namespace, 'autostart': True,
-                                   'loop': loop, 'use_sim_time': lockstep}]),
-        Node(package='eha_control', executable='recorder_node', name='recorder',
-             output='screen', condition=IfCondition(PythonExpression(["'", bag, "' != ''"])),
-             parameters=[{'bag': bag, 'namespace': namespace}]),
+                                  {'autostart': True, 'loop': loop, 'use_sim_time': lockstep}]),
+        Node(package='eha_control', executable='recorder_node', name='recorder_node',
+             namespace=namespace, output='screen',
+             condition=IfCondition(PythonExpression(["'", bag, "' != ''"])),
+             parameters=[{'bag': bag}]),
     ])

@@ -162,7 +162,7 @@ def test_analyze_error_messages(tmp_path, capsys):
     assert cli.main(['analyze', str(thin)]) == 2
     err = capsys.readouterr().err
     assert 'lacks contract topic(s) /eha/load_pressure, /eha/spool, /eha/valve_command, ' \
-           '/eha/controller/state' in err
+           '/eha/ftdotc_node/state' in err
 
 
 def test_progress_draws_when_slow(monkeypatch):

@@ -179,7 +179,7 @@ def test_independent_rosbags_writer_directory(tmp_path):
 
 
 def test_changing_layout_within_a_channel(tmp_path):
-    """controller/state whose field set changes mid-run: NaN where a field is absent."""
+    """A state whose field set changes mid-run (a 0.1 bag: its former name): NaN where absent."""
     bag = tmp_path / 'bag'
     with BagWriter(bag) as w:
         w.add_topic('/eha/controller/state', cdr.JOINT_STATE)
@@ -187,7 +187,7 @@ def test_changing_layout_within_a_channel(tmp_path):
             names = ['y_ref', 'v_ref'] if k < 100 or k >= 200 else ['y_ref', 'mu', 'v_ref']
             vals = [k * 1.0, -k * 1.0] if len(names) == 2 else [k * 1.0, 9.0, -k * 1.0]
             w.write('/eha/controller/state', k, cdr.encode_joint_state(k * 10**6, names, vals))
-    td = read_run(bag).topic('controller/state')
+    td = read_run(bag).topic('ftdotc_node/state')
     np.testing.assert_array_equal(td.joint('y_ref'), np.arange(300.0))
     np.testing.assert_array_equal(td.joint('v_ref'), -np.arange(300.0))
     mu = td.joint('mu')
@@ -258,7 +258,7 @@ def test_error_missing_contract_topics(tmp_path):
         read_trajectory(bag)
     msg = str(exc.value)
     for t in ('/eha/load_pressure', '/eha/spool', '/eha/valve_command',
-              '/eha/controller/state'):
+              '/eha/ftdotc_node/state'):
         assert t in msg
     assert '/eha/piston (10)' in msg
 

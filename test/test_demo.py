@@ -97,7 +97,7 @@ def test_demo_json_bag_and_clean_stop(tmp_path, demo_env):
         topics = {c.topic: c.msgcount for c in reader.connections}
     assert topics['/eha/valve_command'] >= 1000
     assert topics['/eha/piston'] >= 1000
-    assert topics.get('/eha/controller/state', 0) >= 1000
+    assert topics.get('/eha/ftdotc_node/state', 0) >= 1000
 
 
 def test_demo_text_output_names_the_bag(tmp_path, demo_env):

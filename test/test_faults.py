@@ -147,17 +147,17 @@ class Bench:
         from lifecycle_msgs.srv import ChangeState
         req = ChangeState.Request()
         req.transition.id = transition_id
-        resp = self.call(ChangeState, '/ftdotc_node/change_state', req)
+        resp = self.call(ChangeState, '/eha/ftdotc_node/change_state', req)
         return None if resp is None else resp.success
 
     def state(self):
         from lifecycle_msgs.srv import GetState
-        resp = self.call(GetState, '/ftdotc_node/get_state', GetState.Request())
+        resp = self.call(GetState, '/eha/ftdotc_node/get_state', GetState.Request())
         return None if resp is None else resp.current_state.label
 
     def parameter(self, name):
         from rcl_interfaces.srv import GetParameters
-        resp = self.call(GetParameters, '/ftdotc_node/get_parameters',
+        resp = self.call(GetParameters, '/eha/ftdotc_node/get_parameters',
                          GetParameters.Request(names=[name]))
         return None if resp is None else resp.values[0]
 

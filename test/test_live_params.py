@@ -16,7 +16,7 @@
 ``ros2 param set`` on a running ftdotc_node, through its real parameter services.
 
 ftdotc_node and sim_node run as processes in lockstep (a private
-ROS_DOMAIN_ID); an rclpy client calls ``/ftdotc_node/set_parameters``,
+ROS_DOMAIN_ID); an rclpy client calls ``/eha/ftdotc_node/set_parameters``,
 ``get_parameters`` and ``describe_parameters`` as ``ros2 param`` does.
 """
 
@@ -37,10 +37,10 @@ pytestmark = pytest.mark.ros
 
 
 class ParamClient:
-    """The parameter services of /ftdotc_node (as ``ros2 param`` calls them), change_state."""
+    """The parameter services of /eha/ftdotc_node (as ``ros2 param`` calls them), change_state."""
 
     def __init__(self, listener):
-        self.clients = {srv: listener.node.create_client(kind, f'/ftdotc_node/{srv}')
+        self.clients = {srv: listener.node.create_client(kind, f'/eha/ftdotc_node/{srv}')
                         for srv, kind in (('set_parameters', SetParameters),
                                           ('get_parameters', GetParameters),
                                           ('describe_parameters', DescribeParameters),

@@ -98,7 +98,7 @@ def test_realtime_run_at_1khz_records_its_loop_timing(tmp_path, ros_env):
     metrics = json.loads(out.stdout)
     assert metrics['finite']
     run_ = read_run(tmp_path / 'run' / 'bag')
-    state = run_.topic('controller/state')
+    state = run_.topic('ftdotc_node/state')
     period = np.asarray(state.fields['position.period'])
     compute = np.asarray(state.fields['position.compute_time'])
     latency = np.asarray(state.fields['position.latency'])

@@ -30,7 +30,7 @@ import sys
 import pytest
 from rclpy.parameter import parameter_dict_from_yaml_file, parameter_value_to_python
 
-from eha_control.control.params import load_params_file
+from eha_control.control.params import load_params_file, misdirected_sections
 
 FILES = {
     # the usual layout: shared values first, the node's own section wins
@@ -72,6 +72,9 @@ print(json.dumps(out))
 """
 
 
+ROOT_NODE = '/ftdotc_node'    # rcl's rules at the root; the node runs in /eha (below)
+
+
 @pytest.fixture(scope='module')
 def files(tmp_path_factory):
     root = tmp_path_factory.mktemp('params')
@@ -89,7 +92,7 @@ def test_offline_loading_gives_rcl_s_result(files, ros_env):
     assert out.returncode == 0, out.stderr[-2000:]
     rcl = json.loads(out.stdout)
     for name, path in files.items():
-        assert load_params_file(path) == rcl[str(path)], name
+        assert load_params_file(path, ROOT_NODE) == rcl[str(path)], name
     assert rcl[str(files['node_first'])] == {'a': 1, 'c': 3}
     assert rcl[str(files['wildcards'])] == {'x': 2, 'y': 2, 'z': 3}
 
@@ -100,17 +103,17 @@ def _rclpy_function(path, sections):
 
 
 def test_offline_loading_agrees_with_rclpy_s_function(files):
-    assert load_params_file(files['wildcard_first']) == _rclpy_function(
+    assert load_params_file(files['wildcard_first'], ROOT_NODE) == _rclpy_function(
         files['wildcard_first'], ['ftdotc_node']) == {'a': 2, 'b': 1, 'gains.a1': 30.0}
-    assert load_params_file(files['wildcards']) == _rclpy_function(
+    assert load_params_file(files['wildcards'], ROOT_NODE) == _rclpy_function(
         files['wildcards'], ['/**/ftdotc_node', '/*'])
     # the one difference: rclpy's function applies /** first, rcl in file order
     assert _rclpy_function(files['node_first'], ['ftdotc_node'])['a'] == 2
-    assert load_params_file(files['node_first'])['a'] == 1
+    assert load_params_file(files['node_first'], ROOT_NODE)['a'] == 1
 
 
 def test_scalars_are_typed_as_rcl_types_them(files):
-    flat = load_params_file(files['scalars'])
+    flat = load_params_file(files['scalars'], ROOT_NODE)
     assert flat == {'a': 100000.0, 'b': 16, 'c': True, 'd': '~', 'e': '1.0', 'f': math.inf,
                     'g': [1000.0, 2.0], 'h': 8, 'i': '1_000', 'j': False, 'k': '1e400',
                     'l': -0.5, 'm.n': 3, 'o.p.q': True, 'r': 50, 's': -12}   # 50 is not octal
@@ -130,4 +133,37 @@ def test_a_file_rcl_refuses_is_refused(tmp_path, text, error):
     path = tmp_path / 'bad.yaml'
     path.write_text(text)
     with pytest.raises(ValueError, match=error):
+        load_params_file(path, ROOT_NODE)
+
+
+@pytest.mark.parametrize('section', ['ftdotc_node', '/ftdotc_node'])
+def test_a_section_rcl_would_skip_for_the_node_in_its_namespace_is_refused(tmp_path, section):
+    path = tmp_path / 'gains.yaml'
+    path.write_text(f'{section}:\n  ros__parameters:\n    gains: {{a1: 31.0}}\n')
+    with pytest.raises(ValueError, match=f"section '{section}' is for /ftdotc_node, not "
+                       "this node /eha/ftdotc_node"):
         load_params_file(path)
+    assert misdirected_sections(path, '/eha/ftdotc_node')
+    assert not misdirected_sections(path, '/' + section.strip('/'))
+
+
+@pytest.mark.parametrize('section', ['/**/ftdotc_node', '/eha/ftdotc_node', '/**',
+                                     '/*/ftdotc_node'])
+def test_sections_that_reach_the_node_in_eha(tmp_path, section):
+    path = tmp_path / 'gains.yaml'
+    path.write_text(f'{section}:\n  ros__parameters:\n    gains: {{a1: 31.0}}\n'
+                    '/rig3/ftdotc_node:\n  ros__parameters:\n    gains: {a1: 9.0}\n')
+    assert load_params_file(path) == {'gains.a1': 31.0}   # another rig's section: not ours
+    assert misdirected_sections(path, '/eha/ftdotc_node') == []
+
+
+@pytest.mark.ros
+def test_ftdotc_node_refuses_a_file_rcl_would_skip(tmp_path, ros_env):
+    path = tmp_path / 'gains.yaml'
+    path.write_text('ftdotc_node:\n  ros__parameters:\n    gains: {a1: 31.0}\n')
+    p = subprocess.run([sys.executable, '-m', 'eha_control.nodes.ftdotc_node', '--ros-args',
+                        '--params-file', str(path)], env=ros_env, capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 2, p.stderr
+    assert "section 'ftdotc_node' is for /ftdotc_node, not this node /eha/ftdotc_node" \
+        in p.stderr + p.stdout

@@ -53,12 +53,12 @@ pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
 PUBLISHER = ROOT / 'bench' / 'contract_publisher.py'
 TOPICS = ('/eha/piston', '/eha/load_pressure', '/eha/spool', '/eha/valve_command',
-          '/eha/controller/state', '/eha/sim/truth', '/clock')
+          '/eha/ftdotc_node/state', '/eha/sim/truth', '/clock')
 
 
-def start_recorder(bag, env, tmp_path, procs, **params):
+def start_recorder(bag, env, tmp_path, procs, ros_args=(), **params):
     args = [sys.executable, '-m', 'eha_control.nodes.recorder_node', '--ros-args',
-            '-p', f'bag:={bag}']
+            '-p', f'bag:={bag}', *ros_args]
     for k, v in params.items():
         args += ['-p', f'{k}:={v}']
     rec = Proc(args, env, tmp_path / 'recorder.log')

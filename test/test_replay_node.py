@@ -37,7 +37,9 @@ def test_replay_node_timing_clock_and_payloads(tmp_path, ros_env, procs):
     traj = synthetic_trajectory(1.0, seed=11)
     write_trajectory_bag(traj, src)
     out = tmp_path / 'again'
-    rec = start_recorder(out, ros_env, tmp_path, procs, record_clock='true')
+    # a replay lands under /replay: record it there
+    rec = start_recorder(out, ros_env, tmp_path, procs, ros_args=('-r', '__ns:=/replay'),
+                         record_clock='true')
     args = [sys.executable, '-m', 'eha_control.nodes.replay_node', '--ros-args',
             '-p', f'bag:={src}', '-p', 'speed:=2.0', '-p', 'clock:=true',
             '-p', 'wait_for_subscribers:=10.0']
@@ -49,7 +51,7 @@ def test_replay_node_timing_clock_and_payloads(tmp_path, ros_env, procs):
     assert rec.stop(signal.SIGINT) == 0
 
     orig, again = read_run(src), read_run(out)
-    for topic in ('piston', 'valve_command', 'controller/state', 'sim/truth'):
+    for topic in ('piston', 'valve_command', 'ftdotc_node/state', 'sim/truth'):
         a, b = orig.topic(topic), again.topic(topic)
         np.testing.assert_array_equal(b.stamp_ns, a.stamp_ns)
         for k in a.fields:
@@ -65,9 +67,42 @@ def test_replay_node_timing_clock_and_payloads(tmp_path, ros_env, procs):
     assert sent, log
     span, schedule = float(sent.group(1)), float(sent.group(2))
     assert 0.49 < schedule <= 0.5 and span >= schedule - 1e-3, (span, schedule)
-    for topic in ('piston', 'valve_command', 'controller/state', 'sim/truth'):
+    for topic in ('piston', 'valve_command', 'ftdotc_node/state', 'sim/truth'):
         assert np.all(np.diff(again.topic(topic).stamp_ns) > 0), topic
-    assert len(again.diagnostics) == len(orig.diagnostics) == 1
+    # the recorded /diagnostics went to /replay/diagnostics, not to the live topic
+    assert len(orig.diagnostics) == 1 and len(again.diagnostics) == 0
+
+
+def _replay(src, ros_env, tmp_path, name, *ros_args):
+    rep = Proc([sys.executable, '-m', 'eha_control.nodes.replay_node', '--ros-args',
+                '-p', f'bag:={src}', '-p', 'speed:=4.0', *ros_args],
+               ros_env, tmp_path / f'{name}.log')
+    assert rep.p.wait(60) == 0, rep.log.read_text()
+    return rep.log.read_text()
+
+
+def test_replay_never_commands_the_live_valve(tmp_path, ros_env, procs):
+    src = tmp_path / 'src'
+    write_trajectory_bag(synthetic_trajectory(0.5, seed=3), src)
+    live = tmp_path / 'live'
+    # a listener on the live names (/eha), as a valve driver and /diagnostics are
+    rec = start_recorder(live, ros_env, tmp_path, procs)
+    _replay(src, ros_env, tmp_path, 'default', '-p', 'wait_for_subscribers:=0.0')
+    # into the live namespace, to drive a controller: the measurements, not the commands
+    topics = ['-p', "topics:=['/eha/piston', '/eha/valve_command']",
+              '-p', 'wait_for_subscribers:=20.0']
+    log = _replay(src, ros_env, tmp_path, 'live', '-r', '__ns:=/eha', *topics)
+    assert 'not publishing /eha/valve_command' in log
+    log = _replay(src, ros_env, tmp_path, 'asked', '-r', '__ns:=/eha', *topics,
+                  '-p', 'publish_commands:=true')
+    assert 'not publishing' not in log and 'not every topic' not in log
+    assert rec.stop(signal.SIGINT) == 0
+    heard = read_run(live)
+    n = len(read_run(src).topic('piston'))
+    # the default replay (/replay) reached nothing live; the live one only measurements
+    assert len(heard.topic('piston')) == 2 * n
+    assert len(heard.topic('valve_command')) == n       # only when asked
+    assert not heard.diagnostics and not heard.has('ftdotc_node/state')
 
 
 def test_replay_node_rejects_bad_input(tmp_path, ros_env):

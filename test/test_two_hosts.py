@@ -125,7 +125,8 @@ def test_the_udp_profile_keeps_the_samples_off_shared_memory(hosts, udp_env):
 
 
 def params_file(path: Path, node: str, params: dict) -> Path:
-    path.write_text(yaml.safe_dump({node: {'ros__parameters': nest(params)}}, sort_keys=False))
+    path.write_text(yaml.safe_dump({'/**/' + node: {'ros__parameters': nest(params)}},
+                                   sort_keys=False))
     return path
 
 
@@ -144,7 +145,7 @@ def lockstep_across(hosts, env, out: Path, sets: dict, stale_timeout: float) -> 
                 'noise': scenario.noise, 'duration': scenario.duration,
                 'rig': scenario.rig.source, 'controller_params': controller}
     files = {
-        'recorder_node': params_file(out / 'recorder.yaml', 'recorder', {
+        'recorder_node': params_file(out / 'recorder.yaml', 'recorder_node', {
             'bag': str(bag), 'metadata_json': json.dumps(metadata)}),
         'ftdotc_node': params_file(out / 'ftdotc_node.yaml', 'ftdotc_node', {
             **controller, 'loop': 'lockstep', 'autostart': True,
@@ -172,7 +173,7 @@ def lockstep_across(hosts, env, out: Path, sets: dict, stale_timeout: float) -> 
         ctl = start('ftdotc_node', 'ctl')
         started.append(ctl)
         ctl.wait_for('active', 60)
-        for topic in ('valve_command', 'controller/state'):
+        for topic in ('valve_command', 'ftdotc_node/state'):
             rec.wait_for(f'matched /eha/{topic}', 60)     # no unrecorded start
         sim = start('sim_node', 'rig')
         started.append(sim)

@@ -43,7 +43,8 @@ HEADER = """\
 #   ros2 run eha_control ftdotc_node --ros-args --params-file config/ftdotc.yaml
 # The offline simulator reads the same file.  Generated from
 # eha_control/control/spec.py by tools/write_ftdotc_yaml.py; docs/parameters.md
-# lists every rule, docs/derivation.md explains every gain.
+# lists every rule, docs/derivation.md explains every gain.  "/**/ftdotc_node"
+# applies in any namespace (the node runs in /eha unless -r __ns:=/rig3 moves it).
 """
 CHANGE = {spec.LIVE: 'live', spec.CONFIGURE: 'reconfigure', spec.START: 'start'}
 GROUPS = ([(g.name, g.type) for g in fields(spec.Params)]
@@ -65,7 +66,7 @@ def _comment(name: str) -> str:
 
 def render_yaml() -> str:
     """Return config/ftdotc.yaml: every parameter with its default, unit and description."""
-    lines = [HEADER.rstrip('\n'), 'ftdotc_node:', '  ros__parameters:']
+    lines = [HEADER.rstrip('\n'), '/**/ftdotc_node:', '  ros__parameters:']
     top = [(cls.PREFIX + f.name) for _, cls in GROUPS if not cls.PREFIX for f in fields(cls)]
     for name in top:
         lines.append(f'    {name}: {_scalar(ALL_DEFAULTS[name])}  # {_comment(name)}')

@@ -24,7 +24,7 @@
 #   eso.omega_pos                 150 -> 420.9
 #   eso.omega_pressure            500 -> 598.2
 #   eso.omega_spool               600 -> 447.7
-ftdotc_node:
+/**/ftdotc_node:
   ros__parameters:
     controller: eso
     gains:

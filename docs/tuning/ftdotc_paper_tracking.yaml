@@ -23,7 +23,7 @@
 #   gains.a5                      350 -> 251.9
 #   observer.lambda2              300 -> 212.6
 #   observer.filter_omega         500 -> 1551
-ftdotc_node:
+/**/ftdotc_node:
   ros__parameters:
     controller: ftdotc
     gains:

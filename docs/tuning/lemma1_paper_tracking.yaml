@@ -22,7 +22,7 @@
 #   gains.a4                      250 -> 400.2
 #   gains.a5                      350 -> 271.2
 #   bounds.omega_pos              800 -> 928.8
-ftdotc_node:
+/**/ftdotc_node:
   ros__parameters:
     controller: lemma1
     gains:

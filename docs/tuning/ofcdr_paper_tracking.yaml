@@ -24,7 +24,7 @@
 #   ofcdr.L_pos                  1000 -> 154.6
 #   ofcdr.L_pressure            1e+10 -> 1.878e+09
 #   ofcdr.L_spool               1e+04 -> 1.501e+05
-ftdotc_node:
+/**/ftdotc_node:
   ros__parameters:
     controller: ofcdr
     gains:

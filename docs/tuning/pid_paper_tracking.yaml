@@ -19,7 +19,7 @@
 #   pid.kp                         25 -> 40.98
 #   pid.ki                        100 -> 1213
 #   pid.kd                          0 -> 0.005983
-ftdotc_node:
+/**/ftdotc_node:
   ros__parameters:
     controller: pid
     pid:

@@ -24,14 +24,20 @@ every change of status, so entries are transitions OK -> ERROR.
 
 from typing import Dict, Iterable, Optional, Tuple
 
+from eha_control import contract
+
 OK, WARN, ERROR = 0, 1, 2
-NAME = 'eha_control: ftdotc_node'
+PREFIX = 'eha_control: '
+FORMER_NAME = PREFIX + contract.CONTROLLER_NODE   # before names were resolved (0.1)
 
 
-def supervision(diagnostics: Iterable[Tuple[int, bytes]],
-                until_ns: Optional[int] = None) -> Dict[str, object]:
+def supervision(diagnostics: Iterable[Tuple[int, bytes]], until_ns: Optional[int] = None,
+                namespace: str = contract.DEFAULT_NAMESPACE) -> Dict[str, object]:
     """
     Return faults, latched and events from raw (log time ns, CDR) diagnostics.
+
+    Only the controller of ``namespace`` counts: /diagnostics is one topic for
+    every rig of a ROS domain.
 
     ``until_ns``: ignore what was reported after it (``eha demo`` passes the
     rig's end, after which a stale fault is the end of the run, not a fault in it).
@@ -39,12 +45,13 @@ def supervision(diagnostics: Iterable[Tuple[int, bytes]],
     from eha_control.bag.writer import typestore
     ts = typestore()
     statuses = []
+    names = (FORMER_NAME, PREFIX + contract.topic(namespace, contract.CONTROLLER_NODE))
     for t_ns, raw in sorted(diagnostics, key=lambda d: d[0]):
         if until_ns is not None and t_ns > until_ns:
             break
         msg = ts.deserialize_cdr(raw, 'diagnostic_msgs/msg/DiagnosticArray')
         for s in msg.status:
-            if s.name != NAME:
+            if s.name not in names:
                 continue
             level = s.level[0] if isinstance(s.level, (bytes, bytearray)) else int(s.level)
             # the fault's kind: the 'fault' value (Fault enum name), else the level

@@ -55,7 +55,7 @@ def analyze_bag(path, out: Optional[Path] = None, plots: bool = True,
     obs = timing.observer_errors(traj)
     result: Dict[str, object] = dict(metrics)
     result['controller'] = _controller_name(run.metadata)
-    result['supervision'] = supervision(run.diagnostics)
+    result['supervision'] = supervision(run.diagnostics, namespace=run.namespace)
     result['timing'] = timing.public(loop)
     result['observer'] = obs
     info = run.info

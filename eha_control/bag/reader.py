@@ -41,6 +41,7 @@ from mcap.stream_reader import StreamReader
 import numpy as np
 import yaml
 
+from eha_control import contract
 from eha_control.bag import cdr
 
 MAGIC = b'\x89MCAP0\r\n'
@@ -141,16 +142,24 @@ class Run:
     namespace: str = '/eha'
     recorder: Dict[str, object] = field(default_factory=dict)  # counts, drops (if closed)
 
+    def _full(self, name: str) -> str:
+        """Return the bag's name of a contract-relative or absolute topic (or a former name)."""
+        full = contract.topic(self.namespace, name)
+        former = contract.FORMER_TOPICS.get(name)
+        if full not in self.topics and former:
+            return contract.topic(self.namespace, former)
+        return full
+
     def topic(self, name: str) -> TopicData:
         """Return a topic by contract-relative (``piston``) or absolute name."""
-        full = name if name.startswith('/') else self.namespace.rstrip('/') + '/' + name
+        full = self._full(name)
         if full not in self.topics:
             raise BagError(f'{self.path}: topic {full} not in bag (has {sorted(self.topics)})')
         return self.topics[full]
 
     def has(self, name: str) -> bool:
         """Return whether a contract-relative or absolute topic has messages."""
-        full = name if name.startswith('/') else self.namespace.rstrip('/') + '/' + name
+        full = self._full(name)
         return full in self.topics and len(self.topics[full]) > 0
 
 

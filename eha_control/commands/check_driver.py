@@ -33,6 +33,8 @@ per (topic, check):
 * ``joint``: a JointState names its joint (``piston``, ``spool``);
 * ``aligned`` (WARN only): the three topics carry the same stamps, which the
   lockstep controller needs (the realtime controller takes the newest of each).
+* ``commanders``: at most one node publishes the command topic (a second
+  commander fails, named; the controller itself faults on one too).
 
 With ``--probe`` (never without it) the command topic is checked too: the
 driver subscribes to it with a compatible QoS, no other node commands the
@@ -231,6 +233,15 @@ def _node_names(infos) -> str:
     return ', '.join(names) if names else 'a publisher (node name not yet discovered)'
 
 
+def commanders_row(node, topic: str) -> 'Row':
+    """Return the ``commanders`` row: more than one publisher on the command topic fails."""
+    pubs = node.get_publishers_info_by_topic(topic)
+    if len(pubs) > 1:
+        return Row(topic, 'commanders', FAIL, f'{len(pubs)} nodes command the valve: '
+                   f'{_node_names(pubs)} (one commander only)')
+    return Row(topic, 'commanders', PASS, _node_names(pubs) if pubs else 'none yet')
+
+
 def _spin_for(executor, seconds: float, until=None) -> None:
     end = time.monotonic() + seconds
     while time.monotonic() < end:
@@ -316,6 +327,8 @@ def run(args) -> int:
                 rows.append(r)
         if len(to_listen) == len(contract.MEASUREMENT_TOPICS):
             rows.append(aligned_row(collected))
+        rows.append(commanders_row(node, contract.topic(args.namespace,
+                                                        contract.VALVE_COMMAND)))
         if args.probe:
             rows += _probe(node, executor, listener, args, joint_state, PUBLISH_QOS,
                            JointState)

@@ -57,7 +57,7 @@ from eha_control.control.params import CONTROLLERS, nest
 
 
 def _params_file(path: Path, node: str, params: dict) -> Path:
-    path.write_text(yaml.safe_dump({node: {'ros__parameters': nest(params)}},
+    path.write_text(yaml.safe_dump({'/**/' + node: {'ros__parameters': nest(params)}},
                                    sort_keys=False))
     return path
 
@@ -231,7 +231,7 @@ def _node_files(out: Path, bag: Path, scenario, controller: dict, loop: str,
                 'rig': scenario.rig.source, 'controller_params': controller,
                 'package': {'name': 'eha_control', 'version': __version__}}
     return {
-        'recorder': _params_file(out / 'recorder.yaml', 'recorder', {
+        'recorder': _params_file(out / 'recorder.yaml', 'recorder_node', {
             'bag': str(bag), 'metadata_json': json.dumps(metadata)}),
         'ftdotc_node': _params_file(out / 'ftdotc_node.yaml', 'ftdotc_node', {
             **controller, 'loop': loop, 'autostart': True,
@@ -311,7 +311,8 @@ def _metrics(bag: Path, out: Path, scenario, controller: dict, loop: str) -> dic
                               domain_events=domain_events)
     # until the rig's last sample: it ends the run, the controller's stale fault follows
     rig_end = int(recorded.topic('piston').receive_ns.max())
-    metrics.update(supervision(recorded.diagnostics, until_ns=rig_end))
+    metrics.update(supervision(recorded.diagnostics, until_ns=rig_end,
+                               namespace=recorded.namespace))
     if metrics['latched']:
         metrics['diverged'] = True       # as eha simulate says it
     metrics.update({'controller': controller['controller'], 'scenario': scenario.name,

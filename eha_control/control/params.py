@@ -29,7 +29,7 @@ import difflib
 import math
 from pathlib import Path
 import re
-from typing import Any, Dict, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import yaml
 
@@ -321,14 +321,41 @@ def _check_sequences(path, flat_params: Dict[str, object]) -> None:
                                  f'type (rcl refuses {value!r})')
 
 
-def load_params_file(path, node: str = 'ftdotc_node') -> Dict[str, object]:
+NODE_FQN = '/eha/ftdotc_node'    # where ftdotc_node runs unless -r __ns:= moves it
+
+
+def _misdirected(section: str, fqn: str) -> Optional[str]:
+    """Return why rcl would skip ``section`` although it names the node, else None."""
+    # only the bare node name: a section for another fully qualified name is
+    # another rig's in a shared file
+    name = fqn.rsplit('/', 1)[-1]
+    if section.strip('/') != name or _section_matches(section, fqn):
+        return None
+    return (f'section {section!r} is for /{name}, not this node {fqn}: rcl would ignore it '
+            f'(write "/**/{name}:" or "{fqn}:")')
+
+
+def misdirected_sections(path, fqn: str) -> List[str]:
+    """Return why each section of ``path`` that names the node in another namespace is skipped."""
+    try:
+        with open(Path(path)) as f:
+            tree = yaml.load(f, Loader=_RclLoader) or {}
+        sections = [name for name, _ in _sections(tree)] if isinstance(tree, dict) else []
+    except (OSError, yaml.YAMLError, ValueError):
+        return []          # rcl reports a file it cannot read itself
+    return [f'{path}: {why}' for why in (_misdirected(s, fqn) for s in sections) if why]
+
+
+def load_params_file(path, node: str = NODE_FQN) -> Dict[str, object]:
     """
     Read a ROS 2 parameter file: the flat parameters the node ``node`` gets from it.
 
     As rcl: every section whose name matches the node's fully qualified name
-    (``ftdotc_node``, ``/ftdotc_node``, ``/**``, ``/**/ftdotc_node``, ``/*``)
+    (``/eha/ftdotc_node``, ``/**``, ``/**/ftdotc_node``, ``/*/ftdotc_node``)
     applies, in file order, a later one overriding an earlier one; scalars are
-    typed as rcl types them.  A file that sets nothing for the node is refused.
+    typed as rcl types them.  A file that sets nothing for the node is refused,
+    and so is a section that names the node in another namespace (bare
+    ``ftdotc_node:`` is ``/ftdotc_node``), which rcl would silently skip.
     """
     fqn = node if node.startswith('/') else '/' + node
     try:
@@ -342,10 +369,12 @@ def load_params_file(path, node: str = 'ftdotc_node') -> Dict[str, object]:
             if _section_matches(section, fqn):
                 matched = True
                 out.update(flatten(parameters))
+            elif _misdirected(section, fqn):
+                raise ValueError(_misdirected(section, fqn))
     except (yaml.YAMLError, ValueError) as exc:
         raise ValueError(f'{path}: {str(exc).splitlines()[0]}') from None
     if not matched:
-        raise ValueError(f'{path}: no section for {fqn} (such as "{node.lstrip("/")}:" or '
-                         '"/**:" with ros__parameters)')
+        raise ValueError(f'{path}: no section for {fqn} (such as "/**/{fqn.rsplit("/", 1)[-1]}:" '
+                         'or "/**:" with ros__parameters)')
     _check_sequences(path, out)
     return out

@@ -30,8 +30,6 @@ from dataclasses import dataclass, field
 import math
 from typing import Any, Callable, ClassVar, Mapping, Optional, Tuple, Union
 
-from eha_control import contract
-
 LIVE, CONFIGURE, START = 'live', 'configure', 'start'
 REFERENCE_TYPES = ('sine', 'multisine', 'steps', 'zero')   # control/reference.py builds them
 
@@ -480,8 +478,8 @@ class Node:
 
     PREFIX: ClassVar[str] = ''
 
-    namespace: str = param(contract.DEFAULT_NAMESPACE, '', 'namespace of the contract topics',
-                           change=START)
+    namespace: str = param('', '', "deprecated: put the contract topics under this namespace; "
+                           "'' = the node's own (move it with -r __ns:=/rig3)", change=START)
     autostart: bool = param(True, '', 'configure and activate on start', change=START)
     loop: str = param('realtime', '', 'realtime: step on a new set or at a deadline; lockstep: '
                       'one step per set (a simulated rig)',

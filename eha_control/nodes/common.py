@@ -26,6 +26,7 @@ QoS of the contract:
 """
 
 import math
+from typing import Callable, List
 
 from builtin_interfaces.msg import Time
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -100,11 +101,14 @@ def check_namespace(namespace, name: str = 'namespace') -> str:
     """
     Return ``namespace`` if every contract topic under it is a valid ROS name.
 
-    Raise :class:`ParameterError` naming the parameter, the value and the rule
+    ``''`` (the default) means the node's own namespace.  Raise
+    :class:`ParameterError` naming the parameter, the value and the rule
     otherwise (rclpy would raise deep inside create_publisher).
     """
     if not isinstance(namespace, str):
         raise ParameterError(name, namespace, 'must be a string (a ROS namespace such as /eha)')
+    if namespace == '':
+        return namespace
     for topic in (contract.PISTON, contract.VALVE_COMMAND):
         full = contract.topic(namespace, topic)
         # a relative name as the node expands it (in the root namespace)
@@ -115,6 +119,36 @@ def check_namespace(namespace, name: str = 'namespace') -> str:
             raise ParameterError(name, namespace,
                                  f'must be a ROS namespace such as /eha ({error[0]})')
     return namespace
+
+
+def contract_names(node, namespace: str) -> Callable[[str], str]:
+    """
+    Return ``name -> topic`` for the contract names a node uses.
+
+    With ``namespace`` empty (the default) a contract name stays relative, so
+    rcl resolves it in the node's namespace and ``-r __ns:=/rig3``, launch
+    ``namespace=`` and remapping move it like any ROS topic.  The former
+    ``namespace`` parameter, when set, puts the topics under it (absolute), as
+    before, with a deprecation notice.
+    """
+    if not namespace:
+        return lambda name: name
+    node.get_logger().warning(message(
+        f'parameter namespace={namespace!r}', f"'--ros-args -r __ns:={namespace}'"))
+    return lambda name: contract.topic(namespace, name)
+
+
+def params_files(argv) -> List[str]:
+    """Return the ``--params-file`` paths of a command line's ``--ros-args`` sections."""
+    out, ros = [], False
+    for i, arg in enumerate(argv):
+        if arg == '--ros-args':
+            ros = True
+        elif arg == '--':
+            ros = False
+        elif ros and arg == '--params-file' and i + 1 < len(argv):
+            out.append(argv[i + 1])
+    return out
 
 
 def check_number(name: str, value, low: float, integer: bool = False,

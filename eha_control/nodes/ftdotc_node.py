@@ -67,11 +67,13 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 from eha_control import contract
 from eha_control.control.controllers import make_controller
-from eha_control.control.params import ALL_SPEC, ParameterError, review, typed, validate
+from eha_control.control.params import (ALL_SPEC, misdirected_sections, ParameterError, review,
+                                        typed, validate)
 from eha_control.control.supervisor import INPUTS, Limits, Policy, samples_of, Supervisor
 from eha_control.nodes import parameters
-from eha_control.nodes.common import (check_namespace, CONTROL_SUB_QOS, joint_state,
-                                      joint_value, PUBLISH_QOS, stamp_ns)
+from eha_control.nodes.common import (check_namespace, contract_names, CONTROL_SUB_QOS,
+                                      joint_state, joint_value, params_files, PUBLISH_QOS,
+                                      stamp_ns)
 from eha_control.nodes.rt import (apply_realtime, LoopTimer, middleware_threads,
                                   PolledSubscriptions, RealtimeOptions, realtime_interpreter,
                                   SafePointCollector, serve)
@@ -83,12 +85,13 @@ class FtdotcNode(LifecycleNode):
     """Thin adapter: contract topics in, Controller.step, valve command out."""
 
     def __init__(self, **kwargs):
-        super().__init__('ftdotc_node', **kwargs)
+        kwargs.setdefault('namespace', contract.DEFAULT_NAMESPACE)   # -r __ns:= moves it
+        super().__init__(contract.CONTROLLER_NODE, **kwargs)
         from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import FluidPressure, JointState
         try:
             foreign = parameters.declare(self)   # typed, each value checked on its own
-            ns = check_namespace(self.get_parameter('namespace').value)
+            name = contract_names(self, check_namespace(self.get_parameter('namespace').value))
             self.realtime = RealtimeOptions.from_params(
                 {k: self.get_parameter(k).value for k in ALL_SPEC if k.startswith('realtime.')})
         except ParameterError:
@@ -109,20 +112,21 @@ class FtdotcNode(LifecycleNode):
         self.missed = 0
         self.tick_lock = threading.RLock()   # a step never interleaves with a transition
         self.pub_command = self.create_publisher(
-            JointState, contract.topic(ns, contract.VALVE_COMMAND), PUBLISH_QOS)
-        self.pub_state = self.create_publisher(
-            JointState, contract.topic(ns, contract.CONTROLLER_STATE), PUBLISH_QOS)
+            JointState, name(contract.VALVE_COMMAND), PUBLISH_QOS)
+        self.pub_state = self.create_publisher(   # private: ~/state
+            JointState, name(contract.CONTROLLER_STATE.replace(contract.CONTROLLER_NODE, '~')),
+            PUBLISH_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         # taken by the loop thread, never by the executor
         self.polled = PolledSubscriptions(self)
         self.inputs = []
-        for key, joint, msg_type, name in (
+        for key, joint, msg_type, topic in (
                 ('piston', 'piston', JointState, contract.PISTON),
                 ('p_load', None, FluidPressure, contract.LOAD_PRESSURE),
                 ('spool', 'spool', JointState, contract.SPOOL)):
-            self.polled.add(msg_type, contract.topic(ns, name), CONTROL_SUB_QOS)
+            self.polled.add(msg_type, name(topic), CONTROL_SUB_QOS)
             self.inputs.append((key, joint))
-        self.command_topic = contract.topic(ns, contract.VALVE_COMMAND)
+        self.command_topic = self.pub_command.topic_name   # resolved and remapped
         self.create_timer(1.0 / float(rate), self._graph_and_diagnostics)
         self.interface_lost = False
         self._guard_change_state()
@@ -434,7 +438,7 @@ class FtdotcNode(LifecycleNode):
         """Report state, watchdog and loop counters on /diagnostics."""
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         status = DiagnosticStatus()
-        status.name = 'eha_control: ftdotc_node'
+        status.name = 'eha_control: ' + self.get_fully_qualified_name()
         status.hardware_id = 'eha'
         level, status.message = self.sup.status() if self.sup else ('warn', 'not active')
         status.level = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN,
@@ -472,6 +476,13 @@ def main(args=None) -> int:
         node = FtdotcNode()
     except ParameterError as exc:
         rclpy.logging.get_logger('ftdotc_node').error(f'refusing to start: {exc}')
+        rclpy.try_shutdown()
+        return 2
+    skipped = [why for path in params_files(sys.argv if args is None else args)
+               for why in misdirected_sections(path, node.get_fully_qualified_name())]
+    if skipped:       # rcl skipped them without a word: the gains would be the defaults
+        node.get_logger().error('refusing to start: ' + '; '.join(skipped))
+        node.destroy_node()
         rclpy.try_shutdown()
         return 2
     executor = SingleThreadedExecutor()

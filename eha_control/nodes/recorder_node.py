@@ -18,7 +18,9 @@ Record the topic contract to a rosbag2 MCAP bag: ``ros2 run eha_control recorder
 Node parameters (all optional except ``bag``):
 
 * ``bag`` (string, required): output bag directory; must not exist.
-* ``namespace`` (string, ``/eha``): the contract's namespace.
+* the contract topics are relative names in the node's namespace (``/eha``
+  unless ``-r __ns:=/rig3`` moves it); ``namespace`` (string), the former way,
+  still puts them under another one until the next release.
 * ``metadata_json`` (string, ``{}``): the run's parameters (gains, rig, scenario),
   stored in the bag's metadata with the package version added.
 * ``record_clock`` (bool, true): also record ``/clock``.
@@ -62,7 +64,7 @@ from eha_control import __version__, contract
 from eha_control.bag.reader import RECORDER_STATS_KEY
 from eha_control.bag.writer import BagWriteError, BagWriter, CHUNK_BYTES, CHUNK_SECONDS
 from eha_control.bag.writer import contract_qos
-from eha_control.nodes.common import check_namespace, check_number
+from eha_control.nodes.common import check_namespace, check_number, contract_names
 from eha_control.nodes.rt import PolledSubscriptions
 from eha_control.control.params import ParameterError
 
@@ -108,7 +110,7 @@ class Recorder:
     def __init__(self, node):
         self.node = node
         p = {name: node.declare_parameter(name, default).value for name, default in (
-            ('bag', ''), ('namespace', contract.DEFAULT_NAMESPACE), ('metadata_json', '{}'),
+            ('bag', ''), ('namespace', ''), ('metadata_json', '{}'),
             ('record_clock', True), ('queue_depth', 1000), ('chunk_bytes', CHUNK_BYTES),
             ('chunk_seconds', CHUNK_SECONDS), ('flush_period', 0.05),
             ('keep_free_bytes', KEEP_FREE_BYTES))}
@@ -123,7 +125,7 @@ class Recorder:
         check_number('keep_free_bytes', p['keep_free_bytes'], 0, integer=True, strict=False)
         if not isinstance(p['record_clock'], bool):
             raise ParameterError('record_clock', p['record_clock'], 'must be a boolean')
-        meta = run_metadata(p['metadata_json'], ns)
+        meta = run_metadata(p['metadata_json'], ns or node.get_namespace())
         self.writer = BagWriter(p['bag'], metadata=meta, chunk_bytes=int(p['chunk_bytes']),
                                 chunk_seconds=float(p['chunk_seconds']),
                                 keep_free=int(p['keep_free_bytes']))
@@ -142,7 +144,8 @@ class Recorder:
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(p['queue_depth']),
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-        topics = [(contract.topic(ns, name), typ) for name, typ in TOPICS]
+        name = contract_names(node, ns)   # resolved (and remapped) as the bag names them
+        topics = [(node.resolve_topic_name(name(t)), typ) for t, typ in TOPICS]
         if p['record_clock']:
             topics.append((contract.CLOCK, contract.CLOCK_TYPE))
         self.last_seq = {}
@@ -236,7 +239,7 @@ def main(args=None) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     rclpy.init(args=args)
-    node = rclpy.create_node('recorder')
+    node = rclpy.create_node('recorder_node', namespace=contract.DEFAULT_NAMESPACE)
     try:
         rec = Recorder(node)
     except (ValueError, FileExistsError, BagWriteError) as exc:

@@ -32,11 +32,20 @@ Node parameters (all optional except ``bag``):
   at the message rate (1 kHz for a 1 kHz bag), not at a fixed 40 Hz; its value
   is the header stamp of the messages about to be published (the sim time a
   ``use_sim_time`` controller expects).  A recorded ``/clock`` is never replayed.
-* ``topics`` (string array, all): topics to publish, e.g. only the measurements
-  ``['/eha/piston', '/eha/load_pressure', '/eha/spool']`` to run a live
-  controller against them.
-* ``namespace`` (string, keep): republish the contract topics under another
-  namespace (``/eha/piston`` becomes ``<namespace>/piston``).
+* ``topics`` (string array, all): topics to publish, by their names in the bag,
+  e.g. only the measurements ``['/eha/piston', '/eha/load_pressure',
+  '/eha/spool']`` to run a controller against them.
+* ``publish_commands`` (bool, false): see below.
+
+Where it publishes: every topic goes out relative to the node's namespace,
+``/replay`` unless ``-r __ns:=...`` moves it: the bag's ``/eha/piston``
+becomes ``/replay/piston``, ``/diagnostics`` becomes ``/replay/diagnostics``,
+so a replay on the lab network never lands on the live names by default.
+Replayed into the live namespace (``-r __ns:=/eha``, to drive a controller
+from recorded measurements), what a controller publishes (``valve_command``,
+its state, ``/diagnostics``) is still left out unless ``publish_commands:=true``:
+a recorded command on a live name would move the real valve.  (``namespace``,
+the former parameter, still names the output namespace until the next release.)
 * ``wait_for_subscribers`` (double, 0.0): wait up to this many seconds for a
   subscriber on every published topic before starting.
 
@@ -88,10 +97,16 @@ def iter_raw(path) -> Iterator[Tuple[str, str, int, bytes]]:
                 raise BagError(f'{f}: {exc}') from None
 
 
-def _rename(topic: str, namespace: Optional[str]) -> str:
-    if not namespace or not topic.startswith(contract.DEFAULT_NAMESPACE + '/'):
-        return topic
-    return namespace.rstrip('/') + topic[len(contract.DEFAULT_NAMESPACE):]
+REPLAY_NAMESPACE = '/replay'
+# what a controller publishes, relative to the bag's namespace
+CONTROLLER_OUTPUTS = {contract.VALVE_COMMAND, contract.CONTROLLER_STATE,
+                      *contract.FORMER_TOPICS.values(), contract.DIAGNOSTICS.lstrip('/')}
+
+
+def relative(topic: str, bag_namespace: str) -> str:
+    """Return a bag topic's name relative to the bag's namespace (or to the root)."""
+    prefix = bag_namespace.rstrip('/') + '/'
+    return topic[len(prefix):] if topic.startswith(prefix) else topic.lstrip('/')
 
 
 class Replayer:
@@ -99,7 +114,7 @@ class Replayer:
 
     def __init__(self, node, bag: str, speed: float = 1.0, timing: str = 'receive',
                  clock: bool = False, topics: Sequence[str] = (),
-                 namespace: Optional[str] = None):
+                 namespace: Optional[str] = None, publish_commands: bool = False):
         if not speed > 0:
             raise ValueError(f'speed must be > 0, got {speed}')
         if timing not in ('receive', 'stamp'):
@@ -111,7 +126,8 @@ class Replayer:
         self.timing = timing
         self.clock = clock
         self.namespace = namespace
-        info = read_run(bag).info        # types and counts (fast), before publishing
+        run = read_run(bag)              # types and counts (fast), before publishing
+        info = run.info
         wanted = set(topics) if topics else set(info.topics)
         wanted.discard(contract.CLOCK)
         unknown = wanted - set(info.topics)
@@ -120,9 +136,16 @@ class Replayer:
         self.pubs = {}
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.withheld = []
         for t in sorted(wanted):
-            self.pubs[t] = node.create_publisher(allowed_msg_class(info.topics[t], t),
-                                                 _rename(t, namespace), qos)
+            name = relative(t, run.namespace)
+            if namespace:
+                name = contract.topic(namespace, name)
+            live = node.resolve_topic_name(name) == t
+            if live and relative(t, run.namespace) in CONTROLLER_OUTPUTS and not publish_commands:
+                self.withheld.append(t)       # a recorded command on its live name
+                continue
+            self.pubs[t] = node.create_publisher(allowed_msg_class(info.topics[t], t), name, qos)
         self.clock_pub = None
         if clock:
             self.clock_pub = node.create_publisher(allowed_msg_class(contract.CLOCK_TYPE),
@@ -214,18 +237,21 @@ def main(args=None) -> int:
     from eha_control.nodes.common import former_parameter
 
     rclpy.init(args=args)
-    node = rclpy.create_node('replay')
+    node = rclpy.create_node('replay_node', namespace=REPLAY_NAMESPACE)
     p = {name: node.declare_parameter(name, default).value for name, default in (
         ('bag', ''), ('speed', 1.0), ('timing', 'receive'), ('clock', False),
-        ('namespace', ''), ('wait_for_subscribers', 0.0))}
+        ('namespace', ''), ('wait_for_subscribers', 0.0), ('publish_commands', False))}
     p['speed'] = former_parameter(node, 'rate', 'speed', p['speed'], Parameter.Type.DOUBLE)
     topics = node.declare_parameter('topics', Parameter.Type.STRING_ARRAY).value or []
     log = node.get_logger()
     try:
         if not p['bag']:
             raise ValueError('parameter "bag" is required')
+        if not isinstance(p['publish_commands'], bool):
+            raise ValueError(f"parameter publish_commands = {p['publish_commands']!r} must be "
+                             'a boolean')
         rep = Replayer(node, p['bag'], float(p['speed']), p['timing'], bool(p['clock']),
-                       list(topics), p['namespace'] or None)
+                       list(topics), p['namespace'] or None, p['publish_commands'])
     except Exception as exc:  # noqa: BLE001 - BagError, ValueError: report and exit
         log.error(str(exc))
         node.destroy_node()
@@ -234,7 +260,11 @@ def main(args=None) -> int:
     if p['wait_for_subscribers'] > 0 and not rep.wait_for_subscribers(
             float(p['wait_for_subscribers'])):
         log.warning('not every topic has a subscriber; replaying anyway')
-    log.info(f'replaying {p["bag"]} ({len(rep.pubs)} topics) at {rep.speed}x, '
+    if rep.withheld:
+        log.warning(f'not publishing {", ".join(rep.withheld)}: the controller\'s outputs on '
+                    'their live names would command the valve (publish_commands:=true does)')
+    log.info(f'replaying {p["bag"]} ({len(rep.pubs)} topics) under '
+             f'{p["namespace"] or node.get_namespace()} at {rep.speed}x, '
              f'timing by {rep.timing}' + (', publishing /clock' if rep.clock else ''))
     th = threading.Thread(target=rep.run, daemon=True)
     th.start()

@@ -20,9 +20,11 @@ It plays the part of a valve driver: publishes the contract's measurements
 ground truth on ``sim/truth``, and applies the command of ``valve_command``.
 
 Parameters: ``rig`` (name in config/rigs or a YAML path), ``rig_overrides``
-(JSON of dotted keys), ``seed``, ``noise``, ``rate_hz`` (1000), ``namespace``
-(/eha), ``duration`` (s of simulated time, 0 = run until stopped), ``loop``
-(``mode`` until the next release):
+(JSON of dotted keys), ``seed``, ``noise``, ``rate_hz`` (1000), ``duration``
+(s of simulated time, 0 = run until stopped), ``loop`` (``mode`` until the next
+release).  Topics are relative names in the node's
+namespace, ``/eha`` unless ``-r __ns:=/rig3`` moves it (``namespace``, the
+former parameter, still works until the next release):
 
 * ``lockstep``: publishes ``/clock`` and the measurement set stamped t_k, waits
   for the command whose header.stamp is t_k, then advances one period:
@@ -46,9 +48,9 @@ import time
 
 from eha_control import contract
 from eha_control.control.model import NominalModel
-from eha_control.nodes.common import (COMMAND_SUB_QOS, fluid_pressure, former_parameter,
-                                      joint_state, joint_value, PUBLISH_QOS, seconds_to_ns,
-                                      stamp_ns)
+from eha_control.nodes.common import (check_namespace, COMMAND_SUB_QOS, contract_names,
+                                      fluid_pressure, former_parameter, joint_state,
+                                      joint_value, PUBLISH_QOS, seconds_to_ns, stamp_ns)
 from eha_control.nodes.rt import (apply_realtime, LoopTimer, middleware_threads,
                                   normal_scheduling, PolledSubscriptions, RealtimeOptions,
                                   realtime_interpreter, SafePointCollector)
@@ -66,7 +68,7 @@ class SimNode:
         self.node = node
         p = {name: node.declare_parameter(name, default).value for name, default in (
             ('rig', 'paper'), ('rig_overrides', '{}'), ('seed', 1), ('noise', True),
-            ('rate_hz', 1000.0), ('namespace', contract.DEFAULT_NAMESPACE),
+            ('rate_hz', 1000.0), ('namespace', ''),
             ('loop', 'lockstep'), ('duration', 0.0), ('command_timeout', 0.05),
             ('resend_period', 0.5), ('wait_for_subscribers', 1),
             ('wait_timeout', 20.0), ('delay_samples', 0), ('nominal_model', '{}'),
@@ -101,8 +103,8 @@ class SimNode:
         self.pending = collections.deque([0.0] * int(p['delay_samples']))
         self.dt = 1.0 / float(p['rate_hz'])
         self.lockstep = p['loop'] == 'lockstep'
-        ns = p['namespace']
-        self.topic = {name: contract.topic(ns, name) for name in (
+        name = contract_names(node, check_namespace(p['namespace']))
+        self.topic = {t: name(t) for t in (
             contract.PISTON, contract.LOAD_PRESSURE, contract.SPOOL, contract.SIM_TRUTH,
             contract.VALVE_COMMAND)}
         self.pub_piston = node.create_publisher(JointState, self.topic[contract.PISTON],
@@ -243,7 +245,7 @@ def main(args=None) -> int:
 
     rclpy.init(args=args)
     realtime_interpreter()
-    node = rclpy.create_node('sim_node')
+    node = rclpy.create_node('sim_node', namespace=contract.DEFAULT_NAMESPACE)
     try:
         sim = SimNode(node)
     except (ValueError, FileNotFoundError) as exc:   # ParameterError is a ValueError
@@ -271,7 +273,7 @@ def main(args=None) -> int:
     node.get_logger().info(f'loop thread: {", ".join(applied) or "no realtime options"}')
     node.get_logger().info(
         f"rig {sim.p['rig']} in a {sim.p['loop']} loop at {sim.p['rate_hz']:g} Hz, "
-        f"topics under {sim.p['namespace']}")
+        f"topics under {sim.p['namespace'] or node.get_namespace()}")
     # start only when the controller (and a recorder, if asked for) listen:
     # discovery takes a while, and a lockstep run must not start unrecorded
     wanted, deadline = int(sim.p['wait_for_subscribers']), time.monotonic() + float(

@@ -316,7 +316,7 @@ def write_yaml(result: TuneResult, path, licence: str = LICENCE) -> None:
     ]
     for key, unit, b, a in before_after(result):
         lines.append(f'#   {key:<22} {b:>10} -> {a:<10} {unit}'.rstrip())
-    body = yaml.safe_dump({'ftdotc_node': {'ros__parameters': nest(flat)}},
+    body = yaml.safe_dump({'/**/ftdotc_node': {'ros__parameters': nest(flat)}},
                           sort_keys=False)
     with open(path, 'w') as f:
         f.write('\n'.join(lines) + '\n' + body)
