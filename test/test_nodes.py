@@ -70,6 +70,38 @@ def test_lockstep_loop_over_topics_equals_the_offline_simulation(tmp_path, ros_e
         assert metrics[key] == pytest.approx(offline[key], rel=1e-6), key
 
 
+def test_two_rigs_in_two_namespaces_side_by_side(tmp_path, ros_env):
+    """
+    Two complete loops in one ROS domain, /rig_a and /rig_b, at the same time.
+
+    Each must equal its own offline simulation (a different gain on each, so a
+    command reaching the wrong rig would show), and each bag holds only its own
+    namespace's contract topics.
+    """
+    sets = {'rig_a': {'duration': 1.0}, 'rig_b': {'duration': 1.0,
+                                                  'controller.gains.a1': 30.0}}
+    runs = {}
+    for ns, values in sets.items():
+        args = [a for k, v in values.items() for a in ('--set', f'{k}={v}')]
+        runs[ns] = subprocess.Popen(
+            [sys.executable, '-m', 'eha_control', 'demo', '--scenario', 'paper_tracking',
+             '--namespace', f'/{ns}', '--json', '--out', str(tmp_path / ns), *args],
+            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for ns, proc in runs.items():
+        out, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err[-3000:]
+        ros = json.loads(out)
+        _, offline = run(load_scenario('paper_tracking', sets[ns]))
+        for key in ('rms_e1', 'u_tv', 'rmse_d2', 'rmse_d5'):
+            assert ros[key] == pytest.approx(offline[key], rel=1e-6), (ns, key)
+        contract_topics = {t for t in read_run(ros['bag']).info.topics
+                           if t not in ('/clock', '/diagnostics')}
+        assert contract_topics and all(t.startswith(f'/{ns}/') for t in contract_topics), \
+            contract_topics
+        assert f'/{ns}/ftdotc_node/state' in contract_topics
+        assert ros['faults'] == 0 and not ros['latched'], ros['events']   # its own /diagnostics
+
+
 def test_lockstep_parity_with_a_model_override_and_loop_latency(tmp_path, ros_env):
     """
     A controller.model.* override and delay_samples reach both paths alike.

@@ -40,6 +40,7 @@ import json
 import os
 from pathlib import Path
 import random
+import re
 import shlex
 import shutil
 import signal
@@ -66,12 +67,13 @@ class Process:
     """A node process with its log file; stopped by PID."""
 
     def __init__(self, name: str, module: str, params: Path, out: Path, env: dict,
-                 prefix=()):
+                 prefix=(), namespace: str = contract.DEFAULT_NAMESPACE):
         self.name = name
         self.log_path = out / f'{name}.log'
         self.log = open(self.log_path, 'w')
         self.proc = subprocess.Popen(
-            [*prefix, sys.executable, '-m', module, '--ros-args', '--params-file', str(params)],
+            [*prefix, sys.executable, '-m', module, '--ros-args', '-r', f'__ns:={namespace}',
+             '--params-file', str(params)],
             stdout=self.log, stderr=subprocess.STDOUT, env=env)
 
     def stop(self, timeout: float = 10.0) -> int:
@@ -149,10 +151,21 @@ def register(sub) -> None:
                         'none, or a comma-separated subset of ' + ', '.join(REALTIME))
     p.add_argument('--out', type=Path, help='run directory (default: runs/<scenario>-<time>)')
     p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
+    p.add_argument('--namespace', default=contract.DEFAULT_NAMESPACE, type=_namespace,
+                   help='ROS namespace of the three nodes and so of the contract topics '
+                        '(default %(default)s; two rigs side by side need two)')
     p.add_argument('--rig-prefix', metavar='CMD', default='',
                    help="start sim_node under this command, which must exec it "
                         "(e.g. 'ip netns exec rig', 'taskset -c 1')")
     p.set_defaults(func=run)
+
+
+def _namespace(text: str) -> str:
+    """Return an absolute ROS namespace, or refuse it naming the rule."""
+    if not re.fullmatch(r'(/[A-Za-z_][A-Za-z0-9_]*)+', text):
+        raise argparse.ArgumentTypeError(f'{text!r} must be an absolute ROS namespace such as '
+                                         '/rig3 (letters, digits, _; no trailing /)')
+    return text
 
 
 def run(args) -> int:
@@ -181,7 +194,7 @@ def run(args) -> int:
     say(f'eha demo: {scenario.name}, {args.loop} loop, {scenario.duration:g} s, '
         f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, run directory {out}')
     rc = _run_nodes(files, out, bag, env, scenario.duration, args.loop == 'lockstep', say,
-                    rig_prefix)
+                    rig_prefix, args.namespace)
     if rc is not None:
         return rc
     metrics = _metrics(bag, out, scenario, controller, args.loop)
@@ -250,24 +263,24 @@ def _node_files(out: Path, bag: Path, scenario, controller: dict, loop: str,
 
 
 def _run_nodes(files: dict, out: Path, bag: Path, env: dict, duration: float,
-               lockstep: bool, say, rig_prefix=()):
+               lockstep: bool, say, rig_prefix=(), namespace=contract.DEFAULT_NAMESPACE):
     """Start recorder, controller and rig; follow the run; None when it ended well."""
     procs = []
     previous = {sig: signal.signal(sig, _raise_stopped) for sig in STOP_SIGNALS}
     try:
         rec = Process('recorder', 'eha_control.nodes.recorder_node', files['recorder'], out,
-                      env)
+                      env, namespace=namespace)
         procs.append(rec)
         _wait_for(rec, 'recording', 20.0)
         ctl = Process('ftdotc_node', 'eha_control.nodes.ftdotc_node', files['ftdotc_node'],
-                      out, env)
+                      out, env, namespace=namespace)
         procs.append(ctl)
         _wait_for(ctl, 'active', 20.0)
         # the recorder hears the controller before the rig starts: no unrecorded start
         for topic in (contract.VALVE_COMMAND, contract.CONTROLLER_STATE):
-            _wait_for(rec, f'matched {contract.topic(contract.DEFAULT_NAMESPACE, topic)}', 20.0)
+            _wait_for(rec, f'matched {contract.topic(namespace, topic)}', 20.0)
         sim = Process('sim_node', 'eha_control.nodes.sim_node', files['sim_node'], out, env,
-                      prefix=rig_prefix)
+                      prefix=rig_prefix, namespace=namespace)
         procs.append(sim)
         _follow(sim, duration, lockstep, say, watch=(rec, ctl))
         sim.stop()
