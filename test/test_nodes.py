@@ -99,7 +99,12 @@ def test_two_rigs_in_two_namespaces_side_by_side(tmp_path, ros_env):
         assert contract_topics and all(t.startswith(f'/{ns}/') for t in contract_topics), \
             contract_topics
         assert f'/{ns}/ftdotc_node/state' in contract_topics
-        assert ros['faults'] == 0 and not ros['latched'], ros['events']   # its own /diagnostics
+        # /diagnostics is one topic for both: each run reads its own controller's status
+        assert not ros['latched'], ros['events']
+        from eha_control.bag.writer import typestore
+        names = {s.name for _, raw in read_run(ros['bag']).diagnostics for s in
+                 typestore().deserialize_cdr(raw, 'diagnostic_msgs/msg/DiagnosticArray').status}
+        assert f'eha_control: /{ns}/ftdotc_node' in names, names
 
 
 def test_lockstep_parity_with_a_model_override_and_loop_latency(tmp_path, ros_env):

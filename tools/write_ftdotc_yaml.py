@@ -48,7 +48,8 @@ HEADER = """\
 """
 CHANGE = {spec.LIVE: 'live', spec.CONFIGURE: 'reconfigure', spec.START: 'start'}
 GROUPS = ([(g.name, g.type) for g in fields(spec.Params)]
-          + [('node', spec.Node), ('realtime', spec.Realtime)])
+          + [('node', spec.Node), ('realtime', spec.Realtime)]
+          + [(g.PREFIX.rstrip('.'), g) for g in spec.IO_GROUPS])
 ALL_DEFAULTS = {**DEFAULT_PARAMS, **NODE_PARAMS}
 
 

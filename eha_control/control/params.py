@@ -78,6 +78,8 @@ SPEC: Dict[str, Entry] = {}
 for _f in fields(Params):
     SPEC.update(_entries(_f.name, _f.type))
 NODE_SPEC: Dict[str, Entry] = {**_entries('', spec.Node), **_entries('', spec.Realtime)}
+for _io in spec.IO_GROUPS:
+    NODE_SPEC.update(_entries('', _io))
 ALL_SPEC: Dict[str, Entry] = {**SPEC, **NODE_SPEC}
 DEFAULT_PARAMS: Dict[str, object] = {n: e.default for n, e in SPEC.items()}
 NODE_PARAMS: Dict[str, object] = {n: e.default for n, e in NODE_SPEC.items()}

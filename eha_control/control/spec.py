@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 import math
 from typing import Any, Callable, ClassVar, Mapping, Optional, Tuple, Union
 
+from eha_control import contract
+
 LIVE, CONFIGURE, START = 'live', 'configure', 'start'
 REFERENCE_TYPES = ('sine', 'multisine', 'steps', 'zero')   # control/reference.py builds them
 
@@ -506,6 +508,71 @@ class Realtime:
                     "is collected after the command went out); default: Python's own",
                     one_of(('freeze', 'default'), "must be 'freeze' or 'default'"),
                     change=START)
+
+
+# -- the input/output mapping: a rig whose driver speaks another dialect -----
+
+INPUT_TYPES = ('JointState', 'FluidPressure', 'DynamicJointState')
+COMMAND_TYPES = ('JointState', 'Float64MultiArray')
+
+
+def _not_zero() -> Rule:
+    return Rule(lambda v, p: v != 0, 'must not be 0 (a scale)')
+
+
+def _topic() -> Rule:
+    return Rule(lambda v, p: bool(v.strip()), 'must be a topic name (relative or absolute)')
+
+
+def _input(name: str, what: str, topic_: str, kind: str, joint_: str, interface_: str, unit: str):
+    """Return the mapping group of one measurement: where it is and how to make it SI."""
+
+    @dataclass(frozen=True)
+    class Input:
+        __doc__ = f'Where {what} comes from (SI value = scale * raw + offset).'
+        PREFIX: ClassVar[str] = f'io.{name}.'
+
+        topic: str = param(topic_, '', 'topic it arrives on (relative: in the node\'s namespace)',
+                           _topic(), change=START)
+        type: str = param(kind, '', 'its message type: ' + ', '.join(INPUT_TYPES) + ' ('
+                          'DynamicJointState needs control_msgs: lab machines)',
+                          one_of(INPUT_TYPES), change=START)
+        joint: str = param(joint_, '', 'joint name in a (Dynamic)JointState ("": the only one)',
+                           change=START)
+        interface: str = param(interface_, '', 'position, velocity or effort of a JointState; '
+                               'the interface name of a DynamicJointState', change=START)
+        scale: float = param(1.0, f'{unit}/raw', 'SI per raw unit', _not_zero(), change=START)
+        offset: float = param(0.0, unit, 'added after scaling', change=START)
+    Input.__name__ = Input.__qualname__ = f'Input_{name}'
+    return Input
+
+
+IoPiston = _input('piston', 'the piston position y', contract.PISTON, 'JointState', 'piston',
+                  'position', 'm')
+IoPressure = _input('p_load', 'the load pressure P_L', contract.LOAD_PRESSURE,
+                    'FluidPressure', '', 'fluid_pressure', 'Pa')
+IoSpool = _input('spool', 'the spool position v_e', contract.SPOOL, 'JointState', 'spool',
+                 'position', 'v_e')
+
+
+@dataclass(frozen=True)
+class IoCommand:
+    """Where the command goes (raw = scale * u + offset)."""
+
+    PREFIX: ClassVar[str] = 'io.command.'
+
+    topic: str = param(contract.VALVE_COMMAND, '', "topic of the command (relative: in the "
+                       "node's namespace)", _topic(), change=START)
+    type: str = param('JointState', '', 'JointState (stamped, effort of joint) or '
+                      'Float64MultiArray (unstamped, one value: a forward_command_controller '
+                      'of the valve joint)', one_of(COMMAND_TYPES), change=START)
+    joint: str = param('valve', '', 'joint name of a JointState command', change=START)
+    scale: float = param(1.0, 'raw/V', 'raw units per volt', _not_zero(), change=START)
+    offset: float = param(0.0, 'raw', 'added after scaling (the raw value of 0 V)',
+                          change=START)
+
+
+IO_GROUPS = (IoPiston, IoPressure, IoSpool, IoCommand)
 
 
 @dataclass(frozen=True)

@@ -70,10 +70,10 @@ from eha_control.control.controllers import make_controller
 from eha_control.control.params import (ALL_SPEC, misdirected_sections, ParameterError, review,
                                         typed, validate)
 from eha_control.control.supervisor import INPUTS, Limits, Policy, samples_of, Supervisor
-from eha_control.nodes import parameters
+from eha_control.nodes import mapping, parameters
 from eha_control.nodes.common import (check_namespace, contract_names, CONTROL_SUB_QOS,
-                                      joint_state, joint_value, params_files, PUBLISH_QOS,
-                                      stamp_ns)
+                                      joint_state, params_files, PUBLISH_QOS)
+from eha_control.nodes.mapping import command_of
 from eha_control.nodes.rt import (apply_realtime, LoopTimer, middleware_threads,
                                   PolledSubscriptions, RealtimeOptions, realtime_interpreter,
                                   SafePointCollector, serve)
@@ -88,10 +88,11 @@ class FtdotcNode(LifecycleNode):
         kwargs.setdefault('namespace', contract.DEFAULT_NAMESPACE)   # -r __ns:= moves it
         super().__init__(contract.CONTROLLER_NODE, **kwargs)
         from diagnostic_msgs.msg import DiagnosticArray
-        from sensor_msgs.msg import FluidPressure, JointState
+        from sensor_msgs.msg import JointState
         try:
             foreign = parameters.declare(self)   # typed, each value checked on its own
-            name = contract_names(self, check_namespace(self.get_parameter('namespace').value))
+            resolve = contract_names(self,
+                                     check_namespace(self.get_parameter('namespace').value))
             self.realtime = RealtimeOptions.from_params(
                 {k: self.get_parameter(k).value for k in ALL_SPEC if k.startswith('realtime.')})
         except ParameterError:
@@ -111,21 +112,28 @@ class FtdotcNode(LifecycleNode):
         self.latest = {}                 # topic -> (stamp_ns, value, monotonic receive)
         self.missed = 0
         self.tick_lock = threading.RLock()   # a step never interleaves with a transition
+        io = {k: self.get_parameter(k).value for k in ALL_SPEC if k.startswith('io.')}
+        try:
+            self.command = command_of(io)
+            grouped = mapping.subscriptions(mapping.inputs_of(io))
+            subscriptions = [(key, mapping.msg_class(key[1], f'io.{inputs[0].key}.type'), inputs)
+                             for key, inputs in grouped.items()]
+        except ParameterError:
+            self.destroy_node()
+            raise
         self.pub_command = self.create_publisher(
-            JointState, name(contract.VALVE_COMMAND), PUBLISH_QOS)
+            self.command.msg_class(), resolve(self.command.topic), PUBLISH_QOS)
         self.pub_state = self.create_publisher(   # private: ~/state
-            JointState, name(contract.CONTROLLER_STATE.replace(contract.CONTROLLER_NODE, '~')),
+            JointState, resolve(contract.CONTROLLER_STATE.replace(contract.CONTROLLER_NODE, '~')),
             PUBLISH_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         # taken by the loop thread, never by the executor
         self.polled = PolledSubscriptions(self)
         self.inputs = []
-        for key, joint, msg_type, topic in (
-                ('piston', 'piston', JointState, contract.PISTON),
-                ('p_load', None, FluidPressure, contract.LOAD_PRESSURE),
-                ('spool', 'spool', JointState, contract.SPOOL)):
-            self.polled.add(msg_type, name(topic), CONTROL_SUB_QOS)
-            self.inputs.append((key, joint))
+        for (topic, kind), msg_type, inputs in subscriptions:   # several inputs on one topic
+            self.polled.add(msg_type, resolve(topic), CONTROL_SUB_QOS,
+                            raw=kind == 'DynamicJointState')
+            self.inputs.append(inputs)
         self.command_topic = self.pub_command.topic_name   # resolved and remapped
         self.create_timer(1.0 / float(rate), self._graph_and_diagnostics)
         self.interface_lost = False
@@ -249,11 +257,10 @@ class FtdotcNode(LifecycleNode):
                 self.sup.deactivate()
 
     # -- measurements ---------------------------------------------------------
-    def on_measurement(self, key: str, msg, joint) -> None:
+    def on_measurement(self, key: str, stamp: int, value: float) -> None:
         """Store the newest sample; in lockstep, a complete new set triggers a step."""
-        value = msg.fluid_pressure if joint is None else joint_value(msg, joint)
         with self.lock:
-            self.latest[key] = (stamp_ns(msg.header.stamp), float(value), time.monotonic())
+            self.latest[key] = (stamp, value, time.monotonic())
         if self.lockstep and self.active:
             stamp = self._complete_stamp()
             if stamp is None:
@@ -275,8 +282,8 @@ class FtdotcNode(LifecycleNode):
     def poll(self, timeout: float) -> bool:
         """Take the arrived measurements (waiting up to timeout); True if a new set is in."""
         for index, msg, _ in self.polled.wait(timeout):
-            key, joint = self.inputs[index]
-            self.on_measurement(key, msg, joint)
+            for channel in self.inputs[index]:
+                self.on_measurement(channel.key, *channel.read(msg))
         stamp = self._complete_stamp()
         return stamp is not None and stamp != self.sup.last_stepped_ns
 
@@ -419,7 +426,7 @@ class FtdotcNode(LifecycleNode):
         if not math.isfinite(u):
             u = 0.0
         u = min(max(u, -limit), limit)
-        self.pub_command.publish(joint_state(t_ns, ['valve'], effort=[u]))
+        self.pub_command.publish(self.command.message(t_ns, u))
 
     def _graph_and_diagnostics(self) -> None:
         """Timer: look for another commander on the command topic, then report."""
