@@ -22,14 +22,20 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-lz4</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
-  <exec_depend>mcap-ros2-support</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- io.*.type DynamicJointState (ros2_control rigs); the package runs without it -->
+  <exec_depend>control_msgs</exec_depend>
 
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-mypy</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-mcap-ros2-support-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
