@@ -148,3 +148,27 @@ def test_demo_stopped_by_a_signal_stops_its_nodes_and_closes_the_bag(tmp_path, d
     assert topics['/eha/piston'] >= 500 and topics['/eha/valve_command'] >= 500
     print(f'FAULT demo-{signal.Signals(sig).name}: ' + json.dumps(
         {'exit_s': round(stopped_in, 3), 'piston_messages': topics['/eha/piston']}))
+
+
+def test_demo_record_off_has_no_bag_and_the_controllers_own_figures(tmp_path, demo_env):
+    """``--record off``: the loop's figures come from the controller, as with the recorder."""
+    runs = {}
+    for record in ('on', 'off'):
+        done = _eha(demo_env, 'demo', '--scenario', 'paper_tracking', '--duration', '1.5',
+                    '--loop', 'lockstep', '--json', '--record', record,
+                    '--out', str(tmp_path / record))
+        assert done.returncode == 0, done.stderr[-3000:]
+        runs[record] = json.loads(done.stdout.strip().splitlines()[-1])
+    on, off = runs['on'], runs['off']
+    assert off['bag'] is None and not (tmp_path / 'off' / 'bag').exists()
+    # the controller's figures at its steps are the bag's (lockstep: it steps on every set)
+    assert on['loop']['steps'] == on['samples']
+    assert on['loop']['max_abs_e1_after_1s'] == pytest.approx(on['max_abs_e1_after_1s'],
+                                                              rel=1e-9)
+    assert on['loop']['rms_e1_after_1s'] == pytest.approx(on['rms_e1_after_1s'], rel=1e-9)
+    # lockstep is deterministic: without the recorder the same steps and errors
+    assert off['loop']['steps'] == on['loop']['steps']
+    assert off['max_abs_e1_after_1s'] == pytest.approx(on['max_abs_e1_after_1s'], rel=1e-9)
+    assert off['faults'] == 0 and off['diverged'] is False and off['loop']['missed'] == 0
+    assert off['loop']['rig_steps'] == on['loop']['rig_steps']
+    assert _processes_of_domain(demo_env['ROS_DOMAIN_ID']) == []

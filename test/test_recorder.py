@@ -199,6 +199,35 @@ def test_recorder_refuses_existing_bag(tmp_path, ros_env):
     assert b'exists already' in p.stderr + p.stdout
 
 
+def _policies(pid: int) -> dict:
+    """Return {thread id: scheduling policy} of a process (/proc/<pid>/task/*/stat field 41)."""
+    out = {}
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        try:
+            stat = (task / 'stat').read_text()
+        except OSError:
+            continue                       # a thread that ended meanwhile
+        out[int(task.name)] = int(stat.rsplit(')', 1)[1].split()[38])
+    return out
+
+
+def test_recorder_started_at_sched_fifo_runs_below_the_loop(tmp_path, ros_env, procs):
+    """Started under chrt -f (a launcher at SCHED_FIFO), every recorder thread is SCHED_OTHER."""
+    probe = subprocess.run(['chrt', '-f', '10', 'true'], capture_output=True, text=True)
+    if probe.returncode != 0:
+        pytest.skip(f'SCHED_FIFO refused here ({probe.stderr.strip()}): nothing to lower')
+    bag = tmp_path / 'bag'
+    rec = Proc(['chrt', '-f', '10', sys.executable, '-m', 'eha_control.nodes.recorder_node',
+                '--ros-args', '-p', f'bag:={bag}'], ros_env, tmp_path / 'recorder.log')
+    procs.append(rec)
+    rec.wait_for('recording 8 topics', 30)
+    policies = _policies(rec.p.pid)
+    assert len(policies) > 1                                  # the DDS threads are there
+    assert set(policies.values()) == {os.SCHED_OTHER}, policies
+    assert 'now SCHED_OTHER' in rec.log.read_text()
+    assert rec.stop() == 0, rec.log.read_text()
+
+
 # -- the writer on a full disk -----------------------------------------------------
 
 @contextlib.contextmanager

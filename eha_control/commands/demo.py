@@ -27,6 +27,13 @@ of a run: SIGINT to the rig, the controller and the recorder, in that order (so
 the recorder closes the bag), waits for each (SIGKILL after a timeout), says
 where the bag is and exits with 128 + the signal number.
 
+``--record off`` runs the controller and the rig without the recorder (the
+A/B of "the recorder never disturbs the loop"): no bag; the loop's figures
+are the controller's own (``ftdotc_node: loop statistics`` at its exit,
+nodes/loopstats.py), printed under ``loop`` with the tracking figures it saw.
+With the recorder they are printed too (``loop``), next to the bag's metrics,
+so both arms of the A/B are measured the same way.
+
 A node that dies before it is stopped (the recorder on a full disk, say) stops
 the run early: the others are stopped as above (the controller commands 0 V on
 its way out), one line ``eha demo: error: <node> exited with <code> ...: <its
@@ -46,6 +53,7 @@ import signal
 import subprocess
 import sys
 import time
+from typing import Optional
 
 import yaml
 
@@ -147,6 +155,8 @@ def register(sub) -> None:
     p.add_argument('--realtime', default='all', type=_realtime_options, metavar='OPTIONS',
                    help='realtime options of the controller and rig loops: all (default), '
                         'none, or a comma-separated subset of ' + ', '.join(REALTIME))
+    p.add_argument('--record', choices=('on', 'off'), default='on',
+                   help='off: no recorder, no bag; the loop figures are the controller\'s own')
     p.add_argument('--out', type=Path, help='run directory (default: runs/<scenario>-<time>)')
     p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
     p.add_argument('--rig-prefix', metavar='CMD', default='',
@@ -176,24 +186,33 @@ def run(args) -> int:
     env.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 101)))
     # the nodes do scalar work; a BLAS thread pool per process only steals the cores
     env.setdefault('OPENBLAS_NUM_THREADS', '1')
-    files = _node_files(out, bag, scenario, controller, args.loop, args.realtime)
+    record = args.record == 'on'
+    files = _node_files(out, bag, scenario, controller, args.loop, args.realtime, record)
     say = (lambda *a: print(*a, file=sys.stderr, flush=True))
     say(f'eha demo: {scenario.name}, {args.loop} loop, {scenario.duration:g} s, '
-        f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, run directory {out}')
+        f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, run directory {out}'
+        + ('' if record else ', not recorded'))
     rc = _run_nodes(files, out, bag, env, scenario.duration, args.loop == 'lockstep', say,
                     rig_prefix)
     if rc is not None:
         return rc
-    metrics = _metrics(bag, out, scenario, controller, args.loop)
+    if record:
+        metrics = _metrics(bag, out, scenario, controller, args.loop)
+    else:
+        metrics = _unrecorded_metrics(out, scenario, controller, args.loop)
+    metrics['loop'] = loop_statistics(out / 'ftdotc_node.log', out / 'sim_node.log')
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
     if args.json:
         print(json.dumps(metrics))
     else:
         print(f'scenario {scenario.name}, controller {metrics["controller"]}, {args.loop} loop '
-              f'over ROS 2 topics, {metrics["duration"]:.3f} s recorded')
+              f'over ROS 2 topics, ' + (f'{metrics["duration"]:.3f} s recorded' if record
+                                        else 'not recorded'))
         print(format_table(metrics))
-        print(f'bag: {bag}')
-        print(f'next: eha analyze {bag}')
+        print(format_loop(metrics['loop']))
+        if record:
+            print(f'bag: {bag}')
+            print(f'next: eha analyze {bag}')
     return 0 if metrics['finite'] else 1
 
 
@@ -220,8 +239,8 @@ def _scenario(args):
 
 
 def _node_files(out: Path, bag: Path, scenario, controller: dict, loop: str,
-                realtime: tuple = tuple(REALTIME)) -> dict:
-    """Write the three nodes' parameter files; return their paths by node."""
+                realtime: tuple = tuple(REALTIME), record: bool = True) -> dict:
+    """Write the nodes' parameter files (the recorder's if ``record``); return them by node."""
     from eha_control import __version__
 
     # pinned: the controller on the last core, the rig on the first
@@ -230,9 +249,7 @@ def _node_files(out: Path, bag: Path, scenario, controller: dict, loop: str,
                 'noise': scenario.noise, 'duration': scenario.duration,
                 'rig': scenario.rig.source, 'controller_params': controller,
                 'package': {'name': 'eha_control', 'version': __version__}}
-    return {
-        'recorder': _params_file(out / 'recorder.yaml', 'recorder', {
-            'bag': str(bag), 'metadata_json': json.dumps(metadata)}),
+    files = {
         'ftdotc_node': _params_file(out / 'ftdotc_node.yaml', 'ftdotc_node', {
             **controller, 'loop': loop, 'autostart': True,
             **_realtime_params(realtime, cpus[-1])}),
@@ -244,41 +261,50 @@ def _node_files(out: Path, bag: Path, scenario, controller: dict, loop: str,
             # Delta's truth against the controller's nominal model, as eha simulate
             'nominal_model': json.dumps({k: v for k, v in controller.items()
                                          if k.startswith('model.')}),
-            'wait_for_subscribers': 2,     # the controller and the recorder
+            'wait_for_subscribers': 2 if record else 1,     # the controller, the recorder
             **_realtime_params(realtime, cpus[0])}),
     }
+    if record:
+        files['recorder'] = _params_file(out / 'recorder.yaml', 'recorder', {
+            'bag': str(bag), 'metadata_json': json.dumps(metadata)})
+    return files
 
 
 def _run_nodes(files: dict, out: Path, bag: Path, env: dict, duration: float,
                lockstep: bool, say, rig_prefix=()):
-    """Start recorder, controller and rig; follow the run; None when it ended well."""
+    """Start recorder (if in ``files``), controller and rig; follow; None when it ended well."""
     procs = []
     previous = {sig: signal.signal(sig, _raise_stopped) for sig in STOP_SIGNALS}
     try:
-        rec = Process('recorder', 'eha_control.nodes.recorder_node', files['recorder'], out,
-                      env)
-        procs.append(rec)
-        _wait_for(rec, 'recording', 20.0)
+        recorders = []
+        if 'recorder' in files:
+            recorders.append(Process('recorder', 'eha_control.nodes.recorder_node',
+                                     files['recorder'], out, env))
+            procs.extend(recorders)
+            _wait_for(recorders[0], 'recording', 20.0)
         ctl = Process('ftdotc_node', 'eha_control.nodes.ftdotc_node', files['ftdotc_node'],
                       out, env)
         procs.append(ctl)
         _wait_for(ctl, 'active', 20.0)
         # the recorder hears the controller before the rig starts: no unrecorded start
-        for topic in (contract.VALVE_COMMAND, contract.CONTROLLER_STATE):
-            _wait_for(rec, f'matched {contract.topic(contract.DEFAULT_NAMESPACE, topic)}', 20.0)
+        for rec in recorders:
+            for topic in (contract.VALVE_COMMAND, contract.CONTROLLER_STATE):
+                _wait_for(rec, f'matched {contract.topic(contract.DEFAULT_NAMESPACE, topic)}',
+                          20.0)
         sim = Process('sim_node', 'eha_control.nodes.sim_node', files['sim_node'], out, env,
                       prefix=rig_prefix)
         procs.append(sim)
-        _follow(sim, duration, lockstep, say, watch=(rec, ctl))
+        _follow(sim, duration, lockstep, say, watch=(*recorders, ctl))
         sim.stop()
         time.sleep(0.5)   # the last commands reach the recorder
-        _check_alive(rec, ctl)
+        _check_alive(*recorders, ctl)
         ctl.stop()
         time.sleep(0.3)
-        _check_alive(rec)
-        rc = rec.stop()
-        if rc != 0:
-            raise NodeFailed(rec, rc)
+        _check_alive(*recorders)
+        for rec in recorders:
+            rc = rec.stop()
+            if rc != 0:
+                raise NodeFailed(rec, rc)
     except Stopped as exc:
         _stop_all(procs)
         say(f'eha demo: stopped by {exc}; the nodes were stopped, the bag (if any) is {bag}')
@@ -318,6 +344,83 @@ def _metrics(bag: Path, out: Path, scenario, controller: dict, loop: str) -> dic
                     'mode': controller['mode'], 'loop': loop, 'bag': str(bag),
                     'domain_events': domain_events})
     return metrics
+
+
+def loop_statistics(ctl_log: Path, sim_log: Optional[Path] = None) -> Optional[dict]:
+    """
+    Return the controller's own loop figures from its exit line (None if absent).
+
+    With ``sim_log``, also the rig's: ``rig_missed`` periods its realtime loop
+    skipped and ``rig_missed_fraction`` (what a bag shows as piston stamp gaps).
+    """
+    from eha_control.nodes.loopstats import LOOP_STATS_PREFIX
+    if not ctl_log.is_file():
+        return None
+    stats = None
+    for line in reversed(ctl_log.read_text(errors='replace').splitlines()):
+        if line.startswith(LOOP_STATS_PREFIX):
+            try:
+                stats = json.loads(line[len(LOOP_STATS_PREFIX):])
+            except json.JSONDecodeError:
+                return None
+            break
+    if stats is not None and sim_log is not None:
+        stats.update(_rig_missed(sim_log))
+    return stats
+
+
+def _rig_missed(sim_log: Path) -> dict:
+    """Return sim_node's steps and skipped periods from its closing line ({} if absent)."""
+    if not sim_log.is_file():
+        return {}
+    for line in reversed(sim_log.read_text(errors='replace').splitlines()):
+        if 'stopped at' in line and line.endswith(' missed periods'):
+            try:
+                steps = int(line.split(' after ', 1)[1].split(' steps', 1)[0])
+                missed = int(line.rsplit(', ', 1)[1].split()[0])
+            except (IndexError, ValueError):
+                return {}
+            total = steps + missed
+            return {'rig_steps': steps, 'rig_missed': missed,
+                    'rig_missed_fraction': missed / total if total else 0.0}
+    return {}
+
+
+def _unrecorded_metrics(out: Path, scenario, controller: dict, loop: str) -> dict:
+    """Return a run's figures without a bag: the controller's view (nodes/loopstats.py)."""
+    from eha_control.analysis.metrics import DIVERGED_E1_BOUND, DIVERGED_SAT_FRACTION
+    stats = loop_statistics(out / 'ftdotc_node.log', out / 'sim_node.log')
+    if stats is None:
+        raise UsageError(f'{out / "ftdotc_node.log"}: no loop statistics line; '
+                         'the controller did not exit cleanly')
+    events = _domain_events(out / 'sim_node.log')
+    e1, sat = stats['max_abs_e1_after_1s'], stats['sat_frac_after_1s']
+    diverged = (not stats['finite'] or bool(events)
+                or (e1 is not None and e1 > DIVERGED_E1_BOUND)
+                or (sat is not None and sat > DIVERGED_SAT_FRACTION))
+    return {'controller': controller['controller'], 'scenario': scenario.name,
+            'mode': controller['mode'], 'loop': loop, 'bag': None,
+            'duration': stats['duration'], 'samples': stats['steps'],
+            'max_abs_e1_after_1s': e1, 'rms_e1_after_1s': stats['rms_e1_after_1s'],
+            'sat_frac_after_1s': sat, 'finite': stats['finite'], 'domain_events': events,
+            'faults': stats['faults'], 'diverged': diverged}
+
+
+def format_loop(stats: Optional[dict]) -> str:
+    """Return the controller's own loop figures as two lines."""
+    if not stats:
+        return 'loop (controller): no statistics (the controller did not exit cleanly)'
+
+    def ms(v):
+        return 'n/a' if v is None else f'{1e3 * v:.2f}'
+    missed = 100 * stats['missed_fraction']
+    rig = ('' if 'rig_missed_fraction' not in stats else
+           f' (rig: {100 * stats["rig_missed_fraction"]:.2f} %)')
+    return (f'loop (controller): {stats["steps"]} steps, missed {missed:.2f} %{rig}, latency '
+            f'median / p99 / max {ms(stats["latency_median"])} / {ms(stats["latency_p99"])} / '
+            f'{ms(stats["latency_max"])} ms, dt max {ms(stats["period_max"])} ms\n'
+            f'  max / RMS |e1| after 1 s (controller) {ms(stats["max_abs_e1_after_1s"])} / '
+            f'{ms(stats["rms_e1_after_1s"])} mm, faults {stats["faults"]}')
 
 
 class NodeFailed(Exception):

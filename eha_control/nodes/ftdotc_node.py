@@ -54,6 +54,7 @@ always clipped to ±u_max.
 ``ros2 run eha_control ftdotc_node`` alone runs the controller.
 """
 
+import json
 import math
 import os
 import signal
@@ -72,6 +73,7 @@ from eha_control.control.supervisor import INPUTS, Limits, Policy, samples_of, S
 from eha_control.nodes import parameters
 from eha_control.nodes.common import (check_namespace, CONTROL_SUB_QOS, joint_state,
                                       joint_value, PUBLISH_QOS, stamp_ns)
+from eha_control.nodes.loopstats import LOOP_STATS_PREFIX, LoopStats
 from eha_control.nodes.rt import (apply_realtime, LoopTimer, middleware_threads,
                                   PolledSubscriptions, RealtimeOptions, realtime_interpreter,
                                   SafePointCollector, serve)
@@ -107,6 +109,7 @@ class FtdotcNode(LifecycleNode):
         self.lock = threading.Lock()
         self.latest = {}                 # topic -> (stamp_ns, value, monotonic receive)
         self.missed = 0
+        self.stats = None                # LoopStats, built by configure; printed at exit
         self.tick_lock = threading.RLock()   # a step never interleaves with a transition
         self.pub_command = self.create_publisher(
             JointState, contract.topic(ns, contract.VALVE_COMMAND), PUBLISH_QOS)
@@ -204,6 +207,7 @@ class FtdotcNode(LifecycleNode):
         self.sup = Supervisor(controller, Policy.from_params(params), Limits.from_params(params),
                               lockstep=self.lockstep)
         c = self.controller
+        self.stats = LoopStats(c.dt_nominal, c.u_max)
         self.get_logger().info(
             f"configured {c.name} ({c.params['mode']}), {c.params['rate_hz']:g} Hz "
             f"{'lockstep' if self.lockstep else 'realtime'} loop, u_max {c.u_max:g} V")
@@ -304,6 +308,10 @@ class FtdotcNode(LifecycleNode):
                 names = [k for k in contract.CONTROLLER_STATE_FIELDS if k in internals]
                 self.pub_state.publish(
                     joint_state(out.stamp_ns, names, [internals[k] for k in names]))
+                nan = math.nan
+                self.stats.step(out.stamp_ns, internals['latency'], internals.get('period', nan),
+                                internals.get('e1', nan), nan if out.u is None else out.u,
+                                self.sup.fault_entries)
             if out.events:
                 self._log(out.events)
                 self.publish_diagnostics()
@@ -501,6 +509,9 @@ def main(args=None) -> int:
         steps = node.sup.steps if node.sup else 0
         print(f'ftdotc_node: stopped after {steps} steps, {node.missed} missed periods',
               file=sys.stderr, flush=True)
+        if node.stats is not None:      # eha demo --record off reads this line
+            print(f'{LOOP_STATS_PREFIX}{json.dumps(node.stats.summary())}', file=sys.stderr,
+                  flush=True)
         node.destroy_node()
         rclpy.try_shutdown()
     return rc

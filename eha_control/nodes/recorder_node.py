@@ -46,6 +46,18 @@ recorder publishes only then) and the node exits with 1.
 Subscriptions take serialised bytes (``raw=True``); each is written as it
 arrives with the middleware's receive time (system clock, ns) as the MCAP log
 time.  SIGINT and SIGTERM close the bag (summary, footer, ``metadata.yaml``).
+Scheduling: the recorder runs below the loop, at normal scheduling
+(SCHED_OTHER, nice 0) whatever it inherited: started under ``chrt -f`` (or by a
+launcher at SCHED_FIFO) it returns to SCHED_OTHER before rclpy starts its
+middleware threads, which inherit it, and says so.  Every SCHED_FIFO loop
+thread then preempts it on its core; a lower nice or SCHED_IDLE would buy
+nothing against the loop and lose against the machine's other normal load
+(at nice 10 it fell behind a busy core, SCHED_IDLE never runs while a core is
+busy).  It catches up from its queues: ``queue_depth`` 1000 per topic, as
+deep as the contract publishers' KEEP_LAST 1000, i.e. 1 s at 1 kHz before a
+sample is lost (and counted); KEEP_LAST, not KEEP_ALL, so a recorder that falls
+behind never blocks a publisher: the loop never waits for it.
+
 Losses are counted from gaps in each topic's ``publication_sequence_number``
 (one publisher per topic assumed) and stored with the per-topic counts in
 ``custom_data['eha_control.recorder']``; the closing log line repeats them.
@@ -63,7 +75,7 @@ from eha_control.bag.reader import RECORDER_STATS_KEY
 from eha_control.bag.writer import BagWriteError, BagWriter, CHUNK_BYTES, CHUNK_SECONDS
 from eha_control.bag.writer import contract_qos
 from eha_control.nodes.common import check_namespace, check_number
-from eha_control.nodes.rt import PolledSubscriptions
+from eha_control.nodes.rt import middleware_threads, normal_scheduling, PolledSubscriptions
 from eha_control.control.params import ParameterError
 
 TOPICS = (
@@ -230,13 +242,34 @@ class Recorder:
         self.pub_diag.wait_for_all_acked(Duration(seconds=0.5))
 
 
+def below_the_loop() -> str:
+    """Return to SCHED_OTHER if started at a realtime policy; return what was done ('')."""
+    try:
+        policy = os.sched_getscheduler(0)
+    except (OSError, AttributeError):
+        return ''
+    if policy not in (os.SCHED_FIFO, os.SCHED_RR):
+        return ''
+    normal_scheduling()
+    for tid in middleware_threads():   # started at import (numpy's BLAS pool): inherited it
+        try:
+            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            pass                        # a thread that ended meanwhile
+    return ('started at a realtime policy: now SCHED_OTHER, below the loop'
+            if os.sched_getscheduler(0) == os.SCHED_OTHER else '')
+
+
 def main(args=None) -> int:
     """Entry point of ``recorder_node``."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+    lowered = below_the_loop()        # before rclpy.init: the DDS threads inherit it
     rclpy.init(args=args)
     node = rclpy.create_node('recorder')
+    if lowered:
+        node.get_logger().info(lowered)
     try:
         rec = Recorder(node)
     except (ValueError, FileExistsError, BagWriteError) as exc:

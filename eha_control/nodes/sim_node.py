@@ -127,6 +127,7 @@ class SimNode:
         self.finished = threading.Event()   # the rig reached its duration
         self.done = threading.Event()       # and (lockstep) its last set was answered
         self.steps = 0
+        self.missed = 0                  # realtime: missed periods, counted on the stamps
         self.stamp_offset_ns = 0     # realtime: wall-clock stamp of rig time 0
         self.finished_at = None
 
@@ -224,7 +225,13 @@ class SimNode:
             if elapsed > 0:
                 self.rig.advance(u, elapsed)
             self.stamp_offset_ns = time.time_ns() - seconds_to_ns(self.rig.t)
+            previous = self.t_ns
             self.publish()
+            # as analysis/timing.py counts them in a bag: a gap of g periods
+            # (g >= 1.5) is round(g) - 1 missed (eha demo --record off reports it)
+            gap = (self.t_ns - previous) / (period * 1e9) if self.steps else 0.0
+            if gap >= 1.5:
+                self.missed += int(round(gap)) - 1
             self.steps += 1
             if self.steps % int(round(0.5 / period)) == 0:
                 print(f'sim_node: t = {self.rig.t:.3f} s', file=sys.stderr, flush=True)
@@ -311,7 +318,8 @@ def main(args=None) -> int:
         serving.clear()
         services.join(timeout=1.0)
         print(f'sim_node: stopped at t = {sim.rig.t:.3f} s after {sim.steps} steps, '
-              f'{sim.rig.domain_events} domain events', file=sys.stderr, flush=True)
+              f'{sim.rig.domain_events} domain events, {sim.missed} missed periods',
+              file=sys.stderr, flush=True)
         from rclpy.duration import Duration
         if rclpy.ok():
             for pub in (sim.pub_piston, sim.pub_pressure, sim.pub_spool, sim.pub_truth):
