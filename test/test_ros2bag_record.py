@@ -196,3 +196,29 @@ def test_analyze_and_replay_observer_give_identical_figures(bags, form, capsys):
     # and the re-run is the node's own observer (the parameters were found)
     assert ra['estimates']['d2_hat']['max_abs_diff_vs_recorded'] <= 1e-9 * max(
         1.0, ra['estimates']['d2_hat']['rms_recorded'])
+
+
+def test_record_qos_overrides_cover_the_contract_as_ros2bag_reads_them():
+    """config/record_qos.yaml: every contract topic, reliable, as deep as recorder_node."""
+    from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSLivelinessPolicy,
+                           QoSProfile, QoSReliabilityPolicy)
+
+    from eha_control.bag.align import REQUIRED
+    from eha_control.nodes.recorder_node import TOPICS
+    # ros2bag's interpret_dict_as_qos_profile (Jazzy): short names, no other keys
+    policies = {'history': QoSHistoryPolicy.get_from_short_key,
+                'reliability': QoSReliabilityPolicy.get_from_short_key,
+                'durability': QoSDurabilityPolicy.get_from_short_key,
+                'liveliness': QoSLivelinessPolicy.get_from_short_key}
+    overrides = yaml.safe_load((ROOT / 'config' / 'record_qos.yaml').read_text())
+    profiles = {}
+    for topic, profile in overrides.items():
+        assert set(profile) <= set(policies) | {'depth'}, (topic, profile)
+        profiles[topic] = QoSProfile(**{k: policies[k](v) if k in policies else v
+                                        for k, v in profile.items()})
+    wanted = {contract.topic(contract.DEFAULT_NAMESPACE, name) for name, _ in TOPICS}
+    assert set(profiles) == wanted
+    for name in REQUIRED:
+        p = profiles[contract.topic(contract.DEFAULT_NAMESPACE, name)]
+        assert p.depth >= 1000 and p.history == QoSHistoryPolicy.KEEP_LAST
+    assert all(p.reliability == QoSReliabilityPolicy.RELIABLE for p in profiles.values())
