@@ -131,7 +131,7 @@ def _cli_json(capsys, *argv):
 
 @pytest.fixture(scope='module')
 def bags(tmp_path_factory):
-    """A recorder_node bag of a real lockstep demo, and its ros2-bag-record twin."""
+    """Return a recorder_node bag of a real lockstep demo and its ros2-bag-record twin."""
     tmp = tmp_path_factory.mktemp('ros2bag')
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(random.Random(os.getpid() ^ time.time_ns()).randint(1, 101))
