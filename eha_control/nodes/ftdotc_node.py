@@ -51,7 +51,10 @@ until deactivate + activate.  Another publisher on the command topic (the
 graph, checked at the diagnostics rate) latches at once.  The command is
 always clipped to ±u_max.
 ``autostart`` (default true) configures and activates on start, so
-``ros2 run eha_control ftdotc_node`` alone runs the controller.
+``ros2 run eha_control ftdotc_node`` alone runs the controller.  At exit it prints
+its own loop figures (nodes/loopstats.py) as one line on stderr,
+``ftdotc_node: loop statistics {json}``: how ``eha demo --record off`` measures
+a loop without a bag.
 """
 
 import json
