@@ -51,9 +51,13 @@ until deactivate + activate.  Another publisher on the command topic (the
 graph, checked at the diagnostics rate) latches at once.  The command is
 always clipped to ±u_max.
 ``autostart`` (default true) configures and activates on start, so
-``ros2 run eha_control ftdotc_node`` alone runs the controller.
+``ros2 run eha_control ftdotc_node`` alone runs the controller.  At exit it prints
+its own loop figures (nodes/loopstats.py) as one line on stderr,
+``ftdotc_node: loop statistics {json}``: how ``eha demo --record off`` measures
+a loop without a bag.
 """
 
+import json
 import math
 import os
 import signal
@@ -73,6 +77,7 @@ from eha_control.control.supervisor import INPUTS, Limits, Policy, samples_of, S
 from eha_control.nodes import mapping, parameters
 from eha_control.nodes.common import (check_namespace, contract_names, CONTROL_SUB_QOS,
                                       joint_state, params_files, PUBLISH_QOS)
+from eha_control.nodes.loopstats import LOOP_STATS_PREFIX, LoopStats
 from eha_control.nodes.mapping import command_of
 from eha_control.nodes.rt import (apply_realtime, LoopTimer, middleware_threads,
                                   PolledSubscriptions, RealtimeOptions, realtime_interpreter,
@@ -111,6 +116,7 @@ class FtdotcNode(LifecycleNode):
         self.lock = threading.Lock()
         self.latest = {}                 # topic -> (stamp_ns, value, monotonic receive)
         self.missed = 0
+        self.stats = None                # LoopStats, built by configure; printed at exit
         self.tick_lock = threading.RLock()   # a step never interleaves with a transition
         io = {k: self.get_parameter(k).value for k in ALL_SPEC if k.startswith('io.')}
         try:
@@ -216,6 +222,7 @@ class FtdotcNode(LifecycleNode):
         self.sup = Supervisor(controller, Policy.from_params(params), Limits.from_params(params),
                               lockstep=self.lockstep)
         c = self.controller
+        self.stats = LoopStats(c.dt_nominal, c.u_max)
         self.get_logger().info(
             f"configured {c.name} ({c.params['mode']}), {c.params['rate_hz']:g} Hz "
             f"{'lockstep' if self.lockstep else 'realtime'} loop, u_max {c.u_max:g} V")
@@ -315,6 +322,10 @@ class FtdotcNode(LifecycleNode):
                 names = [k for k in contract.CONTROLLER_STATE_FIELDS if k in internals]
                 self.pub_state.publish(
                     joint_state(out.stamp_ns, names, [internals[k] for k in names]))
+                nan = math.nan
+                self.stats.step(out.stamp_ns, internals['latency'], internals.get('period', nan),
+                                internals.get('e1', nan), nan if out.u is None else out.u,
+                                self.sup.fault_entries)
             if out.events:
                 self._log(out.events)
                 self.publish_diagnostics()
@@ -519,6 +530,9 @@ def main(args=None) -> int:
         steps = node.sup.steps if node.sup else 0
         print(f'ftdotc_node: stopped after {steps} steps, {node.missed} missed periods',
               file=sys.stderr, flush=True)
+        if node.stats is not None:      # eha demo --record off reads this line
+            print(f'{LOOP_STATS_PREFIX}{json.dumps(node.stats.summary())}', file=sys.stderr,
+                  flush=True)
         node.destroy_node()
         rclpy.try_shutdown()
     return rc
