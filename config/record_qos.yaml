@@ -15,7 +15,7 @@
 /eha/load_pressure: {history: keep_last, depth: 1000, reliability: reliable, durability: volatile}
 /eha/spool: {history: keep_last, depth: 1000, reliability: reliable, durability: volatile}
 /eha/valve_command: {history: keep_last, depth: 1000, reliability: reliable, durability: volatile}
-/eha/controller/state: {history: keep_last, depth: 1000, reliability: reliable,
-                        durability: volatile}
+/eha/ftdotc_node/state: {history: keep_last, depth: 1000, reliability: reliable,
+                         durability: volatile}
 /eha/sim/truth: {history: keep_last, depth: 1000, reliability: reliable, durability: volatile}
 /diagnostics: {history: keep_last, depth: 100, reliability: reliable, durability: volatile}
