@@ -124,3 +124,34 @@ def test_a_mapping_a_message_cannot_carry_is_refused(tmp_path, ros_env, param, v
                        text=True, timeout=60)
     assert p.returncode == 2, p.stderr[-2000:]
     assert rule in p.stderr + p.stdout
+
+
+GRAPH = """
+import json, sys, time
+import rclpy
+rclpy.init()
+node = rclpy.create_node('graph_probe')
+want = set(sys.argv[1:])
+end = time.monotonic() + 20
+while time.monotonic() < end:
+    names = {n for n, _ in node.get_topic_names_and_types()}
+    if want <= names:
+        break
+    time.sleep(0.1)
+print(json.dumps(sorted(names)))
+"""
+
+
+@pytest.mark.ros
+def test_each_contract_topic_remaps_and_the_namespace_moves_the_rest(tmp_path, ros_env, procs):
+    ctl = Proc([sys.executable, '-m', 'eha_control.nodes.ftdotc_node', '--ros-args',
+                '-r', '__ns:=/rig3', '-r', 'piston:=/lab/cylinder_y',
+                '-r', 'valve_command:=/lab/valve_u'], ros_env, tmp_path / 'ftdotc.log')
+    procs.append(ctl)
+    want = ['/lab/cylinder_y', '/lab/valve_u', '/rig3/load_pressure', '/rig3/spool',
+            '/rig3/ftdotc_node/state']
+    probe = subprocess.run([sys.executable, '-c', GRAPH, *want], env=ros_env,
+                           capture_output=True, text=True, timeout=60)
+    names = set(json.loads(probe.stdout.splitlines()[-1]))
+    assert set(want) <= names, names
+    assert not {n for n in names if n.startswith('/eha/')}, names
