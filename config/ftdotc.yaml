@@ -78,8 +78,14 @@ ftdotc_node:
       tf: 0.005  # [s] time constant of the derivative filter
       kff: 1.0  # velocity feed-forward gain (live)
       kaw: 1.0  # back-calculation anti-windup gain (live)
-    reference:  # The reference y_d(t), C^5 (control/reference.py).
-      type: sine  # sine, multisine, steps (C^5 transitions) or zero
+    reference:  # The reference y_d(t), C^5 (control/reference.py): a trajectory or run-time setpoints.
+      source: trajectory  # trajectory: the function of time reference.type; topic: setpoints on ~/reference through the pre-filter
+      type: hold  # hold (the position measured at activation), sine, multisine, steps (C^5 transitions) or zero
+      start: blend  # blend: from the measured position at rest onto the trajectory (C^5); immediate: the trajectory at once (the paper's start at 1 m/s)
+      blend_time: 1.0  # [s] shortest duration of the start blend (longer when the max_* limits need it)
+      max_velocity: 0.1  # [m/s] setpoint moves: |y_d'| limit; start blend: what it may add to the trajectory's velocity
+      max_acceleration: 1.0  # [m/s^2] the same for |y_d''|
+      max_jerk: 10.0  # [m/s^3] the same for |y_d'''|
       amplitude: 1.0  # [m] sine: amplitude
       omega: 1.0  # [rad/s] sine: angular frequency
       phase: 0.0  # [rad] sine: phase
@@ -109,10 +115,12 @@ ftdotc_node:
       max_stamp_jump: 10.0  # [periods] how far a set's stamp may run ahead (of the clock in realtime, of the previous set in lockstep)
       latch_faults: 5  # fault entries within latch_window that latch 0 V until deactivate + activate (0: never)
       latch_window: 10.0  # [s] the window of latch_faults
-    limits:  # Plausible measurements: outside these the watchdog commands 0 V.
+    limits:  # Plausible measurements (outside: a fault, 0 V), the soft stroke window, the command.
       position_min: -2.0  # [m] lowest plausible piston position
       position_max: 2.0  # [m] highest plausible piston position
-      pressure_trip: 1.2  # |P_L| above pressure_trip * model.P_s is implausible
+      stroke_margin: 0.01  # [m] soft stroke window: setpoints are clamped, and a trajectory must stay, this far inside [position_min, position_max]
+      pressure_trip: 1.2  # |P_L| above pressure_trip * model.P_s trips (a fault: 0 V)
+      command_rate: 1000.0  # [u_max/s] |du/dt| limit, in u_max per second (1000: 0 to u_max in 1 ms); the controller is told the command it limits to; a fault's 0 V is not limited
       spool_margin: 2.0  # |v_e| above spool_margin * model.k_e * u_max (the valve's full opening) is implausible
     realtime:  # How the loop thread runs (ros2_control's defaults; docs/benchmarks.md measures each).
       policy: fifo  # scheduling of the loop thread: fifo, rr or other (normal) (start)

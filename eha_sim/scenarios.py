@@ -19,7 +19,10 @@ Scenarios: a rig, a reference or open-loop input, noise, duration, seed.
 duration, control_rate, seed, noise, mode, controller (parameter overrides),
 delay_samples (loop latency: commands reach the valve that many periods late),
 open_loop (optional: the valve input is then this signal and the controller
-only observes).  ``--set`` overrides use the same tree: ``duration=5``,
+only observes), initial_position (m, where the piston rests at t = 0),
+setpoints (a list of [time s, position m]: what a run-time reference topic
+would send, through the same pre-filter; needs controller.reference.source:
+topic).  ``--set`` overrides use the same tree: ``duration=5``,
 ``controller.gains.a1=30``, ``rig.friction.coulomb=800``.
 """
 
@@ -27,7 +30,7 @@ from dataclasses import dataclass, field
 import math
 from pathlib import Path
 import re
-from typing import Callable, Dict, Optional
+from typing import Callable, Dict, Optional, Tuple
 
 import yaml
 
@@ -54,6 +57,8 @@ class Scenario:
     open_loop: Optional[Callable[[float], float]] = None
     delay_samples: int = 0
     source: Dict = field(default_factory=dict)
+    initial_position: float = 0.0
+    setpoints: Tuple[Tuple[float, float], ...] = ()
 
 
 def list_scenarios():
@@ -68,7 +73,8 @@ def list_scenarios():
 
 # Top-level scenario keys (the module docstring says what each means).
 SCENARIO_KEYS = ('control_rate', 'controller', 'delay_samples', 'description', 'duration',
-                 'mode', 'noise', 'open_loop', 'rig', 'rig_overrides', 'seed')
+                 'initial_position', 'mode', 'noise', 'open_loop', 'rig', 'rig_overrides',
+                 'seed', 'setpoints')
 OPEN_LOOP_KEYS = ('amplitude', 'omega', 'type')
 MAX_DURATION = 3600.0       # s: an offline run this long already takes hours
 MIN_PERIODS = 2             # a run shorter than two control periods has no metrics
@@ -113,6 +119,26 @@ def _open_loop(spec) -> Optional[Callable[[float], float]]:
         _number(spec[key], f'open_loop.{key}', 'a finite number', math.isfinite)
     a, w = float(spec['amplitude']), float(spec['omega'])
     return lambda t: a * math.sin(w * t)
+
+
+def _setpoints(value, params: Dict[str, object]) -> Tuple[Tuple[float, float], ...]:
+    """Return the [time, position] pairs, in time order; they need reference.source topic."""
+    if not value:
+        return ()
+    if not isinstance(value, list):
+        raise ValueError(f'setpoints = {value!r} must be a list of [time s, position m]')
+    out = []
+    for i, pair in enumerate(value):
+        if not (isinstance(pair, list) and len(pair) == 2):
+            raise ValueError(f'setpoints[{i}] = {pair!r} must be a pair [time s, position m]')
+        t = _number(pair[0], f'setpoints[{i}] time', 'finite and >= 0',
+                    lambda x: math.isfinite(x) and x >= 0.0)
+        y = _number(pair[1], f'setpoints[{i}] position', 'finite', math.isfinite)
+        out.append((t, y))
+    if params['reference.source'] != 'topic':
+        raise ValueError(f"setpoints need controller.reference.source: topic, not "
+                         f"{params['reference.source']!r}")
+    return tuple(sorted(out))
 
 
 def _delay(value) -> int:
@@ -249,4 +275,7 @@ def _resolve(path: Path, tree: dict, overrides: dict) -> Scenario:
         open_loop=_open_loop(tree.get('open_loop')),
         delay_samples=_delay(tree.get('delay_samples', 0)),
         source=tree,
+        initial_position=_number(tree.get('initial_position', 0.0), 'initial_position',
+                                 'finite', math.isfinite),
+        setpoints=_setpoints(tree.get('setpoints'), params),
     )

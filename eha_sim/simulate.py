@@ -21,7 +21,9 @@ the rig integrates the held command between samples.  The command goes
 through ``Rig.sanitize_command`` (the valve's range, NaN -> 0 V) exactly as in
 ``sim_node``, and the controller is told when it was changed.  ``inject``
 alters what the loop receives (NaN, stale, late or missing samples), so every
-watchdog rule runs offline.  No ROS needed.
+watchdog rule runs offline.  ``setpoints`` reach the controller as a
+reference topic's messages reach ftdotc_node (``Controller.setpoint``, before
+the step of their time).  No ROS needed.
 """
 
 import collections
@@ -58,6 +60,8 @@ def run(scenario: Scenario, controller: Optional[str] = None,
     sup.activate()
     events: List[Tuple[int, Event]] = []
     rig = Rig(scenario.rig, seed=scenario.seed, noise=scenario.noise, nominal=ctrl.model)
+    rig.reset(scenario.initial_position)
+    setpoints = collections.deque(scenario.setpoints)    # as a reference topic sends them
     dt = 1.0 / scenario.control_rate
     n = int(round(scenario.duration * scenario.control_rate)) + 1
     log = {name: np.empty(n) for name in LOGGED}
@@ -78,6 +82,8 @@ def run(scenario: Scenario, controller: Optional[str] = None,
                    'spool': Sample(t_ns, meas.spool, now)}
         if inject is not None:
             samples, now = inject(k, samples, now)
+        while setpoints and setpoints[0][0] <= meas.t + 1e-12:
+            ctrl.setpoint(setpoints.popleft()[1])
         intact = all(samples.get(key) == Sample(t_ns, getattr(meas, attr), meas.t)
                      for key, attr in (('piston', 'y'), ('p_load', 'p_load'),
                                        ('spool', 'spool')))

@@ -56,7 +56,8 @@ def test_every_parameter_is_described_and_its_ros_range_is_never_stricter():
     assert {k for k in DEFAULT_PARAMS if k.startswith(('watchdog.', 'limits.'))} == {
         'watchdog.stale_timeout', 'watchdog.reset_after', 'watchdog.max_stamp_jump',
         'watchdog.latch_faults', 'watchdog.latch_window', 'limits.position_min',
-        'limits.position_max', 'limits.pressure_trip', 'limits.spool_margin'}
+        'limits.position_max', 'limits.pressure_trip', 'limits.spool_margin',
+        'limits.stroke_margin', 'limits.command_rate'}
 
 
 def test_typed_groups_round_trip_and_model_is_the_nominal_model():
@@ -111,7 +112,9 @@ def test_before_configure_any_single_valid_value_is_taken():
 
 def _running(controller='ftdotc', steps=300, **overrides):
     """Close the loop on the paper rig for ``steps`` samples; return controller, rig, params."""
-    params = {'controller': controller, **overrides}
+    # the paper's reference (the default holds the position: nothing would move)
+    params = {'controller': controller, 'reference.type': 'sine', 'reference.start': 'immediate',
+              **overrides}
     ctrl = make_controller(params)
     rig = Rig(load_rig('paper'), noise=False, nominal=ctrl.model)
     for k in range(steps):
@@ -156,9 +159,9 @@ def test_a_live_gain_change_acts_as_the_new_gain_on_the_same_state(controller, c
 
 
 def test_a_live_gain_change_is_bumpless_in_closed_loop():
-    ctrl, rig, _ = _running(steps=2000)
+    ctrl, rig, params = _running(steps=2000)
     unchanged_ctrl, unchanged_rig = copy.deepcopy(ctrl), copy.deepcopy(rig)
-    ctrl.retune(typed(merged({'gains.a1': 25.0})))
+    ctrl.retune(typed(merged({**params, 'gains.a1': 25.0})))
     u, u0 = _close(ctrl, rig, 1000), _close(unchanged_ctrl, unchanged_rig, 1000)
     # the command moves by what the new gain implies (0.7 mV here), not by a restart
     assert abs(u[0] - u0[0]) < 0.01 and max(abs(a - b) for a, b in zip(u, u0)) < 0.05

@@ -10,7 +10,7 @@ seed: 1
 noise: false
 open_loop: {type: sine, amplitude: 2.0, omega: 3.141592653589793}
 controller:
-  reference: {type: zero}
+  reference: {type: zero, start: immediate}
   # the open-loop input reaches the simulated valve at once: tell the observer
   # (the default assumes a realtime loop's latency, docs/derivation.md 10.1)
   latency_samples: 0

@@ -9,4 +9,5 @@ control_rate: 1000.0
 seed: 1
 noise: false
 controller:
-  reference: {type: sine, amplitude: 1.0, omega: 1.0}
+  # the paper's start: the reference at once, 1 m/s with the piston at rest
+  reference: {type: sine, amplitude: 1.0, omega: 1.0, start: immediate}

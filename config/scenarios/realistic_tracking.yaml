@@ -9,7 +9,8 @@ control_rate: 1000.0
 seed: 1
 noise: true
 controller:
-  reference: {type: sine, amplitude: 0.05, omega: 1.0}
+  # the results table's start: the reference at once (a lab run blends in)
+  reference: {type: sine, amplitude: 0.05, omega: 1.0, start: immediate}
   # The rig's default gain set (docs/robustness.md). The valve gain is 10x
   # smaller than the paper rig's, so every 1/(c_g h) in the chain is 10x larger
   # and sensor noise reaches the valve 10x amplified: a slower position loop

@@ -43,9 +43,10 @@ from eha_control.control.model import H_FLOOR_FRACTION, NominalModel
 from eha_control.control.observer import FtdoEstimator
 from eha_control.control.params import (fixed_changes, flat, merged, ParameterError, typed,
                                         validate)
-from eha_control.control.reference import make_reference
+from eha_control.control.reference import (limits_of, make_reference, SetpointFilter,
+                                            start_reference)
 from eha_control.control.signals import Measurement
-from eha_control.control.spec import Params, REGISTRY
+from eha_control.control.spec import Params, REGISTRY, window
 from eha_control.control.transformation import Transformation
 
 
@@ -62,7 +63,14 @@ class Controller:
         self.model = NominalModel(**dataclasses.asdict(settings.model))
         self.u_max = control.u_max
         self.dt_nominal = 1.0 / control.rate_hz
-        self.reference = make_reference(settings.reference)
+        # the configured trajectory; ``reference`` is what the controller follows
+        # from its start (reset): the trajectory, its start blend, or the setpoints
+        self.trajectory = make_reference(settings.reference)
+        self.reference = self.trajectory
+        self.target: Optional[float] = None     # the newest setpoint (source topic)
+        self._retarget = False
+        self.command_rate = settings.limits.command_rate * self.u_max   # V/s
+        self.u_last = self.safe_command         # the last command sent (its rate limit)
         # commands reach the valve this many periods after they are computed
         self.latency = control.latency_samples
         self.t0: Optional[float] = None
@@ -99,7 +107,15 @@ class Controller:
         if not (keep_time_origin and self.t0 is not None):
             self.t0 = meas.t
         self.t_prev = meas.t
-        self.u_prev = self.safe_command     # the command the valve holds over this step
+        self.u_prev = self.u_last = self.safe_command   # the valve holds it over this step
+        # the reference starts (again) where the piston is: no jump at activation,
+        # nor at a restart after a long fault (the piston drifted meanwhile)
+        ref, t = self.settings.reference, meas.t - self.t0
+        if ref.source == 'topic':
+            self.reference = SetpointFilter(meas.y, t, limits_of(ref), window(self.params))
+            self._retarget = self.target is not None
+        else:
+            self.reference = start_reference(self.trajectory, ref, meas.y, t)
         # commands computed but not yet at the valve, oldest first
         self.pending = collections.deque([self.safe_command] * self.latency)
         self._reset(meas)
@@ -117,6 +133,9 @@ class Controller:
             dt = self.dt_nominal    # first sample after reset, or a repeated stamp
         assert self.t0 is not None          # reset set it
         t = meas.t - self.t0
+        if self._retarget:
+            self._retarget = False
+            self.reference.retarget(t, self.target)      # type: ignore[attr-defined]
         try:
             ref = self.reference.jet(t)
             u_unsat, internals = self._compute(meas, t, dt, ref)
@@ -128,8 +147,11 @@ class Controller:
                                        'spool_rate_hat'), math.nan)
         if math.isfinite(u_unsat):
             u = min(max(u_unsat, -self.u_max), self.u_max)
+            step = self.command_rate * dt       # limits.command_rate, over the measured dt
+            u = min(max(u, self.u_last - step), self.u_last + step)
         else:
             u = self.safe_command
+        self.u_last = u
         self._saturated(u - u_unsat if math.isfinite(u_unsat) else 0.0, dt)
         self.t_prev = meas.t
         # the valve now holds the command sent latency periods ago (this one if 0)
@@ -143,6 +165,21 @@ class Controller:
         self._internals = internals
         return u
 
+    def setpoint(self, position: float) -> None:
+        """
+        Take a run-time setpoint (m; reference.source topic): the pre-filter moves there.
+
+        It applies from the next step; before the first, the pre-filter starts
+        from the measured position and then moves to it.
+        """
+        if self.settings.reference.source != 'topic':
+            raise ValueError(f'setpoint {position!r} refused: reference.source is '
+                             f'{self.settings.reference.source!r}, not topic')
+        if not math.isfinite(position):
+            raise ValueError(f'setpoint {position!r} refused: must be finite')
+        self.target = float(position)
+        self._retarget = self.t0 is not None
+
     def command_applied(self, u: float) -> None:
         """
         Tell the observer which command really reached the valve this step.
@@ -152,6 +189,7 @@ class Controller:
         call this after ``step``.
         """
         if math.isfinite(u):
+            self.u_last = u         # the next command's rate limit starts from it
             if self.pending:        # it reaches the valve later
                 self.pending[-1] = u
             else:

@@ -110,4 +110,192 @@ def make_reference(ref: Union[spec.Reference, Mapping]) -> Reference:
         return SmoothSteps(list(ref.levels), ref.period, ref.transition)
     if ref.type == 'zero':
         return MultiSine([], [], [], ref.offset)
+    if ref.type == 'hold':
+        return Hold(ref.offset)      # until the controller starts: the piston's position then
     raise ValueError(f"reference.type = {ref.type!r} must be one of {REFERENCE_TYPES}")
+
+
+# the peaks |S^(k)| on [0, 1], k = 0..ORDER: a transition of span D and duration
+# T moves at most SMOOTH_PEAK[k] D / T^k in its k-th derivative
+SMOOTH_PEAK = tuple(float(np.max(np.abs(_SMOOTH_DERIVS[k](np.linspace(0.0, 1.0, 20001)))))
+                    for k in range(ORDER + 1))
+LIMITED = 3          # the derivatives with a limit: velocity, acceleration, jerk
+
+
+@dataclass(frozen=True)
+class Hold(Reference):
+    """A constant position: the piston's at activation (``reference.type: hold``)."""
+
+    position: float = 0.0
+
+    def jet(self, t: float) -> Tuple[float, ...]:
+        return (self.position,) + (0.0,) * ORDER
+
+
+def limits_of(ref: spec.Reference) -> Tuple[float, ...]:
+    """Return the limits on |y_d'|, |y_d''|, |y_d'''| of a blend or a setpoint move."""
+    return (ref.max_velocity, ref.max_acceleration, ref.max_jerk)
+
+
+class StartBlend(Reference):
+    """
+    y_d = y0 + S(tau) (r(t) - y0) with tau = (t - t_start) / T: from y0 at rest onto r(t).
+
+    S is the degree-11 smoothstep, so every derivative up to the fifth is zero
+    at t_start and continuous at t_start + T (C^5, as the law needs); the
+    derivatives follow by Leibniz.  T is ``duration`` or longer: long enough
+    that the catch-up part, y_d^(k) - S r^(k), stays within ``limits`` (it is
+    what the blend adds to the trajectory's own motion).
+    """
+
+    def __init__(self, trajectory: Reference, y0: float, t_start: float, duration: float,
+                 limits: Sequence[float]):
+        self.trajectory, self.y0, self.t_start = trajectory, float(y0), float(t_start)
+        self.duration = blend_duration(trajectory, self.y0, self.t_start, duration, limits)
+
+    def jet(self, t: float) -> Tuple[float, ...]:
+        r = self.trajectory.jet(t)
+        tau = (t - self.t_start) / self.duration
+        if tau >= 1.0:
+            return r
+        if tau <= 0.0:
+            return (self.y0,) + (0.0,) * ORDER
+        g = (r[0] - self.y0,) + tuple(r[1:])
+        s = [_SMOOTH_DERIVS[j](tau) / self.duration ** j for j in range(ORDER + 1)]
+        out = [sum(math.comb(k, j) * s[j] * g[k - j] for j in range(k + 1))
+               for k in range(ORDER + 1)]
+        out[0] += self.y0
+        return tuple(out)
+
+
+def blend_duration(trajectory: Reference, y0: float, t_start: float, duration: float,
+                   limits: Sequence[float], grid: int = 400) -> float:
+    """
+    Return the shortest T >= duration whose catch-up part stays within ``limits``.
+
+    The catch-up part of derivative k is sum_{j>=1} C(k,j) S^(j) g^(k-j) / T^j
+    (g = r - y0); each term is kept within limit_k / k, with the peaks of g and
+    its derivatives over the blend sampled on ``grid`` points.  The peaks grow
+    with T, bounded for every reference type here, so the iteration settles.
+    """
+    T = duration
+    for _ in range(50):
+        jets = np.array([trajectory.jet(t_start + T * i / grid) for i in range(grid + 1)])
+        peaks = np.max(np.abs(jets), axis=0)
+        peaks[0] = np.max(np.abs(jets[:, 0] - y0))
+        need = T
+        for k, limit in enumerate(limits, start=1):
+            for j in range(1, k + 1):
+                term = math.comb(k, j) * SMOOTH_PEAK[j] * peaks[k - j]
+                need = max(need, (k * term / limit) ** (1.0 / j))
+        if need <= T * (1.0 + 1e-9):
+            return T
+        T = need
+    return T
+
+
+class SetpointFilter(Reference):
+    """
+    The pre-filter of run-time setpoints: y_d and five derivatives, C^5, limited.
+
+    y_d = y0 + sum_i (target_i - target_(i-1)) S((t - t_i) / T_i): each new
+    target adds a degree-11 smoothstep of its difference to the previous
+    target, so y_d stays C^5 through any setpoint sequence and ends at rest on
+    the last one.  T_i is the shortest (within 10 %) for which the sum,
+    sampled over the new step, keeps velocity, acceleration and jerk within
+    ``limits`` and y_d inside ``window``; targets are clamped into ``window``
+    (the soft stroke window).
+    """
+
+    def __init__(self, y0: float, t_start: float, limits: Sequence[float],
+                 window: Tuple[float, float] = (-math.inf, math.inf)):
+        self.limits = tuple(float(v) for v in limits)
+        self.window = window
+        self.base = self.target = float(y0)     # base: the sum of the steps that ended
+        self.steps: list = []                   # (t_i, T_i, span_i), the active ones
+        self.t_start = float(t_start)
+
+    def clamp(self, target: float) -> float:
+        """Return ``target`` inside the window."""
+        lo, hi = self.window
+        return min(max(float(target), lo), hi)
+
+    @property
+    def end(self) -> float:
+        """Return the time the last step ends (the reference then rests on target)."""
+        return max((t + T for t, T, _ in self.steps), default=self.t_start)
+
+    def retarget(self, t: float, target: float) -> None:
+        """Move to ``target`` (clamped), starting at ``t``."""
+        target = self.clamp(target)
+        span = target - self.target
+        if span == 0.0:
+            return
+        for step in [s for s in self.steps if s[0] + s[1] <= t]:
+            self.steps.remove(step)          # ended: part of the base
+            self.base += step[2]
+        T = max(_rest_to_rest(abs(span), self.limits), 1e-3)
+
+        def excess(T: float) -> float:
+            return self._excess(t, (t, T, span), max(self.end, t + T))
+        if excess(T) > 1e-6:
+            # longer steps add less to the sum: double until it fits, then bisect
+            # (in log T) to within 10 %; about 15 evaluations, a few ms
+            lo, hi = T, 2.0 * T
+            for _ in range(20):
+                if excess(hi) <= 1e-6:
+                    break
+                lo, hi = hi, 2.0 * hi
+            while hi > 1.1 * lo:
+                mid = math.sqrt(lo * hi)
+                lo, hi = (lo, mid) if excess(mid) <= 1e-6 else (mid, hi)
+            T = hi
+        self.steps.append((float(t), T, span))
+        self.target = target
+
+    def _excess(self, t0: float, step, t1: float, grid: int = 200) -> float:
+        """Return by how much (relative) the sum with ``step`` exceeds a limit on [t0, t1]."""
+        ts = np.linspace(t0, t1, grid + 1)
+        jets = np.zeros((LIMITED + 1, ts.size))
+        for ti, T, span in self.steps + [step]:
+            tau = np.clip((ts - ti) / T, 0.0, 1.0)
+            for k in range(LIMITED + 1):
+                jets[k] += span * _SMOOTH_DERIVS[k](tau) / T ** k
+        jets[0] += self.base
+        lo, hi = self.window
+        over = [np.max(np.abs(jets[k])) / limit - 1.0
+                for k, limit in enumerate(self.limits, start=1)]
+        over.append(max(lo - np.min(jets[0]), np.max(jets[0]) - hi) / abs(step[2]))
+        return float(max(over))
+
+    def jet(self, t: float) -> Tuple[float, ...]:
+        out = [self.base] + [0.0] * ORDER
+        for ti, T, span in self.steps:
+            tau = (t - ti) / T
+            if tau >= 1.0:
+                out[0] += span
+            elif tau > 0.0:
+                for k in range(ORDER + 1):
+                    out[k] += span * _SMOOTH_DERIVS[k](tau) / T ** k
+        return tuple(out)
+
+
+def _rest_to_rest(span: float, limits: Sequence[float]) -> float:
+    """Return the duration of a smoothstep over ``span`` at its limits (0 for no span)."""
+    return max([(SMOOTH_PEAK[k] * span / limit) ** (1.0 / k)
+                for k, limit in enumerate(limits, start=1)] + [0.0])
+
+
+def start_reference(trajectory: Reference, ref: spec.Reference, y0: float,
+                    t_start: float) -> Reference:
+    """
+    Return the reference a controller follows from ``t_start`` on, the piston at ``y0``.
+
+    hold: y0.  start immediate: the trajectory as it is.  start blend: the
+    trajectory reached from y0 at rest (StartBlend).
+    """
+    if isinstance(trajectory, Hold) or ref.type == 'hold':
+        return Hold(float(y0))
+    if ref.start == 'immediate':
+        return trajectory
+    return StartBlend(trajectory, y0, t_start, ref.blend_time, limits_of(ref))

@@ -33,7 +33,9 @@ from typing import Any, Callable, ClassVar, Mapping, Optional, Tuple, Union
 from eha_control import contract
 
 LIVE, CONFIGURE, START = 'live', 'configure', 'start'
-REFERENCE_TYPES = ('sine', 'multisine', 'steps', 'zero')   # control/reference.py builds them
+REFERENCE_TYPES = ('hold', 'sine', 'multisine', 'steps', 'zero')   # control/reference.py builds them
+REFERENCE_SOURCES = ('trajectory', 'topic')
+REFERENCE_STARTS = ('blend', 'immediate')
 
 
 @dataclass(frozen=True)
@@ -388,14 +390,61 @@ def _per_amplitude() -> Rule:
                 uses=('reference.type', 'reference.amplitudes'))
 
 
+def _span(p: Mapping[str, Any]) -> Tuple[float, float]:
+    """Return the lowest and highest position of the configured trajectory (m)."""
+    kind, offset = p['reference.type'], p['reference.offset']
+    if kind == 'steps':
+        return min(p['reference.levels']), max(p['reference.levels'])
+    reach = {'sine': abs(p['reference.amplitude']),
+             'multisine': sum(abs(a) for a in p['reference.amplitudes'])}.get(kind, 0.0)
+    return offset - reach, offset + reach
+
+
+def window(p: Mapping[str, Any]) -> Tuple[float, float]:
+    """Return the soft stroke window: the stroke window less stroke_margin at each end."""
+    margin = p['limits.stroke_margin']
+    return p['limits.position_min'] + margin, p['limits.position_max'] - margin
+
+
+def _inside_window() -> Rule:
+    """Return the rule: a configured trajectory stays inside the soft stroke window."""
+    def ok(v, p):
+        lo, hi = window(p)
+        a, b = _span(p)
+        return v == 'hold' or p['reference.source'] != 'trajectory' or lo <= a and b <= hi
+
+    def text(p):
+        lo, hi = window(p)
+        a, b = _span(p)
+        return (f'the {p["reference.type"]} trajectory spans [{a:.6g}, {b:.6g}] m, outside the '
+                f'soft stroke window [{lo:.6g}, {hi:.6g}] m (limits.position_min/max '
+                'less limits.stroke_margin)')
+    return Rule(ok, text, uses=('reference.source', 'reference.offset', 'reference.amplitude',
+                                'reference.amplitudes', 'reference.levels', 'limits.position_min',
+                                'limits.position_max', 'limits.stroke_margin'))
+
+
 @dataclass(frozen=True)
 class Reference:
-    """The reference y_d(t), C^5 (control/reference.py)."""
+    """The reference y_d(t), C^5 (control/reference.py): a trajectory or run-time setpoints."""
 
     PREFIX: ClassVar[str] = 'reference.'
 
-    type: str = param('sine', '', 'sine, multisine, steps (C^5 transitions) or zero',
-                      one_of(REFERENCE_TYPES))
+    source: str = param('trajectory', '', 'trajectory: the function of time reference.type; '
+                        'topic: setpoints on ~/reference through the pre-filter',
+                        one_of(REFERENCE_SOURCES))
+    type: str = param('hold', '', 'hold (the position measured at activation), sine, '
+                      'multisine, steps (C^5 transitions) or zero', one_of(REFERENCE_TYPES),
+                      _inside_window())
+    start: str = param('blend', '', 'blend: from the measured position at rest onto the '
+                       "trajectory (C^5); immediate: the trajectory at once (the paper's "
+                       'start at 1 m/s)', one_of(REFERENCE_STARTS))
+    blend_time: float = param(1.0, 's', 'shortest duration of the start blend (longer when '
+                              'the max_* limits need it)', above(0.0))
+    max_velocity: float = param(0.1, 'm/s', 'setpoint moves: |y_d\'| limit; start blend: '
+                                'what it may add to the trajectory\'s velocity', above(0.0))
+    max_acceleration: float = param(1.0, 'm/s^2', 'the same for |y_d\'\'|', above(0.0))
+    max_jerk: float = param(10.0, 'm/s^3', 'the same for |y_d\'\'\'|', above(0.0))
     amplitude: float = param(1.0, 'm', 'sine: amplitude')
     omega: float = param(1.0, 'rad/s', 'sine: angular frequency')
     phase: float = param(0.0, 'rad', 'sine: phase')
@@ -459,7 +508,7 @@ class Watchdog:
 
 @dataclass(frozen=True)
 class Limits:
-    """Plausible measurements: outside these the watchdog commands 0 V."""
+    """Plausible measurements (outside: a fault, 0 V), the soft stroke window, the command."""
 
     PREFIX: ClassVar[str] = 'limits.'
 
@@ -468,8 +517,21 @@ class Limits:
         lambda v, p: v > p['limits.position_min'],
         lambda p: f'position_min < position_max (position_min = {p["limits.position_min"]})',
         uses=('limits.position_min',)))
-    pressure_trip: float = param(1.2, '', '|P_L| above pressure_trip * model.P_s is '
-                                 'implausible', above(0.0))
+    stroke_margin: float = param(
+        0.01, 'm', 'soft stroke window: setpoints are clamped, and a trajectory must stay, '
+        'this far inside [position_min, position_max]',
+        at_least(0.0, 'must be >= 0'),
+        Rule(lambda v, p: 2.0 * v < p['limits.position_max'] - p['limits.position_min'],
+             lambda p: 'the soft stroke window must not be empty: 2 stroke_margin < '
+                       'position_max - position_min = '
+                       f'{p["limits.position_max"] - p["limits.position_min"]:.6g} m',
+             uses=('limits.position_min', 'limits.position_max')))
+    pressure_trip: float = param(1.2, '', '|P_L| above pressure_trip * model.P_s trips '
+                                 '(a fault: 0 V)', above(0.0))
+    command_rate: float = param(
+        1000.0, 'u_max/s', '|du/dt| limit, in u_max per second (1000: 0 to u_max in 1 ms); '
+        "the controller is told the command it limits to; a fault's 0 V is not limited",
+        above(0.0))
     spool_margin: float = param(2.0, '', '|v_e| above spool_margin * model.k_e * u_max (the '
                                 "valve's full opening) is implausible", above(0.0))
 

@@ -49,7 +49,11 @@ controller output is a named fault: 0 V at the next period, ERROR on
 into faults latch (``watchdog.latch_faults`` within ``watchdog.latch_window``)
 until deactivate + activate.  Another publisher on the command topic (the
 graph, checked at the diagnostics rate) latches at once.  The command is
-always clipped to ±u_max.
+always clipped to ±u_max and rate limited (``limits.command_rate``, in the
+control core).  ``reference.source: topic``: setpoints (std_msgs/Float64, m) on
+``~/reference`` go through the pre-filter (control/reference.py); otherwise the
+reference is the configured trajectory, blended in from the measured position
+(``reference.start``).
 ``autostart`` (default true) configures and activates on start, so
 ``ros2 run eha_control ftdotc_node`` alone runs the controller.
 """
@@ -123,6 +127,10 @@ class FtdotcNode(LifecycleNode):
             self.polled.add(msg_type, contract.topic(ns, name), CONTROL_SUB_QOS)
             self.inputs.append((key, joint))
         self.command_topic = contract.topic(ns, contract.VALVE_COMMAND)
+        from std_msgs.msg import Float64
+        # run-time setpoints (reference.source topic), taken by the executor: a
+        # setpoint is rare next to the measurements and waits at most one step
+        self.create_subscription(Float64, '~/reference', self.on_reference, 10)
         self.create_timer(1.0 / float(rate), self._graph_and_diagnostics)
         self.interface_lost = False
         self._guard_change_state()
@@ -259,6 +267,18 @@ class FtdotcNode(LifecycleNode):
             elif key == 'spool':
                 # the rig re-sent a set we answered: our command was lost (discovery)
                 self.publish_command(stamp, self.sup.last_u)
+
+    def on_reference(self, msg) -> None:
+        """Hand a setpoint (m) to the controller's pre-filter; it applies from the next step."""
+        with self.tick_lock:
+            if self.controller is None:
+                self.get_logger().warning(f'setpoint {msg.data!r} ignored: not configured',
+                                          throttle_duration_sec=1.0)
+                return
+            try:
+                self.controller.setpoint(msg.data)
+            except ValueError as exc:
+                self.get_logger().warning(str(exc), throttle_duration_sec=1.0)
 
     def _complete_stamp(self):
         """Return the stamp shared by the three newest samples, or None."""
