@@ -214,6 +214,7 @@ class SetpointFilter(Reference):
         self.base = self.target = float(y0)     # base: the sum of the steps that ended
         self.steps: list = []                   # (t_i, T_i, span_i), the active ones
         self.t_start = float(t_start)
+        self._rest, self._end = (self.target,) + (0.0,) * ORDER, self.t_start
 
     def clamp(self, target: float) -> float:
         """Return ``target`` inside the window."""
@@ -234,6 +235,8 @@ class SetpointFilter(Reference):
         for step in [s for s in self.steps if s[0] + s[1] <= t]:
             self.steps.remove(step)          # ended: part of the base
             self.base += step[2]
+        if not self.steps:
+            self.base = self.target          # exactly, not a sum of spans
         T = max(_rest_to_rest(abs(span), self.limits), 1e-3)
 
         def excess(T: float) -> float:
@@ -252,6 +255,8 @@ class SetpointFilter(Reference):
             T = hi
         self.steps.append((float(t), T, span))
         self.target = target
+        self._rest = (target,) + (0.0,) * ORDER
+        self._end = self.end
 
     def _excess(self, t0: float, step, t1: float, grid: int = 200) -> float:
         """Return by how much (relative) the sum with ``step`` exceeds a limit on [t0, t1]."""
@@ -269,6 +274,8 @@ class SetpointFilter(Reference):
         return float(max(over))
 
     def jet(self, t: float) -> Tuple[float, ...]:
+        if t >= self._end:
+            return self._rest
         out = [self.base] + [0.0] * ORDER
         for ti, T, span in self.steps:
             tau = (t - ti) / T
