@@ -179,8 +179,10 @@ def test_diverged_says_plainly_whether_a_closed_loop_failed():
     assert broken['finite'] is True                # finite alone would hide it
     assert broken['diverged'] is True
     assert broken['domain_events'] > 0
-    # the supervisor stops it: the piston leaves the stroke window, 0 V from then on
-    assert broken['faults'] >= 1 and 'outside the stroke window' in broken['events'][0]
+    # the supervisor stops it by a named limit, 0 V from then on (since the command
+    # rate limit, P_L trips before the piston leaves the stroke window)
+    assert broken['faults'] >= 1 and any(
+        limit in broken['events'][0] for limit in ('outside the stroke window', 'load_pressure'))
     P_s = load_scenario('paper_tracking').rig.plant.P_s
     # was 25-98 P_s; the paper rig's 1000 V range opens the valve 500x its rating,
     # so the relief valve needs some overpressure to pass that flow

@@ -136,8 +136,8 @@ def test_a_setpoint_needs_the_topic_source_and_a_finite_value():
 
 
 def test_a_trajectory_outside_the_soft_window_is_refused_at_configure():
-    with pytest.raises(ParameterError, match=r"reference.type = 'sine'.*spans \[-1, 1\] m, "
-                       r'outside the soft stroke window \[-0.49, 0.49\] m'):
+    with pytest.raises(ParameterError, match=r"reference.type = 'sine'.*stays inside the soft "
+                       r'stroke window \[-0.49, 0.49\] m .*sine trajectory spans \[-1, 1\] m'):
         validate(merged({'reference.type': 'sine', 'limits.position_min': -0.5,
                          'limits.position_max': 0.5}))
     # the same window holds a setpoint source or the default hold

@@ -248,3 +248,36 @@ def test_offline_repeated_faults_latch_and_the_run_is_failed():
     assert m['latched'] and m['diverged'] and m['faults'] == 5
     assert 'latched after 5 faults' in m['events'][-1]
     assert all(traj['u'][1500:] == 0.0)
+
+
+@pytest.mark.parametrize('start', ['blend', 'immediate'])
+def test_offline_a_restart_blends_from_where_the_piston_drifted(start):
+    """Recovery: after a long fault the blended reference starts again at the piston."""
+    def frozen(k, samples, now):
+        if 1500 <= k < 1700:
+            return {key: s._replace(stamp_ns=1499 * PERIOD_NS, received=1.499)
+                    for key, s in samples.items()}, now
+        return samples, now
+
+    sc = load_scenario('realistic_tracking', {'duration': 2.0, 'noise': False,
+                                              'controller.reference.start': start})
+    traj, m = run(sc, inject=frozen)
+    assert any('restarting the observer' in e for e in m['events'])
+    # the first step after the restart (during the fault the last internals are held)
+    k = next(i for i in range(1700, 1800) if traj['y_ref'][i] != traj['y_ref'][1600])
+    gap = abs(traj['y_ref'][k] - traj['y'][k])
+    if start == 'blend':
+        assert gap < 1e-9 and abs(traj['v_ref'][k]) < 1e-9     # no jump on restart
+    else:
+        assert gap > 1e-4             # the paper's: the trajectory goes on in absolute time
+
+
+def test_the_pressure_trip_is_a_fraction_of_the_supply_pressure():
+    params = dict(DEFAULT_PARAMS, **{'limits.pressure_trip': 0.8})
+    sup = Supervisor(make_controller(params), Policy(), Limits.from_params(params),
+                     lockstep=True)
+    sup.activate()
+    assert tick(sup, 0, p=0.79e7).stepped
+    out = tick(sup, 1, p=-0.81e7)
+    assert out.u == 0.0 and sup.fault is Fault.IMPLAUSIBLE
+    assert 'load_pressure = -8.1e+06 Pa beyond ±8e+06 Pa' in out.events[0].text

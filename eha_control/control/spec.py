@@ -416,9 +416,10 @@ def _inside_window() -> Rule:
     def text(p):
         lo, hi = window(p)
         a, b = _span(p)
-        return (f'the {p["reference.type"]} trajectory spans [{a:.6g}, {b:.6g}] m, outside the '
-                f'soft stroke window [{lo:.6g}, {hi:.6g}] m (limits.position_min/max '
-                'less limits.stroke_margin)')
+        spans = ('' if p['reference.type'] == 'hold' else
+                 f'; the {p["reference.type"]} trajectory spans [{a:.6g}, {b:.6g}] m')
+        return (f'a trajectory stays inside the soft stroke window [{lo:.6g}, {hi:.6g}] m '
+                f'(limits.position_min/max less limits.stroke_margin){spans}')
     return Rule(ok, text, uses=('reference.source', 'reference.offset', 'reference.amplitude',
                                 'reference.amplitudes', 'reference.levels', 'limits.position_min',
                                 'limits.position_max', 'limits.stroke_margin'))
