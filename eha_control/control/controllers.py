@@ -44,7 +44,7 @@ from eha_control.control.observer import FtdoEstimator
 from eha_control.control.params import (fixed_changes, flat, merged, ParameterError, typed,
                                         validate)
 from eha_control.control.reference import (limits_of, make_reference, SetpointFilter,
-                                            start_reference)
+                                           start_reference)
 from eha_control.control.signals import Measurement
 from eha_control.control.spec import Params, REGISTRY, window
 from eha_control.control.transformation import Transformation
@@ -167,7 +167,7 @@ class Controller:
 
     def setpoint(self, position: float) -> None:
         """
-        Take a run-time setpoint (m; reference.source topic): the pre-filter moves there.
+        Take a run-time target position in m (reference.source topic) for the pre-filter.
 
         It applies from the next step; before the first, the pre-filter starts
         from the measured position and then moves to it.

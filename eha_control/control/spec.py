@@ -33,7 +33,7 @@ from typing import Any, Callable, ClassVar, Mapping, Optional, Tuple, Union
 from eha_control import contract
 
 LIVE, CONFIGURE, START = 'live', 'configure', 'start'
-REFERENCE_TYPES = ('hold', 'sine', 'multisine', 'steps', 'zero')   # control/reference.py builds them
+REFERENCE_TYPES = ('hold', 'sine', 'multisine', 'steps', 'zero')   # control/reference.py builds
 REFERENCE_SOURCES = ('trajectory', 'topic')
 REFERENCE_STARTS = ('blend', 'immediate')
 
