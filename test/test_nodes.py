@@ -109,13 +109,14 @@ def test_two_rigs_in_two_namespaces_side_by_side(tmp_path, ros_env):
 
 def test_lockstep_parity_with_a_model_override_and_loop_latency(tmp_path, ros_env):
     """
-    A controller.model.* override and delay_samples reach both paths alike.
+    A controller.model.* override, delay_samples and a start off the reference reach both alike.
 
     The truth's Delta is defined against the controller's nominal model in both
     (rmse_d* would differ otherwise), and sim_node delays the valve by
     delay_samples sets as the offline loop does.
     """
-    sets = {'duration': 1.0, 'controller.model.m': 528.0, 'delay_samples': 2}
+    sets = {'duration': 1.0, 'controller.model.m': 528.0, 'delay_samples': 2,
+            'initial_position': -0.05, 'controller.reference.start': 'blend'}
     args = [a for k, v in sets.items() for a in ('--set', f'{k}={v}')]
     out = eha(ros_env, 'demo', '--scenario', 'paper_tracking', '--json',
               '--out', str(tmp_path / 'run'), *args)

@@ -245,6 +245,10 @@ def _scenario(args):
         scenario = dataclasses.replace(scenario, duration=duration)
     if scenario.open_loop is not None:
         raise UsageError(f'scenario {scenario.name} is open loop; eha demo runs closed loops')
+    if scenario.setpoints:
+        raise UsageError(f'scenario {scenario.name} has setpoints: eha demo does not publish '
+                         'them; run it offline (eha simulate) or publish to '
+                         '/eha/ftdotc_node/reference yourself')
     if scenario.delay_samples and args.loop != 'lockstep':
         raise UsageError(f'delay_samples = {scenario.delay_samples} needs --loop lockstep '
                          '(a realtime loop over ROS has its own latency)')
@@ -271,6 +275,7 @@ def _node_files(out: Path, bag: Path, scenario, controller: dict, loop: str,
             'seed': scenario.seed, 'noise': scenario.noise, 'loop': loop,
             'rate_hz': scenario.control_rate, 'duration': scenario.duration,
             'delay_samples': scenario.delay_samples,
+            'initial_position': float(scenario.initial_position),
             # Delta's truth against the controller's nominal model, as eha simulate
             'nominal_model': json.dumps({k: v for k, v in controller.items()
                                          if k.startswith('model.')}),

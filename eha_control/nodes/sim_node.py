@@ -20,7 +20,8 @@ It plays the part of a valve driver: publishes the contract's measurements
 ground truth on ``sim/truth``, and applies the command of ``valve_command``.
 
 Parameters: ``rig`` (name in config/rigs or a YAML path), ``rig_overrides``
-(JSON of dotted keys), ``seed``, ``noise``, ``rate_hz`` (1000), ``duration``
+(JSON of dotted keys), ``seed``, ``noise``, ``rate_hz`` (1000), ``initial_position``
+(m, the piston at rest there at t = 0), ``duration``
 (s of simulated time, 0 = run until stopped), ``loop`` (``mode`` until the next
 release).  Topics are relative names in the node's
 namespace, ``/eha`` unless ``-r __ns:=/rig3`` moves it (``namespace``, the
@@ -42,6 +43,7 @@ and the safe (or clipped) value is used.
 
 import collections
 import json
+import math
 import sys
 import threading
 import time
@@ -72,6 +74,7 @@ class SimNode:
             ('loop', 'lockstep'), ('duration', 0.0), ('command_timeout', 0.05),
             ('resend_period', 0.5), ('wait_for_subscribers', 1),
             ('wait_timeout', 20.0), ('delay_samples', 0), ('nominal_model', '{}'),
+            ('initial_position', 0.0),
             # a simulator: normal scheduling unless asked (eha demo --realtime asks); its
             # 10 kHz RK4 at SCHED_FIFO met the kernel's realtime throttling on a
             # loaded machine (50 ms stalls every second)
@@ -99,6 +102,11 @@ class SimNode:
         self.rig = Rig(rig, seed=int(p['seed']), noise=bool(p['noise']),
                        nominal=NominalModel.from_params(
                            {**rig.nominal.as_params(), **nominal}) if nominal else None)
+        if not isinstance(p['initial_position'], float) or not math.isfinite(
+                p['initial_position']):
+            raise ValueError(f"parameter initial_position = {p['initial_position']!r} must be "
+                             'a finite number (m)')
+        self.rig.reset(p['initial_position'])      # at rest there, as eha simulate starts it
         # lockstep latency: each answer reaches the valve delay_samples sets later
         self.pending = collections.deque([0.0] * int(p['delay_samples']))
         self.dt = 1.0 / float(p['rate_hz'])
