@@ -74,7 +74,7 @@ def test_inactive_commands_nothing_and_waiting_names_the_missing_topics():
 @pytest.mark.parametrize('values,fault,text', [
     ({'y': math.nan}, Fault.NON_FINITE, 'non-finite measurement: y=nan'),
     ({'p': -math.inf}, Fault.NON_FINITE, 'p_load=-inf'),
-    ({'p': 1.3e7}, Fault.IMPLAUSIBLE, 'load_pressure = 1.3e+07 Pa beyond ±1.2e+07 Pa'),
+    ({'p': 1.3e7}, Fault.IMPLAUSIBLE, 'pressure trip: load_pressure = 1.3e+07 Pa beyond ±1.2e+07 Pa'),
     ({'y': 2.5}, Fault.IMPLAUSIBLE, 'piston = 2.5 m outside the stroke window [-2, 2]'),
     ({'v': -10.0}, Fault.IMPLAUSIBLE, 'spool = -10 beyond ±9.8'),
 ])

@@ -148,11 +148,14 @@ class Limits:
         """Return the first value outside its range, as a fault detail, or None."""
         lo, hi = self.position
         if not lo <= y <= hi:
-            return f'piston = {y:.6g} m outside the stroke window [{lo:g}, {hi:g}]'
+            return (f'piston = {y:.6g} m outside the stroke window [{lo:g}, {hi:g}] '
+                    '(limits.position_min, position_max)')
         if abs(p_load) > self.pressure:
-            return f'load_pressure = {p_load:.6g} Pa beyond ±{self.pressure:.6g} Pa'
+            return (f'pressure trip: load_pressure = {p_load:.6g} Pa beyond ±{self.pressure:.6g} '
+                    'Pa (limits.pressure_trip x model.P_s)')
         if abs(spool) > self.spool:
-            return f'spool = {spool:.6g} beyond ±{self.spool:g}'
+            return (f'spool = {spool:.6g} beyond ±{self.spool:g} (limits.spool_margin x k_e '
+                    'u_max)')
         return None
 
 
