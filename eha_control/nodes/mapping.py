@@ -158,30 +158,32 @@ def msg_class(kind: str, name: str = 'io.*.type'):
 # header, string[] joint_names, InterfaceValue[] interface_values, where
 # InterfaceValue = string[] interface_names, float64[] values.
 
+def _strings(buf: bytes, pos: int, end: int) -> Tuple[List[str], int]:
+    n, pos = cdr._seq_len(buf, pos, end)
+    out = []
+    for _ in range(n):
+        text, pos = cdr._string(buf, pos, end)
+        out.append(text)
+    return out, pos
+
+
 def decode_dynamic_joint_state(data: bytes) -> Tuple[int, Dict[str, Dict[str, float]]]:
     """Return (stamp ns, {joint: {interface: value}}) of a serialised DynamicJointState."""
     buf = bytes(data)
     end = len(buf)
     stamp = cdr.stamp_of(buf)
     _, pos = cdr._header(buf, 0, end)
-    n_joints, pos = cdr._seq_len(buf, pos, end)
-    joints = []
-    for _ in range(n_joints):
-        name, pos = cdr._string(buf, pos, end)
-        joints.append(name)
+    joints, pos = _strings(buf, pos, end)
     n_values, pos = cdr._seq_len(buf, pos, end)
-    if n_values != n_joints:
-        raise cdr.CdrError(f'DynamicJointState: {n_joints} joints, {n_values} value sets')
+    if n_values != len(joints):
+        raise cdr.CdrError(f'DynamicJointState: {len(joints)} joints, {n_values} value sets')
     out: Dict[str, Dict[str, float]] = {}
     for joint in joints:
-        n, pos = cdr._seq_len(buf, pos, end)
-        names = []
-        for _ in range(n):
-            name, pos = cdr._string(buf, pos, end)
-            names.append(name)
+        names, pos = _strings(buf, pos, end)
         m, pos = cdr._seq_len(buf, pos, end)
-        if m != n:
-            raise cdr.CdrError(f'DynamicJointState: joint {joint}: {n} names, {m} values')
+        if m != len(names):
+            raise cdr.CdrError(f'DynamicJointState: joint {joint}: {len(names)} names, '
+                               f'{m} values')
         if m:
             pos = cdr._align(pos, 8)
             if pos + 8 * m > end:
