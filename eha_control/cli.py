@@ -37,7 +37,7 @@ from eha_control.errors import UsageError
 COMMAND_MODULES = (
     'scenarios', 'simulate', 'demo', 'check_driver',
     'analyze', 'compare', 'replay_observer',
-    'compare_controllers', 'tune', 'bench', 'robustness',
+    'compare_controllers', 'tune', 'bench', 'robustness', 'identify',
 )
 
 

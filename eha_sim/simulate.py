@@ -42,7 +42,29 @@ Inject = Callable[[int, Dict[str, Sample], float], Tuple[Dict[str, Sample], floa
 
 LOGGED = ('t', 'y', 'y_ref', 'v', 'v_ref', 'p_load', 'spool', 'u', 'u_unsat', 'mu',
           'v_hat', 'spool_rate', 'spool_rate_hat',
-          'd2', 'd3', 'd5', 'd2_hat', 'd3_hat', 'd5_hat', 'compute_time')
+          'd2', 'd3', 'd5', 'd2_hat', 'd3_hat', 'd5_hat', 'compute_time',
+          'y_meas', 'p_load_meas', 'spool_meas')
+
+
+def write_bag(traj: Trajectory, scenario: Scenario, path) -> dict:
+    """
+    Write an offline run as a bag of the topic contract, as ``eha demo`` records it.
+
+    The measurement topics carry what the sensors gave (noise included), the
+    command what reached the valve, ``sim/truth`` the true velocity and Delta;
+    the metadata are those of ``eha demo`` (scenario, rig tree, parameters).
+    """
+    from eha_control import __version__
+    from eha_control.bag.synth import write_trajectory_bag
+
+    cols = {name: traj[name] for name in traj.names}
+    for name in ('y', 'p_load', 'spool'):
+        cols[name] = cols[name + '_meas']
+    metadata = {'scenario': scenario.name, 'loop': 'offline', 'seed': scenario.seed,
+                'noise': scenario.noise, 'duration': scenario.duration,
+                'rig': scenario.rig.source, 'controller_params': scenario.controller_params,
+                'package': {'name': 'eha_control', 'version': __version__}}
+    return write_trajectory_bag(Trajectory(cols), path, metadata=metadata)
 
 
 def run(scenario: Scenario, controller: Optional[str] = None,
@@ -99,6 +121,8 @@ def run(scenario: Scenario, controller: Optional[str] = None,
             't': rig.t, 'y': x[0], 'v': x[1], 'p_load': x[2], 'spool': x[3],
             'spool_rate': x[4], 'u': u, 'd2': truth['d2'], 'd3': truth['d3'],
             'd5': truth['d5'],
+            # what the sensors gave the controller (noisy): what a bag records
+            'y_meas': meas.y, 'p_load_meas': meas.p_load, 'spool_meas': meas.spool,
         }
         for name in LOGGED:
             log[name][k] = row[name] if name in row else internals.get(name, np.nan)

@@ -33,7 +33,8 @@ from eha_sim.rig import Rig
 
 def test_one_list_of_controllers():
     assert CONTROLLERS == tuple(spec.REGISTRY) == benchmark.CONTROLLERS
-    assert comparison.DEFAULT_CONTROLLERS == CONTROLLERS
+    assert comparison.DEFAULT_CONTROLLERS == spec.TRACKING_CONTROLLERS == tuple(
+        n for n in CONTROLLERS if not spec.REGISTRY[n].experiment)
     assert tuple(CONTROLLER_TYPES) == tuple(tuning.SPACES) == CONTROLLERS
     for name, kind in spec.REGISTRY.items():
         for gain in kind.tuning:            # every tuned gain has a search range

@@ -30,6 +30,7 @@ CORE_COLUMNS = ('t', 'y', 'y_ref', 'v', 'v_ref', 'p_load', 'spool', 'u')
 OPTIONAL_COLUMNS = (
     'spool_rate', 'mu', 'v_hat', 'spool_rate_hat',
     'd2', 'd3', 'd5', 'd2_hat', 'd3_hat', 'd5_hat', 'u_unsat',
+    'y_meas', 'p_load_meas', 'spool_meas',      # the offline loop: the sensors' values
 )
 
 

@@ -71,6 +71,19 @@ def format_table(metrics: dict) -> str:
     return '\n'.join(lines)
 
 
+def params_overrides(path) -> dict:
+    """A ftdotc_node parameter file -> scenario overrides ``controller.<name>``."""
+    from eha_control.control.params import controller_part, load_params_file
+
+    if path is None:
+        return {}
+    try:
+        return {'controller.' + k: v
+                for k, v in controller_part(load_params_file(path)).items()}
+    except (OSError, ValueError) as exc:
+        raise UsageError(f'--params {path}: {exc}') from None
+
+
 def register(sub) -> None:
     """Add the ``simulate`` sub-command."""
     p = sub.add_parser('simulate', help='run the closed loop offline (no ROS)')
@@ -80,7 +93,12 @@ def register(sub) -> None:
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                    help='override a scenario key, e.g. duration=5, controller.gains.a1=30, '
                         'rig.friction.coulomb=800')
+    p.add_argument('--params', type=Path, metavar='FILE',
+                   help='a ftdotc_node parameter file (eha identify, eha tune): its values '
+                        'override the scenario controller\'s (--set overrides it)')
     p.add_argument('--out', type=Path, help='write trajectory.csv and metrics.json here')
+    p.add_argument('--bag', type=Path, help='also write the run as a bag of the topic '
+                   'contract here (measured values, as eha demo records)')
     p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
     p.set_defaults(func=run)
 
@@ -89,11 +107,14 @@ def run(args) -> int:
     """Simulate, print metrics, optionally write files."""
     from eha_sim.rig import RigDiverged
     from eha_sim.scenarios import load_scenario
-    from eha_sim.simulate import run as simulate
+    from eha_sim.simulate import run as simulate, write_bag
 
-    scenario = load_scenario(args.scenario, parse_sets(args.set))
+    scenario = load_scenario(args.scenario, {**params_overrides(args.params),
+                                             **parse_sets(args.set)})
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise UsageError(f'--out {args.out}: exists and is not a directory')
+    if args.bag is not None and args.bag.exists():
+        raise UsageError(f'--bag {args.bag}: exists; choose another path')
     bar = Progress('simulate', scenario.duration, unit='s')
     try:
         traj, metrics = simulate(scenario, controller=args.controller, progress=None if args.json
@@ -120,4 +141,11 @@ def run(args) -> int:
                              'the metrics above are complete') from None
         if not args.json:
             print(f'wrote {args.out / "trajectory.csv"} and {args.out / "metrics.json"}')
+    if args.bag:
+        try:
+            write_bag(traj, scenario, args.bag)
+        except OSError as exc:
+            raise UsageError(f'--bag {args.bag}: cannot write the bag ({exc})') from None
+        if not args.json:
+            print(f'bag: {args.bag}')
     return 0 if metrics['finite'] else 1

@@ -20,13 +20,13 @@ import sys
 
 from eha_control.errors import UsageError
 from eha_control.commands.simulate import parse_sets
-from eha_control.control.params import CONTROLLERS
+from eha_control.control.spec import TRACKING_CONTROLLERS
 
 
 def register(sub) -> None:
     """Add the ``tune`` sub-command."""
     p = sub.add_parser('tune', help='tune a controller\'s gains (scipy differential evolution)')
-    p.add_argument('--controller', required=True, choices=CONTROLLERS)
+    p.add_argument('--controller', required=True, choices=TRACKING_CONTROLLERS)
     p.add_argument('--scenario', default='paper_tracking',
                    help='scenario to tune on (default: %(default)s)')
     p.add_argument('--budget', type=int, default=60,

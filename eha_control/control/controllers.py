@@ -28,6 +28,7 @@ entries: ESTIMATORS and LAWS below hold the pieces.
   mu = 1 around Levant differentiators (eha_control/control/baselines.py).
 * ``eso``: the same chain around linear extended state observers.
 * ``pid``: PID position loop with feed-forward and anti-windup.
+* ``identification``: the identification experiment (identification/experiment.py).
 """
 
 import collections
@@ -47,6 +48,7 @@ from eha_control.control.reference import make_reference
 from eha_control.control.signals import Measurement
 from eha_control.control.spec import Params, REGISTRY
 from eha_control.control.transformation import Transformation
+from eha_control.identification.experiment import Excitation
 
 
 class Controller:
@@ -311,6 +313,27 @@ class PidController(Controller):
                    'v_hat': v, 'spool_rate_hat': 0.0}
 
 
+class IdentificationController(Controller):
+    """The identification experiment (no model beyond the loop's velocity gain)."""
+
+    def __init__(self, settings: Params):
+        super().__init__(settings)
+        m = self.model
+        self.law = Excitation(settings.identification,
+                              m.k_q * m.k_e * math.sqrt(m.P_s) / m.A_p)
+
+    def _retune(self, settings: Params) -> None:
+        """Nothing of the experiment is live."""
+
+    def _reset(self, meas: Measurement) -> None:
+        self.law.reset(meas.y)
+
+    def _compute(self, meas, t, dt, ref):
+        u, v, phase = self.law.compute(meas.y, ref, t, dt)
+        return u, {'mu': 1.0, 'd2_hat': 0.0, 'd3_hat': 0.0, 'd5_hat': 0.0,
+                   'v_hat': v, 'spool_rate_hat': 0.0, 'phase': phase}
+
+
 def chain_gains(settings: Params) -> ChainGains:
     """Return the chain's gains: gains.*, with Lemma 1's bounds as its robust terms."""
     g = settings.gains
@@ -331,7 +354,8 @@ ESTIMATORS: Dict[str, Callable[[NominalModel, Params, bool], Estimator]] = {
     'levant': lambda model, s, full_state: LevantEstimator(model, s.ofcdr),
     'eso': lambda model, s, full_state: EsoEstimator(model, s.eso),
 }
-LAWS = {'chain': BacksteppingController, 'pid': PidController}
+LAWS = {'chain': BacksteppingController, 'pid': PidController,
+        'identification': IdentificationController}
 CONTROLLER_TYPES = {name: LAWS[kind.law] for name, kind in REGISTRY.items()}
 
 

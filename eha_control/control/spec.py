@@ -100,11 +100,12 @@ class ControllerType:
 
     summary: str
     estimator: str                # 'ftdo', 'bounds' (no disturbance estimate), 'levant', 'eso'
-    law: str                      # 'chain' (backstepping (8)-(14), (22)-(24)) or 'pid'
+    law: str                      # 'chain' ((8)-(14), (22)-(24)), 'pid' or 'identification'
     groups: Tuple[str, ...]       # parameter groups read besides control, model, reference
     tuning: Tuple[str, ...]       # the gains ``eha tune`` searches
     transformation: bool = False  # mu(t) of (4)/(34); otherwise mu = 1
     full_state: bool = False      # may run with mode full_state (the simulator's states)
+    experiment: bool = False      # excites the rig to identify it: no tracking controller
 
 
 _CHAIN = ('gains.a1', 'gains.a2', 'gains.a3', 'gains.a4', 'gains.a5')
@@ -125,7 +126,12 @@ REGISTRY = {
     'pid': ControllerType(
         'PID position loop with feed-forward and anti-windup', '', 'pid', ('pid',),
         ('pid.kp', 'pid.ki', 'pid.kd')),
+    'identification': ControllerType(
+        'identification experiment: low-gain PID, multi-sine dither, constant openings',
+        '', 'identification', ('identification',), (), experiment=True),
 }
+# the controllers that track a reference (what comparisons and studies run)
+TRACKING_CONTROLLERS = tuple(n for n, c in REGISTRY.items() if not c.experiment)
 CONTROLLERS = tuple(REGISTRY)
 MODES = ('output_feedback', 'full_state')
 ROBUST_FORMS = ('compensation', 'literal')
@@ -411,6 +417,62 @@ class Reference:
     transition: float = param(0.5, 's', 'steps: duration of each C^5 transition', above(0.0))
 
 
+def _window_above_min() -> Rule:
+    return Rule(lambda v, p: v > p['identification.y_min'],
+                lambda p: f'y_min < y_max (y_min = {p["identification.y_min"]})',
+                uses=('identification.y_min',))
+
+
+def _u_limit_in_range() -> Rule:
+    return Rule(lambda v, p: v <= p['u_max'],
+                lambda p: f'must be <= u_max = {p["u_max"]:g} V (the valve command range)',
+                uses=('u_max',))
+
+
+_NONNEG = 'must be >= 0'
+
+
+@dataclass(frozen=True)
+class Identification:
+    """identification: the experiment of eha identify (docs/identification.md)."""
+
+    PREFIX: ClassVar[str] = 'identification.'
+
+    y_min: float = param(-0.15, 'm', 'stroke window, low end: below it only the loop acts, '
+                         'pushing back')
+    y_max: float = param(0.15, 'm', 'stroke window, high end', _window_above_min())
+    u_limit: float = param(6.0, 'V', 'the experiment never commands |u| above this',
+                           above(0.0), _u_limit_in_range())
+    kp: float = param(4.0, '1/s', 'proportional gain of the low-gain position loop (per unit '
+                      'of K, as pid.kp)', at_least(0.0, _NONNEG))
+    ki: float = param(2.0, '1/s^2', 'its integral gain', at_least(0.0, _NONNEG))
+    dither_amplitude: float = param(2.0, 'V', 'peak of the multi-sine command dither',
+                                    at_least(0.0, _NONNEG))
+    dither_omega_min: float = param(2.0, 'rad/s', 'lowest dither frequency', above(0.0))
+    dither_omega_max: float = param(
+        500.0, 'rad/s', 'highest dither frequency', below_nyquist(),
+        Rule(lambda v, p: v >= p['identification.dither_omega_min'],
+             lambda p: 'must be >= dither_omega_min = '
+                       f'{p["identification.dither_omega_min"]:g} rad/s',
+             uses=('identification.dither_omega_min',)))
+    dither_sines: int = param(30, '', 'number of sines of the dither (log-spaced)',
+                              within(1, 1000, 'must be an integer 1..1000'))
+    seed: int = param(0, '', 'seed of the dither phases', at_least(0, 'must be an integer >= 0'))
+    levels: Tuple[float, ...] = param(
+        (1.6, -1.6, 2.4, -2.4, 3.6, -3.6, 5.0, -5.0), 'V',
+        'constant openings, one per segment period (|level| <= u_limit)',
+        Rule(lambda v, p: all(abs(x) <= p['identification.u_limit'] for x in v),
+             lambda p: f'every |level| must be <= u_limit = {p["identification.u_limit"]:g} V',
+             uses=('identification.u_limit',)))
+    period: float = param(3.0, 's', 'time from one constant-opening segment to the next',
+                          above(0.0))
+    hold: float = param(0.8, 's', 'duration of a constant-opening segment (ends early at the '
+                        'window)', above(0.0),
+                        Rule(lambda v, p: v < p['identification.period'],
+                             lambda p: f'must be < period = {p["identification.period"]:g} s',
+                             uses=('identification.period',)))
+
+
 _POSITIVE = 'must be > 0'
 
 
@@ -521,6 +583,7 @@ class Params:
     ofcdr: Ofcdr = Ofcdr()
     eso: Eso = Eso()
     pid: Pid = Pid()
+    identification: Identification = Identification()
     reference: Reference = Reference()
     model: Model = Model()
     watchdog: Watchdog = Watchdog()

@@ -42,12 +42,12 @@ import numpy as np
 
 from eha_control.analysis.metrics import heading, scale
 from eha_control.analysis.stats import mean_sd
-from eha_control.control.spec import CONTROLLERS
+from eha_control.control.spec import TRACKING_CONTROLLERS
 from eha_control.progress import Progress
 from eha_control.studies.pool import default_jobs, jsonable, run_parallel
 
 DEFAULT_SCENARIOS = ('paper_tracking', 'realistic_tracking')
-DEFAULT_CONTROLLERS = CONTROLLERS
+DEFAULT_CONTROLLERS = TRACKING_CONTROLLERS
 PARAMETER_ERRORS = (('m', 'm'), ('beta', 'beta_e'), ('kq', 'k_q'))
 ERROR = 0.2
 DEADZONE_WIDENING = 1.5

@@ -1,0 +1,20 @@
+# Copyright 2026 The eha_control authors
+# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+description: >
+  Identification experiment on the realistic rig (eha identify): a low-gain PID
+  around a slow sine, a multi-sine command dither and constant openings in
+  both directions, inside the stroke window +-0.15 m and |u| <= 6 V; noise on.
+  Perturb the true rig with --set rig.model_error.k_q=1.2 etc.
+rig: realistic
+duration: 40.0
+control_rate: 1000.0
+seed: 1
+noise: true
+controller:
+  controller: identification
+  latency_samples: 0
+  reference: {type: sine, amplitude: 0.08, omega: 0.5}
+  identification:
+    y_min: -0.15
+    y_max: 0.15
+    u_limit: 6.0

@@ -1,0 +1,218 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``eha identify``: the nominal model from a rig's own bags (docs/identification.md).
+
+``eha identify BAG... --out model.yaml`` reads y, P_L, v_e and u of each bag
+(nothing else: no ground truth), fits the model, prints every estimate with
+its 1-sigma uncertainty and what could not be identified and why, and writes
+the ftdotc_node parameter file, a rig file for the simulator
+(``model_rig.yaml``), the JSON record (``model.json``) and a plot of measured
+against model-simulated y, P_L, v_e on held-out data (``model.png``).
+``eha identify --plan FILE`` writes the ftdotc_node parameter file of the
+identification experiment (``--scenario``, ``--set``) to run on a rig.
+"""
+
+from pathlib import Path
+
+from eha_control.errors import UsageError
+
+# rig-file values eha identify needs as priors besides model.* (friction shape, bias)
+RIG_PRIORS = {'coulomb': ('friction', 'coulomb'), 'breakaway': ('friction', 'breakaway'),
+              'v_stribeck': ('friction', 'v_stribeck'), 'v_smooth': ('friction', 'v_smooth'),
+              'bias': ('valve', 'bias')}
+
+
+def register(sub) -> None:
+    """Add the ``identify`` sub-command."""
+    p = sub.add_parser('identify', help='identify the nominal model from recorded bags')
+    p.add_argument('bags', nargs='*', type=Path, metavar='BAG',
+                   help='bags of an identification run (eha demo --scenario identification)')
+    p.add_argument('--out', type=Path, help='the parameter file to write (model.yaml); '
+                   'model_rig.yaml, model.json and model.png go next to it')
+    p.add_argument('--prior', type=Path, metavar='FILE',
+                   help='a ftdotc_node parameter file whose model.* are the priors (default: '
+                        'the model the bag recorded, else config/ftdotc.yaml)')
+    p.add_argument('--rig', default=None, metavar='NAME|FILE',
+                   help='the prior rig (friction shape, bias, the rig file\'s other sections; '
+                        'default: the rig the bag recorded, else realistic)')
+    p.add_argument('--holdout', type=float, default=0.25,
+                   help='share of each bag (its end) kept out of the fit for the quality '
+                        'figures (default: %(default)s)')
+    p.add_argument('--plan', type=Path, metavar='FILE',
+                   help='write the experiment\'s ftdotc_node parameter file here instead')
+    p.add_argument('--scenario', default='identification',
+                   help='with --plan: the experiment scenario (default: %(default)s)')
+    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                   help='with --plan: override a scenario key, e.g. '
+                        'controller.identification.u_limit=4')
+    p.add_argument('--json', action='store_true', help='print the JSON record on stdout')
+    p.set_defaults(func=run)
+
+
+def write_plan(args) -> int:
+    """Write the identification experiment as a ftdotc_node parameter file."""
+    import yaml
+
+    from eha_control.commands.simulate import parse_sets
+    from eha_control.control.params import controller_part, nest
+    from eha_control.identification.model_file import LICENCE
+    from eha_sim.scenarios import load_scenario
+
+    scenario = load_scenario(args.scenario, parse_sets(args.set))
+    params = controller_part(scenario.controller_params)
+    if params['controller'] != 'identification':
+        raise UsageError(f'--scenario {args.scenario}: runs controller '
+                         f'{params["controller"]!r}, not the identification experiment')
+    g = scenario.controller_params
+    lines = [LICENCE, f'# The identification experiment of scenario {scenario.name} '
+             f'({scenario.duration:g} s): run it on the rig, record it, then eha identify.',
+             f'# Stroke window [{g["identification.y_min"]:g}, {g["identification.y_max"]:g}] m,'
+             f' |u| <= {g["identification.u_limit"]:g} V; model.* only scales the loop gain.',
+             '# Run: ros2 run eha_control ftdotc_node --ros-args --params-file THIS_FILE']
+    body = yaml.safe_dump({'ftdotc_node': {'ros__parameters': nest(dict(params))}},
+                          sort_keys=False)
+    try:
+        args.plan.write_text('\n'.join(lines) + '\n' + body)
+    except OSError as exc:
+        raise UsageError(f'--plan {args.plan}: cannot write ({exc.strerror or exc})') from None
+    print(f'wrote {args.plan}')
+    return 0
+
+
+def priors(args, records) -> tuple:
+    """Return (prior values, prior rig tree) from --prior/--rig or the bags' metadata."""
+    import yaml
+
+    from eha_control.control.params import load_params_file
+    from eha_control.identification.data import prior_from_metadata
+    from eha_control.resources import config_dir, resolve_config
+
+    if args.prior is not None:
+        try:
+            flat = load_params_file(args.prior)
+        except (OSError, ValueError) as exc:
+            raise UsageError(f'--prior {args.prior}: {exc}') from None
+        model = {k: v for k, v in flat.items() if k.startswith('model.')}
+        if not model:
+            raise UsageError(f'--prior {args.prior}: sets no model.* parameter')
+    else:
+        model = next((prior_from_metadata(r.metadata) for r in records
+                      if prior_from_metadata(r.metadata)), None)
+        if model is None:
+            model = prior_from_metadata({'controller_params': load_params_file(
+                config_dir() / 'ftdotc.yaml')})
+    from eha_control.control.params import DEFAULT_PARAMS
+    values = {k[len('model.'):]: float(DEFAULT_PARAMS[k]) for k in DEFAULT_PARAMS
+              if k.startswith('model.')}
+    values.update({k[len('model.'):]: float(v) for k, v in model.items()})
+    tree = None
+    if args.rig is None:
+        tree = next((r.metadata['rig'] for r in records
+                     if isinstance(r.metadata.get('rig'), dict)), None)
+    if tree is None:
+        path = resolve_config('rigs', args.rig or 'realistic')
+        with open(path) as f:
+            tree = yaml.safe_load(f)
+    for key, (section, name) in RIG_PRIORS.items():
+        try:
+            values[key] = float(tree[section][name])
+        except (KeyError, TypeError, ValueError):
+            raise UsageError(f'--rig: the prior rig lacks {section}.{name}') from None
+    return values, tree
+
+
+def plot(result, path: Path) -> None:
+    """Measured against model-simulated y, P_L, v_e (free run on held-out data)."""
+    from eha_control.analysis.plots import _plt, DPI
+
+    data = result.held_out
+    plt = _plt()
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    nrmse = result.quality.get('free_run', {})
+    for ax, (name, label, unit, k) in zip(axes, (
+            ('y', 'position y', 'mm', 1e3), ('p_load', 'load pressure P_L', 'bar', 1e-5),
+            ('spool', 'spool v_e', 'v_e', 1.0))):
+        ax.plot(data['t'], data[name] * k, color='0.6', lw=0.8, label='measured')
+        ax.plot(data['t'], data[name + '_sim'] * k, color='C0', lw=1.0,
+                label=f'model, free run (NRMSE {nrmse.get(name, float("nan")):.3g})')
+        ax.set_ylabel(f'{label} [{unit}]')
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc='upper right', fontsize=8)
+    axes[-1].set_xlabel('time from the start of the held-out data [s]')
+    fig.suptitle(f'eha identify: measured vs identified model, held-out data of '
+                 f'{Path(data["bag"]).name}')
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+
+
+def run(args) -> int:
+    """Identify, print, write the files."""
+    import json
+
+    from eha_control.bag.reader import BagError
+    from eha_control.identification.data import load_record
+    from eha_control.identification.fit import identify
+    from eha_control.identification.model_file import record, write_model, write_rig
+
+    if args.plan is not None:
+        return write_plan(args)
+    if not args.bags:
+        raise UsageError('give at least one BAG (or --plan FILE)')
+    if args.out is None:
+        raise UsageError('--out FILE is required: the parameter file to write')
+    if not 0.0 < args.holdout < 0.9:
+        raise UsageError(f'--holdout {args.holdout:g} must be > 0 and < 0.9')
+    records = []
+    for bag in args.bags:
+        try:
+            records.append(load_record(bag))
+        except BagError as exc:
+            raise UsageError(str(exc)) from None
+    prior, tree = priors(args, records)
+    try:
+        result = identify(records, prior, holdout=args.holdout)
+    except ValueError as exc:
+        raise UsageError(f'cannot identify from {", ".join(map(str, args.bags))}: {exc}') \
+            from None
+    bags = [str(b) for b in args.bags]
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    write_model(result, prior, bags, args.out)
+    rig_path = args.out.with_name(args.out.stem + '_rig.yaml')
+    write_rig(result, prior, tree, bags, rig_path, round(float(records[0].dt), 9))
+    png = args.out.with_suffix('.png')
+    if result.held_out is not None:
+        plot(result, png)
+    if args.json:
+        print(json.dumps(record(result, prior, bags)))
+        return 0
+    for rec in records:
+        for text in rec.report:
+            print(f'{rec.path}: {text}')
+    print(f'{"parameter":<14} {"estimate":>12} {"1-sigma":>10} {"prior":>12}')
+    for name, e in result.estimates.items():
+        flag = '' if e.identified else f'  NOT IDENTIFIED: {e.why}; prior kept'
+        print(f'{name:<14} {e.value:>12.5g} {e.sigma:>10.3g} {e.prior:>12.5g} {e.unit}{flag}')
+    for kind, q in result.quality.items():
+        if q:
+            print(f'NRMSE held-out {kind.replace("_", "-")}: '
+                  + ', '.join(f'{k} {v:.3g}' for k, v in q.items()))
+    for text in result.report:
+        if 'not identified' not in text:
+            print(text)
+    print(f'wrote {args.out}, {rig_path}, {args.out.with_suffix(".json")}'
+          + (f', {png}' if result.held_out is not None else ''))
+    return 0
