@@ -44,6 +44,7 @@ import math
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+from scipy.integrate import cumulative_simpson as INTEGRAL
 from scipy.linalg import expm
 from scipy.optimize import least_squares
 from scipy.signal import lfilter, lfilter_zi, savgol_filter, ss2tf
@@ -60,7 +61,7 @@ OE_WINDOWS = 90          # at most this many windows (evenly spread)
 SUBSTEPS = 2             # RK4 steps per sample in the simulations
 MIN_OPEN_SAMPLES = 500   # samples with the valve open one way to fit its flow gain
 MIN_MOVING = 500         # samples with |v| > V_STILL for the friction fit
-V_STILL = 2e-3           # m/s: below this the piston may stick (static friction: no model)
+V_STILL = 1e-3           # m/s: below this the piston may stick (static friction: no model)
 # relative 1-sigma above which an estimate is refused (prior kept, flagged)
 MAX_RELATIVE = {'default': 0.1, 'deadzone_pos': 0.3, 'deadzone_neg': 0.3, 'coulomb': 0.3,
                 'breakaway': 0.3, 'b': 0.3}
@@ -235,7 +236,10 @@ def _flow_residual(theta, segs, prior, scale, dt):
         ve = s['ve_raw']
         opening = dead_zone(ve, dzp, dzn)
         q = np.where(opening > 0.0, kp, kn) * opening * s['root_raw']
-        r = prior['A_p'] * s['v'] - _sg(q, dt) + c * s['p_dot']
+        # the flow's integral through the same derivative filter as y and P_L: one
+        # filter for every term (a smoother of q would not match the derivative
+        # filter near the hydraulic resonance)
+        r = prior['A_p'] * s['v'] - _sg(INTEGRAL(q, dx=dt, initial=0.0), dt, 1) + c * s['p_dot']
         out.append(r[s['keep']])
     return np.concatenate(out)
 
@@ -366,8 +370,8 @@ def simulate(model: RigModel, x0: np.ndarray, u: np.ndarray, dt: float,
 
 # -- the whole identification -------------------------------------------------------
 
-FORCE_CUTOFF_HZ = 30.0   # zero-phase low-pass of the force balance (one filter for every term)
-STILL_MARGIN = 30        # samples kept away from a stick phase (|v| < V_STILL)
+FORCE_CUTOFF_HZ = 60.0   # zero-phase low-pass of the force balance (one filter for every term)
+STILL_MARGIN = 10        # samples kept away from a stick phase (|v| < V_STILL)
 
 # name -> unit; the order of the report and of the parameter file's comments
 UNITS = {'k_q_pos': 'm^3/(s V sqrt(Pa))', 'k_q_neg': 'm^3/(s V sqrt(Pa))',
@@ -394,22 +398,33 @@ def _force_data(rec: Record, lo: int, hi: int, dt: float, prior: Dict[str, float
             'g2': filtfilt(b, a, g2), 'p': filtfilt(b, a, rec.p_load[lo:hi]), 'keep': keep}
 
 
-def fit_force_balance(segs, prior):
-    """Robust least squares of A_P P_L = m y'' + b y' + F_C g1(y') + F_S g2(y')."""
+def fit_force_balance(segs, prior, fixed=()):
+    """
+    Robust least squares of A_P P_L = m y'' + b y' + F_C g1(y') + F_S g2(y').
+
+    The names in ``fixed`` stay at their prior (their sigma is returned as 0).
+    """
+    names = ('m', 'b', 'coulomb', 'breakaway')
     X = np.concatenate([np.column_stack([s['a'], s['v'], s['g1'], s['g2']])[s['keep']]
                         for s in segs])
     Y = np.concatenate([prior['A_p'] * s['p'][s['keep']] for s in segs])
-    scale = np.array([prior['m'], prior['b'], prior['coulomb'], prior['breakaway']])
+    scale = np.array([prior[n] for n in names])
     scale = np.where(scale > 0.0, scale, 1.0)
+    free = np.array([n not in fixed for n in names])
     Xs = X * scale
+    Y = Y - Xs[:, ~free].sum(axis=1)        # the fixed ones at their prior (ratio 1)
 
     def residual(theta):
-        return Xs @ theta - Y
+        return Xs[:, free] @ theta - Y
 
-    f = _robust_scale(residual(np.ones(4)))
-    sol = least_squares(residual, np.ones(4), bounds=(np.full(4, 0.0), np.full(4, 20.0)),
+    n = int(free.sum())
+    f = _robust_scale(residual(np.ones(n)))
+    sol = least_squares(residual, np.ones(n), bounds=(np.full(n, 0.0), np.full(n, 20.0)),
                         loss='soft_l1', f_scale=f, x_scale='jac')
-    return sol.x * scale, _sigmas(sol, residual(sol.x)) * scale, len(Y)
+    value, sigma = scale.copy(), np.zeros(4)
+    value[free] = sol.x * scale[free]
+    sigma[free] = _sigmas(sol, residual(sol.x)) * scale[free]
+    return value, sigma, len(Y)
 
 
 def _noise(x: np.ndarray) -> float:
@@ -517,9 +532,18 @@ def identify(records: Sequence[Record], prior: Dict[str, float], holdout: float 
         for name in ('m', 'b', 'coulomb', 'breakaway'):
             put(name, math.nan, math.nan, 'force equation error', why)
     else:
+        names = ('m', 'b', 'coulomb', 'breakaway')
         value, sigma, _ = fit_force_balance(fsegs, prior)
-        for i, name in enumerate(('m', 'b', 'coulomb', 'breakaway')):
+        for i, name in enumerate(names):
             put(name, value[i], sigma[i], 'force equation error')
+        fixed = [n for n in names if not est[n].identified]
+        if fixed and len(fixed) < len(names):
+            # what the data do not determine stays at its prior: the others again, given it
+            value, sigma, _ = fit_force_balance(fsegs, prior, fixed)
+            for i, name in enumerate(names):
+                if name not in fixed:
+                    put(name, value[i], sigma[i], 'force equation error, '
+                        + ', '.join(fixed) + ' at the prior')
     for name, e in est.items():
         if not e.identified:
             report.append(f'{name} not identified: {e.why}; prior {e.prior:.4g} kept')
@@ -590,6 +614,9 @@ def _quality(result: Identification, prior, held, dt: float, free_run_seconds: f
                 plot[name] = getattr(rec, name)[lo + h:lo + h + n]
                 plot[name + '_sim'] = sim[:, j]
     result.quality = {
+        # what the sensor noise alone gives: NRMSE of a perfect model
+        'noise_floor': {k: result.noise[k] / float(np.std(np.concatenate(meas1[k])))
+                        for k in meas1},
         'one_step': {k: _nrmse(np.concatenate(one[k]), np.concatenate(meas1[k])) for k in one},
         'free_run': ({k: _nrmse(np.concatenate(free[k]), np.concatenate(measf[k]))
                       for k in free} if free['y'] else {})}
