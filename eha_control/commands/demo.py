@@ -50,7 +50,7 @@ import time
 import yaml
 
 from eha_control import contract
-from eha_control.commands.simulate import format_table, parse_sets
+from eha_control.commands.simulate import format_table, params_overrides, parse_sets
 from eha_control.deprecation import DeprecatedOption
 from eha_control.errors import UsageError
 from eha_control.control.params import CONTROLLERS, nest
@@ -144,6 +144,9 @@ def register(sub) -> None:
     p.add_argument('--mode', choices=LOOPS, dest='loop', action=DeprecatedOption, new='--loop')
     p.add_argument('--controller', choices=CONTROLLERS, help='override the controller')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
+    p.add_argument('--params', type=Path, metavar='FILE',
+                   help='a ftdotc_node parameter file (eha identify, eha tune) over the '
+                        'scenario controller\'s parameters (--set overrides it)')
     p.add_argument('--realtime', default='all', type=_realtime_options, metavar='OPTIONS',
                    help='realtime options of the controller and rig loops: all (default), '
                         'none, or a comma-separated subset of ' + ', '.join(REALTIME))
@@ -204,7 +207,8 @@ def _scenario(args):
     # (a bad --controller or --loop is argparse's: one line, exit 2)
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise UsageError(f'--out {args.out}: exists and is not a directory')
-    scenario = load_scenario(args.scenario, parse_sets(args.set))
+    scenario = load_scenario(args.scenario, {**params_overrides(args.params),
+                                             **parse_sets(args.set)})
     if args.duration is not None:     # --duration 0 used to mean "the scenario's"
         try:
             duration = check_duration(args.duration, scenario.control_rate)

@@ -181,16 +181,26 @@ def simulate_spool(u: np.ndarray, ve0: float, omega: float, zeta: float, k_e: fl
     return lfilter(b, a, w, zi=lfilter_zi(b, a) * ve0)[0]
 
 
-def fit_spool(pieces, prior: Dict[str, float], dt: float):
-    """Output-error fit of (omega_v, zeta_v, k_e, bias) and the command delay."""
+def fit_spool(pieces, prior: Dict[str, float], dt: float, fixed=(),
+              delays: Sequence[int] = tuple(range(MAX_DELAY + 1))):
+    """
+    Output-error fit of (omega_v, zeta_v, k_e, bias) and the command delay.
+
+    The names in ``fixed`` stay at their prior (sigma 0); the delay is the
+    first of ``delays`` past which the cost grows.
+    """
     names = ('omega_v', 'zeta_v', 'k_e', 'bias')
     x0 = np.array([prior['omega_v'], prior['zeta_v'], prior['k_e'], prior.get('bias', 0.0)])
     scale = np.array([x0[0], x0[1], x0[2], 0.1])
-    lower = np.array([0.2, 0.05, 0.1, -1.0 / 0.1])
-    upper = np.array([5.0, 20.0, 10.0, 1.0 / 0.1])
+    free = np.array([n not in fixed for n in names])
+    lower = np.array([0.2, 0.05, 0.1, -1.0 / 0.1])[free]
+    upper = np.array([5.0, 20.0, 10.0, 1.0 / 0.1])[free]
+    theta_all = x0 / scale
 
     def residual(theta, delay):
-        w, z, ke, bias = theta * scale
+        full = theta_all.copy()
+        full[free] = theta
+        w, z, ke, bias = full * scale
         out = []
         for rec, lo, hi in pieces:
             sim = simulate_spool(rec.u[lo:hi], rec.spool[lo], w, z, ke, bias, delay, dt)
@@ -199,9 +209,9 @@ def fit_spool(pieces, prior: Dict[str, float], dt: float):
             out.append((sim - rec.spool[lo:hi])[keep])
         return np.concatenate(out)
 
-    start = x0 / scale
+    start = np.clip(theta_all[free], lower, upper)
     best = None
-    for delay in range(MAX_DELAY + 1):
+    for delay in delays:
         f_scale = _robust_scale(residual(start, delay))
         sol = least_squares(residual, start, args=(delay,), bounds=(lower, upper),
                             loss='soft_l1', f_scale=f_scale, x_scale='jac')
@@ -211,8 +221,10 @@ def fit_spool(pieces, prior: Dict[str, float], dt: float):
     assert best is not None
     sol, delay = best
     r = residual(sol.x, delay)
-    sig = _sigmas(sol, r) * scale
-    return dict(zip(names, sol.x * scale)), dict(zip(names, sig)), delay, r
+    value, sigma = x0.copy(), np.zeros(4)
+    value[free] = sol.x * scale[free]
+    sigma[free] = _sigmas(sol, r) * scale[free]
+    return dict(zip(names, value)), dict(zip(names, sigma)), delay, r
 
 
 # -- flow and force: equation error ------------------------------------------------
@@ -496,9 +508,18 @@ def identify(records: Sequence[Record], prior: Dict[str, float], holdout: float 
             put(name, math.nan, math.nan, 'spool output error', why)
         delay = 0
     else:
+        names = ('omega_v', 'zeta_v', 'k_e', 'bias')
         value, sigma, delay, _ = fit_spool(fit_pieces, prior, dt)
-        for name in ('omega_v', 'zeta_v', 'k_e', 'bias'):
+        for name in names:
             put(name, value[name], sigma[name], 'spool output error')
+        fixed = [n for n in names if not est[n].identified]
+        if fixed and len(fixed) < len(names):
+            # the others again, given what stays at its prior
+            value, sigma, _, _ = fit_spool(fit_pieces, prior, dt, fixed, (delay,))
+            for name in names:
+                if name not in fixed:
+                    put(name, value[name], sigma[name],
+                        'spool output error, ' + ', '.join(fixed) + ' at the prior')
         if delay:
             report.append(f'the spool answers the command {delay} sample(s) late: the model '
                           f'simulates that delay')
@@ -515,7 +536,8 @@ def identify(records: Sequence[Record], prior: Dict[str, float], holdout: float 
     for i, name in enumerate(('k_q_pos', 'k_q_neg', 'deadzone_pos', 'deadzone_neg')):
         side = name.split('_')[-1]
         count = n_pos if side == 'pos' else n_neg
-        why = (f'only {count} samples with the spool open in the {side}itive direction '
+        why = (f'only {count} samples with the spool open in the '
+               f'{"positive" if side == "pos" else "negative"} direction '
                f'(needs {MIN_OPEN_SAMPLES})' if lack[side] else '')
         put(name, value[i], sigma[i], 'flow equation error', why)
     beta = prior['V0'] / (2.0 * c)
