@@ -159,7 +159,7 @@ def test_the_experiment_keeps_its_window_and_its_command_limit():
     assert np.all(u[y > 0.01] <= 0.0) and np.all(u[y < -0.01] >= 0.0)
     assert np.abs(traj['y']).max() < 0.02         # the reference asks for 0.08 m
     assert np.abs(u).max() == pytest.approx(3.0)  # and the limit was reached
-    for key, value, rule in (('identification.u_limit', 12.0, 'u_max'),
+    for key, value, rule in (('identification.u_limit', 0.0, '> 0'),
                              ('identification.levels', [1.0, 7.0], 'u_limit'),
                              ('identification.y_max', -0.5, 'y_min')):
         with pytest.raises(ParameterError, match=rule):

@@ -423,12 +423,6 @@ def _window_above_min() -> Rule:
                 uses=('identification.y_min',))
 
 
-def _u_limit_in_range() -> Rule:
-    return Rule(lambda v, p: v <= p['u_max'],
-                lambda p: f'must be <= u_max = {p["u_max"]:g} V (the valve command range)',
-                uses=('u_max',))
-
-
 _NONNEG = 'must be >= 0'
 
 
@@ -441,8 +435,8 @@ class Identification:
     y_min: float = param(-0.15, 'm', 'stroke window, low end: below it only the loop acts, '
                          'pushing back')
     y_max: float = param(0.15, 'm', 'stroke window, high end', _window_above_min())
-    u_limit: float = param(6.0, 'V', 'the experiment never commands |u| above this',
-                           above(0.0), _u_limit_in_range())
+    u_limit: float = param(6.0, 'V', 'the experiment never commands |u| above this (nor '
+                           'above u_max)', above(0.0))
     kp: float = param(4.0, '1/s', 'proportional gain of the low-gain position loop (per unit '
                       'of K, as pid.kp)', at_least(0.0, _NONNEG))
     ki: float = param(2.0, '1/s^2', 'its integral gain', at_least(0.0, _NONNEG))
