@@ -79,9 +79,9 @@ ftdotc_node:
       kff: 1.0  # velocity feed-forward gain (live)
       kaw: 1.0  # back-calculation anti-windup gain (live)
     identification:  # identification: the experiment of eha identify (docs/identification.md).
-      y_min: -0.15  # [m] stroke window, low end: below it only the loop acts, pushing back
-      y_max: 0.15  # [m] stroke window, high end
-      u_limit: 6.0  # [V] the experiment never commands |u| above this (nor above u_max)
+      y_min: -0.2  # [m] stroke window, low end: below it only the loop acts, pushing back
+      y_max: 0.2  # [m] stroke window, high end
+      u_limit: 9.5  # [V] the experiment never commands |u| above this (nor above u_max)
       kp: 4.0  # [1/s] proportional gain of the low-gain position loop (per unit of K, as pid.kp)
       ki: 2.0  # [1/s^2] its integral gain
       dither_amplitude: 2.0  # [V] peak of the multi-sine command dither
@@ -89,7 +89,7 @@ ftdotc_node:
       dither_omega_max: 500.0  # [rad/s] highest dither frequency
       dither_sines: 30  # number of sines of the dither (log-spaced)
       seed: 0  # seed of the dither phases
-      levels: [1.6, -1.6, 2.4, -2.4, 3.6, -3.6, 5.0, -5.0]  # [V] constant openings, one per segment period (|level| <= u_limit)
+      levels: [1.6, -1.6, 2.4, -2.4, 3.6, -3.6, 5.0, -5.0, 7.0, -7.0, 9.0, -9.0]  # [V] constant openings, one per segment period (|level| <= u_limit)
       period: 3.0  # [s] time from one constant-opening segment to the next
       hold: 0.8  # [s] duration of a constant-opening segment (ends early at the window)
     reference:  # The reference y_d(t), C^5 (control/reference.py).

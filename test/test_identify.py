@@ -46,7 +46,7 @@ RIGS = {
     'light_stiff': {'m': 0.8, 'beta_e': 1.25, 'k_q': 0.85, 'omega_v': 1.2, 'coulomb': 0.7,
                     'breakaway': 0.7, 'deadzone': 0.7, 'bias': 0.5},
 }
-DURATION = 30.0          # s of identification experiment per rig
+DURATION = 36.0          # s of identification experiment per rig: every level once
 LOOSE = ('deadzone_pos', 'deadzone_neg', 'coulomb', 'breakaway', 'b')   # 15 %, else 5 %
 
 
@@ -160,7 +160,7 @@ def test_the_experiment_keeps_its_window_and_its_command_limit():
     assert np.abs(traj['y']).max() < 0.02         # the reference asks for 0.08 m
     assert np.abs(u).max() == pytest.approx(3.0)  # and the limit was reached
     for key, value, rule in (('identification.u_limit', 0.0, '> 0'),
-                             ('identification.levels', [1.0, 7.0], 'u_limit'),
+                             ('identification.levels', [1.0, 12.0], 'u_limit'),
                              ('identification.y_max', -0.5, 'y_min')):
         with pytest.raises(ParameterError, match=rule):
             validate(merged({'controller': 'identification', key: value}))
@@ -193,14 +193,15 @@ def test_no_excitation_names_each_parameter_and_keeps_its_prior(tmp_path):
 
 def test_saturated_and_stroke_end_samples_are_excluded_and_counted(tmp_path):
     # two holds at the valve's +-10 V within 6 s (no dither: the loop stays below);
-    # at 0.15 m/s a hold may end early at the stroke window
+    # at 0.15 m/s a hold may end at the stroke window, where the loop pulls back
+    # at the limit too (the same segment)
     _, _, bag = record_bag(tmp_path, 'saturated', {
         'duration': 6.0, 'controller.identification.dither_amplitude': 0.0,
         'controller.identification.u_limit': 10.0,
         'controller.identification.levels': [10.0, -10.0]})
     rec = load_record(bag)
     segments, samples = rec.excluded['saturated']
-    assert segments == 2 and 801 < samples <= 2 * 801
+    assert segments == 2 and samples == int(np.count_nonzero(np.abs(rec.u) >= 10.0)) > 801
     assert not rec.valid[np.abs(rec.u) >= 10.0].any()
     assert 'excluded saturated: 2 segment(s), ' in '\n'.join(rec.report)
     # end stops at 0.05 m inside the reference's 0.08 m
@@ -255,9 +256,9 @@ def test_stamps_that_go_backwards_and_gaps_are_reported_and_split(tmp_path):
 
 def test_plan_writes_the_experiment_for_ftdotc_node(tmp_path):
     assert main(['identify', '--plan', str(tmp_path / 'plan.yaml'),
-                 '--set', 'controller.identification.u_limit=5.5']) == 0
+                 '--set', 'controller.identification.u_limit=9.8']) == 0
     params = load_params_file(tmp_path / 'plan.yaml')
     assert params['controller'] == 'identification'
-    assert params['identification.u_limit'] == 5.5
+    assert params['identification.u_limit'] == 9.8
     validate(merged(params))
     assert math.isfinite(params['identification.y_max'])

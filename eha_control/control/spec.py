@@ -432,10 +432,10 @@ class Identification:
 
     PREFIX: ClassVar[str] = 'identification.'
 
-    y_min: float = param(-0.15, 'm', 'stroke window, low end: below it only the loop acts, '
+    y_min: float = param(-0.2, 'm', 'stroke window, low end: below it only the loop acts, '
                          'pushing back')
-    y_max: float = param(0.15, 'm', 'stroke window, high end', _window_above_min())
-    u_limit: float = param(6.0, 'V', 'the experiment never commands |u| above this (nor '
+    y_max: float = param(0.2, 'm', 'stroke window, high end', _window_above_min())
+    u_limit: float = param(9.5, 'V', 'the experiment never commands |u| above this (nor '
                            'above u_max)', above(0.0))
     kp: float = param(4.0, '1/s', 'proportional gain of the low-gain position loop (per unit '
                       'of K, as pid.kp)', at_least(0.0, _NONNEG))
@@ -453,7 +453,7 @@ class Identification:
                               within(1, 1000, 'must be an integer 1..1000'))
     seed: int = param(0, '', 'seed of the dither phases', at_least(0, 'must be an integer >= 0'))
     levels: Tuple[float, ...] = param(
-        (1.6, -1.6, 2.4, -2.4, 3.6, -3.6, 5.0, -5.0), 'V',
+        (1.6, -1.6, 2.4, -2.4, 3.6, -3.6, 5.0, -5.0, 7.0, -7.0, 9.0, -9.0), 'V',
         'constant openings, one per segment period (|level| <= u_limit)',
         Rule(lambda v, p: all(abs(x) <= p['identification.u_limit'] for x in v),
              lambda p: f'every |level| must be <= u_limit = {p["identification.u_limit"]:g} V',
