@@ -136,24 +136,37 @@ def priors(args, records) -> tuple:
 
 def plot(result, path: Path) -> None:
     """Measured against model-simulated y, P_L, v_e (free run on held-out data)."""
+    import numpy as np
+
     from eha_control.analysis.plots import _plt, DPI
 
     data = result.held_out
     plt = _plt()
-    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    fig, axes = plt.subplots(4, 1, figsize=(10, 10))
     nrmse = result.quality.get('free_run', {})
-    for ax, (name, label, unit, k) in zip(axes, (
-            ('y', 'position y', 'mm', 1e3), ('p_load', 'load pressure P_L', 'bar', 1e-5),
-            ('spool', 'spool v_e', 'v_e', 1.0))):
-        ax.plot(data['t'], data[name] * k, color='0.6', lw=0.8, label='measured')
-        ax.plot(data['t'], data[name + '_sim'] * k, color='C0', lw=1.0,
+    t = data['t']
+    # the pressure again over the 0.3 s where it moves most: the hydraulic mode,
+    # cycle by cycle
+    n = max(2, int(0.3 / max(t[1] - t[0], 1e-9)))
+    p = data['p_load']
+    starts = range(0, max(1, len(t) - n), max(1, n // 4))
+    first = max(starts, key=lambda i: float(np.std(p[i:i + n])))
+    zoom = slice(first, first + n)
+    for ax, (name, label, unit, k, part) in zip(axes, (
+            ('y', 'position y', 'mm', 1e3, slice(None)),
+            ('p_load', 'load pressure P_L', 'bar', 1e-5, slice(None)),
+            ('p_load', 'P_L, 0.3 s of it', 'bar', 1e-5, zoom),
+            ('spool', 'spool v_e', 'v_e', 1.0, slice(None)))):
+        ax.plot(t[part], data[name][part] * k, color='0.55', lw=0.8, label='measured')
+        ax.plot(t[part], data[name + '_sim'][part] * k, color='C0', lw=1.0,
                 label=f'model, free run (NRMSE {nrmse.get(name, float("nan")):.3g})')
         ax.set_ylabel(f'{label} [{unit}]')
         ax.grid(True, alpha=0.3)
         ax.legend(loc='upper right', fontsize=8)
-    axes[-1].set_xlabel('time from the start of the held-out data [s]')
+    for ax in axes:
+        ax.set_xlabel('time from the start of the held-out data [s]', fontsize=8)
     fig.suptitle(f'eha identify: measured vs identified model, held-out data of '
-                 f'{Path(data["bag"]).name}')
+                 f'{"/".join(Path(data["bag"]).parts[-2:])}')
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
