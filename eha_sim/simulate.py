@@ -46,27 +46,6 @@ LOGGED = ('t', 'y', 'y_ref', 'v', 'v_ref', 'p_load', 'spool', 'u', 'u_unsat', 'm
           'y_meas', 'p_load_meas', 'spool_meas')
 
 
-def write_bag(traj: Trajectory, scenario: Scenario, path) -> dict:
-    """
-    Write an offline run as a bag of the topic contract, as ``eha demo`` records it.
-
-    The measurement topics carry what the sensors gave (noise included), the
-    command what reached the valve, ``sim/truth`` the true velocity and Delta;
-    the metadata are those of ``eha demo`` (scenario, rig tree, parameters).
-    """
-    from eha_control import __version__
-    from eha_control.bag.synth import write_trajectory_bag
-
-    cols = {name: traj[name] for name in traj.names}
-    for name in ('y', 'p_load', 'spool'):
-        cols[name] = cols[name + '_meas']
-    metadata = {'scenario': scenario.name, 'loop': 'offline', 'seed': scenario.seed,
-                'noise': scenario.noise, 'duration': scenario.duration,
-                'rig': scenario.rig.source, 'controller_params': scenario.controller_params,
-                'package': {'name': 'eha_control', 'version': __version__}}
-    return write_trajectory_bag(Trajectory(cols), path, metadata=metadata)
-
-
 def run(scenario: Scenario, controller: Optional[str] = None,
         progress: Optional[Callable[[float], None]] = None,
         inject: Optional[Inject] = None) -> Tuple[Trajectory, Dict]:

@@ -28,6 +28,7 @@ import math
 import numpy as np
 import pytest
 
+from eha_control.bag.synth import write_run_bag
 from eha_control.cli import main
 from eha_control.commands.simulate import params_overrides
 from eha_control.control.params import (DEFAULT_PARAMS, load_params_file, merged,
@@ -36,7 +37,7 @@ from eha_control.identification.data import load_record
 from eha_control.identification.model_file import MODEL_KEYS
 from eha_sim.params import load_rig
 from eha_sim.scenarios import load_scenario
-from eha_sim.simulate import run, write_bag
+from eha_sim.simulate import run
 
 # two true rigs inside the robustness box (config/robustness.yaml), far from the
 # nominal model in opposite directions
@@ -55,7 +56,7 @@ def rig_overrides(errors):
 
 
 def truth(scenario):
-    """The true rig's values under the names eha identify estimates."""
+    """Return the true rig's values under the names eha identify estimates."""
     p, v, f = scenario.rig.plant, scenario.rig.valve, scenario.rig.friction
     return {'m': p.m, 'beta_e': p.beta_e, 'k_e': p.k_e, 'omega_v': p.omega_v,
             'zeta_v': p.zeta_v, 'b': p.b, 'k_q_pos': p.k_q, 'k_q_neg': p.k_q,
@@ -75,7 +76,7 @@ def record_bag(tmp, name, overrides):
     scenario = load_scenario('identification', overrides)
     traj, _ = run(scenario)
     bag = tmp / name
-    write_bag(traj, scenario, bag)
+    write_run_bag(traj, scenario, bag)
     return scenario, traj, bag
 
 
@@ -101,8 +102,8 @@ def test_each_identified_parameter_is_within_its_tolerance(identified):
             assert e['value'] == e['prior'] and e['sigma'] >= e['prior']
             continue
         tolerance = 0.15 if key in LOOSE else 0.05
-        assert abs(e['value'] / true[key] - 1.0) <= tolerance, (name, key, e['value'],
-                                                                 true[key])
+        error = e['value'] / true[key] - 1.0
+        assert abs(error) <= tolerance, (name, key, e['value'], true[key])
         assert 0.0 < e['sigma'] < abs(e['value']), (name, key, e)
     # the perturbed ones moved off the prior (the fit did something)
     for key in ('m', 'beta_e', 'k_q_pos', 'omega_v', 'deadzone_pos'):
@@ -215,7 +216,7 @@ def test_saturated_and_stroke_end_samples_are_excluded_and_counted(tmp_path):
 
 
 def _contract_bag(path, stamps_ns, traj):
-    """A bag of the four measurement/command topics, received in order, stamped as given."""
+    """Write a bag of the four contract topics, received in order, stamped as given."""
     from eha_control import contract
     from eha_control.bag.cdr import encode_fluid_pressure
     from eha_control.bag.synth import JointStateTemplate
@@ -223,8 +224,8 @@ def _contract_bag(path, stamps_ns, traj):
 
     piston, spool = JointStateTemplate(['piston']), JointStateTemplate(['spool'])
     valve = JointStateTemplate(['valve'], kind='effort')
-    names = [contract.topic('/eha', n) for n in (contract.PISTON, contract.LOAD_PRESSURE,
-                                                  contract.SPOOL, contract.VALVE_COMMAND)]
+    topics = (contract.PISTON, contract.LOAD_PRESSURE, contract.SPOOL, contract.VALVE_COMMAND)
+    names = [contract.topic('/eha', n) for n in topics]
     with BagWriter(path) as w:
         for name, typ in zip(names, (contract.JOINT_STATE, contract.FLUID_PRESSURE,
                                      contract.JOINT_STATE, contract.JOINT_STATE)):

@@ -177,3 +177,22 @@ def synthetic_trajectory(duration: float = 2.0, rate: float = 1000.0, seed: int 
     }
     cols['u_unsat'] = cols['u'].copy()
     return Trajectory(cols)
+
+
+def write_run_bag(traj: Trajectory, scenario, path) -> dict:
+    """
+    Write an offline run (eha_sim.simulate.run) as a bag of the topic contract, as ``eha demo``.
+
+    The measurement topics carry what the sensors gave (noise included: the
+    trajectory's ``*_meas`` columns), the command what reached the valve,
+    ``sim/truth`` the true velocity and Delta; the metadata are those of
+    ``eha demo`` (scenario, rig tree, parameters).
+    """
+    cols = {name: traj[name] for name in traj.names}
+    for name in ('y', 'p_load', 'spool'):
+        cols[name] = cols[name + '_meas']
+    metadata = {'scenario': scenario.name, 'loop': 'offline', 'seed': scenario.seed,
+                'noise': scenario.noise, 'duration': scenario.duration,
+                'rig': scenario.rig.source, 'controller_params': scenario.controller_params,
+                'package': {'name': 'eha_control', 'version': __version__}}
+    return write_trajectory_bag(Trajectory(cols), path, metadata=metadata)

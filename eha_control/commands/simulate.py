@@ -72,7 +72,7 @@ def format_table(metrics: dict) -> str:
 
 
 def params_overrides(path) -> dict:
-    """A ftdotc_node parameter file -> scenario overrides ``controller.<name>``."""
+    """Turn a ftdotc_node parameter file into scenario overrides ``controller.<name>``."""
     from eha_control.control.params import controller_part, load_params_file
 
     if path is None:
@@ -107,7 +107,8 @@ def run(args) -> int:
     """Simulate, print metrics, optionally write files."""
     from eha_sim.rig import RigDiverged
     from eha_sim.scenarios import load_scenario
-    from eha_sim.simulate import run as simulate, write_bag
+    from eha_control.bag.synth import write_run_bag
+    from eha_sim.simulate import run as simulate
 
     scenario = load_scenario(args.scenario, {**params_overrides(args.params),
                                              **parse_sets(args.set)})
@@ -143,7 +144,7 @@ def run(args) -> int:
             print(f'wrote {args.out / "trajectory.csv"} and {args.out / "metrics.json"}')
     if args.bag:
         try:
-            write_bag(traj, scenario, args.bag)
+            write_run_bag(traj, scenario, args.bag)
         except OSError as exc:
             raise UsageError(f'--bag {args.bag}: cannot write the bag ({exc})') from None
         if not args.json:

@@ -97,7 +97,7 @@ def _on_grid(td: TopicData, values: np.ndarray, grid: np.ndarray, exact: bool) -
 
 
 def prior_from_metadata(metadata: Dict) -> Dict[str, float]:
-    """The nominal model the run was told (``model.*`` of its parameters), if recorded."""
+    """Return the nominal model the run was told (``model.*`` of its parameters), if recorded."""
     params = metadata.get('controller_params') or {}
     return {k: float(v) for k, v in params.items() if k.startswith('model.')}
 

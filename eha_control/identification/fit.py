@@ -41,7 +41,7 @@ is of order one.
 
 from dataclasses import dataclass, field
 import math
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 from scipy.integrate import cumulative_simpson as INTEGRAL
@@ -175,7 +175,7 @@ def spool_filter(omega: float, zeta: float, dt: float):
 
 def simulate_spool(u: np.ndarray, ve0: float, omega: float, zeta: float, k_e: float,
                    bias: float, delay: int, dt: float) -> np.ndarray:
-    """Simulated v_e of one piece from its commands, starting at rest at ve0."""
+    """Simulate v_e of one piece from its commands, starting at rest at ve0."""
     w = k_e * (np.concatenate((np.full(delay, u[0]), u[:len(u) - delay])) if delay else u) + bias
     b, a = spool_filter(omega, zeta, dt)
     return lfilter(b, a, w, zi=lfilter_zi(b, a) * ve0)[0]
@@ -393,7 +393,7 @@ UNITS = {'k_q_pos': 'm^3/(s V sqrt(Pa))', 'k_q_neg': 'm^3/(s V sqrt(Pa))',
 
 
 def _force_data(rec: Record, lo: int, hi: int, dt: float, prior: Dict[str, float]):
-    """The force balance's terms through one zero-phase filter, and where it holds."""
+    """Return the force balance's terms through one zero-phase filter, and where it holds."""
     from scipy.ndimage import binary_erosion
     from scipy.signal import butter, filtfilt
 
@@ -580,7 +580,7 @@ def identify(records: Sequence[Record], prior: Dict[str, float], holdout: float 
 
 
 def rig_model(result: Identification, prior: Dict[str, float]) -> RigModel:
-    """The identified model as a RigModel (priors where not identified)."""
+    """Return the identified model as a RigModel (priors where not identified)."""
     v = result.value
     return RigModel(
         m=v('m'), A_p=prior['A_p'], C=prior['V0'] / (2.0 * v('beta_e')), P_s=prior['P_s'],

@@ -45,7 +45,7 @@ MODEL_KEYS = tuple(f.name for f in fields(Model))
 
 
 def model_params(result: Identification, prior: Dict[str, float]) -> Dict[str, float]:
-    """The ``model.*`` values: identified where they are, the prior elsewhere."""
+    """Return the ``model.*`` values: identified where they are, the prior elsewhere."""
     v = result.value
     values = dict(prior)
     values.update(m=v('m'), beta_e=v('beta_e'), k_e=v('k_e'), omega_v=v('omega_v'),
@@ -61,7 +61,7 @@ def _g(x: float) -> str:
 
 
 def record(result: Identification, prior: Dict[str, float], bags: List[str]) -> dict:
-    """The JSON record: every estimate, the quality, the noise, what was reported."""
+    """Return the JSON record: every estimate, the quality, the noise, what was reported."""
     return {
         'bags': bags, 'version': __version__, 'delay_samples': result.delay,
         'estimates': {n: {'value': e.value, 'sigma': e.sigma, 'prior': e.prior, 'unit': e.unit,
@@ -77,7 +77,7 @@ def record(result: Identification, prior: Dict[str, float], bags: List[str]) -> 
 
 
 def comments(result: Identification, prior: Dict[str, float], bags: List[str]) -> List[str]:
-    """The parameter file's header: sources, estimates +- 1 sigma, quality, problems."""
+    """Return the parameter file's header: sources, estimates +- 1 sigma, quality, problems."""
     lines = [LICENCE,
              f'# Identified by eha identify (eha_control {__version__}) from '
              f'{len(bags)} bag(s):']
@@ -97,8 +97,8 @@ def comments(result: Identification, prior: Dict[str, float], bags: List[str]) -
         if q:
             lines.append(f'# NRMSE on held-out data, {kind.replace("_", "-")}: ' + ', '.join(
                 f'{k} {v:.3g}' for k, v in q.items()))
-    lines.append('# sensor noise sigma: ' + ', '.join(f'{k} {_g(v)}'
-                                                     for k, v in result.noise.items()))
+    noise = ', '.join(f'{k} {_g(v)}' for k, v in result.noise.items())
+    lines.append(f'# sensor noise sigma: {noise}')
     for text in result.report + [f'{r.path.name}: {t}' for r in result.records
                                  for t in r.report]:
         lines.append(f'# note: {text}')
