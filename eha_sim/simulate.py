@@ -44,7 +44,8 @@ Inject = Callable[[int, Dict[str, Sample], float], Tuple[Dict[str, Sample], floa
 
 LOGGED = ('t', 'y', 'y_ref', 'v', 'v_ref', 'p_load', 'spool', 'u', 'u_unsat', 'mu',
           'v_hat', 'spool_rate', 'spool_rate_hat',
-          'd2', 'd3', 'd5', 'd2_hat', 'd3_hat', 'd5_hat', 'compute_time')
+          'd2', 'd3', 'd5', 'd2_hat', 'd3_hat', 'd5_hat', 'compute_time',
+          'y_meas', 'p_load_meas', 'spool_meas')
 
 
 def run(scenario: Scenario, controller: Optional[str] = None,
@@ -105,6 +106,8 @@ def run(scenario: Scenario, controller: Optional[str] = None,
             't': rig.t, 'y': x[0], 'v': x[1], 'p_load': x[2], 'spool': x[3],
             'spool_rate': x[4], 'u': u, 'd2': truth['d2'], 'd3': truth['d3'],
             'd5': truth['d5'],
+            # what the sensors gave the controller (noisy): what a bag records
+            'y_meas': meas.y, 'p_load_meas': meas.p_load, 'spool_meas': meas.spool,
         }
         for name in LOGGED:
             log[name][k] = row[name] if name in row else internals.get(name, np.nan)
