@@ -202,9 +202,12 @@ def test_saturated_and_stroke_end_samples_are_excluded_and_counted(tmp_path):
         'controller.identification.levels': [10.0, -10.0]})
     rec = load_record(bag)
     segments, samples = rec.excluded['saturated']
-    assert segments == 2 and samples == int(np.count_nonzero(np.abs(rec.u) >= 10.0)) > 801
-    assert not rec.valid[np.abs(rec.u) >= 10.0].any()
-    assert 'excluded saturated: 2 segment(s), ' in '\n'.join(rec.report)
+    # the runs at the limit in the recorded command (the rate limit may split a hold)
+    at_limit = np.abs(rec.u) >= 10.0 * (1 - 1e-9)     # as eha identify counts it
+    runs = int(np.count_nonzero(np.diff(at_limit.astype(int)) == 1) + at_limit[0])
+    assert segments == runs >= 2 and samples == int(np.count_nonzero(at_limit)) > 801
+    assert not rec.valid[at_limit].any()
+    assert f'excluded saturated: {runs} segment(s), ' in '\n'.join(rec.report)
     # end stops at 0.05 m inside the reference's 0.08 m
     _, _, bag = record_bag(tmp_path, 'stroke', {'duration': 4.0, 'rig.stroke.y_max': 0.05})
     rec = load_record(bag)

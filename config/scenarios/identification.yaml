@@ -14,7 +14,7 @@ noise: true
 controller:
   controller: identification
   latency_samples: 0
-  reference: {type: sine, amplitude: 0.08, omega: 0.5}
+  reference: {type: sine, amplitude: 0.08, omega: 0.5, start: immediate}
   identification:
     y_min: -0.2
     y_max: 0.2
