@@ -88,7 +88,9 @@ BROKEN_DRIVER = textwrap.dedent('''
     node = rclpy.create_node('broken_driver')
     piston = node.create_publisher(Float64, '/eha/piston', 10)      # wrong type
     spool = node.create_publisher(JointState, '/eha/spool', 10)     # NaN, frozen stamp
-    # no /eha/load_pressure at all
+    # no /eha/load_pressure at all; and two commanders of the valve
+    rogues = [rclpy.create_node(f'rogue_{i}').create_publisher(JointState, '/eha/valve_command',
+                                                               10) for i in range(2)]
     frozen = node.get_clock().now().to_msg()
     print('publishing', flush=True)
     try:
@@ -180,6 +182,7 @@ def test_check_driver_passes_against_the_simulated_rig(tmp_path, driver_env, sta
             assert ' ms' in rows[(topic, check)]['detail']
     assert 'sim_node' in rows[('/eha/piston', 'present')]['detail']
     assert rows[('/eha/valve_command', 'probe')]['status'] == 'PASS'
+    assert rows[('/eha/valve_command', 'commanders')]['status'] == 'PASS'
     assert sim.poll() is None, 'the probe must not stop the driver'
 
 
@@ -202,3 +205,5 @@ def test_check_driver_reports_each_defect_of_a_broken_driver(tmp_path, driver_en
     assert rows[('/eha/spool', 'monotonic')]['status'] == 'FAIL'
     assert 'frozen' in rows[('/eha/spool', 'monotonic')]['detail']
     assert rows[('/eha/spool', 'joint')]['status'] == 'PASS'
+    assert rows[('/eha/valve_command', 'commanders')]['status'] == 'FAIL'
+    assert '2 nodes command the valve' in rows[('/eha/valve_command', 'commanders')]['detail']
