@@ -21,6 +21,7 @@ is stored in integer ns, so ``t`` agrees to 1 ns and every metric to a
 relative 1e-9 (convergence times to 1 ns).
 """
 
+import json
 import math
 from pathlib import Path
 
@@ -279,3 +280,164 @@ def test_bag_path_must_not_exist(tmp_path):
 
 def test_contract_names_used():
     assert contract.topic('/eha', contract.PISTON) == '/eha/piston'
+
+
+# -- every bag a lab has: rosbag2 kinds made here with rosbags' writer --------------
+
+def _raw_messages(bag):
+    """Return [(topic, type, log_ns, payload)] of a bag in file order, read by mcap."""
+    from mcap.reader import make_reader
+    out = []
+    with open(next(Path(bag).glob('*.mcap')), 'rb') as f:
+        reader = make_reader(f)
+        for schema, ch, msg in reader.iter_messages(log_time_order=False):
+            out.append((ch.topic, schema.name, msg.log_time, bytes(msg.data)))
+    return out
+
+
+def _rosbags_bag(path, messages, custom, storage=StoragePlugin.MCAP, compression=None):
+    from rosbags.rosbag2 import Writer
+    w = Writer(path, version=9, storage_plugin=storage)
+    if compression:
+        w.set_compression(compression, Writer.CompressionFormat.ZSTD if hasattr(
+            Writer, 'CompressionFormat') else _zstd_format())
+    w.open()
+    for k, v in custom.items():
+        w.set_custom_data(k, v)
+    conns = {}
+    for topic, typ, log, data in messages:
+        if topic not in conns:
+            conns[topic] = w.add_connection(topic, typ, typestore=TS)
+        w.write(conns[topic], log, data)
+    w.close()
+
+
+def _zstd_format():
+    from rosbags.rosbag2.enums import CompressionFormat
+    return CompressionFormat.ZSTD
+
+
+def _split_bag(path, messages, custom, parts=3):
+    """A bag split into ``parts`` files, as ``ros2 bag record --max-bag-duration`` leaves it."""
+    import yaml
+    path.mkdir()
+    infos, files = [], []
+    size = -(-len(messages) // parts)
+    for i in range(parts):
+        part = path.parent / f'{path.name}_part{i}'
+        _rosbags_bag(part, messages[i * size:(i + 1) * size], custom)
+        mcap = next(part.glob('*.mcap'))
+        name = f'{path.name}_{i}.mcap'
+        mcap.rename(path / name)
+        info = yaml.safe_load((part / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        info['files'][0]['path'] = name
+        infos.append(info)
+        files.append(name)
+    merged = dict(infos[0])
+    merged['relative_file_paths'] = files
+    merged['files'] = [i['files'][0] for i in infos]
+    merged['message_count'] = sum(i['message_count'] for i in infos)
+    counts = {}
+    for info in infos:
+        for t in info['topics_with_message_count']:
+            name = t['topic_metadata']['name']
+            counts.setdefault(name, dict(t, message_count=0))['message_count'] += t[
+                'message_count']
+    merged['topics_with_message_count'] = list(counts.values())
+    (path / 'metadata.yaml').write_text(yaml.safe_dump({'rosbag2_bagfile_information': merged}))
+
+
+def _unchunked_mcap(path, messages):
+    """One unchunked .mcap (the fastwrite preset): messages straight after their channels."""
+    path.mkdir()
+    with open(path / f'{path.name}.mcap', 'wb') as f:
+        w = McapFileWriter(f, use_chunking=False)
+        w.start(profile='ros2', library='test')
+        chans = {}
+        for topic, typ, log, data in messages:
+            if topic not in chans:
+                msgdef, _ = TS.generate_msgdef(typ, ros_version=2)
+                sid = w.register_schema(typ, 'ros2msg', msgdef.encode())
+                chans[topic] = w.register_channel(topic, 'cdr', sid)
+            w.add_message(chans[topic], log_time=log, data=data, publish_time=log)
+        w.finish()
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory):
+    """A run written by the package's writer (as recorder_node does), and its messages."""
+    base = tmp_path_factory.mktemp('kinds')
+    traj = synthetic_trajectory(duration=2.0, seed=11)
+    write_trajectory_bag(traj, base / 'original', metadata={'scenario': 'kinds'})
+    return base, _raw_messages(base / 'original'), read_run(base / 'original')
+
+
+KINDS = {
+    'sqlite3': ('sqlite3', 'rosbags'),
+    'sqlite3-message-zstd': ('sqlite3', 'rosbags'),
+    'mcap-file-zstd': ('file-compressed', 'rosbags'),
+    'mcap-message-zstd': ('message-compressed', 'rosbags'),
+    'mcap-unchunked': ('unchunked mcap', 'fast'),
+    'mcap-split': ('mcap', 'fast'),
+}
+
+
+@pytest.mark.parametrize('kind', sorted(KINDS))
+def test_every_rosbag2_kind_reads_as_the_original(recorded, kind):
+    """Same topics, counts, columns, metrics (1e-9), run metadata and diagnostics."""
+    from rosbags.rosbag2.enums import CompressionMode
+    base, messages, original = recorded
+    custom = {'eha_control.run': json.dumps(original.metadata, sort_keys=True)}
+    bag = base / kind
+    if kind == 'sqlite3':
+        _rosbags_bag(bag, messages, custom, StoragePlugin.SQLITE3)
+    elif kind == 'sqlite3-message-zstd':
+        _rosbags_bag(bag, messages, custom, StoragePlugin.SQLITE3, CompressionMode.MESSAGE)
+    elif kind == 'mcap-file-zstd':
+        _rosbags_bag(bag, messages, custom, compression=CompressionMode.FILE)
+        assert next(bag.glob('*.mcap.zstd'))
+    elif kind == 'mcap-message-zstd':
+        _rosbags_bag(bag, messages, custom, compression=CompressionMode.MESSAGE)
+    elif kind == 'mcap-split':
+        _split_bag(bag, messages, custom)
+    else:
+        _unchunked_mcap(bag, messages)
+    run = read_run(bag)
+    assert (run.info.kind, run.info.reader) == KINDS[kind]
+    assert run.info.counts == original.info.counts
+    if kind != 'mcap-unchunked':         # no metadata.yaml there
+        assert run.metadata == original.metadata
+        assert run.info.expected == original.info.counts
+    assert len(run.info.files) == (3 if kind == 'mcap-split' else 1)
+    assert run.diagnostics == original.diagnostics
+    for name, td in original.topics.items():
+        back = run.topics[name]
+        np.testing.assert_array_equal(back.receive_ns, td.receive_ns, err_msg=name)
+        np.testing.assert_array_equal(back.stamp_ns, td.stamp_ns, err_msg=name)
+        assert back.fields.keys() == td.fields.keys()
+        for k in td.fields:
+            np.testing.assert_array_equal(back.fields[k], td.fields[k], err_msg=f'{name} {k}')
+    from eha_control.bag import trajectory_from_run
+    assert_metrics_equal(compute_metrics(trajectory_from_run(run)),
+                         compute_metrics(trajectory_from_run(original)))
+
+
+def test_rosbags_reader_on_the_fast_kind_agrees(recorded):
+    """reader='rosbags' on a chunked MCAP bag: the two paths give the same columns."""
+    base, _, original = recorded
+    run = read_run(base / 'original', reader='rosbags')
+    assert run.info.reader == 'rosbags' and run.info.counts == original.info.counts
+    for name, td in original.topics.items():
+        for k in td.fields:
+            np.testing.assert_array_equal(run.topics[name].fields[k], td.fields[k])
+    with pytest.raises(BagError, match="reader 'x': must be one of auto, fast, rosbags"):
+        read_run(base / 'original', reader='x')
+
+
+def test_fast_reader_refuses_what_it_cannot_read(recorded, tmp_path):
+    from rosbags.rosbag2.enums import CompressionMode
+    base, messages, _ = recorded
+    bag = tmp_path / 'msgzstd'
+    _rosbags_bag(bag, messages[:200], {}, compression=CompressionMode.MESSAGE)
+    with pytest.raises(BagError, match='message-compressed bag needs the rosbags reader'):
+        read_run(bag, reader='fast')

@@ -24,7 +24,15 @@ columns plus one chunk; payload bytes are kept only for ``/diagnostics``.
 
 A file without a footer (a writer killed by SIGKILL) is read up to its last
 complete record; :class:`BagInfo` says how many bytes were lost and estimates
-how many messages that was.
+how many messages that was.  Unchunked MCAP (``ros2 bag record
+--storage-preset-profile fastwrite``) takes the same path: its message records
+are gathered into batches and decoded like a chunk.
+
+Every other rosbag2 bag (sqlite3 storage, file- or message-compressed, as
+``ros2 bag record`` writes them) is read by ``rosbags``' :class:`AnyReader`;
+its raw payloads go through the same batch decoder, so columns and metrics
+are identical to the fast path.  :func:`read_run` chooses (``reader='auto'``)
+and :attr:`BagInfo.reader` says which path read a bag.
 """
 
 from dataclasses import dataclass, field
@@ -112,11 +120,18 @@ class BagInfo:
     lost_bytes: int = 0
     lost_messages_estimate: int = 0
     lost_seconds_estimate: float = 0.0
+    kind: str = 'mcap'         # chunked/unchunked mcap, sqlite3, file-/message-compressed
+    reader: str = 'fast'       # 'fast' (this module's walk) or 'rosbags' (AnyReader)
 
     def summary(self) -> str:
         """One line a user can read."""
         s = (f'{self.message_count} messages on {len(self.counts)} topics '
              f'from {len(self.files)} file(s), {self.chunks} chunks')
+        if self.reader != 'fast':
+            s += f' ({self.kind} bag, read by {self.reader})'
+        elif self.kind != 'mcap':
+            s += f' ({self.kind})'
+
         if self.truncated:
             s += (f'; TRUNCATED: {self.lost_bytes} bytes after the last complete '
                   f'record lost (about {self.lost_messages_estimate} messages, '
@@ -172,14 +187,14 @@ def _inside(bag: Path, relative) -> Path:
 
 
 def bag_files(path: Path) -> Tuple[List[Path], Optional[dict]]:
-    """Return the ``.mcap`` files of a bag directory or file, and its metadata.yaml."""
+    """Return the storage files of a bag directory or file, and its metadata.yaml."""
     path = Path(path)
     if not path.exists():
         raise BagError(f'{path}: no such file or directory')
     if path.is_file():
         if not _has_magic(path):
             raise BagError(f'{path}: not an MCAP file (bad magic); expected a rosbag2 '
-                           'MCAP bag directory or a .mcap file')
+                           'bag directory (mcap or sqlite3, compressed or not) or a .mcap file')
         return [path], None
     meta = None
     metafile = path / 'metadata.yaml'
@@ -188,20 +203,49 @@ def bag_files(path: Path) -> Tuple[List[Path], Optional[dict]]:
             meta = yaml.safe_load(metafile.read_text()) or {}
         except yaml.YAMLError as exc:
             raise BagError(f'{metafile}: unreadable metadata.yaml: {exc}') from None
-        info = meta.get('rosbag2_bagfile_information', {}) if isinstance(meta, dict) else {}
+        info = _bag_information(meta)
         storage = info.get('storage_identifier', 'mcap')
-        if storage != 'mcap':
-            raise BagError(f'{path}: storage {storage!r} is not supported (only mcap)')
+        if storage not in STORAGES:
+            raise BagError(f'{path}: storage {storage!r} is not supported '
+                           f'(rosbag2 storages: {", ".join(STORAGES)})')
         files = [_inside(path, p) for p in info.get('relative_file_paths') or []]
-        files = [f for f in files if f.is_file()] or sorted(path.glob('*.mcap'))
+        files = [f for f in files if f.is_file()] or sorted(path.glob(STORAGES[storage]))
     else:
         files = sorted(path.glob('*.mcap'))
     if not files:
         raise BagError(f'{path}: not a bag: no metadata.yaml and no .mcap file in it')
-    for f in files:
-        if not _has_magic(f):
-            raise BagError(f'{f}: not an MCAP file (bad magic)')
+    if bag_kind(files, meta) == 'mcap':
+        for f in files:
+            if not _has_magic(f):
+                raise BagError(f'{f}: not an MCAP file (bad magic)')
     return files, meta
+
+
+# storage identifier -> the file pattern when metadata.yaml lists none
+STORAGES = {'mcap': '*.mcap', 'sqlite3': '*.db3'}
+
+
+def _bag_information(meta: Optional[dict]) -> dict:
+    info = meta.get('rosbag2_bagfile_information', {}) if isinstance(meta, dict) else {}
+    return info if isinstance(info, dict) else {}
+
+
+def bag_kind(files: List[Path], meta: Optional[dict]) -> str:
+    """
+    Return what a bag is: ``mcap`` (the fast path reads it) or what needs rosbags.
+
+    ``sqlite3``, ``file-compressed`` (``*.mcap.zstd``) or ``message-compressed``
+    (each payload compressed on its own); a compressed sqlite3 bag is ``sqlite3``.
+    """
+    info = _bag_information(meta)
+    if info.get('storage_identifier', 'mcap') == 'sqlite3':
+        return 'sqlite3'
+    mode = str(info.get('compression_mode') or '').lower()
+    if mode == 'message':
+        return 'message-compressed'
+    if mode == 'file' or any(f.suffix in ('.zstd', '.lz4') for f in files):
+        return 'file-compressed'
+    return 'mcap'
 
 
 def _has_magic(path: Path) -> bool:
@@ -282,6 +326,18 @@ class _Scanner:
         self.by_topic[key] = ch
         self.channels[rec.id] = ch
 
+    def new_file(self) -> None:
+        """Forget the ids of the previous file: each file of a split bag numbers its own."""
+        self.schemas.clear()
+        self.channels.clear()
+
+    def add_channel(self, cid: int, topic: str, msgtype: str) -> None:
+        """Register a channel known from elsewhere (a rosbags connection)."""
+        key = (topic, msgtype)
+        ch = self.by_topic.get(key) or _Channel(topic, msgtype)
+        self.by_topic[key] = ch
+        self.channels[cid] = ch
+
     def chunk(self, rec: mrec.Chunk) -> None:
         self.chunks += 1
         self.records(_decompress(rec))
@@ -342,6 +398,33 @@ class _Scanner:
                 ch.parts.append((lg[sel], np.full(len(sel), -1, dtype=np.int64), {}))
 
 
+class _Batch:
+    """
+    Message records rebuilt into one buffer, walked like a chunk when full.
+
+    Decoding costs per batch, not per message: one record at a time (an
+    unchunked MCAP file, a rosbags reader) would pay the layout search and the
+    numpy set-up for every message.
+    """
+
+    LIMIT = 4 << 20
+
+    def __init__(self, sc: _Scanner):
+        self.sc = sc
+        self.buf = bytearray()
+
+    def add(self, cid: int, seq: int, log: int, publish: int, data) -> None:
+        self.buf += _MSG.pack(0x05, 22 + len(data), cid, seq, log, publish)
+        self.buf += data
+        if len(self.buf) >= self.LIMIT:
+            self.flush()
+
+    def flush(self) -> None:
+        if self.buf:
+            self.sc.records(bytes(self.buf))
+            self.buf = bytearray()
+
+
 def _stream(data: bytes):
     from mcap.data_stream import ReadDataStream
     return ReadDataStream(io.BytesIO(data))
@@ -355,19 +438,21 @@ def _scan_file(path: Path, sc: _Scanner, info: BagInfo, progress: Optional[Progr
         good = 0
         footer = False
         last_progress = 0
+        batch = _Batch(sc)       # unchunked messages
         try:
             for rec in reader.records:
+                if isinstance(rec, mrec.Message):
+                    batch.add(rec.channel_id, rec.sequence, rec.log_time, rec.publish_time,
+                              rec.data)
+                    good = f.tell()
+                    continue
+                batch.flush()    # a channel must be known before its messages
                 if isinstance(rec, mrec.Chunk):
                     sc.chunk(rec)
                 elif isinstance(rec, mrec.Schema):
                     sc.schema(rec)
                 elif isinstance(rec, mrec.Channel):
                     sc.channel(rec)
-                elif isinstance(rec, mrec.Message):
-                    # An unchunked message: rebuild its record and walk it.
-                    body = struct.pack('<HIQQ', rec.channel_id, rec.sequence, rec.log_time,
-                                       rec.publish_time) + rec.data
-                    sc.records(struct.pack('<BQ', 0x05, len(body)) + body)
                 elif isinstance(rec, mrec.Metadata):
                     sc.metadata[rec.name] = dict(rec.metadata)
                 elif isinstance(rec, mrec.DataEnd):
@@ -384,6 +469,7 @@ def _scan_file(path: Path, sc: _Scanner, info: BagInfo, progress: Optional[Progr
         except McapError as exc:
             if good == 0:
                 raise BagError(f'{path}: not a readable MCAP file: {exc}') from None
+        batch.flush()
     info.read_bytes += good
     if not footer:
         info.closed = False
@@ -400,24 +486,65 @@ def _has_footer(path: Path, size: int) -> bool:
 
 # ------------------------------------------------------------------ public
 
+def _scan_rosbags(path: Path, sc: _Scanner, info: BagInfo,
+                  progress: Optional[Progress]) -> None:
+    """Read a bag with rosbags' AnyReader; its raw payloads go through the batch decoder."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+    from rosbags.typesys import get_typestore, Stores
+    if path.is_file():
+        raise BagError(f'{path}: a {info.kind} bag is read as its directory (with '
+                       'metadata.yaml), not as one file')
+    batch = _Batch(sc)
+    try:
+        with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+            for conn in reader.connections:
+                sc.add_channel(conn.id, conn.topic, conn.msgtype)
+            total = max(1, reader.message_count)
+            for k, (conn, log, data) in enumerate(reader.messages()):
+                batch.add(conn.id, 0, log, log, data)
+                if progress and k % 200_000 == 0:
+                    progress(int(info.file_bytes * k / total), info.file_bytes)
+    except AnyReaderError as exc:
+        raise BagError(f'{path}: rosbags cannot read this {info.kind} bag: {exc}') from None
+    batch.flush()
+    info.read_bytes = info.file_bytes
+
+
+READERS = ('auto', 'fast', 'rosbags')
+
+
 def read_run(path, progress: Optional[Progress] = None,
-             namespace: Optional[str] = None) -> Run:
+             namespace: Optional[str] = None, reader: str = 'auto') -> Run:
     """
     Read every topic of a bag directory or ``.mcap`` file into arrays.
 
     ``namespace`` defaults to the one whose ``piston`` topic is in the bag
     (falling back to ``/eha``).  ``progress(bytes_done, bytes_total)`` is called
-    every few MB.  Raises :class:`BagError` for a path that is not a bag.
+    every few MB.  ``reader``: ``auto`` (the fast path for MCAP, rosbags for
+    the rest), ``fast`` or ``rosbags`` (any bag rosbags reads; for comparisons).
+    Raises :class:`BagError` for a path that is not a bag.
     """
+    if reader not in READERS:
+        raise BagError(f'reader {reader!r}: must be one of {", ".join(READERS)}')
     path = Path(path)
     files, meta = bag_files(path)
-    info = BagInfo(path=path, files=files)
+    info = BagInfo(path=path, files=files, kind=bag_kind(files, meta))
     info.file_bytes = sum(os.path.getsize(f) for f in files)
+    if reader == 'fast' and info.kind != 'mcap':
+        raise BagError(f'{path}: a {info.kind} bag needs the rosbags reader (reader=auto)')
+    info.reader = 'fast' if (reader == 'fast' or reader == 'auto' and info.kind == 'mcap') \
+        else 'rosbags'
     sc = _Scanner()
-    done = 0
-    for f in files:
-        _scan_file(f, sc, info, progress, done, info.file_bytes)
-        done += os.path.getsize(f)
+    if info.reader == 'rosbags':
+        _scan_rosbags(path, sc, info, progress)
+    else:
+        done = 0
+        for f in files:
+            sc.new_file()
+            _scan_file(f, sc, info, progress, done, info.file_bytes)
+            done += os.path.getsize(f)
+        if sc.chunks == 0 and sc.messages:
+            info.kind = 'unchunked mcap'
     if progress:
         progress(info.file_bytes, info.file_bytes)
     topics: Dict[str, TopicData] = {}
@@ -431,7 +558,7 @@ def read_run(path, progress: Optional[Progress] = None,
     info.message_count = sc.messages
     info.chunks = sc.chunks
     if meta:
-        binfo = meta.get('rosbag2_bagfile_information', {})
+        binfo = _bag_information(meta)
         for t in binfo.get('topics_with_message_count', []) or []:
             info.expected[t['topic_metadata']['name']] = int(t.get('message_count', 0))
     if info.truncated and info.read_bytes and info.message_count:
