@@ -31,6 +31,18 @@ PISTON = 'piston'                  # sensor_msgs/JointState, name ['piston'], po
 LOAD_PRESSURE = 'load_pressure'    # sensor_msgs/FluidPressure, fluid_pressure = P_A - P_B, Pa
 SPOOL = 'spool'                    # sensor_msgs/JointState, name ['spool'], position [v_e]
 
+# Optional chamber pressures (a lab rig's extra transducers): absolute, Pa.  When
+# they are recorded they are analysed and plotted; a driver that publishes only
+# P_A and P_B (no load_pressure) gets P_L = P_A - AREA_RATIO * P_B computed.
+PRESSURE_A = 'pressure_a'          # sensor_msgs/FluidPressure, P_A (cap side) Pa absolute
+PRESSURE_B = 'pressure_b'          # sensor_msgs/FluidPressure, P_B (rod side) Pa absolute
+SUPPLY_PRESSURE = 'supply_pressure'  # sensor_msgs/FluidPressure, P_s Pa absolute
+# (relative topic, trajectory column)
+OPTIONAL_PRESSURES = ((PRESSURE_A, 'p_a'), (PRESSURE_B, 'p_b'), (SUPPLY_PRESSURE, 'p_s'))
+# A_B / A_A of a single-rod cylinder (1: the symmetric cylinder of the paper's
+# model, P_L = P_A - P_B); P_L = P_A - AREA_RATIO * P_B is the force per A_A.
+AREA_RATIO = 1.0
+
 # Command, published by the controller.  header.stamp = the stamp of the
 # measurement set it was computed from (so latency is measurable end to end).
 VALVE_COMMAND = 'valve_command'    # sensor_msgs/JointState, name ['valve'], effort [u] V

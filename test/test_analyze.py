@@ -275,3 +275,64 @@ def test_decimation_keeps_extremes():
     y[77_777] = 5.0
     tt, yy = decimate(t, y)
     assert len(tt) <= 4100 and yy.max() == 5.0 and tt[-1] == t[-1]
+
+
+def _sim_without_truth(sim_bag, tmp_path, v_hat_bias=0.0, **kw):
+    """The simulated run as a real rig's bag: no sim/truth; v_hat biased if asked."""
+    from eha_control.analysis.trajectory import Trajectory
+    _, traj, _ = sim_bag
+    cols = dict(traj.columns)
+    cols['v_hat'] = cols['v_hat'] + v_hat_bias
+    bag = tmp_path / 'rig'
+    write_trajectory_bag(Trajectory(cols), bag, truth=False, **kw)
+    return bag, Trajectory(cols)
+
+
+def test_without_truth_velocity_is_the_measured_position_differentiated(
+        sim_bag, tmp_path, capsys):
+    """No sim/truth: J from the differentiated position, J_v_hat beside it, both labelled."""
+    from eha_control.analysis.stats import rms
+    bag, traj = _sim_without_truth(sim_bag, tmp_path, v_hat_bias=0.05)
+    res = _cli_json(capsys, 'analyze', str(bag), '--out', str(tmp_path / 'o'), '--json',
+                    '--no-plots')
+    truth = compute_metrics(traj)       # the source run: v is the true velocity
+    assert 'Savitzky-Golay' in res['velocity_source'] and 'zero phase' in res[
+        'velocity_source']
+    # the differentiator is within 1 % of the truth; the biased observer is not
+    assert res['rms_e2'] == pytest.approx(truth['rms_e2'], rel=0.01)
+    assert res['J'] == pytest.approx(truth['J'], rel=0.01)
+    assert res['rms_e2_v_hat'] == pytest.approx(rms(traj['v_hat'] - traj['v_ref']), rel=1e-9)
+    assert abs(res['J_v_hat'] - truth['J']) > 0.1 * truth['J']
+    report = (tmp_path / 'o' / 'report.md').read_text()
+    assert 'Which velocity' in report and 'Savitzky-Golay' in report
+    assert '`J_v_hat`' in report and 'No ground truth in this bag' in report
+    # with truth the source says so
+    res = _cli_json(capsys, 'analyze', str(sim_bag[0]), '--out', str(tmp_path / 't'),
+                    '--json', '--no-plots')
+    assert res['velocity_source'] == 'true velocity (/eha/sim/truth)'
+
+
+def test_chamber_pressures_give_the_load_pressure(sim_bag, tmp_path, capsys):
+    """P_A, P_B, P_s recorded, no load_pressure: P_L = P_A - ratio * P_B, analysed, plotted."""
+    from eha_control.analysis.trajectory import Trajectory
+    from eha_control.bag import read_trajectory
+    _, traj, _ = sim_bag
+    cols = dict(traj.columns)
+    ratio = 0.5          # a single-rod cylinder, A_B = A_A / 2
+    cols['p_b'] = np.full(len(traj), 3e6)
+    cols['p_a'] = cols['p_load'] + ratio * cols['p_b']
+    cols['p_s'] = np.full(len(traj), 10e6)
+    bag = tmp_path / 'chambers'
+    write_trajectory_bag(Trajectory(cols), bag, load_pressure=False,
+                         metadata={'area_ratio': ratio})
+    back = read_trajectory(bag)
+    np.testing.assert_allclose(back['p_load'], traj['p_load'], rtol=0, atol=1e-6)
+    assert 'P_A - 0.5 P_B' in back.info['p_load']
+    wrong = read_trajectory(bag, area_ratio=1.0)
+    assert np.max(np.abs(wrong['p_load'] - traj['p_load'])) == pytest.approx(1.5e6)
+    res = _cli_json(capsys, 'analyze', str(bag), '--out', str(tmp_path / 'o'), '--json')
+    assert res['pressures']['p_s']['mean'] == pytest.approx(10e6)
+    assert res['J'] == pytest.approx(compute_metrics(traj)['J'], rel=1e-9)
+    assert 'P_A - 0.5 P_B' in (tmp_path / 'o' / 'report.md').read_text()
+    assert cli.main(['analyze', str(bag), '--area-ratio', '-1', '--no-plots']) == 2
+    assert 'area_ratio -1.0: must be a number > 0' in capsys.readouterr().err

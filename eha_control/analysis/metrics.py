@@ -62,7 +62,11 @@ METRICS = (
     Metric('rms_e1', 'm', 'RMS e1', 'RMS of the position error e1 = y - y_ref'),
     Metric('rms_e1_after_1s', 'm', 'RMS e1 t>1s', 'RMS of e1 after the first second'),
     Metric('max_abs_e1_after_1s', 'm', 'max|e1| t>1s', 'largest |e1| after the first second'),
-    Metric('rms_e2', 'm/s', 'RMS e2', 'RMS of the velocity error e2 = v - v_ref'),
+    Metric('rms_e2', 'm/s', 'RMS e2', 'RMS of the velocity error e2 = v - v_ref; v: the true '
+           'velocity, or without truth the measured position differentiated (velocity_source)'),
+    Metric('J_v_hat', '', 'J (v_hat)', "J with e2 from the controller's own estimate v_hat "
+           '(eha analyze; flatters a run whose observer is wrong)'),
+    Metric('rms_e2_v_hat', 'm/s', 'RMS e2 (v_hat)', 'RMS of v_hat - v_ref (eha analyze)'),
     Metric('t_conv_e1', 's', 't_conv e1',
            'time after which |e1| stays inside band_e1 (null: never)'),
     Metric('t_conv_e2', 's', 't_conv e2',
@@ -147,6 +151,15 @@ def first_entry_time(t: np.ndarray, err: np.ndarray, band: float) -> float:
 
 def _json_float(x: float) -> Optional[float]:
     return None if not math.isfinite(x) else float(x)
+
+
+def v_hat_metrics(traj: Trajectory) -> Dict[str, object]:
+    """Return ``J_v_hat`` and ``rms_e2_v_hat`` (e2 from the controller's v_hat), if it has one."""
+    if 'v_hat' not in traj or 'v_ref' not in traj or 'y_ref' not in traj:
+        return {}
+    rms_e2 = rms(traj['v_hat'] - traj['v_ref'])
+    return {'J_v_hat': _json_float(math.hypot(rms(traj['y'] - traj['y_ref']), rms_e2)),
+            'rms_e2_v_hat': _json_float(rms_e2)}
 
 
 def compute_metrics(traj: Trajectory, band_e1: float = BAND_E1,

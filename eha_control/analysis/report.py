@@ -27,10 +27,12 @@ from pathlib import Path
 import time
 from typing import Dict, Optional
 
+import numpy as np
+
 from eha_control.analysis import timing
 from eha_control.bag import read_run, trajectory_from_run
 from eha_control.analysis.health import supervision
-from eha_control.analysis.metrics import compute_metrics, METRIC, SUMMARY
+from eha_control.analysis.metrics import compute_metrics, METRIC, SUMMARY, v_hat_metrics
 
 
 def _fmt(v) -> str:
@@ -44,16 +46,20 @@ def _fmt(v) -> str:
 
 
 def analyze_bag(path, out: Optional[Path] = None, plots: bool = True,
-                progress=None) -> Dict[str, object]:
+                progress=None, area_ratio: Optional[float] = None) -> Dict[str, object]:
     """Analyse a bag; write plots and report.md into ``out`` when given."""
     t0 = time.perf_counter()
     run = read_run(path, progress=progress)
     t_read = time.perf_counter() - t0
-    traj = trajectory_from_run(run)
+    traj = trajectory_from_run(run, area_ratio=area_ratio)
     metrics = compute_metrics(traj)
     loop = timing.loop_timing(run)
     obs = timing.observer_errors(traj)
     result: Dict[str, object] = dict(metrics)
+    result.update(v_hat_metrics(traj))
+    result['velocity_source'] = traj.info.get('velocity')
+    result['p_load_source'] = traj.info.get('p_load')
+    result['pressures'] = pressure_summary(traj)
     result['controller'] = _controller_name(run.metadata)
     result['supervision'] = supervision(run.diagnostics)
     result['timing'] = timing.public(loop)
@@ -64,7 +70,7 @@ def analyze_bag(path, out: Optional[Path] = None, plots: bool = True,
         'bytes': info.file_bytes, 'closed': info.closed, 'truncated': info.truncated,
         'lost_bytes': info.lost_bytes, 'lost_messages_estimate': info.lost_messages_estimate,
         'counts': info.counts, 'summary': info.summary(), 'namespace': run.namespace,
-        'read_seconds': t_read,
+        'read_seconds': t_read, 'kind': info.kind, 'reader': info.reader,
     }
     result['parameters'] = run.metadata
     if out is not None:
@@ -83,6 +89,18 @@ def analyze_bag(path, out: Optional[Path] = None, plots: bool = True,
         (out / 'analysis.json').write_text(json.dumps(result, indent=2, default=str) + '\n')
     result['bag']['analyze_seconds'] = time.perf_counter() - t0
     return result
+
+
+def pressure_summary(traj) -> Dict[str, Dict[str, float]]:
+    """Return min, max and mean of each pressure column the run has (Pa)."""
+    out = {}
+    for col in ('p_load', 'p_a', 'p_b', 'p_s'):
+        if col in traj and len(traj):
+            v = traj[col][np.isfinite(traj[col])]
+            if len(v):
+                out[col] = {'min': float(v.min()), 'max': float(v.max()),
+                            'mean': float(v.mean())}
+    return out
 
 
 def _controller_name(meta: Dict) -> Optional[str]:
@@ -121,6 +139,22 @@ def render_report(result: Dict, pngs, out: Path) -> str:
         if key in result:
             lines.append(f'| {key} | {_fmt(result[key])} | {METRIC[key].unit} |')
     lines += ['', f'Bands: e1 {result.get("band_e1")} m, e2 {result.get("band_e2")} m/s.', '']
+    lines += ['**Which velocity:** `rms_e2`, `t_conv_e2` and `J` use e2 = v - v_ref with v = '
+              f'{result.get("velocity_source") or "unknown"}.']
+    if result.get('J_v_hat') is not None:
+        lines += [f'`J_v_hat` = {_fmt(result["J_v_hat"])} and `rms_e2_v_hat` = '
+                  f'{_fmt(result["rms_e2_v_hat"])} m/s use the controller\'s own estimate '
+                  'v_hat instead: they say how the run looked to the observer, not how the '
+                  'piston moved.']
+    lines += ['']
+    if result.get('pressures'):
+        lines += ['## Pressures', '', f'P_L: {result.get("p_load_source")}.', '',
+                  '| signal | min [MPa] | mean [MPa] | max [MPa] |', '|---|---|---|---|']
+        names = {'p_load': 'P_L', 'p_a': 'P_A', 'p_b': 'P_B', 'p_s': 'P_s'}
+        for col, v in result['pressures'].items():
+            lines.append(f'| {names[col]} | {v["min"] * 1e-6:.4g} | {v["mean"] * 1e-6:.4g} | '
+                         f'{v["max"] * 1e-6:.4g} |')
+        lines += ['']
     lines += ['## Loop timing', '', '| quantity | value |', '|---|---|']
     for sect, vals in result['timing'].items():
         if isinstance(vals, dict):
@@ -138,7 +172,10 @@ def render_report(result: Dict, pngs, out: Path) -> str:
                          f'{_fmt(v["max_abs_after_1s"])} | {_fmt(v["peak_truth"])} |')
         lines.append('')
     else:
-        lines += ['## Observer estimation error', '', 'No ground truth in this bag.', '']
+        lines += ['## Observer estimation error', '',
+                  'No ground truth in this bag (a real rig): the disturbance estimates cannot be '
+                  'checked against truth, and the velocity is the measured position '
+                  'differentiated (see "Which velocity" above), not v_hat.', '']
     if pngs:
         lines += ['## Plots', '']
         for p in pngs:

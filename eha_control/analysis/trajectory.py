@@ -21,7 +21,7 @@ contract topics.  Column names are the stable CSV header of ``trajectory.csv``.
 
 import csv
 from pathlib import Path
-from typing import Dict, Iterable
+from typing import Dict, Iterable, Optional
 
 import numpy as np
 
@@ -30,17 +30,25 @@ CORE_COLUMNS = ('t', 'y', 'y_ref', 'v', 'v_ref', 'p_load', 'spool', 'u')
 OPTIONAL_COLUMNS = (
     'spool_rate', 'mu', 'v_hat', 'spool_rate_hat',
     'd2', 'd3', 'd5', 'd2_hat', 'd3_hat', 'd5_hat', 'u_unsat',
+    'v_diff', 'p_a', 'p_b', 'p_s',
 )
 
 
 class Trajectory:
-    """Named columns of float64 samples, all of one length."""
+    """
+    Named columns of float64 samples, all of one length.
 
-    def __init__(self, columns: Dict[str, np.ndarray]):
+    ``info`` says where columns came from when that is not obvious (the bag
+    reader: ``velocity``, the source of ``v``; ``p_load``, whether it was
+    computed from P_A and P_B).
+    """
+
+    def __init__(self, columns: Dict[str, np.ndarray], info: Optional[Dict[str, str]] = None):
         lengths = {k: len(v) for k, v in columns.items()}
         if len(set(lengths.values())) > 1:
             raise ValueError(f'trajectory columns differ in length: {lengths}')
         self.columns = {k: np.asarray(v, dtype=float) for k, v in columns.items()}
+        self.info: Dict[str, str] = dict(info or {})
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]

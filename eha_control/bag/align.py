@@ -30,15 +30,27 @@ Alignment (the same rule for every column):
 * The result is trimmed to the base stamps from the first at which every
   required signal exists to the last commanded one (``u`` answers it).
 
-Columns: ``t, y, y_ref, v, v_ref, p_load, spool, u`` and, when recorded,
-``mu, v_hat, spool_rate_hat, d2_hat, d3_hat, d5_hat, u_unsat`` (controller
-state) and ``spool_rate, d2, d3, d5`` (sim truth).  ``v`` is the true velocity
-from ``sim/truth`` if present, else the controller's ``v_hat``.
+Columns: ``t, y, y_ref, v, v_ref, p_load, spool, u, v_diff`` and, when
+recorded, ``mu, v_hat, spool_rate_hat, d2_hat, d3_hat, d5_hat, u_unsat``
+(controller state), ``spool_rate, d2, d3, d5`` (sim truth) and ``p_a, p_b,
+p_s`` (the optional chamber and supply pressures).
+
+Velocity, honestly: ``v`` is the true velocity from ``sim/truth`` if the bag
+has it; otherwise it is ``v_diff``, the measured position differentiated
+offline by a zero-phase Savitzky-Golay filter (:func:`velocity_from_position`:
+cubic, an 11 ms window), never the controller's own estimate ``v_hat`` (which
+would make e2 and J describe the observer).  ``Trajectory.info['velocity']``
+names the source.
+
+Pressure: ``p_load`` is ``load_pressure``; a bag with only ``pressure_a`` and
+``pressure_b`` gets P_L = P_A - area_ratio * P_B (``info['p_load']`` says so).
 """
 
+import math
 from typing import Dict, Optional
 
 import numpy as np
+from scipy.signal import savgol_filter
 
 from eha_control import contract
 from eha_control.bag.reader import BagError, read_run, Run, TopicData
@@ -46,13 +58,50 @@ from eha_control.analysis.trajectory import Trajectory
 
 REQUIRED = (contract.PISTON, contract.LOAD_PRESSURE, contract.SPOOL,
             contract.VALVE_COMMAND, contract.CONTROLLER_STATE)
+# the differentiator of the measured position (no ground truth): zero phase
+# (a symmetric window, applied offline), cubic so a 1 m/s start transient is
+# not smeared; 11 ms keeps its error near 0.4 mm/s RMS over a paper_tracking
+# run and 0.01 mm/s after 0.5 s (position-differentiation noise grows as the
+# window shrinks)
+DIFF_WINDOW = 0.011     # s
+DIFF_ORDER = 3
 STATE_COLUMNS = ('mu', 'v_hat', 'spool_rate_hat', 'd2_hat', 'd3_hat', 'd5_hat', 'u_unsat')
 TRUTH_COLUMNS = ('spool_rate', 'd2', 'd3', 'd5')
 
 
 def missing_topics(run: Run) -> list:
     """Return the full names of required contract topics with no messages."""
-    return [contract.topic(run.namespace, t) for t in REQUIRED if not run.has(t)]
+    chambers = run.has(contract.PRESSURE_A) and run.has(contract.PRESSURE_B)
+    return [contract.topic(run.namespace, t) for t in REQUIRED if not run.has(t)
+            and not (t == contract.LOAD_PRESSURE and chambers)]
+
+
+def velocity_from_position(t: np.ndarray, y: np.ndarray, window: float = DIFF_WINDOW,
+                           order: int = DIFF_ORDER) -> np.ndarray:
+    """
+    Return dy/dt by a Savitzky-Golay filter (zero phase; see DIFF_WINDOW).
+
+    The window is ``window`` s at the median sample period, rounded to an odd
+    count of at least ``order + 2`` samples; a run shorter than that is
+    differentiated by central differences.
+    """
+    if len(t) < 2:
+        return np.zeros(len(t))
+    dt = float(np.median(np.diff(t)))
+    n = max(order + 2, int(round(window / dt)) if dt > 0 else 0)
+    n += 1 - n % 2
+    if len(t) < n:
+        return np.gradient(y, t)
+    return savgol_filter(y, n, order, deriv=1, delta=dt, mode='interp')
+
+
+def differentiator_label(t: np.ndarray) -> str:
+    """Say how ``v_diff`` is made, with its window at this run's rate."""
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    n = max(DIFF_ORDER + 2, int(round(DIFF_WINDOW / dt)) if dt > 0 else 0)
+    n += 1 - n % 2
+    return (f'measured position differentiated offline (Savitzky-Golay, zero phase, '
+            f'order {DIFF_ORDER}, {n} samples = {n * dt * 1e3:.3g} ms)')
 
 
 def check_contract(run: Run) -> None:
@@ -81,8 +130,18 @@ def _first_stamp(td: TopicData, mask: Optional[np.ndarray] = None) -> int:
     return int(s.min()) if len(s) else np.iinfo(np.int64).max
 
 
-def trajectory_from_run(run: Run) -> Trajectory:
-    """Align a run's contract topics on the measurement stamps (see module doc)."""
+def trajectory_from_run(run: Run, area_ratio: Optional[float] = None) -> Trajectory:
+    """
+    Align a run's contract topics on the measurement stamps (see module doc).
+
+    ``area_ratio`` (A_B / A_A): for P_L from P_A and P_B; default the run
+    metadata's ``area_ratio``, else ``contract.AREA_RATIO``.
+    """
+    if area_ratio is None:
+        area_ratio = run.metadata.get('area_ratio', contract.AREA_RATIO)
+    if isinstance(area_ratio, bool) or not isinstance(area_ratio, (int, float)) or not (
+            math.isfinite(area_ratio) and area_ratio > 0):
+        raise BagError(f'area_ratio {area_ratio!r}: must be a number > 0 (A_B / A_A)')
     check_contract(run)
     piston = run.topic(contract.PISTON)
     grid = np.unique(piston.stamp_ns)
@@ -95,8 +154,20 @@ def trajectory_from_run(run: Run) -> Trajectory:
             sources[name] = td
 
     put('y', piston, piston.joint('piston'))
-    lp = run.topic(contract.LOAD_PRESSURE)
-    put('p_load', lp, lp.fields.get('fluid_pressure'))
+    info = {}
+    for name, col in contract.OPTIONAL_PRESSURES:
+        if run.has(name):
+            td = run.topic(name)
+            put(col, td, td.fields.get('fluid_pressure'))
+    if run.has(contract.LOAD_PRESSURE):
+        lp = run.topic(contract.LOAD_PRESSURE)
+        put('p_load', lp, lp.fields.get('fluid_pressure'))
+        info['p_load'] = f'{lp.topic} (P_L as the driver measured it)'
+    else:
+        cols['p_load'] = cols['p_a'] - area_ratio * cols['p_b']
+        sources['p_load'] = max((sources['p_a'], sources['p_b']), key=_first_stamp)
+        info['p_load'] = f'P_A - {area_ratio:g} P_B (no load_pressure in the bag)'
+    info['area_ratio'] = f'{area_ratio:g}'
     sp = run.topic(contract.SPOOL)
     put('spool', sp, sp.joint('spool'))
     cmd = run.topic(contract.VALVE_COMMAND)
@@ -113,11 +184,17 @@ def trajectory_from_run(run: Run) -> Trajectory:
         put('v', tr, tr.fields.get('position.velocity'))
         for name in TRUTH_COLUMNS:
             put(name, tr, tr.fields.get('position.' + name))
-    if 'v' not in cols:
-        if 'v_hat' not in cols:
-            raise BagError(f'{run.path}: no velocity: neither {contract.SIM_TRUTH} velocity '
-                           f'nor {contract.CONTROLLER_STATE} v_hat')
-        cols['v'] = cols['v_hat'].copy()
+    t_all = grid * 1e-9
+    ok = np.isfinite(cols['y'])
+    v_diff = np.full(len(grid), np.nan)
+    if ok.any():
+        v_diff[ok] = velocity_from_position(t_all[ok], cols['y'][ok])
+    cols['v_diff'] = v_diff
+    if 'v' in cols:
+        info['velocity'] = f'true velocity ({contract.topic(run.namespace, contract.SIM_TRUTH)})'
+    else:
+        cols['v'] = v_diff.copy()
+        info['velocity'] = differentiator_label(t_all[ok])
     start = max(_first_stamp(sources[c]) for c in ('y', 'p_load', 'spool', 'u', 'y_ref'))
     end = int(cmd.stamp_ns.max())
     keep = (grid >= start) & (grid <= end)
@@ -125,9 +202,9 @@ def trajectory_from_run(run: Run) -> Trajectory:
         raise BagError(f'{run.path}: no measurement stamp is answered by a valve command')
     out = {'t': grid[keep] * 1e-9}
     out.update({k: v[keep] for k, v in cols.items()})
-    return Trajectory(out)
+    return Trajectory(out, info)
 
 
-def read_trajectory(path, progress=None) -> Trajectory:
+def read_trajectory(path, progress=None, area_ratio: Optional[float] = None) -> Trajectory:
     """Read a bag directory or ``.mcap`` file into a Trajectory (see module doc)."""
-    return trajectory_from_run(read_run(path, progress=progress))
+    return trajectory_from_run(read_run(path, progress=progress), area_ratio=area_ratio)

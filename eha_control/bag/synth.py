@@ -19,8 +19,9 @@ Used by tests and the benchmark, and handy to turn an ``eha simulate`` run into 
 bag for the analysis tools.  Each sample k becomes, all stamped t_k:
 ``piston``, ``load_pressure``, ``spool`` (received at t_k + ``measure_delay``),
 ``valve_command`` and ``controller/state`` (received ``command_delay`` later),
-``sim/truth`` (if the trajectory has truth) and ``/clock``; ``/diagnostics``
-once a second.  Log (receive) times are ``t0_ns`` + the stamp + the delay.
+``sim/truth`` (if the trajectory has truth), ``pressure_a``/``pressure_b``/
+``supply_pressure`` (if it has ``p_a``/``p_b``/``p_s``) and ``/clock``;
+``/diagnostics`` once a second.  Log (receive) times are ``t0_ns`` + the stamp + the delay.
 """
 
 import struct
@@ -73,6 +74,7 @@ def write_trajectory_bag(traj: Trajectory, path, metadata: Optional[Dict] = None
                          namespace: str = contract.DEFAULT_NAMESPACE, t0_ns: int = 0,
                          measure_delay: float = 50e-6, command_delay: float = 300e-6,
                          truth: bool = True, clock: bool = True, diagnostics: bool = True,
+                         load_pressure: bool = True,
                          drop_commands: Sequence[int] = (), progress=None, **writer_kw) -> dict:
     """Write ``traj`` to a new bag at ``path``; return the per-topic message counts."""
     def tp(name):
@@ -103,13 +105,18 @@ def write_trajectory_bag(traj: Trajectory, path, metadata: Optional[Dict] = None
     dm, dc = int(measure_delay * 1e9), int(command_delay * 1e9)
     dropped = set(int(i) for i in drop_commands)
     y, p, s, u = (np.asarray(traj[c]) for c in ('y', 'p_load', 'spool', 'u'))
+    chambers = [(tp(name), np.asarray(traj[col])) for name, col in contract.OPTIONAL_PRESSURES
+                if col in traj]
     with BagWriter(path, metadata=meta, **writer_kw) as w:
         for name, typ in ((contract.PISTON, contract.JOINT_STATE),
                           (contract.LOAD_PRESSURE, contract.FLUID_PRESSURE),
                           (contract.SPOOL, contract.JOINT_STATE),
                           (contract.VALVE_COMMAND, contract.JOINT_STATE),
                           (contract.CONTROLLER_STATE, contract.JOINT_STATE)):
-            w.add_topic(tp(name), typ)
+            if name != contract.LOAD_PRESSURE or load_pressure:
+                w.add_topic(tp(name), typ)
+        for name, _ in chambers:
+            w.add_topic(name, contract.FLUID_PRESSURE)
         if has_truth:
             w.add_topic(tp(contract.SIM_TRUTH), contract.JOINT_STATE)
         if clock:
@@ -127,7 +134,10 @@ def write_trajectory_bag(traj: Trajectory, path, metadata: Optional[Dict] = None
             if clock:
                 w.write(contract.CLOCK, r, encode_clock(st))
             w.write(t_piston, r + dm, piston.encode(st, (y[k],)))
-            w.write(t_lp, r + dm, encode_fluid_pressure(st, p[k]))
+            if load_pressure:
+                w.write(t_lp, r + dm, encode_fluid_pressure(st, p[k]))
+            for name, col in chambers:
+                w.write(name, r + dm, encode_fluid_pressure(st, col[k]))
             w.write(t_spool, r + dm, spool.encode(st, (s[k],)))
             if has_truth:
                 w.write(t_truth, r + dm, truth_t.encode(st, truth_cols[k]))

@@ -37,6 +37,9 @@ def register(sub) -> None:
     p.add_argument('--out', type=Path, help='output directory (default: <bag>_analysis)')
     p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
     p.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
+    p.add_argument('--area-ratio', type=float, metavar='A_B/A_A',
+                   help='single-rod cylinder: P_L = P_A - ratio * P_B when the bag has only '
+                        'P_A and P_B (default: the run metadata\'s area_ratio, else 1)')
     p.set_defaults(func=run)
 
 
@@ -50,7 +53,8 @@ def run(args) -> int:
     out = args.out or default_out(args.bag)
     bar = Progress(f'reading {args.bag.name}', unit='MB', scale=1e-6, delay=0.5)
     try:
-        result = analyze_bag(args.bag, out=out, plots=not args.no_plots, progress=bar)
+        result = analyze_bag(args.bag, out=out, plots=not args.no_plots, progress=bar,
+                             area_ratio=args.area_ratio)
     except BagError as exc:
         raise UsageError(str(exc)) from None
     except (ValueError, FloatingPointError) as exc:
@@ -59,7 +63,7 @@ def run(args) -> int:
         # a plot matplotlib/numpy cannot draw (a short bag: periods equal to the last
         # bit give "Too many bins") must not cost the analysis: report without plots
         print(f'eha analyze: warning: plots skipped ({exc})', file=sys.stderr)
-        result = analyze_bag(args.bag, out=out, plots=False)
+        result = analyze_bag(args.bag, out=out, plots=False, area_ratio=args.area_ratio)
         result['plots_skipped'] = str(exc)
     finally:
         bar.close()
@@ -71,6 +75,7 @@ def run(args) -> int:
         return 0
     print(f'{b["path"]}: {b["summary"]}')
     print(format_table(result))
+    print(f'  velocity: {result["velocity_source"]}')
     mp = result['timing'].get('measurement_period')
     if mp:
         print(f'  loop: {mp["rate_hz"]:.1f} Hz, jitter p99 {mp["jitter_p99"] * 1e3:.3f} ms, '
