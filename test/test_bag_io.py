@@ -441,3 +441,65 @@ def test_fast_reader_refuses_what_it_cannot_read(recorded, tmp_path):
     _rosbags_bag(bag, messages[:200], {}, compression=CompressionMode.MESSAGE)
     with pytest.raises(BagError, match='message-compressed bag needs the rosbags reader'):
         read_run(bag, reader='fast')
+
+
+def test_rosbags_is_one_the_writer_knows():
+    """
+    bag/writer.py subclasses rosbags' McapWriter: its version bound and every internal.
+
+    Fails on a rosbags outside ROSBAGS_RANGE or one whose internals moved, before a
+    recording could; requirements.txt and package.xml state the same bound.
+    """
+    import importlib.metadata
+    import inspect
+    from io import BytesIO
+    from rosbags.rosbag2 import storage_mcap
+    from eha_control.bag import writer
+    lo, hi = writer.ROSBAGS_RANGE
+    version = importlib.metadata.version('rosbags')
+
+    def key(v):
+        return tuple(int(x) for x in v.split('.')[:3] if x.isdigit())
+    assert key(lo) <= key(version) < key(hi), (version, writer.ROSBAGS_RANGE)
+    root = Path(__file__).resolve().parent.parent
+    assert f'rosbags>={lo},<{hi}' in (root / 'requirements.txt').read_text()
+    assert (f'version_gte="{lo}" version_lt="{hi}">python3-rosbags-pip'
+            in (root / 'package.xml').read_text())
+    mw = storage_mcap.McapWriter
+    assert list(inspect.signature(mw.__init__).parameters) == ['self', 'path', 'compression']
+    for name, params in (('write', ['self', 'connection', 'timestamp', 'data']),
+                         ('close', ['self', 'version', 'metadata']),
+                         ('close_chunk', ['self']),
+                         ('add_msgtype', ['self', 'connection']),
+                         ('add_connection', ['self', 'connection', 'offered_qos_profiles'])):
+        assert list(inspect.signature(getattr(mw, name)).parameters) == params, name
+    pending = storage_mcap.PendingChunk(0, 0, BytesIO(), {})
+    for attr in ('message_start_time', 'message_end_time', 'bio', 'msgs'):
+        assert hasattr(pending, attr), attr
+    rec = BytesIO()
+    storage_mcap.write_string(rec, 'ab')
+    storage_mcap.write_uint32(rec, 7)
+    assert rec.getvalue() == b'\x02\x00\x00\x00ab\x07\x00\x00\x00'
+    out = BytesIO()
+    storage_mcap.write_record(out, 0x0C, rec)
+    assert out.getvalue()[:9] == b'\x0c' + len(rec.getvalue()).to_bytes(8, 'little')
+    # what the writer reads and sets on an open storage
+    import tempfile
+    import yaml
+    from mcap.reader import make_reader
+    with tempfile.TemporaryDirectory() as d:
+        w = BagWriter(Path(d) / 'bag')
+        st = w._writer.storage
+        for attr in ('bio', 'chunk', 'chunks', 'channel_stats', 'path', 'compression'):
+            assert hasattr(st, attr), attr
+        w.add_topic('/eha/piston', cdr.JOINT_STATE)
+        w.write('/eha/piston', 1, cdr.encode_joint_state(1, ['piston'], [0.5]))
+        assert st.chunk.bio.tell() > 0 and st.chunk.msgs
+        w.close()
+        meta = yaml.safe_load((Path(d) / 'bag' / 'metadata.yaml').read_text())
+        assert meta['rosbag2_bagfile_information']['ros_distro'] == 'jazzy'
+        with open(Path(d) / 'bag' / 'bag.mcap', 'rb') as f:
+            inner = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+        assert yaml.safe_load(inner['rosbag2']['serialized_metadata'])['ros_distro'] == 'jazzy'
+        run = read_run(Path(d) / 'bag')
+        assert run.info.counts == {'/eha/piston': 1}

@@ -56,14 +56,14 @@ TOPICS = ('/eha/piston', '/eha/load_pressure', '/eha/spool', '/eha/valve_command
           '/eha/controller/state', '/eha/sim/truth', '/clock')
 
 
-def start_recorder(bag, env, tmp_path, procs, **params):
+def start_recorder(bag, env, tmp_path, procs, topics=11, **params):
     args = [sys.executable, '-m', 'eha_control.nodes.recorder_node', '--ros-args',
             '-p', f'bag:={bag}']
     for k, v in params.items():
         args += ['-p', f'{k}:={v}']
     rec = Proc(args, env, tmp_path / 'recorder.log')
     procs.append(rec)
-    rec.wait_for('recording 8 topics', 30)
+    rec.wait_for(f'recording {topics} topics', 30)
     return rec
 
 
@@ -383,3 +383,102 @@ def test_writer_keeps_the_free_space_it_is_told_to(tmp_path):
         w.close()
         assert not (disk / 'bag' / RESERVE_NAME).exists()
         assert _positions_mcap(disk / 'bag' / 'bag.mcap') == [float(k) for k in range(n)]
+
+
+# -- a lab's driver: best effort, and topics outside the contract --------------------
+
+LAB_DRIVER = r'''
+import sys, time
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import JointState, Temperature
+from std_msgs.msg import Float64
+n = int(sys.argv[1])
+rclpy.init()
+node = rclpy.create_node('lab_driver')
+piston = node.create_publisher(JointState, '/eha/piston', qos_profile_sensor_data)
+oil = node.create_publisher(Temperature, '/lab/oil_temperature',
+                            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+cell = node.create_publisher(Float64, '/eha/load_cell', qos_profile_sensor_data)
+end = time.monotonic() + 30
+while time.monotonic() < end and min(p.get_subscription_count() for p in (piston, oil, cell)) < 1:
+    time.sleep(0.02)
+print('matched', [p.get_subscription_count() for p in (piston, oil, cell)], flush=True)
+t0 = time.monotonic()
+for k in range(n):
+    js = JointState(name=['piston'], position=[float(k)])
+    js.header.stamp.sec, js.header.stamp.nanosec = k // 1000, (k % 1000) * 1_000_000
+    piston.publish(js)
+    cell.publish(Float64(data=float(k)))
+    if k % 10 == 0:
+        oil.publish(Temperature(temperature=40.0 + k / 1000, variance=0.1))
+    time.sleep(max(0.0, t0 + (k + 1) * 1e-3 - time.monotonic()))
+oil.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
+time.sleep(0.5)
+print('published', n, flush=True)
+'''
+
+
+def test_recorder_follows_a_best_effort_driver_and_records_extra_topics(
+        tmp_path, ros_env, procs):
+    """Sensor-data QoS is recorded best effort; extra topics of any type recorded raw."""
+    import yaml
+    n = 2000
+    bag = tmp_path / 'bag'
+    # 10 contract topics without /clock, 2 extra
+    rec = start_recorder(bag, ros_env, tmp_path, procs, topics=12, record_clock='false',
+                         extra_topics="['/lab/oil_temperature','load_cell']")
+    script = tmp_path / 'lab_driver.py'
+    script.write_text(LAB_DRIVER)
+    drv = subprocess.run([sys.executable, str(script), str(n)], env=ros_env,
+                         capture_output=True, text=True, timeout=120)
+    assert drv.returncode == 0 and 'published' in drv.stdout, drv.stdout + drv.stderr
+    assert 'matched [1, 1, 1]' in drv.stdout, drv.stdout
+    time.sleep(0.3)
+    assert rec.stop(signal.SIGINT) == 0, rec.log.read_text()
+    log = rec.log.read_text()
+    assert '/eha/piston: subscribed best effort, as its publishers offer' in log
+
+    run = read_run(bag)
+    stats = run.recorder
+    assert stats['reliability']['/eha/piston'] == 'best_effort'
+    assert stats['reliability']['/eha/load_cell'] == 'best_effort'
+    assert stats['reliability']['/lab/oil_temperature'] == 'reliable'
+    # offered vs recorded: every message between the first and the last received
+    # is either in the bag or counted as a drop
+    for topic in ('/eha/piston', '/eha/load_cell'):
+        got = (run.topic(topic).joint('piston') if topic == '/eha/piston'
+               else None)
+        count = run.info.counts[topic]
+        assert count == stats['counts'][topic] and count > n // 2, (topic, count)
+        if got is not None:
+            span = int(got[-1] - got[0]) + 1
+            assert stats['drops'][topic] == span - count, (topic, stats)
+            assert np.all(np.diff(got) > 0)
+        print(f'{topic}: offered {n}, recorded {count}, drops counted {stats["drops"][topic]}')
+    assert run.info.counts['/lab/oil_temperature'] == n // 10
+    assert run.info.topics['/lab/oil_temperature'] == 'sensor_msgs/msg/Temperature'
+    assert run.info.topics['/eha/load_cell'] == 'std_msgs/msg/Float64'
+    assert '/eha/spool' not in run.info.topics        # never published: not in the bag
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['ros_distro'] == 'jazzy'
+    offered = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles']
+               for t in meta['topics_with_message_count']}
+    assert offered['/eha/piston'][0]['reliability'] == 'best_effort'
+    assert offered['/lab/oil_temperature'][0]['reliability'] == 'reliable'
+    assert len(offered['/eha/piston']) == 1                         # one publisher
+    # independent readers decode the extra types from the bag's own definitions
+    mcounts, last = read_with_mcap(bag / 'bag.mcap')
+    assert mcounts['/lab/oil_temperature'] == n // 10
+    assert last['/lab/oil_temperature'].temperature == pytest.approx(40.0 + (n - 10) / 1000)
+    counts, _ = read_with_rosbags(bag)
+    assert counts == run.info.counts
+
+
+def test_recorder_refuses_a_bad_extra_topic(tmp_path, ros_env):
+    p = subprocess.run([sys.executable, '-m', 'eha_control.nodes.recorder_node', '--ros-args',
+                        '-p', f'bag:={tmp_path / "bag"}', '-p', "extra_topics:=['a b']"],
+                       env=ros_env, capture_output=True, timeout=60, text=True)
+    assert p.returncode == 2, p.stderr
+    assert "extra_topics" in p.stderr + p.stdout and 'must be a topic name' in p.stderr + p.stdout
+    assert not (tmp_path / 'bag').exists()

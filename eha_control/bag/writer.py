@@ -48,6 +48,15 @@ message :meth:`BagWriter.write` accepted.  ``keep_free`` (bytes) makes the
 writer stop the same way when less than that is free on the bag's file system
 (checked at every chunk), leaving room to the other writers of that disk.  A
 killed writer leaves the reserve file behind; readers ignore it.
+
+rosbags' public ``Writer`` has neither chunk control nor a flush, so
+:class:`_McapStorage` subclasses its MCAP storage and uses its module's record
+helpers.  That ties the writer to rosbags' internals: the versions it is known
+to work with are ``ROSBAGS_RANGE`` (also the bound in requirements.txt and
+package.xml), and test_bag_io checks every internal it touches, so a rosbags
+that changed them fails a test, not a recording.  ``metadata.yaml`` and the
+MCAP ``rosbag2`` record get ``ros_distro`` of the recording (rosbags writes
+its own name there).
 """
 
 from collections import defaultdict
@@ -69,6 +78,9 @@ from rosbags.typesys import get_typestore, Stores
 
 from eha_control.bag.reader import CUSTOM_DATA_KEY, RUN_METADATA_NAME
 
+# rosbags versions whose McapWriter internals this module is known to work with
+ROSBAGS_RANGE = ('0.10.11', '0.12')
+ROS_DISTRO = 'jazzy'
 CHUNK_BYTES = 64 * 1024
 CHUNK_SECONDS = 0.1
 RESERVE_NAME = '.eha-space-reserve'
@@ -108,7 +120,7 @@ def typestore():
     return _TYPESTORE
 
 
-def contract_qos(depth: int = 10) -> Qos:
+def contract_qos(depth: int = 1000) -> Qos:
     """Return the contract's publisher QoS (RELIABLE, KEEP_LAST depth, VOLATILE)."""
     zero = QosTime(0, 0)
     return Qos(QosHistory.KEEP_LAST, depth, QosReliability.RELIABLE, QosDurability.VOLATILE,
@@ -136,6 +148,7 @@ class _McapStorage(McapWriter):
         self.unusable = False
         self.closing = False
         self.reserve_path = path / RESERVE_NAME
+        self.ros_distro = ROS_DISTRO
         self.reserved = 0
         # the last chunk that may still have to be written, plus its message indexes
         self.chunk_limit = 2 * min(int(chunk_bytes), 2 ** 20) + 16 * 1024
@@ -244,6 +257,10 @@ class _McapStorage(McapWriter):
                 raise OSError(errno.ENOSPC, f'{os.strerror(errno.ENOSPC)} ({free} bytes '
                               f'free; {self.keep_free} are kept free)')
 
+    def close(self, version: int, metadata: str) -> None:
+        # rosbags names itself as the distro; the bag was recorded on ROS_DISTRO
+        super().close(version, _with_distro(metadata, self.ros_distro))
+
     def release_reserve(self) -> None:
         """Delete the reserve file: its space is what closing writes into."""
         try:
@@ -261,6 +278,25 @@ class _McapStorage(McapWriter):
         self.message_end_time = self.durable[2]
         self.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
         return dropped
+
+
+def _with_distro(text: str, distro: str) -> str:
+    """Replace rosbags' ``ros_distro: rosbags`` line (metadata YAML text) by ``distro``."""
+    return '\n'.join(
+        (line.split(':')[0] + f': {distro}') if line.strip() == 'ros_distro: rosbags' else line
+        for line in text.split('\n'))
+
+
+def qos_from_rclpy(profile) -> Qos:
+    """Return an rclpy QoSProfile (a publisher's, from the graph) as rosbags' Qos."""
+    def dur(d) -> QosTime:
+        sec, nsec = divmod(int(d.nanoseconds), 1_000_000_000)
+        return QosTime(sec, nsec)
+    return Qos(QosHistory(int(profile.history)), int(profile.depth),
+               QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
+               dur(profile.deadline), dur(profile.lifespan),
+               QosLiveliness(int(profile.liveliness)), dur(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))
 
 
 class _Writer(Writer):
@@ -317,14 +353,28 @@ class BagWriter:
         return storage.failed if storage is not None else None
 
     def add_topic(self, topic: str, msgtype: str,
-                  qos: Optional[Sequence[Qos]] = None) -> None:
-        """Register a topic (once) with its type and offered QoS."""
+                  qos: Optional[Sequence[Qos]] = None, msgdef: Optional[str] = None) -> None:
+        """
+        Register a topic (once) with its type and offered QoS (one per publisher).
+
+        ``msgdef``: the type's definition (``.msg`` text with its dependencies,
+        as rosbag2 stores it) for a type the Jazzy typestore lacks.
+        """
         if topic in self._conns:
             return
         qos = list(qos) if qos is not None else [contract_qos()]
-        self._conns[topic] = self._writer.add_connection(
-            topic, msgtype, typestore=typestore(), offered_qos_profiles=qos)
+        if msgdef is None:
+            self._conns[topic] = self._writer.add_connection(
+                topic, msgtype, typestore=typestore(), offered_qos_profiles=qos)
+        else:
+            self._conns[topic] = self._writer.add_connection(
+                topic, msgtype, msgdef=msgdef, rihs01='RIHS01_' + '0' * 64,
+                offered_qos_profiles=qos)
         self.counts[topic] = 0
+
+    def has_topic(self, topic: str) -> bool:
+        """Return whether ``topic`` is registered."""
+        return topic in self._conns
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
         """
@@ -394,6 +444,8 @@ class BagWriter:
             self._writer.max_timestamp = min(self._writer.max_timestamp, storage.durable[2])
         try:
             self._writer.close()
+            meta = self.path / 'metadata.yaml'
+            meta.write_text(_with_distro(meta.read_text(), ROS_DISTRO))
         except OSError as exc:
             detail = 'metadata.yaml not written; the MCAP file is complete'
             if self._writer.storage is not None:    # the summary failed: back to the chunks

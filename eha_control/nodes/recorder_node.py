@@ -22,10 +22,14 @@ Node parameters (all optional except ``bag``):
 * ``metadata_json`` (string, ``{}``): the run's parameters (gains, rig, scenario),
   stored in the bag's metadata with the package version added.
 * ``record_clock`` (bool, true): also record ``/clock``.
+* ``extra_topics`` (string array, none): more topics to record, any type
+  (a load cell, oil temperature, ...); relative names are in ``namespace``.
+  Each is subscribed once a publisher of it appears, with the type the graph
+  reports, and recorded raw like the contract's.
 Every parameter is checked before the bag directory is made: a bad one is one
 log line naming it, its value and the rule, exit 2, and no directory.
 
-* ``queue_depth`` (int, 1000): depth of each RELIABLE subscription (1 s at 1 kHz).
+* ``queue_depth`` (int, 1000): depth of each subscription (1 s at 1 kHz).
 * ``chunk_bytes`` (int, 65536) and ``chunk_seconds`` (double, 0.1): the chunk
   policy; a SIGKILL loses at most the open chunk, i.e. at most
   ``chunk_seconds`` + ``flush_period`` of data (and never more than
@@ -45,14 +49,26 @@ recorder publishes only then) and the node exits with 1.
 
 Subscriptions take serialised bytes (``raw=True``); each is written as it
 arrives with the middleware's receive time (system clock, ns) as the MCAP log
-time.  SIGINT and SIGTERM close the bag (summary, footer, ``metadata.yaml``).
+time.  QoS follows the publishers, as ``ros2 bag record`` does: a topic is
+subscribed RELIABLE until the graph shows a publisher offering BEST_EFFORT
+(a driver with sensor-data QoS), then BEST_EFFORT (a reliable subscription
+would never match it and record nothing); TRANSIENT_LOCAL if every publisher
+offers it.  The graph is read every ``graph_period`` s (0.1).  A topic enters
+the bag when its first publisher is seen, with the QoS each publisher offers
+as ``offered_qos_profiles`` (history and depth are not visible through
+discovery: UNKNOWN and 0, as ``ros2 bag`` records them); a topic nobody
+published is not in the bag.  SIGINT and SIGTERM close the bag (summary,
+footer, ``metadata.yaml``).
 Losses are counted from gaps in each topic's ``publication_sequence_number``
-(one publisher per topic assumed) and stored with the per-topic counts in
+(one publisher per topic assumed; best effort loses messages by design, and
+they are counted the same way) and stored with the per-topic counts and the
+reliability each topic was recorded with in
 ``custom_data['eha_control.recorder']``; the closing log line repeats them.
 """
 
 import json
 import os
+from pathlib import Path
 import shutil
 import socket
 import sys
@@ -61,7 +77,7 @@ import time
 from eha_control import __version__, contract
 from eha_control.bag.reader import RECORDER_STATS_KEY
 from eha_control.bag.writer import BagWriteError, BagWriter, CHUNK_BYTES, CHUNK_SECONDS
-from eha_control.bag.writer import contract_qos
+from eha_control.bag.writer import qos_from_rclpy
 from eha_control.nodes.common import check_namespace, check_number
 from eha_control.nodes.rt import PolledSubscriptions
 from eha_control.control.params import ParameterError
@@ -69,6 +85,9 @@ from eha_control.control.params import ParameterError
 TOPICS = (
     (contract.PISTON, contract.JOINT_STATE),
     (contract.LOAD_PRESSURE, contract.FLUID_PRESSURE),
+    (contract.PRESSURE_A, contract.FLUID_PRESSURE),
+    (contract.PRESSURE_B, contract.FLUID_PRESSURE),
+    (contract.SUPPLY_PRESSURE, contract.FLUID_PRESSURE),
     (contract.SPOOL, contract.JOINT_STATE),
     (contract.VALVE_COMMAND, contract.JOINT_STATE),
     (contract.CONTROLLER_STATE, contract.JOINT_STATE),
@@ -82,6 +101,55 @@ def _msg_class(msgtype: str):
     pkg, _, name = msgtype.split('/')
     module = __import__(f'{pkg}.msg', fromlist=[name])
     return getattr(module, name)
+
+
+def _msgdef(msgtype: str):
+    """
+    Return None if the Jazzy typestore knows ``msgtype``, else its ``.msg`` text.
+
+    The text comes from the package's share directory (ament index); a type
+    found nowhere raises ValueError.
+    """
+    from eha_control.bag.writer import typestore
+    if msgtype in typestore().types:
+        return None
+    pkg, _, name = msgtype.split('/')
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return (Path(get_package_share_directory(pkg)) / 'msg' / f'{name}.msg').read_text()
+    except Exception:  # noqa: BLE001 - not installed, no ament index: one reason
+        raise ValueError(f'type {msgtype}: no message definition (not in the Jazzy '
+                         f'typestore, no share/{pkg}/msg/{name}.msg)') from None
+
+
+def check_extra_topics(value) -> list:
+    """Return ``extra_topics`` as a list of names; refuse anything else."""
+    if value is None:
+        return []
+    if not isinstance(value, (list, tuple)) or not all(isinstance(t, str) for t in value):
+        raise ParameterError('extra_topics', value, 'must be a list of topic names')
+    for t in value:
+        if not t or any(c.isspace() for c in t) or t.endswith('/') or '//' in t:
+            raise ParameterError('extra_topics', t, 'must be a topic name (no spaces, '
+                                 'no empty or trailing /)')
+    return list(value)
+
+
+def adapted_qos(infos, depth: int):
+    """
+    Return the subscription QoS for these publishers (as ``ros2 bag record`` chooses).
+
+    BEST_EFFORT if any publisher offers best effort, else RELIABLE;
+    TRANSIENT_LOCAL if every publisher offers it, else VOLATILE.
+    """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    best_effort = any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos)
+    latched = bool(infos) and all(
+        i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
 def run_metadata(user_json: str, namespace: str) -> dict:
@@ -111,7 +179,14 @@ class Recorder:
             ('bag', ''), ('namespace', contract.DEFAULT_NAMESPACE), ('metadata_json', '{}'),
             ('record_clock', True), ('queue_depth', 1000), ('chunk_bytes', CHUNK_BYTES),
             ('chunk_seconds', CHUNK_SECONDS), ('flush_period', 0.05),
-            ('keep_free_bytes', KEEP_FREE_BYTES))}
+            ('keep_free_bytes', KEEP_FREE_BYTES), ('graph_period', 0.1))}
+        from rclpy.exceptions import ParameterUninitializedException
+        from rclpy.parameter import Parameter
+        node.declare_parameter('extra_topics', Parameter.Type.STRING_ARRAY)
+        try:
+            p['extra_topics'] = node.get_parameter('extra_topics').value
+        except ParameterUninitializedException:
+            p['extra_topics'] = []
         if not p['bag']:
             raise ValueError('parameter "bag" (output directory) is required')
         # every check before the bag directory exists: a refusal leaves nothing
@@ -121,6 +196,8 @@ class Recorder:
         check_number('chunk_seconds', p['chunk_seconds'], 0.0)
         check_number('flush_period', p['flush_period'], 0.0)
         check_number('keep_free_bytes', p['keep_free_bytes'], 0, integer=True, strict=False)
+        check_number('graph_period', p['graph_period'], 0.0)
+        p['extra_topics'] = check_extra_topics(p['extra_topics'])
         if not isinstance(p['record_clock'], bool):
             raise ParameterError('record_clock', p['record_clock'], 'must be a boolean')
         meta = run_metadata(p['metadata_json'], ns)
@@ -139,31 +216,104 @@ class Recorder:
     def _subscribe(self, node, p: dict, ns: str) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(p['queue_depth']),
+        self.depth = int(p['queue_depth'])
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
         topics = [(contract.topic(ns, name), typ) for name, typ in TOPICS]
         if p['record_clock']:
             topics.append((contract.CLOCK, contract.CLOCK_TYPE))
+        known = {full for full, _ in topics}
+        # extra topics: type and QoS from the graph once a publisher appears
+        self.extra = []
+        for name in p['extra_topics']:
+            full = contract.topic(ns, name)
+            if full not in known and full not in self.extra:
+                self.extra.append(full)
         self.last_seq = {}
         self.drops = {}
+        self.types = dict(topics)
+        self.msgdefs = {}      # topic -> .msg text, for a type the typestore lacks
+        self.qos = {}          # topic -> the QoSProfile it is subscribed with
+        self.index = {}        # topic -> its index in self.polled
         # the messages are taken by the main loop from one reused wait set, in
         # batches (nodes/rt.py): an executor callback per message would cost a few
         # hundred microseconds of Python each, at 8 kHz of messages
         self.polled = PolledSubscriptions(node)
         self.callbacks = []
         for full, typ in topics:
-            self.writer.add_topic(full, typ, [contract_qos()])
-            self.polled.add(_msg_class(typ), full, qos, raw=True)
-            self.callbacks.append(self._callback(full))
+            self._open(full, typ, qos)
         self.subs = self.polled.subs
         self.pub_diag = node.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         self.timer = node.create_timer(float(p['flush_period']), self.writer.flush_if_stale)
         # say once per topic when a publisher is matched: a launcher can wait for
         # "matched <topic>" before it starts the loop (eha demo does)
-        self.unmatched = {full: sub for (full, _), sub in zip(topics, self.subs)}
-        self.match_timer = node.create_timer(0.05, self._report_matches)
-        node.get_logger().info(f'recording {len(topics)} topics under {ns} to {self.path}')
+        self.unmatched = [full for full, _ in topics] + list(self.extra)
+        self.graph_timer = node.create_timer(float(p['graph_period']), self._watch_graph)
+        node.get_logger().info(f'recording {len(topics) + len(self.extra)} topics under {ns} '
+                               f'to {self.path}')
+
+    def _open(self, topic: str, msgtype: str, qos) -> None:
+        self.qos[topic] = qos
+        if topic in self.index:
+            self.polled.replace(self.index[topic], _msg_class(msgtype), topic, qos, raw=True)
+            return
+        self.index[topic] = self.polled.add(_msg_class(msgtype), topic, qos, raw=True)
+        self.callbacks.append(self._callback(topic))
+
+    def _publishers(self, topic: str) -> list:
+        """Return the graph's publishers of ``topic``, except this node's own."""
+        me = (self.node.get_name(), self.node.get_namespace())
+        return [i for i in self.node.get_publishers_info_by_topic(topic)
+                if (i.node_name, i.node_namespace) != me]
+
+    def _watch_graph(self) -> None:
+        """Subscribe extra topics, adapt QoS to the publishers, register seen topics."""
+        from rclpy.qos import ReliabilityPolicy
+        for topic in list(self.types) + [t for t in self.extra if t not in self.types]:
+            infos = self._publishers(topic)
+            if not infos:
+                continue
+            if topic not in self.types:
+                typ = infos[0].topic_type
+                try:
+                    _msg_class(typ)
+                    msgdef = _msgdef(typ)
+                except (ImportError, AttributeError, ValueError) as exc:
+                    self.node.get_logger().error(f'{topic}: not recorded: {exc}')
+                    self.extra.remove(topic)
+                    self.unmatched.remove(topic)
+                    continue
+                self.types[topic] = typ
+                self.msgdefs[topic] = msgdef
+                self._open(topic, typ, adapted_qos(infos, self.depth))
+                self.subs = self.polled.subs
+            else:
+                want = adapted_qos(infos, self.depth)
+                have = self.qos[topic]
+                if (want.reliability, want.durability) != (have.reliability, have.durability):
+                    self.poll(0.0)      # what the old subscription holds, first
+                    self._open(topic, self.types[topic], want)
+                    rel = 'best effort' if want.reliability == ReliabilityPolicy.BEST_EFFORT \
+                        else 'reliable'
+                    self.node.get_logger().info(f'{topic}: subscribed {rel}, as its '
+                                                'publishers offer')
+            self._register(topic, infos)
+        for topic in list(self.unmatched):
+            if topic in self.index and self.subs[self.index[topic]].get_publisher_count() > (
+                    1 if topic == contract.DIAGNOSTICS else 0):
+                self.node.get_logger().info(f'matched {topic}')
+                self.unmatched.remove(topic)
+
+    def _register(self, topic: str, infos=None) -> None:
+        """Add ``topic`` to the bag with what its publishers offer (once)."""
+        if self.writer.has_topic(topic):
+            return
+        if infos is None:
+            infos = self._publishers(topic)
+        offered = [qos_from_rclpy(i.qos_profile) for i in infos]
+        self.writer.add_topic(topic, self.types[topic], offered,
+                              msgdef=self.msgdefs.get(topic))
 
     def poll(self, timeout: float) -> int:
         """Write every message that arrived within ``timeout`` s; return how many."""
@@ -173,22 +323,17 @@ class Recorder:
             callbacks[i](data, info)
         return len(batch)
 
-    def _report_matches(self) -> None:
-        for topic, sub in list(self.unmatched.items()):
-            own = 1 if topic == contract.DIAGNOSTICS else 0    # our own publisher
-            if sub.get_publisher_count() > own:
-                self.node.get_logger().info(f'matched {topic}')
-                del self.unmatched[topic]
-        if not self.unmatched:
-            self.match_timer.cancel()
-
     def _callback(self, topic: str):
         write = self.writer.write
         last_seq = self.last_seq
         drops = self.drops
         drops[topic] = 0
+        registered = []
 
         def cb(data, info=None):
+            if not registered:      # a message before the graph showed its publisher
+                self._register(topic)
+                registered.append(True)
             t = None
             if info:
                 t = info.get('received_timestamp')
@@ -208,14 +353,21 @@ class Recorder:
         ``fault``: why the recording stopped early (stored as ``error``).
         Raises :class:`BagWriteError` if the bag could not be finished.
         """
-        stats = {'counts': dict(self.writer.counts), 'drops': dict(self.drops),
+        from rclpy.qos import ReliabilityPolicy
+        stats = {'counts': self._counts(), 'drops': dict(self.drops),
+                 'reliability': {t: 'best_effort' if q.reliability == ReliabilityPolicy.BEST_EFFORT
+                                 else 'reliable' for t, q in self.qos.items()},
                  'stopped_unix_ns': time.time_ns()}
         if fault is not None:
             stats['error'] = str(fault)
         self.writer.set_custom_data(RECORDER_STATS_KEY, json.dumps(stats, sort_keys=True))
         self.writer.close()
-        stats['counts'] = dict(self.writer.counts)   # a chunk that did not fit is not counted
+        stats['counts'] = self._counts()   # a chunk that did not fit is not counted
         return stats
+
+    def _counts(self) -> dict:
+        """Return the messages written per subscribed topic (0: never published)."""
+        return {t: self.writer.counts.get(t, 0) for t in self.index}
 
     def report_error(self, message: str) -> None:
         """Say ``message`` on /diagnostics at level ERROR (and wait for it to be taken)."""

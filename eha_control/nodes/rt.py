@@ -89,6 +89,13 @@ class PolledSubscriptions:
         self._wait_set = None
         return len(self.subs) - 1
 
+    def replace(self, index: int, msg_type, topic: str, qos, raw: bool = False) -> None:
+        """Subscribe anew at ``index`` (other QoS); the old subscription's queue is dropped."""
+        self.node.destroy_subscription(self.subs[index])
+        self.subs[index] = self.node.create_subscription(msg_type, topic, _ignore, qos,
+                                                         callback_group=self.group, raw=raw)
+        self._wait_set = None
+
     def _build(self) -> None:
         self._wait_set = _rclpy.WaitSet(len(self.subs), 1, 0, 0, 0, 0,
                                         self.node.context.handle)
