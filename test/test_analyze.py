@@ -98,8 +98,8 @@ def test_analyze_plots_are_real_images(sim_bag, tmp_path, capsys):
     bag, _, _ = sim_bag
     res = _cli_json(capsys, 'analyze', str(bag), '--out', str(tmp_path), '--json')
     names = sorted(os.path.basename(p) for p in res['plots'])
-    assert names == ['command.png', 'errors.png', 'loop_periods.png', 'observer.png',
-                     'position.png', 'pressure_spool.png']
+    assert names == ['command.png', 'dashboard.png', 'errors.png', 'observer.png',
+                     'position.png', 'pressures.png', 'start.png', 'timing.png']
     digests = set()
     for p in res['plots']:
         st = image_stats(p)
@@ -108,7 +108,7 @@ def test_analyze_plots_are_real_images(sim_bag, tmp_path, capsys):
         assert 0.02 < st['non_white_fraction'] < 0.9, (p, st)
         assert st['colours'] > 30, (p, st)                  # lines, text, antialiasing
         digests.add(hash(open(p, 'rb').read()))
-    assert len(digests) == 6
+    assert len(digests) == len(names)
     report = (tmp_path / 'report.md').read_text()
     for n in names:
         assert f']({n})' in report
@@ -230,7 +230,7 @@ def test_compare_orders_runs_by_J(tmp_path, capsys):
     md = (out / 'compare.md').read_text()
     assert md.index('b_best') < md.index('c_mid') < md.index('a_worst')
     assert json.loads((out / 'compare.json').read_text())['runs'][0]['run'] == 'b_best'
-    for png in ('compare_e1.png', 'compare_e2.png', 'compare_u.png'):
+    for png in ('compare_e1.png', 'compare_e2.png', 'compare_u.png', 'compare_overview.png'):
         st = image_stats(out / png)
         assert st['std'] > 0.05 and st['colours'] > 30
 
@@ -334,5 +334,27 @@ def test_chamber_pressures_give_the_load_pressure(sim_bag, tmp_path, capsys):
     assert res['pressures']['p_s']['mean'] == pytest.approx(10e6)
     assert res['J'] == pytest.approx(compute_metrics(traj)['J'], rel=1e-9)
     assert 'P_A - 0.5 P_B' in (tmp_path / 'o' / 'report.md').read_text()
+    assert image_stats(tmp_path / 'o' / 'pressures.png')['height'] >= 600   # two panels
     assert cli.main(['analyze', str(bag), '--area-ratio', '-1', '--no-plots']) == 2
     assert 'area_ratio -1.0: must be a number > 0' in capsys.readouterr().err
+
+
+def test_plot_titles_and_limits_come_from_the_run(sim_bag):
+    """Titles: scenario, controller, loop, date; u_max, k_e, dead zone from its parameters."""
+    from eha_control.analysis import timing
+    from eha_control.analysis.plots import context_from_run, run_title
+    from eha_control.bag import read_run, trajectory_from_run
+    bag, _, _ = sim_bag
+    run = read_run(bag)
+    traj = trajectory_from_run(run)
+    ctx = context_from_run(run, traj, timing.loop_timing(run), compute_metrics(traj))
+    params = run.metadata['controller_params']
+    assert ctx.title.startswith('paper_tracking | ftdotc (output feedback)')
+    assert ctx.u_max == params['u_max'] and ctx.k_e == params['model.k_e']
+    assert ctx.deadzone == (params['model.deadzone_neg'], params['model.deadzone_pos'])
+    assert ctx.velocity == 'true velocity (/eha/sim/truth)'
+    title = run_title({'scenario': 's', 'loop': 'realtime',
+                       'controller_params': {'controller': 'pid', 'rate_hz': 500.0},
+                       'recorder': {'started_unix_ns': 1_797_300_000_000_000_000}}, 'b1')
+    assert title == 's | pid | realtime loop 500 Hz | 2026-12-15 02:00 UTC | bag b1'
+    assert run_title({}, 'b2') == 'bag b2'

@@ -16,11 +16,14 @@
 """
 PNG plots of a run with matplotlib's Agg backend (no display needed).
 
-Every figure has a title, labelled axes with units and a legend.  Long runs
-are drawn from a min/max envelope (``decimate``) so a 10-minute 1 kHz bag
-plots as fast as a short one and keeps its peaks.
+Every figure has a title (what it shows, then the run: scenario, controller,
+loop, date), labelled axes with units and a legend.  The panels draw on one
+axis each, so the per-signal figures and the one-page dashboard share them.
+Long runs are drawn from a min/max envelope (``decimate``) so a 10-minute
+1 kHz bag plots as fast as a short one and keeps its peaks.
 """
 
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
@@ -66,7 +69,6 @@ def _rel_t(traj: Trajectory) -> np.ndarray:
 
 
 def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     _plt().close(fig)
     return path
@@ -77,110 +79,493 @@ def _line(ax, t, y, **kw):
     ax.plot(tt, yy, **kw)
 
 
-def plot_run(traj: Trajectory, out: Path, title: str,
-             periods: Optional[np.ndarray] = None,
-             controller_period: Optional[np.ndarray] = None) -> List[Path]:
-    """Write the six standard plots of one run into ``out``; return their paths."""
+@dataclass
+class PlotContext:
+    """
+    What the plots know about a run besides its columns.
+
+    ``title``: scenario, controller, loop and date (:func:`run_title`);
+    ``u_max``: the command range (V); ``k_e`` and ``deadzone`` (closing,
+    opening side, v_e units): the nominal valve, for the spool overlay;
+    ``timing``: :func:`eha_control.analysis.timing.loop_timing` with its arrays;
+    ``velocity``: where ``v`` came from.
+    """
+
+    title: str = ''
+    u_max: Optional[float] = None
+    k_e: Optional[float] = None
+    deadzone: Optional[Tuple[float, float]] = None
+    band_e1: float = 5e-3
+    band_e2: float = 0.05
+    velocity: str = ''
+    timing: Dict = field(default_factory=dict)
+    metrics: Dict = field(default_factory=dict)
+    zoom: float = 0.3       # s: the start, which dominates J
+
+
+def run_title(meta: Dict, name: str = '', start_ns: Optional[int] = None) -> str:
+    """Return 'scenario | controller | loop | date' from the run metadata (what is known)."""
+    params = meta.get('controller_params') or meta.get('params') or {}
+    ctrl = params.get('controller') if isinstance(params, dict) else None
+    ctrl = ctrl or (meta.get('controller') if isinstance(meta.get('controller'), str) else None)
+    mode = params.get('mode') if isinstance(params, dict) else None
+    rate = params.get('rate_hz') if isinstance(params, dict) else None
+    rec = meta.get('recorder') if isinstance(meta.get('recorder'), dict) else {}
+    start_ns = rec.get('started_unix_ns', start_ns)
+    parts = [str(meta['scenario']) if meta.get('scenario') else '',
+             str(ctrl) + (f' ({mode.replace("_", " ")})' if mode else '') if ctrl else '',
+             (f'{meta["loop"]} loop' if meta.get('loop') else '')
+             + (f' {float(rate):g} Hz' if rate else ''),
+             _date(start_ns)]
+    parts = [p.strip() for p in parts if p and p.strip()]
+    if name and (not parts or name != parts[0]):
+        parts.append(f'bag {name}')
+    return ' | '.join(parts) or 'run'
+
+
+def _date(ns) -> str:
+    # a lockstep bag's log times are sim time near 0: no calendar date then
+    if not isinstance(ns, (int, float)) or ns < 1e17:
+        return ''
+    import datetime
+    return datetime.datetime.fromtimestamp(ns * 1e-9, datetime.timezone.utc).strftime(
+        '%Y-%m-%d %H:%M UTC')
+
+
+def context_from_run(run, traj: Trajectory, timing: Dict, metrics: Dict) -> PlotContext:
+    """Build the plot context of a bag's run (limits from its controller parameters)."""
+    meta = run.metadata
+    params = meta.get('controller_params') or meta.get('params') or {}
+    params = params if isinstance(params, dict) else {}
+
+    def num(key):
+        v = params.get(key)
+        return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+    dz = (num('model.deadzone_neg'), num('model.deadzone_pos'))
+    start = None
+    bm = run.bag_metadata or {}
+    st = (bm.get('rosbag2_bagfile_information') or {}).get('starting_time') or {}
+    start = st.get('nanoseconds_since_epoch')
+    return PlotContext(
+        title=run_title(meta, Path(run.path).name if run.path else '', start),
+        u_max=num('u_max'), k_e=num('model.k_e'),
+        deadzone=dz if None not in dz else None,
+        band_e1=metrics.get('band_e1') or 5e-3, band_e2=metrics.get('band_e2') or 0.05,
+        velocity=traj.info.get('velocity', ''), timing=timing, metrics=metrics)
+
+
+def _finish(fig, ctx: PlotContext, what: str) -> None:
+    fig.suptitle(f'{what}\n{ctx.title}', fontsize=11)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+
+
+def _band(ax, half: float, label: str, scale: float = 1.0) -> None:
+    ax.axhspan(-half * scale, half * scale, color='tab:green', alpha=0.12, lw=0, label=label)
+
+
+def _robust_ylim(ax, *series, pad: float = 0.15) -> None:
+    """Limit an axis to the given data (a transient outside it is clipped on purpose)."""
+    vals = np.concatenate([np.asarray(s)[np.isfinite(s)] for s in series if len(s)])
+    if not len(vals):
+        return
+    lo, hi = float(vals.min()), float(vals.max())
+    span = hi - lo or max(abs(hi), 1e-12)
+    ax.set_ylim(lo - pad * span, hi + pad * span)
+
+
+def _e1_e2(traj: Trajectory):
+    return (traj['y'] - traj['y_ref']) * 1e3, (traj['v'] - traj['v_ref']) * 1e3
+
+
+# -- the panels; each draws on one axis, so the dashboard reuses them ------------------
+
+def panel_position(ax, t, traj, ctx, zoom=None):
+    sel = slice(None) if zoom is None else t <= zoom
+    _line(ax, t[sel], traj['y_ref'][sel] * 1e3, label='reference y_ref', color='tab:orange',
+          lw=1.6)
+    _line(ax, t[sel], traj['y'][sel] * 1e3, label='position y (measured)', color='tab:blue',
+          lw=1.0)
+    ax.set(ylabel='position [mm]')
+    ax.legend(loc='upper right', fontsize='small')
+
+
+def panel_velocity(ax, t, traj, ctx, zoom=None):
+    sel = slice(None) if zoom is None else t <= zoom
+    _line(ax, t[sel], traj['v_ref'][sel] * 1e3, label='reference v_ref', color='tab:orange',
+          lw=1.6)
+    src = 'true v' if ctx.velocity.startswith('true') else 'v from position (S-G)'
+    _line(ax, t[sel], traj['v'][sel] * 1e3, label=src, color='tab:blue', lw=1.0)
+    if 'v_hat' in traj:
+        _line(ax, t[sel], traj['v_hat'][sel] * 1e3, label='v_hat (observer)', color='tab:red',
+              lw=0.8, ls='--')
+    ax.set(ylabel='velocity [mm/s]')
+    ax.legend(loc='upper right', fontsize='small')
+
+
+def panel_e1(ax, t, traj, ctx, zoom=None):
+    e1, _ = _e1_e2(traj)
+    sel = slice(None) if zoom is None else t <= zoom
+    _band(ax, ctx.band_e1, f'±{ctx.band_e1 * 1e3:g} mm band (t_conv)', 1e3)
+    _line(ax, t[sel], e1[sel], color='tab:red', lw=1.0, label='e1 = y - y_ref')
+    tc = ctx.metrics.get('t_conv_e1')
+    if tc is not None and (zoom is None or tc <= zoom):
+        ax.axvline(tc, color='k', lw=0.8, ls=':', label=f't_conv e1 = {tc:.3g} s')
+    ax.set(ylabel='e1 [mm]')
+    ax.legend(loc='upper right', fontsize='small')
+
+
+def panel_e2(ax, t, traj, ctx, zoom=None):
+    _, e2 = _e1_e2(traj)
+    sel = slice(None) if zoom is None else t <= zoom
+    _band(ax, ctx.band_e2, f'±{ctx.band_e2 * 1e3:g} mm/s band', 1e3)
+    _line(ax, t[sel], e2[sel], color='tab:purple', lw=1.0, label='e2 = v - v_ref')
+    tc = ctx.metrics.get('t_conv_e2')
+    if tc is not None and (zoom is None or tc <= zoom):
+        ax.axvline(tc, color='k', lw=0.8, ls=':', label=f't_conv e2 = {tc:.3g} s')
+    ax.set(ylabel='e2 [mm/s]')
+    ax.legend(loc='upper right', fontsize='small')
+
+
+def panel_command(ax, t, traj, ctx, zoom=None):
+    sel = slice(None) if zoom is None else t <= zoom
+    if 'u_unsat' in traj and np.any(np.abs(traj['u_unsat'] - traj['u']) > 1e-9):
+        _line(ax, t[sel], traj['u_unsat'][sel], color='tab:gray', lw=0.8,
+              label='u before saturation')
+    _line(ax, t[sel], traj['u'][sel], color='tab:green', lw=1.0, label='valve command u')
+    if ctx.u_max is not None:
+        peak = np.nanmax(np.abs(traj['u'][sel])) if len(traj['u'][sel]) else 0.0
+        if peak >= 0.3 * ctx.u_max:
+            for sgn in (1, -1):
+                ax.axhline(sgn * ctx.u_max, color='tab:red', lw=1.0, ls='--',
+                           label=f'±u_max = {ctx.u_max:g} V' if sgn > 0 else None)
+        else:   # the limits far away: say so rather than flatten u
+            ax.text(0.01, 0.03, f'±u_max = ±{ctx.u_max:g} V: outside this range',
+                    transform=ax.transAxes, fontsize='small', color='tab:red')
+    ax.set(ylabel='command u [V]')
+    ax.legend(loc='upper right', fontsize='small')
+
+
+def panel_spool(ax, t, traj, ctx, zoom=None):
+    """Spool v_e against the command scaled to spool units (k_e u), with the dead zone."""
+    sel = slice(None) if zoom is None else t <= zoom
+    if ctx.deadzone is not None:
+        neg, pos = ctx.deadzone
+        ax.axhspan(-neg, pos, color='tab:olive', alpha=0.18, lw=0,
+                   label=f'dead zone [-{neg:g}, {pos:g}] (nominal)')
+    if ctx.k_e is not None:
+        _line(ax, t[sel], ctx.k_e * traj['u'][sel], color='tab:green', lw=1.0,
+              label=f'k_e u (command, k_e = {ctx.k_e:g})')
+    _line(ax, t[sel], traj['spool'][sel], color='tab:cyan', lw=1.0, label='spool v_e (measured)')
+    ax.set(ylabel='spool [v_e units]')
+    ax.legend(loc='upper right', fontsize='small')
+
+
+def panel_pressures(ax, t, traj, ctx, zoom=None, load=True, chambers=True):
+    sel = slice(None) if zoom is None else t <= zoom
+    for col, label, colour in (('p_s', 'P_s supply', 'black'), ('p_a', 'P_A', 'tab:blue'),
+                               ('p_b', 'P_B', 'tab:orange')):
+        if col in traj and chambers:
+            _line(ax, t[sel], traj[col][sel] * 1e-6, color=colour, lw=1.0, label=label)
+    if load:
+        _line(ax, t[sel], traj['p_load'][sel] * 1e-6, color='tab:brown', lw=1.2,
+              label='P_L (load, differential)')
+    ax.axhline(0.0, color='k', lw=0.5)
+    ax.set(ylabel='pressure [MPa]')
+    ax.legend(loc='upper right', fontsize='small')
+
+
+# (channel, unit shown, factor from SI): d3 in MPa/s reads without an offset exponent
+_CHANNELS = (('d2', 'm/s²', 1.0), ('d3', 'MPa/s', 1e-6), ('d5', '1/s²', 1.0))
+
+
+def panel_observer(ax, t, traj, ctx, ch, unit, scale=1.0, after=None):
+    """One disturbance and its estimate; ``after``: from then on, on a robust scale."""
+    sel = np.ones(len(t), bool) if after is None else t >= after
+    shown = []
+    if ch in traj:
+        _line(ax, t[sel], traj[ch][sel] * scale, color='black', lw=1.2, label=f'true {ch}')
+        shown.append(traj[ch][sel] * scale)
+    if ch + '_hat' in traj:
+        _line(ax, t[sel], traj[ch + '_hat'][sel] * scale, color='tab:red', lw=0.9, ls='--',
+              label=f'estimate {ch}_hat')
+        shown.append(traj[ch + '_hat'][sel] * scale)
+    if after is not None and shown:
+        # percentiles: a friction reversal's spike would set the scale otherwise
+        vals = np.concatenate(shown)
+        vals = vals[np.isfinite(vals)]
+        if len(vals):
+            lo, hi = np.percentile(vals, [1, 99])
+            span = (hi - lo) or max(abs(hi), 1e-12)
+            ax.set_ylim(lo - 0.3 * span, hi + 0.3 * span)
+    ax.set(ylabel=f'{ch} [{unit}]')
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc='upper right', fontsize='small')
+
+
+def panel_period(ax, ctx, t0):
+    tm = ctx.timing
+    per, pt = tm.get('_periods'), tm.get('_period_t')
+    if per is None or pt is None or not len(per):
+        ax.text(0.5, 0.5, 'no loop timing', ha='center', transform=ax.transAxes)
+        return
+    nominal = float(np.median(per))
+    _line(ax, pt - t0, per * 1e3, color='tab:blue', lw=0.8, label='measurement stamp period')
+    cp, ct = tm.get('_controller_period'), tm.get('_state_t')
+    if cp is not None and ct is not None and len(cp) == len(ct):
+        ok = np.isfinite(cp)
+        _line(ax, ct[ok] - t0, cp[ok] * 1e3, color='tab:orange', lw=0.6, alpha=0.8,
+              label='controller measured dt')
+    miss = per >= 1.5 * nominal
+    if miss.any():
+        ax.plot(pt[miss] - t0, per[miss] * 1e3, 'x', color='tab:red', ms=6,
+                label=f'missed periods ({int(miss.sum())} gaps)')
+    un = tm.get('_unanswered_t')
+    if un is not None and len(un):
+        ax.plot(un - t0, np.full(len(un), nominal * 1e3), '|', color='tab:red', ms=14, mew=1.5,
+                label=f'no command for a measurement ({len(un)})')
+    ax.axhline(nominal * 1e3, color='k', lw=0.6, ls=':', label=f'nominal {nominal * 1e3:g} ms')
+    ax.set(ylabel='period [ms]')
+    ax.legend(loc='upper right', fontsize='small')
+
+
+def panel_latency(ax, ctx, t0):
+    tm = ctx.timing
+    drawn = False
+    for key, tkey, label, colour in (
+            ('_latency_reported', '_state_t', 'latency (controller: measurement to publish)',
+             'tab:purple'),
+            ('_latency_observed', '_latency_observed_t', 'latency (recorder: receive to receive)',
+             'tab:gray'),
+            ('_compute_time', '_state_t', 'compute time of a step', 'tab:green')):
+        v, tv = tm.get(key), tm.get(tkey)
+        if v is not None and tv is not None and len(v) == len(tv) and len(v):
+            ok = np.isfinite(v)
+            _line(ax, tv[ok] - t0, v[ok] * 1e3, color=colour, lw=0.7, label=label)
+            drawn = True
+    if not drawn:
+        ax.text(0.5, 0.5, 'no latency recorded', ha='center', transform=ax.transAxes)
+        return
+    ax.set(ylabel='time [ms]')
+    ax.legend(loc='upper right', fontsize='small')
+
+
+def _grid(axes):
+    for a in np.ravel(axes):
+        a.grid(True, alpha=0.3)
+
+
+def plot_run(traj: Trajectory, out: Path, ctx: Optional[PlotContext] = None) -> List[Path]:
+    """Write the plots of one run and its dashboard into ``out``; return their paths."""
     plt = _plt()
+    ctx = ctx or PlotContext()
     out.mkdir(parents=True, exist_ok=True)
     t = _rel_t(traj)
+    t0 = float(traj['t'][0]) if len(traj) else 0.0
     paths = []
 
-    fig, ax = plt.subplots(figsize=(9, 4))
-    _line(ax, t, traj['y_ref'] * 1e3, label='reference y_ref', color='tab:orange', lw=1.5)
-    _line(ax, t, traj['y'] * 1e3, label='position y', color='tab:blue', lw=1.0)
-    ax.set(title=f'{title}: piston position and reference', xlabel='time [s]',
-           ylabel='position [mm]')
-    ax.legend(loc='upper right')
-    ax.grid(True, alpha=0.3)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    panel_position(a1, t, traj, ctx)
+    panel_velocity(a2, t, traj, ctx)
+    a2.set_xlabel('time [s]')
+    _grid((a1, a2))
+    _finish(fig, ctx, f'Position and velocity against the reference (v: {ctx.velocity})'
+            if ctx.velocity else 'Position and velocity against the reference')
     paths.append(_save(fig, out / 'position.png'))
 
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
-    _line(a1, t, (traj['y'] - traj['y_ref']) * 1e3, color='tab:red', lw=1.0,
-          label='e1 = y - y_ref')
-    a1.set(title=f'{title}: tracking errors', ylabel='e1 [mm]')
-    _line(a2, t, (traj['v'] - traj['v_ref']) * 1e3, color='tab:purple', lw=1.0,
-          label='e2 = v - v_ref')
-    a2.set(xlabel='time [s]', ylabel='e2 [mm/s]')
-    for a in (a1, a2):
-        a.grid(True, alpha=0.3)
-        a.legend(loc='upper right')
+    fig, axes = plt.subplots(2, 2, figsize=(13, 6.5), sharex='col',
+                             gridspec_kw={'width_ratios': [3, 2]})
+    panel_e1(axes[0, 0], t, traj, ctx)
+    panel_e2(axes[1, 0], t, traj, ctx)
+    # the steady tracking, which the start transient's scale hides
+    after = min(1.0, 0.2 * float(t[-1])) if len(t) else 0.0
+    sel = t >= after
+    e1, e2 = _e1_e2(traj)
+    for a, e, label, colour in ((axes[0, 1], e1, 'e1 [mm]', 'tab:red'),
+                                (axes[1, 1], e2, 'e2 [mm/s]', 'tab:purple')):
+        _line(a, t[sel], e[sel], color=colour, lw=0.9)
+        a.axhline(0.0, color='k', lw=0.5)
+        a.set(ylabel=label)
+    axes[0, 0].set_title('whole run, with the convergence bands', fontsize='medium')
+    axes[0, 1].set_title(f'after t = {after:g} s (own scale)', fontsize='medium')
+    for a in axes[-1]:
+        a.set_xlabel('time [s]')
+    _grid(axes)
+    _finish(fig, ctx, 'Tracking errors')
     paths.append(_save(fig, out / 'errors.png'))
 
-    fig, ax = plt.subplots(figsize=(9, 4))
-    if 'u_unsat' in traj:
-        _line(ax, t, traj['u_unsat'], color='tab:gray', lw=0.8, label='u before saturation')
-    _line(ax, t, traj['u'], color='tab:green', lw=1.0, label='valve command u')
-    ax.set(title=f'{title}: valve command', xlabel='time [s]', ylabel='command [V]')
-    ax.legend(loc='upper right')
-    ax.grid(True, alpha=0.3)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    panel_command(a1, t, traj, ctx)
+    panel_spool(a2, t, traj, ctx)
+    a2.set_xlabel('time [s]')
+    _grid((a1, a2))
+    _finish(fig, ctx, 'Valve command and spool response')
     paths.append(_save(fig, out / 'command.png'))
 
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
-    _line(a1, t, traj['p_load'] * 1e-6, color='tab:brown', lw=1.0, label='P_L = P_A - P_B')
-    a1.set(title=f'{title}: load pressure and spool', ylabel='load pressure [MPa]')
-    _line(a2, t, traj['spool'], color='tab:cyan', lw=1.0, label='spool v_e')
-    a2.set(xlabel='time [s]', ylabel='spool [v_e units]')
-    for a in (a1, a2):
-        a.grid(True, alpha=0.3)
-        a.legend(loc='upper right')
-    paths.append(_save(fig, out / 'pressure_spool.png'))
+    if any(c in traj for c in ('p_a', 'p_b', 'p_s')):
+        # absolute chamber pressures on their own axis: P_L is small beside P_s
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+        panel_pressures(a1, t, traj, ctx, load=False)
+        a1.set_title('chamber and supply pressures (absolute)', fontsize='medium')
+        panel_pressures(a2, t, traj, ctx, chambers=False)
+        a2.set_title(f'load pressure: {traj.info.get("p_load", "P_L")}', fontsize='medium')
+        a2.set_xlabel('time [s]')
+        _grid((a1, a2))
+    else:
+        fig, ax = plt.subplots(figsize=(10, 4.2))
+        panel_pressures(ax, t, traj, ctx)
+        ax.set_xlabel('time [s]')
+        _grid(ax)
+    _finish(fig, ctx, 'Pressures')
+    paths.append(_save(fig, out / 'pressures.png'))
 
-    chans = [('d2', 'm/s^2'), ('d3', 'Pa/s'), ('d5', '1/s^2')]
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    has_truth = any(c in traj for c, _ in chans)
-    for a, (c, unit) in zip(axes, chans):
-        if c in traj:
-            _line(a, t, traj[c], color='black', lw=1.2, label=f'true {c}')
-        if c + '_hat' in traj:
-            _line(a, t, traj[c + '_hat'], color='tab:red', lw=0.9, ls='--',
-                  label=f'estimate {c}_hat')
-        a.set(ylabel=f'{c} [{unit}]')
-        a.grid(True, alpha=0.3)
-        if a.get_legend_handles_labels()[0]:
-            a.legend(loc='upper right')
-    axes[0].set_title(f'{title}: observer estimates ' + (
+    fig, axes = plt.subplots(3, 2, figsize=(12, 8), sharex='col')
+    after = min(1.0, 0.2 * float(t[-1])) if len(t) else 0.0
+    for row, (ch, unit, scale) in enumerate(_CHANNELS):
+        panel_observer(axes[row, 0], t, traj, ctx, ch, unit, scale)
+        panel_observer(axes[row, 1], t, traj, ctx, ch, unit, scale, after=after)
+    has_truth = any(c in traj for c, _, _ in _CHANNELS)
+    axes[0, 0].set_title('whole run')
+    axes[0, 1].set_title(f'after the start transient (t ≥ {after:g} s; 1-99 % scale, '
+                         'spikes clipped)', fontsize='medium')
+    for a in axes[-1]:
+        a.set_xlabel('time [s]')
+    _grid(axes)
+    _finish(fig, ctx, 'Observer estimates ' + (
         'against truth' if has_truth else '(no ground truth in this bag)'))
-    axes[-1].set_xlabel('time [s]')
     paths.append(_save(fig, out / 'observer.png'))
 
-    fig, ax = plt.subplots(figsize=(9, 4))
-    if periods is not None and len(periods):
-        ax.hist(periods * 1e3, bins=80, color='tab:blue', alpha=0.7,
-                label='measurement stamp period')
-    if controller_period is not None and len(controller_period):
-        cp = controller_period[np.isfinite(controller_period)]
-        ax.hist(cp * 1e3, bins=80, color='tab:orange', alpha=0.6,
-                label='controller measured dt')
-    ax.set_yscale('log')
-    ax.set(title=f'{title}: loop periods', xlabel='period [ms]', ylabel='count')
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc='upper right')
-    ax.grid(True, alpha=0.3)
-    paths.append(_save(fig, out / 'loop_periods.png'))
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    panel_period(a1, ctx, t0)
+    panel_latency(a2, ctx, t0)
+    a2.set_xlabel('time [s]')
+    _grid((a1, a2))
+    _finish(fig, ctx, 'Loop timing over the run (misses marked)')
+    paths.append(_save(fig, out / 'timing.png'))
+
+    zoom = min(ctx.zoom, float(t[-1])) if len(t) else ctx.zoom
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True)
+    panel_position(axes[0, 0], t, traj, ctx, zoom=zoom)
+    panel_velocity(axes[0, 1], t, traj, ctx, zoom=zoom)
+    panel_e1(axes[1, 0], t, traj, ctx, zoom=zoom)
+    panel_command(axes[1, 1], t, traj, ctx, zoom=zoom)
+    for a in axes[-1]:
+        a.set_xlabel('time [s]')
+    _grid(axes)
+    _finish(fig, ctx, f'The start (first {zoom:g} s, which dominates J)')
+    paths.append(_save(fig, out / 'start.png'))
+
+    paths.append(plot_dashboard(traj, out / 'dashboard.png', ctx))
     return paths
 
 
-def plot_compare(runs: Sequence[Tuple[str, Trajectory]], out: Path) -> List[Path]:
-    """Overlay several runs: position error, velocity error, command, d2 estimate."""
+def _summary_text(ctx: PlotContext) -> str:
+    m = ctx.metrics
+
+    def f(key, scale=1.0, unit='', digits=3):
+        v = m.get(key)
+        return 'n/a' if v is None else f'{v * scale:.{digits}g}{unit}'
+    lines = [f'J = {f("J", digits=4)}' + (f'   (with v_hat: {f("J_v_hat", digits=4)})'
+                                          if m.get('J_v_hat') is not None else ''),
+             f'RMS e1 = {f("rms_e1", 1e3, " mm")}, after 1 s {f("rms_e1_after_1s", 1e3, " mm")}',
+             f'max|e1| after 1 s = {f("max_abs_e1_after_1s", 1e3, " mm")}',
+             f'RMS e2 = {f("rms_e2", 1e3, " mm/s")}',
+             f't_conv e1 / e2 = {f("t_conv_e1", unit=" s")} / {f("t_conv_e2", unit=" s")}',
+             f'u_max = {f("u_max", unit=" V")}, TV(u) = {f("u_tv", unit=" V", digits=4)}']
+    mp = (ctx.timing.get('measurement_period') or {}) if ctx.timing else {}
+    if mp:
+        lines.append(f'loop {mp["rate_hz"]:.1f} Hz, missed {100 * mp["missed_fraction"]:.3g} %, '
+                     f'jitter p99 {mp["jitter_p99"] * 1e3:.3g} ms')
+    if ctx.velocity:
+        lines.append('v: ' + ('true velocity (sim)' if ctx.velocity.startswith('true')
+                              else 'measured position, S-G differentiated'))
+    return '\n'.join(lines)
+
+
+def plot_dashboard(traj: Trajectory, path: Path, ctx: Optional[PlotContext] = None) -> Path:
+    """One page: tracking, errors, command and spool, pressures, observer, timing, numbers."""
     plt = _plt()
+    ctx = ctx or PlotContext()
+    t = _rel_t(traj)
+    t0 = float(traj['t'][0]) if len(traj) else 0.0
+    fig, axes = plt.subplots(5, 2, figsize=(16, 17), sharex=True)
+    panel_position(axes[0, 0], t, traj, ctx)
+    panel_velocity(axes[0, 1], t, traj, ctx)
+    panel_e1(axes[1, 0], t, traj, ctx)
+    panel_e2(axes[1, 1], t, traj, ctx)
+    panel_command(axes[2, 0], t, traj, ctx)
+    panel_spool(axes[2, 1], t, traj, ctx)
+    panel_pressures(axes[3, 0], t, traj, ctx)
+    after = min(1.0, 0.2 * float(t[-1])) if len(t) else 0.0
+    panel_observer(axes[3, 1], t, traj, ctx, 'd2', 'm/s²', after=after)
+    axes[3, 1].set_title(f'observer d2 after t = {after:g} s (1-99 % scale)', fontsize='medium')
+    panel_period(axes[4, 0], ctx, t0)
+    panel_latency(axes[4, 1], ctx, t0)
+    for a in axes[-1]:
+        a.set_xlabel('time [s]')
+        a.xaxis.set_tick_params(labelbottom=True)
+    _grid(axes)
+    fig.suptitle(f'Run dashboard\n{ctx.title}', fontsize=13)
+    lines = _summary_text(ctx).split('\n')
+    half = (len(lines) + 1) // 2
+    fig.text(0.5, 0.006, '   ·   '.join(lines[:half]) + '\n' + '   ·   '.join(lines[half:]),
+             ha='center', va='bottom', fontsize=10,
+             bbox=dict(boxstyle='round', facecolor='whitesmoke', edgecolor='gray'))
+    fig.tight_layout(rect=(0, 0.035, 1, 0.97))
+    return _save(fig, path)
+
+
+def plot_compare(runs: Sequence[Tuple[str, Trajectory]], out: Path,
+                 ctx: Optional[PlotContext] = None) -> List[Path]:
+    """Overlay several runs on the same axes: one figure per signal and one overview."""
+    plt = _plt()
+    ctx = ctx or PlotContext()
     out.mkdir(parents=True, exist_ok=True)
-    paths = []
     specs = [
         ('compare_e1.png', 'position error e1', 'e1 [mm]',
-         lambda tr: (tr['y'] - tr['y_ref']) * 1e3),
+         lambda tr: (tr['y'] - tr['y_ref']) * 1e3, ctx.band_e1 * 1e3),
         ('compare_e2.png', 'velocity error e2', 'e2 [mm/s]',
-         lambda tr: (tr['v'] - tr['v_ref']) * 1e3),
-        ('compare_u.png', 'valve command', 'u [V]', lambda tr: tr['u']),
+         lambda tr: (tr['v'] - tr['v_ref']) * 1e3, ctx.band_e2 * 1e3),
+        ('compare_u.png', 'valve command', 'u [V]', lambda tr: tr['u'], None),
     ]
-    for name, what, ylabel, fn in specs:
-        fig, ax = plt.subplots(figsize=(9, 4))
+    paths = []
+    for name, what, ylabel, fn, band in specs:
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(13, 4.5),
+                                     gridspec_kw={'width_ratios': [2, 1]})
         for label, tr in runs:
-            _line(ax, _rel_t(tr), fn(tr), lw=1.0, label=label)
-        ax.set(title=f'Comparison: {what}', xlabel='time [s]', ylabel=ylabel)
-        ax.legend(loc='upper right', fontsize='small')
-        ax.grid(True, alpha=0.3)
+            tt = _rel_t(tr)
+            _line(a1, tt, fn(tr), lw=1.0, label=label)
+            sel = tt <= ctx.zoom
+            a2.plot(tt[sel], fn(tr)[sel], lw=1.0)
+        for a in (a1, a2):
+            if band is not None:
+                a.axhspan(-band, band, color='tab:green', alpha=0.12, lw=0)
+            a.grid(True, alpha=0.3)
+            a.set(xlabel='time [s]', ylabel=ylabel)
+        a1.set_title('whole run' + (' (green: the convergence band)' if band else ''))
+        a2.set_title(f'first {ctx.zoom:g} s')
+        a1.legend(loc='upper right', fontsize='small')
+        fig.suptitle(f'Comparison: {what}', fontsize=11)
+        fig.tight_layout(rect=(0, 0, 1, 0.95))
         paths.append(_save(fig, out / name))
+    fig, axes = plt.subplots(2, 2, figsize=(14, 8), sharex=True)
+    for k, (label, tr) in enumerate(runs):
+        tt = _rel_t(tr)
+        colour = f'C{k % 10}'
+        _line(axes[0, 0], tt, tr['y'] * 1e3, lw=1.0, color=colour, label=label)
+        _line(axes[0, 0], tt, tr['y_ref'] * 1e3, lw=1.0, color=colour, ls=':')
+        _line(axes[0, 1], tt, (tr['y'] - tr['y_ref']) * 1e3, lw=1.0, color=colour)
+        _line(axes[1, 0], tt, (tr['v'] - tr['v_ref']) * 1e3, lw=1.0, color=colour)
+        _line(axes[1, 1], tt, tr['u'], lw=1.0, color=colour)
+    axes[0, 0].set_title('position (dotted: each run\'s reference)', fontsize='medium')
+    for a, yl in zip(np.ravel(axes), ('position [mm]', 'e1 [mm]', 'e2 [mm/s]', 'u [V]')):
+        a.set_ylabel(yl)
+        a.grid(True, alpha=0.3)
+    for a in axes[-1]:
+        a.set_xlabel('time [s]')
+    axes[0, 0].legend(loc='upper right', fontsize='small')
+    fig.suptitle('Comparison of runs (same axes)', fontsize=12)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    paths.append(_save(fig, out / 'compare_overview.png'))
     return paths
 
 

@@ -78,10 +78,8 @@ def analyze_bag(path, out: Optional[Path] = None, plots: bool = True,
         out.mkdir(parents=True, exist_ok=True)
         pngs = []
         if plots:
-            from eha_control.analysis.plots import plot_run
-            title = Path(path).name
-            pngs = plot_run(traj, out, title, loop.get('_periods'),
-                            loop.get('_controller_period'))
+            from eha_control.analysis.plots import context_from_run, plot_run
+            pngs = plot_run(traj, out, context_from_run(run, traj, loop, result))
         result['plots'] = [str(p) for p in pngs]
         report = out / 'report.md'
         report.write_text(render_report(result, pngs, out))

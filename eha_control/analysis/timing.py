@@ -64,12 +64,14 @@ def loop_timing(run: Run) -> Dict[str, object]:
             'jitter_max': float(np.max(jitter)),
         }
         out['_periods'] = periods
+        out['_period_t'] = stamps[1:] * 1e-9          # when each period ended
     if run.has(contract.VALVE_COMMAND):
         cmd = run.topic(contract.VALVE_COMMAND)
         answered = np.isin(stamps, cmd.stamp_ns)
         first = int(cmd.stamp_ns.min())
         after = stamps >= first
         n_after = int(after.sum())
+        out['_unanswered_t'] = stamps[after & ~answered] * 1e-9
         out['commands'] = {
             'count': int(len(cmd)), 'answered': int(answered.sum()),
             'unanswered_after_first': int(n_after - answered[after].sum()),
@@ -83,6 +85,7 @@ def loop_timing(run: Run) -> Dict[str, object]:
         lat = (cmd.receive_ns[ok] - pr[idx[ok]]) * 1e-9
         out['latency_observed'] = spread(lat)
         out['_latency_observed'] = lat
+        out['_latency_observed_t'] = cmd.stamp_ns[ok] * 1e-9
     if run.has(contract.CONTROLLER_STATE):
         st = run.topic(contract.CONTROLLER_STATE)
         for key, name in (('latency', 'latency_reported'), ('period', 'controller_period'),
@@ -90,8 +93,8 @@ def loop_timing(run: Run) -> Dict[str, object]:
             vals = st.fields.get('position.' + key)
             if vals is not None:
                 out[name] = spread(vals)
-                if key == 'period':
-                    out['_controller_period'] = vals
+                out['_' + name] = vals
+        out['_state_t'] = st.stamp_ns * 1e-9
     if run.recorder:
         drops = run.recorder.get('drops', {})
         out['recorder'] = {'drops': int(sum(drops.values())) if drops else 0,

@@ -106,7 +106,8 @@ def compare(paths, out: Path, plots: bool = True):
     pngs = []
     if plots:
         from eha_control.analysis.plots import plot_compare
-        trajs = [(f'{r["rank"]}. {r["run"]}', read_trajectory(r['path'])) for r in rows]
+        trajs = [(f'{r["rank"]}. {r["run"]} ({r["controller"] or "?"}, J = {_fmt(r["J"])})',
+                  read_trajectory(r['path'])) for r in rows]
         pngs = plot_compare(trajs, out)
     (out / 'compare.json').write_text(json.dumps({'runs': rows}, indent=2) + '\n')
     (out / 'compare.md').write_text(render(rows, pngs, out))
