@@ -358,3 +358,12 @@ def test_plot_titles_and_limits_come_from_the_run(sim_bag):
                        'recorder': {'started_unix_ns': 1_797_300_000_000_000_000}}, 'b1')
     assert title == 's | pid | realtime loop 500 Hz | 2026-12-15 02:00 UTC | bag b1'
     assert run_title({}, 'b2') == 'bag b2'
+
+
+def test_foxglove_index_table_is_the_contract():
+    """docs/analysis.md's controller/state index table lists CONTROLLER_STATE_FIELDS in order."""
+    from eha_control import contract
+    doc = (Path(__file__).resolve().parent.parent / 'docs' / 'analysis.md').read_text()
+    table = doc[doc.index('| index | field | unit |'):]
+    rows = re.findall(r'^\| (\d+) \| (\w+) \|', table.split('\n\n')[0], re.M)
+    assert [(int(i), f) for i, f in rows] == list(enumerate(contract.CONTROLLER_STATE_FIELDS))
