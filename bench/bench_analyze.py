@@ -23,7 +23,7 @@ valve_command, controller/state with 14 fields, sim/truth, /clock, and
 /diagnostics at 1 Hz) with the recorder's BagWriter and chunk policy, then
 times, in a fresh process each: (1) ``read_run`` alone, (2) ``read_run`` +
 ``trajectory_from_run`` + ``compute_metrics`` + loop timing (``analyze_bag``
-without plots), (3) the same with the six PNG plots.  Reports messages/s and
+without plots), (3) the same with the PNG plots.  Reports messages/s and
 peak memory (``ru_maxrss`` of the measuring process, and tracemalloc's peak of
 Python allocations, numpy included).
 """

@@ -278,7 +278,7 @@ def test_decimation_keeps_extremes():
 
 
 def _sim_without_truth(sim_bag, tmp_path, v_hat_bias=0.0, **kw):
-    """The simulated run as a real rig's bag: no sim/truth; v_hat biased if asked."""
+    """Write the simulated run as a real rig's bag: no sim/truth; v_hat biased if asked."""
     from eha_control.analysis.trajectory import Trajectory
     _, traj, _ = sim_bag
     cols = dict(traj.columns)

@@ -318,7 +318,7 @@ def _zstd_format():
 
 
 def _split_bag(path, messages, custom, parts=3):
-    """A bag split into ``parts`` files, as ``ros2 bag record --max-bag-duration`` leaves it."""
+    """Write a bag split into ``parts`` files, as ``ros2 bag record --max-bag-duration`` does."""
     import yaml
     path.mkdir()
     infos, files = [], []
@@ -365,7 +365,7 @@ def _unchunked_mcap(path, messages):
 
 @pytest.fixture(scope='module')
 def recorded(tmp_path_factory):
-    """A run written by the package's writer (as recorder_node does), and its messages."""
+    """Return a run written by the package's writer (as recorder_node does), and its messages."""
     base = tmp_path_factory.mktemp('kinds')
     traj = synthetic_trajectory(duration=2.0, seed=11)
     write_trajectory_bag(traj, base / 'original', metadata={'scenario': 'kinds'})
