@@ -540,7 +540,7 @@ def recorder_disk_full(keep_free):
             rec = Proc(node_args('recorder_node', f'bag:={bag}',
                                  f'keep_free_bytes:={keep_free}'), env, tmp_path / 'rec.log')
             procs.append(rec)
-            rec.wait_for('recording 8 topics', 30)
+            rec.wait_for('recording 11 topics', 30)
             pub = Proc([sys.executable, str(PUBLISHER), '--rate', '1000', '--duration', '30',
                         '--depth', '1000'], env, tmp_path / 'pub.log')
             procs.append(pub)

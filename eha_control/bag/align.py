@@ -50,7 +50,6 @@ import math
 from typing import Dict, Optional
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from eha_control import contract
 from eha_control.bag.reader import BagError, read_run, Run, TopicData
@@ -92,6 +91,8 @@ def velocity_from_position(t: np.ndarray, y: np.ndarray, window: float = DIFF_WI
     n += 1 - n % 2
     if len(t) < n:
         return np.gradient(y, t)
+    # imported here: the recorder imports this package and must start fast
+    from scipy.signal import savgol_filter
     return savgol_filter(y, n, order, deriv=1, delta=dt, mode='interp')
 
 

@@ -444,8 +444,6 @@ class BagWriter:
             self._writer.max_timestamp = min(self._writer.max_timestamp, storage.durable[2])
         try:
             self._writer.close()
-            meta = self.path / 'metadata.yaml'
-            meta.write_text(_with_distro(meta.read_text(), ROS_DISTRO))
         except OSError as exc:
             detail = 'metadata.yaml not written; the MCAP file is complete'
             if self._writer.storage is not None:    # the summary failed: back to the chunks
@@ -455,6 +453,17 @@ class BagWriter:
                 detail = ('metadata.yaml not written; the MCAP file ends with its last '
                           'complete chunk (eha_control.bag.recover reads it)')
             raise BagWriteError(self.path, exc, detail) from None
+        self._set_distro()
+
+    def _set_distro(self) -> None:
+        """Put ROS_DISTRO into metadata.yaml, atomically; on a full disk rosbags' stays."""
+        meta = self.path / 'metadata.yaml'
+        tmp = meta.with_suffix('.yaml.distro')
+        try:
+            tmp.write_text(_with_distro(meta.read_text(), ROS_DISTRO))
+            tmp.replace(meta)
+        except OSError:
+            tmp.unlink(missing_ok=True)
 
     def abort(self) -> None:
         """Flush what was written and stop, without summary or metadata.yaml (tests)."""
