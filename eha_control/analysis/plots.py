@@ -317,8 +317,9 @@ def panel_period(ax, ctx, t0):
               label='controller measured dt')
     miss = per >= 1.5 * nominal
     if miss.any():
+        lost = int(np.sum(np.maximum(np.round(per[miss] / nominal) - 1, 0)))
         ax.plot(pt[miss] - t0, per[miss] * 1e3, 'x', color='tab:red', ms=6,
-                label=f'missed periods ({int(miss.sum())} gaps)')
+                label=f'{int(miss.sum())} gaps, {lost} missed periods')
     un = tm.get('_unanswered_t')
     if un is not None and len(un):
         ax.plot(un - t0, np.full(len(un), nominal * 1e3), '|', color='tab:red', ms=14, mew=1.5,
