@@ -98,8 +98,8 @@ def test_analyze_plots_are_real_images(sim_bag, tmp_path, capsys):
     bag, _, _ = sim_bag
     res = _cli_json(capsys, 'analyze', str(bag), '--out', str(tmp_path), '--json')
     names = sorted(os.path.basename(p) for p in res['plots'])
-    assert names == ['command.png', 'errors.png', 'loop_periods.png', 'observer.png',
-                     'position.png', 'pressure_spool.png']
+    assert names == ['command.png', 'dashboard.png', 'errors.png', 'observer.png',
+                     'position.png', 'pressures.png', 'start.png', 'timing.png']
     digests = set()
     for p in res['plots']:
         st = image_stats(p)
@@ -108,7 +108,7 @@ def test_analyze_plots_are_real_images(sim_bag, tmp_path, capsys):
         assert 0.02 < st['non_white_fraction'] < 0.9, (p, st)
         assert st['colours'] > 30, (p, st)                  # lines, text, antialiasing
         digests.add(hash(open(p, 'rb').read()))
-    assert len(digests) == 6
+    assert len(digests) == len(names)
     report = (tmp_path / 'report.md').read_text()
     for n in names:
         assert f']({n})' in report
@@ -230,7 +230,7 @@ def test_compare_orders_runs_by_J(tmp_path, capsys):
     md = (out / 'compare.md').read_text()
     assert md.index('b_best') < md.index('c_mid') < md.index('a_worst')
     assert json.loads((out / 'compare.json').read_text())['runs'][0]['run'] == 'b_best'
-    for png in ('compare_e1.png', 'compare_e2.png', 'compare_u.png'):
+    for png in ('compare_e1.png', 'compare_e2.png', 'compare_u.png', 'compare_overview.png'):
         st = image_stats(out / png)
         assert st['std'] > 0.05 and st['colours'] > 30
 
@@ -275,3 +275,95 @@ def test_decimation_keeps_extremes():
     y[77_777] = 5.0
     tt, yy = decimate(t, y)
     assert len(tt) <= 4100 and yy.max() == 5.0 and tt[-1] == t[-1]
+
+
+def _sim_without_truth(sim_bag, tmp_path, v_hat_bias=0.0, **kw):
+    """Write the simulated run as a real rig's bag: no sim/truth; v_hat biased if asked."""
+    from eha_control.analysis.trajectory import Trajectory
+    _, traj, _ = sim_bag
+    cols = dict(traj.columns)
+    cols['v_hat'] = cols['v_hat'] + v_hat_bias
+    bag = tmp_path / 'rig'
+    write_trajectory_bag(Trajectory(cols), bag, truth=False, **kw)
+    return bag, Trajectory(cols)
+
+
+def test_without_truth_velocity_is_the_measured_position_differentiated(
+        sim_bag, tmp_path, capsys):
+    """No sim/truth: J from the differentiated position, J_v_hat beside it, both labelled."""
+    from eha_control.analysis.stats import rms
+    bag, traj = _sim_without_truth(sim_bag, tmp_path, v_hat_bias=0.05)
+    res = _cli_json(capsys, 'analyze', str(bag), '--out', str(tmp_path / 'o'), '--json',
+                    '--no-plots')
+    truth = compute_metrics(traj)       # the source run: v is the true velocity
+    assert 'Savitzky-Golay' in res['velocity_source'] and 'zero phase' in res[
+        'velocity_source']
+    # the differentiator is within 1 % of the truth; the biased observer is not
+    assert res['rms_e2'] == pytest.approx(truth['rms_e2'], rel=0.01)
+    assert res['J'] == pytest.approx(truth['J'], rel=0.01)
+    assert res['rms_e2_v_hat'] == pytest.approx(rms(traj['v_hat'] - traj['v_ref']), rel=1e-9)
+    assert abs(res['J_v_hat'] - truth['J']) > 0.1 * truth['J']
+    report = (tmp_path / 'o' / 'report.md').read_text()
+    assert 'Which velocity' in report and 'Savitzky-Golay' in report
+    assert '`J_v_hat`' in report and 'No ground truth in this bag' in report
+    # with truth the source says so
+    res = _cli_json(capsys, 'analyze', str(sim_bag[0]), '--out', str(tmp_path / 't'),
+                    '--json', '--no-plots')
+    assert res['velocity_source'] == 'true velocity (/eha/sim/truth)'
+
+
+def test_chamber_pressures_give_the_load_pressure(sim_bag, tmp_path, capsys):
+    """P_A, P_B, P_s recorded, no load_pressure: P_L = P_A - ratio * P_B, analysed, plotted."""
+    from eha_control.analysis.trajectory import Trajectory
+    from eha_control.bag import read_trajectory
+    _, traj, _ = sim_bag
+    cols = dict(traj.columns)
+    ratio = 0.5          # a single-rod cylinder, A_B = A_A / 2
+    cols['p_b'] = np.full(len(traj), 3e6)
+    cols['p_a'] = cols['p_load'] + ratio * cols['p_b']
+    cols['p_s'] = np.full(len(traj), 10e6)
+    bag = tmp_path / 'chambers'
+    write_trajectory_bag(Trajectory(cols), bag, load_pressure=False,
+                         metadata={'area_ratio': ratio})
+    back = read_trajectory(bag)
+    np.testing.assert_allclose(back['p_load'], traj['p_load'], rtol=0, atol=1e-6)
+    assert 'P_A - 0.5 P_B' in back.info['p_load']
+    wrong = read_trajectory(bag, area_ratio=1.0)
+    assert np.max(np.abs(wrong['p_load'] - traj['p_load'])) == pytest.approx(1.5e6)
+    res = _cli_json(capsys, 'analyze', str(bag), '--out', str(tmp_path / 'o'), '--json')
+    assert res['pressures']['p_s']['mean'] == pytest.approx(10e6)
+    assert res['J'] == pytest.approx(compute_metrics(traj)['J'], rel=1e-9)
+    assert 'P_A - 0.5 P_B' in (tmp_path / 'o' / 'report.md').read_text()
+    assert image_stats(tmp_path / 'o' / 'pressures.png')['height'] >= 600   # two panels
+    assert cli.main(['analyze', str(bag), '--area-ratio', '-1', '--no-plots']) == 2
+    assert 'area_ratio -1.0: must be a number > 0' in capsys.readouterr().err
+
+
+def test_plot_titles_and_limits_come_from_the_run(sim_bag):
+    """Titles: scenario, controller, loop, date; u_max, k_e, dead zone from its parameters."""
+    from eha_control.analysis import timing
+    from eha_control.analysis.plots import context_from_run, run_title
+    from eha_control.bag import read_run, trajectory_from_run
+    bag, _, _ = sim_bag
+    run = read_run(bag)
+    traj = trajectory_from_run(run)
+    ctx = context_from_run(run, traj, timing.loop_timing(run), compute_metrics(traj))
+    params = run.metadata['controller_params']
+    assert ctx.title.startswith('paper_tracking | ftdotc (output feedback)')
+    assert ctx.u_max == params['u_max'] and ctx.k_e == params['model.k_e']
+    assert ctx.deadzone == (params['model.deadzone_neg'], params['model.deadzone_pos'])
+    assert ctx.velocity == 'true velocity (/eha/sim/truth)'
+    title = run_title({'scenario': 's', 'loop': 'realtime',
+                       'controller_params': {'controller': 'pid', 'rate_hz': 500.0},
+                       'recorder': {'started_unix_ns': 1_797_300_000_000_000_000}}, 'b1')
+    assert title == 's | pid | realtime loop 500 Hz | 2026-12-15 02:00 UTC | bag b1'
+    assert run_title({}, 'b2') == 'bag b2'
+
+
+def test_foxglove_index_table_is_the_contract():
+    """docs/analysis.md's controller/state index table lists CONTROLLER_STATE_FIELDS in order."""
+    from eha_control import contract
+    doc = (Path(__file__).resolve().parent.parent / 'docs' / 'analysis.md').read_text()
+    table = doc[doc.index('| index | field | unit |'):]
+    rows = re.findall(r'^\| (\d+) \| (\w+) \|', table.split('\n\n')[0], re.M)
+    assert [(int(i), f) for i, f in rows] == list(enumerate(contract.CONTROLLER_STATE_FIELDS))
