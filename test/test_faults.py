@@ -776,10 +776,11 @@ BAD_INPUT = [
     # a bad choice, a value of the wrong type, an unknown argument: argparse's own
     # errors, one line naming the argument, the value and the choices or the type
     *[(argv, 2, f"eha {argv[0]}: error: argument {argv[-2]}: invalid choice: 'nosuch' "
-                "(choose from 'ftdotc', 'lemma1', 'ofcdr', 'eso', 'pid')")
-      for argv in (('simulate', '--controller', 'nosuch'), ('demo', '--controller', 'nosuch'),
-                   ('tune', '--controller', 'nosuch'),
-                   ('compare-controllers', '--controllers', 'nosuch'))],
+                "(choose from 'ftdotc', 'lemma1', 'ofcdr', 'eso', 'pid'" + more)
+      for argv, more in ((('simulate', '--controller', 'nosuch'), ", 'identification')"),
+                         (('demo', '--controller', 'nosuch'), ", 'identification')"),
+                         (('tune', '--controller', 'nosuch'), ')'),       # trackers only
+                         (('compare-controllers', '--controllers', 'nosuch'), ')'))],
     (('demo', '--mode', 'nosuch'), 2,
      "eha demo: error: argument --mode: invalid choice: 'nosuch' (choose from 'lockstep', "
      "'realtime')"),

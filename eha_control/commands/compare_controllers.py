@@ -19,7 +19,7 @@ from pathlib import Path
 import sys
 
 from eha_control.errors import UsageError
-from eha_control.control.params import CONTROLLERS
+from eha_control.control.spec import TRACKING_CONTROLLERS
 
 
 def register(sub) -> None:
@@ -32,7 +32,7 @@ def register(sub) -> None:
     p.add_argument('--scenarios', nargs='+', default=list(DEFAULT_SCENARIOS), metavar='S',
                    help='scenario names or YAML files (default: %(default)s)')
     p.add_argument('--controllers', nargs='+', default=list(DEFAULT_CONTROLLERS),
-                   choices=CONTROLLERS, metavar='C',
+                   choices=TRACKING_CONTROLLERS, metavar='C',
                    help='controllers (default: %(default)s)')
     p.add_argument('--seeds', type=int, default=3,
                    help='noise realisations of the noise variant (default: %(default)s)')
@@ -59,9 +59,9 @@ def load_gains(paths) -> dict:
     gains = {}
     for path in paths:
         controller, overrides = gain_overrides(load_params_file(path))
-        if controller not in CONTROLLERS:
+        if controller not in TRACKING_CONTROLLERS:
             raise UsageError(f'{path}: names no controller (expected "controller: NAME" '
-                             f'with NAME one of {", ".join(CONTROLLERS)})')
+                             f'with NAME one of {", ".join(TRACKING_CONTROLLERS)})')
         if controller in gains:
             raise UsageError(f'{path}: a second gain file for {controller}')
         gains[controller] = overrides
