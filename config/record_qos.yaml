@@ -17,5 +17,9 @@
 /eha/valve_command: {history: keep_last, depth: 1000, reliability: reliable, durability: volatile}
 /eha/ftdotc_node/state: {history: keep_last, depth: 1000, reliability: reliable,
                          durability: volatile}
+/eha/pressure_a: {history: keep_last, depth: 1000, reliability: reliable, durability: volatile}
+/eha/pressure_b: {history: keep_last, depth: 1000, reliability: reliable, durability: volatile}
+/eha/supply_pressure: {history: keep_last, depth: 1000, reliability: reliable,
+                       durability: volatile}
 /eha/sim/truth: {history: keep_last, depth: 1000, reliability: reliable, durability: volatile}
 /diagnostics: {history: keep_last, depth: 100, reliability: reliable, durability: volatile}

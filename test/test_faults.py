@@ -876,19 +876,14 @@ def _short_cut_bag(tmp_path, duration=0.3, frac=0.5):
 
 def test_analyze_of_a_short_truncated_bag_reports_without_plots(
         tmp_path, capsys, monkeypatch):
-    """Periods equal to the last bit ("Too many bins") used to lose the whole analysis."""
-    import numpy as np
-
+    """A plot numpy cannot draw ("Too many bins" once) must not lose the whole analysis."""
     from eha_control import cli
-    from eha_control.analysis import timing
-    real = timing.loop_timing
+    from eha_control.analysis import plots
 
-    def last_bit_periods(run_):
-        out = real(run_)
-        out['_controller_period'] = np.array([1e-3, 1e-3, np.nextafter(1e-3, 1.0)] * 20)
-        return out
+    def undrawable(*_args, **_kwargs):
+        raise ValueError('Too many bins for data range. Cannot create 3 finite-sized bins.')
 
-    monkeypatch.setattr(timing, 'loop_timing', last_bit_periods)
+    monkeypatch.setattr(plots, 'plot_run', undrawable)
     cut = _short_cut_bag(tmp_path)
     assert cli.main(['analyze', str(cut), '--out', str(tmp_path / 'o'), '--json']) == 0
     captured = capsys.readouterr()

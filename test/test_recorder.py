@@ -220,7 +220,7 @@ def test_recorder_started_at_sched_fifo_runs_below_the_loop(tmp_path, ros_env, p
     rec = Proc(['chrt', '-f', '10', sys.executable, '-m', 'eha_control.nodes.recorder_node',
                 '--ros-args', '-p', f'bag:={bag}'], ros_env, tmp_path / 'recorder.log')
     procs.append(rec)
-    rec.wait_for('recording 8 topics', 30)
+    rec.wait_for('recording 11 topics', 30)
     policies = _policies(rec.p.pid)
     assert len(policies) > 1                                  # the DDS threads are there
     assert set(policies.values()) == {os.SCHED_OTHER}, policies

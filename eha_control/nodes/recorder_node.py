@@ -267,7 +267,8 @@ class Recorder:
         # "matched <topic>" before it starts the loop (eha demo does)
         self.unmatched = [full for full, _ in topics] + list(self.extra)
         self.graph_timer = node.create_timer(float(p['graph_period']), self._watch_graph)
-        node.get_logger().info(f'recording {len(topics) + len(self.extra)} topics under {ns} '
+        node.get_logger().info(f'recording {len(topics) + len(self.extra)} topics under '
+                               f'{ns or node.get_namespace()} '
                                f'to {self.path}')
 
     def _open(self, topic: str, msgtype: str, qos) -> None:
