@@ -201,7 +201,8 @@ class SetpointFilter(Reference):
     y_d = y0 + sum_i (target_i - target_(i-1)) S((t - t_i) / T_i): each new
     target adds a degree-11 smoothstep of its difference to the previous
     target, so y_d stays C^5 through any setpoint sequence and ends at rest on
-    the last one.  T_i is the shortest (within 10 %) for which the sum,
+    the last one.  From rest T_i is the smoothstep's own at the limits; over a
+    running step it is the shortest (within 10 %) for which the sum,
     sampled over the new step, keeps velocity, acceleration and jerk within
     ``limits`` and y_d inside ``window``; targets are clamped into ``window``
     (the soft stroke window).
@@ -241,7 +242,9 @@ class SetpointFilter(Reference):
 
         def excess(T: float) -> float:
             return self._excess(t, (t, T, span), max(self.end, t + T))
-        if excess(T) > 1e-6:
+        # from rest the smoothstep at its limits is exact, and monotone between two
+        # points of the window: no search (a step test costs microseconds, not ms)
+        if self.steps and excess(T) > 1e-6:
             # longer steps add less to the sum: double until it fits, then bisect
             # (in log T) to within 10 %; about 15 evaluations, a few ms
             lo, hi = T, 2.0 * T
