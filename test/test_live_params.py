@@ -132,9 +132,10 @@ def test_live_gain_changes_apply_and_everything_else_is_refused(tmp_path, ros_en
         print(f"LIVE a1 21 -> 25: max |du| over the change {step:.4g} V, before "
               f"{np.max(np.abs(np.diff(before))):.4g} V")
         assert step < 2.0 * np.max(np.abs(np.diff(before))) + 0.01, step
-        log = ctl.log.read_text()
-        assert 'restarting the observer' not in log and 'watchdog: ' not in log.split(
-            'applied from the next step')[1], log[-2000:]
+        # from the change on (a loaded machine may stall the lockstep rig before it:
+        # a stale fault then, and its restart, are not the change's)
+        log = ctl.log.read_text().split('applied from the next step')[1]
+        assert 'restarting the observer' not in log and 'watchdog: ' not in log, log[-2000:]
         # as ros2 param set sends it: an integer for a double
         result = params.set('gains.a1', 26)
         assert result.successful and params.get('gains.a1') == 26.0, result.reason
