@@ -400,23 +400,29 @@ def second_commander(b):
     return {'time_to_detect_s': t_seen - t0, 'nonzero_after': sum(1 for u in ours if u)}
 
 
+# The fake driver publishes from the test process: on a loaded machine it can
+# stall past stale_timeout, and five such stale entries in 10 s latch.  Rows whose
+# subject is neither staleness nor latching turn the latch off (NO_LATCH); the
+# rows that test those keep it.
+NO_LATCH = 'watchdog.latch_faults:=0'
 NODE_FAULTS = [
     # (name, extra ftdotc_node parameters, inject-and-check function)
     ('rig-killed-lockstep', ('loop:=lockstep',), rig_killed('lockstep')),
     ('rig-killed-realtime', (), rig_killed('realtime')),
-    ('invalid-lifecycle-requests', ('u_max:=10.0',), invalid_lifecycle_requests),
-    ('non-finite-controller-output', ('gains.a3:=1.0e300',), non_finite_controller_output),
-    ('stamps-ahead-0.1s-for-20-sets', ('u_max:=10.0',), stamp_glitch(0.1, 300, 319)),
-    ('stamps-back-20ms-for-20-sets', ('u_max:=10.0',),
+    ('invalid-lifecycle-requests', ('u_max:=10.0', NO_LATCH), invalid_lifecycle_requests),
+    ('non-finite-controller-output', ('gains.a3:=1.0e300', NO_LATCH),
+     non_finite_controller_output),
+    ('stamps-ahead-0.1s-for-20-sets', ('u_max:=10.0', NO_LATCH), stamp_glitch(0.1, 300, 319)),
+    ('stamps-back-20ms-for-20-sets', ('u_max:=10.0', NO_LATCH),
      stamp_glitch(-0.02, 300, 319, zero_during=False)),
     # every other set +1 h: a loop that falls behind takes only the newest set and
     # may see several sound sets in a row and resume between glitches; what it
     # guarantees is the named fault, the restart and bounded commands; the latch
     # is off here (it is what the next row tests: five such resumes would latch)
-    ('stamps-interleaved-plus-1h', ('u_max:=10.0', 'watchdog.latch_faults:=0'),
+    ('stamps-interleaved-plus-1h', ('u_max:=10.0', NO_LATCH),
      stamp_glitch(3600.0, 300, 500, 2, zero_during=False)),
     ('watchdog-latches-after-5-nan-bursts', ('u_max:=10.0',), watchdog_latches()),
-    ('second-commander-latches', ('u_max:=10.0',), second_commander),
+    ('second-commander-latches', ('u_max:=10.0', NO_LATCH), second_commander),  # at once
 ]
 
 
