@@ -202,28 +202,27 @@ def panel_velocity(ax, t, traj, ctx, zoom=None):
     ax.legend(loc='upper right', fontsize='small')
 
 
-def panel_e1(ax, t, traj, ctx, zoom=None):
-    e1, _ = _e1_e2(traj)
+def _panel_error(ax, t, err, band, band_label, name, label, color, unit, ctx, zoom):
+    """Draw one tracking error with its convergence band and t_conv (mm or mm/s)."""
     sel = slice(None) if zoom is None else t <= zoom
-    _band(ax, ctx.band_e1, f'±{ctx.band_e1 * 1e3:g} mm band (t_conv)', 1e3)
-    _line(ax, t[sel], e1[sel], color='tab:red', lw=1.0, label='e1 = y - y_ref')
-    tc = ctx.metrics.get('t_conv_e1')
+    _band(ax, band, band_label, 1e3)
+    _line(ax, t[sel], err[sel], color=color, lw=1.0, label=label)
+    tc = ctx.metrics.get(f't_conv_{name}')
     if tc is not None and (zoom is None or tc <= zoom):
-        ax.axvline(tc, color='k', lw=0.8, ls=':', label=f't_conv e1 = {tc:.3g} s')
-    ax.set(ylabel='e1 [mm]')
+        ax.axvline(tc, color='k', lw=0.8, ls=':', label=f't_conv {name} = {tc:.3g} s')
+    ax.set(ylabel=f'{name} [{unit}]')
     ax.legend(loc='upper right', fontsize='small')
+
+
+def panel_e1(ax, t, traj, ctx, zoom=None):
+    _panel_error(ax, t, _e1_e2(traj)[0], ctx.band_e1,
+                 f'±{ctx.band_e1 * 1e3:g} mm band (t_conv)', 'e1', 'e1 = y - y_ref',
+                 'tab:red', 'mm', ctx, zoom)
 
 
 def panel_e2(ax, t, traj, ctx, zoom=None):
-    _, e2 = _e1_e2(traj)
-    sel = slice(None) if zoom is None else t <= zoom
-    _band(ax, ctx.band_e2, f'±{ctx.band_e2 * 1e3:g} mm/s band', 1e3)
-    _line(ax, t[sel], e2[sel], color='tab:purple', lw=1.0, label='e2 = v - v_ref')
-    tc = ctx.metrics.get('t_conv_e2')
-    if tc is not None and (zoom is None or tc <= zoom):
-        ax.axvline(tc, color='k', lw=0.8, ls=':', label=f't_conv e2 = {tc:.3g} s')
-    ax.set(ylabel='e2 [mm/s]')
-    ax.legend(loc='upper right', fontsize='small')
+    _panel_error(ax, t, _e1_e2(traj)[1], ctx.band_e2, f'±{ctx.band_e2 * 1e3:g} mm/s band',
+                 'e2', 'e2 = v - v_ref', 'tab:purple', 'mm/s', ctx, zoom)
 
 
 def panel_command(ax, t, traj, ctx, zoom=None):
