@@ -129,13 +129,16 @@ def contract_names(node, namespace: str) -> Callable[[str], str]:
     rcl resolves it in the node's namespace and ``-r __ns:=/rig3``, launch
     ``namespace=`` and remapping move it like any ROS topic.  The former
     ``namespace`` parameter, when set, puts the topics under it (absolute), as
-    before, with a deprecation notice.
+    before, with a deprecation notice; private names (``~/x``) under the node's
+    name there.
     """
     if not namespace:
         return lambda name: name
     node.get_logger().warning(message(
         f'parameter namespace={namespace!r}', f"'--ros-args -r __ns:={namespace}'"))
-    return lambda name: contract.topic(namespace, name)
+    # a private name (~/state) goes under the node's name there, as rcl would put it
+    return lambda name: contract.topic(
+        namespace, node.get_name() + name[1:] if name.startswith('~') else name)
 
 
 def params_files(argv) -> List[str]:

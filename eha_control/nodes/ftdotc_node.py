@@ -133,9 +133,7 @@ class FtdotcNode(LifecycleNode):
             raise
         self.pub_command = self.create_publisher(
             self.command.msg_class(), resolve(self.command.topic), PUBLISH_QOS)
-        self.pub_state = self.create_publisher(   # private: ~/state
-            JointState, resolve(contract.CONTROLLER_STATE.replace(contract.CONTROLLER_NODE, '~')),
-            PUBLISH_QOS)
+        self.pub_state = self.create_publisher(JointState, resolve('~/state'), PUBLISH_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         # taken by the loop thread, never by the executor
         self.polled = PolledSubscriptions(self)
