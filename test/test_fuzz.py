@@ -111,30 +111,9 @@ def _check_command(u, u_max, where):
     assert math.isfinite(u) and abs(u) <= u_max, (where, u)
 
 
-@pytest.fixture
-def shared_expm(monkeypatch):
-    """
-    One memo of the filters' matrix exponentials for all examples of a test.
-
-    Each example builds its own controller (examples stay independent), whose
-    filters discretise exactly for every new dt (scipy expm, about 5 ms): a
-    pure function of the matrix, so remembering it changes no result, only the
-    time (about 90 % of this test's was expm).
-    """
-    from eha_control.control import filters
-    memo, real = {}, filters.expm
-
-    def expm(mat):
-        key = (mat.shape, mat.tobytes())
-        if key not in memo:
-            memo[key] = real(mat)
-        return memo[key].copy()
-    monkeypatch.setattr(filters, 'expm', expm)
-
-
 @pytest.mark.parametrize('name,mode,latency', CASES,
                          ids=[f'{n}-{m}-lat{lat}' for n, m, lat in CASES])
-def test_controller_steps_any_measurement_to_a_bounded_command(name, mode, latency, shared_expm):
+def test_controller_steps_any_measurement_to_a_bounded_command(name, mode, latency):
     full_state = mode == 'full_state'
 
     @settings(FUZZ, max_examples=40)

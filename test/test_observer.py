@@ -18,8 +18,9 @@ import math
 
 import numpy as np
 import pytest
+from scipy.linalg import expm
 
-from eha_control.control.filters import CommandFilter, StateVariableFilter
+from eha_control.control.filters import CommandFilter, HoldDiscretisation, StateVariableFilter
 from eha_control.control.observer import FtdoChannel, FtdoChannelGains, sig
 
 
@@ -96,3 +97,26 @@ def test_command_filter_settles_and_its_derivatives_are_consistent():
     assert y[-1] == pytest.approx(0.6, rel=1e-6)
     assert np.all(np.diff(y) >= -1e-12)           # critically damped: no overshoot
     assert np.allclose(np.gradient(y, 1e-4)[5:-5], yd[5:-5], rtol=0.02, atol=1e-3)
+
+
+@pytest.mark.parametrize('order', [2, 3])
+def test_the_closed_form_discretisation_equals_the_matrix_exponential(order):
+    # every dt a realtime loop can measure: jittered periods, a missed one, a stall
+    for w in (30.0, 300.0, 3000.0):
+        hold = HoldDiscretisation(w, order)
+        a = np.zeros((order, order))
+        a[:-1, 1:] = np.eye(order - 1)
+        a[-1] = [-math.comb(order, k) * w ** (order - k) for k in range(order)]
+        for dt in (1e-6, 1e-4, 9.73e-4, 1e-3, 1.0371e-3, 2e-3, 2e-2):
+            m = np.zeros((order + 2, order + 2))
+            m[:order, :order] = a * dt
+            m[order - 1, order] = w ** order * dt
+            m[order, order + 1] = 1.0
+            e = expm(m)
+            ad, gamma, lam = (np.array(v) for v in hold.discrete(dt))
+            # each state in its own units; scipy and the closed form agree to ~1e-12
+            d = np.array([w ** i for i in range(order)])
+            assert np.allclose(ad.reshape(order, order) * np.outer(1 / d, d),
+                               e[:order, :order] * np.outer(1 / d, d), rtol=0, atol=1e-11)
+            assert np.allclose(gamma / d, e[:order, order] / d, rtol=0, atol=1e-11)
+            assert np.allclose(lam / d, e[:order, order + 1] / d, rtol=0, atol=1e-11)

@@ -13,56 +13,116 @@
 # limitations under the License.
 
 """
-Linear filters with exact zero-order-hold discretisation, cached by sample time.
+Linear filters with a repeated real pole, discretised exactly for every sample time.
 
-Both filters integrate with the measured dt (ROS timers skip periods; the
-discretisation is recomputed when dt changes and cached).
+Both filters integrate with the measured dt: a realtime loop's periods jitter
+by microseconds, so every step has its own dt.  The discretisation is in closed
+form (no matrix exponential, no cache to miss): about a microsecond per dt.
 """
 
-from typing import Dict, Tuple
+import math
+from typing import List, Sequence, Tuple
 
-import numpy as np
-from scipy.linalg import expm
+# A period within this of the last one reuses its coefficients: the difference of
+# two float stamps k T and (k - 1) T is T only to a few ulps.
+DT_TOLERANCE = 1e-12   # s
 
 
-class _HoldDiscretisation:
+def decay_moments(w: float, h: float, n: int) -> List[float]:
+    """
+    Return I_k = integral over [0, h] of exp(-w tau) tau^k / k! d tau, for k = 0..n.
+
+    Where w h < 1 as a power series (the closed form would cancel), else
+    I_k = (1 - exp(-w h) sum_(j <= k) (w h)^j / j!) / w^(k + 1).
+    """
+    x = w * h
+    out = []
+    if x < 1.0:
+        for k in range(n + 1):
+            # h^(k+1)/k! sum_m (-x)^m / (m! (k + m + 1))
+            total, term, m = 0.0, 1.0, 0
+            while True:
+                piece = term / (k + m + 1)
+                total += piece
+                if abs(piece) <= 1e-17 * abs(total) or m > 40:
+                    break
+                m += 1
+                term *= -x / m
+            out.append(total * h ** (k + 1) / math.factorial(k))
+        return out
+    e = math.exp(-x)
+    partial, power = 0.0, 1.0
+    for k in range(n + 1):
+        partial += power           # sum_(j <= k) x^j / j!
+        out.append((1.0 - e * partial) / w ** (k + 1))
+        power *= x / (k + 1)
+    return out
+
+
+class HoldDiscretisation:
     """
     x' = A x + B u over one step, exact for a held or a linearly ramping u.
 
-    x_k = Ad x_(k-1) + Gamma u_(k-1) + Lambda (u_k - u_(k-1)).  Lambda = 0 is the
-    zero-order hold (right for the valve command, which is held); the full form is
-    the first-order hold, right for sampled continuous signals (y, P_L, v_e),
-    where holding the sample would skew the filter by half a period.
+    A is the companion matrix of (s + w)^n and B = (0, .., 0, w^n): the filters
+    here.  x_k = Ad x_(k-1) + Gamma u_(k-1) + Lambda (u_k - u_(k-1)).  Lambda = 0
+    is the zero-order hold (right for the valve command, which is held); the
+    full form is the first-order hold, right for sampled continuous signals (y,
+    P_L, v_e), where holding the sample would skew the filter by half a period.
+
+    In the time s = w t and the states D^-1 x, D = diag(1, w, .., w^(n-1)), the
+    filter is the one of w = 1, whose N = A + I is nilpotent with entries of
+    order one: exp(A s) = exp(-s) sum_(k < n) N^k s^k / k!, Gamma = sum_k N^k B I_k
+    and Lambda = sum_k N^k B (I_k - (k + 1) I_(k+1) / x), x = w dt, with the
+    moments I_k of ``decay_moments``; D scales the result back.
     """
 
-    def __init__(self, a: np.ndarray, b: np.ndarray):
-        self._a, self._b = a, b
-        self._cache: Dict[float, Tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    def __init__(self, omega: float, order: int):
+        n = order
+        self.omega, self.order = omega, n
+        nil = [[1.0 if j == i + 1 or i == j else 0.0 for j in range(n)] for i in range(n)]
+        nil[n - 1] = [-float(math.comb(n, k)) + (1.0 if k == n - 1 else 0.0) for k in range(n)]
+        power = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+        self._powers: List[List[float]] = []     # N^k, row-major (w = 1)
+        self._powers_b: List[List[float]] = []   # N^k B (w = 1)
+        for _ in range(n):
+            self._powers.append([power[i][j] for i in range(n) for j in range(n)])
+            self._powers_b.append([power[i][n - 1] for i in range(n)])
+            power = [[sum(power[i][m] * nil[m][j] for m in range(n)) for j in range(n)]
+                     for i in range(n)]
+        # D scales entry (i, j) of Ad by w^(i - j), entry i of Gamma and Lambda by w^i
+        self._scale_ad = [omega ** (i - j) for i in range(n) for j in range(n)]
+        self._scale_b = [omega ** i for i in range(n)]
 
-    def discrete(self, dt: float):
-        """Return (Ad^T, Gamma, Lambda) for the step dt (cached to 0.1 us)."""
-        key = round(dt, 7)
-        if key not in self._cache:
-            if len(self._cache) > 64:
-                self._cache.clear()
-            n = len(self._b)
-            mat = np.zeros((n + 2, n + 2))
-            mat[:n, :n] = self._a * key
-            mat[:n, n] = self._b * key
-            mat[n, n + 1] = 1.0
-            e = expm(mat)
-            self._cache[key] = (e[:n, :n].T.copy(), e[:n, n].copy(), e[:n, n + 1].copy())
-        return self._cache[key]
+    def discrete(self, dt: float) -> Tuple[List[float], List[float], List[float]]:
+        """Return (Ad row-major, Gamma, Lambda) for the step dt > 0."""
+        n, x = self.order, self.omega * dt
+        moments = decay_moments(1.0, x, n)
+        ad = [0.0] * (n * n)
+        gamma = [0.0] * n
+        lam = [0.0] * n
+        scale = math.exp(-x)            # exp(-x) x^k / k!
+        for k in range(n):
+            p, pb = self._powers[k], self._powers_b[k]
+            for i in range(n * n):
+                ad[i] += scale * p[i]
+            ramp = moments[k] - (k + 1) * moments[k + 1] / x
+            for i in range(n):
+                gamma[i] += pb[i] * moments[k]
+                lam[i] += pb[i] * ramp
+            scale *= x / (k + 1)
+        return ([a * c for a, c in zip(ad, self._scale_ad)],
+                [g * c for g, c in zip(gamma, self._scale_b)],
+                [v * c for v, c in zip(lam, self._scale_b)])
 
 
 class StateVariableFilter:
     """
-    F(s) = w^3/(s+w)^3 on several inputs, exact discretisation, cached by dt.
+    F(s) = w^3/(s+w)^3 on several inputs, discretised exactly for each dt.
 
     State per input: (F x, sF x, s^2 F x).  ``ramp[i]`` says whether input i is a
     sampled continuous signal (first-order hold) or a held command (zero-order
-    hold).  The update is plain scalar Python: for five 3-state filters that is
-    several times faster than numpy's per-call overhead (it runs every sample).
+    hold).  The update is scalar arithmetic (compiled: control/compiled.py): for
+    five 3-state filters far faster than numpy's per-call overhead.
     """
 
     def __init__(self, omega: float, ramp):
@@ -70,23 +130,15 @@ class StateVariableFilter:
         self.ramp = tuple(bool(r) for r in ramp)
         self.state = [[0.0, 0.0, 0.0] for _ in self.ramp]
         self.previous = [0.0] * len(self.ramp)
-        w = omega
-        self._hold = _HoldDiscretisation(
-            np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-w ** 3, -3 * w * w, -3 * w]]),
-            np.array([0.0, 0.0, w ** 3]))
-        self._scalars: Dict[float, Tuple[float, ...]] = {}
+        self._hold = HoldDiscretisation(omega, 3)
+        self._dt = float('nan')               # the last dt, and its coefficients
+        self._c: Tuple[float, ...] = ()
 
-    def _coefficients(self, dt: float):
-        key = round(dt, 7)
-        c = self._scalars.get(key)
-        if c is None:
-            if len(self._scalars) > 64:
-                self._scalars.clear()
-            ad_t, gamma, lam = self._hold.discrete(dt)
-            a = ad_t.T   # x_new = a @ x + gamma u0 + lam du
-            c = tuple(float(v) for v in (*a.ravel(), *gamma, *lam))
-            self._scalars[key] = c
-        return c
+    def _coefficients(self, dt: float) -> Tuple[float, ...]:
+        if not abs(dt - self._dt) <= DT_TOLERANCE:   # x_new = Ad x + Gamma u0 + Lambda du
+            ad, gamma, lam = self._hold.discrete(dt)
+            self._dt, self._c = dt, tuple(ad + gamma + lam)
+        return self._c
 
     def prepare(self, dt: float) -> None:
         """Compute the discretisation for dt now, not on the first (timed) step."""
@@ -97,7 +149,7 @@ class StateVariableFilter:
         self.state = [[float(v), 0.0, 0.0] for v in values]
         self.previous = [float(v) for v in values]
 
-    def update(self, values, dt: float):
+    def update(self, values: Sequence[float], dt: float) -> List[List[float]]:
         """
         Advance by dt to the new samples ``values``; returns the per-input states.
 
@@ -106,11 +158,12 @@ class StateVariableFilter:
         a00, a01, a02, a10, a11, a12, a20, a21, a22, g0, g1, g2, l0, l1, l2 = \
             self._coefficients(dt)
         new_state = []
-        for (x0, x1, x2), ramp, prev, value in zip(self.state, self.ramp, self.previous,
-                                                   values):
+        for i, value in enumerate(values):
+            x0, x1, x2 = self.state[i]
             # a ramp starts at the previous sample; a held input is the value passed now
-            if ramp:
-                u0, du = prev, value - prev
+            if self.ramp[i]:
+                u0 = self.previous[i]
+                du = value - u0
             else:
                 u0, du = value, 0.0
             new_state.append([a00 * x0 + a01 * x1 + a02 * x2 + g0 * u0 + l0 * du,
@@ -131,30 +184,30 @@ class CommandFilter:
     """
 
     def __init__(self, omega: float):
-        w = omega
-        self.omega = w
-        self._hold = _HoldDiscretisation(np.array([[0.0, 1.0], [-w * w, -2.0 * w]]),
-                                         np.array([0.0, w * w]))
-        self._scalars: Dict[float, Tuple[float, ...]] = {}
+        self.omega = omega
+        self._hold = HoldDiscretisation(omega, 2)
+        self._dt = float('nan')               # the last dt, and its coefficients
+        self._c: Tuple[float, ...] = ()
         self.reset(0.0)
+
+    def _coefficients(self, dt: float) -> Tuple[float, ...]:
+        if not abs(dt - self._dt) <= DT_TOLERANCE:
+            ad, gamma, _ = self._hold.discrete(dt)
+            self._dt, self._c = dt, tuple(ad + gamma)
+        return self._c
 
     def prepare(self, dt: float) -> None:
         """Compute the discretisation for dt now, not on the first (timed) step."""
-        self._hold.discrete(dt)
+        self._coefficients(dt)
 
     def reset(self, value: float) -> None:
         """Rest at ``value``."""
         self.y, self.yd = float(value), 0.0
         self.input = float(value)
 
-    def update(self, value: float, dt: float) -> tuple:
+    def update(self, value: float, dt: float) -> Tuple[float, float, float]:
         """Advance by dt (previous input held), then return (y, y', y'') at the new input."""
-        key = round(dt, 7)
-        c = self._scalars.get(key)
-        if c is None:
-            ad_t, gamma, _ = self._hold.discrete(dt)
-            c = self._scalars[key] = tuple(float(v) for v in (*ad_t.T.ravel(), *gamma))
-        a00, a01, a10, a11, g0, g1 = c
+        a00, a01, a10, a11, g0, g1 = self._coefficients(dt)
         y = a00 * self.y + a01 * self.yd + g0 * self.input
         yd = a10 * self.y + a11 * self.yd + g1 * self.input
         self.y, self.yd, self.input = y, yd, value
