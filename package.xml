@@ -7,6 +7,11 @@
   <maintainer email="eha-control@example.com">eha_control maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- mypyc (part of mypy) compiles the controller's hot path, control/compiled.py;
+       without it the same sources build and run interpreted -->
+  <build_depend>python3-mypy</build_depend>
+  <build_depend>python3-dev</build_depend>
+
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

@@ -1,10 +1,60 @@
 """Package definition of eha_control (ament_python)."""
 
 from glob import glob
+import importlib.util
+import os
+from pathlib import Path
+import sys
 
 from setuptools import find_packages, setup
 
 package_name = 'eha_control'
+ROOT = Path(__file__).resolve().parent
+
+
+def compiled_hot_path():
+    """
+    Return mypyc's extensions of the controller's hot path (control/compiled.py).
+
+    EHA_COMPILE=0, or no mypyc at build time: none, and the same sources run
+    interpreted.  The digests of what is compiled are recorded for the
+    import-time check (scripts/setup.sh removes an earlier in-place build).
+    """
+    spec = importlib.util.spec_from_file_location(
+        'eha_compiled', ROOT / 'eha_control' / 'control' / 'compiled.py')
+    compiled = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compiled)
+    package = ROOT / 'eha_control' / 'control'
+    modules = []
+    if os.environ.get('EHA_COMPILE', '1') != '0':
+        try:
+            from mypyc.build import mypycify
+        except ImportError:
+            print('eha_control: mypyc not found, the controller runs interpreted '
+                  '(about 4x slower step; pip install mypy to compile)', file=sys.stderr)
+        else:
+            os.chdir(ROOT)      # mypyc names modules by their relative paths
+            try:
+                modules = mypycify(['--config-file', 'setup.cfg', *(
+                    str(p.relative_to(ROOT)) for p in compiled.sources(package))],
+                    opt_level='3')
+            except SystemExit as exc:      # mypy's type errors (another mypy version)
+                print(f'eha_control: mypyc failed ({exc}); the controller runs '
+                      'interpreted', file=sys.stderr)
+            else:
+                write_digests(package, {p.stem: compiled.digest(p)
+                                        for p in compiled.sources(package)})
+    return modules
+
+
+def write_digests(package, digests):
+    """Write control/_built.py: what this build compiled, for compiled.check()."""
+    header = (ROOT / 'eha_control' / 'control' / 'compiled.py').read_text().split('\n\n')[0]
+    lines = ''.join(f"    '{name}': '{value}',\n" for name, value in digests.items())
+    (package / '_built.py').write_text(
+        f'{header}\n\n"""Written by setup.py: the hot-path sources compiled into this build."""'
+        f'\n\nDIGESTS = {{\n{lines}}}\n')
+
 
 setup(
     name=package_name,
@@ -18,8 +68,9 @@ setup(
         ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.py')),
     ],
+    ext_modules=compiled_hot_path(),
     install_requires=['setuptools'],
-    zip_safe=True,
+    zip_safe=False,
     maintainer='eha_control maintainers',
     maintainer_email='eha-control@example.com',
     description='Finite-time disturbance-observer control (FTDO + FT-DOTC) of an '

@@ -34,6 +34,8 @@ import time
 
 import pytest
 
+from eha_control.control.compiled import HOT_PATH
+
 ROOT = Path(__file__).resolve().parent.parent
 COLCON = Path(sys.executable).parent / 'colcon'
 
@@ -93,14 +95,20 @@ def test_ament_index_resolves_the_installed_package(install):
              'import eha_control, eha_control.resources as r\n'
              'print(get_package_prefix("eha_control"))\n'
              'print(eha_control.__file__)\n'
-             'print(r.config_dir())\n')
+             'print(r.config_dir())\n'
+             'from eha_control.control import compiled, law\n'
+             'print(law.__file__)\n'
+             'print(compiled.stale() == [] and len(compiled.extensions()))\n')
     out = subprocess.run([sys.executable, '-c', probe], env=env, capture_output=True,
                          text=True, timeout=60, cwd=prefix)
     assert out.returncode == 0, out.stderr
-    found, module, config = out.stdout.split()
+    found, module, config, law, compiled = out.stdout.split()
     assert Path(found) == prefix / 'eha_control'
     assert Path(module).is_relative_to(prefix), 'the install tree, not the source tree'
     assert Path(config) == prefix / 'eha_control' / 'share' / 'eha_control' / 'config'
+    # colcon built the hot path with mypyc (in this venv) into the install tree
+    assert Path(law).is_relative_to(prefix) and law.endswith('.so'), law
+    assert compiled == str(len(HOT_PATH)), compiled
 
 
 def _stop(proc, log_fh):

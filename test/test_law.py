@@ -61,7 +61,8 @@ def test_phi_derivatives_match_numerical_derivatives(form):
     ts, xs = nominal_trajectory(ctrl, [0.01, 0.2, 2.2e6, 0.3, 0.0], 0.02, 0.12, 1e-5)
     phis = {k: [] for k in ('phi2', 'phi3', 'phi4', 'dphi2', 'dphi3', 'dphi4')}
     for t, x in zip(ts, xs):
-        ctrl.law.compute(x, DHAT, ctrl.transformation.jet(t), ctrl.reference.jet(t), 1e-3)
+        ctrl.law.compute(tuple(map(float, x)), DHAT, ctrl.transformation.jet(t),
+                         ctrl.reference.jet(t), 1e-3)
         for k in phis:
             phis[k].append(ctrl.law.last[k])
     step = 3                                    # h = 3e-5 s

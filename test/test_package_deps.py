@@ -44,7 +44,7 @@ KEYS = {
 }
 # keys of rosdep's own database (rosdistro base.yaml / python.yaml) and ROS packages
 UPSTREAM = {'python3-numpy', 'python3-scipy', 'python3-yaml', 'python3-matplotlib',
-            'python3-pytest', 'python3-mypy', 'python3-hypothesis'}
+            'python3-pytest', 'python3-mypy', 'python3-hypothesis', 'python3-dev'}
 
 
 def _imports():

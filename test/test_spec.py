@@ -14,7 +14,6 @@
 
 """The parameter spec: one list of controllers, typed groups, live gain changes."""
 
-import copy
 import dataclasses
 import math
 
@@ -135,8 +134,9 @@ def _close(ctrl, rig, steps):
 
 
 def test_a_live_gain_change_keeps_every_state():
+    # twins: the run is deterministic (a compiled controller does not copy)
     ctrl, rig, params = _running()
-    same_ctrl, same_rig = copy.deepcopy(ctrl), copy.deepcopy(rig)
+    same_ctrl, same_rig, _ = _running()
     ctrl.retune(typed(merged(params)))          # the same gains: nothing may be reset
     assert _close(ctrl, rig, 200) == _close(same_ctrl, same_rig, 200)
 
@@ -147,8 +147,9 @@ def test_a_live_gain_change_keeps_every_state():
 def test_a_live_gain_change_acts_as_the_new_gain_on_the_same_state(controller, change):
     ctrl, rig, params = _running(controller)
     new = typed(merged({**params, **change}))
-    # the reference: the same controller state, with a law built with the new gains
-    ref = copy.deepcopy(ctrl)
+    # the reference: the same controller state (its deterministic twin), with a
+    # law built with the new gains
+    ref = _running(controller)[0]
     law = BacksteppingLaw(ref.law.model, chain_gains(new))
     law.dz_filter = ref.law.dz_filter
     ref.law = law
@@ -161,7 +162,7 @@ def test_a_live_gain_change_acts_as_the_new_gain_on_the_same_state(controller, c
 
 def test_a_live_gain_change_is_bumpless_in_closed_loop():
     ctrl, rig, params = _running(steps=2000)
-    unchanged_ctrl, unchanged_rig = copy.deepcopy(ctrl), copy.deepcopy(rig)
+    unchanged_ctrl, unchanged_rig, _ = _running(steps=2000)
     ctrl.retune(typed(merged({**params, 'gains.a1': 25.0})))
     u, u0 = _close(ctrl, rig, 1000), _close(unchanged_ctrl, unchanged_rig, 1000)
     # the command moves by what the new gain implies (0.7 mV here), not by a restart

@@ -18,3 +18,7 @@ The control core (no ROS): nominal model, transformation, FTDO, FT-DOTC law, bas
 ``controllers.make_controller`` builds the step API (``reset(meas)``,
 ``step(meas) -> u``) every loop drives.
 """
+
+from eha_control.control import compiled as _compiled
+
+_compiled.check()

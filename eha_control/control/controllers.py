@@ -40,7 +40,7 @@ from typing import Callable, Dict, Mapping, Optional, Tuple, Union
 from eha_control.control.baselines import EsoEstimator, LevantEstimator, PidLaw
 from eha_control.control.interfaces import Estimator, Jet, TimeTransformation
 from eha_control.control.law import BacksteppingLaw, ChainGains
-from eha_control.control.model import H_FLOOR_FRACTION, NominalModel
+from eha_control.control.model import NominalModel, predict
 from eha_control.control.observer import FtdoEstimator
 from eha_control.control.params import (fixed_changes, flat, merged, ParameterError, typed,
                                         validate)
@@ -205,7 +205,8 @@ class Controller:
     def _reset(self, meas: Measurement) -> None:
         raise NotImplementedError
 
-    def _compute(self, meas: Measurement, t: float, dt: float, ref) -> Tuple[float, dict]:
+    def _compute(self, meas: Measurement, t: float, dt: float,
+                 ref: Tuple[float, ...]) -> Tuple[float, Dict[str, float]]:
         raise NotImplementedError
 
     def _saturated(self, excess: float, dt: float) -> None:
@@ -213,44 +214,6 @@ class Controller:
 
     def _retune(self, settings: Params) -> None:
         raise NotImplementedError
-
-
-def predict(model: NominalModel, x, dhat, commands, dt: float):
-    """
-    Return the state after the held ``commands`` (one per period dt).
-
-    Integrates the nominal model (2) with Delta_hat held, dx/dt = f(x, u) + Delta_hat,
-    one classical RK4 step per period (the hydraulic mode, about 340 rad/s, is
-    resolved to 1e-4 of its amplitude per step at 1 kHz).
-    """
-    d2, d3, d5 = dhat
-    y, v, p, ve, vd = x
-    # the model's f2, f3, f5 with their constants bound once: the same
-    # arithmetic in the same order (bit-identical), a third of the step's cost
-    visc, a_p, mass, k_v, c_g = model.b, model.A_p, model.m, model.k_v, model.c_g
-    p_s, floor = model.P_s, H_FLOOR_FRACTION * model.P_s
-    pos, neg = model.deadzone_pos, model.deadzone_neg
-    w2 = model.omega_v * model.omega_v
-    zw, kw2 = 2.0 * model.zeta_v * model.omega_v, model.k_e * w2
-    sqrt = math.sqrt
-
-    def f(v, p, ve, vd, u):
-        opening = ve - pos if ve > pos else ve + neg if ve < -neg else 0.0
-        return (v, (-visc * v + a_p * p) / mass + d2,
-                -k_v * v + c_g * sqrt(max(p_s - abs(p), floor)) * opening + d3,
-                vd, -w2 * ve - zw * vd + kw2 * u + d5)
-    h, h2 = dt, 0.5 * dt
-    for u in commands:
-        a = f(v, p, ve, vd, u)
-        b = f(v + h2 * a[1], p + h2 * a[2], ve + h2 * a[3], vd + h2 * a[4], u)
-        c = f(v + h2 * b[1], p + h2 * b[2], ve + h2 * b[3], vd + h2 * b[4], u)
-        d = f(v + h * c[1], p + h * c[2], ve + h * c[3], vd + h * c[4], u)
-        y += h / 6.0 * (a[0] + 2.0 * (b[0] + c[0]) + d[0])
-        v += h / 6.0 * (a[1] + 2.0 * (b[1] + c[1]) + d[1])
-        p += h / 6.0 * (a[2] + 2.0 * (b[2] + c[2]) + d[2])
-        ve += h / 6.0 * (a[3] + 2.0 * (b[3] + c[3]) + d[3])
-        vd += h / 6.0 * (a[4] + 2.0 * (b[4] + c[4]) + d[4])
-    return (y, v, p, ve, vd)
 
 
 class _ConstantTransformation:
@@ -299,7 +262,8 @@ class BacksteppingController(Controller):
         if self.law.dz_filter is not None:
             self.law.dz_filter.prepare(self.dt_nominal)
 
-    def _compute(self, meas, t, dt, ref):
+    def _compute(self, meas: Measurement, t: float, dt: float,
+                 ref: Tuple[float, ...]) -> Tuple[float, Dict[str, float]]:
         x2, x5, dhat = self.estimator.update(meas, self.u_prev, dt)
         theta = getattr(self.estimator, 'flow_gain', 1.0)
         if abs(theta - self._theta_law) > 1e-3:
@@ -345,7 +309,8 @@ class PidController(Controller):
     def _reset(self, meas: Measurement) -> None:
         self.law.reset(meas.y)
 
-    def _compute(self, meas, t, dt, ref):
+    def _compute(self, meas: Measurement, t: float, dt: float,
+                 ref: Tuple[float, ...]) -> Tuple[float, Dict[str, float]]:
         u, v = self.law.compute(meas.y, ref, dt, self.u_max)
         return u, {'mu': 1.0, 'd2_hat': 0.0, 'd3_hat': 0.0, 'd5_hat': 0.0,
                    'v_hat': v, 'spool_rate_hat': 0.0}
@@ -366,7 +331,8 @@ class IdentificationController(Controller):
     def _reset(self, meas: Measurement) -> None:
         self.law.reset(meas.y)
 
-    def _compute(self, meas, t, dt, ref):
+    def _compute(self, meas: Measurement, t: float, dt: float,
+                 ref: Tuple[float, ...]) -> Tuple[float, Dict[str, float]]:
         u, v, phase = self.law.compute(meas.y, ref, t, dt)
         return u, {'mu': 1.0, 'd2_hat': 0.0, 'd3_hat': 0.0, 'd5_hat': 0.0,
                    'v_hat': v, 'spool_rate_hat': 0.0, 'phase': phase}

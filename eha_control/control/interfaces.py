@@ -26,13 +26,13 @@ class: test/test_mypy.py checks every place one is plugged in.
 
 from typing import Any, Mapping, Protocol, Tuple
 
+from eha_control.control.jets import Jet
 from eha_control.control.signals import Measurement
 
 Params = Mapping[str, Any]                  # flat dotted parameters, checked by params.validate
 Disturbances = Tuple[float, float, float]   # Delta_hat_2, Delta_hat_3, Delta_hat_5
 Estimate = Tuple[float, float, Disturbances]    # x2_hat, x5_hat, Delta_hat
 Channel = Tuple[float, float, float]        # (chi_i, chi_i', phi_i) of one FTDO channel
-Jet = Tuple[float, float, float, float]     # a signal and its first three derivatives
 
 
 class Estimator(Protocol):

@@ -23,46 +23,44 @@ exact along the model that generated the state jets.  Entries that would need
 the (not yet known) valve command are NaN; the rules never let an entry of
 order n depend on entries above n, so a NaN can only appear where it is unused.
 
-Jets are plain 4-tuples: this module is on the controller's hot path.
+Jets are plain 4-tuples of floats: this module is on the controller's hot path,
+compiled by mypyc where the build can (setup.py), so every function is typed.
 """
 
 import math
+from typing import Tuple
+
+Jet = Tuple[float, float, float, float]
 
 NAN = float('nan')
 
 
-def const(c: float) -> tuple:
+def const(c: float) -> Jet:
     """Return the jet of a constant."""
     return (c, 0.0, 0.0, 0.0)
 
 
-def add(a: tuple, b: tuple) -> tuple:
+def add(a: Jet, b: Jet) -> Jet:
     """Return a + b."""
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3])
 
 
-def sub(a: tuple, b: tuple) -> tuple:
+def sub(a: Jet, b: Jet) -> Jet:
     """Return a - b."""
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2], a[3] - b[3])
 
 
-def scale(c: float, a: tuple) -> tuple:
+def scale(c: float, a: Jet) -> Jet:
     """Return c * a for a constant c."""
     return (c * a[0], c * a[1], c * a[2], c * a[3])
 
 
-def lin(*terms) -> tuple:
-    """Return sum(c_i * a_i) for pairs (c_i, a_i)."""
-    r0 = r1 = r2 = r3 = 0.0
-    for c, a in terms:
-        r0 += c * a[0]
-        r1 += c * a[1]
-        r2 += c * a[2]
-        r3 += c * a[3]
-    return (r0, r1, r2, r3)
+def axpy(a: Jet, c: float, b: Jet) -> Jet:
+    """Return a + c * b: sums of scaled jets chain it, left to right."""
+    return (a[0] + c * b[0], a[1] + c * b[1], a[2] + c * b[2], a[3] + c * b[3])
 
 
-def mul(a: tuple, b: tuple) -> tuple:
+def mul(a: Jet, b: Jet) -> Jet:
     """Return a * b (Leibniz rule)."""
     a0, a1, a2, a3 = a
     b0, b1, b2, b3 = b
@@ -72,7 +70,7 @@ def mul(a: tuple, b: tuple) -> tuple:
             a3 * b0 + 3.0 * (a2 * b1 + a1 * b2) + a0 * b3)
 
 
-def compose(f: tuple, a: tuple) -> tuple:
+def compose(f: Jet, a: Jet) -> Jet:
     """Return g(a(t)) given f = (g, g', g'', g''') evaluated at a[0] (Faa di Bruno)."""
     _, a1, a2, a3 = a
     return (f[0],
@@ -81,24 +79,24 @@ def compose(f: tuple, a: tuple) -> tuple:
             f[3] * a1 * a1 * a1 + 3.0 * f[2] * a1 * a2 + f[1] * a3)
 
 
-def reciprocal(a: tuple) -> tuple:
+def reciprocal(a: Jet) -> Jet:
     """Return 1 / a."""
     r = 1.0 / a[0]
     return compose((r, -r * r, 2.0 * r ** 3, -6.0 * r ** 4), a)
 
 
-def div(a: tuple, b: tuple) -> tuple:
+def div(a: Jet, b: Jet) -> Jet:
     """Return a / b."""
     return mul(a, reciprocal(b))
 
 
-def tanh(a: tuple) -> tuple:
+def tanh(a: Jet) -> Jet:
     """Return the jet of the hyperbolic tangent: the smooth sign used for sgn()."""
     t = math.tanh(a[0])
     d = 1.0 - t * t
     return compose((t, d, -2.0 * t * d, d * (6.0 * t * t - 2.0)), a)
 
 
-def shift(a: tuple) -> tuple:
+def shift(a: Jet) -> Jet:
     """Return the jet of da/dt; its third derivative is unknown (NaN)."""
     return (a[1], a[2], a[3], NAN)

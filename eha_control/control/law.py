@@ -28,11 +28,14 @@ dx/dt = f(x) + Delta_hat (Delta_hat held constant over the step).
 
 from dataclasses import dataclass
 import math
-from typing import Dict, Optional, Sequence
+from typing import Any, Dict, Optional, Tuple
 
 from eha_control.control import jets as J
 from eha_control.control.filters import CommandFilter
-from eha_control.control.model import NominalModel
+from eha_control.control.jets import Jet
+from eha_control.control.model import NominalModel, reduce_frozen, State
+
+StateJets = Tuple[Jet, Jet, Jet, Jet, Jet]      # X1 .. X4 and G = c_g h(x3)
 
 
 @dataclass(frozen=True)
@@ -57,6 +60,9 @@ class ChainGains:
     dz_filter_omega: float = 300.0   # rad/s, command filter of the dead-zone offset
     literal: bool = False   # (dhat + theta) * sgn instead of dhat + theta * sgn
     kv_cancel: float = 1.0  # fraction of the hydraulic velocity term k_v s2 the law cancels
+
+    def __reduce__(self) -> Tuple[Any, Tuple[Any, ...]]:
+        return reduce_frozen(self)
 
 
 class BacksteppingLaw:
@@ -89,7 +95,7 @@ class BacksteppingLaw:
         if self.dz_filter is not None:
             self.dz_filter.reset(0.0)
 
-    def _robust(self, dhat: float, theta: float, sigma: tuple, phi: float) -> tuple:
+    def _robust(self, dhat: float, theta: float, sigma: Jet, phi: float) -> Jet:
         sg = J.tanh(J.scale(1.0 / phi, sigma))
         if self.g.literal:
             return J.scale(dhat + theta, sg)
@@ -109,7 +115,7 @@ class BacksteppingLaw:
         return (0.5 * (m.deadzone_pos + m.deadzone_neg) * t
                 + 0.5 * (m.deadzone_pos - m.deadzone_neg) * t * t)
 
-    def state_jets(self, x: Sequence[float], dhat: Sequence[float]):
+    def state_jets(self, x: State, dhat: Tuple[float, float, float]) -> StateJets:
         """Jets of x1..x4 along dx/dt = f(x) + Delta_hat (no u needed up to these orders)."""
         m = self.model
         x1, x2, x3, x4, x5 = x
@@ -118,44 +124,50 @@ class BacksteppingLaw:
         h = m.orifice_root(x3)
         sgn3 = 1.0 if x3 >= 0.0 else -1.0
         # derivatives of h(x3) = sqrt(P_s - |x3|) with respect to x3
-        hd = (h, -sgn3 / (2.0 * h), -1.0 / (4.0 * h ** 3), -3.0 * sgn3 / (8.0 * h ** 5))
+        hd: Jet = (h, -sgn3 / (2.0 * h), -1.0 / (4.0 * h ** 3), -3.0 * sgn3 / (8.0 * h ** 5))
         x2d1 = -bm * x2 + am * x3 + d2
         z4 = m.opening(x4)
         x3d1 = -m.k_v * x2 + m.c_g * h * z4 + d3
         x2d2 = -bm * x2d1 + am * x3d1
         x3d2 = -m.k_v * x2d1 + m.c_g * (hd[1] * x3d1 * z4 + h * m.opening_slope(x4) * x5)
         x2d3 = -bm * x2d2 + am * x3d2
-        X1 = (x1, x2, x2d1, x2d2)
-        X2 = (x2, x2d1, x2d2, x2d3)
-        X3 = (x3, x3d1, x3d2, J.NAN)
-        X4 = (x4, x5, J.NAN, J.NAN)
+        X1: Jet = (x1, x2, x2d1, x2d2)
+        X2: Jet = (x2, x2d1, x2d2, x2d3)
+        X3: Jet = (x3, x3d1, x3d2, J.NAN)
+        X4: Jet = (x4, x5, J.NAN, J.NAN)
         G = J.scale(m.c_g, J.compose(hd, X3))
         return X1, X2, X3, X4, G
 
-    def compute(self, x: Sequence[float], dhat: Sequence[float], mu: tuple,
-                ref: Sequence[float], dt: float, zeta: float = 0.0) -> float:
+    def compute(self, x: State, dhat: Tuple[float, float, float], mu: Jet,
+                ref: Tuple[float, ...], dt: float, zeta: float = 0.0) -> float:
         """Return the unsaturated valve command u of (14)/(22); fills ``self.last``."""
         m, g = self.model, self.g
         am = m.A_p / m.m
         X1, X2, X3, X4, G = self.state_jets(x, dhat)
         # Step 1-2: e1, e2 and s2 = e2 + a1 e1 (so E1 = mu e1, E2~ = mu s2).
-        yd = tuple(ref[0:4])
-        vd = tuple(ref[1:5])
+        yd: Jet = (ref[0], ref[1], ref[2], ref[3])
+        vd: Jet = (ref[1], ref[2], ref[3], ref[4])
+        ad: Jet = (ref[2], ref[3], ref[4], ref[5])
         e1 = J.sub(X1, yd)
         e2 = J.sub(X2, vd)
-        s2 = J.lin((1.0, e2), (g.a1, e1))
+        s2 = J.axpy(e2, g.a1, e1)
         E2t = J.mul(mu, s2)
-        R = J.lin((1.0, tuple(ref[2:6])), (m.b / m.m, vd))
+        R = J.axpy(ad, m.b / m.m, vd)
         rho2 = self._robust(dhat[0], g.theta2, E2t, g.phi2)
-        phi2 = J.scale(m.m / m.A_p, J.lin((1.0, R), (-self.k1, e1), (-self.k2, e2), (-1.0, rho2)))
+        phi2 = J.axpy(J.axpy(J.axpy(R, -self.k1, e1), -self.k2, e2), -1.0, rho2)
+        phi2 = J.scale(m.m / m.A_p, phi2)
         # Step 3: x3~ = x3 - Phi_2; Phi_3 = x4 design of (10)/(24).
         x3t = J.sub(X3, phi2)
         rho3 = self._robust(dhat[1], g.theta3, x3t, g.phi3)
         cross23 = J.scale(g.c23 * am * g.kv_cancel, J.mul(mu, E2t))   # c23 mu (A_P/m) E2~
         # k_v x2 = k_v (x2 - s2) + k_v s2: the first part is reference and position
         # only; the second is the hydraulic coupling, kept (kv_cancel = 0) or cancelled
-        num3 = J.lin((m.k_v, X2), (-m.k_v * (1.0 - g.kv_cancel), s2), (1.0, J.shift(phi2)),
-                     (-1.0, cross23), (-g.a3, x3t), (-1.0, rho3))
+        num3 = J.scale(m.k_v, X2)
+        num3 = J.axpy(num3, -m.k_v * (1.0 - g.kv_cancel), s2)
+        num3 = J.axpy(num3, 1.0, J.shift(phi2))
+        num3 = J.axpy(num3, -1.0, cross23)
+        num3 = J.axpy(num3, -g.a3, x3t)
+        num3 = J.axpy(num3, -1.0, rho3)
         opening = J.div(num3, G)          # the effective opening the flow needs
         if self.dz_filter is None:        # the paper's nominal model (2): Phi_3 = opening
             phi3 = opening
@@ -164,7 +176,7 @@ class BacksteppingLaw:
             phi3 = J.add(opening, (dz[0], dz[1], dz[2], J.NAN))
         # Step 4: x4~ = x4 - Phi_3; Phi_4 = x5 design of (12).
         x4t = J.sub(X4, phi3)
-        phi4 = J.lin((1.0, J.shift(phi3)), (-g.c34, J.mul(G, x3t)), (-g.a4, x4t))
+        phi4 = J.axpy(J.axpy(J.shift(phi3), -g.c34, J.mul(G, x3t)), -g.a4, x4t)
         # Step 5: x5~ = x5 - Phi_4; u of (14)/(22).
         x5 = x[4]
         x5t = x5 - phi4[0]

@@ -22,14 +22,24 @@ those are the lumped Delta_2, Delta_3, Delta_5 that the FTDO estimates.
 
 from dataclasses import dataclass, fields
 import math
-from typing import Dict
+from typing import Any, Dict, Iterable, Mapping, Tuple
 
-from eha_control.control.interfaces import Params
+State = Tuple[float, float, float, float, float]    # x1 .. x5
 
 # Where the orifice term sqrt(P_s - |P_L|) is evaluated, |P_L| is capped at
 # (1 - H_FLOOR_FRACTION) * P_s: the law divides by it (24), and a zero there
 # would command an infinite spool opening.
 H_FLOOR_FRACTION = 0.01
+
+
+def reduce_frozen(obj: Any) -> Tuple[Any, Tuple[Any, ...]]:
+    """
+    Pickle and copy a frozen dataclass through its constructor (its ``__reduce__``).
+
+    Compiled by mypyc, a frozen dataclass refuses the field-by-field restore
+    that copy and pickle use by default.
+    """
+    return (type(obj), tuple(getattr(obj, f.name) for f in fields(obj)))
 
 
 def dead_zone(x: float, pos: float, neg: float) -> float:
@@ -63,6 +73,9 @@ class NominalModel:
     deadzone_pos: float = 0.0   # nominal valve overlap (v_e units); 0 = the paper's (2)
     deadzone_neg: float = 0.0
 
+    def __reduce__(self) -> Tuple[Any, Tuple[Any, ...]]:
+        return reduce_frozen(self)
+
     def opening(self, x4: float) -> float:
         """
         Effective spool opening: x4 outside the nominal dead zone, 0 inside.
@@ -78,7 +91,7 @@ class NominalModel:
         return 1.0 if (x4 > self.deadzone_pos or x4 < -self.deadzone_neg) else 0.0
 
     @classmethod
-    def from_params(cls, params: Params, prefix: str = 'model.') -> 'NominalModel':
+    def from_params(cls, params: Mapping[str, Any], prefix: str = 'model.') -> 'NominalModel':
         """Build from flat dotted parameters (``model.m`` ...)."""
         return cls(**{f.name: float(params[prefix + f.name]) for f in fields(cls)
                       if prefix + f.name in params})
@@ -113,3 +126,37 @@ class NominalModel:
         """Nominal dx5/dt of (2) without Delta_5."""
         w2 = self.omega_v * self.omega_v
         return -w2 * x4 - 2.0 * self.zeta_v * self.omega_v * x5 + self.k_e * w2 * u
+
+    def rate(self, x: State, u: float, dhat: Tuple[float, float, float]) -> State:
+        """Return dx/dt = f(x, u) + Delta_hat of (2), Delta_hat = (Delta_2, Delta_3, Delta_5)."""
+        return (x[1], self.f2(x[1], x[2]) + dhat[0], self.f3(x[1], x[2], x[3]) + dhat[1],
+                x[4], self.f5(x[3], x[4], u) + dhat[2])
+
+
+def predict(model: NominalModel, x: State, dhat: Tuple[float, float, float],
+            commands: Iterable[float], dt: float) -> State:
+    """
+    Return the state after the held ``commands`` (one per period dt).
+
+    Integrates the nominal model (2) with Delta_hat held, dx/dt = f(x, u) + Delta_hat,
+    one classical RK4 step per period (the hydraulic mode, about 340 rad/s, is
+    resolved to 1e-4 of its amplitude per step at 1 kHz).
+    """
+    h2 = 0.5 * dt
+    for u in commands:
+        a = model.rate(x, u, dhat)
+        b = model.rate(_moved(x, h2, a), u, dhat)
+        c = model.rate(_moved(x, h2, b), u, dhat)
+        d = model.rate(_moved(x, dt, c), u, dhat)
+        x = (x[0] + dt / 6.0 * (a[0] + 2.0 * (b[0] + c[0]) + d[0]),
+             x[1] + dt / 6.0 * (a[1] + 2.0 * (b[1] + c[1]) + d[1]),
+             x[2] + dt / 6.0 * (a[2] + 2.0 * (b[2] + c[2]) + d[2]),
+             x[3] + dt / 6.0 * (a[3] + 2.0 * (b[3] + c[3]) + d[3]),
+             x[4] + dt / 6.0 * (a[4] + 2.0 * (b[4] + c[4]) + d[4]))
+    return x
+
+
+def _moved(x: State, h: float, rate: State) -> State:
+    """Return x + h rate."""
+    return (x[0] + h * rate[0], x[1] + h * rate[1], x[2] + h * rate[2], x[3] + h * rate[3],
+            x[4] + h * rate[4])

@@ -39,12 +39,12 @@ keeps the discrete FTDO chattering-free.
 
 from dataclasses import dataclass
 import math
-from typing import Optional, Tuple
+from typing import Any, Optional, Tuple
 
 from eha_control.control import spec
 from eha_control.control.filters import StateVariableFilter
 from eha_control.control.interfaces import Channel, Disturbances, Estimate, FrontEnd
-from eha_control.control.model import NominalModel
+from eha_control.control.model import NominalModel, reduce_frozen
 from eha_control.control.signals import first_order_hold, Measurement
 
 
@@ -60,6 +60,9 @@ class FtdoChannelGains:
     beta: float
     lam: float
     kappa: float
+
+    def __reduce__(self) -> Tuple[Any, Tuple[Any, ...]]:
+        return reduce_frozen(self)
 
     def alpha(self, r: float) -> float:
         """Return alpha_i(|s_i|)."""
@@ -111,16 +114,18 @@ class Ftdo:
         for ch, chi in zip(self.channels, chis):
             ch.reset(chi)
 
-    def update(self, inputs, dt: float) -> Disturbances:
+    def update(self, inputs: Tuple[Channel, Channel, Channel], dt: float) -> Disturbances:
         """Advance all channels; ``inputs`` = ((chi, chi', phi) for channels 2, 3, 5)."""
-        d2, d3, d5 = (ch.update(c, cd, ph, dt) for ch, (c, cd, ph) in zip(self.channels, inputs))
-        return d2, d3, d5
+        c2, c3, c5 = self.channels
+        i2, i3, i5 = inputs
+        return (c2.update(i2[0], i2[1], i2[2], dt), c3.update(i3[0], i3[1], i3[2], dt),
+                c5.update(i5[0], i5[1], i5[2], dt))
 
     @property
     def dhat(self) -> Disturbances:
         """Return the latest (Delta_hat_2, Delta_hat_3, Delta_hat_5)."""
-        d2, d3, d5 = (ch.dhat for ch in self.channels)
-        return d2, d3, d5
+        c2, c3, c5 = self.channels
+        return c2.dhat, c3.dhat, c5.dhat
 
 
 class FullStateFrontEnd:
@@ -259,7 +264,8 @@ class FlowGainAdaptation:
     [THETA_MIN, THETA_MAX].
     """
 
-    THETA_MIN, THETA_MAX = 0.5, 2.0
+    THETA_MIN = 0.5
+    THETA_MAX = 2.0
 
     def __init__(self, rate: float, psi_n: float):
         self.rate = rate

@@ -16,7 +16,7 @@
 
 from dataclasses import dataclass
 import math
-from typing import Iterator, Tuple
+from typing import List, Tuple
 
 NAN = float('nan')
 
@@ -52,9 +52,9 @@ class Measurement:
 
 
 def first_order_hold(previous: Tuple[float, float, float], meas: Measurement, n: int,
-                     at: float = 1.0) -> Iterator[Tuple[float, float, float]]:
+                     at: float = 1.0) -> List[Tuple[float, float, float]]:
     """
-    Yield (y, P_L, v_e) at (j + at) / n of the way from ``previous`` to ``meas``, j < n.
+    Return (y, P_L, v_e) at (j + at) / n of the way from ``previous`` to ``meas``, j < n.
 
     The measured outputs are samples of continuous signals, so an estimator that
     integrates in n sub-steps between two samples interpolates them linearly
@@ -62,6 +62,8 @@ def first_order_hold(previous: Tuple[float, float, float], meas: Measurement, n:
     """
     y0, p0, v0 = previous
     dy, dp, dv = meas.y - y0, meas.p_load - p0, meas.spool - v0
+    out = []
     for j in range(n):
         frac = (j + at) / n
-        yield y0 + frac * dy, p0 + frac * dp, v0 + frac * dv
+        out.append((y0 + frac * dy, p0 + frac * dp, v0 + frac * dv))
+    return out

@@ -32,6 +32,7 @@ The software's own performance (``eha bench``), measured side by side in one run
 """
 
 import cProfile
+import dataclasses
 import io
 import math
 import os
@@ -47,10 +48,13 @@ from typing import Dict, List, Optional, Sequence
 import numpy as np
 
 from eha_control.analysis.stats import spread
+from eha_control.control import compiled
 from eha_control.control.spec import CONTROLLERS
 from eha_control.studies.pool import default_jobs, run_parallel
 
 PERIOD_1KHZ = 1e-3
+JITTER = 50e-6      # s, the stamps' jitter of the jittered FT-DOTC replay
+JITTERED = 'ftdotc, stamps jittered 50 us'
 TARGET_STEP_FRACTION = 0.03
 TARGET_REALTIME = 20.0
 
@@ -71,7 +75,8 @@ def machine() -> Dict[str, object]:
         cores = os.cpu_count()
     return {'nproc': cores, 'cpu': cpu, 'python': platform.python_version(),
             'implementation': platform.python_implementation(),
-            'platform': platform.platform(), 'numpy': np.__version__}
+            'platform': platform.platform(), 'numpy': np.__version__,
+            'hot_path': compiled.status()}
 
 
 def record_measurements(controller: str, scenario: str = 'paper_tracking',
@@ -104,17 +109,22 @@ def step_times(controllers: Sequence[str] = CONTROLLERS, duration: float = 2.0,
     from eha_control.control.controllers import make_controller
 
     recordings = {c: record_measurements(c, duration=duration) for c in controllers}
+    if 'ftdotc' in recordings:
+        # a realtime loop's stamps jitter, so every step has its own dt
+        params, meas = recordings['ftdotc']
+        rng = np.random.default_rng(0)
+        recordings[JITTERED] = (params, [dataclasses.replace(
+            m, t=m.t + (rng.normal(0.0, JITTER) if k else 0.0)) for k, m in enumerate(meas)])
     n = min(len(m) for _, m in recordings.values())
-    times = {c: [] for c in controllers}
+    times: Dict[str, List[int]] = {c: [] for c in recordings}
     perf = time.perf_counter_ns
     for _ in range(repeats):
         ctrls = {c: make_controller(p) for c, (p, _) in recordings.items()}
         for c, ctrl in ctrls.items():
             ctrl.reset(recordings[c][1][0])     # activation, outside the timed step
         for k in range(n):
-            for c in controllers:
+            for c, ctrl in ctrls.items():
                 meas = recordings[c][1][k]
-                ctrl = ctrls[c]
                 t0 = perf()
                 ctrl.step(meas)
                 times[c].append(perf() - t0)
@@ -134,8 +144,15 @@ def step_times(controllers: Sequence[str] = CONTROLLERS, duration: float = 2.0,
 
 def profile_step(controller: str = 'ftdotc', duration: float = 2.0,
                  top: int = 12) -> List[Dict[str, object]]:
-    """Profile ``step`` (cProfile) replaying a recording: where the time goes."""
+    """
+    Profile ``step`` (cProfile) replaying a recording: where the time goes.
+
+    Empty when the hot path is compiled: cProfile sees one call per step.
+    """
     from eha_control.control.controllers import make_controller
+
+    if compiled.extensions():
+        return []
 
     params, recording = record_measurements(controller, duration=duration)
     ctrl = make_controller(params)
@@ -275,7 +292,8 @@ def format_report(doc: Dict[str, object]) -> str:
     """Render the benchmark as Markdown."""
     m = doc['machine']
     lines = [f'Machine: {m["nproc"]} core(s), {m["cpu"]}, {m["implementation"]} {m["python"]}, '
-             f'numpy {m["numpy"]}, {m["platform"]}', '']
+             f'numpy {m["numpy"]}, {m["platform"]}', '',
+             f'Controller hot path: {m.get("hot_path", "n/a")}.', '']
     st = doc['step']
     lines += [f'### Controller step (observer + law, one tick; {st["steps_per_controller"]} '
               'steps each, interleaved replay of recorded measurements)', '',
@@ -292,9 +310,13 @@ def format_report(doc: Dict[str, object]) -> str:
         lines += ['', f'FT-DOTC step: median {100 * f["median_fraction_of_1khz"]:.2f} %, '
                   f'p99 {100 * f["p99_fraction_of_1khz"]:.2f} % of a 1 kHz period: {verdict} '
                   f'the target (p99 <= {100 * TARGET_STEP_FRACTION:g} %).']
-    lines += ['', '### Where the FT-DOTC step spends its time (cProfile, own time)', '',
-              '| function | calls | share of time | cumulative per step [us] |',
-              '|---|---|---|---|']
+    lines += ['', '### Where the FT-DOTC step spends its time (cProfile, own time)', '']
+    if not doc['profile_ftdotc']:
+        lines.append('Compiled: cProfile sees one call per step. `EHA_COMPILE=0 bash '
+                     'scripts/setup.sh`, then `eha bench`, shows the interpreted split.')
+    else:
+        lines += ['| function | calls | share of time | cumulative per step [us] |',
+                  '|---|---|---|---|']
     for r in doc['profile_ftdotc']:
         lines.append(f'| `{r["function"]}` | {r["calls"]} | {100 * r["tottime_share"]:.1f} % | '
                      f'{1e6 * r["cumtime_per_step"]:.1f} |')
