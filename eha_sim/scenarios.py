@@ -22,8 +22,11 @@ open_loop (optional: the valve input is then this signal and the controller
 only observes), initial_position (m, where the piston rests at t = 0),
 setpoints (a list of [time s, position m]: what a run-time reference topic
 would send, through the same pre-filter; needs controller.reference.source:
-topic).  ``--set`` overrides use the same tree: ``duration=5``,
-``controller.gains.a1=30``, ``rig.friction.coulomb=800``.
+topic), stalls ({every: s, hold: s}: from t = every on, once every ``every``
+seconds the controller does not run for ``hold`` seconds and the valve holds
+its command, as when a realtime loop stalls).  ``--set`` overrides use the
+same tree: ``duration=5``, ``controller.gains.a1=30``,
+``rig.friction.coulomb=800``.
 """
 
 from dataclasses import dataclass, field
@@ -59,6 +62,7 @@ class Scenario:
     source: Dict = field(default_factory=dict)
     initial_position: float = 0.0
     setpoints: Tuple[Tuple[float, float], ...] = ()
+    stalls: Optional[Tuple[float, float]] = None     # (every, hold) s
 
 
 def list_scenarios():
@@ -74,8 +78,9 @@ def list_scenarios():
 # Top-level scenario keys (the module docstring says what each means).
 SCENARIO_KEYS = ('control_rate', 'controller', 'delay_samples', 'description', 'duration',
                  'initial_position', 'mode', 'noise', 'open_loop', 'rig', 'rig_overrides',
-                 'seed', 'setpoints')
+                 'seed', 'setpoints', 'stalls')
 OPEN_LOOP_KEYS = ('amplitude', 'omega', 'type')
+STALL_KEYS = ('every', 'hold')
 MAX_DURATION = 3600.0       # s: an offline run this long already takes hours
 MIN_PERIODS = 2             # a run shorter than two control periods has no metrics
 
@@ -139,6 +144,18 @@ def _setpoints(value, params: Dict[str, object]) -> Tuple[Tuple[float, float], .
         raise ValueError(f"setpoints need controller.reference.source: topic, not "
                          f"{params['reference.source']!r}")
     return tuple(sorted(out))
+
+
+def _stalls(value) -> Optional[Tuple[float, float]]:
+    if value is None:
+        return None
+    if not isinstance(value, dict) or sorted(value) != sorted(STALL_KEYS):
+        raise ValueError(f'stalls = {value!r} must be a mapping with exactly the keys '
+                         f'{", ".join(STALL_KEYS)} (seconds)')
+    every = _number(value['every'], 'stalls.every', '> 0', lambda v: v > 0)
+    hold = _number(value['hold'], 'stalls.hold', f'> 0 and < stalls.every = {every:g}',
+                   lambda v: 0 < v < every)
+    return every, hold
 
 
 def _delay(value) -> int:
@@ -278,4 +295,5 @@ def _resolve(path: Path, tree: dict, overrides: dict) -> Scenario:
         initial_position=_number(tree.get('initial_position', 0.0), 'initial_position',
                                  'finite', math.isfinite),
         setpoints=_setpoints(tree.get('setpoints'), params),
+        stalls=_stalls(tree.get('stalls')),
     )

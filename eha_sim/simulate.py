@@ -72,6 +72,10 @@ def run(scenario: Scenario, controller: Optional[str] = None,
     # realtime rig applies the command of sample k at k + 1 or k + 2)
     pending = collections.deque([0.0] * scenario.delay_samples)
     u_held = 0.0
+    # stalls: samples the controller never sees (the valve holds its command);
+    # its next step integrates the whole gap as one dt
+    every_k, hold_k = ((int(round(scenario.stalls[0] / dt)), int(round(scenario.stalls[1] / dt)))
+                       if scenario.stalls else (0, 0))
     for k in range(n):
         meas = rig.measure(full_state=full_state)
         truth = rig.truth()
@@ -88,16 +92,20 @@ def run(scenario: Scenario, controller: Optional[str] = None,
         intact = all(samples.get(key) == Sample(t_ns, getattr(meas, attr), meas.t)
                      for key, attr in (('piston', 'y'), ('p_load', 'p_load'),
                                        ('spool', 'spool')))
-        out = sup.tick(samples, now, t_ns, meas=meas if intact else None)
-        events.extend((k, e) for e in out.events)
-        u = u_held if out.u is None else out.u        # hold: the valve keeps the command
+        if every_k and k >= every_k and 0 < k % every_k < hold_k:
+            u = u_held                                # stalled: the valve keeps the command
+            out = None
+        else:
+            out = sup.tick(samples, now, t_ns, meas=meas if intact else None)
+            events.extend((k, e) for e in out.events)
+            u = u_held if out.u is None else out.u    # hold: the valve keeps the command
         if scenario.open_loop is not None:
             u = scenario.open_loop(rig.t)
         # the valve's command range, as sim_node applies it: what is logged as u
         # and what (delay_samples later) reaches the valve
         u_valid, clipped = rig.sanitize_command(u)
-        if ctrl.t0 is not None and (not out.stepped or scenario.open_loop is not None
-                                    or clipped):
+        if out is not None and ctrl.t0 is not None and (
+                not out.stepped or scenario.open_loop is not None or clipped):
             ctrl.command_applied(u_valid)     # a safe or held command reached the valve
         u = u_held = u_valid
         internals = ctrl.internals()

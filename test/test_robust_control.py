@@ -66,6 +66,22 @@ def test_ftdotc_holds_on_a_perturbed_rig(scenario, perturbation, bound):
     assert m['rms_e1_after_1s'] <= bound, (m['rms_e1_after_1s'], bound)
 
 
+@pytest.mark.parametrize('scenario, hold, max_e1, rms_e1', [
+    # measured 18.8 / 1.09 mm; with each long dt one explicit step: diverged (842 mm)
+    ('paper_tracking', 0.02, 0.04, 0.003),
+    # measured 2.39 / 0.222 mm; one step: 4.77 / 1.21 mm
+    ('realistic_tracking', 0.05, 0.004, 0.0005),
+])
+def test_a_loop_that_stalls_is_integrated_in_sub_steps(scenario, hold, max_e1, rms_e1):
+    # once a second the controller does not run for ``hold`` (the valve holds its
+    # command); the watchdog's stamp-jump limit is opened to let the step see it
+    _, m = run(load_scenario(scenario, {
+        'duration': 4.0, 'stalls': {'every': 1.0, 'hold': hold},
+        'controller.watchdog.max_stamp_jump': 100.0}))
+    assert not m['diverged'] and m['faults'] == 0, m['events']
+    assert m['max_abs_e1_after_1s'] <= max_e1 and m['rms_e1_after_1s'] <= rms_e1, m
+
+
 def _flow_gain_after(seconds: float, k_q_error: float) -> float:
     scenario = load_scenario('paper_noise', {'rig.model_error.k_q': k_q_error})
     ctrl = make_controller(scenario.controller_params)

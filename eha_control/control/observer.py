@@ -315,16 +315,20 @@ class FtdoEstimator:
         # Lemma 1 (no Delta_hat) brings its own, faster position injection
         self.velocity_observer = VelocityObserver(
             model, g.omega_pos if omega_pos is None else omega_pos, g.omega_spool)
+        self.period = math.inf          # the nominal period (prepare)
+        self.last = Measurement(math.nan, math.nan, math.nan, math.nan)  # the last sample
 
     def prepare(self, dt: float) -> None:
-        """Precompute discretisations for the nominal period."""
+        """Precompute discretisations for the nominal period (the longest sub-step)."""
         self.front_end.prepare(dt)
+        self.period = dt
 
     def reset(self, meas: Measurement, u: float) -> None:
         """Start from the current measurements."""
         self.front_end.reset(meas, u)
         self.ftdo.reset(self.front_end.channel_states(meas))
         self.velocity_observer.reset(meas.y, meas.spool, meas.p_load)
+        self.last = meas
 
     @property
     def flow_gain(self) -> float:
@@ -332,7 +336,31 @@ class FtdoEstimator:
         return self.adaptation.theta if self.adaptation is not None else 1.0
 
     def update(self, meas: Measurement, u_prev: float, dt: float) -> Estimate:
-        """Advance by dt; returns (x2_hat, x5_hat, (Delta_hat_2, _3, _5))."""
+        """
+        Advance by dt; returns (x2_hat, x5_hat, (Delta_hat_2, _3, _5)).
+
+        The FTDO and the velocity observer are explicit discretisations, stable
+        for the nominal period: a longer dt (a loop that stalled, a missed
+        sample) is integrated in sub-steps of at most the period, between the
+        last and this sample interpolated linearly (first-order hold), with the
+        valve's command held.  Measured on the paper rig, bursts of 4-11 ms
+        holds every 2 s made it diverge when the long dt was one step.
+        """
+        last, period = self.last, self.period
+        self.last = meas
+        if dt > 1.5 * period and not self.full_state:
+            n = int(math.ceil(dt / period))
+            h = dt / n
+            for j in range(1, n):
+                frac = j / n
+                self._update(Measurement(
+                    last.t + frac * (meas.t - last.t), last.y + frac * (meas.y - last.y),
+                    last.p_load + frac * (meas.p_load - last.p_load),
+                    last.spool + frac * (meas.spool - last.spool)), u_prev, h)
+            return self._update(meas, u_prev, h)
+        return self._update(meas, u_prev, dt)
+
+    def _update(self, meas: Measurement, u_prev: float, dt: float) -> Estimate:
         dhat: Disturbances
         if self.adaptation is not None:
             front_end = self.front_end

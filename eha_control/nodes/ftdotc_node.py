@@ -390,7 +390,7 @@ class FtdotcNode(LifecycleNode):
             stop.set()
             self.polled.wake()
         services = serve(executor, stop, self.context, self.get_logger(), lost,
-                         SERVICE_FAILURES)
+                         SERVICE_FAILURES, None if self.lockstep else self.realtime)
         timer = LoopTimer()
         try:
             while not stop.is_set():

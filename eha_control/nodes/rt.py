@@ -198,16 +198,17 @@ class LoopTimer:
 
 
 def serve(executor, stop, context, logger, on_lost: Callable[[], None],
-          failures_allowed: int = 5) -> threading.Thread:
+          failures_allowed: int = 5,
+          loop: Optional['RealtimeOptions'] = None) -> threading.Thread:
     """
-    Spin ``executor`` in a thread of normal priority until ``stop`` is set.
+    Spin ``executor`` in a thread just below the loop (``below_loop``) until ``stop`` is set.
 
     Never dies silently: an exception out of a service or timer callback is
     logged and serving goes on; ``failures_allowed`` in a row mean the node's
     services are lost: ``on_lost()`` (command the safe value, stop the loop).
     """
     def run():
-        normal_scheduling()              # below the loop: it only serves requests
+        below_loop(loop)                 # it only serves requests
         failures = 0
         while not stop.is_set():
             try:
@@ -343,6 +344,28 @@ def middleware_threads() -> List[int]:
         return [int(t) for t in os.listdir('/proc/self/task') if int(t) != me]
     except OSError:
         return []
+
+
+def below_loop(loop: Optional[RealtimeOptions]) -> None:
+    """
+    Schedule the calling thread one priority below a realtime loop of its process.
+
+    Every Python thread holds the GIL while it runs.  At normal scheduling a
+    service thread can be descheduled holding it (by the recorder, by any
+    process) and the loop then waits for the GIL: priority inversion, measured
+    as controller periods of 20-35 ms.  One realtime priority below the loop it
+    is not descheduled by normal work and hands the GIL over within the switch
+    interval.  ``loop`` None (a lockstep loop), normal policy, or a refused
+    policy: normal scheduling.
+    """
+    if loop is None or loop.policy == 'other':
+        normal_scheduling()
+        return
+    try:
+        os.sched_setscheduler(0, getattr(os, POLICIES[loop.policy]),
+                              os.sched_param(max(1, int(loop.priority) - 1)))
+    except OSError:
+        normal_scheduling()
 
 
 def normal_scheduling() -> None:

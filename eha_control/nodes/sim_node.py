@@ -53,8 +53,8 @@ from eha_control.control.model import NominalModel
 from eha_control.nodes.common import (check_namespace, COMMAND_SUB_QOS, contract_names,
                                       fluid_pressure, former_parameter, joint_state,
                                       joint_value, PUBLISH_QOS, seconds_to_ns, stamp_ns)
-from eha_control.nodes.rt import (apply_realtime, LoopTimer, middleware_threads,
-                                  normal_scheduling, PolledSubscriptions, RealtimeOptions,
+from eha_control.nodes.rt import (apply_realtime, below_loop, LoopTimer,
+                                  middleware_threads, PolledSubscriptions, RealtimeOptions,
                                   realtime_interpreter, SafePointCollector)
 from eha_sim.params import load_rig
 from eha_sim.rig import Rig, RigDiverged
@@ -200,11 +200,12 @@ class SimNode:
             clock.clock.sec, clock.clock.nanosec = t_ns // 1_000_000_000, t_ns % 1_000_000_000
             self.pub_clock.publish(clock)
         self.t_ns = t_ns
-        self.pub_truth.publish(joint_state(t_ns, contract.SIM_TRUTH_FIELDS,
-                                           [truth[k] for k in contract.SIM_TRUTH_FIELDS]))
+        # the measurements first: the controller waits for them, not for the truth
         self.pub_piston.publish(joint_state(t_ns, ['piston'], [meas.y]))
         self.pub_pressure.publish(fluid_pressure(t_ns, meas.p_load))
         self.pub_spool.publish(joint_state(t_ns, ['spool'], [meas.spool]))
+        self.pub_truth.publish(joint_state(t_ns, contract.SIM_TRUTH_FIELDS,
+                                           [truth[k] for k in contract.SIM_TRUTH_FIELDS]))
         self.last_publish = time.monotonic()
 
     def resend(self) -> None:
@@ -274,7 +275,7 @@ def main(args=None) -> int:
     serving.set()
 
     def serve():        # parameter services only; the loop below does the I/O
-        normal_scheduling()
+        below_loop(None if sim.lockstep else sim.realtime)
         while serving.is_set() and rclpy.ok():
             try:
                 executor.spin_once(timeout_sec=0.05)
