@@ -60,6 +60,9 @@ from eha_sim.params import load_rig
 from eha_sim.rig import Rig, RigDiverged
 
 
+CATCH_UP = 0.1      # s: the longest pause of the loop the rig integrates (6 ms of RK4 here)
+
+
 class SimNode:
     """Wraps a ``Rig`` in publishers and a command subscription."""
 
@@ -226,16 +229,21 @@ class SimNode:
         timeout = float(self.p['command_timeout'])
         duration = float(self.p['duration'])
         while not self.finished.is_set() and self.node.context.ok():
-            now = time.monotonic()
+            now, wall_ns = time.monotonic(), time.time_ns()
             with self.lock:
                 stale = self.u_received is None or now - self.u_received > timeout
                 u = 0.0 if stale else self.u
             # the plant follows the wall clock: integrate the time really elapsed
-            elapsed = min(max(now - last, 0.0), 10 * period)
+            # (a real rig moves on while the computer pauses; capped at 10 periods
+            # the rig lagged its stamps: 12 mm after a 23 ms pause at 1 m/s); beyond
+            # CATCH_UP the rig pauses too (the watchdog's stale limit is shorter)
+            elapsed = min(max(now - last, 0.0), CATCH_UP)
             last = now
             if elapsed > 0:
                 self.rig.advance(u, elapsed)
-            self.stamp_offset_ns = time.time_ns() - seconds_to_ns(self.rig.t)
+            # the stamp is the sampling instant the rig was advanced to, not the
+            # (later) publish: a catch-up after a stall takes a while to integrate
+            self.stamp_offset_ns = wall_ns - seconds_to_ns(self.rig.t)
             previous = self.t_ns
             self.publish()
             # as analysis/timing.py counts them in a bag: a gap of g periods
