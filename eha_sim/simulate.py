@@ -104,9 +104,11 @@ def run(scenario: Scenario, controller: Optional[str] = None,
         # the valve's command range, as sim_node applies it: what is logged as u
         # and what (delay_samples later) reaches the valve
         u_valid, clipped = rig.sanitize_command(u)
-        if out is not None and ctrl.t0 is not None and (
-                not out.stepped or scenario.open_loop is not None or clipped):
-            ctrl.command_applied(u_valid)     # a safe or held command reached the valve
+        if out is not None and ctrl.t0 is not None:
+            if not out.stepped and out.u is not None:
+                ctrl.held(u_valid)            # a fault's safe command reached the valve
+            elif scenario.open_loop is not None or clipped:
+                ctrl.command_applied(u_valid)     # another command than the step's
         u = u_held = u_valid
         internals = ctrl.internals()
         x = rig.x

@@ -197,6 +197,18 @@ class Controller:
             else:
                 self.u_prev = u
 
+    def held(self, u: float) -> None:
+        """
+        Tell the controller the valve holds ``u`` instead of its commands (a fault's safe value).
+
+        Between steps: ``u`` is what the valve holds over the gap until the next
+        step, which the estimators integrate (in sub-steps when it is long), and
+        it supersedes the commands still in flight (it went out after them).
+        """
+        if math.isfinite(u):
+            self.u_last = self.u_prev = u
+            self.pending = collections.deque([u] * self.latency)
+
     def internals(self) -> Dict[str, float]:
         """Return the latest reference, errors, mu, estimates and timing."""
         return dict(self._internals)

@@ -88,7 +88,7 @@ class Output(NamedTuple):
 
     A safe command (``u`` set, not ``stepped``) that really reaches the valve
     (realtime, the simulator) is the loop's to tell the controller
-    (``command_applied``); a lockstep rig never takes it for an answer.
+    (``Controller.held``); a lockstep rig never takes it for an answer.
     """
 
     u: Optional[float]          # None: hold (no new sample, the valve keeps the last command)

@@ -331,7 +331,7 @@ class FtdotcNode(LifecycleNode):
             if out.u is not None and not once:
                 self.publish_command(out.stamp_ns, out.u)
                 if not out.stepped and not self.lockstep and self.controller.t0 is not None:
-                    self.controller.command_applied(out.u)   # the valve holds the safe value
+                    self.controller.held(out.u)      # the valve holds the safe value
             if out.stepped:
                 internals = self.controller.internals()
                 internals['latency'] = (
