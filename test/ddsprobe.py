@@ -24,6 +24,8 @@ or T s.  Each prints one JSON line: matched / discovery_s / sent, or received.
 
 import argparse
 import json
+import os
+import threading
 import time
 
 
@@ -67,10 +69,15 @@ def main() -> int:
             while len(got) < args.count and time.monotonic() < end:
                 rclpy.spin_once(node, timeout_sec=0.05)
             out = {'role': 'sub', 'received': len(got), 'distinct': len(set(got))}
+        # the answer first: tearing down a participant with unreachable static
+        # peers has hung past the test's timeout (seen once in CI)
+        print(json.dumps(out), flush=True)
     finally:
+        stop = threading.Timer(10.0, os._exit, (0,))
+        stop.daemon = True      # exits with the process when the teardown returns
+        stop.start()
         node.destroy_node()
         rclpy.try_shutdown()
-    print(json.dumps(out), flush=True)
     return 0
 
 

@@ -103,12 +103,17 @@ def probe(hosts, pub, sub, count, timeout, pub_env, sub_env):
         assert published.returncode == 0, published.stderr[-2000:]
         if not json.loads(published.stdout)['matched']:
             subscriber.kill()           # nothing will come: do not wait for its timeout
-        out, err = subscriber.communicate(timeout=timeout + 60)
+        try:
+            out, err = subscriber.communicate(timeout=timeout + 60)
+        except subprocess.TimeoutExpired:
+            subscriber.kill()           # what it said before it hung still counts
+            out, err = subscriber.communicate(timeout=10)
     finally:
         if subscriber.poll() is None:
             subscriber.kill()
             subscriber.wait(10)
-    received = json.loads(out)['received'] if subscriber.returncode == 0 else 0
+    answers = [line for line in out.splitlines() if line.startswith('{')]
+    received = json.loads(answers[-1])['received'] if answers else 0
     return json.loads(published.stdout), received
 
 
