@@ -20,18 +20,17 @@ def compiled_hot_path():
     interpreted.  The digests of what is compiled are recorded for the
     import-time check (scripts/setup.sh removes an earlier in-place build).
     """
-    spec = importlib.util.spec_from_file_location(
-        'eha_compiled', ROOT / 'eha_control' / 'control' / 'compiled.py')
+    package = ROOT / 'eha_control' / 'control'
+    spec = importlib.util.spec_from_file_location('eha_compiled', package / 'compiled.py')
     compiled = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(compiled)
-    package = ROOT / 'eha_control' / 'control'
     modules = []
     if os.environ.get('EHA_COMPILE', '1') != '0':
         try:
             from mypyc.build import mypycify
         except ImportError:
             print('eha_control: mypyc not found, the controller runs interpreted '
-                  '(about 4x slower step; pip install mypy to compile)', file=sys.stderr)
+                  '(about 7x slower step; pip install mypy to compile)', file=sys.stderr)
         else:
             os.chdir(ROOT)      # mypyc names modules by their relative paths
             try:
@@ -49,7 +48,7 @@ def compiled_hot_path():
 
 def write_digests(package, digests):
     """Write control/_built.py: what this build compiled, for compiled.check()."""
-    header = (ROOT / 'eha_control' / 'control' / 'compiled.py').read_text().split('\n\n')[0]
+    header = (package / 'compiled.py').read_text().split('\n\n')[0]
     lines = ''.join(f"    '{name}': '{value}',\n" for name, value in digests.items())
     (package / '_built.py').write_text(
         f'{header}\n\n"""Written by setup.py: the hot-path sources compiled into this build."""'

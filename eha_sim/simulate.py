@@ -73,7 +73,7 @@ def run(scenario: Scenario, controller: Optional[str] = None,
     pending = collections.deque([0.0] * scenario.delay_samples)
     u_held = 0.0
     # stalls: samples the controller never sees (the valve holds its command);
-    # its next step integrates the whole gap as one dt
+    # its next step sees the whole gap as one dt
     every_k, hold_k = ((int(round(scenario.stalls[0] / dt)), int(round(scenario.stalls[1] / dt)))
                        if scenario.stalls else (0, 0))
     for k in range(n):

@@ -16,7 +16,7 @@
 The controller's hot path, compiled by mypyc from its one Python source.
 
 The modules in HOT_PATH are ordinary typed Python; setup.py compiles them with
-mypyc when it can (the step is 4x faster: docs/benchmarks.md) and the same
+mypyc when it can (the step is 7x faster: docs/benchmarks.md) and the same
 source runs interpreted when it cannot (``EHA_COMPILE=0``, no mypy at build
 time).  Either way there is one implementation.  A compiled module shadows its
 source, so an edit after the build would silently not run: ``check()``, called

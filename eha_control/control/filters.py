@@ -92,6 +92,15 @@ class HoldDiscretisation:
         # D scales entry (i, j) of Ad by w^(i - j), entry i of Gamma and Lambda by w^i
         self._scale_ad = [omega ** (i - j) for i in range(n) for j in range(n)]
         self._scale_b = [omega ** i for i in range(n)]
+        self._dt = float('nan')               # the last dt, and its coefficients
+        self._c: Tuple[float, ...] = ()
+
+    def coefficients(self, dt: float) -> Tuple[float, ...]:
+        """Return Ad (row-major), Gamma and Lambda flat for the step dt, the last dt's reused."""
+        if not abs(dt - self._dt) <= DT_TOLERANCE:
+            ad, gamma, lam = self.discrete(dt)
+            self._dt, self._c = dt, tuple(ad + gamma + lam)
+        return self._c
 
     def discrete(self, dt: float) -> Tuple[List[float], List[float], List[float]]:
         """Return (Ad row-major, Gamma, Lambda) for the step dt > 0."""
@@ -131,18 +140,10 @@ class StateVariableFilter:
         self.state = [[0.0, 0.0, 0.0] for _ in self.ramp]
         self.previous = [0.0] * len(self.ramp)
         self._hold = HoldDiscretisation(omega, 3)
-        self._dt = float('nan')               # the last dt, and its coefficients
-        self._c: Tuple[float, ...] = ()
-
-    def _coefficients(self, dt: float) -> Tuple[float, ...]:
-        if not abs(dt - self._dt) <= DT_TOLERANCE:   # x_new = Ad x + Gamma u0 + Lambda du
-            ad, gamma, lam = self._hold.discrete(dt)
-            self._dt, self._c = dt, tuple(ad + gamma + lam)
-        return self._c
 
     def prepare(self, dt: float) -> None:
         """Compute the discretisation for dt now, not on the first (timed) step."""
-        self._coefficients(dt)
+        self._hold.coefficients(dt)
 
     def reset(self, values) -> None:
         """Steady state at the given input values (all derivatives zero)."""
@@ -155,8 +156,9 @@ class StateVariableFilter:
 
         For a held input, ``values`` carries the value held over the step just ended.
         """
+        # x_new = Ad x + Gamma u0 + Lambda du
         a00, a01, a02, a10, a11, a12, a20, a21, a22, g0, g1, g2, l0, l1, l2 = \
-            self._coefficients(dt)
+            self._hold.coefficients(dt)
         new_state = []
         for i, value in enumerate(values):
             x0, x1, x2 = self.state[i]
@@ -186,19 +188,11 @@ class CommandFilter:
     def __init__(self, omega: float):
         self.omega = omega
         self._hold = HoldDiscretisation(omega, 2)
-        self._dt = float('nan')               # the last dt, and its coefficients
-        self._c: Tuple[float, ...] = ()
         self.reset(0.0)
-
-    def _coefficients(self, dt: float) -> Tuple[float, ...]:
-        if not abs(dt - self._dt) <= DT_TOLERANCE:
-            ad, gamma, _ = self._hold.discrete(dt)
-            self._dt, self._c = dt, tuple(ad + gamma)
-        return self._c
 
     def prepare(self, dt: float) -> None:
         """Compute the discretisation for dt now, not on the first (timed) step."""
-        self._coefficients(dt)
+        self._hold.coefficients(dt)
 
     def reset(self, value: float) -> None:
         """Rest at ``value``."""
@@ -207,7 +201,7 @@ class CommandFilter:
 
     def update(self, value: float, dt: float) -> Tuple[float, float, float]:
         """Advance by dt (previous input held), then return (y, y', y'') at the new input."""
-        a00, a01, a10, a11, g0, g1 = self._coefficients(dt)
+        a00, a01, a10, a11, g0, g1, _, _ = self._hold.coefficients(dt)   # held: no Lambda
         y = a00 * self.y + a01 * self.yd + g0 * self.input
         yd = a10 * self.y + a11 * self.yd + g1 * self.input
         self.y, self.yd, self.input = y, yd, value

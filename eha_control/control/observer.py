@@ -351,12 +351,9 @@ class FtdoEstimator:
         if dt > 1.5 * period and not self.full_state:
             n = int(math.ceil(dt / period))
             h = dt / n
-            for j in range(1, n):
-                frac = j / n
-                self._update(Measurement(
-                    last.t + frac * (meas.t - last.t), last.y + frac * (meas.y - last.y),
-                    last.p_load + frac * (meas.p_load - last.p_load),
-                    last.spool + frac * (meas.spool - last.spool)), u_prev, h)
+            held = first_order_hold((last.y, last.p_load, last.spool), meas, n)
+            for j, (y, p, ve) in enumerate(held[:-1]):     # the last one is meas itself
+                self._update(Measurement(last.t + (j + 1) * h, y, p, ve), u_prev, h)
             return self._update(meas, u_prev, h)
         return self._update(meas, u_prev, dt)
 
