@@ -70,8 +70,11 @@ def _processes_of_domain(domain: str):
 
 def test_demo_json_bag_and_clean_stop(tmp_path, demo_env):
     out_dir = tmp_path / 'run'
+    # the JSON, the bag and a clean stop; a busy core stalled the lockstep rig past
+    # the 50 ms stale limit once (102 ms): the watchdog's business (test_faults)
     done = _eha(demo_env, 'demo', '--scenario', 'paper_tracking', '--duration', '1.0',
-                '--loop', 'lockstep', '--json', '--out', str(out_dir))
+                '--loop', 'lockstep', '--json', '--out', str(out_dir),
+                '--set', 'controller.watchdog.stale_timeout=2.0')
     assert done.returncode == 0, done.stderr[-3000:]
     lines = [ln for ln in done.stdout.splitlines() if ln.strip()]
     assert len(lines) == 1, done.stdout          # exactly one JSON object on stdout
