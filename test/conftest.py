@@ -32,6 +32,13 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+# UDP only, for this process's participants and every node the suite starts:
+# the tests SIGKILL nodes, and a participant deleted after a peer died this way
+# can segfault in Fast DDS's shared-memory transport (SharedMemChannelResource::
+# release locks a port mutex the dead process left behind; gdb backtrace of
+# rclpy destroy_node, docs/reliability.md).  Set before any rclpy.init here.
+os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
+
 
 @pytest.fixture
 def ros_env():

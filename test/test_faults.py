@@ -296,7 +296,9 @@ def rig_killed(mode, stale=0.05):
         assert held and all(u == 0.0 for u in held), held[:10]
         # stale after stale_timeout (steady clock), 0 V at the next check; the rest is
         # scheduling of three processes on a loaded machine and this listener's queue
-        assert to_safe <= stale + 0.1, to_safe
+        # (measured 151 ms once under gdb with one core busy); a send blocked on the
+        # dead peer, the defect this guards against, took about 1 s (reliability.md)
+        assert to_safe <= stale + 0.3, to_safe
         return {'time_to_safe_s': to_safe, 'stale_timeout_s': stale,
                 'nonzero_after_safe': sum(1 for u in held if u != 0.0)}
     return fault
