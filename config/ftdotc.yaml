@@ -126,7 +126,7 @@
       deadzone_neg: 0.3  # [v_e] nominal valve overlap, closing side
     watchdog:  # When ftdotc_node stops controlling (0 V) and when it comes back (topic-contract.md).
       stale_timeout: 0.05  # [s] a measurement set older than this is stale: 0 V
-      reset_after: 0.1  # [s] a fault longer than this restarts the observer on recovery, a shorter one resumes
+      reset_after: 0.1  # [s] on recovery, a gap since the last stepped set up to this resumes the observer over it, a longer one restarts it
       max_stamp_jump: 10.0  # [periods] how far a set's stamp may run ahead (of the clock in realtime, of the previous set in lockstep)
       latch_faults: 5  # fault entries within latch_window that latch 0 V until deactivate + activate (0: never)
       latch_window: 10.0  # [s] the window of latch_faults

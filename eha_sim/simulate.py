@@ -106,7 +106,7 @@ def run(scenario: Scenario, controller: Optional[str] = None,
         u_valid, clipped = rig.sanitize_command(u)
         if out is not None and ctrl.t0 is not None:
             if not out.stepped and out.u is not None:
-                ctrl.held(u_valid)            # a fault's safe command reached the valve
+                ctrl.held(u_valid, meas.t)    # a fault's safe command reached the valve
             elif scenario.open_loop is not None or clipped:
                 ctrl.command_applied(u_valid)     # another command than the step's
         u = u_held = u_valid

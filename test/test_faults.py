@@ -261,7 +261,9 @@ def stamp_glitch(offset_s, first, last, every=1, zero_during=True, text='stamp g
         t_end = d.sent[last][0]
         time.sleep(0.2)
         assert b.error_seen(text), (b.listener.diagnostics[-5:], b.log()[-1500:])
-        assert 'restarting the observer' in b.log().split(text)[-1], b.log()[-1500:]
+        # the glitched sets never reach the observer: it resumes over the gap
+        # (or restarts, if a loaded machine made the gap longer than reset_after)
+        assert 'measurements sound again' in b.log().split(text)[-1], b.log()[-1500:]
         to_safe = first_safe_after(b, t_glitch)
         during = [u for t, u in b.commands_since(t_glitch + to_safe) if t < t_end]
         assert b.wait(lambda: sum(1 for _, u in b.commands_since(t_end + 0.05) if u) >= 50,

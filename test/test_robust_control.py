@@ -82,6 +82,47 @@ def test_a_loop_that_stalls_is_integrated_in_sub_steps(scenario, hold, max_e1, r
     assert m['max_abs_e1_after_1s'] <= max_e1 and m['rms_e1_after_1s'] <= rms_e1, m
 
 
+@pytest.mark.parametrize('scenario,max_e1', [
+    ('paper_tracking', 0.025),          # measured 19.8 mm (before: 722 mm, diverged)
+    ('realistic_tracking', 0.002),      # 0.98 mm
+])
+def test_a_stall_the_watchdog_names_is_resumed_over_the_gap(scenario, max_e1):
+    # with the default stamp-jump limit each 20 ms stall is a stamp glitch: 0 V
+    # from the glitch on, and the observer resumes, integrating the gap with the
+    # command the valve really held (its last, then 0 V)
+    _, m = run(load_scenario(scenario, {'duration': 4.0,
+                                        'stalls': {'every': 1.0, 'hold': 0.02}}))
+    assert m['faults'] == 3 and not m['diverged'], m['events']
+    assert sum('resuming' in e for e in m['events']) == 3, m['events']
+    assert m['max_abs_e1_after_1s'] <= max_e1, m['max_abs_e1_after_1s']
+
+
+def _estimates_after_a_gap(hold=None, u_gap=-7.0, u=-7.0):
+    """Return a paper-rig estimate after 50 ms of sound steps at u and one 20 ms gap."""
+    scenario = load_scenario('paper_tracking', {'noise': False})
+    ctrl = make_controller(scenario.controller_params)
+    rig = Rig(scenario.rig, seed=1, nominal=ctrl.model)
+    est = ctrl.estimator
+    est.prepare(1e-3)
+    est.reset(rig.measure(), u)
+    for _ in range(50):
+        rig.advance(u, 1e-3)
+        est.update(rig.measure(), u, 1e-3)
+    t_gap = rig.t
+    rig.advance(u, 0.02)
+    if hold is not None:
+        est.hold(0.0, t_gap + hold)         # the valve at 0 V from t_gap + hold on
+    return est.update(rig.measure(), u_gap, 0.02)
+
+
+def test_a_hold_applies_from_its_time_on_in_the_gap():
+    plain = _estimates_after_a_gap()
+    assert _estimates_after_a_gap(hold=0.025) == plain       # after the gap: no effect
+    early, late = _estimates_after_a_gap(hold=0.0), _estimates_after_a_gap(hold=0.015)
+    assert early != plain and late != plain and early != late
+    assert early == _estimates_after_a_gap(u_gap=0.0)        # from its start: all of it
+
+
 def _flow_gain_after(seconds: float, k_q_error: float) -> float:
     scenario = load_scenario('paper_noise', {'rig.model_error.k_q': k_q_error})
     ctrl = make_controller(scenario.controller_params)

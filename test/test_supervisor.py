@@ -133,16 +133,29 @@ def test_realtime_staleness_counts_the_stamp_age():
     assert out.u == 0.0 and sup.fault is Fault.STALE
 
 
-@pytest.mark.parametrize('stamps,text', [
-    ((0, 1, 2, 1), 'went back by 1.000 ms'),
-    ((0, 1, 2, 200), 'ahead of the previous set'),
+@pytest.mark.parametrize('stamps,text,recovery', [
+    # the set that went back never reached the observer: 1 ms since the last it stepped
+    ((0, 1, 2, 1), 'went back by 1.000 ms', 'resuming'),
+    # lockstep, 20 sets lost: a gap the observer integrates
+    ((0, 1, 2, 22), 'ahead of the previous set', 'resuming'),
+    ((0, 1, 2, 200), 'ahead of the previous set', 'restarting the observer'),   # 198 ms
 ])
-def test_stamp_glitches_are_faults_and_restart_the_observer(stamps, text):
-    sup = supervisor()
+def test_stamp_glitches_are_faults_and_the_gap_decides_the_recovery(stamps, text, recovery):
+    sup = supervisor(reset_after=0.1)
     for k in stamps:
         out = tick(sup, k)
     assert out.u == 0.0 and sup.fault is Fault.STAMP and text in sup.detail
     out = tick(sup, max(stamps) + 1)
+    assert out.stepped and recovery in out.events[0].text
+
+
+def test_a_stamp_that_went_back_for_good_restarts_the_observer():
+    # the driver's clock stepped back 1 s and goes on from there: no gap to integrate
+    sup = supervisor()
+    for k in range(2000, 2010):
+        tick(sup, k)
+    tick(sup, 1000)
+    out = tick(sup, 1001)
     assert out.stepped and 'restarting the observer' in out.events[0].text
 
 
@@ -266,11 +279,35 @@ def test_offline_a_restart_blends_from_where_the_piston_drifted(start):
     assert any('restarting the observer' in e for e in m['events'])
     # the first step after the restart (during the fault the last internals are held)
     k = next(i for i in range(1700, 1800) if traj['y_ref'][i] != traj['y_ref'][1600])
-    gap = abs(traj['y_ref'][k] - traj['y'][k])
-    if start == 'blend':
-        assert gap < 1e-9 and abs(traj['v_ref'][k]) < 1e-9     # no jump on restart
-    else:
-        assert gap > 1e-4             # the paper's: the trajectory goes on in absolute time
+    # no jump on restart, also for the paper's start: immediate is the first start's
+    assert abs(traj['y_ref'][k] - traj['y'][k]) < 1e-9 and abs(traj['v_ref'][k]) < 1e-9
+
+
+def frozen_for(ms, at=3000):
+    """Freeze the driver's sets for ``ms`` periods from set ``at`` on."""
+    def inject(k, samples, now):
+        if at <= k < at + ms:
+            return {key: s._replace(stamp_ns=(at - 1) * PERIOD_NS, received=(at - 1) * 1e-3)
+                    for key, s in samples.items()}, now
+        return samples, now
+    return inject
+
+
+@pytest.mark.parametrize('scenario_name,ms,max_e1', [
+    # the valve holds the last command for 40 ms (a stamp glitch, then resuming):
+    # 40.6 mm; integrated as if 0 V had been held over the whole gap: diverged
+    ('paper_tracking', 40, 0.06),
+    # 50 ms then stale: 0 V for 10 ms, resuming: 59.1 mm (before: diverged)
+    ('paper_tracking', 60, 0.08),
+    # 0.4 s: restarting, the reference blended from the piston: 60.4 mm (before:
+    # the trajectory in absolute time, diverged)
+    ('paper_tracking', 400, 0.08),
+    ('realistic_tracking', 400, 0.005),     # 3.07 mm (before: 17.4 mm)
+])
+def test_a_driver_that_stops_is_ridden_through(scenario_name, ms, max_e1):
+    traj, m = run(load_scenario(scenario_name, {'duration': 5.0}), inject=frozen_for(ms))
+    assert m['faults'] == 1 and not m['diverged'], m['events']
+    assert m['max_abs_e1_after_1s'] <= max_e1, m['max_abs_e1_after_1s']
 
 
 def test_the_pressure_trip_is_a_fraction_of_the_supply_pressure():

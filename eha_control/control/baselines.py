@@ -30,7 +30,7 @@ docs/baselines.md gives the equations and the gains.
 """
 
 import math
-from typing import Tuple
+from typing import Optional, Tuple
 
 from eha_control.control.interfaces import Estimate
 from eha_control.control import spec
@@ -93,6 +93,7 @@ class LevantEstimator:
         self.pos = LevantObserver(2, gains.L_pos)
         self.pressure = LevantObserver(1, gains.L_pressure)
         self.spool = LevantObserver(2, gains.L_spool)
+        self.u_hold: Optional[float] = None     # a fault's safe value (hold)
 
     def prepare(self, dt: float) -> None:
         """Nothing to precompute."""
@@ -103,9 +104,16 @@ class LevantEstimator:
         self.pressure.reset(meas.p_load)
         self.spool.reset(meas.spool)
         self.previous = (meas.y, meas.p_load, meas.spool)
+        self.u_hold = None
+
+    def hold(self, u: float, t: float) -> None:
+        """Take u as held over the whole next update (these observers keep no time)."""
+        self.u_hold = u
 
     def update(self, meas: Measurement, u_prev: float, dt: float) -> Estimate:
         """Return (x2_hat, x5_hat, Delta_hat)."""
+        if self.u_hold is not None:
+            u_prev, self.u_hold = self.u_hold, None
         m = self.model
         n = self.SUBSTEPS
         h = dt / n
@@ -137,6 +145,7 @@ class EsoEstimator:
         self.l_pos = (3 * w1, 3 * w1 * w1, w1 ** 3)
         self.l_p = (2 * w2, w2 * w2)
         self.l_sp = (3 * w3, 3 * w3 * w3, w3 ** 3)
+        self.u_hold: Optional[float] = None     # a fault's safe value (hold)
 
     def prepare(self, dt: float) -> None:
         """Nothing to precompute."""
@@ -147,9 +156,16 @@ class EsoEstimator:
         self.p, self.d3 = meas.p_load, 0.0
         self.ve, self.vd, self.d5 = meas.spool, 0.0, 0.0
         self.previous = (meas.y, meas.p_load, meas.spool)
+        self.u_hold = None
+
+    def hold(self, u: float, t: float) -> None:
+        """Take u as held over the whole next update (these observers keep no time)."""
+        self.u_hold = u
 
     def update(self, meas: Measurement, u_prev: float, dt: float) -> Estimate:
         """Return (x2_hat, x5_hat, Delta_hat)."""
+        if self.u_hold is not None:
+            u_prev, self.u_hold = self.u_hold, None
         m = self.model
         n = self.SUBSTEPS
         h = dt / n

@@ -106,18 +106,19 @@ class Controller:
         """
         if not meas.is_sound():
             raise ValueError(f'cannot reset the controller from an unsound measurement {meas}')
-        if not (keep_time_origin and self.t0 is not None):
-            self.t0 = meas.t
+        restart = keep_time_origin and self.t0 is not None
+        t0 = self.t0 if restart and self.t0 is not None else meas.t
+        self.t0 = t0
         self.t_prev = meas.t
         self.u_prev = self.u_last = self.safe_command   # the valve holds it over this step
         # the reference starts (again) where the piston is: no jump at activation,
         # nor at a restart after a long fault (the piston drifted meanwhile)
-        ref, t = self.settings.reference, meas.t - self.t0
+        ref, t = self.settings.reference, meas.t - t0
         if ref.source == 'topic':
             self.reference = SetpointFilter(meas.y, t, limits_of(ref), window(self.params))
             self._retarget = self.target is not None
         else:
-            self.reference = start_reference(self.trajectory, ref, meas.y, t)
+            self.reference = start_reference(self.trajectory, ref, meas.y, t, restart)
         # commands computed but not yet at the valve, oldest first
         self.pending = collections.deque([self.safe_command] * self.latency)
         self._reset(meas)
@@ -197,17 +198,21 @@ class Controller:
             else:
                 self.u_prev = u
 
-    def held(self, u: float) -> None:
+    def held(self, u: float, t: float) -> None:
         """
-        Tell the controller the valve holds ``u`` instead of its commands (a fault's safe value).
+        Tell the controller the valve holds ``u`` from time ``t`` on (a fault's safe value).
 
-        Between steps: ``u`` is what the valve holds over the gap until the next
-        step, which the estimators integrate (in sub-steps when it is long), and
-        it supersedes the commands still in flight (it went out after them).
+        Between steps, ``t`` in the measurements' time base (s): until ``t`` the
+        valve held the commands as sent, from ``t`` until the next step ``u``,
+        which the estimators integrate over the gap (in sub-steps when it is
+        long); ``u`` supersedes the commands still in flight (it went out after
+        them).  Measured on the paper rig, a 20 ms stall integrated as if 0 V
+        had been held all along made it diverge (docs/robustness.md).
         """
         if math.isfinite(u):
-            self.u_last = self.u_prev = u
+            self.u_last = u
             self.pending = collections.deque([u] * self.latency)
+            self._held(u, t)
 
     def internals(self) -> Dict[str, float]:
         """Return the latest reference, errors, mu, estimates and timing."""
@@ -216,6 +221,10 @@ class Controller:
     # -- what a controller defines ----------------------------------------
     def _reset(self, meas: Measurement) -> None:
         raise NotImplementedError
+
+    def _held(self, u: float, t: float) -> None:
+        """Hold u from t on: without an estimator, the next step's u_prev."""
+        self.u_prev = u
 
     def _compute(self, meas: Measurement, t: float, dt: float,
                  ref: Tuple[float, ...]) -> Tuple[float, Dict[str, float]]:
@@ -273,6 +282,9 @@ class BacksteppingController(Controller):
         self.estimator.prepare(self.dt_nominal)
         if self.law.dz_filter is not None:
             self.law.dz_filter.prepare(self.dt_nominal)
+
+    def _held(self, u: float, t: float) -> None:
+        self.estimator.hold(u, t)
 
     def _compute(self, meas: Measurement, t: float, dt: float,
                  ref: Tuple[float, ...]) -> Tuple[float, Dict[str, float]]:

@@ -47,6 +47,9 @@ class Estimator(Protocol):
     def update(self, meas: Measurement, u_prev: float, dt: float) -> Estimate:
         """Advance by dt with u_prev held over it; return (x2_hat, x5_hat, Delta_hat)."""
 
+    def hold(self, u: float, t: float) -> None:
+        """Hear that the valve holds u from time t on (a fault's safe value) until update."""
+
 
 class FrontEnd(Protocol):
     """The FTDO's channel signals (chi_i, chi_i', phi_i), i = 2, 3, 5."""

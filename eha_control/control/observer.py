@@ -317,6 +317,8 @@ class FtdoEstimator:
             model, g.omega_pos if omega_pos is None else omega_pos, g.omega_spool)
         self.period = math.inf          # the nominal period (prepare)
         self.last = Measurement(math.nan, math.nan, math.nan, math.nan)  # the last sample
+        # a fault's safe value: the valve holds u_hold from t_hold on (hold)
+        self.t_hold, self.u_hold = math.inf, 0.0
 
     def prepare(self, dt: float) -> None:
         """Precompute discretisations for the nominal period (the longest sub-step)."""
@@ -329,6 +331,7 @@ class FtdoEstimator:
         self.ftdo.reset(self.front_end.channel_states(meas))
         self.velocity_observer.reset(meas.y, meas.spool, meas.p_load)
         self.last = meas
+        self.t_hold = math.inf
 
     @property
     def flow_gain(self) -> float:
@@ -345,17 +348,32 @@ class FtdoEstimator:
         last and this sample interpolated linearly (first-order hold), with the
         valve's command held.  Measured on the paper rig, bursts of 4-11 ms
         holds every 2 s made it diverge when the long dt was one step.
+        After ``hold`` the sub-steps from its time on integrate its command.
         """
-        last, period = self.last, self.period
+        last, period, t_hold, u_hold = self.last, self.period, self.t_hold, self.u_hold
         self.last = meas
+        self.t_hold = math.inf
         if dt > 1.5 * period and not self.full_state:
             n = int(math.ceil(dt / period))
             h = dt / n
             held = first_order_hold((last.y, last.p_load, last.spool), meas, n)
-            for j, (y, p, ve) in enumerate(held[:-1]):     # the last one is meas itself
-                self._update(Measurement(last.t + (j + 1) * h, y, p, ve), u_prev, h)
-            return self._update(meas, u_prev, h)
-        return self._update(meas, u_prev, dt)
+            for j, (y, p, ve) in enumerate(held):      # the last one is meas itself
+                t = last.t + (j + 1) * h
+                # the command over this sub-step: at its midpoint
+                u = u_prev if t - 0.5 * h < t_hold else u_hold
+                est = self._update(meas if j == n - 1 else Measurement(t, y, p, ve), u, h)
+            return est
+        return self._update(meas, u_prev if meas.t - 0.5 * dt < t_hold else u_hold, dt)
+
+    def hold(self, u: float, t: float) -> None:
+        """
+        Hear that the valve holds u from time t on (a fault's safe value), until update.
+
+        Until t it held the commands as sent: a stall before the fault (no
+        sample, the valve at its last command) is integrated with that command.
+        """
+        self.t_hold = min(self.t_hold, t)
+        self.u_hold = u
 
     def _update(self, meas: Measurement, u_prev: float, dt: float) -> Estimate:
         dhat: Disturbances

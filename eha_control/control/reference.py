@@ -297,15 +297,18 @@ def _rest_to_rest(span: float, limits: Sequence[float]) -> float:
 
 
 def start_reference(trajectory: Reference, ref: spec.Reference, y0: float,
-                    t_start: float) -> Reference:
+                    t_start: float, restart: bool = False) -> Reference:
     """
     Return the reference a controller follows from ``t_start`` on, the piston at ``y0``.
 
-    hold: y0.  start immediate: the trajectory as it is.  start blend: the
-    trajectory reached from y0 at rest (StartBlend).
+    hold: y0.  start immediate: the trajectory as it is, at the first start
+    only.  start blend, and every ``restart`` (after a fault, a re-activation):
+    the trajectory reached from y0 at rest (StartBlend).  Measured on the paper
+    rig: restarted after a driver stopped for 150-400 ms, the trajectory in
+    absolute time diverged, the blend holds 60 mm (docs/robustness.md).
     """
     if isinstance(trajectory, Hold) or ref.type == 'hold':
         return Hold(float(y0))
-    if ref.start == 'immediate':
+    if ref.start == 'immediate' and not restart:
         return trajectory
     return StartBlend(trajectory, y0, t_start, ref.blend_time, limits_of(ref))

@@ -550,8 +550,8 @@ class Watchdog:
 
     stale_timeout: float = param(0.05, 's', 'a measurement set older than this is stale: 0 V',
                                  above(0.0, 'must be finite and > 0'))
-    reset_after: float = param(0.1, 's', 'a fault longer than this restarts the observer on '
-                               'recovery, a shorter one resumes',
+    reset_after: float = param(0.1, 's', 'on recovery, a gap since the last stepped set up '
+                               'to this resumes the observer over it, a longer one restarts it',
                                above(0.0, 'must be finite and > 0'))
     max_stamp_jump: float = param(10.0, 'periods', "how far a set's stamp may run ahead (of the "
                                   'clock in realtime, of the previous set in lockstep)',

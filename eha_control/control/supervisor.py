@@ -27,10 +27,12 @@ measured output and the clocks; it decides, once per period, *step or hold*:
                                           output finite? ──► u, stamp
 
 Faults are a ``Fault`` kind plus a detail text; the loop logs the ``events``
-and reports ``status``.  Recovery: a fault shorter than ``reset_after`` resumes
-the observer (dt is measured, it integrates over the gap), a longer one, or one
-that left the observer unusable (stamp glitch, non-finite output), restarts it
-from the next sound set.  ``latch_faults`` entries into a fault within
+and reports ``status``.  Recovery: when the gap since the last set the observer
+stepped is at most ``reset_after`` (the rig's time: a lockstep rig that waited
+has none), the observer resumes and integrates it, told by ``Controller.held``
+what the valve held; a longer or backward gap, an activation, or a fault that
+left the observer unusable (non-finite output, a failed step) restarts it from
+the next sound set.  ``latch_faults`` entries into a fault within
 ``latch_window`` latch: 0 V until ``activate`` (the explicit reset).  The clocks
 are arguments, so every rule runs offline in microseconds and is unit-tested.
 """
@@ -102,7 +104,7 @@ class Policy:
     """The watchdog's timing and latch rules (``watchdog.*`` parameters)."""
 
     stale_timeout: float = 0.05     # s, a set older than this (steady clock) is stale
-    reset_after: float = 0.1        # s, a fault longer than this restarts the observer
+    reset_after: float = 0.1        # s, a longer gap in the stepped sets restarts the observer
     max_stamp_jump: float = 10.0    # periods a stamp may run ahead
     latch_faults: int = 5           # fault entries within latch_window that latch (0: never)
     latch_window: float = 10.0      # s
@@ -260,11 +262,15 @@ class Supervisor:
         c = self.controller
         recovered = None
         if self._needs_reset:
-            restart = (self._fault_since is None or self._force_reset
-                       or now - self._fault_since > self.policy.reset_after)
-            if (self.lockstep and not self._force_reset and self.last_stepped_ns is not None
-                    and 0 < t_ns - self.last_stepped_ns <= 1.5e9 * c.dt_nominal):
-                restart = False      # lockstep: the rig only waited; no sample was lost
+            # the observer integrates the gap since the last set it stepped (in
+            # sub-steps, the valve holding the safe value): a short gap resumes,
+            # whatever the fault; a long or backward one, an activation or a
+            # state the fault left unusable restarts it.  The gap is the rig's
+            # time, so a lockstep rig that only waited resumes however long.
+            gap = (None if self.last_stepped_ns is None
+                   else (t_ns - self.last_stepped_ns) * 1e-9)
+            restart = (self._fault_since is None or self._force_reset or gap is None
+                       or not 0.0 < gap <= self.policy.reset_after)
             if restart or c.t0 is None:
                 c.reset(m, keep_time_origin=c.t0 is not None)
             self._needs_reset = self._force_reset = False
@@ -344,7 +350,6 @@ class Supervisor:
         else:
             self._stamp_fault = None
         if self._stamp_fault:
-            self._force_reset = True
             return Fault.STAMP, self._stamp_fault
         return Fault.NONE, ''
 

@@ -324,14 +324,16 @@ class FtdotcNode(LifecycleNode):
                 return
             with self.lock:
                 samples = samples_of(self.latest)
-            out = self.sup.tick(samples, time.monotonic(), time.time_ns(), step)
+            wall_ns = time.time_ns()
+            out = self.sup.tick(samples, time.monotonic(), wall_ns, step)
             # lockstep: a fault's 0 V once, when it begins (a rig that waits needs
             # no more; a flood of them would push its set's answer out of its queue)
             once = self.lockstep and not out.stepped and not out.events
             if out.u is not None and not once:
                 self.publish_command(out.stamp_ns, out.u)
                 if not out.stepped and not self.lockstep and self.controller.t0 is not None:
-                    self.controller.held(out.u)      # the valve holds the safe value
+                    # the valve holds the safe value from now (stamps share this clock)
+                    self.controller.held(out.u, wall_ns * 1e-9)
             if out.stepped:
                 internals = self.controller.internals()
                 internals['latency'] = (
