@@ -16,7 +16,8 @@
 Benchmark the loop across two hosts, realtime above all (not a unit test; needs root).
 
 ``sudo python bench/bench_two_hosts.py [--duration 4] [--modes realtime,lockstep]
-[--repeat 1] [--one-host] [--json]``
+[--repeat 1] [--one-host] [--scenario paper_tracking] [--set KEY=VALUE] [--keep DIR]
+[--json]``
 
 Makes the two network namespaces of test/netns.py (rig and ctl, one veth
 pair), then runs ``eha demo --loop <mode>`` in ``ctl`` with
@@ -32,6 +33,7 @@ figures depend on.
 """
 
 import argparse
+import contextlib
 import json
 import os
 from pathlib import Path
@@ -51,12 +53,15 @@ DDS_VARIABLES = ('ROS_STATIC_PEERS', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOCAL
                  'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 
 
-def one_run(label, mode, prefix, rig_prefix, env, duration, hosts) -> dict:
-    """Run one demo and return its figures."""
-    with tempfile.TemporaryDirectory(prefix='eha_two_hosts_') as tmp:
+def one_run(label, mode, prefix, rig_prefix, env, duration, hosts, keep=None,
+            scenario='paper_tracking', sets=()) -> dict:
+    """Run one demo and return its figures (``keep``: a directory that keeps its bag)."""
+    kept = contextlib.nullcontext(keep and tempfile.mkdtemp(prefix='run_', dir=keep))
+    with kept if keep else tempfile.TemporaryDirectory(prefix='eha_two_hosts_') as tmp:
         cmd = [*prefix, sys.executable, '-m', 'eha_control', 'demo', '--scenario',
-               'paper_tracking', '--loop', mode, '--duration', f'{duration:g}',
-               '--json', '--out', str(Path(tmp) / 'run')]
+               scenario, '--loop', mode, '--duration', f'{duration:g}',
+               '--json', '--out', str(Path(tmp) / 'run'),
+               *[a for kv in sets for a in ('--set', kv)]]
         if rig_prefix:
             cmd += ['--rig-prefix', ' '.join(rig_prefix)]
         before = hosts.counters('rig')
@@ -80,7 +85,9 @@ def one_run(label, mode, prefix, rig_prefix, env, duration, hosts) -> dict:
         'run': label, 'mode': mode, 'wall': wall, 'load_1min': load,
         'finite': metrics['finite'], 'diverged': metrics['diverged'],
         'rms_e1_after_1s': metrics['rms_e1_after_1s'],
-        'faults': report['supervision']['faults'],
+        # the demo's own count ends with the rig: its stop is a stale fault, no fault
+        'faults': metrics['faults'], 'events': metrics['events'],
+        'max_abs_e1_after_1s': metrics['max_abs_e1_after_1s'],
         'samples': period['samples'], 'missed': period['missed'],
         'missed_fraction': period['missed_fraction'], 'jitter_p99': period['jitter_p99'],
         'latency_observed_median': obs.get('median'), 'latency_observed_p99': obs.get('p99'),
@@ -98,6 +105,10 @@ def main() -> int:
     p.add_argument('--repeat', type=int, default=1)
     p.add_argument('--one-host', action='store_true', help='also the two one-host runs')
     p.add_argument('--json', action='store_true')
+    p.add_argument('--keep', help='keep the runs (bags) in this directory')
+    p.add_argument('--scenario', default='paper_tracking')
+    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                   help='a scenario override for eha demo (repeatable)')
     args = p.parse_args()
     base = {k: v for k, v in os.environ.items() if k not in DDS_VARIABLES}
     base['PYTHONPATH'] = str(ROOT) + os.pathsep + base.get('PYTHONPATH', '')
@@ -113,7 +124,8 @@ def main() -> int:
                     base['ROS_DOMAIN_ID'] = str((os.getpid() + k) % 60 + 40)
                     rows.append(one_run('two hosts (UDP over the veth)', mode,
                                         hosts.prefix('ctl'), hosts.prefix('rig'), udp,
-                                        args.duration, hosts))
+                                        args.duration, hosts, args.keep, args.scenario,
+                                        args.set))
                     if args.one_host:
                         rows.append(one_run('one host, UDP over lo', mode, hosts.prefix('ctl'),
                                             None, udp, args.duration, hosts))
@@ -132,8 +144,9 @@ def main() -> int:
             print(f"{r['run']} ({r['mode']}): error {r['error']}")
             continue
         print(f"{r['run']}: {args.duration:g} s {r['mode']}, load {r['load_1min']:.1f}: "
-              f"finite {r['finite']}, diverged {r['diverged']}, RMS e1 after 1 s "
-              f"{1e3 * r['rms_e1_after_1s']:.3g} mm, {r['faults']} watchdog faults; "
+              f"finite {r['finite']}, diverged {r['diverged']}, max / RMS e1 after 1 s "
+              f"{1e3 * r['max_abs_e1_after_1s']:.3g} / {1e3 * r['rms_e1_after_1s']:.3g} mm, "
+              f"{r['faults']} watchdog faults; "
               f"missed {r['missed']} ({100 * r['missed_fraction']:.1f} %), jitter p99 "
               f"{1e3 * r['jitter_p99']:.2f} ms; latency observed median "
               f"{1e3 * r['latency_observed_median']:.2f} ms, p99 "
@@ -142,6 +155,8 @@ def main() -> int:
               f"{1e3 * r['latency_reported_p99']:.2f} ms); unanswered "
               f"{100 * r['unanswered_fraction']:.1f} %; veth rig side "
               f"{r['veth_rig_rx']} in / {r['veth_rig_tx']} out")
+        for event in r['events']:
+            print(f'    {event}')
     return 0
 
 

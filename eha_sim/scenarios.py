@@ -24,7 +24,11 @@ setpoints (a list of [time s, position m]: what a run-time reference topic
 would send, through the same pre-filter; needs controller.reference.source:
 topic), stalls ({every: s, hold: s}: from t = every on, once every ``every``
 seconds the controller does not run for ``hold`` seconds and the valve holds
-its command, as when a realtime loop stalls).  ``--set`` overrides use the
+its command, as when a realtime loop stalls), jitter ({typical: s, spread: s,
+spike: s, spike_every: s}: each command reaches the valve typical + spread |N(0,1)|
+seconds after its sample, plus ``spike`` once every ``spike_every`` seconds on
+average, in order; at each period the valve takes the newest arrived, as a
+realtime rig over ROS does).  ``--set`` overrides use the
 same tree: ``duration=5``, ``controller.gains.a1=30``,
 ``rig.friction.coulomb=800``.
 """
@@ -63,6 +67,7 @@ class Scenario:
     initial_position: float = 0.0
     setpoints: Tuple[Tuple[float, float], ...] = ()
     stalls: Optional[Tuple[float, float]] = None     # (every, hold) s
+    jitter: Optional[Tuple[float, float, float, float]] = None  # typical, spread, spike, every
 
 
 def list_scenarios():
@@ -78,9 +83,10 @@ def list_scenarios():
 # Top-level scenario keys (the module docstring says what each means).
 SCENARIO_KEYS = ('control_rate', 'controller', 'delay_samples', 'description', 'duration',
                  'initial_position', 'mode', 'noise', 'open_loop', 'rig', 'rig_overrides',
-                 'seed', 'setpoints', 'stalls')
+                 'seed', 'setpoints', 'stalls', 'jitter')
 OPEN_LOOP_KEYS = ('amplitude', 'omega', 'type')
 STALL_KEYS = ('every', 'hold')
+JITTER_KEYS = ('typical', 'spread', 'spike', 'spike_every')
 MAX_DURATION = 3600.0       # s: an offline run this long already takes hours
 MIN_PERIODS = 2             # a run shorter than two control periods has no metrics
 
@@ -156,6 +162,19 @@ def _stalls(value) -> Optional[Tuple[float, float]]:
     hold = _number(value['hold'], 'stalls.hold', f'> 0 and < stalls.every = {every:g}',
                    lambda v: 0 < v < every)
     return every, hold
+
+
+def _jitter(value) -> Optional[Tuple[float, float, float, float]]:
+    if value is None:
+        return None
+    if not isinstance(value, dict) or sorted(value) != sorted(JITTER_KEYS):
+        raise ValueError(f'jitter = {value!r} must be a mapping with exactly the keys '
+                         f'{", ".join(JITTER_KEYS)} (seconds)')
+    typical, spread, spike = (_number(value[k], f'jitter.{k}', 'finite and >= 0',
+                                      lambda v: math.isfinite(v) and v >= 0)
+                              for k in JITTER_KEYS[:3])
+    every = _number(value['spike_every'], 'jitter.spike_every', '> 0', lambda v: v > 0)
+    return typical, spread, spike, every
 
 
 def _delay(value) -> int:
@@ -279,6 +298,8 @@ def _resolve(path: Path, tree: dict, overrides: dict) -> Scenario:
         params['mode'] = tree['mode']
     params = merged({**params, **flatten(tree.get('controller') or {})})
     validate(params)
+    if tree.get('jitter') is not None and tree.get('delay_samples'):
+        raise ValueError('jitter and delay_samples are two models of the loop latency: set one')
     return Scenario(
         name=Path(path).stem,
         description=' '.join(str(tree.get('description', '')).split()),
@@ -296,4 +317,5 @@ def _resolve(path: Path, tree: dict, overrides: dict) -> Scenario:
                                  'finite', math.isfinite),
         setpoints=_setpoints(tree.get('setpoints'), params),
         stalls=_stalls(tree.get('stalls')),
+        jitter=_jitter(tree.get('jitter')),
     )

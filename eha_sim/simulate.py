@@ -28,6 +28,7 @@ the step of their time).  No ROS needed.
 
 import collections
 import dataclasses
+import math
 from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
@@ -71,11 +72,15 @@ def run(scenario: Scenario, controller: Optional[str] = None,
     # loop latency: the valve gets each command delay_samples periods late (a
     # realtime rig applies the command of sample k at k + 1 or k + 2)
     pending = collections.deque([0.0] * scenario.delay_samples)
-    u_held = 0.0
+    u_held = u_valve_held = 0.0
     # stalls: samples the controller never sees (the valve holds its command);
     # its next step sees the whole gap as one dt
     every_k, hold_k = ((int(round(scenario.stalls[0] / dt)), int(round(scenario.stalls[1] / dt)))
                        if scenario.stalls else (0, 0))
+    # jitter: commands in flight (arrival s, u), in order; the valve takes the newest arrived
+    in_flight: collections.deque = collections.deque()
+    jitter_rng = np.random.default_rng(scenario.seed + 1)
+    arrived = -math.inf
     for k in range(n):
         meas = rig.measure(full_state=full_state)
         truth = rig.truth()
@@ -124,7 +129,17 @@ def run(scenario: Scenario, controller: Optional[str] = None,
         if progress and k % report_every == 0:
             progress(k / (n - 1))
         if k < n - 1:
-            if pending:
+            if scenario.jitter is not None:
+                typical, spread, spike, spike_every = scenario.jitter
+                late = typical + spread * abs(jitter_rng.standard_normal())
+                if jitter_rng.random() < dt / spike_every:
+                    late += spike
+                arrived = max(arrived, meas.t + late)    # one writer: in order
+                in_flight.append((arrived, u))
+                while in_flight and in_flight[0][0] <= meas.t + 1e-12:
+                    u_valve_held = in_flight.popleft()[1]
+                u_valve = u_valve_held
+            elif pending:
                 # the controller is not told: on a rig it does not know the latency
                 pending.append(u)
                 u_valve = pending.popleft()

@@ -135,6 +135,26 @@ def test_loop_latency_untold_diverges_default_holds_zero_to_four():
         load_scenario('paper_tracking', {'delay_samples': -1})
 
 
+def test_jitter_without_spread_is_a_fixed_delay_and_bad_jitter_is_refused():
+    # every command 0.5 ms late: the valve takes it at the next period, one sample
+    fixed = load_scenario('realistic_tracking', {'duration': 1.0, 'delay_samples': 1})
+    late = load_scenario('realistic_tracking', {'duration': 1.0, 'jitter': {
+        'typical': 0.5e-3, 'spread': 0.0, 'spike': 0.0, 'spike_every': 1.0}})
+    (a, _), (b, _) = run(fixed), run(late)
+    assert np.array_equal(a['u'], b['u']) and np.array_equal(a['y'], b['y'])
+    spread = load_scenario('realistic_tracking', {'duration': 1.0, 'jitter': {
+        'typical': 0.8e-3, 'spread': 0.2e-3, 'spike': 3e-3, 'spike_every': 0.1}})
+    assert not np.array_equal(run(spread)[0]['y'], b['y'])
+    with pytest.raises(ValueError, match='jitter.spread = -1'):
+        load_scenario('paper_tracking', {'jitter': {'typical': 0.0, 'spread': -1,
+                                                    'spike': 0.0, 'spike_every': 1.0}})
+    with pytest.raises(ValueError, match='exactly the keys typical, spread, spike'):
+        load_scenario('paper_tracking', {'jitter': {'typical': 1e-3}})
+    with pytest.raises(ValueError, match='jitter and delay_samples'):
+        load_scenario('paper_tracking', {'delay_samples': 1, 'jitter': {
+            'typical': 0.0, 'spread': 0.0, 'spike': 0.0, 'spike_every': 1.0}})
+
+
 OPEN_LOOP_20V = {'type': 'sine', 'amplitude': 20.0, 'omega': 3.141592653589793}
 
 

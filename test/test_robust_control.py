@@ -97,6 +97,17 @@ def test_a_stall_the_watchdog_names_is_resumed_over_the_gap(scenario, max_e1):
     assert m['max_abs_e1_after_1s'] <= max_e1, m['max_abs_e1_after_1s']
 
 
+REALTIME_JITTER = {'typical': 0.8e-3, 'spread': 0.2e-3, 'spike': 3e-3, 'spike_every': 0.3}
+
+
+@pytest.mark.parametrize('seed', [1, 2, 3])
+def test_the_realistic_rig_holds_a_realtime_loops_command_jitter(seed):
+    # the latency of the two-host realtime runs (docs/robustness.md): 0.8 ms and
+    # spikes of 3 ms; measured max e1 after 1 s 0.05-0.14 mm over five seeds
+    _, m = run(load_scenario('realistic_tracking', {'seed': seed, 'jitter': REALTIME_JITTER}))
+    assert not m['diverged'] and m['max_abs_e1_after_1s'] < 5e-4, m['max_abs_e1_after_1s']
+
+
 def _estimates_after_a_gap(hold=None, u_gap=-7.0, u=-7.0):
     """Return a paper-rig estimate after 50 ms of sound steps at u and one 20 ms gap."""
     scenario = load_scenario('paper_tracking', {'noise': False})

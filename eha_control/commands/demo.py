@@ -253,6 +253,9 @@ def _scenario(args):
         raise UsageError(f'scenario {scenario.name} has setpoints: eha demo does not publish '
                          'them; run it offline (eha simulate) or publish to '
                          '/eha/ftdotc_node/reference yourself')
+    if scenario.jitter is not None or scenario.stalls is not None:
+        raise UsageError(f'scenario {scenario.name} has jitter or stalls: models of a realtime '
+                         'loop for eha simulate; eha demo --loop realtime has the real ones')
     if scenario.delay_samples and args.loop != 'lockstep':
         raise UsageError(f'delay_samples = {scenario.delay_samples} needs --loop lockstep '
                          '(a realtime loop over ROS has its own latency)')
