@@ -184,8 +184,6 @@ class Bench:
     def close(self):
         if self.driver is not None:
             self.driver.running.clear()
-        self.listener.close_driver = None
-        if self.driver is not None:
             self.driver.close()
         self.listener.close()
 

@@ -89,6 +89,19 @@ def test_replay_node_speed_parameter_and_its_former_name(param, warned, ros_env,
     assert rc == 2 and 'speed must be > 0, got 0.0' in log, log
 
 
+@pytest.mark.ros
+@pytest.mark.parametrize('args, warned', [((), False), (('namespace:=/old',), True)])
+def test_replay_node_former_namespace_parameter_says_what_replaced_it(args, warned, ros_env,
+                                                                      tmp_path):
+    from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
+    write_trajectory_bag(synthetic_trajectory(0.2, seed=4), tmp_path / 'bag')
+    rc, log = _node('replay_node', ros_env, f'bag:={tmp_path / "bag"}', 'speed:=4.0', *args)
+    assert rc == 0, log
+    assert ("parameter 'namespace' is deprecated, use the node's namespace "
+            '(-r __ns:=/old)' in log) is warned, log
+    assert ('under /old' in log) is warned, log      # and it still names the output
+
+
 # -- the launch file, with launch and launch_ros stood in for (not on PyPI) ---------
 
 class _Sub:

@@ -29,7 +29,6 @@ import math
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -39,6 +38,7 @@ from eha_control.bag import read_run
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run
 from rosproc import node_args, Proc
+from spinning import SpinningNode
 
 pytestmark = pytest.mark.ros
 
@@ -150,20 +150,16 @@ def test_realtime_run_at_1khz_records_its_loop_timing(tmp_path, ros_env):
     assert np.all(np.isfinite(u)) and np.max(np.abs(u)) <= 1000.0
 
 
-class Listener:
+class Listener(SpinningNode):
     """An in-process rclpy node that records commands and diagnostics with receive times."""
 
     def __init__(self, env):
-        import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.executors import SingleThreadedExecutor
         from sensor_msgs.msg import JointState
 
         from eha_control.nodes.common import CONTROL_SUB_QOS
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
-        self.node = rclpy.create_node('test_listener', context=self.context)
-        self.commands, self.diagnostics, self.measurements, self.errors = [], [], [], []
+        super().__init__(env, 'test_listener')
+        self.commands, self.diagnostics, self.measurements = [], [], []
         self.node.create_subscription(
             JointState, '/eha/valve_command',
             lambda m: self.commands.append((time.monotonic(), m.effort[0])), CONTROL_SUB_QOS)
@@ -174,28 +170,7 @@ class Listener:
             DiagnosticArray, '/diagnostics',
             lambda m: self.diagnostics.append((ord(m.status[0].level), m.status[0].message)),
             10)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.running = True
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        while self.running:
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception as exc:  # noqa: BLE001 - keep listening, remember why
-                self.errors.append(repr(exc))
-
-    def close(self):
-        # the spin thread must be gone before the node is destroyed (else rclpy
-        # can crash in destroy_node)
-        self.running = False
-        self.thread.join(10)
-        assert not self.thread.is_alive(), 'listener thread did not stop'
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        self.context.try_shutdown()
+        self.start()
 
 
 def test_watchdog_commands_the_safe_value_when_the_rig_dies(tmp_path, ros_env, procs):

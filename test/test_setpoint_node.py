@@ -22,13 +22,13 @@ commands with their stamps (the rig's time), so nothing depends on the
 machine's load.
 """
 
-import threading
 import time
 
 import numpy as np
 import pytest
 
 from rosproc import node_args, Proc
+from spinning import SpinningNode
 
 pytestmark = pytest.mark.ros
 
@@ -38,20 +38,16 @@ U_MAX = 10.0
 OVERSHOOT = 1e-3        # m: 2 % of the step
 
 
-class Rig:
+class Rig(SpinningNode):
     """Records piston and command (stamp ns, value); publishes setpoints."""
 
     def __init__(self, env):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64
 
         from eha_control.nodes.common import CONTROL_SUB_QOS
+        super().__init__(env, 'test_setpoints')
         self.Float64 = Float64
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
-        self.node = rclpy.create_node('test_setpoints', context=self.context)
         self.piston, self.commands = [], []
 
         def stamp(m):
@@ -63,28 +59,13 @@ class Rig:
             JointState, '/eha/valve_command',
             lambda m: self.commands.append((stamp(m), m.effort[0])), CONTROL_SUB_QOS)
         self.pub = self.node.create_publisher(Float64, '/eha/ftdotc_node/reference', 10)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.running = True
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        while self.running:
-            self.executor.spin_once(timeout_sec=0.05)
+        self.start()
 
     def rig_time(self) -> float:
         return self.piston[-1][0] * 1e-9 if self.piston else 0.0
 
     def setpoint(self, y: float) -> None:
         self.pub.publish(self.Float64(data=y))
-
-    def close(self):
-        self.running = False
-        self.thread.join(10)
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        self.context.try_shutdown()
 
 
 def wait_until(condition, timeout: float, what: str, log) -> None:

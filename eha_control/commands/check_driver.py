@@ -250,6 +250,45 @@ def _spin_for(executor, seconds: float, until=None) -> None:
             return
 
 
+def _topic_rows(node, namespace: str, types: dict, rows: list) -> list:
+    """
+    Append the present, type and qos rows of each measurement topic to ``rows``.
+
+    Returns the topics to listen to: (name, full name, message class, joint).
+    """
+    from eha_control.nodes.common import CONTROL_SUB_QOS
+
+    found = dict(node.get_topic_names_and_types())
+    to_listen = []
+    for name, msg_type, joint in contract.MEASUREMENT_TOPICS:
+        full = contract.topic(namespace, name)
+        pubs = node.get_publishers_info_by_topic(full)
+        if not pubs:
+            rows.append(Row(full, 'present', FAIL, 'no publisher'))
+            continue
+        present = Row(full, 'present', PASS, '')
+        present.infos = (node, full)
+        rows.append(present)
+        offered = found.get(full, [])
+        if msg_type not in offered:
+            rows.append(Row(full, 'type', FAIL,
+                            f'{", ".join(offered)} published, {msg_type} expected'))
+            continue
+        if len(offered) > 1:
+            rows.append(Row(full, 'type', FAIL, f'several types: {", ".join(offered)}'))
+            continue
+        rows.append(Row(full, 'type', PASS, msg_type))
+        bad = [reason for p in pubs
+               for ok, reason in [qos_connects(p.qos_profile, CONTROL_SUB_QOS)] if not ok]
+        qos = pubs[0].qos_profile
+        rows.append(Row(full, 'qos', FAIL if bad else PASS, '; '.join(bad) if bad else
+                        f'{qos.reliability.name} {qos.durability.name} offered, '
+                        f'connects to the controller\'s BEST_EFFORT subscription'))
+        if not bad:
+            to_listen.append((name, full, types[msg_type], joint))
+    return to_listen
+
+
 def run(args) -> int:
     """Listen to the contract topics and print the table; non-zero exit on a failure."""
     import rclpy
@@ -283,34 +322,7 @@ def run(args) -> int:
                 seen['n'], seen['since'] = n, time.monotonic()
             return n == len(wanted) or (n > 0 and time.monotonic() - seen['since'] > SETTLE_S)
         _spin_for(executor, args.discovery, discovered)
-        found = dict(node.get_topic_names_and_types())
-        to_listen = []
-        for name, msg_type, joint in contract.MEASUREMENT_TOPICS:
-            full = contract.topic(args.namespace, name)
-            pubs = node.get_publishers_info_by_topic(full)
-            if not pubs:
-                rows.append(Row(full, 'present', FAIL, 'no publisher'))
-                continue
-            present = Row(full, 'present', PASS, '')
-            present.infos = (node, full)
-            rows.append(present)
-            offered = found.get(full, [])
-            if msg_type not in offered:
-                rows.append(Row(full, 'type', FAIL,
-                                f'{", ".join(offered)} published, {msg_type} expected'))
-                continue
-            if len(offered) > 1:
-                rows.append(Row(full, 'type', FAIL, f'several types: {", ".join(offered)}'))
-                continue
-            rows.append(Row(full, 'type', PASS, msg_type))
-            bad = [reason for p in pubs
-                   for ok, reason in [qos_connects(p.qos_profile, CONTROL_SUB_QOS)] if not ok]
-            qos = pubs[0].qos_profile
-            rows.append(Row(full, 'qos', FAIL if bad else PASS, '; '.join(bad) if bad else
-                            f'{qos.reliability.name} {qos.durability.name} offered, '
-                            f'connects to the controller\'s BEST_EFFORT subscription'))
-            if not bad:
-                to_listen.append((name, full, types[msg_type], joint))
+        to_listen = _topic_rows(node, args.namespace, types, rows)
         for name, full, msg_cls, joint in to_listen:
             node.create_subscription(msg_cls, full, listener.callback(name, joint),
                                      CONTROL_SUB_QOS)

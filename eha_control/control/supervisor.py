@@ -263,7 +263,7 @@ class Supervisor:
         recovered = None
         if self._needs_reset:
             # the observer integrates the gap since the last set it stepped (in
-            # sub-steps, the valve holding the safe value): a short gap resumes,
+            # sub-steps, with what Controller.held said the valve held): a short gap resumes,
             # whatever the fault; a long or backward one, an activation or a
             # state the fault left unusable restarts it.  The gap is the rig's
             # time, so a lockstep rig that only waited resumes however long.
@@ -398,16 +398,21 @@ class Supervisor:
         return Output(u, stamp_ns, stepped, tuple(self._events))
 
     def _safe_stamp(self, samples: Mapping[str, Optional[Sample]], wall_ns: int) -> int:
-        """
-        Stamp a safe command with the newest measurement stamp (the loop's time base).
-
-        In lockstep that stamp + 1 ns: still rig time, but it answers no set, so
-        a bag keeps the command that did answer the last set.
-        """
         latest = max((s.stamp_ns for s in samples.values() if s is not None), default=0)
-        if not latest:
-            return wall_ns
-        return latest + 1 if self.lockstep else latest
+        return safe_stamp(latest, wall_ns, self.lockstep)
+
+
+def safe_stamp(latest_ns: int, now_ns: int, lockstep: bool) -> int:
+    """
+    Stamp a safe command with the newest measurement stamp (the loop's time base).
+
+    In lockstep that stamp + 1 ns: still rig time, but it answers no set, so the
+    rig does not take it for one's answer and a bag keeps the command that did
+    answer the last set.  Before any measurement: ``now_ns``.
+    """
+    if not latest_ns:
+        return now_ns
+    return latest_ns + 1 if lockstep else latest_ns
 
 
 def samples_of(latest: Dict[str, Tuple[int, float, float]]) -> Dict[str, Sample]:

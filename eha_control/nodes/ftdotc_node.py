@@ -77,7 +77,8 @@ from eha_control import contract
 from eha_control.control.controllers import make_controller
 from eha_control.control.params import (ALL_SPEC, misdirected_sections, ParameterError, review,
                                         typed, validate)
-from eha_control.control.supervisor import INPUTS, Limits, Policy, samples_of, Supervisor
+from eha_control.control.supervisor import (INPUTS, Limits, Policy, safe_stamp, samples_of,
+                                            Supervisor)
 from eha_control.nodes import mapping, parameters
 from eha_control.nodes.common import (check_namespace, contract_names, CONTROL_SUB_QOS,
                                       joint_state, params_files, PUBLISH_QOS)
@@ -436,20 +437,8 @@ class FtdotcNode(LifecycleNode):
         rig's time, which the node's clock is not unless it uses sim time), as a
         watchdog's safe command is; before any measurement, the node's clock.
         """
-        self.publish_command(self._safe_stamp(), 0.0)
-
-    def _safe_stamp(self) -> int:
-        """
-        Stamp of a safe command: the newest measurement stamp (realtime).
-
-        In lockstep that stamp + 1 ns: still rig time, but it answers no set, so
-        the rig does not take it for the answer of a set (it is not), and a bag
-        keeps the command that did answer the last set.
-        """
-        latest = self._latest_stamp()
-        if not latest:
-            return self.get_clock().now().nanoseconds
-        return latest + 1 if getattr(self, 'lockstep', False) else latest
+        self.publish_command(safe_stamp(self._latest_stamp(), self.get_clock().now().nanoseconds,
+                                        getattr(self, 'lockstep', False)), 0.0)
 
     def publish_command(self, t_ns: int, u: float) -> None:
         """Publish the valve command; never NaN, always inside ±u_max."""

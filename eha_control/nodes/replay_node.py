@@ -234,6 +234,7 @@ def main(args=None) -> int:
     import rclpy
     from rclpy.parameter import Parameter
 
+    from eha_control.deprecation import message
     from eha_control.nodes.common import former_parameter
 
     rclpy.init(args=args)
@@ -242,6 +243,9 @@ def main(args=None) -> int:
         ('bag', ''), ('speed', 1.0), ('timing', 'receive'), ('clock', False),
         ('namespace', ''), ('wait_for_subscribers', 0.0), ('publish_commands', False))}
     p['speed'] = former_parameter(node, 'rate', 'speed', p['speed'], Parameter.Type.DOUBLE)
+    if p['namespace']:
+        node.get_logger().warning(message(
+            "parameter 'namespace'", f"the node's namespace (-r __ns:={p['namespace']})"))
     topics = node.declare_parameter('topics', Parameter.Type.STRING_ARRAY).value or []
     log = node.get_logger()
     try:
