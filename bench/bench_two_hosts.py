@@ -127,10 +127,11 @@ def main() -> int:
                                         args.duration, hosts, args.keep, args.scenario,
                                         args.set))
                     if args.one_host:
+                        same = (args.keep, args.scenario, args.set)
                         rows.append(one_run('one host, UDP over lo', mode, hosts.prefix('ctl'),
-                                            None, udp, args.duration, hosts))
+                                            None, udp, args.duration, hosts, *same))
                         rows.append(one_run('one host, default transports (shared memory)',
-                                            mode, [], None, base, args.duration, hosts))
+                                            mode, [], None, base, args.duration, hosts, *same))
             left = hosts
     except Refused as exc:
         print(f'bench_two_hosts: {exc}', file=sys.stderr)

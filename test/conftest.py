@@ -32,17 +32,21 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-# UDP only, for this process's participants and every node the suite starts:
-# the tests SIGKILL nodes, and a participant deleted after a peer died this way
-# can segfault in Fast DDS's shared-memory transport (SharedMemChannelResource::
-# release locks a port mutex the dead process left behind; gdb backtrace of
-# rclpy destroy_node, docs/reliability.md).  Set before any rclpy.init here.
+# UDP only for this process's participants: the tests SIGKILL nodes, and a
+# participant deleted after a peer died this way can segfault in Fast DDS's
+# shared-memory transport (SharedMemChannelResource::release locks a mutex the
+# dead process shared; gdb backtrace of rclpy destroy_node, docs/reliability.md).
+# Set before any rclpy.init here.  The nodes keep the transports they choose
+# (ros_env): the controller's own UDP default is what test_faults guards.
+USER_TRANSPORTS = os.environ.get('FASTDDS_BUILTIN_TRANSPORTS')
 os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
 
 
 @pytest.fixture
 def ros_env():
     env = dict(os.environ)
+    if USER_TRANSPORTS is None:
+        del env['FASTDDS_BUILTIN_TRANSPORTS']       # this process's choice, not the nodes'
     env['ROS_DOMAIN_ID'] = str(random.Random(os.getpid() + time.time_ns()).randint(40, 101))
     env['PYTHONPATH'] = str(ROOT) + os.pathsep + env.get('PYTHONPATH', '')
     env.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')

@@ -48,9 +48,13 @@ def supervisor(**policy):
     return sup
 
 
-def tick(sup, k, **kw):
+def tick(sup, k, told=True, **kw):
+    """One period of set k; ``told``: tell the controller a safe value, as the loops do."""
     s = sets(k, **kw)
-    return sup.tick(s, s['piston'].received, s['piston'].stamp_ns)
+    out = sup.tick(s, s['piston'].received, s['piston'].stamp_ns)
+    if told and out.u is not None and not out.stepped and sup.controller.t0 is not None:
+        sup.controller.held(out.u, s['piston'].stamp_ns * 1e-9)
+    return out
 
 
 def test_steps_each_new_set_and_holds_on_a_repeated_stamp():
@@ -173,8 +177,46 @@ def test_the_latch_holds_0_V_until_activate():
     assert sup.status() == ('warn', 'not active')
     events = sup.activate()
     assert 'latch reset by activate' in events[0].text
+    before = sup.restarts
     out = tick(sup, k + 1)
-    assert out.stepped and 'restarting' not in ''.join(e.text for e in out.events)
+    assert out.stepped and sup.restarts == before + 1      # the observer restarts
+
+
+def test_an_activation_restarts_the_observer_however_short_the_gap():
+    sup = supervisor(reset_after=0.1)
+    for k in range(10):
+        tick(sup, k)
+    tick(sup, 10, y=math.nan)                   # deactivated during a fault
+    sup.deactivate()
+    sup.activate()
+    before = sup.restarts
+    assert tick(sup, 11).stepped and sup.restarts == before + 1
+
+
+def test_a_gap_nobody_said_what_the_valve_held_over_restarts():
+    # a lockstep node answers a fault with 0 V that answers no set: no held()
+    sup = supervisor(reset_after=0.1)
+    for k in range(10):
+        tick(sup, k)
+    tick(sup, 10, told=False, y=math.nan)
+    out = tick(sup, 11)                          # two periods since the last step
+    assert out.stepped and 'restarting the observer' in out.events[0].text
+    tick(sup, 12, y=math.nan)                    # told, as the offline loop does
+    out = tick(sup, 13)
+    assert out.stepped and 'resuming' in out.events[0].text
+
+
+def test_a_long_gap_without_a_fault_restarts_the_observer():
+    # realtime: the loop itself paused 0.3 s; the newest set is fresh, no fault
+    sup = Supervisor(make_controller(dict(DEFAULT_PARAMS, u_max=10.0)), Policy(reset_after=0.1),
+                     lockstep=False)
+    sup.activate()
+    for k in list(range(10)) + [310]:
+        s = sets(k)
+        out = sup.tick(s, s['piston'].received, s['piston'].stamp_ns)
+    assert out.stepped and sup.fault is Fault.NONE
+    assert '301.0 ms since the last step' in out.events[0].text
+    assert 'restarting the observer' in out.events[0].text
 
 
 def test_a_pausing_lockstep_rig_never_latches():
@@ -297,6 +339,10 @@ def frozen_for(ms, at=3000):
     # the valve holds the last command for 40 ms (a stamp glitch, then resuming):
     # 40.6 mm; integrated as if 0 V had been held over the whole gap: diverged
     ('paper_tracking', 40, 0.06),
+    # 50 ms at the last command, 30 ms at 0 V, resumed: diverges (held before the
+    # gap recovery, 85 mm; docs/robustness.md): the shortfall, until it is fixed
+    pytest.param('paper_tracking', 80, 0.1, marks=pytest.mark.xfail(
+        strict=True, reason='the paper rig diverges after 30-50 ms of 0 V in a resumed gap')),
     # 50 ms then stale: 0 V for 10 ms, resuming: 59.1 mm (before: diverged)
     ('paper_tracking', 60, 0.08),
     # 0.4 s: restarting, the reference blended from the piston: 60.4 mm (before:

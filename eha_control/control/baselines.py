@@ -30,7 +30,7 @@ docs/baselines.md gives the equations and the gains.
 """
 
 import math
-from typing import Optional, Tuple
+from typing import Tuple
 
 from eha_control.control.interfaces import Estimate
 from eha_control.control import spec
@@ -93,7 +93,7 @@ class LevantEstimator:
         self.pos = LevantObserver(2, gains.L_pos)
         self.pressure = LevantObserver(1, gains.L_pressure)
         self.spool = LevantObserver(2, gains.L_spool)
-        self.u_hold: Optional[float] = None     # a fault's safe value (hold)
+        self.t_hold, self.u_hold = math.inf, 0.0   # a fault's safe value from t_hold
 
     def prepare(self, dt: float) -> None:
         """Nothing to precompute."""
@@ -104,24 +104,26 @@ class LevantEstimator:
         self.pressure.reset(meas.p_load)
         self.spool.reset(meas.spool)
         self.previous = (meas.y, meas.p_load, meas.spool)
-        self.u_hold = None
+        self.t_hold = math.inf
 
     def hold(self, u: float, t: float) -> None:
-        """Take u as held over the whole next update (these observers keep no time)."""
+        """Take u as held from time t on, until the next update (FtdoEstimator.hold)."""
+        self.t_hold = min(self.t_hold, t)
         self.u_hold = u
 
     def update(self, meas: Measurement, u_prev: float, dt: float) -> Estimate:
         """Return (x2_hat, x5_hat, Delta_hat)."""
-        if self.u_hold is not None:
-            u_prev, self.u_hold = self.u_hold, None
+        t_hold, self.t_hold = self.t_hold, math.inf
         m = self.model
         n = self.SUBSTEPS
         h = dt / n
-        for y, p, ve in first_order_hold(self.previous, meas, n):
+        for j, (y, p, ve) in enumerate(first_order_hold(self.previous, meas, n)):
+            # the command over this sub-step, at its midpoint
+            u = u_prev if meas.t - dt + (j + 0.5) * h < t_hold else self.u_hold
             v, vd = self.pos.z[1], self.spool.z[1]
             steps = ((self.pos, self.pos.derivative(y, m.f2(v, p))),
                      (self.pressure, self.pressure.derivative(p, m.f3(v, p, ve))),
-                     (self.spool, self.spool.derivative(ve, m.f5(ve, vd, u_prev))))
+                     (self.spool, self.spool.derivative(ve, m.f5(ve, vd, u))))
             for obs, d in steps:
                 obs.z = [a + h * b for a, b in zip(obs.z, d)]
         self.previous = (meas.y, meas.p_load, meas.spool)
@@ -145,7 +147,7 @@ class EsoEstimator:
         self.l_pos = (3 * w1, 3 * w1 * w1, w1 ** 3)
         self.l_p = (2 * w2, w2 * w2)
         self.l_sp = (3 * w3, 3 * w3 * w3, w3 ** 3)
-        self.u_hold: Optional[float] = None     # a fault's safe value (hold)
+        self.t_hold, self.u_hold = math.inf, 0.0   # a fault's safe value from t_hold
 
     def prepare(self, dt: float) -> None:
         """Nothing to precompute."""
@@ -156,20 +158,22 @@ class EsoEstimator:
         self.p, self.d3 = meas.p_load, 0.0
         self.ve, self.vd, self.d5 = meas.spool, 0.0, 0.0
         self.previous = (meas.y, meas.p_load, meas.spool)
-        self.u_hold = None
+        self.t_hold = math.inf
 
     def hold(self, u: float, t: float) -> None:
-        """Take u as held over the whole next update (these observers keep no time)."""
+        """Take u as held from time t on, until the next update (FtdoEstimator.hold)."""
+        self.t_hold = min(self.t_hold, t)
         self.u_hold = u
 
     def update(self, meas: Measurement, u_prev: float, dt: float) -> Estimate:
         """Return (x2_hat, x5_hat, Delta_hat)."""
-        if self.u_hold is not None:
-            u_prev, self.u_hold = self.u_hold, None
+        t_hold, self.t_hold = self.t_hold, math.inf
         m = self.model
         n = self.SUBSTEPS
         h = dt / n
-        for y, p, ve in first_order_hold(self.previous, meas, n):
+        for j, (y, p, ve) in enumerate(first_order_hold(self.previous, meas, n)):
+            # the command over this sub-step, at its midpoint
+            u = u_prev if meas.t - dt + (j + 0.5) * h < t_hold else self.u_hold
             ey, ep, ev = y - self.y, p - self.p, ve - self.ve
             dy = self.v + self.l_pos[0] * ey
             dv = m.f2(self.v, p) + self.d2 + self.l_pos[1] * ey
@@ -177,7 +181,7 @@ class EsoEstimator:
             dp = m.f3(self.v, p, ve) + self.d3 + self.l_p[0] * ep
             dd3 = self.l_p[1] * ep
             dve = self.vd + self.l_sp[0] * ev
-            dvd = m.f5(ve, self.vd, u_prev) + self.d5 + self.l_sp[1] * ev
+            dvd = m.f5(ve, self.vd, u) + self.d5 + self.l_sp[1] * ev
             dd5 = self.l_sp[2] * ev
             self.y += h * dy
             self.v += h * dv

@@ -76,6 +76,8 @@ class Controller:
         # commands reach the valve this many periods after they are computed
         self.latency = control.latency_samples
         self.t0: Optional[float] = None
+        # the loop told (held) what the valve held since the last step
+        self.held_known = False
         self._internals: Dict[str, float] = {}
 
     @property
@@ -121,6 +123,7 @@ class Controller:
             self.reference = start_reference(self.trajectory, ref, meas.y, t, restart)
         # commands computed but not yet at the valve, oldest first
         self.pending = collections.deque([self.safe_command] * self.latency)
+        self.held_known = False
         self._reset(meas)
         self._internals = {}
 
@@ -157,6 +160,7 @@ class Controller:
         self.u_last = u
         self._saturated(u - u_unsat if math.isfinite(u_unsat) else 0.0, dt)
         self.t_prev = meas.t
+        self.held_known = False
         # the valve now holds the command sent latency periods ago (this one if 0)
         self.pending.append(u)
         self.u_prev = self.pending.popleft()
@@ -212,6 +216,7 @@ class Controller:
         if math.isfinite(u):
             self.u_last = u
             self.pending = collections.deque([u] * self.latency)
+            self.held_known = True
             self._held(u, t)
 
     def internals(self) -> Dict[str, float]:

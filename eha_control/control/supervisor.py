@@ -175,6 +175,7 @@ class Supervisor:
         self.last_u = 0.0
         self.steps = 0
         self.fault_entries = 0          # entries into a fault from controlling, all time
+        self.restarts = 0               # observer (re)starts, the first one included
         self._entries: collections.deque = collections.deque()
         self._fault_since: Optional[float] = None
         self._needs_reset = True
@@ -190,7 +191,7 @@ class Supervisor:
         events = []
         if self.fault is Fault.LATCHED or self._was_latched:
             events.append(Event('info', 'watchdog: latch reset by activate'))
-            self._force_reset = True     # the observer restarts from the current set
+        self._force_reset = True         # the observer restarts from the current set
         self._entries.clear()
         self._needs_reset = True
         self._was_latched = False
@@ -261,20 +262,29 @@ class Supervisor:
             return self._out(None, t_ns)        # no new sample: the valve holds
         c = self.controller
         recovered = None
-        if self._needs_reset:
-            # the observer integrates the gap since the last set it stepped (in
-            # sub-steps, with what Controller.held said the valve held): a short gap resumes,
-            # whatever the fault; a long or backward one, an activation or a
-            # state the fault left unusable restarts it.  The gap is the rig's
-            # time, so a lockstep rig that only waited resumes however long.
-            gap = (None if self.last_stepped_ns is None
-                   else (t_ns - self.last_stepped_ns) * 1e-9)
-            restart = (self._fault_since is None or self._force_reset or gap is None
-                       or not 0.0 < gap <= self.policy.reset_after)
+        # the observer integrates the gap since the last set it stepped (in
+        # sub-steps): over one that is short and whose command it knows (one
+        # period, or what Controller.held told) it resumes, whatever the fault;
+        # a long or backward gap (with or without a fault: past a driver's
+        # command timeout the valve held something else), an unknown command,
+        # an activation or a state a fault left unusable restart it.  The gap
+        # is the rig's time: a lockstep rig that only waited has none.
+        gap = None if self.last_stepped_ns is None else (t_ns - self.last_stepped_ns) * 1e-9
+        short = gap is not None and 0.0 < gap <= self.policy.reset_after
+        if self._needs_reset or not short:
+            known = short and gap is not None and (gap <= 1.5 * c.dt_nominal
+                                                   or c.held_known)
+            restart = self._fault_since is None or self._force_reset or not known
             if restart or c.t0 is None:
                 c.reset(m, keep_time_origin=c.t0 is not None)
+                self.restarts += 1
+            if not self._needs_reset and gap is not None:
+                self._log('info', f'watchdog: {1e3 * gap:.1f} ms since the last step '
+                          f'(watchdog.reset_after {1e3 * self.policy.reset_after:g} ms), '
+                          'restarting the observer')
+            else:
+                recovered = 'restarting the observer' if restart else 'resuming'
             self._needs_reset = self._force_reset = False
-            recovered = 'restarting the observer' if restart else 'resuming'
         try:
             u = c.step(m)
         except Exception as exc:  # noqa: BLE001 - never leave the valve at a stale value
@@ -332,7 +342,8 @@ class Supervisor:
 
         Ahead of the wall clock in realtime (a driver that paused is not ahead),
         of the previous set in lockstep (the rig's time is its own).  The fault
-        lasts until a set follows soundly, which then restarts the observer.
+        lasts until a set follows soundly; the gap since the last stepped set
+        then decides resume or restart (``tick``).
         """
         prev = self._prev_stamp
         if prev is not None and t_ns == prev:
