@@ -80,6 +80,7 @@ def run(scenario: Scenario, controller: Optional[str] = None,
     # jitter: commands in flight (arrival s, u), in order; the valve takes the newest arrived
     in_flight: collections.deque = collections.deque()
     jitter_rng = np.random.default_rng(scenario.seed + 1)
+    typical, spread, spike, spike_every = scenario.jitter or (0.0, 0.0, 0.0, math.inf)
     arrived = -math.inf
     for k in range(n):
         meas = rig.measure(full_state=full_state)
@@ -130,7 +131,6 @@ def run(scenario: Scenario, controller: Optional[str] = None,
             progress(k / (n - 1))
         if k < n - 1:
             if scenario.jitter is not None:
-                typical, spread, spike, spike_every = scenario.jitter
                 late = typical + spread * abs(jitter_rng.standard_normal())
                 if jitter_rng.random() < dt / spike_every:
                     late += spike

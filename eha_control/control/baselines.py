@@ -35,7 +35,7 @@ from typing import Tuple
 from eha_control.control.interfaces import Estimate
 from eha_control.control import spec
 from eha_control.control.model import NominalModel
-from eha_control.control.signals import first_order_hold, Measurement
+from eha_control.control.signals import command_at, first_order_hold, Measurement, ValveHold
 
 
 def _sig(x: float, p: float) -> float:
@@ -93,7 +93,7 @@ class LevantEstimator:
         self.pos = LevantObserver(2, gains.L_pos)
         self.pressure = LevantObserver(1, gains.L_pressure)
         self.spool = LevantObserver(2, gains.L_spool)
-        self.t_hold, self.u_hold = math.inf, 0.0   # a fault's safe value from t_hold
+        self.valve = ValveHold()        # a fault's safe value (hold)
 
     def prepare(self, dt: float) -> None:
         """Nothing to precompute."""
@@ -104,22 +104,21 @@ class LevantEstimator:
         self.pressure.reset(meas.p_load)
         self.spool.reset(meas.spool)
         self.previous = (meas.y, meas.p_load, meas.spool)
-        self.t_hold = math.inf
+        self.valve.clear()
 
     def hold(self, u: float, t: float) -> None:
-        """Take u as held from time t on, until the next update (FtdoEstimator.hold)."""
-        self.t_hold = min(self.t_hold, t)
-        self.u_hold = u
+        """Hear that the valve holds u from time t on (a fault's safe value), until update."""
+        self.valve.hold(u, t)
 
     def update(self, meas: Measurement, u_prev: float, dt: float) -> Estimate:
         """Return (x2_hat, x5_hat, Delta_hat)."""
-        t_hold, self.t_hold = self.t_hold, math.inf
+        safe = self.valve.take()
         m = self.model
         n = self.SUBSTEPS
         h = dt / n
         for j, (y, p, ve) in enumerate(first_order_hold(self.previous, meas, n)):
             # the command over this sub-step, at its midpoint
-            u = u_prev if meas.t - dt + (j + 0.5) * h < t_hold else self.u_hold
+            u = command_at(meas.t - dt + (j + 0.5) * h, u_prev, safe)
             v, vd = self.pos.z[1], self.spool.z[1]
             steps = ((self.pos, self.pos.derivative(y, m.f2(v, p))),
                      (self.pressure, self.pressure.derivative(p, m.f3(v, p, ve))),
@@ -147,7 +146,7 @@ class EsoEstimator:
         self.l_pos = (3 * w1, 3 * w1 * w1, w1 ** 3)
         self.l_p = (2 * w2, w2 * w2)
         self.l_sp = (3 * w3, 3 * w3 * w3, w3 ** 3)
-        self.t_hold, self.u_hold = math.inf, 0.0   # a fault's safe value from t_hold
+        self.valve = ValveHold()        # a fault's safe value (hold)
 
     def prepare(self, dt: float) -> None:
         """Nothing to precompute."""
@@ -158,22 +157,21 @@ class EsoEstimator:
         self.p, self.d3 = meas.p_load, 0.0
         self.ve, self.vd, self.d5 = meas.spool, 0.0, 0.0
         self.previous = (meas.y, meas.p_load, meas.spool)
-        self.t_hold = math.inf
+        self.valve.clear()
 
     def hold(self, u: float, t: float) -> None:
-        """Take u as held from time t on, until the next update (FtdoEstimator.hold)."""
-        self.t_hold = min(self.t_hold, t)
-        self.u_hold = u
+        """Hear that the valve holds u from time t on (a fault's safe value), until update."""
+        self.valve.hold(u, t)
 
     def update(self, meas: Measurement, u_prev: float, dt: float) -> Estimate:
         """Return (x2_hat, x5_hat, Delta_hat)."""
-        t_hold, self.t_hold = self.t_hold, math.inf
+        safe = self.valve.take()
         m = self.model
         n = self.SUBSTEPS
         h = dt / n
         for j, (y, p, ve) in enumerate(first_order_hold(self.previous, meas, n)):
             # the command over this sub-step, at its midpoint
-            u = u_prev if meas.t - dt + (j + 0.5) * h < t_hold else self.u_hold
+            u = command_at(meas.t - dt + (j + 0.5) * h, u_prev, safe)
             ey, ep, ev = y - self.y, p - self.p, ve - self.ve
             dy = self.v + self.l_pos[0] * ey
             dv = m.f2(self.v, p) + self.d2 + self.l_pos[1] * ey

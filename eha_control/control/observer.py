@@ -45,7 +45,7 @@ from eha_control.control import spec
 from eha_control.control.filters import StateVariableFilter
 from eha_control.control.interfaces import Channel, Disturbances, Estimate, FrontEnd
 from eha_control.control.model import NominalModel, reduce_frozen
-from eha_control.control.signals import first_order_hold, Measurement
+from eha_control.control.signals import command_at, first_order_hold, Measurement, ValveHold
 
 
 def sig(e: float, gamma: float) -> float:
@@ -317,8 +317,7 @@ class FtdoEstimator:
             model, g.omega_pos if omega_pos is None else omega_pos, g.omega_spool)
         self.period = math.inf          # the nominal period (prepare)
         self.last = Measurement(math.nan, math.nan, math.nan, math.nan)  # the last sample
-        # a fault's safe value: the valve holds u_hold from t_hold on (hold)
-        self.t_hold, self.u_hold = math.inf, 0.0
+        self.valve = ValveHold()        # a fault's safe value (hold)
 
     def prepare(self, dt: float) -> None:
         """Precompute discretisations for the nominal period (the longest sub-step)."""
@@ -331,7 +330,7 @@ class FtdoEstimator:
         self.ftdo.reset(self.front_end.channel_states(meas))
         self.velocity_observer.reset(meas.y, meas.spool, meas.p_load)
         self.last = meas
-        self.t_hold = math.inf
+        self.valve.clear()
 
     @property
     def flow_gain(self) -> float:
@@ -350,9 +349,8 @@ class FtdoEstimator:
         holds every 2 s made it diverge when the long dt was one step.
         After ``hold`` the sub-steps from its time on integrate its command.
         """
-        last, period, t_hold, u_hold = self.last, self.period, self.t_hold, self.u_hold
+        last, period, safe = self.last, self.period, self.valve.take()
         self.last = meas
-        self.t_hold = math.inf
         if dt > 1.5 * period and not self.full_state:
             n = int(math.ceil(dt / period))
             h = dt / n
@@ -360,20 +358,14 @@ class FtdoEstimator:
             for j, (y, p, ve) in enumerate(held):      # the last one is meas itself
                 t = last.t + (j + 1) * h
                 # the command over this sub-step: at its midpoint
-                u = u_prev if t - 0.5 * h < t_hold else u_hold
+                u = command_at(t - 0.5 * h, u_prev, safe)
                 est = self._update(meas if j == n - 1 else Measurement(t, y, p, ve), u, h)
             return est
-        return self._update(meas, u_prev if meas.t - 0.5 * dt < t_hold else u_hold, dt)
+        return self._update(meas, command_at(meas.t - 0.5 * dt, u_prev, safe), dt)
 
     def hold(self, u: float, t: float) -> None:
-        """
-        Hear that the valve holds u from time t on (a fault's safe value), until update.
-
-        Until t it held the commands as sent: a stall before the fault (no
-        sample, the valve at its last command) is integrated with that command.
-        """
-        self.t_hold = min(self.t_hold, t)
-        self.u_hold = u
+        """Hear that the valve holds u from time t on (a fault's safe value), until update."""
+        self.valve.hold(u, t)
 
     def _update(self, meas: Measurement, u_prev: float, dt: float) -> Estimate:
         dhat: Disturbances

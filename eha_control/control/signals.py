@@ -67,3 +67,37 @@ def first_order_hold(previous: Tuple[float, float, float], meas: Measurement, n:
         frac = (j + at) / n
         out.append((y0 + frac * dy, p0 + frac * dp, v0 + frac * dv))
     return out
+
+
+class ValveHold:
+    """
+    A fault's safe value, told between two estimator updates, held from a time on.
+
+    Until then the valve held the commands as sent (a stall before the fault
+    left it at its last command).  ``hold`` keeps the earliest time (the
+    fault's first safe command); ``take`` hands (time, value) to the coming
+    update and forgets them; ``command_at`` reads the command of one sub-step.
+    """
+
+    def __init__(self) -> None:
+        self.t = math.inf
+        self.u = 0.0
+
+    def hold(self, u: float, t: float) -> None:
+        """Hear that the valve holds u from time t on."""
+        self.t = min(self.t, t)
+        self.u = u
+
+    def clear(self) -> None:
+        """Forget a hold (a reset)."""
+        self.t = math.inf
+
+    def take(self) -> Tuple[float, float]:
+        """Return (time, value) of the hold for the coming update and forget it."""
+        t, self.t = self.t, math.inf
+        return t, self.u
+
+
+def command_at(mid: float, u_prev: float, held: Tuple[float, float]) -> float:
+    """Return the command over the sub-step with midpoint ``mid`` (u_prev before the hold)."""
+    return u_prev if mid < held[0] else held[1]
