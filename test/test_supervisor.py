@@ -264,6 +264,16 @@ def scenario(duration=3.0):
     return load_scenario('paper_tracking', overrides={'duration': duration, 'noise': False})
 
 
+def frozen_for(ms, at=3000):
+    """Freeze the driver's sets for ``ms`` periods from set ``at`` on."""
+    def inject(k, samples, now):
+        if at <= k < at + ms:
+            return {key: s._replace(stamp_ns=(at - 1) * PERIOD_NS, received=(at - 1) * 1e-3)
+                    for key, s in samples.items()}, now
+        return samples, now
+    return inject
+
+
 def test_offline_nan_burst_is_a_fault_then_the_loop_recovers():
     def nan_burst(k, samples, now):
         if 2000 <= k < 2010:
@@ -282,13 +292,7 @@ def test_offline_nan_burst_is_a_fault_then_the_loop_recovers():
 
 
 def test_offline_stale_driver_restarts_the_observer_after_reset_after():
-    def frozen(k, samples, now):
-        if 1500 <= k < 1700:                               # the driver stops for 0.2 s
-            return {key: s._replace(stamp_ns=1499 * PERIOD_NS, received=1.499)
-                    for key, s in samples.items()}, now
-        return samples, now
-
-    traj, m = run(scenario(), inject=frozen)
+    traj, m = run(scenario(), inject=frozen_for(200, at=1500))   # the driver stops 0.2 s
     assert any('stale measurements' in e for e in m['events'])
     assert any('restarting the observer' in e for e in m['events'])
     assert math.isfinite(m['rms_e1_after_1s']) and not m['diverged']
@@ -309,30 +313,14 @@ def test_offline_repeated_faults_latch_and_the_run_is_failed():
 @pytest.mark.parametrize('start', ['blend', 'immediate'])
 def test_offline_a_restart_blends_from_where_the_piston_drifted(start):
     """Recovery: after a long fault the blended reference starts again at the piston."""
-    def frozen(k, samples, now):
-        if 1500 <= k < 1700:
-            return {key: s._replace(stamp_ns=1499 * PERIOD_NS, received=1.499)
-                    for key, s in samples.items()}, now
-        return samples, now
-
     sc = load_scenario('realistic_tracking', {'duration': 2.0, 'noise': False,
                                               'controller.reference.start': start})
-    traj, m = run(sc, inject=frozen)
+    traj, m = run(sc, inject=frozen_for(200, at=1500))
     assert any('restarting the observer' in e for e in m['events'])
     # the first step after the restart (during the fault the last internals are held)
     k = next(i for i in range(1700, 1800) if traj['y_ref'][i] != traj['y_ref'][1600])
     # no jump on restart, also for the paper's start: immediate is the first start's
     assert abs(traj['y_ref'][k] - traj['y'][k]) < 1e-9 and abs(traj['v_ref'][k]) < 1e-9
-
-
-def frozen_for(ms, at=3000):
-    """Freeze the driver's sets for ``ms`` periods from set ``at`` on."""
-    def inject(k, samples, now):
-        if at <= k < at + ms:
-            return {key: s._replace(stamp_ns=(at - 1) * PERIOD_NS, received=(at - 1) * 1e-3)
-                    for key, s in samples.items()}, now
-        return samples, now
-    return inject
 
 
 @pytest.mark.parametrize('scenario_name,ms,max_e1', [
