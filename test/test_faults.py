@@ -459,8 +459,8 @@ def test_a_failing_service_thread_commands_the_safe_value_and_stops(ros_env):
             Parameter('realtime.gc', value='default')])
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        assert node.trigger_configure().name == 'SUCCESS'
-        assert node.trigger_activate().name == 'SUCCESS'
+        assert node.change(1).name == 'SUCCESS'          # configure
+        assert node.change(ACTIVATE).name == 'SUCCESS'
         driver = Driver(listener)
         assert driver.matched()
         driver.running.set()

@@ -71,7 +71,7 @@ import time
 import traceback
 
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.lifecycle import TransitionCallbackReturn
 
 from eha_control import contract
 from eha_control.control.controllers import make_controller
@@ -80,6 +80,7 @@ from eha_control.control.params import (ALL_SPEC, misdirected_sections, Paramete
 from eha_control.control.supervisor import (INPUTS, Limits, Policy, safe_stamp, samples_of,
                                             Supervisor)
 from eha_control.nodes import mapping, parameters
+from eha_control.nodes.lifecycle import ACTIVATE, CONFIGURE, DEACTIVATE, ManagedNode
 from eha_control.nodes.common import (check_namespace, contract_names, CONTROL_SUB_QOS,
                                       joint_state, params_files, PUBLISH_QOS)
 from eha_control.nodes.loopstats import LOOP_STATS_PREFIX, LoopStats
@@ -91,7 +92,7 @@ from eha_control.nodes.rt import (apply_realtime, LoopTimer, middleware_threads,
 SERVICE_FAILURES = 5      # exceptions in a row after which the service thread gives up
 
 
-class FtdotcNode(LifecycleNode):
+class FtdotcNode(ManagedNode):
     """Thin adapter: contract topics in, Controller.step, valve command out."""
 
     def __init__(self, **kwargs):
@@ -150,41 +151,6 @@ class FtdotcNode(LifecycleNode):
         self.create_subscription(Float64, '~/reference', self.on_reference, 10)
         self.create_timer(1.0 / float(rate), self._graph_and_diagnostics)
         self.interface_lost = False
-        self._guard_change_state()
-
-    def _guard_change_state(self) -> None:
-        """
-        Answer an invalid ChangeState request with success=False instead of raising.
-
-        rclpy's lifecycle service raises RCLError ("Transition is not registered")
-        out of the executor for a transition the current state does not have
-        (activate while active, deactivate twice: ``ros2 lifecycle set`` checks
-        client-side, ``ros2 service call``, launch events and lifecycle managers do
-        not), which would end the thread that serves every service of the node.
-        """
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-        service = getattr(self, '_service_change_state', None)
-        if service is None:
-            return
-        original = service.callback
-
-        def change_state(request, response):
-            transition = request.transition.label or str(request.transition.id)
-            try:
-                return original(request, response)
-            except _rclpy.RCLError as exc:
-                state = self._state_machine.current_state[1]
-                self.get_logger().warning(
-                    f'lifecycle: transition {transition} refused in state {state!r} '
-                    f'({str(exc).split(",")[0]})')
-            except Exception:  # noqa: BLE001 - a transition callback failed: be safe
-                self.get_logger().error(
-                    f'lifecycle: transition {transition} failed; commanding 0 V\n'
-                    + traceback.format_exc())
-                self._stop()
-            response.success = False
-            return response
-        service.callback = change_state
 
     # -- parameters and transitions ------------------------------------------
     def _params(self):
@@ -249,8 +215,10 @@ class FtdotcNode(LifecycleNode):
         return super().on_deactivate(state)
 
     def on_cleanup(self, state) -> TransitionCallbackReturn:
-        """Drop the controller; configure builds a new one."""
-        self.controller = None
+        """Drop the controller and its supervisor; configure builds new ones."""
+        with self.tick_lock:
+            self.controller = None
+            self.sup = None
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state) -> TransitionCallbackReturn:
@@ -275,7 +243,7 @@ class FtdotcNode(LifecycleNode):
         """Store the newest sample; in lockstep, a complete new set triggers a step."""
         with self.lock:
             self.latest[key] = (stamp, value, time.monotonic())
-        if self.lockstep and self.active:
+        if self.lockstep and self.active and self.sup is not None:
             stamp = self._complete_stamp()
             if stamp is None:
                 return
@@ -310,8 +278,9 @@ class FtdotcNode(LifecycleNode):
         for index, msg, _ in self.polled.wait(timeout):
             for channel in self.inputs[index]:
                 self.on_measurement(channel.key, *channel.read(msg))
+        sup = self.sup          # None while unconfigured: the rig may publish already
         stamp = self._complete_stamp()
-        return stamp is not None and stamp != self.sup.last_stepped_ns
+        return sup is not None and stamp is not None and stamp != sup.last_stepped_ns
 
     def _latest_stamp(self) -> int:
         with self.lock:
@@ -396,7 +365,7 @@ class FtdotcNode(LifecycleNode):
                          SERVICE_FAILURES, None if self.lockstep else self.realtime)
         timer = LoopTimer()
         try:
-            while not stop.is_set():
+            while not (stop.is_set() or self.finalized.is_set()):
                 if not self.active or self.lockstep:
                     # inactive: keep the latest values.  Lockstep: steps happen
                     # inside poll, on each complete new set; the watchdog runs by
@@ -516,10 +485,10 @@ def main(args=None) -> int:
     executor.add_node(node)
     rc = 0
     if node.get_parameter('autostart').value:
-        if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+        if node.change(CONFIGURE) != TransitionCallbackReturn.SUCCESS:
             rc = 2          # invalid parameters refuse to start
             stop.set()
-        elif node.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+        elif node.change(ACTIVATE) != TransitionCallbackReturn.SUCCESS:
             rc = 1
             stop.set()
     try:
@@ -527,7 +496,7 @@ def main(args=None) -> int:
     finally:
         try:
             if node.active:
-                node.trigger_deactivate()
+                node.change(DEACTIVATE)
         except Exception:  # noqa: BLE001 - the safe command below must still go out
             node.get_logger().error('deactivate on exit failed\n' + traceback.format_exc())
             node.active = False
