@@ -81,7 +81,10 @@ def _commands_after(listener, t):
 def test_live_gain_changes_apply_and_everything_else_is_refused(tmp_path, ros_env, procs):
     listener = Listener(ros_env)
     try:
-        ctl = node('ftdotc_node', ros_env, tmp_path / 'ctl.log', 'loop:=lockstep')
+        # staleness is test_faults' subject: a busy core that stalls the lockstep
+        # rig past 50 ms must not put a watchdog 0 V among the commands checked here
+        ctl = node('ftdotc_node', ros_env, tmp_path / 'ctl.log', 'loop:=lockstep',
+                   'watchdog.stale_timeout:=2.0')
         procs.append(ctl)
         ctl.wait_for('active', 30)
         sim = node('sim_node', ros_env, tmp_path / 'sim.log', 'mode:=lockstep',

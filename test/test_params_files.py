@@ -60,10 +60,13 @@ out = {}
 for path in sys.argv[1:]:
     context = rclpy.Context()
     rclpy.init(args=['--ros-args', '--params-file', path], context=context)
-    node = Node('ftdotc_node', context=context)
+    node = Node('ftdotc_node', context=context,
+                automatically_declare_parameters_from_overrides=True)
     values = {}
-    for name, p in node._parameter_overrides.items():
-        v = p.value
+    for name in node.list_parameters([], 0).names:
+        if name in ('use_sim_time', 'start_type_description_service'):
+            continue
+        v = node.get_parameter(name).value
         values[name] = list(v) if hasattr(v, '__len__') and not isinstance(v, str) else v
     out[path] = values
     node.destroy_node()

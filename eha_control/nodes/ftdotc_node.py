@@ -97,6 +97,7 @@ class FtdotcNode(ManagedNode):
 
     def __init__(self, **kwargs):
         kwargs.setdefault('namespace', contract.DEFAULT_NAMESPACE)   # -r __ns:= moves it
+        kwargs['automatically_declare_parameters_from_overrides'] = True   # parameters.declare
         super().__init__(contract.CONTROLLER_NODE, **kwargs)
         from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import JointState

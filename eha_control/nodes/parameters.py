@@ -35,6 +35,7 @@ from eha_control.control.params import (ALL_SPEC, check_value, DEFAULT_PARAMS, E
                                         NODE_PARAMS, ParameterError, unknown_rule)
 
 INT64 = (-2 ** 63, 2 ** 63 - 1)
+RCLPY_OWN = ('use_sim_time', 'start_type_description_service')   # rclpy declares them
 # names with one of these prefixes can only be meant for ftdotc_node: a typo is refused
 SPEC_PREFIXES = tuple(sorted({n.split('.')[0] + '.' for n in ALL_SPEC if '.' in n}))
 CHANGE = {spec.LIVE: 'a change applies live, from the next control step',
@@ -85,14 +86,20 @@ def declare(node) -> List[str]:
     """
     Declare every spec parameter on ``node``; return the names of foreign overrides.
 
+    ``node`` is created with ``automatically_declare_parameters_from_overrides``.
+
     The overrides (``-p``, ``--params-file``) are checked first, each value on
     its own: a wrong type, a non-finite number or a broken bound raises
     ParameterError (one line, exit 2) instead of rclpy's traceback, and an
     unknown name in one of the spec's groups (``gains.a7``) is a typo.  Names
     outside them may be meant for other nodes (a shared ``/**`` section).
     """
-    # rclpy has no public getter for the overrides; they are only read here
-    overrides = {name: plain(p.value) for name, p in node._parameter_overrides.items()}
+    # the node was created with automatically_declare_parameters_from_overrides:
+    # its declared parameters are the overrides (rclpy's own aside), read on the
+    # public API and declared again below with their descriptors
+    names = node.list_parameters([], 0).names
+    overrides = {name: plain(node.get_parameter(name).value) for name in names
+                 if name not in RCLPY_OWN}
     values: Dict[str, object] = {**DEFAULT_PARAMS, **NODE_PARAMS}
     foreign = []
     for name, value in overrides.items():
@@ -101,8 +108,10 @@ def declare(node) -> List[str]:
             values[name] = coerce(ALL_SPEC[name], value)
         elif name.startswith(SPEC_PREFIXES):
             raise ParameterError(name, value, unknown_rule(name, ALL_SPEC))
-        elif not node.has_parameter(name):
+        else:
             foreign.append(name)
+    for name in overrides:
+        node.undeclare_parameter(name)
     for name, entry in ALL_SPEC.items():
         node.declare_parameter(name, values[name], descriptor(entry, values),
                                ignore_override=True)

@@ -63,6 +63,26 @@ from eha_sim.rig import Rig, RigDiverged
 CATCH_UP = 0.1      # s: the longest pause of the loop the rig integrates (6 ms of RK4 here)
 
 
+def driver_rule(now: float, received, answered_ns: int, newest_ns: int, timeout: float) -> str:
+    """
+    Return why the valve must be nulled now, or '' (docs/topic-contract.md, the driver rule).
+
+    A command is fresh while it arrived at most ``timeout`` s ago (steady clock)
+    and answers a set at most ``timeout`` s older than the newest one the driver
+    sent: a controller resumed after a freeze (SIGSTOP/SIGCONT) first answers
+    the old set it was stepping, and that answer must not move the valve.
+    """
+    if received is None:
+        return 'no command yet'
+    if now - received > timeout:
+        return f'no command for {1e3 * (now - received):.1f} ms (command_timeout ' \
+               f'{1e3 * timeout:g} ms)'
+    if newest_ns - answered_ns > timeout * 1e9:
+        return f'the command answers a set {1e-6 * (newest_ns - answered_ns):.1f} ms old ' \
+               f'(command_timeout {1e3 * timeout:g} ms)'
+    return ''
+
+
 class SimNode:
     """Wraps a ``Rig`` in publishers and a command subscription."""
 
@@ -135,6 +155,8 @@ class SimNode:
         self.lock = threading.Lock()
         self.u = 0.0
         self.u_received = None       # monotonic time of the last command (realtime)
+        self.u_stamp = 0             # the stamp of the set it answers
+        self.nulled = True           # the driver rule holds the valve at 0 V (realtime)
         self.t_ns = 0                # stamp of the published, unanswered set (lockstep)
         self.last_warning = 0.0
         self.finished = threading.Event()   # the rig reached its duration
@@ -165,6 +187,7 @@ class SimNode:
         if not self.lockstep:
             with self.lock:
                 self.u, self.u_received = u, time.monotonic()
+                self.u_stamp = stamp_ns(msg.header.stamp)
             return
         if stamp_ns(msg.header.stamp) != self.t_ns or self.done.is_set():
             return                   # a late or duplicate answer to an older set
@@ -231,8 +254,12 @@ class SimNode:
         while not self.finished.is_set() and self.node.context.ok():
             now, wall_ns = time.monotonic(), time.time_ns()
             with self.lock:
-                stale = self.u_received is None or now - self.u_received > timeout
-                u = 0.0 if stale else self.u
+                reason = driver_rule(now, self.u_received, self.u_stamp, self.t_ns, timeout)
+                u = 0.0 if reason else self.u
+            if bool(reason) != self.nulled:
+                self.nulled = bool(reason)
+                self.node.get_logger().info(f'valve nulled: {reason}' if reason else
+                                            'valve commanded: fresh commands')
             # the plant follows the wall clock: integrate the time really elapsed
             # (a real rig moves on while the computer pauses; capped at 10 periods
             # the rig lagged its stamps: 12 mm after a 23 ms pause at 1 m/s); beyond
