@@ -44,7 +44,7 @@ def main() -> int:
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
+    from std_msgs.msg import Float64MultiArray, Header
 
     scenario = load_scenario(sys.argv[1], {'duration': float(sys.argv[2])})
     nominal = make_controller(dict(scenario.controller_params)).model
@@ -57,6 +57,9 @@ def main() -> int:
     polled = PolledSubscriptions(node)
     polled.add(Float64MultiArray, '/valve_controller/commands',
                QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    # the array's stamp, published just before it (docs/topic-contract.md)
+    polled.add(Header, '/valve_controller/commands/stamp',
+               QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
     while pub.get_subscription_count() < 1:
         time.sleep(0.05)
 
@@ -67,11 +70,17 @@ def main() -> int:
                            effort=[0.0, m.p_load * BAR, 0.0])
 
     applied = []
+    stamps = []         # the stamp beside each applied command, and the set's own
+    newest_stamp = None
     msg = measure()
     pub.publish(msg)
     sent = time.monotonic()
     while len(applied) < n:
         msgs = polled.wait(0.05)
+        for index, m, _ in msgs:
+            if index == 1:
+                newest_stamp = int(m.stamp.sec) * 1_000_000_000 + m.stamp.nanosec
+        msgs = [m for m in msgs if m[0] == 0]
         if not msgs:
             if time.monotonic() - sent > 0.5:
                 pub.publish(msg)       # unanswered (discovery): the same set again
@@ -79,12 +88,14 @@ def main() -> int:
             continue
         u, _ = rig.sanitize_command(float(msgs[-1][1].data[0]) * FULL_SCALE_V)
         applied.append(u)
+        stamps.append((newest_stamp, int(msg.header.stamp.sec) * 1_000_000_000
+                       + msg.header.stamp.nanosec))
         if len(applied) < n:
             rig.advance(u, dt)
             msg = measure()
             pub.publish(msg)
             sent = time.monotonic()
-    print(json.dumps({'u': applied}), flush=True)
+    print(json.dumps({'u': applied, 'stamps': stamps}), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

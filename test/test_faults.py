@@ -279,7 +279,7 @@ def stamp_glitch(offset_s, first, last, every=1, zero_during=True, text='stamp g
 def rig_killed(mode, stale=0.05):
     """SIGKILL a running sim_node: 0 V and ERROR stale within stale_timeout, also in lockstep."""
     def fault(b):
-        sim = node_proc('sim_node', b.env, b.tmp_path / 'sim.log', f'mode:={mode}',
+        sim = node_proc('sim_node', b.env, b.tmp_path / 'sim.log', f'loop:={mode}',
                         'wait_for_subscribers:=2')          # the controller and the listener
         b.procs.append(sim)
         b.wait_nonzero(n=300, timeout=60)

@@ -87,7 +87,7 @@ def test_live_gain_changes_apply_and_everything_else_is_refused(tmp_path, ros_en
                    'watchdog.stale_timeout:=2.0')
         procs.append(ctl)
         ctl.wait_for('active', 30)
-        sim = node('sim_node', ros_env, tmp_path / 'sim.log', 'mode:=lockstep',
+        sim = node('sim_node', ros_env, tmp_path / 'sim.log', 'loop:=lockstep',
                    'wait_for_subscribers:=2')       # the controller and this listener
         procs.append(sim)
         params = ParamClient(listener)

@@ -66,7 +66,10 @@ def test_a_ros2_control_rig_closes_the_loop_as_the_native_contract(tmp_path, ros
                              'paper_tracking', '1.0'], env=ros_env, capture_output=True,
                             text=True, timeout=240)
     assert driver.returncode == 0, driver.stderr[-2000:]
-    applied = np.array(json.loads(driver.stdout.splitlines()[-1])['u'])
+    answer = json.loads(driver.stdout.splitlines()[-1])
+    applied = np.array(answer['u'])
+    # every array came with its stamp, the stamp of the set it answers
+    assert all(beside == own for beside, own in answer['stamps']), answer['stamps'][:5]
     traj, _ = run(scenario)
     offline = np.asarray(traj['u'])
     assert len(applied) == len(offline) == 1001

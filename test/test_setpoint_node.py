@@ -86,8 +86,9 @@ def test_a_step_on_the_reference_topic_is_tracked_within_the_command_rate(
                    ros_env, tmp_path / 'ctl.log')
         procs.append(ctl)
         ctl.wait_for('active', 30)
-        sim = Proc(node_args('sim_node', 'noise:=false', 'wait_for_subscribers:=2',
-                             'duration:=4.0'), ros_env, tmp_path / 'sim.log')
+        sim = Proc(node_args('sim_node', 'loop:=lockstep', 'noise:=false',
+                             'wait_for_subscribers:=2', 'duration:=4.0'),
+                   ros_env, tmp_path / 'sim.log')
         procs.append(sim)
         wait_until(lambda: rig.rig_time() >= 0.3, 60, 'rig time 0.3 s', ctl.log)
         t_set = rig.rig_time()

@@ -157,7 +157,7 @@ def lockstep_across(hosts, env, out: Path, sets: dict, stale_timeout: float) -> 
             'watchdog.stale_timeout': stale_timeout}),
         'sim_node': params_file(out / 'sim_node.yaml', 'sim_node', {
             'rig': str(scenario.rig_file), 'rig_overrides': json.dumps(scenario.rig_overrides),
-            'seed': scenario.seed, 'noise': scenario.noise,   # lockstep: sim_node's default
+            'seed': scenario.seed, 'noise': scenario.noise, 'loop': 'lockstep',
             'rate_hz': scenario.control_rate, 'duration': scenario.duration,
             'delay_samples': scenario.delay_samples,
             'nominal_model': json.dumps({k: v for k, v in controller.items()

@@ -60,7 +60,8 @@ class Entry:
     search: Optional[Tuple[float, float]]
 
 
-def _entries(group: str, cls: Any) -> Dict[str, Entry]:
+def entries(group: str, cls: Any) -> Dict[str, Entry]:
+    """Return the flat entries of one spec group class (its fields with their metadata)."""
     out = {}
     for f in fields(cls):
         default: Any = f.default
@@ -76,10 +77,10 @@ def _entries(group: str, cls: Any) -> Dict[str, Entry]:
 # watchdog read) and ftdotc_node's own (the process: namespace, loop, ...).
 SPEC: Dict[str, Entry] = {}
 for _f in fields(Params):
-    SPEC.update(_entries(_f.name, _f.type))
-NODE_SPEC: Dict[str, Entry] = {**_entries('', spec.Node), **_entries('', spec.Realtime)}
+    SPEC.update(entries(_f.name, _f.type))
+NODE_SPEC: Dict[str, Entry] = {**entries('', spec.Node), **entries('', spec.Realtime)}
 for _io in spec.IO_GROUPS:
-    NODE_SPEC.update(_entries('', _io))
+    NODE_SPEC.update(entries('', _io))
 ALL_SPEC: Dict[str, Entry] = {**SPEC, **NODE_SPEC}
 DEFAULT_PARAMS: Dict[str, object] = {n: e.default for n, e in SPEC.items()}
 NODE_PARAMS: Dict[str, object] = {n: e.default for n, e in NODE_SPEC.items()}

@@ -29,7 +29,9 @@ import math
 from typing import Callable, List
 
 from builtin_interfaces.msg import Time
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.exceptions import InvalidTopicNameException
+from rclpy.validate_full_topic_name import validate_full_topic_name
+from rclpy.validate_topic_name import validate_topic_name
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from sensor_msgs.msg import FluidPressure, JointState
 
@@ -112,12 +114,13 @@ def check_namespace(namespace, name: str = 'namespace') -> str:
     for topic in (contract.PISTON, contract.VALVE_COMMAND):
         full = contract.topic(namespace, topic)
         # a relative name as the node expands it (in the root namespace)
-        error = (_rclpy.rclpy_get_validation_error_for_topic_name(full)
-                 or _rclpy.rclpy_get_validation_error_for_full_topic_name(
-                     full if full.startswith(('/', '~')) else '/' + full))
-        if error is not None:
+        try:
+            validate_topic_name(full)
+            validate_full_topic_name(full if full.startswith(('/', '~')) else '/' + full)
+        except (InvalidTopicNameException, ValueError) as exc:
+            reason = str(exc).split(':', 1)[-1].strip().splitlines()[0].rstrip(':')
             raise ParameterError(name, namespace,
-                                 f'must be a ROS namespace such as /eha ({error[0]})')
+                                 f'must be a ROS namespace such as /eha ({reason})') from None
     return namespace
 
 

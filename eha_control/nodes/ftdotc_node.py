@@ -136,6 +136,12 @@ class FtdotcNode(ManagedNode):
             raise
         self.pub_command = self.create_publisher(
             self.command.msg_class(), resolve(self.command.topic), PUBLISH_QOS)
+        self.pub_command_stamp = None
+        if self.command.type == 'Float64MultiArray':
+            # the array has no header: its stamp goes just before it on <topic>/stamp
+            from std_msgs.msg import Header
+            self.pub_command_stamp = self.create_publisher(
+                Header, resolve(self.command.topic) + '/stamp', PUBLISH_QOS)
         self.pub_state = self.create_publisher(JointState, resolve('~/state'), PUBLISH_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         # taken by the loop thread, never by the executor
@@ -300,6 +306,8 @@ class FtdotcNode(ManagedNode):
             # lockstep: a fault's 0 V once, when it begins (a rig that waits needs
             # no more; a flood of them would push its set's answer out of its queue)
             once = self.lockstep and not out.stepped and not out.events
+            if out.stepped and not self.lockstep and self._frozen(samples):
+                out = out._replace(u=0.0, stepped=False)
             if out.u is not None and not once:
                 self.publish_command(out.stamp_ns, out.u)
                 if not out.stepped and not self.lockstep and self.controller.t0 is not None:
@@ -320,6 +328,21 @@ class FtdotcNode(ManagedNode):
             if out.events:
                 self._log(out.events)
                 self.publish_diagnostics()
+
+    def _frozen(self, samples) -> bool:
+        """
+        Say whether the loop was frozen between taking the set and publishing its answer.
+
+        A SIGSTOP (or a pause of the machine) inside a step: the answer to a set
+        older than the stale limit must not reach the valve (the driver rule
+        refuses it too); 0 V goes out instead and the watchdog takes over.
+        """
+        age = time.monotonic() - max(s.received for s in samples.values())
+        if age <= self.sup.policy.stale_timeout:
+            return False
+        self.get_logger().warning(f'command withheld: it answers a set {1e3 * age:.0f} ms old '
+                                  '(the loop was frozen); 0 V', throttle_duration_sec=1.0)
+        return True
 
     def _log(self, events) -> None:
         # one call site per severity: rclpy refuses a second severity at one site
@@ -416,6 +439,8 @@ class FtdotcNode(ManagedNode):
         if not math.isfinite(u):
             u = 0.0
         u = min(max(u, -limit), limit)
+        if self.pub_command_stamp is not None:
+            self.pub_command_stamp.publish(self.command.stamp(t_ns))
         self.pub_command.publish(self.command.message(t_ns, u))
 
     def _graph_and_diagnostics(self) -> None:
@@ -467,7 +492,9 @@ def main(args=None) -> int:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     realtime_interpreter()
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    # every signal that ends a process by default ends it through the safe command
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGUSR1,
+                signal.SIGUSR2):
         signal.signal(sig, lambda *_: stop.set())
     try:
         node = FtdotcNode()

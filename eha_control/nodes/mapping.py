@@ -101,10 +101,17 @@ class Command:
         raw = self.scale * u + self.offset
         if self.type == 'Float64MultiArray':
             msg = self.msg_class()()
-            msg.data = [float(raw)]   # unstamped: the driver takes the newest
+            msg.data = [float(raw)]   # unstamped: its stamp is on <topic>/stamp (stamp())
             return msg
         from eha_control.nodes.common import joint_state
         return joint_state(t_ns, [self.joint], effort=[raw])
+
+    def stamp(self, t_ns: int):
+        """Return the std_msgs/Header published on ``<topic>/stamp`` before a Float64MultiArray."""
+        from std_msgs.msg import Header
+        msg = Header(frame_id=self.joint or 'valve')
+        msg.stamp.sec, msg.stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
+        return msg
 
 
 def inputs_of(params: Mapping[str, object]) -> List[Input]:

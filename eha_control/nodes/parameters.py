@@ -25,14 +25,13 @@ or "needs reconfigure".
 """
 
 import math
-from typing import Dict, List
+from typing import Dict, List, Mapping, Tuple
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
 
 from eha_control.control import spec
-from eha_control.control.params import (ALL_SPEC, check_value, DEFAULT_PARAMS, Entry,
-                                        NODE_PARAMS, ParameterError, unknown_rule)
+from eha_control.control.params import ALL_SPEC, check_value, Entry, ParameterError, unknown_rule
 
 INT64 = (-2 ** 63, 2 ** 63 - 1)
 RCLPY_OWN = ('use_sim_time', 'start_type_description_service')   # rclpy declares them
@@ -82,37 +81,36 @@ def descriptor(entry: Entry, params) -> ParameterDescriptor:
     return d
 
 
-def declare(node) -> List[str]:
+def declare(node, spec_: Mapping[str, Entry] = ALL_SPEC,
+            prefixes: Tuple[str, ...] = SPEC_PREFIXES) -> List[str]:
     """
-    Declare every spec parameter on ``node``; return the names of foreign overrides.
+    Declare every parameter of ``spec_`` on ``node``; return the names of foreign overrides.
 
     ``node`` is created with ``automatically_declare_parameters_from_overrides``.
-
     The overrides (``-p``, ``--params-file``) are checked first, each value on
     its own: a wrong type, a non-finite number or a broken bound raises
     ParameterError (one line, exit 2) instead of rclpy's traceback, and an
     unknown name in one of the spec's groups (``gains.a7``) is a typo.  Names
     outside them may be meant for other nodes (a shared ``/**`` section).
     """
-    # the node was created with automatically_declare_parameters_from_overrides:
-    # its declared parameters are the overrides (rclpy's own aside), read on the
-    # public API and declared again below with their descriptors
+    # the overrides are the node's declared parameters (rclpy's own aside), read
+    # on the public API and declared again below with their descriptors
     names = node.list_parameters([], 0).names
     overrides = {name: plain(node.get_parameter(name).value) for name in names
                  if name not in RCLPY_OWN}
-    values: Dict[str, object] = {**DEFAULT_PARAMS, **NODE_PARAMS}
+    values: Dict[str, object] = {n: e.default for n, e in spec_.items()}
     foreign = []
     for name, value in overrides.items():
-        if name in ALL_SPEC:
-            check_value(name, value, values)
-            values[name] = coerce(ALL_SPEC[name], value)
-        elif name.startswith(SPEC_PREFIXES):
-            raise ParameterError(name, value, unknown_rule(name, ALL_SPEC))
+        if name in spec_:
+            check_value(name, value, values, spec_)
+            values[name] = coerce(spec_[name], value)
+        elif name.startswith(prefixes):
+            raise ParameterError(name, value, unknown_rule(name, spec_))
         else:
             foreign.append(name)
     for name in overrides:
         node.undeclare_parameter(name)
-    for name, entry in ALL_SPEC.items():
+    for name, entry in spec_.items():
         node.declare_parameter(name, values[name], descriptor(entry, values),
                                ignore_override=True)
     return foreign
@@ -126,6 +124,6 @@ def coerce_all(parameters: List[Parameter]) -> List[Parameter]:
             else p for p in parameters]
 
 
-def current(node) -> Dict[str, object]:
-    """Return every spec parameter of ``node`` as Python values."""
-    return {name: plain(node.get_parameter(name).value) for name in ALL_SPEC}
+def current(node, spec_: Mapping[str, Entry] = ALL_SPEC) -> Dict[str, object]:
+    """Return every parameter of ``spec_`` on ``node`` as Python values."""
+    return {name: plain(node.get_parameter(name).value) for name in spec_}

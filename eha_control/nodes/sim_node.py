@@ -43,16 +43,18 @@ and the safe (or clipped) value is used.
 
 import collections
 import json
-import math
 import sys
 import threading
 import time
 
 from eha_control import contract
 from eha_control.control.model import NominalModel
+from eha_control.control.params import validate
+from eha_control.nodes import parameters
 from eha_control.nodes.common import (check_namespace, COMMAND_SUB_QOS, contract_names,
-                                      fluid_pressure, former_parameter, joint_state,
-                                      joint_value, PUBLISH_QOS, seconds_to_ns, stamp_ns)
+                                      fluid_pressure, joint_state, joint_value, PUBLISH_QOS,
+                                      seconds_to_ns, stamp_ns)
+from eha_control.nodes.settings import SIM_SPEC
 from eha_control.nodes.rt import (apply_realtime, below_loop, LoopTimer,
                                   middleware_threads, PolledSubscriptions, RealtimeOptions,
                                   realtime_interpreter, SafePointCollector)
@@ -87,33 +89,12 @@ class SimNode:
     """Wraps a ``Rig`` in publishers and a command subscription."""
 
     def __init__(self, node):
-        from rclpy.parameter import Parameter
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import FluidPressure, JointState
         self.node = node
-        p = {name: node.declare_parameter(name, default).value for name, default in (
-            ('rig', 'paper'), ('rig_overrides', '{}'), ('seed', 1), ('noise', True),
-            ('rate_hz', 1000.0), ('namespace', ''),
-            ('loop', 'lockstep'), ('duration', 0.0), ('command_timeout', 0.05),
-            ('resend_period', 0.5), ('wait_for_subscribers', 1),
-            ('wait_timeout', 20.0), ('delay_samples', 0), ('nominal_model', '{}'),
-            ('initial_position', 0.0),
-            # a simulator: normal scheduling unless asked (eha demo --realtime asks); its
-            # 10 kHz RK4 at SCHED_FIFO met the kernel's realtime throttling on a
-            # loaded machine (50 ms stalls every second)
-            ('realtime.policy', 'other'), ('realtime.priority', 50), ('realtime.cpus', ''),
-            ('realtime.lock_memory', False), ('realtime.gc', 'default'))}
-        p['loop'] = former_parameter(node, 'mode', 'loop', p['loop'], Parameter.Type.STRING)
-        if p['loop'] not in ('lockstep', 'realtime'):
-            raise ValueError(f"parameter loop = {p['loop']!r} must be 'lockstep' or 'realtime'")
-        if not p['rate_hz'] > 0:
-            raise ValueError(f"parameter rate_hz = {p['rate_hz']} must be > 0")
-        if not (isinstance(p['delay_samples'], int) and p['delay_samples'] >= 0):
-            raise ValueError(f"parameter delay_samples = {p['delay_samples']!r} must be an "
-                             'integer >= 0')
-        if p['delay_samples'] and p['loop'] != 'lockstep':
-            raise ValueError(f"parameter delay_samples = {p['delay_samples']} needs loop "
-                             "'lockstep' (a realtime loop has its own latency)")
+        for name in parameters.declare(node, SIM_SPEC, ('realtime.',)):
+            node.get_logger().warning(f'parameter {name} is not a parameter of sim_node: ignored')
+        p = validate(parameters.current(node, SIM_SPEC), SIM_SPEC)
         self.realtime = RealtimeOptions.from_params(
             {k: v for k, v in p.items() if k.startswith('realtime.')})
         self.collect = SafePointCollector()
@@ -125,10 +106,6 @@ class SimNode:
         self.rig = Rig(rig, seed=int(p['seed']), noise=bool(p['noise']),
                        nominal=NominalModel.from_params(
                            {**rig.nominal.as_params(), **nominal}) if nominal else None)
-        if not isinstance(p['initial_position'], float) or not math.isfinite(
-                p['initial_position']):
-            raise ValueError(f"parameter initial_position = {p['initial_position']!r} must be "
-                             'a finite number (m)')
         self.rig.reset(p['initial_position'])      # at rest there, as eha simulate starts it
         # lockstep latency: each answer reaches the valve delay_samples sets later
         self.pending = collections.deque([0.0] * int(p['delay_samples']))
@@ -288,15 +265,28 @@ class SimNode:
             timer.wait(self.poll)        # commands are taken while waiting
 
 
+def wait_for_subscribers(sim, ok) -> None:
+    """Wait (while ``ok()``) for ``wait_for_subscribers`` readers of the piston topic."""
+    wanted = int(sim.p['wait_for_subscribers'])
+    deadline = time.monotonic() + float(sim.p['wait_timeout'])
+    while ok() and sim.pub_piston.get_subscription_count() < wanted and \
+            time.monotonic() < deadline:
+        time.sleep(0.05)
+    if ok() and sim.pub_piston.get_subscription_count() < wanted:
+        sim.node.get_logger().warning(
+            f'only {sim.pub_piston.get_subscription_count()} of {wanted} subscribers '
+            f"after {sim.p['wait_timeout']} s; starting anyway")
+
+
 def main(args=None) -> int:
     """Entry point of ``sim_node``."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
     rclpy.init(args=args)
     realtime_interpreter()
-    node = rclpy.create_node('sim_node', namespace=contract.DEFAULT_NAMESPACE)
+    node = rclpy.create_node('sim_node', namespace=contract.DEFAULT_NAMESPACE,
+                             automatically_declare_parameters_from_overrides=True)
     try:
         sim = SimNode(node)
     except (ValueError, FileNotFoundError) as exc:   # ParameterError is a ValueError
@@ -325,20 +315,13 @@ def main(args=None) -> int:
     node.get_logger().info(
         f"rig {sim.p['rig']} in a {sim.p['loop']} loop at {sim.p['rate_hz']:g} Hz, "
         f"topics under {sim.p['namespace'] or node.get_namespace()}")
-    # start only when the controller (and a recorder, if asked for) listen:
-    # discovery takes a while, and a lockstep run must not start unrecorded
-    wanted, deadline = int(sim.p['wait_for_subscribers']), time.monotonic() + float(
-        sim.p['wait_timeout'])
-    while sim.pub_piston.get_subscription_count() < wanted and time.monotonic() < deadline:
-        time.sleep(0.05)
-    if sim.pub_piston.get_subscription_count() < wanted:
-        node.get_logger().warning(
-            f'only {sim.pub_piston.get_subscription_count()} of {wanted} subscribers '
-            f"after {sim.p['wait_timeout']} s; starting anyway")
-    if sim.lockstep:
-        sim.publish()
     try:
-        if not sim.lockstep:
+        # start only when the controller (and a recorder, if asked for) listen:
+        # discovery takes a while, and a lockstep run must not start unrecorded
+        wait_for_subscribers(sim, rclpy.ok)
+        if sim.lockstep:
+            sim.publish()
+        if not sim.lockstep and rclpy.ok():
             sim.run_realtime()
         while rclpy.ok() and not sim.done.is_set():
             sim.poll(0.05)
@@ -355,7 +338,7 @@ def main(args=None) -> int:
                 break                   # the last set was never answered
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except _rclpy.RCLError as exc:     # the context went away under the loop (SIGINT)
+    except Exception as exc:  # noqa: BLE001 - RCLError: the context went away (SIGINT)
         if rclpy.ok():
             raise
         node.get_logger().info(f'stopping: {exc}')
