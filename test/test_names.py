@@ -68,12 +68,14 @@ def _node(module, env, *params, timeout=60):
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('param, warned', [('loop', False), ('mode', True)])
-def test_sim_node_loop_parameter_and_its_former_name(param, warned, ros_env):
-    rc, log = _node('sim_node', ros_env, f'{param}:=sometimes')
+def test_sim_node_loop_parameter_is_checked_and_the_former_name_is_gone(ros_env):
+    rc, log = _node('sim_node', ros_env, 'loop:=sometimes')
     assert rc == 2, log
-    assert "parameter loop = 'sometimes' must be 'lockstep' or 'realtime'" in log
-    assert ("parameter 'mode' is deprecated, use 'loop'" in log) is warned, log
+    assert "parameter loop = 'sometimes' violates the rule: must be 'realtime' or " \
+        "'lockstep'" in log
+    rc, log = _node('sim_node', ros_env, 'mode:=sometimes', 'duration:=0.01',
+                    'wait_timeout:=0.0')
+    assert rc == 0 and 'parameter mode is not a parameter of sim_node: ignored' in log, log
 
 
 @pytest.mark.ros

@@ -137,6 +137,30 @@ def test_realtime_staleness_counts_the_stamp_age():
     assert out.u == 0.0 and sup.fault is Fault.STALE
 
 
+def test_a_lockstep_rig_under_a_realtime_controller_is_named_in_one_line():
+    sup = Supervisor(make_controller(dict(DEFAULT_PARAMS)), Policy(stale_timeout=0.05),
+                     lockstep=False)
+    sup.activate()
+    s = sets(1000, received=10.0)          # rig time 1 s, arriving fresh, wall clock 2026
+    out = sup.tick(s, 10.0, 1_797_600_000 * 10 ** 9)
+    assert out.u == 0.0 and sup.fault is Fault.STALE
+    assert 'a lockstep rig (its own time) under a realtime controller?' in sup.detail
+
+
+def test_a_realtime_rig_under_a_lockstep_controller_is_named_once():
+    sup = supervisor()
+    wall = 1_797_600_000 * 10 ** 9
+    texts = []
+    for k in range(3):                     # a driver's wall-clock stamps
+        s = sets(k, received=k * 1e-3)
+        s = {key: Sample(wall + k * PERIOD_NS, x.value, x.received) for key, x in s.items()}
+        out = sup.tick(s, k * 1e-3, wall + k * PERIOD_NS)
+        texts += [e.text for e in out.events]
+    assert out.stepped
+    assert sum('lockstep loop on stamps of the wall clock' in t for t in texts) == 1
+    assert not any('wall clock' in e.text for e in tick(supervisor(), 0).events)
+
+
 @pytest.mark.parametrize('stamps,text,recovery', [
     # the set that went back never reached the observer: 1 ms since the last it stepped
     ((0, 1, 2, 1), 'went back by 1.000 ms', 'resuming'),

@@ -69,6 +69,11 @@ class Fault(enum.Enum):
         return self not in (Fault.NONE, Fault.INACTIVE, Fault.WAITING)
 
 
+# stamps this far from the wall clock are another clock's (a lockstep rig's time)
+CLOCK_MISMATCH = 3600.0     # s
+WALL_CLOCK_NS = 10 ** 18    # stamps beyond 2001 are the wall clock's, not a simulation's
+
+
 class Sample(NamedTuple):
     """The newest sample of one measured output."""
 
@@ -170,6 +175,7 @@ class Supervisor:
         self.policy = policy
         self.limits = limits
         self.lockstep = lockstep
+        self._clock_named = False       # lockstep: a wall-clock rig named once
         self.fault, self.detail = Fault.INACTIVE, ''
         self.last_stepped_ns: Optional[int] = None
         self.last_u = 0.0
@@ -327,8 +333,19 @@ class Supervisor:
         # so a backlog delivered late never counts as fresh.  In lockstep stamps
         # are the rig's time: the receive age alone.
         age = now - min(s.received for s in (s_y, s_p, s_v))
+        stamp_age = (wall_ns - min(s.stamp_ns for s in (s_y, s_p, s_v))) * 1e-9
         if not self.lockstep:
-            age = max(age, (wall_ns - min(s.stamp_ns for s in (s_y, s_p, s_v))) * 1e-9)
+            if stamp_age > CLOCK_MISMATCH and age <= self.policy.stale_timeout:
+                return Fault.STALE, (
+                    f'stale measurements: they arrive fresh but their stamps are '
+                    f'{stamp_age:.0f} s behind this clock: a lockstep rig (its own time) under '
+                    'a realtime controller? Run both loop:=realtime (a driver) or both '
+                    'loop:=lockstep (eha demo)'), None
+            age = max(age, stamp_age)
+        elif not self._clock_named and s_y.stamp_ns > WALL_CLOCK_NS:
+            self._clock_named = True       # once: it may be meant (sim time on the wall clock)
+            self._log('warning', 'lockstep loop on stamps of the wall clock: a realtime rig or '
+                      'driver? Run both loop:=realtime unless its stamps are simulated time')
         if age > self.policy.stale_timeout:
             return Fault.STALE, (f'stale measurements: newest set is {1e3 * age:.1f} ms old '
                                  f'(limit {1e3 * self.policy.stale_timeout:.1f} ms)'), None
