@@ -56,6 +56,7 @@ CONTROLLER_STATE = CONTROLLER_NODE + '/state'
 CONTROLLER_STATE_FIELDS = (
     'y_ref', 'v_ref', 'e1', 'e2', 'mu', 'd2_hat', 'd3_hat', 'd5_hat',
     'v_hat', 'spool_rate_hat', 'u_unsat', 'period', 'compute_time', 'latency',
+    'p_a', 'p_b',       # the chamber pressures, where io.chambers.combine measures them
 )
 
 # Ground truth that only the simulated rig has (a real driver does not publish it).

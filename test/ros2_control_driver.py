@@ -24,7 +24,10 @@ load pressure in **bar**) and ``valve`` (spool position).  The command on
 the next command (unstamped: the first after the set is its answer), re-sent
 every 0.5 s unanswered.  At the end, prints the applied commands as JSON.
 
-    python ros2_control_driver.py SCENARIO DURATION
+    python ros2_control_driver.py SCENARIO DURATION [chambers]
+
+``chambers``: the cylinder's two chamber pressures (joints ``cylinder_a`` and
+``cylinder_b``, effort in bar) in place of the load pressure.
 """
 
 import json
@@ -63,8 +66,17 @@ def main() -> int:
     while pub.get_subscription_count() < 1:
         time.sleep(0.05)
 
+    chambers = len(sys.argv) > 3 and sys.argv[3] == 'chambers'
+    supply = scenario.rig.plant.P_s
+
     def measure():
         m = rig.measure()
+        if chambers:        # P_A, P_B of a symmetric cylinder: P_A - P_B = P_L
+            return joint_state(seconds_to_ns(m.t),
+                               ['boom', 'cylinder', 'valve', 'cylinder_a', 'cylinder_b'],
+                               position=[0.0, m.y * MM, m.spool, 0.0, 0.0],
+                               effort=[0.0, 0.0, 0.0, 0.5 * (supply + m.p_load) * BAR,
+                                       0.5 * (supply - m.p_load) * BAR])
         return joint_state(seconds_to_ns(m.t), ['boom', 'cylinder', 'valve'],
                            position=[0.0, m.y * MM, m.spool],
                            effort=[0.0, m.p_load * BAR, 0.0])

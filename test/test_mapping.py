@@ -51,11 +51,17 @@ ROS2_CONTROL = {
 }
 
 
+CHAMBERS = {'io.chambers.combine': True, 'io.p_a.topic': '/joint_states',
+            'io.p_a.scale': 1e5, 'io.p_b.topic': '/joint_states', 'io.p_b.scale': 1e5}
+
+
 @pytest.mark.ros
-def test_a_ros2_control_rig_closes_the_loop_as_the_native_contract(tmp_path, ros_env, procs):
+@pytest.mark.parametrize('pressures', ['p_load', 'chambers'])
+def test_a_ros2_control_rig_closes_the_loop_as_the_native_contract(pressures, tmp_path,
+                                                                   ros_env, procs):
     scenario = load_scenario('paper_tracking', {'duration': 1.0})
     params = {**scenario.controller_params, **ROS2_CONTROL, 'loop': 'lockstep',
-              'autostart': True}
+              'autostart': True, **(CHAMBERS if pressures == 'chambers' else {})}
     path = tmp_path / 'ftdotc.yaml'
     path.write_text(yaml.safe_dump({'/**/ftdotc_node': {'ros__parameters': nest(params)}}))
     ctl = Proc([sys.executable, '-m', 'eha_control.nodes.ftdotc_node', '--ros-args',
@@ -63,7 +69,8 @@ def test_a_ros2_control_rig_closes_the_loop_as_the_native_contract(tmp_path, ros
     procs.append(ctl)
     ctl.wait_for('active', 30)
     driver = subprocess.run([sys.executable, str(HERE / 'ros2_control_driver.py'),
-                             'paper_tracking', '1.0'], env=ros_env, capture_output=True,
+                             'paper_tracking', '1.0', pressures], env=ros_env,
+                            capture_output=True,
                             text=True, timeout=240)
     assert driver.returncode == 0, driver.stderr[-2000:]
     answer = json.loads(driver.stdout.splitlines()[-1])

@@ -691,7 +691,28 @@ class IoCommand:
                           change=START)
 
 
-IO_GROUPS = (IoPiston, IoPressure, IoSpool, IoCommand)
+IoChamberA = _input('p_a', 'the chamber pressure P_A (io.chambers.combine)', 'joint_states',
+                    'JointState', 'cylinder_a', 'effort', 'Pa')
+IoChamberB = _input('p_b', 'the chamber pressure P_B (io.chambers.combine)', 'joint_states',
+                    'JointState', 'cylinder_b', 'effort', 'Pa')
+
+
+@dataclass(frozen=True)
+class IoChambers:
+    """A driver that measures the two chamber pressures instead of P_L."""
+
+    PREFIX: ClassVar[str] = 'io.chambers.'
+
+    combine: bool = param(False, '', 'P_L = P_A - area_ratio P_B from io.p_a and io.p_b '
+                          '(io.p_load unused); both are recorded in the controller state',
+                          change=START)
+    area_ratio: float = param(1.0, '', 'A_B / A_A: the rod-side over the piston-side area (1: '
+                              'a symmetric cylinder; the model\'s A_p is A_A)',
+                              Rule(lambda v, p: 0.0 < v <= 1.0, 'must be in (0, 1] (A_B <= A_A)',
+                                   low=0.0, high=1.0), change=START)
+
+
+IO_GROUPS = (IoPiston, IoPressure, IoSpool, IoChamberA, IoChamberB, IoChambers, IoCommand)
 
 
 @dataclass(frozen=True)

@@ -126,6 +126,8 @@ class FtdotcNode(ManagedNode):
         self.stats = None                # LoopStats, built by configure; printed at exit
         self.tick_lock = threading.RLock()   # a step never interleaves with a transition
         io = {k: self.get_parameter(k).value for k in ALL_SPEC if k.startswith('io.')}
+        self.chambers = {}               # 'p_a'/'p_b' -> (stamp_ns, Pa): the newest of each
+        self.area_ratio = io['io.chambers.area_ratio']
         try:
             self.command = command_of(io)
             grouped = mapping.subscriptions(mapping.inputs_of(io))
@@ -248,6 +250,12 @@ class FtdotcNode(ManagedNode):
     # -- measurements ---------------------------------------------------------
     def on_measurement(self, key: str, stamp: int, value: float) -> None:
         """Store the newest sample; in lockstep, a complete new set triggers a step."""
+        if key in mapping.CHAMBERS:          # io.chambers.combine: P_L from a pair
+            self.chambers[key] = (stamp, value)
+            a, b = self.chambers.get('p_a'), self.chambers.get('p_b')
+            if a is None or b is None or a[0] != b[0]:
+                return
+            key, value = 'p_load', mapping.load_pressure(a[1], b[1], self.area_ratio)
         with self.lock:
             self.latest[key] = (stamp, value, time.monotonic())
         if self.lockstep and self.active and self.sup is not None:
@@ -315,6 +323,7 @@ class FtdotcNode(ManagedNode):
                     self.controller.held(out.u, wall_ns * 1e-9)
             if out.stepped:
                 internals = self.controller.internals()
+                internals.update({k: v[1] for k, v in self.chambers.items()})
                 internals['latency'] = (
                     time.monotonic() - max(s.received for s in samples.values())
                     if self.lockstep else (time.time_ns() - out.stamp_ns) * 1e-9)

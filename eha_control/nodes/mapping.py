@@ -42,6 +42,7 @@ from eha_control.control.params import ParameterError
 from eha_control.control.supervisor import INPUTS
 
 JOINT_FIELDS = ('position', 'velocity', 'effort')
+CHAMBERS = ('p_a', 'p_b')       # io.chambers.combine: measured in place of p_load
 DYNAMIC_JOINT_STATE = 'control_msgs/msg/DynamicJointState'
 
 
@@ -115,9 +116,17 @@ class Command:
 
 
 def inputs_of(params: Mapping[str, object]) -> List[Input]:
-    """Return the three measurements of ``io.*`` parameters; refuse a field a type lacks."""
+    """
+    Return the measurements of ``io.*`` parameters; refuse a field a type lacks.
+
+    piston, p_load and spool; with ``io.chambers.combine`` p_a and p_b in place
+    of p_load (the node combines them: :func:`load_pressure`).
+    """
+    keys = [k for k in INPUTS if k != 'p_load' or not params['io.chambers.combine']]
+    if params['io.chambers.combine']:
+        keys[1:1] = list(CHAMBERS)
     out = []
-    for key in INPUTS:
+    for key in keys:
         p = {k: params[f'io.{key}.{k}'] for k in ('topic', 'type', 'joint', 'interface',
                                                   'scale', 'offset')}
         ch = Input(key=key, **p)
@@ -129,6 +138,11 @@ def inputs_of(params: Mapping[str, object]) -> List[Input]:
                                  'a DynamicJointState needs the interface name')
         out.append(ch)
     return out
+
+
+def load_pressure(p_a: float, p_b: float, area_ratio: float) -> float:
+    """Return P_L = P_A - (A_B / A_A) P_B: the load force over the piston-side area."""
+    return p_a - area_ratio * p_b
 
 
 def command_of(params: Mapping[str, object]) -> Command:
