@@ -207,3 +207,71 @@ def test_check_driver_reports_each_defect_of_a_broken_driver(tmp_path, driver_en
     assert rows[('/eha/spool', 'joint')]['status'] == 'PASS'
     assert rows[('/eha/valve_command', 'commanders')]['status'] == 'FAIL'
     assert '2 nodes command the valve' in rows[('/eha/valve_command', 'commanders')]['detail']
+
+
+ROS2_CONTROL_DRIVER = '''
+import time
+import rclpy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, Header
+rclpy.init()
+node = rclpy.create_node('fake_hardware')
+pub = node.create_publisher(JointState, '/joint_states', 10)
+got = []
+node.create_subscription(Float64MultiArray, '/valve_controller/commands',
+                         lambda m: got.append(m.data[0]), 10)
+node.create_subscription(Header, '/valve_controller/commands/stamp', lambda m: None, 10)
+print('publishing', flush=True)
+try:
+    while rclpy.ok():
+        msg = JointState()
+        msg.header.stamp = node.get_clock().now().to_msg()
+        msg.name = ['boom', 'cylinder', 'valve', 'cylinder_a', 'cylinder_b']
+        msg.position = [0.0, 12.0, 0.01, 0.0, 0.0]      # mm, v_e
+        msg.effort = [0.0, 0.0, 0.0, 60.0, 40.0]        # bar: P_L = 20 bar
+        pub.publish(msg)
+        rclpy.spin_once(node, timeout_sec=0.0)
+        time.sleep(0.01)
+except KeyboardInterrupt:
+    pass
+'''
+
+
+@pytest.mark.ros
+def test_check_driver_checks_a_ros2_control_driver_through_the_io_mapping(
+        tmp_path, driver_env, started):
+    """Chamber pressures in bar, mm, a Float64MultiArray command: the controller's io.*."""
+    import yaml
+    script = tmp_path / 'ros2_control_driver.py'
+    script.write_text(ROS2_CONTROL_DRIVER)
+    log = tmp_path / 'hw.log'
+    proc = _start(started, [sys.executable, str(script)], driver_env, log)
+    _wait_for(log, 'publishing', proc)
+    params = tmp_path / 'rig.yaml'
+    params.write_text(yaml.safe_dump({'/**/ftdotc_node': {'ros__parameters': {'io': {
+        'piston': {'topic': '/joint_states', 'joint': 'cylinder', 'scale': 1e-3},
+        'spool': {'topic': '/joint_states', 'joint': 'valve'},
+        'command': {'topic': '/valve_controller/commands', 'type': 'Float64MultiArray',
+                    'scale': 0.1}}}}}))
+    rc, report, rows = _check_driver(
+        driver_env, '--rate', '100', '--discovery', '60', '--probe', '--params-file',
+        str(params), '--set', 'io.chambers.combine=true', '--set', 'io.p_a.scale=1e5',
+        '--set', 'io.p_b.scale=1e5', '--set', 'io.p_a.topic=/joint_states',
+        '--set', 'io.p_b.topic=/joint_states')
+    timing = {'regularity', 'stamp_age', 'rate'}
+    failed = [r for r in report['rows'] if r['status'] == 'FAIL' and r['check'] not in timing]
+    assert not failed, failed
+    for check in ('present', 'type', 'qos'):
+        assert rows[('/joint_states', check)]['status'] == 'PASS'
+    for key in ('piston', 'spool', 'p_a', 'p_b'):
+        for check in ('messages', 'finite', 'plausible', 'joint'):
+            assert rows[(f'/joint_states ({key})', check)]['status'] == 'PASS'
+    assert '[0.012, 0.012]' in rows[('/joint_states (piston)', 'plausible')]['detail']
+    assert '6e+06' in rows[('/joint_states (p_a)', 'plausible')]['detail']
+    assert rows[('/valve_controller/commands', 'probe')]['status'] == 'PASS'
+    # a key outside the mapping, or a value that breaks its rule: one line
+    out = subprocess.run([sys.executable, '-m', 'eha_control', 'check-driver', '--set',
+                          'io.spool.scale=0'], env=driver_env, capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 2 and 'io.spool.scale = 0 violates the rule: must not be 0' in (
+        out.stderr), out.stderr

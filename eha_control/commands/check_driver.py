@@ -16,7 +16,10 @@
 ``eha check-driver``: check that a valve driver honours the topic contract.
 
 Connects to whatever publishes the contract under ``--namespace`` (the
-simulated rig or a lab's own driver), listens for ``--duration`` seconds with
+simulated rig or a lab's own driver), through the same ``io.*`` mapping the
+controller reads (``--params-file``, ``--set io.KEY=VALUE``: a ros2_control
+driver's /joint_states in mm and bar, chamber pressures, a Float64MultiArray
+command), listens for ``--duration`` seconds with
 the controller's own subscription QoS, and prints a pass/fail table, one row
 per (topic, check):
 
@@ -56,6 +59,12 @@ from eha_control.analysis.stats import rank_percentile
 from eha_control.errors import UsageError
 
 PASS, FAIL, WARN = 'PASS', 'FAIL', 'WARN'
+IO_TYPES = {'JointState': contract.JOINT_STATE, 'FluidPressure': contract.FLUID_PRESSURE,
+            'DynamicJointState': 'control_msgs/msg/DynamicJointState'}
+# the plausible range of each measurement of the mapping (contract.PLAUSIBLE)
+PLAUSIBLE_OF = {'piston': contract.PISTON, 'p_load': contract.LOAD_PRESSURE,
+                'p_a': contract.LOAD_PRESSURE, 'p_b': contract.LOAD_PRESSURE,
+                'spool': contract.SPOOL}
 # Discovery on a loaded machine or a busy network takes seconds: a slow driver
 # must not be reported as "no publisher".  The wait ends as soon as the three
 # topics are there, or SETTLE_S after the last topic appeared (a driver that
@@ -78,12 +87,17 @@ def register(sub) -> None:
                    help='limit of the p99 receive time - stamp, s (default %(default)s)')
     p.add_argument('--discovery', type=float, default=DISCOVERY_S,
                    help='at most this many seconds to wait for the topics to appear; the '
-                   f'wait ends when all three are there, or {SETTLE_S:g} s after the last '
+                   f'wait ends when all are there, or {SETTLE_S:g} s after the last '
                    'new one (default %(default)s)')
     p.add_argument('--probe', action='store_true',
                    help='also send a small command and check that it is answered')
     p.add_argument('--probe-volts', type=float, default=0.05,
                    help='probe command in V (default %(default)s)')
+    p.add_argument('--params-file', metavar='FILE',
+                   help="ftdotc_node's parameter file: its io.* mapping is what is checked "
+                   '(a driver in its own dialect: /joint_states in mm and bar, ...)')
+    p.add_argument('--set', action='append', metavar='io.KEY=VALUE',
+                   help='one io.* parameter, as ftdotc_node would take it (repeatable)')
     p.add_argument('--json', action='store_true', help='print the rows as one JSON object')
     p.set_defaults(func=run)
 
@@ -162,15 +176,15 @@ def evaluate_samples(name: str, samples, rate: float, max_age: float):
 
 
 def aligned_row(samples: dict) -> Row:
-    """WARN unless the three measurement topics carry the same stamps."""
-    sets = [set(s[0] for s in samples.get(name, ())) for name, _, _ in contract.MEASUREMENT_TOPICS]
+    """WARN unless the measurements carry the same stamps (``samples``: key -> samples)."""
+    sets = [set(s[0] for s in v) for v in samples.values()]
     first = sets[0]
     if not first:
         return Row('(set)', 'aligned', WARN, 'no piston stamps')
     common = len(first.intersection(*sets[1:]))
     frac = common / len(first)
     return Row('(set)', 'aligned', PASS if frac >= 0.9 else WARN,
-               f'{100 * frac:.1f} % of the piston stamps appear on all three topics')
+               f'{100 * frac:.1f} % of the piston stamps appear on every measurement')
 
 
 def format_rows(rows) -> str:
@@ -184,28 +198,28 @@ def format_rows(rows) -> str:
 
 
 class _Listener:
-    """Collects (stamp, receive time, value, joint ok) per measurement topic."""
+    """Collects (stamp, receive time, SI value, joint ok) per measurement of the mapping."""
 
-    def __init__(self):
+    def __init__(self, keys):
         self.lock = threading.Lock()
-        self.samples = {name: [] for name, _, _ in contract.MEASUREMENT_TOPICS}
-        self.newest_stamp = None
+        self.samples = {key: [] for key in keys}
+        self.newest_stamp = None        # ns, of the piston: what a probe answers
 
-    def callback(self, name: str, joint):
-        from eha_control.nodes.common import joint_value, stamp_ns
-
+    def callback(self, channels):
+        """Return the callback of one subscription: every measurement it carries."""
         def on_message(msg):
             received = time.time_ns()
-            stamp = stamp_ns(msg.header.stamp)
-            if joint is None:
-                value, joint_ok = float(msg.fluid_pressure), None
-            else:
-                value = joint_value(msg, joint)
-                joint_ok = joint in list(msg.name) and len(msg.position) > 0
-            with self.lock:
-                self.samples[name].append((stamp, received, value, joint_ok))
-                if name == contract.PISTON:
-                    self.newest_stamp = msg.header.stamp
+            for ch in channels:
+                stamp, value = ch.read(msg)
+                joint_ok = None
+                if ch.type == 'JointState':
+                    names = list(msg.name)
+                    joint_ok = (not ch.joint or ch.joint in names) and \
+                        len(getattr(msg, ch.interface)) > 0
+                with self.lock:
+                    self.samples[ch.key].append((stamp, received, value, joint_ok))
+                    if ch.key == 'piston':
+                        self.newest_stamp = stamp
         return on_message
 
 
@@ -250,18 +264,20 @@ def _spin_for(executor, seconds: float, until=None) -> None:
             return
 
 
-def _topic_rows(node, namespace: str, types: dict, rows: list) -> list:
+def _topic_rows(node, groups: dict, rows: list) -> list:
     """
     Append the present, type and qos rows of each measurement topic to ``rows``.
 
-    Returns the topics to listen to: (name, full name, message class, joint).
+    ``groups``: (full topic, io type) -> the mapping's inputs on it.  Returns
+    the subscriptions to make: (full topic, message class, inputs).
     """
+    from eha_control.nodes import mapping
     from eha_control.nodes.common import CONTROL_SUB_QOS
 
     found = dict(node.get_topic_names_and_types())
     to_listen = []
-    for name, msg_type, joint in contract.MEASUREMENT_TOPICS:
-        full = contract.topic(namespace, name)
+    for (full, kind), channels in groups.items():
+        msg_type = IO_TYPES[kind]
         pubs = node.get_publishers_info_by_topic(full)
         if not pubs:
             rows.append(Row(full, 'present', FAIL, 'no publisher'))
@@ -285,47 +301,85 @@ def _topic_rows(node, namespace: str, types: dict, rows: list) -> list:
                         f'{qos.reliability.name} {qos.durability.name} offered, '
                         f'connects to the controller\'s BEST_EFFORT subscription'))
         if not bad:
-            to_listen.append((name, full, types[msg_type], joint))
+            to_listen.append((full, mapping.msg_class(kind), channels))
     return to_listen
 
 
+def io_mapping(args) -> dict:
+    """Return the ``io.*`` parameters the controller would run with (defaults, file, --set)."""
+    from eha_control.commands.simulate import parse_sets
+    from eha_control.control.params import ALL_SPEC, check_value, load_params_file
+
+    io = {k: e.default for k, e in ALL_SPEC.items() if k.startswith('io.')}
+    given = {}
+    if args.params_file:
+        try:
+            given.update({k: v for k, v in load_params_file(args.params_file).items()
+                          if k.startswith('io.')})
+        except (OSError, ValueError) as exc:
+            raise UsageError(f'--params-file {args.params_file}: {exc}') from None
+    for key, value in parse_sets(args.set).items():
+        if not key.startswith('io.'):
+            raise UsageError(f'--set {key}: only io.* keys (the mapping the controller reads)')
+        given[key] = value
+    for key, value in given.items():
+        if key not in io:
+            raise UsageError(f'{key}: not an io.* parameter of ftdotc_node')
+        try:
+            check_value(key, value, io)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        io[key] = float(value) if isinstance(io[key], float) and isinstance(value, int) \
+            else value
+    return io
+
+
 def run(args) -> int:
-    """Listen to the contract topics and print the table; non-zero exit on a failure."""
+    """Listen to the mapping's topics and print the table; non-zero exit on a failure."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from sensor_msgs.msg import FluidPressure, JointState
 
-    from eha_control.nodes.common import CONTROL_SUB_QOS, joint_state, PUBLISH_QOS
+    from eha_control.control.params import ParameterError
+    from eha_control.nodes import mapping
+    from eha_control.nodes.common import CONTROL_SUB_QOS, PUBLISH_QOS
 
     for name in ('duration', 'rate', 'max_age', 'discovery'):
         value = getattr(args, name, None)
         if value is not None and not (math.isfinite(value) and value > 0.0):
             flag = '--' + name.replace('_', '-')
             raise UsageError(f'{flag} {value:g} must be finite and > 0')
-    types = {contract.JOINT_STATE: JointState, contract.FLUID_PRESSURE: FluidPressure}
+    io = io_mapping(args)
+    try:
+        inputs = mapping.inputs_of(io)
+        command = mapping.command_of(io)
+        groups = {(contract.topic(args.namespace, topic), kind): channels
+                  for (topic, kind), channels in mapping.subscriptions(inputs).items()}
+        for _, kind in groups:
+            mapping.msg_class(kind)
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
+    command_topic = contract.topic(args.namespace, command.topic)
     rclpy.init(args=[])
     node = rclpy.create_node('eha_check_driver')
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     rows = []
-    listener = _Listener()
+    listener = _Listener([ch.key for ch in inputs])
     try:
-        wanted = {contract.topic(args.namespace, name): (name, msg_type)
-                  for name, msg_type, _ in contract.MEASUREMENT_TOPICS}
-
         seen = {'n': 0, 'since': time.monotonic()}
 
         def discovered():
             found = dict(node.get_topic_names_and_types())
-            n = sum(1 for t in wanted if t in found)
+            n = sum(1 for t, _ in groups if t in found)
             if n != seen['n']:
                 seen['n'], seen['since'] = n, time.monotonic()
-            return n == len(wanted) or (n > 0 and time.monotonic() - seen['since'] > SETTLE_S)
+            return n == len(groups) or (n > 0 and time.monotonic() - seen['since'] > SETTLE_S)
         _spin_for(executor, args.discovery, discovered)
-        to_listen = _topic_rows(node, args.namespace, types, rows)
-        for name, full, msg_cls, joint in to_listen:
-            node.create_subscription(msg_cls, full, listener.callback(name, joint),
-                                     CONTROL_SUB_QOS)
+        to_listen = _topic_rows(node, groups, rows)
+        for full, msg_cls, channels in to_listen:
+            node.create_subscription(msg_cls, full, listener.callback(channels),
+                                     CONTROL_SUB_QOS,
+                                     raw=channels[0].type == 'DynamicJointState')
         _spin_for(executor, 0.3)      # discovery of our subscriptions
         with listener.lock:
             for s in listener.samples.values():
@@ -333,17 +387,19 @@ def run(args) -> int:
         _spin_for(executor, args.duration)
         with listener.lock:
             collected = {k: list(v) for k, v in listener.samples.items()}
-        for name, full, _, _ in to_listen:
-            for r in evaluate_samples(name, collected[name], args.rate, args.max_age):
-                r.topic = full
-                rows.append(r)
-        if len(to_listen) == len(contract.MEASUREMENT_TOPICS):
+        for full, _, channels in to_listen:
+            for ch in channels:
+                label = full if len(channels) == 1 else f'{full} ({ch.key})'
+                for r in evaluate_samples(PLAUSIBLE_OF[ch.key], collected[ch.key], args.rate,
+                                          args.max_age):
+                    r.topic = label
+                    rows.append(r)
+        if len(to_listen) == len(groups):
             rows.append(aligned_row(collected))
-        rows.append(commanders_row(node, contract.topic(args.namespace,
-                                                        contract.VALVE_COMMAND)))
+        rows.append(commanders_row(node, command_topic))
         if args.probe:
-            rows += _probe(node, executor, listener, args, joint_state, PUBLISH_QOS,
-                           JointState)
+            rows += _probe(node, executor, listener, args, command, command_topic,
+                           PUBLISH_QOS)
         for r in rows:     # node names are discovered late (ros_discovery_info)
             if getattr(r, 'infos', None):
                 r.detail = _node_names(node.get_publishers_info_by_topic(r.infos[1]))
@@ -362,11 +418,8 @@ def run(args) -> int:
     return 1 if failed else 0
 
 
-def _probe(node, executor, listener, args, joint_state, qos, joint_state_cls):
+def _probe(node, executor, listener, args, command, full, qos):
     """Send a small command, stamped with the newest measurement stamp, then 0 V."""
-    from eha_control.nodes.common import stamp_ns
-
-    full = contract.topic(args.namespace, contract.VALVE_COMMAND)
     rows = []
     subs = node.get_subscriptions_info_by_topic(full)
     if not subs:
@@ -383,10 +436,19 @@ def _probe(node, executor, listener, args, joint_state, qos, joint_state_cls):
         rows.append(Row(full, 'probe', FAIL, f'--probe-volts {args.probe_volts} V is not '
                         'small (|u| <= 0.5 V)'))
         return rows
-    pub = node.create_publisher(joint_state_cls, full, qos)
+    pub = node.create_publisher(command.msg_class(), full, qos)
+    stamp_pub = None
+    if command.type == 'Float64MultiArray':     # as the controller: its stamp beside it
+        from std_msgs.msg import Header
+        stamp_pub = node.create_publisher(Header, full + '/stamp', qos)
+
+    def send(t_ns, volts):
+        if stamp_pub is not None:
+            stamp_pub.publish(command.stamp(t_ns))
+        pub.publish(command.message(t_ns, volts))
     _spin_for(executor, 0.5)          # let the driver discover us
     with listener.lock:
-        before = len(listener.samples[contract.PISTON])
+        before = len(listener.samples['piston'])
     answered_stamps = set()
     end = time.monotonic() + 0.3
     last_sent = None
@@ -394,22 +456,23 @@ def _probe(node, executor, listener, args, joint_state, qos, joint_state_cls):
         executor.spin_once(timeout_sec=0.002)
         with listener.lock:
             stamp = listener.newest_stamp
-        if stamp is not None and stamp_ns(stamp) != last_sent:
-            last_sent = stamp_ns(stamp)
+        if stamp is not None and stamp != last_sent:
+            last_sent = stamp
             answered_stamps.add(last_sent)
-            pub.publish(joint_state(last_sent, ['valve'], effort=[args.probe_volts]))
+            send(last_sent, args.probe_volts)
     for _ in range(3):
         with listener.lock:
             stamp = listener.newest_stamp
-        pub.publish(joint_state(stamp_ns(stamp) if stamp else time.time_ns(), ['valve'],
-                                effort=[0.0]))
+        send(stamp if stamp is not None else time.time_ns(), 0.0)
         _spin_for(executor, 0.02)
     with listener.lock:
-        after = len(listener.samples[contract.PISTON])
+        after = len(listener.samples['piston'])
     new = after - before
     ok = new >= 3 and len(answered_stamps) >= 3
     rows.append(Row(full, 'probe', PASS if ok else FAIL,
                     f'{args.probe_volts:g} V for 0.3 s, then 0 V: {new} measurement sets '
                     f'arrived meanwhile' + ('' if ok else ' (the driver did not answer)')))
     node.destroy_publisher(pub)
+    if stamp_pub is not None:
+        node.destroy_publisher(stamp_pub)
     return rows
