@@ -36,6 +36,7 @@ KEYS = {
     'sensor_msgs': 'sensor_msgs', 'std_msgs': 'std_msgs', 'diagnostic_msgs': 'diagnostic_msgs',
     'rosgraph_msgs': 'rosgraph_msgs', 'rcl_interfaces': 'rcl_interfaces',
     'lifecycle_msgs': 'lifecycle_msgs', 'control_msgs': 'control_msgs',
+    'trajectory_msgs': 'trajectory_msgs',
     'ament_index_python': 'ament_index_python', 'launch': 'launch', 'launch_ros': 'launch_ros',
     'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
     'matplotlib': 'python3-matplotlib', 'lz4': 'python3-lz4',

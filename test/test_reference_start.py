@@ -121,9 +121,26 @@ def test_setpoints_are_filtered_within_the_limits_and_the_window():
 def test_a_setpoint_outside_the_soft_window_is_clamped():
     ctrl = make_controller({'reference.source': 'topic', 'limits.position_max': 0.3,
                             'limits.stroke_margin': 0.02})
-    ctrl.setpoint(5.0)
+    warning = ctrl.setpoint(5.0)
+    assert warning == ('setpoint 5.0 m clamped to 0.28 m: outside the soft stroke window '
+                       '[-1.98, 0.28] m (limits.position_min/max less limits.stroke_margin)')
     ctrl.step(Measurement(t=0.0, y=0.0, p_load=0.0, spool=0.0))
     assert ctrl.reference.target == pytest.approx(0.28)
+    assert ctrl.setpoint(0.1) == ''
+
+
+def test_a_setpoint_flood_costs_one_retarget_per_interval():
+    """1000 setpoints, one per 1 kHz step: the filter takes one every RETARGET_INTERVAL."""
+    from eha_control.control.controllers import RETARGET_INTERVAL
+    ctrl = make_controller({'reference.source': 'topic'})
+    for k in range(1000):
+        ctrl.setpoint(0.001 * (k % 7))
+        ctrl.step(Measurement(t=k * 1e-3, y=0.0, p_load=0.0, spool=0.0))
+    active = len(ctrl.reference.steps)
+    assert 0 < active <= 1.0 / RETARGET_INTERVAL + 1, active
+    for k in range(1000, 1000 + int(RETARGET_INTERVAL * 1e3) + 1):
+        ctrl.step(Measurement(t=k * 1e-3, y=0.0, p_load=0.0, spool=0.0))
+    assert ctrl.reference.target == ctrl.target            # the newest one won
 
 
 def test_a_setpoint_needs_the_topic_source_and_a_finite_value():

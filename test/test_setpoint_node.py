@@ -108,3 +108,41 @@ def test_a_step_on_the_reference_topic_is_tracked_within_the_command_rate(
     limit = RATE * U_MAX
     assert du_dt.max() <= limit * (1 + 1e-9), du_dt.max()
     assert du_dt.max() >= 0.99 * limit          # it bound: the step asks for more
+
+
+def test_a_latched_setpoint_sent_before_the_node_then_a_trajectory_are_tracked(
+        tmp_path, ros_env, procs):
+    """Sent before ftdotc_node exists: received (TRANSIENT_LOCAL); then a JointTrajectory."""
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    from eha_control.nodes.common import LATCHED_QOS
+    rig = Rig(ros_env)
+    latched = rig.node.create_publisher(rig.Float64, '/eha/ftdotc_node/reference', LATCHED_QOS)
+    trajectory = rig.node.create_publisher(JointTrajectory, '/eha/ftdotc_node/trajectory', 10)
+    latched.publish(rig.Float64(data=0.03))          # nobody listens yet
+    try:
+        ctl = Proc(node_args('ftdotc_node', 'loop:=lockstep', 'reference.source:=topic'),
+                   ros_env, tmp_path / 'ctl.log')
+        procs.append(ctl)
+        ctl.wait_for('active', 30)
+        sim = Proc(node_args('sim_node', 'loop:=lockstep', 'noise:=false',
+                             'wait_for_subscribers:=2', 'duration:=5.0'),
+                   ros_env, tmp_path / 'sim.log')
+        procs.append(sim)
+        wait_until(lambda: rig.rig_time() >= 2.0, 120, 'rig time 2 s', ctl.log)
+        y_latched = rig.piston[-1][1]
+        msg = JointTrajectory(joint_names=['piston'], points=[
+            JointTrajectoryPoint(positions=[0.0], time_from_start=Duration(sec=0,
+                                                                           nanosec=300_000_000)),
+            JointTrajectoryPoint(positions=[-0.02], time_from_start=Duration(sec=1))])
+        t_sent = rig.rig_time()
+        trajectory.publish(msg)
+        wait_until(lambda: rig.rig_time() >= 4.9, 120, 'rig time 4.9 s', sim.log)
+    finally:
+        rig.close()
+    assert abs(y_latched - 0.03) < 1e-3, y_latched
+    piston = np.array(rig.piston)
+    after = piston[piston[:, 0] * 1e-9 > t_sent + 1.0]
+    assert abs(after[-1, 1] + 0.02) < 1e-3, after[-1, 1]      # at the last point, at rest
+    assert after[:, 1].min() > -0.02 - 1e-3                   # no overshoot past it

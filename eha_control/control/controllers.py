@@ -52,6 +52,12 @@ from eha_control.control.transformation import Transformation
 from eha_control.identification.experiment import Excitation
 
 
+# A setpoint flood retargets the pre-filter at most this often (s): each retarget
+# adds a step to the filter's sum, and a step costs the next retarget time
+# (400 setpoints at 1 kHz: 40 ms per retarget, measured, inside the control step).
+RETARGET_INTERVAL = 0.02
+
+
 class Controller:
     """Common part of every controller: time base, reference, saturation, internals."""
 
@@ -71,6 +77,7 @@ class Controller:
         self.reference = self.trajectory
         self.target: Optional[float] = None     # the newest setpoint (source topic)
         self._retarget = False
+        self._retargeted = -math.inf            # reference time of the last retarget
         self.command_rate = settings.limits.command_rate * self.u_max   # V/s
         self.u_last = self.safe_command         # the last command sent (its rate limit)
         # commands reach the valve this many periods after they are computed
@@ -119,6 +126,7 @@ class Controller:
         if ref.source == 'topic':
             self.reference = SetpointFilter(meas.y, t, limits_of(ref), window(self.params))
             self._retarget = self.target is not None
+            self._retargeted = -math.inf
         else:
             self.reference = start_reference(self.trajectory, ref, meas.y, t, restart)
         # commands computed but not yet at the valve, oldest first
@@ -139,8 +147,9 @@ class Controller:
             dt = self.dt_nominal    # first sample after reset, or a repeated stamp
         assert self.t0 is not None          # reset set it
         t = meas.t - self.t0
-        if self._retarget:
+        if self._retarget and t - self._retargeted >= RETARGET_INTERVAL:
             self._retarget = False
+            self._retargeted = t
             self.reference.retarget(t, self.target)      # type: ignore[attr-defined]
         try:
             ref = self.reference.jet(t)
@@ -172,20 +181,28 @@ class Controller:
         self._internals = internals
         return u
 
-    def setpoint(self, position: float) -> None:
+    def setpoint(self, position: float) -> str:
         """
         Take a run-time target position in m (reference.source topic) for the pre-filter.
 
-        It applies from the next step; before the first, the pre-filter starts
-        from the measured position and then moves to it.
+        It applies from the next step (the newest of a flood, at most every
+        RETARGET_INTERVAL); before the first, the pre-filter starts from the
+        measured position and then moves to it.  A target outside the soft
+        stroke window is clamped into it: the returned warning says so ('' if not).
         """
         if self.settings.reference.source != 'topic':
             raise ValueError(f'setpoint {position!r} refused: reference.source is '
                              f'{self.settings.reference.source!r}, not topic')
         if not math.isfinite(position):
             raise ValueError(f'setpoint {position!r} refused: must be finite')
-        self.target = float(position)
+        lo, hi = window(self.params)
+        self.target = min(max(float(position), lo), hi)
         self._retarget = self.t0 is not None
+        if self.target != position:
+            return (f'setpoint {position!r} m clamped to {self.target:g} m: outside the soft '
+                    f'stroke window [{lo:g}, {hi:g}] m (limits.position_min/max less '
+                    'limits.stroke_margin)')
+        return ''
 
     def command_applied(self, u: float) -> None:
         """

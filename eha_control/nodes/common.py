@@ -53,6 +53,12 @@ COMMAND_SUB_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.VOLATILE,
                              history=HistoryPolicy.KEEP_LAST, depth=10)
 
+# Setpoints: a latched publisher's last message reaches a subscriber that
+# starts later (ros2 topic pub --qos-durability transient_local ...)
+LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         history=HistoryPolicy.KEEP_LAST, depth=1)
+
 
 def to_stamp(t_ns: int) -> Time:
     """Integer nanoseconds -> builtin_interfaces/Time."""

@@ -82,9 +82,11 @@ from eha_control.control.supervisor import (INPUTS, Limits, Policy, safe_stamp, 
 from eha_control.nodes import mapping, parameters
 from eha_control.nodes.lifecycle import ACTIVATE, CONFIGURE, DEACTIVATE, ManagedNode
 from eha_control.nodes.common import (check_namespace, contract_names, CONTROL_SUB_QOS,
-                                      joint_state, params_files, PUBLISH_QOS)
+                                      joint_state, LATCHED_QOS, params_files, PUBLISH_QOS,
+                                      stamp_ns)
 from eha_control.nodes.loopstats import LOOP_STATS_PREFIX, LoopStats
 from eha_control.nodes.mapping import command_of
+from eha_control.nodes.setpoints import Setpoints
 from eha_control.nodes.rt import (apply_realtime, LoopTimer, middleware_threads,
                                   PolledSubscriptions, RealtimeOptions, realtime_interpreter,
                                   SafePointCollector, serve)
@@ -155,9 +157,16 @@ class FtdotcNode(ManagedNode):
             self.inputs.append(inputs)
         self.command_topic = self.pub_command.topic_name   # resolved and remapped
         from std_msgs.msg import Float64
+        from trajectory_msgs.msg import JointTrajectory
         # run-time setpoints (reference.source topic), taken by the executor: a
-        # setpoint is rare next to the measurements and waits at most one step
-        self.create_subscription(Float64, '~/reference', self.on_reference, 10)
+        # setpoint is rare next to the measurements and waits at most one step.
+        # Each topic twice: VOLATILE for any publisher, TRANSIENT_LOCAL for a
+        # latched one's last message sent before we were there
+        self.setpoints = Setpoints(io['io.piston.joint'],
+                                   lambda text: self.get_logger().warning(text))
+        for qos in (10, LATCHED_QOS):
+            self.create_subscription(Float64, '~/reference', self.on_reference, qos)
+            self.create_subscription(JointTrajectory, '~/trajectory', self.on_trajectory, qos)
         self.create_timer(1.0 / float(rate), self._graph_and_diagnostics)
         self.interface_lost = False
 
@@ -200,6 +209,7 @@ class FtdotcNode(ManagedNode):
             self.controller = None
             return TransitionCallbackReturn.FAILURE
         self.controller = controller
+        self.setpoints.configured(controller, time.monotonic())
         self.lockstep = loop == 'lockstep' or sim_time
         self.sup = Supervisor(controller, Policy.from_params(params), Limits.from_params(params),
                               lockstep=self.lockstep)
@@ -271,14 +281,15 @@ class FtdotcNode(ManagedNode):
     def on_reference(self, msg) -> None:
         """Hand a setpoint (m) to the controller's pre-filter; it applies from the next step."""
         with self.tick_lock:
-            if self.controller is None:
-                self.get_logger().warning(f'setpoint {msg.data!r} ignored: not configured',
-                                          throttle_duration_sec=1.0)
-                return
-            try:
-                self.controller.setpoint(msg.data)
-            except ValueError as exc:
-                self.get_logger().warning(str(exc), throttle_duration_sec=1.0)
+            self.setpoints.give(self.controller, msg.data, time.monotonic())
+
+    def on_trajectory(self, msg) -> None:
+        """Schedule a JointTrajectory's points as setpoints (nodes/setpoints.py)."""
+        points = [(int(p.time_from_start.sec) * 1_000_000_000 + p.time_from_start.nanosec,
+                   list(p.positions)) for p in msg.points]
+        with self.tick_lock:
+            self.setpoints.trajectory(msg.joint_names, points, stamp_ns(msg.header.stamp),
+                                      self._latest_stamp(), time.monotonic())
 
     def _complete_stamp(self):
         """Return the stamp shared by the three newest samples, or None."""
@@ -309,6 +320,10 @@ class FtdotcNode(ManagedNode):
                 return
             with self.lock:
                 samples = samples_of(self.latest)
+            if 'piston' in samples:
+                target = self.setpoints.due(samples['piston'].stamp_ns)
+                if target is not None:
+                    self.setpoints.give(self.controller, target, time.monotonic())
             wall_ns = time.time_ns()
             out = self.sup.tick(samples, time.monotonic(), wall_ns, step)
             # lockstep: a fault's 0 V once, when it begins (a rig that waits needs
