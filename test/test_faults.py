@@ -690,6 +690,31 @@ BAD_NODE_PARAMS = [
 ]
 
 
+# (file content, the line ftdotc_node must log): a file that sets nothing for
+# the node would start it on the default gains without a word
+BAD_PARAMS_FILES = [
+    (b'', 'no section for /eha/ftdotc_node'),
+    (b'5\n', 'a parameter file is a mapping of node names'),
+    (bytes(range(128, 256)), 'not a YAML parameter file'),
+    (b'/eha/ftdotc_nod:\n  ros__parameters:\n    u_max: 5.0\n', 'no section for /eha/ftdotc_node'),
+    (None, 'cannot be read (No such file or directory)'),
+]
+
+
+@pytest.mark.parametrize('content,text', BAD_PARAMS_FILES,
+                         ids=['empty', 'scalar', 'binary', 'misnamed', 'missing'])
+def test_a_params_file_that_sets_nothing_for_the_node_refuses_to_start(
+        content, text, tmp_path, ros_env):
+    path = tmp_path / 'params.yaml'
+    if content is not None:
+        path.write_bytes(content)
+    out = subprocess.run([*node_args('ftdotc_node'), '--params-file', str(path)], env=ros_env,
+                         capture_output=True, text=True, timeout=60)
+    log = out.stdout + out.stderr
+    assert out.returncode == 2 and text in log and str(path) in log, log[-2000:]
+    assert 'Traceback' not in log and len(log.strip().splitlines()) == 1, log
+
+
 @pytest.mark.parametrize('module,params,text', BAD_NODE_PARAMS,
                          ids=[' '.join(c[1]) for c in BAD_NODE_PARAMS])
 def test_bad_node_parameters_refuse_to_start(module, params, text, ros_env):

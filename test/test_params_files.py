@@ -30,7 +30,7 @@ import sys
 import pytest
 from rclpy.parameter import parameter_dict_from_yaml_file, parameter_value_to_python
 
-from eha_control.control.params import load_params_file, misdirected_sections
+from eha_control.control.params import load_params_file
 
 FILES = {
     # the usual layout: shared values first, the node's own section wins
@@ -146,8 +146,7 @@ def test_a_section_rcl_would_skip_for_the_node_in_its_namespace_is_refused(tmp_p
     with pytest.raises(ValueError, match=f"section '{section}' is for /ftdotc_node, not "
                        "this node /eha/ftdotc_node"):
         load_params_file(path)
-    assert misdirected_sections(path, '/eha/ftdotc_node')
-    assert not misdirected_sections(path, '/' + section.strip('/'))
+    assert load_params_file(path, '/' + section.strip('/')) == {'gains.a1': 31.0}
 
 
 @pytest.mark.parametrize('section', ['/**/ftdotc_node', '/eha/ftdotc_node', '/**',
@@ -157,7 +156,6 @@ def test_sections_that_reach_the_node_in_eha(tmp_path, section):
     path.write_text(f'{section}:\n  ros__parameters:\n    gains: {{a1: 31.0}}\n'
                     '/rig3/ftdotc_node:\n  ros__parameters:\n    gains: {a1: 9.0}\n')
     assert load_params_file(path) == {'gains.a1': 31.0}   # another rig's section: not ours
-    assert misdirected_sections(path, '/eha/ftdotc_node') == []
 
 
 @pytest.mark.ros

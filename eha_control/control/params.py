@@ -29,7 +29,7 @@ import difflib
 import math
 from pathlib import Path
 import re
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Dict, Mapping, Optional, Tuple
 
 import yaml
 
@@ -338,15 +338,19 @@ def _misdirected(section: str, fqn: str) -> Optional[str]:
             f'(write "/**/{name}:" or "{fqn}:")')
 
 
-def misdirected_sections(path, fqn: str) -> List[str]:
-    """Return why each section of ``path`` that names the node in another namespace is skipped."""
+def read_params_tree(path) -> dict:
+    """Return a parameter file's YAML tree; ValueError naming the file if it is not one."""
     try:
-        with open(Path(path)) as f:
+        with open(Path(path), 'rb') as f:
             tree = yaml.load(f, Loader=_RclLoader) or {}
-        sections = [name for name, _ in _sections(tree)] if isinstance(tree, dict) else []
-    except (OSError, yaml.YAMLError, ValueError):
-        return []          # rcl reports a file it cannot read itself
-    return [f'{path}: {why}' for why in (_misdirected(s, fqn) for s in sections) if why]
+    except OSError as exc:
+        raise ValueError(f'{path}: cannot be read ({exc.strerror or exc})') from None
+    except (yaml.YAMLError, ValueError) as exc:
+        raise ValueError(f'{path}: not a YAML parameter file ({str(exc).splitlines()[0]})') \
+            from None
+    if not isinstance(tree, dict):
+        raise ValueError(f'{path}: a parameter file is a mapping of node names')
+    return tree
 
 
 def load_params_file(path, node: str = NODE_FQN) -> Dict[str, object]:
@@ -361,11 +365,8 @@ def load_params_file(path, node: str = NODE_FQN) -> Dict[str, object]:
     ``ftdotc_node:`` is ``/ftdotc_node``), which rcl would silently skip.
     """
     fqn = node if node.startswith('/') else '/' + node
+    tree = read_params_tree(path)
     try:
-        with open(Path(path)) as f:
-            tree = yaml.load(f, Loader=_RclLoader) or {}
-        if not isinstance(tree, dict):
-            raise ValueError('a parameter file is a mapping of node names')
         out: Dict[str, object] = {}
         matched = False
         for section, parameters in _sections(tree):

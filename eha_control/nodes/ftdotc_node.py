@@ -75,8 +75,8 @@ from rclpy.lifecycle import TransitionCallbackReturn
 
 from eha_control import contract
 from eha_control.control.controllers import make_controller
-from eha_control.control.params import (ALL_SPEC, misdirected_sections, ParameterError, review,
-                                        typed, validate)
+from eha_control.control.params import (ALL_SPEC, load_params_file, ParameterError,
+                                        read_params_tree, review, typed, validate)
 from eha_control.control.supervisor import (INPUTS, Limits, Policy, safe_stamp, samples_of,
                                             Supervisor)
 from eha_control.nodes import mapping, parameters
@@ -511,6 +511,13 @@ def main(args=None) -> int:
     # watchdog's safe command went out 1 s after the rig was killed instead of
     # 51 ms.  The controller talks UDP (loopback) unless told otherwise.
     os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
+    files = params_files(sys.argv if args is None else args)
+    try:          # rcl's own error for a missing or broken file is a 15-line traceback
+        for path in files:
+            read_params_tree(path)
+    except ValueError as exc:
+        print(f'[ERROR] [ftdotc_node]: refusing to start: {exc}', file=sys.stderr)
+        return 2
     # our own SIGINT/SIGTERM handling: the safe command must go out while the
     # context is still alive
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -526,10 +533,11 @@ def main(args=None) -> int:
         rclpy.logging.get_logger('ftdotc_node').error(f'refusing to start: {exc}')
         rclpy.try_shutdown()
         return 2
-    skipped = [why for path in params_files(sys.argv if args is None else args)
-               for why in misdirected_sections(path, node.get_fully_qualified_name())]
-    if skipped:       # rcl skipped them without a word: the gains would be the defaults
-        node.get_logger().error('refusing to start: ' + '; '.join(skipped))
+    try:          # rcl skips a section for another name without a word: the gains
+        for path in files:        # would be the defaults
+            load_params_file(path, node.get_fully_qualified_name())
+    except ValueError as exc:
+        node.get_logger().error(f'refusing to start: {exc}')
         node.destroy_node()
         rclpy.try_shutdown()
         return 2
