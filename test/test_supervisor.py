@@ -147,6 +147,20 @@ def test_a_lockstep_rig_under_a_realtime_controller_is_named_in_one_line():
     assert 'a lockstep rig (its own time) under a realtime controller?' in sup.detail
 
 
+@pytest.mark.parametrize('key', ['p_load', 'spool'])
+def test_a_pressure_or_spool_stamp_ahead_of_the_clock_is_a_stamp_glitch(key):
+    sup = Supervisor(make_controller(dict(DEFAULT_PARAMS)), Policy(), lockstep=False)
+    sup.activate()
+    s = sets(1000, received=10.0)
+    wall = s['piston'].stamp_ns
+    assert sup.tick(s, 10.0, wall).stepped
+    s = sets(1001, received=10.001)
+    s[key] = s[key]._replace(stamp_ns=s[key].stamp_ns + 3600 * 10 ** 9)     # an hour ahead
+    out = sup.tick(s, 10.001, wall + PERIOD_NS)
+    assert out.u == 0.0 and sup.fault is Fault.STAMP, sup.detail
+    assert f'the {key} stamp is 3600000.000 ms ahead of the clock' in sup.detail
+
+
 def test_a_realtime_rig_under_a_lockstep_controller_is_named_once():
     sup = supervisor()
     wall = 1_797_600_000 * 10 ** 9

@@ -342,6 +342,14 @@ class Supervisor:
                     'a realtime controller? Run both loop:=realtime (a driver) or both '
                     'loop:=lockstep (eha demo)'), None
             age = max(age, stamp_age)
+            # the piston's stamp is _check_stamp's; the others may not run ahead either
+            limit = self.policy.max_stamp_jump * self.controller.dt_nominal
+            for key, s in (('p_load', s_p), ('spool', s_v)):
+                ahead = (s.stamp_ns - wall_ns) * 1e-9
+                if ahead > limit:
+                    text = (f'stamp glitch: the {key} stamp is {1e3 * ahead:.3f} ms ahead of '
+                            f'the clock (limit {1e3 * limit:.3f} ms)')
+                    return Fault.STAMP, text, None
         elif not self._clock_named and s_y.stamp_ns > WALL_CLOCK_NS:
             self._clock_named = True       # once: it may be meant (sim time on the wall clock)
             self._log('warning', 'lockstep loop on stamps of the wall clock: a realtime rig or '
