@@ -147,6 +147,17 @@ def test_a_lockstep_rig_under_a_realtime_controller_is_named_in_one_line():
     assert 'a lockstep rig (its own time) under a realtime controller?' in sup.detail
 
 
+def test_a_piston_that_jumps_faster_than_the_valve_can_move_it_is_implausible():
+    sup = supervisor()
+    assert tick(sup, 0).stepped and tick(sup, 1, y=0.001).stepped     # 1 m/s: plausible
+    out = tick(sup, 2, y=-1.9)                          # -1.9 m in one sample (red team)
+    assert out.u == 0.0 and sup.fault is Fault.IMPLAUSIBLE
+    assert 'piston jumped -1901 mm in 1 ms' in sup.detail, sup.detail
+    again = sup.tick(sets(2, y=-1.9), 0.0025, 2 * PERIOD_NS)   # the same set, a deadline later
+    assert not again.stepped and sup.fault is Fault.IMPLAUSIBLE
+    assert tick(sup, 3, y=-1.9).stepped          # it stays there: sound from the next set
+
+
 @pytest.mark.parametrize('key', ['p_load', 'spool'])
 def test_a_pressure_or_spool_stamp_ahead_of_the_clock_is_a_stamp_glitch(key):
     sup = Supervisor(make_controller(dict(DEFAULT_PARAMS)), Policy(), lockstep=False)

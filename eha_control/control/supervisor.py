@@ -69,6 +69,8 @@ class Fault(enum.Enum):
         return self not in (Fault.NONE, Fault.INACTIVE, Fault.WAITING)
 
 
+# a piston reading may jump this much beyond what its speed allows (noise, quantisation)
+JUMP_FLOOR = 1e-3           # m
 # stamps this far from the wall clock are another clock's (a lockstep rig's time)
 CLOCK_MISMATCH = 3600.0     # s
 WALL_CLOCK_NS = 10 ** 18    # stamps beyond 2001 are the wall clock's, not a simulation's
@@ -129,6 +131,7 @@ class Limits:
     position: Tuple[float, float] = (-2.0, 2.0)     # m, the stroke window
     pressure: float = 1.2e7                         # Pa, |P_L| above it is implausible
     spool: float = 9.8                              # v_e units, |v_e| above it
+    speed: float = 3.1                              # m/s, a piston never moves faster
 
     @classmethod
     def from_params(cls, params: Mapping[str, object]) -> 'Limits':
@@ -149,7 +152,20 @@ class Limits:
         pressure = number('limits.pressure_trip', 1.2) * number('model.P_s', d.pressure / 1.2)
         spool = (number('limits.spool_margin', 2.0) * number('model.k_e', 0.49)
                  * number('u_max', 10.0))
-        return cls((lo, hi), pressure, spool)
+        # twice the no-load speed at full opening, K u_max (K = k_q k_e sqrt(P_s) / A_p)
+        speed = 2.0 * (number('model.k_q', 1e-6) * number('model.k_e', 0.49)
+                       * math.sqrt(max(number('model.P_s', 1e7), 0.0))
+                       / number('model.A_p', 0.01) * number('u_max', 10.0))
+        return cls((lo, hi), pressure, spool, speed)
+
+    def jump(self, dy: float, dt: float) -> Optional[str]:
+        """Return a fault detail if the piston moved ``dy`` in ``dt`` faster than it can."""
+        allowed = self.speed * dt + JUMP_FLOOR
+        if abs(dy) <= allowed:
+            return None
+        return (f'piston jumped {1e3 * dy:.4g} mm in {1e3 * dt:.4g} ms (at most '
+                f'{1e3 * allowed:.4g} mm: twice the full-opening speed K u_max, '
+                f'{self.speed:.3g} m/s, plus {1e3 * JUMP_FLOOR:g} mm)')
 
     def check(self, y: float, p_load: float, spool: float) -> Optional[str]:
         """Return the first value outside its range, as a fault detail, or None."""
@@ -176,6 +192,8 @@ class Supervisor:
         self.limits = limits
         self.lockstep = lockstep
         self._clock_named = False       # lockstep: a wall-clock rig named once
+        self._last_y: Optional[Tuple[int, float]] = None   # (stamp, y) of the newest set
+        self._jump_fault: Optional[str] = None      # why that set's move was implausible
         self.fault, self.detail = Fault.INACTIVE, ''
         self.last_stepped_ns: Optional[int] = None
         self.last_u = 0.0
@@ -325,7 +343,7 @@ class Supervisor:
         y, p, v = s_y.value, s_p.value, s_v.value
         if not all(math.isfinite(x) for x in (y, p, v)):
             return Fault.NON_FINITE, f'non-finite measurement: y={y}, p_load={p}, spool={v}', None
-        implausible = self.limits.check(y, p, v)
+        implausible = self.limits.check(y, p, v) or self._jumped(s_y.stamp_ns, y)
         if implausible:
             return Fault.IMPLAUSIBLE, f'implausible measurement: {implausible}', None
         # age: since the set was received (steady clock); in realtime also since
@@ -360,6 +378,17 @@ class Supervisor:
         if meas is None:
             meas = Measurement(t=s_y.stamp_ns / 1e9, y=y, p_load=p, spool=v)
         return Fault.NONE, '', meas
+
+    def _jumped(self, t_ns: int, y: float) -> Optional[str]:
+        """Return why the piston's move since the previous set is implausible (None: it is not)."""
+        last = self._last_y
+        if last is not None and t_ns == last[0]:
+            return self._jump_fault          # the same set again: the same answer
+        self._last_y = (t_ns, y)
+        self._jump_fault = None
+        if last is not None and t_ns > last[0]:
+            self._jump_fault = self.limits.jump(y - last[1], (t_ns - last[0]) * 1e-9)
+        return self._jump_fault
 
     def _check_stamp(self, t_ns: int, wall_ns: int) -> Tuple[Fault, str]:
         """
