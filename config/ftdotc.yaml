@@ -164,6 +164,23 @@
       interface: position  # position, velocity or effort of a JointState; the interface name of a DynamicJointState (start)
       scale: 1.0  # [v_e/raw] SI per raw unit (start)
       offset: 0.0  # [v_e] added after scaling (start)
+    io.p_a:  # Where the chamber pressure P_A (io.chambers.combine) comes from (SI value = scale * raw + offset).
+      topic: joint_states  # topic it arrives on (relative: in the node's namespace) (start)
+      type: JointState  # its message type: JointState, FluidPressure, DynamicJointState (DynamicJointState needs control_msgs: lab machines) (start)
+      joint: cylinder_a  # joint name in a (Dynamic)JointState ("": the only one) (start)
+      interface: effort  # position, velocity or effort of a JointState; the interface name of a DynamicJointState (start)
+      scale: 1.0  # [Pa/raw] SI per raw unit (start)
+      offset: 0.0  # [Pa] added after scaling (start)
+    io.p_b:  # Where the chamber pressure P_B (io.chambers.combine) comes from (SI value = scale * raw + offset).
+      topic: joint_states  # topic it arrives on (relative: in the node's namespace) (start)
+      type: JointState  # its message type: JointState, FluidPressure, DynamicJointState (DynamicJointState needs control_msgs: lab machines) (start)
+      joint: cylinder_b  # joint name in a (Dynamic)JointState ("": the only one) (start)
+      interface: effort  # position, velocity or effort of a JointState; the interface name of a DynamicJointState (start)
+      scale: 1.0  # [Pa/raw] SI per raw unit (start)
+      offset: 0.0  # [Pa] added after scaling (start)
+    io.chambers:  # A driver that measures the two chamber pressures instead of P_L.
+      combine: false  # P_L = P_A - area_ratio P_B from io.p_a and io.p_b (io.p_load unused); both are recorded in the controller state (start)
+      area_ratio: 1.0  # A_B / A_A: the rod-side over the piston-side area (1: a symmetric cylinder; the model's A_p is A_A) (start)
     io.command:  # Where the command goes (raw = scale * u + offset).
       topic: valve_command  # topic of the command (relative: in the node's namespace) (start)
       type: JointState  # JointState (stamped, effort of joint) or Float64MultiArray (unstamped, one value: a forward_command_controller of the valve joint) (start)

@@ -687,6 +687,19 @@ BAD_NODE_PARAMS = [
      'parameter watchdog.latch_faults = -1 violates the rule: must be an integer >= 0'),
     ('ftdotc_node', ('watchdog.latch_window:=0.0',),
      'parameter watchdog.latch_window = 0.0 violates the rule: must be a finite number > 0'),
+    # red team: no watchdog, an absurd command range, the command on a measurement topic
+    ('ftdotc_node', ('watchdog.stale_timeout:=1e9',),
+     'watchdog.stale_timeout = 1000000000.0 violates the rule: must be in (0, 10] s'),
+    ('ftdotc_node', ('u_max:=1e300',), 'u_max = 1e+300 violates the rule: must be in (0, 1000]'),
+    ('ftdotc_node', ('io.command.topic:=/eha/piston',),
+     "io.command.topic = '/eha/piston' violates the rule: must not be a measurement topic"),
+    ('sim_node', ('command_timeout:=.nan',), 'command_timeout = nan violates the rule'),
+    ('sim_node', ('command_timeout:=-1.0',),
+     'command_timeout = -1.0 violates the rule: must be a finite number > 0'),
+    ('sim_node', ('rate_hz:=.inf',), 'rate_hz = inf violates the rule: must be finite'),
+    ('sim_node', ('resend_period:=.nan',), 'resend_period = nan violates the rule'),
+    ('sim_node', ('duration:=-5.0',), 'duration = -5.0 violates the rule: must be >= 0'),
+    ('sim_node', ('rig_overrides:=[1]',), 'rig_overrides = [1] violates the rule'),
 ]
 
 

@@ -45,7 +45,8 @@ CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'ftdotc.yaml'
     ('model.m', float('nan'), 'must be finite'),
     ('reference.amplitude', float('nan'), 'must be finite'),
     ('gains.a3', float('inf'), 'must be finite'),
-    ('u_max', 0.0, 'must be > 0'),
+    ('u_max', 0.0, 'must be in (0, 1000] V'),
+    ('u_max', 1e300, 'must be in (0, 1000] V'),
     ('controller', 'pid9', 'must be one of'),
 ])
 def test_invalid_parameters_are_refused_with_name_value_and_rule(name, value, rule):

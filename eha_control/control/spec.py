@@ -166,7 +166,10 @@ class Control:
                              one_of(ROBUST_FORMS))
     rate_hz: float = param(1000.0, 'Hz', 'control rate: the nominal period of every '
                            'discretisation and of the predictor', above(0.0))
-    u_max: float = param(10.0, 'V', 'valve command range: u is clipped to +-u_max', above(0.0))
+    u_max: float = param(10.0, 'V', 'valve command range: u is clipped to +-u_max',
+                         Rule(lambda v, p: 0.0 < v <= 1000.0, 'must be in (0, 1000] V (a valve '
+                              "command range; 1000 V is the paper rig's 'no saturation')",
+                              low=0.0, high=1000.0))
     latency_samples: int = param(
         3, 'periods', 'loop latency assumed: observers integrate the command the valve holds, '
         'the law acts on the state predicted that far (derivation 10.1)',
@@ -549,7 +552,8 @@ class Watchdog:
     PREFIX: ClassVar[str] = 'watchdog.'
 
     stale_timeout: float = param(0.05, 's', 'a measurement set older than this is stale: 0 V',
-                                 above(0.0, 'must be finite and > 0'))
+                                 within(1e-9, 10.0, 'must be in (0, 10] s (longer: no '
+                                        'watchdog; a driver nulls the valve within 30 ms)'))
     reset_after: float = param(0.1, 's', 'on recovery, a gap since the last stepped set up '
                                'to this resumes the observer over it, a longer one restarts it',
                                above(0.0, 'must be finite and > 0'))
@@ -643,6 +647,24 @@ def _topic() -> Rule:
     return Rule(lambda v, p: bool(v.strip()), 'must be a topic name (relative or absolute)')
 
 
+_MEASURED = ('io.piston.topic', 'io.p_load.topic', 'io.spool.topic', 'io.p_a.topic',
+             'io.p_b.topic')
+
+
+def _not_a_measurement_topic() -> Rule:
+    def ok(v, p) -> bool:
+        used = [p[k] for k in _MEASURED[:3]] + (
+            [p['io.p_a.topic'], p['io.p_b.topic']] if p['io.chambers.combine'] else [])
+
+        def same(a: str, b: str) -> bool:      # a relative name is under some namespace
+            return a.strip('/') == b.strip('/') or any(
+                x.startswith('/') and not y.startswith('/') and x.endswith('/' + y)
+                for x, y in ((a, b), (b, a)))
+        return not any(same(v, t) for t in used)
+    return Rule(ok, 'must not be a measurement topic (io.*.topic): a command there would '
+                'reach the controller as a measurement', uses=_MEASURED + ('io.chambers.combine',))
+
+
 def _input(name: str, what: str, topic_: str, kind: str, joint_: str, interface_: str, unit: str):
     """Return the mapping group of one measurement: where it is and how to make it SI."""
 
@@ -681,7 +703,7 @@ class IoCommand:
     PREFIX: ClassVar[str] = 'io.command.'
 
     topic: str = param(contract.VALVE_COMMAND, '', "topic of the command (relative: in the "
-                       "node's namespace)", _topic(), change=START)
+                       "node's namespace)", _topic(), _not_a_measurement_topic(), change=START)
     type: str = param('JointState', '', 'JointState (stamped, effort of joint) or '
                       'Float64MultiArray (unstamped, one value: a forward_command_controller '
                       'of the valve joint)', one_of(COMMAND_TYPES), change=START)

@@ -38,7 +38,7 @@ import struct
 from typing import Dict, List, Mapping, Tuple
 
 from eha_control.bag import cdr
-from eha_control.control.params import ParameterError
+from eha_control.control.params import ALL_SPEC, ParameterError
 from eha_control.control.supervisor import INPUTS
 
 JOINT_FIELDS = ('position', 'velocity', 'effort')
@@ -146,7 +146,11 @@ def load_pressure(p_a: float, p_b: float, area_ratio: float) -> float:
 
 
 def command_of(params: Mapping[str, object]) -> Command:
-    """Return the command of ``io.command.*`` parameters."""
+    """Return the command of ``io.command.*`` parameters (its topic no measurement's)."""
+    for rule in ALL_SPEC['io.command.topic'].rules:
+        if rule.uses and not rule.check(params['io.command.topic'], params):
+            raise ParameterError('io.command.topic', params['io.command.topic'],
+                                 rule.describe(params))
     keys = ('topic', 'type', 'joint', 'scale', 'offset')
     return Command(**{k: params[f'io.command.{k}'] for k in keys})
 
