@@ -42,7 +42,8 @@ def test_replay_node_timing_clock_and_payloads(tmp_path, ros_env, procs):
                          record_clock='true')
     args = [sys.executable, '-m', 'eha_control.nodes.replay_node', '--ros-args',
             '-p', f'bag:={src}', '-p', 'speed:=2.0', '-p', 'clock:=true',
-            '-p', 'wait_for_subscribers:=10.0']
+            '-p', 'wait_for_subscribers:=10.0',
+            '-p', 'publish_commands:=true']     # under /replay: nothing live listens
     rep = Proc(args, ros_env, tmp_path / 'replay.log')
     procs.append(rep)
     assert rep.p.wait(60) == 0, rep.log.read_text()
@@ -103,6 +104,22 @@ def test_replay_never_commands_the_live_valve(tmp_path, ros_env, procs):
     assert len(heard.topic('piston')) == 2 * n
     assert len(heard.topic('valve_command')) == n       # only when asked
     assert not heard.diagnostics and not heard.has('ftdotc_node/state')
+
+
+def test_a_command_recorded_in_another_namespace_never_reaches_the_live_valve(
+        tmp_path, ros_env, procs):
+    """Red team: a bag of /rig3 replayed into /eha sent 1001 recorded commands (8.86 V)."""
+    src = tmp_path / 'src'
+    write_trajectory_bag(synthetic_trajectory(0.3, seed=5), src, namespace='/rig3')
+    live = tmp_path / 'live'
+    rec = start_recorder(live, ros_env, tmp_path, procs)
+    log = _replay(src, ros_env, tmp_path, 'live', '-r', '__ns:=/eha',
+                  '-p', 'wait_for_subscribers:=20.0')
+    assert 'not publishing /rig3/valve_command' in log, log
+    assert rec.stop(signal.SIGINT) == 0
+    heard = read_run(live)
+    assert len(heard.topic('piston')) == len(read_run(src).topic('piston')) > 0
+    assert not heard.has('valve_command')
 
 
 def test_replay_node_rejects_bad_input(tmp_path, ros_env):

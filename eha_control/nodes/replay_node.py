@@ -41,10 +41,12 @@ Where it publishes: every topic goes out relative to the node's namespace,
 ``/replay`` unless ``-r __ns:=...`` moves it: the bag's ``/eha/piston``
 becomes ``/replay/piston``, ``/diagnostics`` becomes ``/replay/diagnostics``,
 so a replay on the lab network never lands on the live names by default.
-Replayed into the live namespace (``-r __ns:=/eha``, to drive a controller
-from recorded measurements), what a controller publishes (``valve_command``,
-its state, ``/diagnostics``) is still left out unless ``publish_commands:=true``:
-a recorded command on a live name would move the real valve.  (``namespace``,
+A recorded valve command (``valve_command`` in any namespace, an ``io.*``
+``Float64MultiArray`` command and its stamp) is never published unless
+``publish_commands:=true``: wherever it lands, a driver may listen.  Replayed
+into the live namespace (``-r __ns:=/eha``, to drive a controller from
+recorded measurements), the controller's state and ``/diagnostics`` are left
+out too.  (``namespace``,
 the former parameter, still names the output namespace until the next release.)
 * ``wait_for_subscribers`` (double, 0.0): wait up to this many seconds for a
   subscriber on every published topic before starting.
@@ -103,6 +105,13 @@ CONTROLLER_OUTPUTS = {contract.VALVE_COMMAND, contract.CONTROLLER_STATE,
                       *contract.FORMER_TOPICS.values(), contract.DIAGNOSTICS.lstrip('/')}
 
 
+def is_command(topic: str, msg_type: str) -> bool:
+    """Say whether a recorded topic is a valve command (the contract's, or an io.* one)."""
+    name = topic.rstrip('/').rsplit('/', 1)[-1]
+    return name == contract.VALVE_COMMAND or msg_type == 'std_msgs/msg/Float64MultiArray' or (
+        name == 'stamp' and msg_type == 'std_msgs/msg/Header')
+
+
 def relative(topic: str, bag_namespace: str) -> str:
     """Return a bag topic's name relative to the bag's namespace (or to the root)."""
     prefix = bag_namespace.rstrip('/') + '/'
@@ -142,8 +151,11 @@ class Replayer:
             if namespace:
                 name = contract.topic(namespace, name)
             live = node.resolve_topic_name(name) == t
-            if live and relative(t, run.namespace) in CONTROLLER_OUTPUTS and not publish_commands:
-                self.withheld.append(t)       # a recorded command on its live name
+            output = relative(t, run.namespace) in CONTROLLER_OUTPUTS
+            if not publish_commands and (is_command(t, info.topics[t]) or live and output):
+                # a command by what it is, in any namespace (a bag of /rig3 replayed
+                # into /eha would drive the live valve); other outputs on live names
+                self.withheld.append(t)
                 continue
             self.pubs[t] = node.create_publisher(allowed_msg_class(info.topics[t], t), name, qos)
         self.clock_pub = None
