@@ -177,3 +177,18 @@ def test_demo_record_off_has_no_bag_and_the_controllers_own_figures(tmp_path, de
     assert off['diverged'] is False and off['loop']['missed'] == 0
     assert off['loop']['rig_steps'] == on['loop']['rig_steps']
     assert _processes_of_domain(demo_env['ROS_DOMAIN_ID']) == []
+
+
+def test_demo_refuses_a_domain_where_another_rig_runs(tmp_path, demo_env):
+    """Red team: two demos in one domain cross-talked and ended in a crash."""
+    from rosproc import node_args, Proc
+    sim = Proc(node_args('sim_node', 'wait_for_subscribers:=5'), demo_env, tmp_path / 'sim.log')
+    try:
+        sim.wait_for('loop thread', 30)
+        out = _eha(demo_env, 'demo', '--duration', '0.5', '--out', str(tmp_path / 'run'))
+        assert out.returncode == 2, out.stderr[-2000:]
+        assert f'ROS_DOMAIN_ID={demo_env["ROS_DOMAIN_ID"]} is busy: /eha/sim_node already ' \
+            'run in /eha' in out.stderr, out.stderr[-2000:]
+        assert not (tmp_path / 'run' / 'bag').exists()
+    finally:
+        sim.stop()

@@ -402,6 +402,25 @@ def second_commander(b):
     return {'time_to_detect_s': t_seen - t0, 'nonzero_after': sum(1 for u in ours if u)}
 
 
+def twin_controller(b):
+    """A second ftdotc_node of the same name (red team: never detected): both latch, named."""
+    b.start_driver()
+    b.wait_nonzero()
+    twin = node_proc('ftdotc_node', b.env, b.tmp_path / 'twin.log', 'u_max:=10.0', NO_LATCH)
+    b.procs.append(twin)
+    t0 = time.monotonic()
+    try:
+        ok = b.wait(lambda: 'another node of this name' in b.log(), 30)
+        assert ok, b.log()[-1500:]
+        t_seen = time.monotonic()
+        time.sleep(0.3)
+        assert 'second commander: 1 other publisher(s) on the command topic: /eha/ftdotc_node ' \
+            '(another node of this name)' in b.log()
+    finally:
+        twin.stop()
+    return {'time_to_detect_s': t_seen - t0}
+
+
 # The fake driver publishes from the test process: on a loaded machine it can
 # stall past stale_timeout, and five such stale entries in 10 s latch.  Rows whose
 # subject is neither staleness nor latching turn the latch off (NO_LATCH); the
@@ -425,6 +444,7 @@ NODE_FAULTS = [
      stamp_glitch(3600.0, 300, 500, 2, zero_during=False)),
     ('watchdog-latches-after-5-nan-bursts', ('u_max:=10.0',), watchdog_latches()),
     ('second-commander-latches', ('u_max:=10.0', NO_LATCH), second_commander),  # at once
+    ('twin-controller-latches', ('u_max:=10.0', NO_LATCH), twin_controller),
 ]
 
 

@@ -199,7 +199,16 @@ def run(args) -> int:
     if args.controller:
         controller['controller'] = args.controller
     env = dict(os.environ)
+    chosen = 'ROS_DOMAIN_ID' in env
     env.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 101)))
+    busy = _nodes_in(int(env['ROS_DOMAIN_ID']), args.namespace)
+    while busy and not chosen:            # a domain of its own: draw another one
+        env['ROS_DOMAIN_ID'] = str(random.randint(1, 101))
+        busy = _nodes_in(int(env['ROS_DOMAIN_ID']), args.namespace)
+    if busy:
+        raise UsageError(f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]} is busy: {", ".join(busy)} '
+                         f'already run in {args.namespace} (another eha demo or a rig); choose '
+                         'another ROS_DOMAIN_ID or --namespace')
     # the nodes do scalar work; a BLAS thread pool per process only steals the cores
     env.setdefault('OPENBLAS_NUM_THREADS', '1')
     record = args.record == 'on'
@@ -230,6 +239,24 @@ def run(args) -> int:
             print(f'bag: {bag}')
             print(f'next: eha analyze {bag}')
     return 0 if metrics['finite'] else 1
+
+
+def _nodes_in(domain: int, namespace: str, discovery: float = 1.5) -> list:
+    """Return the contract's nodes already running in ``namespace`` of the domain."""
+    import rclpy
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        node = rclpy.create_node('eha_demo_probe', context=context)
+        time.sleep(discovery)
+        names = {contract.CONTROLLER_NODE, 'sim_node', 'recorder_node'}
+        found = sorted(f'{ns.rstrip("/")}/{name}'
+                       for name, ns in node.get_node_names_and_namespaces()
+                       if name in names and ns.rstrip('/') == namespace.rstrip('/'))
+        node.destroy_node()
+        return found
+    finally:
+        context.try_shutdown()
 
 
 def _scenario(args):

@@ -470,10 +470,13 @@ class FtdotcNode(ManagedNode):
     def _graph_and_diagnostics(self) -> None:
         """Timer: look for another commander on the command topic, then report."""
         if self.active and self.sup is not None:
-            others = [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                      for i in self.get_publishers_info_by_topic(self.command_topic)
-                      if (i.node_name, i.node_namespace) != (self.get_name(),
-                                                             self.get_namespace())]
+            me = (self.get_name(), self.get_namespace())
+            infos = self.get_publishers_info_by_topic(self.command_topic)
+            others = [f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos
+                      if (i.node_name, i.node_namespace) != me]
+            # this node has one command publisher: more under its name are a twin's
+            twins = sum(1 for i in infos if (i.node_name, i.node_namespace) == me) - 1
+            others += [f'{self.get_fully_qualified_name()} (another node of this name)'] * twins
             if others:
                 with self.tick_lock:
                     self._log(self.sup.commanders(len(others), ', '.join(sorted(others))))
