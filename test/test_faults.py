@@ -1007,9 +1007,27 @@ def test_bag_metadata_paths_outside_the_bag_are_refused(entry, tmp_path, capsys)
     assert ('is absolute' if entry == 'ABS' else 'points outside the bag directory') in err[0]
 
 
+def test_recorder_node_imports_a_graph_type_only_from_the_allow_list(tmp_path, ros_env, procs):
+    """Red team: extra_topics imported <pkg>.msg for any type name read off the graph."""
+    from lifecycle_msgs.msg import State
+    from test_recorder import start_recorder
+    rec = start_recorder(tmp_path / 'bag', ros_env, tmp_path, procs, topics=12,
+                         extra_topics="['/eha/other']")
+    listener = Listener(ros_env)
+    try:
+        pub = listener.node.create_publisher(State, '/eha/other', 10)
+        pub.publish(State(id=1, label='unconfigured'))
+        rec.wait_for("/eha/other: not recorded: message type 'lifecycle_msgs/msg/State' "
+                     "(topic /eha/other) refused: package 'lifecycle_msgs' is not one of the "
+                     'allowed', 30)
+    finally:
+        listener.close()
+    assert rec.stop(signal.SIGINT) == 0
+
+
 def test_replay_node_imports_message_modules_only_from_the_allow_list(tmp_path, ros_env):
     from eha_control.bag.writer import BagWriter
-    from eha_control.nodes.replay_node import allowed_msg_class
+    from eha_control.nodes.common import allowed_msg_class
     from sensor_msgs.msg import JointState
     assert allowed_msg_class('sensor_msgs/msg/JointState') is JointState
     for bad, rule in (('os/msg/Path', "package 'os' is not one of the allowed"),

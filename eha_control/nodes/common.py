@@ -25,7 +25,9 @@ QoS of the contract:
   would block the controller's publisher (see COMMAND_SUB_QOS).
 """
 
+import importlib
 import math
+import re
 from typing import Callable, List
 
 from builtin_interfaces.msg import Time
@@ -191,3 +193,27 @@ def former_parameter(node, old: str, new: str, value, kind):
         return value
     node.get_logger().warning(message(f'parameter {old!r}', repr(new)))
     return former
+
+
+# Message packages whose modules are imported by a name read from outside (a
+# bag's schema, the ROS graph): anything else could name any Python module
+ALLOWED_MSG_PACKAGES = ('sensor_msgs', 'std_msgs', 'diagnostic_msgs', 'builtin_interfaces',
+                        'rosgraph_msgs', 'trajectory_msgs', 'geometry_msgs', 'control_msgs')
+_MSG_TYPE = re.compile(r'^([a-z][a-z0-9_]*)/msg/([A-Z][A-Za-z0-9]*)$')
+
+
+def allowed_msg_class(msgtype: str, topic: str = ''):
+    """Return the class of ``pkg/msg/Name`` if ``pkg`` is allowed; ValueError otherwise."""
+    where = f' (topic {topic})' if topic else ''
+    m = _MSG_TYPE.match(str(msgtype))
+    if not m:
+        raise ValueError(f'message type {msgtype!r}{where} is not of the form pkg/msg/Name')
+    pkg, name = m.groups()
+    if pkg not in ALLOWED_MSG_PACKAGES:
+        raise ValueError(f'message type {msgtype!r}{where} refused: package {pkg!r} is not '
+                         f'one of the allowed {", ".join(ALLOWED_MSG_PACKAGES)}')
+    module = importlib.import_module(f'{pkg}.msg')
+    cls = getattr(module, name, None)
+    if cls is None:
+        raise ValueError(f'message type {msgtype!r}{where}: {pkg}.msg has no {name}')
+    return cls

@@ -93,7 +93,8 @@ from eha_control import __version__, contract
 from eha_control.bag.reader import RECORDER_STATS_KEY
 from eha_control.bag.writer import BagWriteError, BagWriter, CHUNK_BYTES, CHUNK_SECONDS
 from eha_control.bag.writer import qos_from_rclpy
-from eha_control.nodes.common import check_namespace, check_number, contract_names
+from eha_control.nodes.common import (allowed_msg_class, check_namespace, check_number,
+                                      contract_names)
 from eha_control.nodes.rt import middleware_threads, normal_scheduling, PolledSubscriptions
 from eha_control.control.params import ParameterError
 
@@ -295,7 +296,7 @@ class Recorder:
             if topic not in self.types:
                 typ = infos[0].topic_type
                 try:
-                    _msg_class(typ)
+                    allowed_msg_class(typ, topic)   # a module named by the graph: listed only
                     msgdef = _msgdef(typ)
                 except (ImportError, AttributeError, ValueError) as exc:
                     self.node.get_logger().error(f'{topic}: not recorded: {exc}')

@@ -56,14 +56,13 @@ comes from a dedicated thread that sleeps to absolute deadlines; the node
 exits when the bag is done, logging how late the messages were published.
 """
 
-import importlib
-import re
 import sys
 import threading
 import time
 from typing import Iterator, Optional, Sequence, Tuple
 
 from eha_control import contract
+from eha_control.nodes.common import allowed_msg_class
 from eha_control.analysis.stats import rank_percentile
 from eha_control.bag.cdr import encode_clock, stamp_of
 
@@ -219,28 +218,6 @@ class Replayer:
 
 # The message packages a bag's schemas may name: the topic contract's and /clock's.
 # A bag is data from elsewhere, so its schema names never choose what is imported.
-ALLOWED_MSG_PACKAGES = ('sensor_msgs', 'std_msgs', 'diagnostic_msgs', 'builtin_interfaces',
-                        'rosgraph_msgs')
-_MSG_TYPE = re.compile(r'^([a-z][a-z0-9_]*)/msg/([A-Z][A-Za-z0-9]*)$')
-
-
-def allowed_msg_class(msgtype: str, topic: str = ''):
-    """Return the class of ``pkg/msg/Name`` if ``pkg`` is allowed; ValueError otherwise."""
-    where = f' (topic {topic})' if topic else ''
-    m = _MSG_TYPE.match(str(msgtype))
-    if not m:
-        raise ValueError(f'message type {msgtype!r}{where} is not of the form pkg/msg/Name')
-    pkg, name = m.groups()
-    if pkg not in ALLOWED_MSG_PACKAGES:
-        raise ValueError(f'message type {msgtype!r}{where} refused: package {pkg!r} is not '
-                         f'one of the allowed {", ".join(ALLOWED_MSG_PACKAGES)}')
-    module = importlib.import_module(f'{pkg}.msg')
-    cls = getattr(module, name, None)
-    if cls is None:
-        raise ValueError(f'message type {msgtype!r}{where}: {pkg}.msg has no {name}')
-    return cls
-
-
 def main(args=None) -> int:
     """Entry point of ``replay_node``."""
     import rclpy
