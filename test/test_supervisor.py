@@ -402,3 +402,27 @@ def test_the_pressure_trip_is_a_fraction_of_the_supply_pressure():
     out = tick(sup, 1, p=-0.81e7)
     assert out.u == 0.0 and sup.fault is Fault.IMPLAUSIBLE
     assert 'load_pressure = -8.1e+06 Pa beyond ±8e+06 Pa' in out.events[0].text
+
+
+def test_chatter_is_named_for_a_bang_bang_command_and_never_for_control():
+    from eha_control.control.supervisor import Chatter
+    bang = Chatter(10.0, 1e-3)
+    details = [bang.add(10.0 if (k // 3) % 2 else -10.0) for k in range(600)]
+    first = next(i for i, d in enumerate(details) if d)
+    assert first == 499 and '332 sign changes/s with 100 % of the commands at +-10 V' in (
+        details[first]), details[first]
+    smooth = Chatter(10.0, 1e-3)            # 5 Hz at the limit half the time: no chatter
+    assert not any(smooth.add(max(-10.0, min(10.0, 20.0 * math.sin(2 * math.pi * 5 * k * 1e-3))))
+                   for k in range(2000))
+    noisy = Chatter(10.0, 1e-3)             # sign changes near 0 V: the deadband
+    assert not any(noisy.add(0.1 * (-1) ** k) for k in range(2000))
+
+
+def test_a_gain_far_too_high_chatters_and_the_supervisor_names_it():
+    """Red team: gains.a1 = 2100 chattered at +-10 V under an OK status."""
+    scenario = load_scenario('paper_tracking', {'duration': 1.0, 'controller.gains.a1': 2100.0})
+    _, metrics = run(scenario)
+    assert metrics['faults'] >= 1
+    assert any('chattering command' in e for e in metrics['events']), metrics['events']
+    _, nominal = run(load_scenario('paper_tracking', {'duration': 1.0}))
+    assert nominal['faults'] == 0

@@ -41,7 +41,7 @@ import collections
 from dataclasses import dataclass
 import enum
 import math
-from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Tuple
+from typing import Any, Deque, Dict, List, Mapping, NamedTuple, Optional, Tuple
 
 from eha_control.control.signals import Measurement
 
@@ -61,6 +61,7 @@ class Fault(enum.Enum):
     CONTROLLER = 'non-finite controller output'
     STEP_FAILED = 'control step failed'
     COMMANDER = 'second commander'
+    CHATTER = 'chattering command'
     LATCHED = 'latched'
 
     @property
@@ -74,6 +75,53 @@ JUMP_FLOOR = 1e-3           # m
 # stamps this far from the wall clock are another clock's (a lockstep rig's time)
 CLOCK_MISMATCH = 3600.0     # s
 WALL_CLOCK_NS = 10 ** 18    # stamps beyond 2001 are the wall clock's, not a simulation's
+
+
+# A command that changes sign this often while mostly at the limit is a
+# chattering valve (a gain far too high, a diverging observer), not control:
+# measured, gains.a1 = 2100 put 71 % of the commands at +-10 V with ~190 sign
+# changes/s under an OK status.  Normal runs stay far below both.
+CHATTER_WINDOW = 0.5        # s of steps looked at
+CHATTER_SIGN_RATE = 100.0   # sign changes per second, at least
+CHATTER_SATURATED = 0.5     # share of the window at +-u_max, at least
+CHATTER_DEADBAND = 0.05     # |u| below this share of u_max keeps the previous sign
+
+
+class Chatter:
+    """Sign changes and saturated commands over the last CHATTER_WINDOW of steps."""
+
+    def __init__(self, u_max: float, dt: float):
+        self.u_max = u_max
+        self.n = max(2, int(round(CHATTER_WINDOW / dt)))
+        self.window: Deque[Tuple[bool, bool]] = collections.deque()
+        self.changes = self.saturated = 0
+        self.sign = 0
+
+    def clear(self) -> None:
+        """Forget the window (a restart)."""
+        self.window.clear()
+        self.changes = self.saturated = self.sign = 0
+
+    def add(self, u: float) -> str:
+        """Take one step's command; return the fault detail once the window chatters."""
+        sign = 1 if u > CHATTER_DEADBAND * self.u_max else (
+            -1 if u < -CHATTER_DEADBAND * self.u_max else self.sign)
+        entry = (sign != self.sign and self.sign != 0, abs(u) >= self.u_max * (1 - 1e-9))
+        self.sign = sign
+        self.window.append(entry)
+        self.changes += entry[0]
+        self.saturated += entry[1]
+        if len(self.window) > self.n:
+            old = self.window.popleft()
+            self.changes -= old[0]
+            self.saturated -= old[1]
+        seconds = CHATTER_WINDOW * len(self.window) / self.n
+        if len(self.window) < self.n or self.changes < CHATTER_SIGN_RATE * seconds or \
+                self.saturated < CHATTER_SATURATED * len(self.window):
+            return ''
+        return (f'chattering command: {self.changes / seconds:.0f} sign changes/s with '
+                f'{100 * self.saturated / len(self.window):.0f} % of the commands at '
+                f'+-{self.u_max:g} V over {CHATTER_WINDOW:g} s (a gain far too high?)')
 
 
 class Sample(NamedTuple):
@@ -192,6 +240,7 @@ class Supervisor:
         self.limits = limits
         self.lockstep = lockstep
         self._clock_named = False       # lockstep: a wall-clock rig named once
+        self._chatter = Chatter(controller.u_max, controller.dt_nominal)
         self._last_y: Optional[Tuple[int, float]] = None   # (stamp, y) of the newest set
         self._jump_fault: Optional[str] = None      # why that set's move was implausible
         self.fault, self.detail = Fault.INACTIVE, ''
@@ -216,6 +265,7 @@ class Supervisor:
         if self.fault is Fault.LATCHED or self._was_latched:
             events.append(Event('info', 'watchdog: latch reset by activate'))
         self._force_reset = True         # the observer restarts from the current set
+        self._chatter.clear()
         self._entries.clear()
         self._needs_reset = True
         self._was_latched = False
@@ -326,6 +376,12 @@ class Supervisor:
             self.last_u = 0.0
             return self._enter(Fault.CONTROLLER, f'non-finite controller output: {names}',
                                now, t_ns)
+        chatter = self._chatter.add(u)
+        if chatter:
+            self._force_reset = True
+            self._chatter.clear()
+            self.last_u = 0.0
+            return self._enter(Fault.CHATTER, chatter, now, t_ns)
         self.last_u = u
         if recovered:                           # only once a step has succeeded again
             if self.fault is not Fault.WAITING:
