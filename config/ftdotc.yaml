@@ -15,7 +15,6 @@
     rate_hz: 1000.0  # [Hz] control rate: the nominal period of every discretisation and of the predictor
     u_max: 10.0  # [V] valve command range: u is clipped to +-u_max
     latency_samples: 3  # [periods] loop latency assumed: observers integrate the command the valve holds, the law acts on the state predicted that far (derivation 10.1)
-    namespace: ''  # deprecated: put the contract topics under this namespace; '' = the node's own (move it with -r __ns:=/rig3) (start)
     autostart: true  # configure and activate on start (start)
     loop: realtime  # realtime: step on a new set or at a deadline; lockstep: one step per set (a simulated rig)
     diagnostics_rate: 10.0  # [Hz] rate of /diagnostics (start)

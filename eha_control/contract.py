@@ -66,9 +66,6 @@ SIM_TRUTH_FIELDS = ('velocity', 'spool_rate', 'd2', 'd3', 'd5')
 DIAGNOSTICS = '/diagnostics'       # diagnostic_msgs/DiagnosticArray (absolute name)
 CLOCK = '/clock'                   # rosgraph_msgs/Clock, lockstep loop only
 
-# names that bags of version 0.1 used (the bag reader still finds them)
-FORMER_TOPICS = {CONTROLLER_STATE: 'controller/state'}
-
 # message types, one name each (CLOCK is the topic, CLOCK_TYPE its type; bag/cdr.py uses these)
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLUID_PRESSURE = 'sensor_msgs/msg/FluidPressure'

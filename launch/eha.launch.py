@@ -24,15 +24,15 @@ the ROS-free equivalent here is ``eha demo``)::
 
 The controller reads ``config/ftdotc.yaml`` (or ``params:=FILE``) and
 configures and activates itself (``autostart``); ``ros2 lifecycle set
-/eha/ftdotc_node deactivate`` commands the valve to 0 V.  ``bag:=''`` records nothing.
-``mode:=`` is the former name of ``loop:=`` (until the next release).
+/eha/ftdotc_node deactivate`` commands the valve to 0 V.  The recorder runs only
+when ``bag:=DIR`` names a directory (the default ``bag:=''`` records nothing).
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, LogInfo
+from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import LifecycleNode, Node
@@ -41,20 +41,13 @@ from launch_ros.actions import LifecycleNode, Node
 def generate_launch_description():
     """Return the three nodes; sim_node and recorder_node are optional."""
     share = get_package_share_directory('eha_control')
-    former = LaunchConfiguration('mode')      # the former name of loop
-    loop = PythonExpression(["'", former, "' or '", LaunchConfiguration('loop'), "'"])
+    loop = LaunchConfiguration('loop')
     namespace = LaunchConfiguration('namespace')
     bag = LaunchConfiguration('bag')
     lockstep = PythonExpression(["'", loop, "' == 'lockstep'"])
     return LaunchDescription([
         DeclareLaunchArgument('loop', default_value='realtime',
                               description='realtime (wall clock) or lockstep (sim time)'),
-        DeclareLaunchArgument('mode', default_value='',
-                              description='deprecated: use loop (goes in the next release)'),
-        # Jazzy's launch has no warning-level action (LogWarning came after it)
-        LogInfo(msg='launch argument mode:= is deprecated, use loop:= (the old name goes '
-                    'in the next release)',
-                condition=IfCondition(PythonExpression(["'", former, "' != ''"]))),
         DeclareLaunchArgument('namespace', default_value='/eha',
                               description='namespace of the nodes and so of their topics'),
         DeclareLaunchArgument('rig', default_value='paper',

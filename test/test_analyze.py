@@ -361,7 +361,7 @@ def test_plot_titles_and_limits_come_from_the_run(sim_bag):
 
 
 def test_foxglove_index_table_is_the_contract():
-    """docs/analysis.md's controller/state index table lists CONTROLLER_STATE_FIELDS in order."""
+    """docs/analysis.md's ftdotc_node/state index table lists CONTROLLER_STATE_FIELDS in order."""
     from eha_control import contract
     doc = (Path(__file__).resolve().parent.parent / 'docs' / 'analysis.md').read_text()
     table = doc[doc.index('| index | field | unit |'):]

@@ -87,7 +87,7 @@ def contract_messages(traj, ns='/eha', frame_id='rig_frame'):
             s, ['spool'], [traj['spool'][k]], frame_id=frame_id)
         yield f'{ns}/valve_command', cdr.JOINT_STATE, s + 5000, _js(
             s, ['valve'], effort=[traj['u'][k]])
-        yield f'{ns}/controller/state', cdr.JOINT_STATE, s + 5000, _js(
+        yield f'{ns}/ftdotc_node/state', cdr.JOINT_STATE, s + 5000, _js(
             s, st_names, [traj[c][k] for c in st_names])
         yield f'{ns}/sim/truth', cdr.JOINT_STATE, s + 1000, _js(
             s, ['velocity', 'd2', 'd3', 'd5'],
@@ -183,11 +183,11 @@ def test_changing_layout_within_a_channel(tmp_path):
     """A state whose field set changes mid-run (a 0.1 bag: its former name): NaN where absent."""
     bag = tmp_path / 'bag'
     with BagWriter(bag) as w:
-        w.add_topic('/eha/controller/state', cdr.JOINT_STATE)
+        w.add_topic('/eha/ftdotc_node/state', cdr.JOINT_STATE)
         for k in range(300):
             names = ['y_ref', 'v_ref'] if k < 100 or k >= 200 else ['y_ref', 'mu', 'v_ref']
             vals = [k * 1.0, -k * 1.0] if len(names) == 2 else [k * 1.0, 9.0, -k * 1.0]
-            w.write('/eha/controller/state', k, cdr.encode_joint_state(k * 10**6, names, vals))
+            w.write('/eha/ftdotc_node/state', k, cdr.encode_joint_state(k * 10**6, names, vals))
     td = read_run(bag).topic('ftdotc_node/state')
     np.testing.assert_array_equal(td.joint('y_ref'), np.arange(300.0))
     np.testing.assert_array_equal(td.joint('v_ref'), -np.arange(300.0))

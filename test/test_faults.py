@@ -699,10 +699,6 @@ BAD_NODE_PARAMS = [
     # used before configure (tracebacks from rclpy's timer and topic-name checks)
     ('ftdotc_node', ('diagnostics_rate:=-1',),
      'parameter diagnostics_rate = -1 violates the rule: must be a finite number > 0'),
-    ('ftdotc_node', ('namespace:=bad ns',),
-     "parameter namespace = 'bad ns' violates the rule: must be a ROS namespace"),
-    ('ftdotc_node', ('namespace:=/eha//x',),
-     "parameter namespace = '/eha//x' violates the rule: must be a ROS namespace"),
     ('ftdotc_node', ('watchdog.latch_faults:=-1',),
      'parameter watchdog.latch_faults = -1 violates the rule: must be an integer >= 0'),
     ('ftdotc_node', ('watchdog.latch_window:=0.0',),
@@ -762,8 +758,6 @@ def test_bad_node_parameters_refuse_to_start(module, params, text, ros_env):
 BAD_RECORDER_PARAMS = [
     (('queue_depth:=-5',),
      'parameter queue_depth = -5 violates the rule: must be an integer >= 1'),
-    (('namespace:=bad ns',),
-     "parameter namespace = 'bad ns' violates the rule: must be a ROS namespace"),
     (('chunk_bytes:=0',), 'parameter chunk_bytes = 0 violates the rule'),
     (('flush_period:=-1.0',), 'parameter flush_period = -1.0 violates the rule'),
 ]

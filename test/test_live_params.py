@@ -98,7 +98,7 @@ def test_live_gain_changes_apply_and_everything_else_is_refused(tmp_path, ros_en
 
         # every parameter describes itself: type, description with unit, range, rules
         d = params.describe(['gains.a1', 'gains.kv_cancel', 'latency_samples', 'rate_hz',
-                             'namespace', 'reference.amplitudes', 'loop'])
+                             'autostart', 'reference.amplitudes', 'loop'])
         assert {n: x.name for n, x in d.items()} == {n: n for n in d}
         assert d['gains.a1'].type == ParameterType.PARAMETER_DOUBLE
         assert 'position stage' in d['gains.a1'].description and '[1/s]' in (
@@ -114,7 +114,7 @@ def test_live_gain_changes_apply_and_everything_else_is_refused(tmp_path, ros_en
         r = d['rate_hz'].floating_point_range[0]
         assert (r.from_value, r.to_value) == (0.0, math.inf)
         assert 'needs a reconfigure' in d['rate_hz'].additional_constraints
-        assert d['namespace'].type == ParameterType.PARAMETER_STRING and d['namespace'].read_only
+        assert d['autostart'].type == ParameterType.PARAMETER_BOOL and d['autostart'].read_only
         assert d['reference.amplitudes'].type == ParameterType.PARAMETER_DOUBLE_ARRAY
         assert "must be 'realtime' or 'lockstep'" in d['loop'].additional_constraints
         assert len({x.description for x in d.values()}) == len(d)
@@ -154,7 +154,7 @@ def test_live_gain_changes_apply_and_everything_else_is_refused(tmp_path, ros_en
                 ('controller', 'pid', 'controller: needs reconfigure'),
                 ('mode', 'full_state', 'mode: needs reconfigure'),
                 ('gains.kv_cancel', 1.5, 'Parameter gains.kv_cancel out of range'),
-                ('namespace', '/x', 'read-only'),
+                ('autostart', False, 'read-only'),
                 ('gains.a7', 1.0, 'undeclared parameter')):
             result = params.set(name, value)
             print(f"LIVE set {name} = {value!r}: {result.reason}")

@@ -165,16 +165,3 @@ def test_each_contract_topic_remaps_and_the_namespace_moves_the_rest(tmp_path, r
     names = set(json.loads(probe.stdout.splitlines()[-1]))
     assert set(want) <= names, names
     assert not {n for n in names if n.startswith('/eha/')}, names
-
-
-@pytest.mark.ros
-def test_the_former_namespace_parameter_still_places_every_topic(tmp_path, ros_env, procs):
-    ctl = Proc([sys.executable, '-m', 'eha_control.nodes.ftdotc_node', '--ros-args',
-                '-p', 'namespace:=/old'], ros_env, tmp_path / 'ftdotc.log')
-    procs.append(ctl)
-    want = ['/old/piston', '/old/valve_command', '/old/ftdotc_node/state']
-    probe = subprocess.run([sys.executable, '-c', GRAPH, *want], env=ros_env,
-                           capture_output=True, text=True, timeout=60)
-    names = set(json.loads(probe.stdout.splitlines()[-1]))
-    assert set(want) <= names, (names, ctl.log.read_text()[-2000:])
-    assert 'parameter namespace=' in ctl.log.read_text()     # and says it is deprecated

@@ -14,11 +14,11 @@
 
 
 """
-One word per concept, and the former names that still work for one release.
+One word per concept: the loop, the replay's pace, the launch arguments.
 
 ``loop`` (lockstep/realtime) in ``eha demo``, sim_node and the launch file;
-``speed`` for replay_node's pacing.  The former ``--mode``, ``mode:=`` and
-``rate:=`` keep working with a one-line deprecation notice.
+``speed`` for replay_node's pacing.  The former ``--mode``, ``mode:=``,
+``rate:=`` and ``namespace:=`` are gone (no release used them).
 """
 
 import importlib.util
@@ -34,29 +34,19 @@ from eha_control.cli import build_parser
 ROOT = Path(__file__).resolve().parent.parent
 
 
-@pytest.mark.parametrize('argv, loop, warned', [
-    ([], 'lockstep', False),
-    (['--loop', 'realtime'], 'realtime', False),
-    (['--mode', 'realtime'], 'realtime', True),
-])
-def test_demo_loop_option_and_its_former_name(argv, loop, warned, capsys):
-    args = build_parser().parse_args(['demo', *argv])
-    assert args.loop == loop and not hasattr(args, 'mode')
-    err = capsys.readouterr().err
-    assert ('eha demo: warning: --mode is deprecated, use --loop' in err) is warned, err
+@pytest.mark.parametrize('argv, loop', [([], 'lockstep'), (['--loop', 'realtime'], 'realtime')])
+def test_demo_loop_option(argv, loop):
+    assert build_parser().parse_args(['demo', *argv]).loop == loop
 
 
-def test_demo_former_mode_option_from_the_command_line():
-    """The notice is one line before the run (here refused before any node starts)."""
-    out = subprocess.run([sys.executable, '-m', 'eha_control', 'demo', '--mode', 'realtime',
-                          '--controller', 'nosuch'], capture_output=True, text=True,
-                         timeout=60)
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 2, out.stderr
-    assert lines[0] == ('eha demo: warning: --mode is deprecated, use --loop (the old name '
-                        'goes in the next release)')
-    assert "invalid choice: 'nosuch'" in lines[1]
+def test_the_former_names_are_gone():
+    """One name per concept: no release used --mode, mode:=, rate:= or namespace:=."""
+    out = subprocess.run([sys.executable, '-m', 'eha_control', 'demo', '--mode', 'realtime'],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and 'unrecognized arguments: --mode' in out.stderr, out.stderr
+    assert not (ROOT / 'eha_control' / 'deprecation.py').exists()
+    launch = (ROOT / 'launch' / 'eha.launch.py').read_text()
+    assert "'mode'" not in launch and 'deprecated' not in launch
 
 
 def _node(module, env, *params, timeout=60):
@@ -79,29 +69,18 @@ def test_sim_node_loop_parameter_is_checked_and_the_former_name_is_gone(ros_env)
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('param, warned', [('speed', False), ('rate', True)])
-def test_replay_node_speed_parameter_and_its_former_name(param, warned, ros_env, tmp_path):
+def test_replay_node_speed_parameter_and_the_former_names_ignored(ros_env, tmp_path):
     from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
     write_trajectory_bag(synthetic_trajectory(0.2, seed=4), tmp_path / 'bag')
-    rc, log = _node('replay_node', ros_env, f'bag:={tmp_path / "bag"}', f'{param}:=4.0')
+    rc, log = _node('replay_node', ros_env, f'bag:={tmp_path / "bag"}', 'speed:=4.0',
+                    'rate:=2.0', 'namespace:=/old')
     assert rc == 0, log
     assert 'at 4.0x' in log and 'schedule 0.04' in log, log
-    assert ("parameter 'rate' is deprecated, use 'speed'" in log) is warned, log
-    rc, log = _node('replay_node', ros_env, f'bag:={tmp_path / "bag"}', f'{param}:=0.0')
-    assert rc == 2 and 'speed must be > 0, got 0.0' in log, log
-
-
-@pytest.mark.ros
-@pytest.mark.parametrize('args, warned', [((), False), (('namespace:=/old',), True)])
-def test_replay_node_former_namespace_parameter_says_what_replaced_it(args, warned, ros_env,
-                                                                      tmp_path):
-    from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
-    write_trajectory_bag(synthetic_trajectory(0.2, seed=4), tmp_path / 'bag')
-    rc, log = _node('replay_node', ros_env, f'bag:={tmp_path / "bag"}', 'speed:=4.0', *args)
-    assert rc == 0, log
-    assert ("parameter 'namespace' is deprecated, use the node's namespace "
-            '(-r __ns:=/old)' in log) is warned, log
-    assert ('under /old' in log) is warned, log      # and it still names the output
+    for former in ('rate', 'namespace'):
+        assert f'parameter {former} is not a parameter of replay_node: ignored' in log, log
+    rc, log = _node('replay_node', ros_env, f'bag:={tmp_path / "bag"}', 'speed:=0.0')
+    assert rc == 2 and 'parameter speed = 0.0 violates the rule: must be a finite number > 0' \
+        in log, log
 
 
 # -- the launch file, with launch and launch_ros stood in for (not on PyPI) ---------
@@ -174,13 +153,8 @@ def _launch(monkeypatch, **given):
     return out
 
 
-@pytest.mark.parametrize('given, loop, warned', [
-    ({}, 'realtime', False),
-    ({'loop': 'lockstep'}, 'lockstep', False),
-    ({'mode': 'lockstep'}, 'lockstep', True),
-])
-def test_launch_loop_argument_and_its_former_name(given, loop, warned, monkeypatch):
+@pytest.mark.parametrize('given, loop', [({}, 'realtime'), ({'loop': 'lockstep'}, 'lockstep')])
+def test_launch_loop_argument(given, loop, monkeypatch):
     started = _launch(monkeypatch, **given)
     assert started['sim_node']['loop'] == started['ftdotc_node']['loop'] == loop
     assert started['ftdotc_node']['use_sim_time'] == str(loop == 'lockstep')
-    assert ('mode:= is deprecated, use loop:=' in started.get('LogInfo', '')) is warned

@@ -111,12 +111,12 @@ def test_recorder_closes_on_signal_and_loses_nothing(tmp_path, ros_env, procs, s
     rec = start_recorder(bag, ros_env, tmp_path, procs, metadata_json=f"'{meta}'")
     n = 2000 if sig == signal.SIGINT else 1000
     # The SIGINT run freezes the whole recorder process (DDS threads too) for
-    # 0.2 s mid-run.  With the contract's publisher depth of 10 such a freeze
-    # loses samples *in the publisher* (its reliable history is full of
-    # unacknowledged samples; no sequence gap reaches the subscriber), so the
-    # frozen case publishes with depth 1000; the SIGTERM run keeps depth 10.
-    depth = '1000' if sig == signal.SIGINT else '10'
-    pub = publish(ros_env, tmp_path, n / 1000, '--depth', depth, wait=False)
+    # 0.2 s mid-run.  A publisher depth of 10 loses samples *in the publisher*
+    # in such a freeze (its reliable history is full of unacknowledged samples;
+    # no sequence gap reaches the subscriber), and so it did under a loaded
+    # machine's scheduling in the SIGTERM run (9 of 1000): both publish with the
+    # contract's depth, 1000 (nodes/common.py PUBLISH_QOS)
+    pub = publish(ros_env, tmp_path, n / 1000, '--depth', '1000', wait=False)
     if sig == signal.SIGINT:
         time.sleep(2.0)
         rec.p.send_signal(signal.SIGSTOP)

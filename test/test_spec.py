@@ -94,7 +94,7 @@ def test_a_node_setting_is_not_a_controller_parameter():
     ('latency_samples', 2, 'latency_samples: needs reconfigure'),
     ('controller', 'pid', 'controller: needs reconfigure'),
     ('gains.tau', 0.06, 'gains.tau: needs reconfigure'),
-    ('namespace', '/x', 'namespace: needs a restart of ftdotc_node'),
+    ('autostart', False, 'autostart: needs a restart of ftdotc_node'),
     ('gains.a1', 25.0, None), ('pid.ki', 50.0, None), ('gains.kv_cancel', 1.0, None),
 ])
 def test_a_configured_node_takes_live_gains_and_refuses_the_rest(name, value, reason):

@@ -25,10 +25,10 @@ Loop timing comes from stamps, never from the analysis machine's clock:
 * ``commands``: measurement stamps the controller answered (a valve command
   with that exact stamp); ``unanswered_fraction`` is the rest.
 * ``latency_reported``: the controller's own measurement-to-publish latency
-  (``controller/state`` ``latency``).  ``latency_observed``: receive time of a
+  (``ftdotc_node/state`` ``latency``).  ``latency_observed``: receive time of a
   command at the recorder minus the receive time of the piston message it
   answers (one clock, so valid in sim time too); it includes transport twice.
-* ``controller_period`` and ``compute_time`` from ``controller/state``.
+* ``controller_period`` and ``compute_time`` from ``ftdotc_node/state``.
 * ``recorder``: the recorder's counts and publication-sequence drops.
 """
 

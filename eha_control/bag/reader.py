@@ -158,12 +158,8 @@ class Run:
     recorder: Dict[str, object] = field(default_factory=dict)  # counts, drops (if closed)
 
     def _full(self, name: str) -> str:
-        """Return the bag's name of a contract-relative or absolute topic (or a former name)."""
-        full = contract.topic(self.namespace, name)
-        former = contract.FORMER_TOPICS.get(name)
-        if full not in self.topics and former:
-            return contract.topic(self.namespace, former)
-        return full
+        """Return the bag's name of a contract-relative or absolute topic."""
+        return contract.topic(self.namespace, name)
 
     def topic(self, name: str) -> TopicData:
         """Return a topic by contract-relative (``piston``) or absolute name."""

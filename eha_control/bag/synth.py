@@ -18,7 +18,7 @@ Write a :class:`Trajectory` as a bag of the topic contract, as the ROS nodes wou
 Used by tests and the benchmark, and handy to turn an ``eha simulate`` run into a
 bag for the analysis tools.  Each sample k becomes, all stamped t_k:
 ``piston``, ``load_pressure``, ``spool`` (received at t_k + ``measure_delay``),
-``valve_command`` and ``controller/state`` (received ``command_delay`` later),
+``valve_command`` and ``ftdotc_node/state`` (received ``command_delay`` later),
 ``sim/truth`` (if the trajectory has truth), ``pressure_a``/``pressure_b``/
 ``supply_pressure`` (if it has ``p_a``/``p_b``/``p_s``) and ``/clock``;
 ``/diagnostics`` once a second.  Log (receive) times are ``t0_ns`` + the stamp + the delay.

@@ -60,7 +60,6 @@ import yaml
 
 from eha_control import contract
 from eha_control.commands.simulate import format_table, params_overrides, parse_sets
-from eha_control.deprecation import DeprecatedOption
 from eha_control.errors import UsageError
 from eha_control.control.params import CONTROLLERS, nest
 
@@ -151,7 +150,6 @@ def register(sub) -> None:
     p.add_argument('--duration', type=float, help='seconds of rig time (default: scenario)')
     p.add_argument('--loop', choices=LOOPS, default='lockstep',
                    help='lockstep (sim time, deterministic) or realtime (wall clock)')
-    p.add_argument('--mode', choices=LOOPS, dest='loop', action=DeprecatedOption, new='--loop')
     p.add_argument('--controller', choices=CONTROLLERS, help='override the controller')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
     p.add_argument('--params', type=Path, metavar='FILE',

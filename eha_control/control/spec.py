@@ -603,8 +603,6 @@ class Node:
 
     PREFIX: ClassVar[str] = ''
 
-    namespace: str = param('', '', "deprecated: put the contract topics under this namespace; "
-                           "'' = the node's own (move it with -r __ns:=/rig3)", change=START)
     autostart: bool = param(True, '', 'configure and activate on start', change=START)
     loop: str = param('realtime', '', 'realtime: step on a new set or at a deadline; lockstep: '
                       'one step per set (a simulated rig)',

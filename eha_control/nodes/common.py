@@ -28,18 +28,13 @@ QoS of the contract:
 import importlib
 import math
 import re
-from typing import Callable, List
+from typing import List
 
 from builtin_interfaces.msg import Time
-from rclpy.exceptions import InvalidTopicNameException
-from rclpy.validate_full_topic_name import validate_full_topic_name
-from rclpy.validate_topic_name import validate_topic_name
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from sensor_msgs.msg import FluidPressure, JointState
 
-from eha_control import contract
 from eha_control.control.params import ParameterError
-from eha_control.deprecation import message
 
 PUBLISH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE,
@@ -107,51 +102,6 @@ def joint_value(msg: JointState, name: str, field: str = 'position') -> float:
         return math.nan
 
 
-def check_namespace(namespace, name: str = 'namespace') -> str:
-    """
-    Return ``namespace`` if every contract topic under it is a valid ROS name.
-
-    ``''`` (the default) means the node's own namespace.  Raise
-    :class:`ParameterError` naming the parameter, the value and the rule
-    otherwise (rclpy would raise deep inside create_publisher).
-    """
-    if not isinstance(namespace, str):
-        raise ParameterError(name, namespace, 'must be a string (a ROS namespace such as /eha)')
-    if namespace == '':
-        return namespace
-    for topic in (contract.PISTON, contract.VALVE_COMMAND):
-        full = contract.topic(namespace, topic)
-        # a relative name as the node expands it (in the root namespace)
-        try:
-            validate_topic_name(full)
-            validate_full_topic_name(full if full.startswith(('/', '~')) else '/' + full)
-        except (InvalidTopicNameException, ValueError) as exc:
-            reason = str(exc).split(':', 1)[-1].strip().splitlines()[0].rstrip(':')
-            raise ParameterError(name, namespace,
-                                 f'must be a ROS namespace such as /eha ({reason})') from None
-    return namespace
-
-
-def contract_names(node, namespace: str) -> Callable[[str], str]:
-    """
-    Return ``name -> topic`` for the contract names a node uses.
-
-    With ``namespace`` empty (the default) a contract name stays relative, so
-    rcl resolves it in the node's namespace and ``-r __ns:=/rig3``, launch
-    ``namespace=`` and remapping move it like any ROS topic.  The former
-    ``namespace`` parameter, when set, puts the topics under it (absolute), as
-    before, with a deprecation notice; private names (``~/x``) under the node's
-    name there.
-    """
-    if not namespace:
-        return lambda name: name
-    node.get_logger().warning(message(
-        f'parameter namespace={namespace!r}', f"'--ros-args -r __ns:={namespace}'"))
-    # a private name (~/state) goes under the node's name there, as rcl would put it
-    return lambda name: contract.topic(
-        namespace, node.get_name() + name[1:] if name.startswith('~') else name)
-
-
 def params_files(argv) -> List[str]:
     """Return the ``--params-file`` paths of a command line's ``--ros-args`` sections."""
     out, ros = [], False
@@ -179,20 +129,6 @@ def check_number(name: str, value, low: float, integer: bool = False,
             value <= low if strict else value < low):
         raise ParameterError(name, value, rule)
     return value
-
-
-def former_parameter(node, old: str, new: str, value, kind):
-    """
-    Return ``old``'s value if it was set (logging that ``new`` replaces it), else ``value``.
-
-    ``value`` is what the node read under ``new``; ``kind`` the rclpy parameter
-    type of ``old``, declared without a default so that "not set" is visible.
-    """
-    former = node.declare_parameter(old, kind).value
-    if former is None:
-        return value
-    node.get_logger().warning(message(f'parameter {old!r}', repr(new)))
-    return former
 
 
 # Message packages whose modules are imported by a name read from outside (a

@@ -81,9 +81,8 @@ from eha_control.control.supervisor import (INPUTS, Limits, Policy, safe_stamp, 
                                             Supervisor)
 from eha_control.nodes import mapping, parameters
 from eha_control.nodes.lifecycle import ACTIVATE, CONFIGURE, DEACTIVATE, ManagedNode
-from eha_control.nodes.common import (check_namespace, contract_names, CONTROL_SUB_QOS,
-                                      joint_state, LATCHED_QOS, params_files, PUBLISH_QOS,
-                                      stamp_ns)
+from eha_control.nodes.common import (CONTROL_SUB_QOS, joint_state, LATCHED_QOS,
+                                      params_files, PUBLISH_QOS, stamp_ns)
 from eha_control.nodes.loopstats import LOOP_STATS_PREFIX, LoopStats
 from eha_control.nodes.mapping import command_of
 from eha_control.nodes.setpoints import Setpoints
@@ -105,8 +104,6 @@ class FtdotcNode(ManagedNode):
         from sensor_msgs.msg import JointState
         try:
             foreign = parameters.declare(self)   # typed, each value checked on its own
-            resolve = contract_names(self,
-                                     check_namespace(self.get_parameter('namespace').value))
             self.realtime = RealtimeOptions.from_params(
                 {k: self.get_parameter(k).value for k in ALL_SPEC if k.startswith('realtime.')})
         except ParameterError:
@@ -139,20 +136,20 @@ class FtdotcNode(ManagedNode):
             self.destroy_node()
             raise
         self.pub_command = self.create_publisher(
-            self.command.msg_class(), resolve(self.command.topic), PUBLISH_QOS)
+            self.command.msg_class(), self.command.topic, PUBLISH_QOS)
         self.pub_command_stamp = None
         if self.command.type == 'Float64MultiArray':
             # the array has no header: its stamp goes just before it on <topic>/stamp
             from std_msgs.msg import Header
             self.pub_command_stamp = self.create_publisher(
-                Header, resolve(self.command.topic) + '/stamp', PUBLISH_QOS)
-        self.pub_state = self.create_publisher(JointState, resolve('~/state'), PUBLISH_QOS)
+                Header, self.command.topic + '/stamp', PUBLISH_QOS)
+        self.pub_state = self.create_publisher(JointState, '~/state', PUBLISH_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         # taken by the loop thread, never by the executor
         self.polled = PolledSubscriptions(self)
         self.inputs = []
         for (topic, kind), msg_type, inputs in subscriptions:   # several inputs on one topic
-            self.polled.add(msg_type, resolve(topic), CONTROL_SUB_QOS,
+            self.polled.add(msg_type, topic, CONTROL_SUB_QOS,
                             raw=kind == 'DynamicJointState')
             self.inputs.append(inputs)
         self.command_topic = self.pub_command.topic_name   # resolved and remapped

@@ -17,7 +17,7 @@ The controller's own record of its loop, without a bag (``eha demo --record off`
 
 ftdotc_node feeds every step it takes to a :class:`LoopStats` and prints the
 summary as one line at exit (``ftdotc_node: loop statistics {json}``).  The
-quantities are those ``eha analyze`` computes from ``controller/state`` in a
+quantities are those ``eha analyze`` computes from ``ftdotc_node/state`` in a
 bag, seen from the controller:
 
 * ``missed_fraction``: gaps in the stamps the controller stepped on, a gap of

@@ -19,13 +19,12 @@ Node parameters (all optional except ``bag``):
 
 * ``bag`` (string, required): output bag directory; must not exist.
 * the contract topics are relative names in the node's namespace (``/eha``
-  unless ``-r __ns:=/rig3`` moves it); ``namespace`` (string), the former way,
-  still puts them under another one until the next release.
+  unless ``-r __ns:=/rig3`` moves it).
 * ``metadata_json`` (string, ``{}``): the run's parameters (gains, rig, scenario),
   stored in the bag's metadata with the package version added.
 * ``record_clock`` (bool, true): also record ``/clock``.
 * ``extra_topics`` (string array, none): more topics to record, any type
-  (a load cell, oil temperature, ...); relative names are in ``namespace``.
+  (a load cell, oil temperature, ...); relative names are in the node's namespace.
   Each is subscribed once a publisher of it appears, with the type the graph
   reports, and recorded raw like the contract's.
 Every parameter is checked before the bag directory is made: a bad one is one
@@ -93,8 +92,7 @@ from eha_control import __version__, contract
 from eha_control.bag.reader import RECORDER_STATS_KEY
 from eha_control.bag.writer import BagWriteError, BagWriter, CHUNK_BYTES, CHUNK_SECONDS
 from eha_control.bag.writer import qos_from_rclpy
-from eha_control.nodes.common import (allowed_msg_class, check_namespace, check_number,
-                                      contract_names)
+from eha_control.nodes.common import allowed_msg_class, check_number
 from eha_control.nodes.rt import middleware_threads, normal_scheduling, PolledSubscriptions
 from eha_control.control.params import ParameterError
 
@@ -192,7 +190,7 @@ class Recorder:
     def __init__(self, node):
         self.node = node
         p = {name: node.declare_parameter(name, default).value for name, default in (
-            ('bag', ''), ('namespace', ''), ('metadata_json', '{}'),
+            ('bag', ''), ('metadata_json', '{}'),
             ('record_clock', True), ('queue_depth', 1000), ('chunk_bytes', CHUNK_BYTES),
             ('chunk_seconds', CHUNK_SECONDS), ('flush_period', 0.05),
             ('keep_free_bytes', KEEP_FREE_BYTES), ('graph_period', 0.1))}
@@ -206,7 +204,6 @@ class Recorder:
         if not p['bag']:
             raise ValueError('parameter "bag" (output directory) is required')
         # every check before the bag directory exists: a refusal leaves nothing
-        ns = check_namespace(p['namespace'])
         check_number('queue_depth', p['queue_depth'], 1, integer=True, strict=False)
         check_number('chunk_bytes', p['chunk_bytes'], 1, integer=True, strict=False)
         check_number('chunk_seconds', p['chunk_seconds'], 0.0)
@@ -216,28 +213,27 @@ class Recorder:
         p['extra_topics'] = check_extra_topics(p['extra_topics'])
         if not isinstance(p['record_clock'], bool):
             raise ParameterError('record_clock', p['record_clock'], 'must be a boolean')
-        meta = run_metadata(p['metadata_json'], ns or node.get_namespace())
+        meta = run_metadata(p['metadata_json'], node.get_namespace())
         self.writer = BagWriter(p['bag'], metadata=meta, chunk_bytes=int(p['chunk_bytes']),
                                 chunk_seconds=float(p['chunk_seconds']),
                                 keep_free=int(p['keep_free_bytes']))
         self.path = self.writer.path
         try:
-            self._subscribe(node, p, ns)
+            self._subscribe(node, p)
         except Exception:
             # nothing was recorded: do not leave an empty bag behind
             self.writer.close()
             shutil.rmtree(self.writer.path, ignore_errors=True)
             raise
 
-    def _subscribe(self, node, p: dict, ns: str) -> None:
+    def _subscribe(self, node, p: dict) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         self.depth = int(p['queue_depth'])
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-        resolve = contract_names(node, ns)
-        full_name = (lambda t: node.resolve_topic_name(resolve(t)))   # as the bag names it
+        full_name = node.resolve_topic_name        # relative: in the node's namespace
         topics = [(full_name(t), typ) for t, typ in TOPICS]
         if p['record_clock']:
             topics.append((contract.CLOCK, contract.CLOCK_TYPE))
@@ -269,7 +265,7 @@ class Recorder:
         self.unmatched = [full for full, _ in topics] + list(self.extra)
         self.graph_timer = node.create_timer(float(p['graph_period']), self._watch_graph)
         node.get_logger().info(f'recording {len(topics) + len(self.extra)} topics under '
-                               f'{ns or node.get_namespace()} '
+                               f'{node.get_namespace()} '
                                f'to {self.path}')
 
     def _open(self, topic: str, msgtype: str, qos) -> None:

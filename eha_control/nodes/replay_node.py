@@ -46,8 +46,7 @@ A recorded valve command (``valve_command`` in any namespace, an ``io.*``
 ``publish_commands:=true``: wherever it lands, a driver may listen.  Replayed
 into the live namespace (``-r __ns:=/eha``, to drive a controller from
 recorded measurements), the controller's state and ``/diagnostics`` are left
-out too.  (``namespace``,
-the former parameter, still names the output namespace until the next release.)
+out too.
 * ``wait_for_subscribers`` (double, 0.0): wait up to this many seconds for a
   subscriber on every published topic before starting.
 
@@ -101,7 +100,7 @@ def iter_raw(path) -> Iterator[Tuple[str, str, int, bytes]]:
 REPLAY_NAMESPACE = '/replay'
 # what a controller publishes, relative to the bag's namespace
 CONTROLLER_OUTPUTS = {contract.VALVE_COMMAND, contract.CONTROLLER_STATE,
-                      *contract.FORMER_TOPICS.values(), contract.DIAGNOSTICS.lstrip('/')}
+                      contract.DIAGNOSTICS.lstrip('/')}
 
 
 def is_command(topic: str, msg_type: str) -> bool:
@@ -122,7 +121,7 @@ class Replayer:
 
     def __init__(self, node, bag: str, speed: float = 1.0, timing: str = 'receive',
                  clock: bool = False, topics: Sequence[str] = (),
-                 namespace: Optional[str] = None, publish_commands: bool = False):
+                 publish_commands: bool = False):
         if not speed > 0:
             raise ValueError(f'speed must be > 0, got {speed}')
         if timing not in ('receive', 'stamp'):
@@ -133,7 +132,6 @@ class Replayer:
         self.speed = speed
         self.timing = timing
         self.clock = clock
-        self.namespace = namespace
         run = read_run(bag)              # types and counts (fast), before publishing
         info = run.info
         wanted = set(topics) if topics else set(info.topics)
@@ -147,8 +145,6 @@ class Replayer:
         self.withheld = []
         for t in sorted(wanted):
             name = relative(t, run.namespace)
-            if namespace:
-                name = contract.topic(namespace, name)
             live = node.resolve_topic_name(name) == t
             output = relative(t, run.namespace) in CONTROLLER_OUTPUTS
             if not publish_commands and (is_command(t, info.topics[t]) or live and output):
@@ -223,28 +219,22 @@ def main(args=None) -> int:
     import rclpy
     from rclpy.parameter import Parameter
 
-    from eha_control.deprecation import message
-    from eha_control.nodes.common import former_parameter
+    from eha_control.control.params import validate
+    from eha_control.nodes import parameters
+    from eha_control.nodes.settings import REPLAY_SPEC
 
     rclpy.init(args=args)
-    node = rclpy.create_node('replay_node', namespace=REPLAY_NAMESPACE)
-    p = {name: node.declare_parameter(name, default).value for name, default in (
-        ('bag', ''), ('speed', 1.0), ('timing', 'receive'), ('clock', False),
-        ('namespace', ''), ('wait_for_subscribers', 0.0), ('publish_commands', False))}
-    p['speed'] = former_parameter(node, 'rate', 'speed', p['speed'], Parameter.Type.DOUBLE)
-    if p['namespace']:
-        node.get_logger().warning(message(
-            "parameter 'namespace'", f"the node's namespace (-r __ns:={p['namespace']})"))
-    topics = node.declare_parameter('topics', Parameter.Type.STRING_ARRAY).value or []
+    node = rclpy.create_node('replay_node', namespace=REPLAY_NAMESPACE,
+                             automatically_declare_parameters_from_overrides=True)
     log = node.get_logger()
     try:
-        if not p['bag']:
-            raise ValueError('parameter "bag" is required')
-        if not isinstance(p['publish_commands'], bool):
-            raise ValueError(f"parameter publish_commands = {p['publish_commands']!r} must be "
-                             'a boolean')
+        for name in parameters.declare(node, REPLAY_SPEC):
+            if name != 'topics':          # a string array: declared below
+                log.warning(f'parameter {name} is not a parameter of replay_node: ignored')
+        p = validate(parameters.current(node, REPLAY_SPEC), REPLAY_SPEC)
+        topics = node.declare_parameter('topics', Parameter.Type.STRING_ARRAY).value or []
         rep = Replayer(node, p['bag'], float(p['speed']), p['timing'], bool(p['clock']),
-                       list(topics), p['namespace'] or None, p['publish_commands'])
+                       list(topics), p['publish_commands'])
     except Exception as exc:  # noqa: BLE001 - BagError, ValueError: report and exit
         log.error(str(exc))
         node.destroy_node()
@@ -257,7 +247,7 @@ def main(args=None) -> int:
         log.warning(f'not publishing {", ".join(rep.withheld)}: the controller\'s outputs on '
                     'their live names would command the valve (publish_commands:=true does)')
     log.info(f'replaying {p["bag"]} ({len(rep.pubs)} topics) under '
-             f'{p["namespace"] or node.get_namespace()} at {rep.speed}x, '
+             f'{node.get_namespace()} at {rep.speed}x, '
              f'timing by {rep.timing}' + (', publishing /clock' if rep.clock else ''))
     th = threading.Thread(target=rep.run, daemon=True)
     th.start()

@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-The parameters of sim_node, declared as ftdotc_node's are (control/spec.py's ``param``).
+The parameters of sim_node and replay_node, declared as ftdotc_node's are (``spec.param``).
 
 Each field is one ROS parameter with its unit, description and rules;
 nodes/parameters.py turns them into descriptors with ranges and refuses a bad
@@ -57,8 +57,6 @@ class SimNode:
     noise: bool = param(True, '', 'add the rig file\'s measurement noise', change=START)
     rate_hz: float = param(1000.0, 'Hz', 'sampling rate: one measurement set per period',
                            _finite_positive(), change=START)
-    namespace: str = param('', '', "deprecated: put the contract topics under this namespace; "
-                           "'' = the node's own (move it with -r __ns:=/rig3)", change=START)
     loop: str = param('realtime', '', 'realtime: sample on the wall clock, as a driver does; '
                       'lockstep: one period per answered set (eha demo, the tests)',
                       one_of(spec.LOOPS, "must be 'realtime' or 'lockstep'"), change=START)
@@ -87,6 +85,33 @@ class SimNode:
                                'Delta is defined against (eha simulate\'s)',
                                _json_object('model keys'), change=START)
     initial_position: float = param(0.0, 'm', 'the piston at rest there at t = 0', change=START)
+
+
+@dataclass(frozen=True)
+class ReplayNode:
+    """replay_node: a bag republished on its topics (nodes/replay_node.py)."""
+
+    PREFIX: ClassVar[str] = ''
+
+    bag: str = param('', '', 'the bag directory to replay (required)',
+                     Rule(lambda v, p: bool(v.strip()), 'is required: the bag directory'),
+                     change=START)
+    speed: float = param(1.0, '', 'pace: 2 replays twice as fast as recorded',
+                         _finite_positive(), change=START)
+    timing: str = param('receive', '', "the recorded times that pace it: 'receive' (when the "
+                        "recorder got each message) or 'stamp' (header stamps)",
+                        one_of(('receive', 'stamp'), "must be 'receive' or 'stamp'"),
+                        change=START)
+    clock: bool = param(False, '', 'also publish /clock from the piston stamps', change=START)
+    wait_for_subscribers: float = param(0.0, 's', 'wait up to this long for a subscriber on '
+                                        'every published topic', at_least(0.0, 'must be >= 0'),
+                                        change=START)
+    publish_commands: bool = param(False, '', 'publish recorded valve commands too (never by '
+                                   'default: a driver may listen wherever they land)',
+                                   change=START)
+
+
+REPLAY_SPEC: Dict[str, Entry] = entries('', ReplayNode)
 
 
 # A simulator runs at normal priority unless asked (eha demo --realtime asks): its

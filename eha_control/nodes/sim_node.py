@@ -22,10 +22,10 @@ ground truth on ``sim/truth``, and applies the command of ``valve_command``.
 Parameters: ``rig`` (name in config/rigs or a YAML path), ``rig_overrides``
 (JSON of dotted keys), ``seed``, ``noise``, ``rate_hz`` (1000), ``initial_position``
 (m, the piston at rest there at t = 0), ``duration``
-(s of simulated time, 0 = run until stopped), ``loop`` (``mode`` until the next
-release).  Topics are relative names in the node's
-namespace, ``/eha`` unless ``-r __ns:=/rig3`` moves it (``namespace``, the
-former parameter, still works until the next release):
+(s of simulated time, 0 = run until stopped), ``loop`` (realtime by default, as
+a driver; lockstep for eha demo and the tests), ``command_timeout`` (the driver
+rule), all declared in nodes/settings.py.  Topics are relative names in the
+node's namespace, ``/eha`` unless ``-r __ns:=/rig3`` moves it:
 
 * ``lockstep``: publishes ``/clock`` and the measurement set stamped t_k, waits
   for the command whose header.stamp is t_k, then advances one period:
@@ -51,9 +51,8 @@ from eha_control import contract
 from eha_control.control.model import NominalModel
 from eha_control.control.params import validate
 from eha_control.nodes import parameters
-from eha_control.nodes.common import (check_namespace, COMMAND_SUB_QOS, contract_names,
-                                      fluid_pressure, joint_state, joint_value, PUBLISH_QOS,
-                                      seconds_to_ns, stamp_ns)
+from eha_control.nodes.common import (COMMAND_SUB_QOS, fluid_pressure, joint_state,
+                                      joint_value, PUBLISH_QOS, seconds_to_ns, stamp_ns)
 from eha_control.nodes.settings import SIM_SPEC
 from eha_control.nodes.rt import (apply_realtime, below_loop, LoopTimer,
                                   middleware_threads, PolledSubscriptions, RealtimeOptions,
@@ -111,8 +110,7 @@ class SimNode:
         self.pending = collections.deque([0.0] * int(p['delay_samples']))
         self.dt = 1.0 / float(p['rate_hz'])
         self.lockstep = p['loop'] == 'lockstep'
-        name = contract_names(node, check_namespace(p['namespace']))
-        self.topic = {t: name(t) for t in (
+        self.topic = {t: t for t in (         # relative: in the node's namespace
             contract.PISTON, contract.LOAD_PRESSURE, contract.SPOOL, contract.SIM_TRUTH,
             contract.VALVE_COMMAND)}
         self.pub_piston = node.create_publisher(JointState, self.topic[contract.PISTON],
@@ -314,7 +312,7 @@ def main(args=None) -> int:
     node.get_logger().info(f'loop thread: {", ".join(applied) or "no realtime options"}')
     node.get_logger().info(
         f"rig {sim.p['rig']} in a {sim.p['loop']} loop at {sim.p['rate_hz']:g} Hz, "
-        f"topics under {sim.p['namespace'] or node.get_namespace()}")
+        f"topics under {node.get_namespace()}")
     try:
         # start only when the controller (and a recorder, if asked for) listen:
         # discovery takes a while, and a lockstep run must not start unrecorded
