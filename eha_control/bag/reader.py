@@ -42,6 +42,7 @@ import os
 from pathlib import Path
 import struct
 from typing import Callable, Dict, List, Optional, Tuple
+import zlib
 
 from mcap import records as mrec
 from mcap.exceptions import EndOfFile, McapError
@@ -208,10 +209,7 @@ def bag_files(path: Path) -> Tuple[List[Path], Optional[dict]]:
     meta = None
     metafile = path / 'metadata.yaml'
     if metafile.is_file():
-        try:
-            meta = yaml.safe_load(metafile.read_text()) or {}
-        except yaml.YAMLError as exc:
-            raise BagError(f'{metafile}: unreadable metadata.yaml: {exc}') from None
+        meta = read_metadata_yaml(metafile)
         info = _bag_information(meta)
         storage = info.get('storage_identifier', 'mcap')
         if storage not in STORAGES:
@@ -228,6 +226,69 @@ def bag_files(path: Path) -> Tuple[List[Path], Optional[dict]]:
             if not _has_magic(f):
                 raise BagError(f'{f}: not an MCAP file (bad magic)')
     return files, meta
+
+
+def _kind_of(value) -> str:
+    return {dict: 'a mapping', list: 'a list', str: 'a string', bool: 'a boolean',
+            int: 'an integer', float: 'a number', type(None): 'empty'}.get(
+                type(value), type(value).__name__)
+
+
+# metadata.yaml keys (rosbag2_bagfile_information) this package reads, and their types
+_INFO_TYPES = {'version': int, 'storage_identifier': str, 'relative_file_paths': list,
+               'files': list, 'topics_with_message_count': list, 'custom_data': dict,
+               'compression_mode': str, 'compression_format': str, 'message_count': int,
+               'duration': dict, 'starting_time': dict, 'ros_distro': str}
+_NAMES = {int: 'an integer', str: 'a string', list: 'a list', dict: 'a mapping'}
+
+
+def read_metadata_yaml(metafile: Path) -> dict:
+    """
+    Return a bag's metadata.yaml, its keys checked; refuse it in one line naming file and key.
+
+    Only the keys this package reads are checked (a key rosbag2 may add later
+    passes); an empty value (``custom_data:``) is allowed where rosbag2 writes one.
+    """
+    def bad(key: str, value, want: str) -> BagError:
+        return BagError(f'{metafile}: {key} is {_kind_of(value)} ({value!r:.60}), '
+                        f'expected {want}')
+    try:
+        meta = yaml.safe_load(metafile.read_text(encoding='utf-8'))
+    except (yaml.YAMLError, UnicodeDecodeError, OSError) as exc:
+        raise BagError(f'{metafile}: unreadable metadata.yaml: {exc}') from None
+    if meta is None:
+        return {}
+    if not isinstance(meta, dict):
+        raise bad('the document', meta, 'a mapping with rosbag2_bagfile_information')
+    info = meta.get('rosbag2_bagfile_information')
+    if info is None:
+        return meta
+    key = 'rosbag2_bagfile_information'
+    if not isinstance(info, dict):
+        raise bad(key, info, 'a mapping')
+    for name, want in _INFO_TYPES.items():
+        value = info.get(name)
+        if value is not None and (not isinstance(value, want) or isinstance(value, bool)):
+            raise bad(f'{key}.{name}', value, _NAMES[want])
+    for name, value in (info.get('custom_data') or {}).items():
+        if not isinstance(value, str):
+            raise bad(f'{key}.custom_data.{name}', value, 'a string (rosbag2 stores strings)')
+    for i, p in enumerate(info.get('relative_file_paths') or []):
+        if not isinstance(p, str):
+            raise bad(f'{key}.relative_file_paths[{i}]', p, 'a file name')
+    for i, t in enumerate(info.get('topics_with_message_count') or []):
+        where = f'{key}.topics_with_message_count[{i}]'
+        if not isinstance(t, dict):
+            raise bad(where, t, 'a mapping')
+        tm = t.get('topic_metadata')
+        if not isinstance(tm, dict):
+            raise bad(f'{where}.topic_metadata', tm, 'a mapping')
+        if not isinstance(tm.get('name'), str):
+            raise bad(f'{where}.topic_metadata.name', tm.get('name'), 'a string')
+        n = t.get('message_count', 0)
+        if not isinstance(n, int) or isinstance(n, bool):
+            raise bad(f'{where}.message_count', n, 'an integer')
+    return meta
 
 
 # storage identifier -> the file pattern when metadata.yaml lists none
@@ -264,7 +325,8 @@ def _has_magic(path: Path) -> bool:
 
 # ---------------------------------------------------------------- decoding
 
-def _decompress(chunk: mrec.Chunk) -> bytes:
+def decompress_chunk(chunk: mrec.Chunk) -> bytes:
+    """Return a chunk's records, uncompressed."""
     if chunk.compression == '':
         return chunk.data
     if chunk.compression == 'zstd':
@@ -347,9 +409,10 @@ class _Scanner:
         self.by_topic[key] = ch
         self.channels[cid] = ch
 
-    def chunk(self, rec: mrec.Chunk) -> None:
+    def chunk(self, raw: bytes) -> None:
+        """Walk the records of one decompressed (and checked) chunk."""
         self.chunks += 1
-        self.records(_decompress(rec))
+        self.records(raw)
 
     def records(self, raw: bytes) -> None:
         """Walk the records of a decompressed chunk (or unchunked data)."""
@@ -439,17 +502,66 @@ def _stream(data: bytes):
     return ReadDataStream(io.BytesIO(data))
 
 
+class _CrcFile:
+    """A file read for :class:`StreamReader` that keeps the CRC-32 of every byte read."""
+
+    def __init__(self, f):
+        self.f = f
+        self.crc = 0
+
+    def read(self, n: int = -1) -> bytes:
+        data = self.f.read(n)
+        self.crc = zlib.crc32(data, self.crc)
+        return data
+
+
+class BagCorrupt(BagError):
+    """A bag whose bytes fail their CRC (changed after they were written)."""
+
+
+CORRUPT_ADVICE = ('the file changed after it was written (disk or copy error, or an edit); '
+                  'its values cannot be trusted, so it is not analysed')
+
+
+def check_chunk(path: Path, k: int, offset: int, rec: mrec.Chunk) -> bytes:
+    """Return chunk ``k`` (at byte ``offset`` of ``path``) uncompressed; refuse a bad CRC."""
+    where = (f'{path}: chunk {k} (at byte {offset}, log time {rec.message_start_time} to '
+             f'{rec.message_end_time} ns)')
+    try:
+        raw = decompress_chunk(rec)
+    except BagError:
+        raise
+    except Exception as exc:        # a corrupt zstd/lz4 frame: the library's own error
+        raise BagCorrupt(f'{where} does not decompress ({exc}): {CORRUPT_ADVICE}') from None
+    if rec.uncompressed_crc:
+        crc = zlib.crc32(raw)
+        if crc != rec.uncompressed_crc:
+            raise BagCorrupt(f'{where} fails its CRC (stored {rec.uncompressed_crc:08x}, '
+                             f'computed {crc:08x}): {CORRUPT_ADVICE}')
+    return raw
+
+
 def _scan_file(path: Path, sc: _Scanner, info: BagInfo, progress: Optional[Progress],
                done_before: int, total: int) -> None:
     size = os.path.getsize(path)
     with open(path, 'rb', buffering=1 << 20) as f:
-        reader = StreamReader(f, emit_chunks=True, record_size_limit=1 << 31)
+        crcf = _CrcFile(f)
+        reader = StreamReader(crcf, emit_chunks=True, record_size_limit=1 << 31)
         good = 0
         footer = False
         last_progress = 0
+        before = 0               # CRC of the file up to the record being read
+        chunks = 0
         batch = _Batch(sc)       # unchunked messages
         try:
             for rec in reader.records:
+                if isinstance(rec, mrec.DataEnd) and rec.data_section_crc and (
+                        rec.data_section_crc != before):
+                    raise BagCorrupt(
+                        f'{path}: the data section (bytes 0 to {good}) fails its CRC '
+                        f'(stored {rec.data_section_crc:08x}, computed {before:08x}): '
+                        f'{CORRUPT_ADVICE}')
+                before = crcf.crc
                 if isinstance(rec, mrec.Message):
                     batch.add(rec.channel_id, rec.sequence, rec.log_time, rec.publish_time,
                               rec.data)
@@ -457,7 +569,8 @@ def _scan_file(path: Path, sc: _Scanner, info: BagInfo, progress: Optional[Progr
                     continue
                 batch.flush()    # a channel must be known before its messages
                 if isinstance(rec, mrec.Chunk):
-                    sc.chunk(rec)
+                    sc.chunk(check_chunk(path, chunks, good, rec))
+                    chunks += 1
                 elif isinstance(rec, mrec.Schema):
                     sc.schema(rec)
                 elif isinstance(rec, mrec.Channel):
@@ -465,7 +578,6 @@ def _scan_file(path: Path, sc: _Scanner, info: BagInfo, progress: Optional[Progr
                 elif isinstance(rec, mrec.Metadata):
                     sc.metadata[rec.name] = dict(rec.metadata)
                 elif isinstance(rec, mrec.DataEnd):
-                    # The summary repeats schemas/channels; nothing else needed.
                     good = f.tell()
                     footer = _has_footer(path, size)
                     break
@@ -478,13 +590,52 @@ def _scan_file(path: Path, sc: _Scanner, info: BagInfo, progress: Optional[Progr
         except McapError as exc:
             if good == 0:
                 raise BagError(f'{path}: not a readable MCAP file: {exc}') from None
+        except BagError:
+            raise
+        except (ValueError, UnicodeDecodeError) as exc:
+            # a record whose fields are not what they say (a string not UTF-8, ...)
+            raise BagCorrupt(f'{path}: unreadable record after byte {good}: {exc}') from None
         batch.flush()
+        if footer:
+            _read_summary(path, f, sc)
     info.read_bytes += good
     if not footer:
         info.closed = False
         if good < size:
             info.truncated = True
             info.lost_bytes += size - good
+
+
+_FOOTER = struct.Struct('<BQQQI')     # opcode, length, summary start, offsets start, crc
+
+
+def _read_summary(path: Path, f, sc: _Scanner) -> None:
+    """
+    Check the summary's CRC; register its schemas and channels.
+
+    The summary repeats every schema and channel: a topic registered but never
+    written has its channel only there (the MCAP writer puts records into a
+    chunk only with a message).
+    """
+    size = os.path.getsize(path)
+    f.seek(size - 8 - _FOOTER.size)
+    _, _, start, _, crc = _FOOTER.unpack(f.read(_FOOTER.size))
+    if not start:
+        return
+    f.seek(start)
+    data = f.read(size - 8 - 4 - start)
+    if crc and zlib.crc32(data) != crc:
+        raise BagCorrupt(f'{path}: the summary (bytes {start} to {size}) fails its CRC '
+                         f'(stored {crc:08x}, computed {zlib.crc32(data):08x}): '
+                         f'{CORRUPT_ADVICE}')
+    try:
+        for rec in StreamReader(io.BytesIO(data), skip_magic=True).records:
+            if isinstance(rec, mrec.Schema):
+                sc.schema(rec)
+            elif isinstance(rec, mrec.Channel):
+                sc.channel(rec)
+    except (McapError, struct.error, ValueError):
+        pass     # the footer's own fields end the stream; the data section was read
 
 
 def _has_footer(path: Path, size: int) -> bool:
@@ -581,10 +732,12 @@ def read_run(path, progress: Optional[Progress] = None,
     ns = namespace or _detect_namespace(topics)
     recorder = {}
     if meta:
-        custom = meta.get('rosbag2_bagfile_information', {}).get('custom_data') or {}
+        custom = _bag_information(meta).get('custom_data') or {}
         try:
             recorder = json.loads(custom.get(RECORDER_STATS_KEY) or '{}')
         except json.JSONDecodeError:
+            recorder = {}
+        if not isinstance(recorder, dict):
             recorder = {}
     return Run(path=path, topics=topics, info=info, metadata=run_meta, bag_metadata=meta,
                diagnostics=diagnostics, namespace=ns, recorder=recorder)
@@ -604,14 +757,16 @@ def _run_metadata(meta: Optional[dict], mcap_meta: Dict[str, Dict[str, str]]) ->
     """Return the run parameters: metadata.yaml custom_data, else the MCAP record."""
     text = None
     if meta:
-        custom = meta.get('rosbag2_bagfile_information', {}).get('custom_data') or {}
+        custom = _bag_information(meta).get('custom_data') or {}
         text = custom.get(CUSTOM_DATA_KEY)
     if text is None and RUN_METADATA_NAME in mcap_meta:
         text = mcap_meta[RUN_METADATA_NAME].get('json')
     if text is None and 'rosbag2' in mcap_meta:
         try:
             inner = yaml.safe_load(mcap_meta['rosbag2'].get('serialized_metadata', '')) or {}
-            text = (inner.get('custom_data') or {}).get(CUSTOM_DATA_KEY)
+            custom = inner.get('custom_data') if isinstance(inner, dict) else None
+            text = custom.get(CUSTOM_DATA_KEY) if isinstance(custom, dict) else None
+            text = text if isinstance(text, str) else None
         except yaml.YAMLError:
             text = None
     if not text:

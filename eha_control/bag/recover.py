@@ -21,17 +21,40 @@ last complete record; every message found is copied, bytes unchanged, into a
 new bag written by :class:`~eha_control.bag.writer.BagWriter`, which adds the
 summary, footer and ``metadata.yaml`` (with the run parameters recovered from
 the source's MCAP metadata record).  ``rosbags`` and ``ros2 bag`` can then read it.
+Every chunk's CRC is checked first: a chunk whose bytes changed is refused
+(:class:`~eha_control.bag.reader.BagCorrupt`, naming the file and the chunk),
+not copied into a bag that would then carry a valid CRC over wrong values.
 """
 
+import io
 from pathlib import Path
-from typing import Dict
+import shutil
+from typing import Dict, Iterator
 
 from mcap import records as mrec
 from mcap.exceptions import EndOfFile
 from mcap.stream_reader import StreamReader
 
-from eha_control.bag.reader import _run_metadata, bag_files, BagError
+from eha_control.bag.reader import _run_metadata, bag_files, BagError, check_chunk
 from eha_control.bag.writer import BagWriter, typestore
+
+
+def _records(path: Path) -> Iterator:
+    """Yield the top-level records of ``path`` and those of each chunk, its CRC checked."""
+    with open(path, 'rb') as fh:
+        k = 0
+        offset = fh.tell()
+        try:
+            for rec in StreamReader(fh, emit_chunks=True).records:
+                if isinstance(rec, mrec.Chunk):
+                    raw = check_chunk(path, k, offset, rec)
+                    k += 1
+                    yield from StreamReader(io.BytesIO(raw), skip_magic=True).records
+                else:
+                    yield rec
+                offset = fh.tell()
+        except EndOfFile:
+            pass
 
 
 def recover(src, dst) -> Dict[str, int]:
@@ -59,27 +82,31 @@ def recover(src, dst) -> Dict[str, int]:
             pass
     run_meta = _run_metadata(meta, metadata)
     counts: Dict[str, int] = {}
-    with BagWriter(dst, metadata=run_meta or None) as w:
+    w = BagWriter(dst, metadata=run_meta or None)
+    try:
         for f in files:
-            with open(f, 'rb') as fh:
-                try:
-                    for rec in StreamReader(fh).records:
-                        if isinstance(rec, mrec.Schema):
-                            schemas[rec.id] = rec.name
-                        elif isinstance(rec, mrec.Channel):
-                            channels[rec.id] = rec
-                        elif isinstance(rec, mrec.Message):
-                            ch = channels.get(rec.channel_id)
-                            typ = schemas.get(ch.schema_id) if ch else None
-                            if typ is None or typ not in ts.fielddefs:
-                                continue
-                            if ch.topic not in counts:
-                                w.add_topic(ch.topic, typ)
-                                counts[ch.topic] = 0
-                            w.write(ch.topic, rec.log_time, rec.data)
-                            counts[ch.topic] += 1
-                except EndOfFile:
-                    pass
+            schemas.clear()      # each file of a split bag numbers its own
+            channels.clear()
+            for rec in _records(f):
+                if isinstance(rec, mrec.Schema):
+                    schemas[rec.id] = rec.name
+                elif isinstance(rec, mrec.Channel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, mrec.Message):
+                    ch = channels.get(rec.channel_id)
+                    typ = schemas.get(ch.schema_id) if ch else None
+                    if typ is None or typ not in ts.fielddefs:
+                        continue
+                    if ch.topic not in counts:
+                        w.add_topic(ch.topic, typ)
+                        counts[ch.topic] = 0
+                    w.write(ch.topic, rec.log_time, rec.data)
+                    counts[ch.topic] += 1
+    except BaseException:
+        w.abort()                # no half-copied bag that looks complete
+        shutil.rmtree(dst, ignore_errors=True)
+        raise
+    w.close()
     if not counts:
         raise BagError(f'{src}: no complete message to recover')
     return counts
