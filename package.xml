@@ -29,8 +29,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
-  <exec_depend version_gte="0.10.11" version_lt="0.12">python3-rosbags-pip</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend version_gte="0.10.11">python3-rosbags-pip</exec_depend>
+  <exec_depend version_gte="1.6.0">python3-mcap-pip</exec_depend>
   <!-- io.*.type DynamicJointState (ros2_control rigs); the package runs without it -->
   <exec_depend>control_msgs</exec_depend>
 

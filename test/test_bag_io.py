@@ -443,63 +443,260 @@ def test_fast_reader_refuses_what_it_cannot_read(recorded, tmp_path):
         read_run(bag, reader='fast')
 
 
-def test_rosbags_is_one_the_writer_knows():
+def test_writer_is_on_public_apis_and_rosbags_is_unpinned():
     """
-    bag/writer.py subclasses rosbags' McapWriter: its version bound and every internal.
+    bag/ and the recorder import only public modules and names of mcap and rosbags.
 
-    Fails on a rosbags outside ROSBAGS_RANGE or one whose internals moved, before a
-    recording could; requirements.txt and package.xml state the same bound.
+    So no rosbags release can break the writer through its internals, and
+    requirements.txt and package.xml bound rosbags from below only; the
+    installed (newest) rosbags reads what the writer wrote.
     """
+    import ast
     import importlib.metadata
-    import inspect
-    from io import BytesIO
-    from rosbags.rosbag2 import storage_mcap
-    from eha_control.bag import writer
-    lo, hi = writer.ROSBAGS_RANGE
-    version = importlib.metadata.version('rosbags')
-
-    def key(v):
-        return tuple(int(x) for x in v.split('.')[:3] if x.isdigit())
-    assert key(lo) <= key(version) < key(hi), (version, writer.ROSBAGS_RANGE)
     root = Path(__file__).resolve().parent.parent
-    assert f'rosbags>={lo},<{hi}' in (root / 'requirements.txt').read_text()
-    assert (f'version_gte="{lo}" version_lt="{hi}">python3-rosbags-pip'
-            in (root / 'package.xml').read_text())
-    mw = storage_mcap.McapWriter
-    assert list(inspect.signature(mw.__init__).parameters) == ['self', 'path', 'compression']
-    for name, params in (('write', ['self', 'connection', 'timestamp', 'data']),
-                         ('close', ['self', 'version', 'metadata']),
-                         ('close_chunk', ['self']),
-                         ('add_msgtype', ['self', 'connection']),
-                         ('add_connection', ['self', 'connection', 'offered_qos_profiles'])):
-        assert list(inspect.signature(getattr(mw, name)).parameters) == params, name
-    pending = storage_mcap.PendingChunk(0, 0, BytesIO(), {})
-    for attr in ('message_start_time', 'message_end_time', 'bio', 'msgs'):
-        assert hasattr(pending, attr), attr
-    rec = BytesIO()
-    storage_mcap.write_string(rec, 'ab')
-    storage_mcap.write_uint32(rec, 7)
-    assert rec.getvalue() == b'\x02\x00\x00\x00ab\x07\x00\x00\x00'
-    out = BytesIO()
-    storage_mcap.write_record(out, 0x0C, rec)
-    assert out.getvalue()[:9] == b'\x0c' + len(rec.getvalue()).to_bytes(8, 'little')
-    # what the writer reads and sets on an open storage
-    import tempfile
+    public = {'mcap.writer', 'mcap.records', 'mcap.stream_reader', 'mcap.exceptions',
+              'mcap.reader', 'mcap.data_stream', 'rosbags.interfaces', 'rosbags.typesys',
+              'rosbags.highlevel'}
+    sources = sorted((root / 'eha_control' / 'bag').glob('*.py')) + [
+        root / 'eha_control' / 'nodes' / 'recorder_node.py']
+    for f in sources:
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and (
+                    node.module.split('.')[0] in ('mcap', 'rosbags')):
+                for alias in node.names:
+                    assert not alias.name.startswith('_'), (f.name, node.module, alias.name)
+                    assert node.module in public or (
+                        f'{node.module}.{alias.name}' in public), (f.name, node.module)
+            elif isinstance(node, ast.Import):
+                for alias in node.names:
+                    assert alias.name.split('.')[0] not in ('mcap', 'rosbags') or (
+                        alias.name in public), (f.name, alias.name)
+    from eha_control.bag import writer
+    assert not hasattr(writer, 'ROSBAGS_RANGE')
+    req = [line.split('#')[0].strip() for line in
+           (root / 'requirements.txt').read_text().splitlines()]
+    assert 'rosbags>=0.10.11' in req and not any(r.startswith('rosbags<') for r in req)
+    xml = (root / 'package.xml').read_text()
+    assert '<exec_depend version_gte="0.10.11">python3-rosbags-pip</exec_depend>' in xml
+    assert 'version_lt' not in xml
+    version = importlib.metadata.version('rosbags')
+    print(f'rosbags {version}, mcap {importlib.metadata.version("mcap")}')
+    assert tuple(int(x) for x in version.split('.')[:2]) >= (0, 10)
+
+
+def test_written_layout_is_rosbag2s_with_real_crcs(tmp_path):
+    """Header, schemas, channels, rosbag2 record, metadata.yaml; every CRC written, not 0."""
     import yaml
+    from mcap import records as mrec
     from mcap.reader import make_reader
-    with tempfile.TemporaryDirectory() as d:
-        w = BagWriter(Path(d) / 'bag')
-        st = w._writer.storage
-        for attr in ('bio', 'chunk', 'chunks', 'channel_stats', 'path', 'compression'):
-            assert hasattr(st, attr), attr
+    from mcap.stream_reader import StreamReader
+    bag = tmp_path / 'bag'
+    with BagWriter(bag, metadata={'scenario': 'layout'}, chunk_bytes=4096) as w:
         w.add_topic('/eha/piston', cdr.JOINT_STATE)
+        w.add_topic('/eha/load_pressure', cdr.FLUID_PRESSURE)
+        for k in range(500):
+            w.write('/eha/piston', k, cdr.encode_joint_state(k, ['piston'], [k * 1e-3]))
+            w.write('/eha/load_pressure', k, cdr.encode_fluid_pressure(k, 1e5))
+    assert sorted(p.name for p in bag.iterdir()) == ['bag.mcap', 'metadata.yaml']
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert (info['version'], info['storage_identifier'], info['ros_distro']) == (
+        9, 'mcap', 'jazzy')
+    assert info['relative_file_paths'] == ['bag.mcap'] and info['message_count'] == 1000
+    assert json.loads(info['custom_data']['eha_control.run']) == {'scenario': 'layout'}
+    topic = info['topics_with_message_count'][0]
+    assert topic['message_count'] == 500
+    assert topic['topic_metadata']['type_description_hash'] == TS.hash_rihs01(cdr.JOINT_STATE)
+    assert topic['topic_metadata']['offered_qos_profiles'][0]['reliability'] == 'reliable'
+    chunks, data_end = [], None
+    with open(bag / 'bag.mcap', 'rb') as f:
+        for rec in StreamReader(f, emit_chunks=True).records:
+            if isinstance(rec, mrec.Header):
+                assert rec.profile == 'ros2'
+            elif isinstance(rec, mrec.Chunk):
+                chunks.append(rec.uncompressed_crc)
+            elif isinstance(rec, mrec.DataEnd):
+                data_end = rec.data_section_crc
+            elif isinstance(rec, mrec.Footer):
+                assert rec.summary_crc != 0
+    assert len(chunks) > 5 and all(chunks) and data_end
+    with open(bag / 'bag.mcap', 'rb') as f:
+        reader = make_reader(f, validate_crcs=True)
+        summary = reader.get_summary()
+        assert {s.name: s.encoding for s in summary.schemas.values()} == {
+            cdr.JOINT_STATE: 'ros2msg', cdr.FLUID_PRESSURE: 'ros2msg'}
+        for ch in summary.channels.values():
+            assert ch.message_encoding == 'cdr'
+            assert yaml.safe_load(ch.metadata['offered_qos_profiles'])[0]['depth'] == 1000
+            assert ch.metadata['topic_type_hash'].startswith('RIHS01_')
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert sum(1 for _ in reader.iter_messages()) == 1000
+    assert yaml.safe_load(meta['rosbag2']['serialized_metadata'])['ros_distro'] == 'jazzy'
+    assert json.loads(meta['eha_control']['json']) == {'scenario': 'layout'}
+    with AnyReader([bag], default_typestore=TS) as r:
+        assert r.message_count == 1000
+        assert {c.topic: c.msgcount for c in r.connections} == {
+            '/eha/piston': 500, '/eha/load_pressure': 500}
+        ys = [r.deserialize(raw, c.msgtype).position[0] for c, _, raw in r.messages()
+              if c.topic == '/eha/piston']
+    assert ys == [k * 1e-3 for k in range(500)]
+
+
+def test_a_topic_without_messages_is_still_in_the_bag(tmp_path):
+    """The MCAP writer puts a channel into a chunk only with a message: the summary has it."""
+    bag = tmp_path / 'bag'
+    with BagWriter(bag) as w:
+        w.add_topic('/eha/piston', cdr.JOINT_STATE)
+        w.add_topic('/eha/spool', cdr.JOINT_STATE)
         w.write('/eha/piston', 1, cdr.encode_joint_state(1, ['piston'], [0.5]))
-        assert st.chunk.bio.tell() > 0 and st.chunk.msgs
-        w.close()
-        meta = yaml.safe_load((Path(d) / 'bag' / 'metadata.yaml').read_text())
-        assert meta['rosbag2_bagfile_information']['ros_distro'] == 'jazzy'
-        with open(Path(d) / 'bag' / 'bag.mcap', 'rb') as f:
-            inner = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
-        assert yaml.safe_load(inner['rosbag2']['serialized_metadata'])['ros_distro'] == 'jazzy'
-        run = read_run(Path(d) / 'bag')
-        assert run.info.counts == {'/eha/piston': 1}
+    run = read_run(bag)
+    assert run.info.topics == {'/eha/piston': cdr.JOINT_STATE, '/eha/spool': cdr.JOINT_STATE}
+    assert run.info.counts == {'/eha/piston': 1, '/eha/spool': 0}
+
+
+def _patch_pistons(mcap: Path, values, delta: float, n: int) -> int:
+    """Add ``delta`` to the first ``n`` recorded piston values found in the file; return n."""
+    import struct
+    data = bytearray(mcap.read_bytes())
+    done = 0
+    for y in values:
+        pat = struct.pack('<d', float(y))
+        at = data.find(pat)
+        if at < 0 or data.find(pat, at + 1) >= 0:
+            continue                 # absent or ambiguous: another field may hold it
+        data[at:at + 8] = struct.pack('<d', float(y) + delta)
+        done += 1
+        if done == n:
+            break
+    mcap.write_bytes(bytes(data))
+    return done
+
+
+def test_patched_piston_values_are_refused_by_their_crc(tmp_path, capsys):
+    """
+    Red team: 100 piston values +20 mm in a recorded bag analysed as max|e1| 20.4 mm, unwarned.
+
+    Now the chunk CRC names the file and the chunk: the reader, the analysis,
+    the recovery and mcap's own validating reader all refuse the bag.
+    """
+    from mcap.reader import make_reader
+    from eha_control import cli
+    from eha_control.bag.reader import BagCorrupt
+    traj = synthetic_trajectory(duration=2.0, seed=21)
+    bag = tmp_path / 'bag'
+    write_trajectory_bag(traj, bag)
+    before = compute_metrics(read_trajectory(bag))
+    mcap = bag / 'bag.mcap'
+    original = mcap.read_bytes()
+    assert _patch_pistons(mcap, traj['y'][500:], 0.020, 100) == 100
+    with pytest.raises(BagCorrupt) as exc:
+        read_run(bag)
+    msg = str(exc.value)
+    assert '\n' not in msg and str(mcap) in msg and 'fails its CRC' in msg, msg
+    assert 'chunk ' in msg and 'at byte' in msg, msg
+    capsys.readouterr()
+    assert cli.main(['analyze', str(bag), '--json', '--no-plots']) == 2
+    out = capsys.readouterr()
+    assert out.out == '' and str(mcap) in out.err and 'fails its CRC' in out.err
+    assert len(out.err.strip().splitlines()) == 1, out.err
+    with pytest.raises(BagCorrupt, match='fails its CRC'):
+        recover(bag, tmp_path / 'recovered')
+    assert not (tmp_path / 'recovered').exists()
+    with open(mcap, 'rb') as f, pytest.raises(ValueError, match='crc'):
+        list(make_reader(f, validate_crcs=True).iter_messages())
+    # the original bytes read again, with the metrics of before: the CRC was the refusal
+    mcap.write_bytes(original)
+    assert compute_metrics(read_trajectory(bag)) == before
+
+
+def test_a_patched_byte_outside_the_chunks_fails_the_data_section_crc(tmp_path):
+    """The run's parameters (an MCAP record before the first chunk) are covered too."""
+    from eha_control.bag.reader import BagCorrupt
+    bag = tmp_path / 'bag'
+    write_trajectory_bag(synthetic_trajectory(duration=0.3, seed=22), bag,
+                         metadata={'note': 'abcdefgh'})
+    mcap = bag / 'bag.mcap'
+    data = bytearray(mcap.read_bytes())
+    at = data.find(b'abcdefgh')
+    assert 0 < at < 4096
+    data[at] = ord('X')
+    mcap.write_bytes(bytes(data))
+    with pytest.raises(BagCorrupt, match=r'the data section \(bytes 0 to \d+\) fails its CRC'):
+        read_run(bag)
+
+
+def test_an_undecodable_record_names_the_file(tmp_path):
+    """Red team: "'utf-8' codec can't decode byte 0xa9" said nothing of which bag."""
+    from eha_control.bag.reader import BagCorrupt
+    bag = tmp_path / 'bag'
+    write_trajectory_bag(synthetic_trajectory(duration=0.3, seed=23), bag,
+                         metadata={'note': 'abcdefgh'})
+    mcap = bag / 'bag.mcap'
+    data = bytearray(mcap.read_bytes())
+    at = data.find(b'abcdefgh')
+    data[at] = 0xa9                  # not UTF-8 in the run-parameter record's string
+    mcap.write_bytes(bytes(data))
+    with pytest.raises(BagCorrupt) as exc:
+        read_run(bag)
+    assert str(mcap) in str(exc.value) and 'utf-8' in str(exc.value)
+
+
+BAD_METADATA = {
+    'relative_file_paths: 5': (
+        lambda m: m['rosbag2_bagfile_information'].update(relative_file_paths=5) or m,
+        'rosbag2_bagfile_information.relative_file_paths is an integer'),
+    'a top-level list': (lambda m: [m], 'the document is a list'),
+    'custom_data: 5': (
+        lambda m: m['rosbag2_bagfile_information'].update(custom_data=5) or m,
+        'rosbag2_bagfile_information.custom_data is an integer'),
+    'custom_data value 5': (
+        lambda m: m['rosbag2_bagfile_information']['custom_data'].update({'x': 5}) or m,
+        'rosbag2_bagfile_information.custom_data.x is an integer'),
+    'topics_with_message_count: a string': (
+        lambda m: m['rosbag2_bagfile_information'].update(topics_with_message_count='x') or m,
+        'rosbag2_bagfile_information.topics_with_message_count is a string'),
+    'message_count: a string': (
+        lambda m: m['rosbag2_bagfile_information']['topics_with_message_count'][0].update(
+            message_count='many') or m,
+        r'topics_with_message_count\[0\].message_count is a string'),
+}
+
+
+@pytest.mark.parametrize('case', sorted(BAD_METADATA))
+def test_wrong_types_in_metadata_yaml_are_one_line(case, tmp_path, capsys):
+    import yaml
+    from eha_control import cli
+    edit, want = BAD_METADATA[case]
+    bag = tmp_path / 'bag'
+    write_trajectory_bag(synthetic_trajectory(duration=0.3, seed=24), bag)
+    meta = bag / 'metadata.yaml'
+    meta.write_text(yaml.safe_dump(edit(yaml.safe_load(meta.read_text()))))
+    with pytest.raises(BagError, match=want) as exc:
+        read_run(bag)
+    assert str(meta) in str(exc.value) and '\n' not in str(exc.value)
+    for command in (['analyze', str(bag), '--no-plots'], ['replay-observer', str(bag)],
+                    ['identify', str(bag), '--out', str(tmp_path / 'id.yaml')],
+                    ['compare', str(bag), str(bag)]):
+        capsys.readouterr()
+        assert cli.main(command) == 2, command
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and str(meta) in err, (command, err)
+
+
+def test_metadata_yaml_not_utf8_names_the_file(tmp_path):
+    bag = tmp_path / 'bag'
+    write_trajectory_bag(synthetic_trajectory(duration=0.3, seed=25), bag)
+    meta = bag / 'metadata.yaml'
+    meta.write_bytes(meta.read_bytes().replace(b'jazzy', b'jazz\xa9'))
+    with pytest.raises(BagError, match=f'{meta}: unreadable metadata.yaml: .*utf-8'):
+        read_run(bag)
+
+
+def test_a_string_rig_in_the_run_metadata_is_one_report_line(tmp_path):
+    """Red team: a string ``rig`` (a rig's name) in the run JSON crashed identify."""
+    from eha_control.identification.data import load_record
+    traj = synthetic_trajectory(duration=1.0, seed=26)
+    bag = tmp_path / 'bag'
+    write_trajectory_bag(traj, bag, metadata={'rig': 'paper', 'controller_params': 5})
+    record = load_record(bag)
+    assert any('rig is str' in line and "'paper'" in line for line in record.report)
+    assert any('controller_params is not a mapping' in line for line in record.report)

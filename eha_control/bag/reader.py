@@ -250,8 +250,9 @@ def read_metadata_yaml(metafile: Path) -> dict:
     passes); an empty value (``custom_data:``) is allowed where rosbag2 writes one.
     """
     def bad(key: str, value, want: str) -> BagError:
-        return BagError(f'{metafile}: {key} is {_kind_of(value)} ({value!r:.60}), '
-                        f'expected {want}')
+        shown = repr(value)
+        shown = shown if len(shown) <= 40 else shown[:36] + ' ...'
+        return BagError(f'{metafile}: {key} is {_kind_of(value)} ({shown}), expected {want}')
     try:
         meta = yaml.safe_load(metafile.read_text(encoding='utf-8'))
     except (yaml.YAMLError, UnicodeDecodeError, OSError) as exc:
@@ -337,6 +338,14 @@ def decompress_chunk(chunk: mrec.Chunk) -> bytes:
         import lz4.frame
         return lz4.frame.decompress(chunk.data)
     raise BagError(f'unsupported chunk compression {chunk.compression!r}')
+
+
+def chunk_records(raw: bytes):
+    """Yield the records of a decompressed chunk (schemas, channels, messages)."""
+    try:
+        yield from StreamReader(io.BytesIO(raw), skip_magic=True).records
+    except EndOfFile:
+        return      # a chunk has no footer: its records end with its bytes
 
 
 class _Channel:

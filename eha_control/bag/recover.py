@@ -26,7 +26,6 @@ Every chunk's CRC is checked first: a chunk whose bytes changed is refused
 not copied into a bag that would then carry a valid CRC over wrong values.
 """
 
-import io
 from pathlib import Path
 import shutil
 from typing import Dict, Iterator
@@ -36,6 +35,7 @@ from mcap.exceptions import EndOfFile
 from mcap.stream_reader import StreamReader
 
 from eha_control.bag.reader import _run_metadata, bag_files, BagError, check_chunk
+from eha_control.bag.reader import chunk_records
 from eha_control.bag.writer import BagWriter, typestore
 
 
@@ -49,7 +49,7 @@ def _records(path: Path) -> Iterator:
                 if isinstance(rec, mrec.Chunk):
                     raw = check_chunk(path, k, offset, rec)
                     k += 1
-                    yield from StreamReader(io.BytesIO(raw), skip_magic=True).records
+                    yield from chunk_records(raw)
                 else:
                     yield rec
                 offset = fh.tell()

@@ -64,7 +64,6 @@ disk.  A killed writer leaves the reserve file behind; readers ignore it.
 """
 
 import errno
-import io
 import json
 import os
 import shutil
@@ -82,7 +81,8 @@ from rosbags.typesys import get_typestore, Stores
 import yaml
 
 from eha_control import __version__
-from eha_control.bag.reader import CUSTOM_DATA_KEY, decompress_chunk, RUN_METADATA_NAME
+from eha_control.bag.reader import chunk_records, CUSTOM_DATA_KEY, decompress_chunk
+from eha_control.bag.reader import RUN_METADATA_NAME
 
 ROS_DISTRO = 'jazzy'
 CHUNK_BYTES = 64 * 1024
@@ -549,8 +549,7 @@ class BagWriter:
                     elif isinstance(rec, mrec.Metadata):
                         w.add_metadata(rec.name, dict(rec.metadata))
                     elif isinstance(rec, mrec.Chunk):
-                        inner = StreamReader(io.BytesIO(decompress_chunk(rec)), skip_magic=True)
-                        for r in inner.records:
+                        for r in chunk_records(decompress_chunk(rec)):
                             if isinstance(r, mrec.Schema):
                                 _same('schema', w.register_schema(r.name, r.encoding, r.data),
                                       r.id)

@@ -172,12 +172,21 @@ def load_record(path, u_max: Optional[float] = None,
         raise BagError(f'{path}: no gap-free piece of {MIN_SEGMENT} samples or more')
     metadata = dict(run.metadata)
     params = metadata.get('controller_params') or {}
+    if not isinstance(params, dict):
+        report.append('run metadata controller_params is not a mapping: not used')
+        params = {}
     if u_max is None:
         u_max = float(params.get('u_max', math.inf))
     rig = metadata.get('rig') or {}
+    if not isinstance(rig, dict):
+        # a rig's name (a recorder's own JSON may say so), not the rig tree eha demo stores
+        report.append(f'run metadata rig is {type(rig).__name__} {rig!r:.40}, not a '
+                      'rig tree: its stroke and P_s are not used')
+        rig = {}
     if stroke is None and isinstance(rig.get('stroke'), dict):
         stroke = (float(rig['stroke']['y_min']), float(rig['stroke']['y_max']))
-    p_s = float(params.get('model.P_s', rig.get('plant', {}).get('P_s', math.inf)))
+    plant = rig.get('plant') if isinstance(rig.get('plant'), dict) else {}
+    p_s = float(params.get('model.P_s', plant.get('P_s', math.inf)))
     valid = ~incomplete
     excluded = {}
     why = {'saturated': np.abs(np.nan_to_num(u)) >= u_max * (1.0 - 1e-9),
