@@ -338,16 +338,17 @@ def test_writer_without_its_reserve_loses_only_the_open_chunk(room, tmp_path, mo
     for-nothing: another writer takes at once what cutting a failed write frees.
     """
     from eha_control.bag import writer
-    monkeypatch.setattr(writer._McapStorage, 'release_reserve', lambda self: None)
+    monkeypatch.setattr(writer.BagWriter, '_release_reserve',
+                        lambda self: setattr(self, '_closing', True))
     with tmpfs(tmp_path / 'disk', '1m') as disk:
         if room == 'for-nothing':
-            rewind = writer._McapStorage._rewind
+            cut = writer._File.cut
             fills = iter(range(1000))
 
-            def rewind_and_fill(self):
-                rewind(self)
+            def cut_and_fill(self):
+                cut(self)
                 _fill(disk / f'filler{next(fills)}')
-            monkeypatch.setattr(writer._McapStorage, '_rewind', rewind_and_fill)
+            monkeypatch.setattr(writer._File, 'cut', cut_and_fill)
         bag = disk / 'bag'
         # for-nothing: many chunks, so the summary needs more than the last page's slack
         w = BagWriter(bag, chunk_bytes=512 if room == 'for-nothing' else 64 * 1024)
