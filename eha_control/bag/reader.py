@@ -511,17 +511,18 @@ def _stream(data: bytes):
     return ReadDataStream(io.BytesIO(data))
 
 
-class _CrcFile:
-    """A file read for :class:`StreamReader` that keeps the CRC-32 of every byte read."""
-
-    def __init__(self, f):
-        self.f = f
-        self.crc = 0
-
-    def read(self, n: int = -1) -> bytes:
-        data = self.f.read(n)
-        self.crc = zlib.crc32(data, self.crc)
-        return data
+def _crc_of(path: Path, end: int) -> int:
+    """Return the CRC-32 of the first ``end`` bytes of ``path`` (one pass, 1 MiB blocks)."""
+    crc = 0
+    with open(path, 'rb', buffering=0) as f:
+        left = end
+        while left > 0:
+            block = f.read(min(left, 1 << 20))
+            if not block:
+                break
+            crc = zlib.crc32(block, crc)
+            left -= len(block)
+    return crc
 
 
 class BagCorrupt(BagError):
@@ -554,23 +555,23 @@ def _scan_file(path: Path, sc: _Scanner, info: BagInfo, progress: Optional[Progr
                done_before: int, total: int) -> None:
     size = os.path.getsize(path)
     with open(path, 'rb', buffering=1 << 20) as f:
-        crcf = _CrcFile(f)
-        reader = StreamReader(crcf, emit_chunks=True, record_size_limit=1 << 31)
+        reader = StreamReader(f, emit_chunks=True, record_size_limit=1 << 31)
         good = 0
         footer = False
         last_progress = 0
-        before = 0               # CRC of the file up to the record being read
         chunks = 0
         batch = _Batch(sc)       # unchunked messages
         try:
             for rec in reader.records:
-                if isinstance(rec, mrec.DataEnd) and rec.data_section_crc and (
-                        rec.data_section_crc != before):
-                    raise BagCorrupt(
-                        f'{path}: the data section (bytes 0 to {good}) fails its CRC '
-                        f'(stored {rec.data_section_crc:08x}, computed {before:08x}): '
-                        f'{CORRUPT_ADVICE}')
-                before = crcf.crc
+                if isinstance(rec, mrec.DataEnd) and rec.data_section_crc:
+                    # one pass over the bytes before it (page cache): cheaper than a
+                    # CRC per field read
+                    crc = _crc_of(path, good)
+                    if crc != rec.data_section_crc:
+                        raise BagCorrupt(
+                            f'{path}: the data section (bytes 0 to {good}) fails its CRC '
+                            f'(stored {rec.data_section_crc:08x}, computed {crc:08x}): '
+                            f'{CORRUPT_ADVICE}')
                 if isinstance(rec, mrec.Message):
                     batch.add(rec.channel_id, rec.sequence, rec.log_time, rec.publish_time,
                               rec.data)
