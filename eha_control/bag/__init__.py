@@ -16,7 +16,9 @@
 """
 rosbag2 MCAP bags of the topic contract: a crash-safe writer and a fast reader.
 
-ROS-free: ``rosbags`` writes, ``mcap`` walks the file, numpy decodes the CDR.
+ROS-free: ``mcap``'s public writer writes (every CRC), the reader walks the file
+with ``mcap`` and checks those CRCs, numpy decodes the CDR; ``rosbags`` gives
+the Jazzy type definitions and reads the bags of other writers.
 """
 
 from eha_control.bag.align import read_trajectory, trajectory_from_run

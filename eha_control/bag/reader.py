@@ -22,6 +22,14 @@ with one ``struct`` walk, and the payloads of the contract types are decoded
 per channel with numpy (:mod:`eha_control.bag.cdr`).  Memory holds the decoded
 columns plus one chunk; payload bytes are kept only for ``/diagnostics``.
 
+Checksums are checked as the file is read: each chunk's CRC (of its
+uncompressed records), the data section's (``DataEnd``) and the summary's
+(footer).  A mismatch raises :class:`BagCorrupt` naming the file, the chunk,
+its byte offset and log-time range: values whose bytes changed after they were
+written are not analysed.  A CRC of 0 means "not computed" (other writers, and
+this package's bags written before its writer moved to ``mcap``) and is not
+checked.
+
 A file without a footer (a writer killed by SIGKILL) is read up to its last
 complete record; :class:`BagInfo` says how many bytes were lost and estimates
 how many messages that was.  Unchunked MCAP (``ros2 bag record
