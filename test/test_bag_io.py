@@ -700,3 +700,63 @@ def test_a_string_rig_in_the_run_metadata_is_one_report_line(tmp_path):
     record = load_record(bag)
     assert any('rig is str' in line and "'paper'" in line for line in record.report)
     assert any('controller_params is not a mapping' in line for line in record.report)
+
+
+KILLED_WRITER = r'''
+import sys, time
+from eha_control.bag import BagWriter, cdr
+w = BagWriter(sys.argv[1], metadata={'scenario': 'killed'}, chunk_bytes=4096,
+              chunk_seconds=3600.0)
+w.add_topic('/eha/piston', cdr.JOINT_STATE)
+for k in range(int(sys.argv[2])):
+    w.write('/eha/piston', k, cdr.encode_joint_state(k, ['piston'], [float(k)]))
+print(w.chunks, flush=True)
+time.sleep(600)
+'''
+
+
+def test_a_sigkilled_writer_loses_only_its_open_chunk(tmp_path):
+    """
+    SIGKILL with complete chunks on disk and one open: exactly the open chunk is lost.
+
+    Every complete chunk reads back (this reader and mcap's), with its CRC, and
+    recover() makes a closed bag of them that rosbags reads.
+    """
+    import signal
+    import subprocess
+    import sys
+    from mcap.exceptions import EndOfFile
+    from mcap.reader import NonSeekingReader
+    bag = tmp_path / 'bag'
+    child = subprocess.Popen([sys.executable, '-c', KILLED_WRITER, str(bag), '1000'],
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        chunks = int(child.stdout.readline())
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait(30)
+        child.stdout.close()
+    assert chunks > 5
+    assert sorted(p.name for p in bag.iterdir()) == ['.eha-space-reserve', 'bag.mcap']
+    run = read_run(bag)
+    assert not run.info.closed and not run.info.truncated and run.info.chunks == chunks
+    y = run.topic('piston').joint('piston')
+    np.testing.assert_array_equal(y, np.arange(len(y), dtype=float))
+    # lost: the open chunk only, fewer messages than a 4 KiB chunk holds
+    per_chunk = len(y) / chunks
+    assert 0 < 1000 - len(y) <= per_chunk + 1, (len(y), per_chunk)
+    assert run.metadata['scenario'] == 'killed'
+    seen = 0
+    with open(bag / 'bag.mcap', 'rb') as f:
+        try:
+            for _ in NonSeekingReader(f, validate_crcs=True).iter_messages(
+                    log_time_order=False):
+                seen += 1
+        except EndOfFile:
+            pass
+    assert seen == len(y)
+    counts = recover(bag, tmp_path / 'fixed')
+    assert counts == {'/eha/piston': len(y)}
+    with AnyReader([tmp_path / 'fixed'], default_typestore=TS) as r:
+        assert r.message_count == len(y)
+    assert read_run(tmp_path / 'fixed').metadata['scenario'] == 'killed'
