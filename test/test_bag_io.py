@@ -599,6 +599,8 @@ def test_patched_piston_values_are_refused_by_their_crc(tmp_path, capsys):
     assert out.out == '' and str(mcap) in out.err and 'fails its CRC' in out.err
     assert len(out.err.strip().splitlines()) == 1, out.err
     with pytest.raises(BagCorrupt, match='fails its CRC'):
+        read_run(bag, reader='rosbags')
+    with pytest.raises(BagCorrupt, match='fails its CRC'):
         recover(bag, tmp_path / 'recovered')
     assert not (tmp_path / 'recovered').exists()
     with open(mcap, 'rb') as f, pytest.raises(ValueError, match='crc'):

@@ -624,6 +624,39 @@ def _scan_file(path: Path, sc: _Scanner, info: BagInfo, progress: Optional[Progr
             info.lost_bytes += size - good
 
 
+def check_crcs(path: Path) -> int:
+    """
+    Check every CRC of an MCAP file without decoding it; return the chunks checked.
+
+    For a bag another reader decodes (``reader='rosbags'``): the same refusal
+    as the fast path's.  Stops quietly at the end of a truncated file.
+    """
+    chunks = 0
+    with open(path, 'rb', buffering=1 << 20) as f:
+        good = 0
+        try:
+            for rec in StreamReader(f, emit_chunks=True, record_size_limit=1 << 31).records:
+                if isinstance(rec, mrec.Chunk):
+                    check_chunk(path, chunks, good, rec)
+                    chunks += 1
+                elif isinstance(rec, mrec.DataEnd):
+                    crc = _crc_of(path, good)
+                    if rec.data_section_crc and crc != rec.data_section_crc:
+                        raise BagCorrupt(
+                            f'{path}: the data section (bytes 0 to {good}) fails its CRC '
+                            f'(stored {rec.data_section_crc:08x}, computed {crc:08x}): '
+                            f'{CORRUPT_ADVICE}')
+                    if _has_footer(path, os.path.getsize(path)):
+                        _read_summary(path, f, _Scanner())
+                    break
+                good = f.tell()
+        except (EndOfFile, struct.error, McapError):
+            pass
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise BagCorrupt(f'{path}: unreadable record after byte {good}: {exc}') from None
+    return chunks
+
+
 _FOOTER = struct.Struct('<BQQQI')     # opcode, length, summary start, offsets start, crc
 
 
@@ -714,6 +747,9 @@ def read_run(path, progress: Optional[Progress] = None,
         else 'rosbags'
     sc = _Scanner()
     if info.reader == 'rosbags':
+        if info.kind == 'mcap':          # an MCAP bag decoded by rosbags: its CRCs all the same
+            for f in files:
+                check_crcs(f)
         _scan_rosbags(path, sc, info, progress)
     else:
         done = 0
