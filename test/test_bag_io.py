@@ -762,3 +762,20 @@ def test_a_sigkilled_writer_loses_only_its_open_chunk(tmp_path):
     with AnyReader([tmp_path / 'fixed'], default_typestore=TS) as r:
         assert r.message_count == len(y)
     assert read_run(tmp_path / 'fixed').metadata['scenario'] == 'killed'
+
+
+def test_a_patched_summary_fails_its_crc(tmp_path):
+    """The summary (schemas, channels, indexes) is covered by the footer's CRC."""
+    import struct
+    from eha_control.bag.reader import BagCorrupt
+    bag = tmp_path / 'bag'
+    write_trajectory_bag(synthetic_trajectory(duration=0.3, seed=27), bag)
+    mcap = bag / 'bag.mcap'
+    data = bytearray(mcap.read_bytes())
+    start = struct.unpack_from('<Q', data, len(data) - 8 - 29 + 9)[0]
+    at = data.find(b'/eha/piston', start)     # the piston channel, repeated in the summary
+    assert at > start
+    data[at + 5] = ord('P')
+    mcap.write_bytes(bytes(data))
+    with pytest.raises(BagCorrupt, match=rf'the summary \(bytes {start} to \d+\) fails its CRC'):
+        read_run(bag)

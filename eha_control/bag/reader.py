@@ -669,10 +669,16 @@ def _read_summary(path: Path, f, sc: _Scanner) -> None:
     chunk only with a message).
     """
     size = os.path.getsize(path)
-    f.seek(size - 8 - _FOOTER.size)
+    end = size - 8 - _FOOTER.size         # where the footer starts
+    if end < 8:
+        return
+    f.seek(end)
     _, _, start, _, crc = _FOOTER.unpack(f.read(_FOOTER.size))
     if not start:
         return
+    if not 8 <= start <= end:
+        raise BagCorrupt(f'{path}: the footer puts the summary at byte {start}, outside the '
+                         f'file ({size} bytes): {CORRUPT_ADVICE}')
     f.seek(start)
     data = f.read(size - 8 - 4 - start)
     if crc and zlib.crc32(data) != crc:
