@@ -81,7 +81,8 @@ from rosbags.typesys import get_typestore, Stores
 import yaml
 
 from eha_control import __version__
-from eha_control.bag.reader import chunk_records, CUSTOM_DATA_KEY, decompress_chunk
+from eha_control.bag.reader import BagError, chunk_records, CUSTOM_DATA_KEY
+from eha_control.bag.reader import decompress_chunk
 from eha_control.bag.reader import RUN_METADATA_NAME
 
 ROS_DISTRO = 'jazzy'
@@ -287,7 +288,8 @@ class BagWriter:
         if self.path.exists():
             raise FileExistsError(f'{self.path} exists already; a bag is never overwritten')
         if not hasattr(Writer, 'flush'):
-            raise RuntimeError('eha_control needs mcap >= 1.6 (mcap.writer.Writer.flush)')
+            raise BagError(f'{self.path}: not written: eha_control needs mcap >= 1.6 '
+                           '(mcap.writer.Writer.flush); pip install "mcap>=1.6"')
         self.chunk_bytes = int(chunk_bytes)
         self.chunk_seconds = float(chunk_seconds)
         self.keep_free = int(keep_free)
