@@ -426,3 +426,21 @@ def test_a_gain_far_too_high_chatters_and_the_supervisor_names_it():
     assert any('chattering command' in e for e in metrics['events']), metrics['events']
     _, nominal = run(load_scenario('paper_tracking', {'duration': 1.0}))
     assert nominal['faults'] == 0
+
+
+def test_a_flood_of_watchdog_events_is_logged_at_most_log_burst_a_second(monkeypatch):
+    """Red team: a fault that came and went every set logged 300 lines/s."""
+    import types
+
+    from eha_control.nodes import ftdotc_node
+    lines = []
+    logger = types.SimpleNamespace(error=lines.append, warning=lines.append, info=lines.append)
+    node = types.SimpleNamespace(get_logger=lambda: logger, _log_window=[0.0, 0, 0])
+    clock = iter([10.0 + k * 1e-3 for k in range(300)] + [11.5])
+    monkeypatch.setattr(ftdotc_node.time, 'monotonic', lambda: next(clock))
+    for k in range(300):
+        ftdotc_node.FtdotcNode._log(node, [('warning', f'watchdog: glitch {k}')])
+    assert len(lines) == ftdotc_node.LOG_BURST
+    ftdotc_node.FtdotcNode._log(node, [('info', 'watchdog: sound again')])
+    assert lines[-2:] == ['watchdog: 280 more events in the last second not logged '
+                          '(/diagnostics has the state)', 'watchdog: sound again']

@@ -91,6 +91,7 @@ from eha_control.nodes.rt import (apply_realtime, LoopTimer, middleware_threads,
                                   SafePointCollector, serve)
 
 SERVICE_FAILURES = 5      # exceptions in a row after which the service thread gives up
+LOG_BURST = 20            # watchdog events logged per second at most
 
 
 class FtdotcNode(ManagedNode):
@@ -166,6 +167,7 @@ class FtdotcNode(ManagedNode):
             self.create_subscription(JointTrajectory, '~/trajectory', self.on_trajectory, qos)
         self.create_timer(1.0 / float(rate), self._graph_and_diagnostics)
         self.interface_lost = False
+        self._log_window = [0.0, 0, 0]   # (start, events logged, events not logged)
 
     # -- parameters and transitions ------------------------------------------
     def _params(self):
@@ -369,6 +371,18 @@ class FtdotcNode(ManagedNode):
         # one call site per severity: rclpy refuses a second severity at one site
         logger = self.get_logger()
         for level, text in events:
+            # a fault that comes and goes every set (stamps out of order with the
+            # latch off) logged 300 lines/s: at most LOG_BURST a second, then a count
+            now = time.monotonic()
+            if now - self._log_window[0] >= 1.0:
+                if self._log_window[2]:
+                    logger.warning(f'watchdog: {self._log_window[2]} more events in the last '
+                                   'second not logged (/diagnostics has the state)')
+                self._log_window = [now, 0, 0]
+            self._log_window[1] += 1
+            if self._log_window[1] > LOG_BURST:
+                self._log_window[2] += 1
+                continue
             if level == 'error':
                 logger.error(text)
             elif level == 'warning':
