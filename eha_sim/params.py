@@ -68,22 +68,9 @@ RELIEF_K_R = 1e-7
 RELIEF_VENT_RATE_MAX = 5e4
 
 
-def friction_force(v: float, coulomb: float, breakaway: float, v_stribeck: float,
-                   v_smooth: float) -> float:
-    """
-    Return the smooth Coulomb + Stribeck friction F_f(v) in N (viscous b is in the model).
-
-    (F_C + (F_S - F_C) exp(-(v / v_s)^2)) tanh(v / v_smooth); plain floats, as
-    the rig's right-hand side calls it in its hot loop (and skips it for a rig
-    without friction, whose v_s may be 0).
-    """
-    r = v / v_stribeck
-    return (coulomb + (breakaway - coulomb) * math.exp(-r * r)) * math.tanh(v / v_smooth)
-
-
 @dataclass(frozen=True)
 class Friction:
-    """The parameters of ``friction_force``."""
+    """The parameters of ``eha_sim.rig.friction_force``."""
 
     coulomb: float      # N
     breakaway: float    # N, peak static friction

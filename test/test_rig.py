@@ -19,8 +19,8 @@ import math
 import numpy as np
 import pytest
 
-from eha_sim.params import friction_force, load_rig
-from eha_sim.rig import Rig
+from eha_sim.params import load_rig
+from eha_sim.rig import friction_force, Rig
 
 SMOOTH = {  # no kinks: friction, dead zone, bias and disturbances off
     'friction.coulomb': 0.0, 'friction.breakaway': 0.0,
