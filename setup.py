@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parent
 
 def compiled_hot_path():
     """
-    Return mypyc's extensions of the controller's hot path (control/compiled.py).
+    Return mypyc's extensions of the closed loop's hot path (control/compiled.py).
 
     EHA_COMPILE=0, or no mypyc at build time: none, and the same sources run
     interpreted.  The digests of what is compiled are recorded for the
@@ -35,14 +35,14 @@ def compiled_hot_path():
             os.chdir(ROOT)      # mypyc names modules by their relative paths
             try:
                 modules = mypycify(['--config-file', 'setup.cfg', *(
-                    str(p.relative_to(ROOT)) for p in compiled.sources(package))],
+                    str(p.relative_to(ROOT)) for p in compiled.sources(ROOT))],
                     opt_level='3')
             except SystemExit as exc:      # mypy's type errors (another mypy version)
                 print(f'eha_control: mypyc failed ({exc}); the controller runs '
                       'interpreted', file=sys.stderr)
             else:
-                write_digests(package, {p.stem: compiled.digest(p)
-                                        for p in compiled.sources(package)})
+                write_digests(package, {name: compiled.digest(compiled.source(name, ROOT))
+                                        for name in compiled.HOT_PATH})
     return modules
 
 

@@ -68,6 +68,10 @@ RELIEF_K_R = 1e-7
 RELIEF_VENT_RATE_MAX = 5e4
 
 
+class RigDiverged(RuntimeError):
+    """The plant state became non-finite: stop rather than record garbage (eha_sim.rig)."""
+
+
 @dataclass(frozen=True)
 class Friction:
     """The parameters of ``eha_sim.rig.friction_force``."""

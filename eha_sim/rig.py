@@ -32,14 +32,12 @@ import numpy as np
 
 from eha_control.control.model import dead_zone, NominalModel
 from eha_control.control.signals import Measurement
-from eha_sim.params import RigParams
+from eha_sim.params import RigDiverged, RigParams
+
+__all__ = ['friction_force', 'Rig', 'RigDiverged']
 
 State = Tuple[float, float, float, float, float]
 Eta = Tuple[float, float, float]
-
-
-class RigDiverged(RuntimeError):
-    """The plant state became non-finite: stop rather than record garbage."""
 
 
 def friction_force(v: float, coulomb: float, breakaway: float, v_stribeck: float,
@@ -277,14 +275,23 @@ class Rig:
         d_i = dx_i/dt - (nominal right-hand side of (2)), with the nominal model a
         controller is given, so that parameter errors are part of Delta too.
         """
-        _, d2, d3, d5 = self.sample(False)
+        d2, d3, d5 = self._lumped(self.derivatives(self.t, self.x, self.u))
         x = self.x
         return {'velocity': x[1], 'spool_rate': x[4], 'd2': d2, 'd3': d3, 'd5': d5}
+
+    def _lumped(self, d: State) -> Tuple[float, float, float]:
+        """Return d2, d3, d5 from the true derivatives ``d`` at the current state."""
+        nom = self.nominal
+        v, pL, ve, vd = self.x[1], self.x[2], self.x[3], self.x[4]
+        root = math.sqrt(max(nom.P_s - abs(pL), 0.0))
+        return (d[1] - nom.f2(v, pL),
+                d[2] - (-nom.k_v * v + nom.c_g * root * nom.opening(ve)),
+                d[4] - nom.f5(ve, vd, self.u))
 
     def sample(self, full_state: bool, t: Optional[float] = None
                ) -> Tuple[Measurement, float, float, float]:
         """
-        Return the measurement and the true d2, d3, d5 from one evaluation of (1).
+        Return ``measure(full_state)`` and ``truth()``'s d2, d3, d5 from one evaluation of (1).
 
         ``t``: the measurement's stamp when it is not the rig's time (a loop's
         stamp on the nanosecond grid).  The offline loop's one call per sample.
@@ -297,8 +304,5 @@ class Rig:
         if full_state:
             m.velocity, m.spool_rate = v, vd
             m.accel, m.p_load_rate, m.spool_accel = d[1], d[2], d[4]
-        nom = self.nominal
-        root = math.sqrt(max(nom.P_s - abs(pL), 0.0))
-        return (m, d[1] - nom.f2(v, pL),
-                d[2] - (-nom.k_v * v + nom.c_g * root * nom.opening(ve)),
-                d[4] - nom.f5(ve, vd, self.u))
+        d2, d3, d5 = self._lumped(d)
+        return m, d2, d3, d5

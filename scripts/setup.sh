@@ -21,7 +21,7 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
 fi
 echo "[setup] installing eha_control (editable; the controller's hot path compiled by mypyc unless EHA_COMPILE=0)"
 # an earlier in-place build of other sources would shadow them (control/compiled.py)
-find "$root/eha_control" -name '*.so' -delete
+find "$root/eha_control" "$root/eha_sim" -name '*.so' -delete
 rm -f "$root"/*__mypyc.*.so
 "$venv/bin/python" -m pip install --quiet --no-deps --no-build-isolation -e "$root"
 echo "[setup] ready: $venv/bin/eha"

@@ -88,11 +88,13 @@ def test_compiled_and_interpreted_give_the_same_commands_to_the_bit(tmp_path):
 
 
 def test_a_compiled_module_older_than_its_source_is_refused(monkeypatch):
-    monkeypatch.setattr(compiled, 'extensions', lambda root=compiled.HERE: {
-        'law': compiled.HERE / 'law.so'})
-    monkeypatch.setattr(compiled, 'built_digests', lambda: {'law': '0' * 64})
-    with pytest.raises(ImportError, match=r'compiled law .*no longer match.*scripts/setup\.sh'):
+    law = 'eha_control.control.law'
+    monkeypatch.setattr(compiled, 'extensions', lambda root=compiled.TOP: {
+        law: compiled.HERE / 'law.so'})
+    monkeypatch.setattr(compiled, 'built_digests', lambda: {law: '0' * 64})
+    with pytest.raises(ImportError, match=r'compiled eha_control\.control\.law no longer '
+                       r'match.*scripts/setup\.sh'):
         compiled.check()
     monkeypatch.setattr(compiled, 'built_digests', lambda: {
-        'law': compiled.digest(compiled.HERE / 'law.py')})
+        law: compiled.digest(compiled.source(law))})
     compiled.check()            # the source it was built from: accepted

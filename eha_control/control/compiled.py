@@ -13,16 +13,18 @@
 # limitations under the License.
 
 """
-The controller's hot path, compiled by mypyc from its one Python source.
+The closed loop's hot path, compiled by mypyc from its one Python source.
 
-The modules in HOT_PATH are ordinary typed Python; setup.py compiles them with
-mypyc when it can (the step is 7x faster: docs/benchmarks.md) and the same
-source runs interpreted when it cannot (``EHA_COMPILE=0``, no mypy at build
-time).  Either way there is one implementation.  A compiled module shadows its
-source, so an edit after the build would silently not run: ``check()``, called
-when the control package is imported, refuses that with the command that
-rebuilds.  This module imports only the standard library: setup.py loads it
-by path.
+The modules in HOT_PATH are ordinary typed Python: the controller's (the step
+is 7x faster compiled), the supervisor, and the simulated rig with the offline
+loop (a 10 s study run about 20x faster: docs/benchmarks.md).  setup.py
+compiles them with mypyc when it can, in one group so that they call each
+other natively, and the same sources run interpreted when it cannot
+(``EHA_COMPILE=0``, no mypy at build time).  Either way there is one
+implementation.  A compiled module shadows its source, so an edit after the
+build would silently not run: ``check()``, called when the control package is
+imported, refuses that with the command that rebuilds.  This module imports
+only the standard library: setup.py loads it by path.
 """
 
 import hashlib
@@ -31,15 +33,22 @@ import importlib.machinery
 from pathlib import Path
 from typing import Dict, List
 
-HOT_PATH = ('jets', 'law', 'observer', 'filters', 'model', 'signals', 'transformation',
-            'controllers', 'reference')
+HOT_PATH = tuple(f'eha_control.control.{name}' for name in (
+    'jets', 'law', 'observer', 'filters', 'model', 'signals', 'transformation',
+    'controllers', 'reference', 'supervisor')) + ('eha_sim.rig', 'eha_sim.loop')
 HERE = Path(__file__).resolve().parent
+TOP = HERE.parents[1]           # the directory that holds eha_control and eha_sim
 DIGESTS_MODULE = '_built'       # written by setup.py: the sources it compiled
 
 
-def sources(root: Path = HERE) -> List[Path]:
-    """Return the source files of the hot path under the package directory ``root``."""
-    return [root / f'{name}.py' for name in HOT_PATH]
+def source(name: str, root: Path = TOP) -> Path:
+    """Return the source file of the hot-path module ``name`` (dotted) under ``root``."""
+    return root.joinpath(*name.split('.')).with_suffix('.py')
+
+
+def sources(root: Path = TOP) -> List[Path]:
+    """Return the source files of the hot path under ``root`` (the packages' parent)."""
+    return [source(name, root) for name in HOT_PATH]
 
 
 def digest(path: Path) -> str:
@@ -47,13 +56,14 @@ def digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def extensions(root: Path = HERE) -> Dict[str, Path]:
+def extensions(root: Path = TOP) -> Dict[str, Path]:
     """Return the compiled extension of each hot-path module present under ``root``."""
     found = {}
     for name in HOT_PATH:
+        base = source(name, root).with_suffix('')
         for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-            if (root / f'{name}{suffix}').exists():
-                found[name] = root / f'{name}{suffix}'
+            if base.with_name(base.name + suffix).exists():
+                found[name] = base.with_name(base.name + suffix)
                 break
     return found
 
@@ -70,8 +80,7 @@ def built_digests() -> Dict[str, str]:
 def stale() -> List[str]:
     """Return the hot-path modules whose compiled extension is not of their current source."""
     recorded = built_digests()
-    return [name for name in extensions()
-            if recorded.get(name) != digest(HERE / f'{name}.py')]
+    return [name for name in extensions() if recorded.get(name) != digest(source(name))]
 
 
 def status() -> str:
@@ -79,7 +88,7 @@ def status() -> str:
     found = extensions()
     if not found:
         return 'interpreted (not compiled: EHA_COMPILE=0 or no mypyc at build time)'
-    return f'compiled by mypyc: {", ".join(found)}'
+    return f'compiled by mypyc: {", ".join(name.split(".")[-1] for name in found)}'
 
 
 def check() -> None:
@@ -87,7 +96,7 @@ def check() -> None:
     old = stale()
     if old:
         raise ImportError(
-            f'eha_control: the compiled {", ".join(old)} of eha_control/control no longer '
-            'match their sources (edited after the build), so the edits would not run. '
+            f'eha_control: the compiled {", ".join(old)} no longer match their sources '
+            '(edited after the build), so the edits would not run. '
             'Rebuild: bash scripts/setup.sh (pip install -e . / colcon build); or build '
             'interpreted: EHA_COMPILE=0 bash scripts/setup.sh')
