@@ -30,6 +30,7 @@ usage block.
 import argparse
 import importlib
 import sys
+from typing import Optional
 
 from eha_control import __version__
 from eha_control.errors import UsageError
@@ -49,12 +50,23 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f'{self.prog}: error: {message} (see {self.prog} --help)\n')
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: Optional[str] = None) -> argparse.ArgumentParser:
+    """
+    Return the parser of every sub-command, or of ``command``'s alone.
+
+    A run imports its own command's module only: each module imports its
+    dependencies (rosbags, scipy, ...) at the top, and importing all of them
+    cost a short ``eha simulate`` more than its simulation (docs/benchmarks.md).
+    An unknown ``command`` gets them all, for the error and the help.
+    """
+    names = COMMAND_MODULES
+    if command is not None and command.replace('-', '_') in COMMAND_MODULES:
+        names = (command.replace('-', '_'),)
     parser = Parser(
         prog='eha', description='FT-DOTC control of an electro-hydraulic actuator.')
     parser.add_argument('--version', action='version', version=__version__)
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
-    for name in COMMAND_MODULES:
+    for name in names:
         try:
             module = importlib.import_module('eha_control.commands.' + name)
         except ModuleNotFoundError as exc:
@@ -66,7 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(next((a for a in argv if not a.startswith('-')), None))
     args, extra = parser.parse_known_args(argv)
     if extra:     # blame the sub-command they were given to
         commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))

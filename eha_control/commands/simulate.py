@@ -107,7 +107,6 @@ def run(args) -> int:
     """Simulate, print metrics, optionally write files."""
     from eha_sim.rig import RigDiverged
     from eha_sim.scenarios import load_scenario
-    from eha_control.bag.synth import write_run_bag
     from eha_sim.simulate import run as simulate
 
     scenario = load_scenario(args.scenario, {**params_overrides(args.params),
@@ -143,6 +142,8 @@ def run(args) -> int:
         if not args.json:
             print(f'wrote {args.out / "trajectory.csv"} and {args.out / "metrics.json"}')
     if args.bag:
+        from eha_control.bag.synth import write_run_bag   # rosbags, mcap: only for --bag
+
         try:
             write_run_bag(traj, scenario, args.bag)
         except OSError as exc:
