@@ -25,13 +25,14 @@ is the same code and gives the same numbers to the bit (test_compiled.py).
 """
 
 import collections
+import gc
 import math
 from typing import Callable, Deque, Dict, List, Optional, Tuple
 
 import numpy as np
 
 from eha_control.control.controllers import Controller
-from eha_control.control.supervisor import Event, Output, Sample, Supervisor
+from eha_control.control.supervisor import Event, Output, sample, Sample, Supervisor
 from eha_sim.rig import Rig
 from eha_sim.scenarios import Scenario
 
@@ -54,6 +55,21 @@ def closed_loop(scenario: Scenario, ctrl: Controller, sup: Supervisor, rig: Rig,
                 inject: Optional[Inject] = None
                 ) -> Tuple[Dict[str, np.ndarray], List[Tuple[int, Event]]]:
     """Run ``scenario``'s samples; return the logged columns and the supervisor's events."""
+    # the loop makes short-lived tuples and dicts and no cycles: without the
+    # cyclic collector's passes over them a study run is about 5 % faster
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        return _closed_loop(scenario, ctrl, sup, rig, full_state, progress, inject)
+    finally:
+        if collecting:
+            gc.enable()
+
+
+def _closed_loop(scenario: Scenario, ctrl: Controller, sup: Supervisor, rig: Rig,
+                 full_state: bool, progress: Optional[Callable[[float], None]],
+                 inject: Optional[Inject]
+                 ) -> Tuple[Dict[str, np.ndarray], List[Tuple[int, Event]]]:
     events: List[Tuple[int, Event]] = []
     # as a reference topic sends them
     setpoints: Deque[Tuple[float, float]] = collections.deque(scenario.setpoints)
@@ -84,8 +100,8 @@ def closed_loop(scenario: Scenario, ctrl: Controller, sup: Supervisor, rig: Rig,
         t_ns = int(round(rig.t * 1e9))
         meas, d2, d3, d5 = rig.sample(full_state, t_ns / 1e9)
         now = meas.t
-        samples = {'piston': Sample(t_ns, meas.y, now), 'p_load': Sample(t_ns, meas.p_load, now),
-                   'spool': Sample(t_ns, meas.spool, now)}
+        samples = {'piston': sample(t_ns, meas.y, now), 'p_load': sample(t_ns, meas.p_load, now),
+                   'spool': sample(t_ns, meas.spool, now)}
         intact = True        # untouched samples are the measurement's (a rig's are finite)
         if inject is not None:
             samples, now = inject(k, samples, now)
@@ -134,7 +150,7 @@ def closed_loop(scenario: Scenario, ctrl: Controller, sup: Supervisor, rig: Rig,
             else:
                 u_valve = u
             rig.advance(u_valve, dt)
-    rows = np.array(buf, dtype=float).reshape(n, WIDTH)
+    rows = np.fromiter(buf, dtype=float, count=len(buf)).reshape(n, WIDTH)
     return {name: np.ascontiguousarray(rows[:, j]) for j, name in enumerate(LOGGED)}, events
 
 

@@ -41,8 +41,9 @@ import collections
 from dataclasses import dataclass
 import enum
 import math
-from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Tuple
+from typing import Any, Dict, Final, List, Mapping, NamedTuple, Optional, Tuple
 
+from eha_control.control.controllers import Controller
 from eha_control.control.signals import Measurement
 
 INPUTS = ('piston', 'p_load', 'spool')     # the measured outputs y, P_L, v_e
@@ -69,12 +70,29 @@ class Fault(enum.Enum):
         return self not in (Fault.NONE, Fault.INACTIVE, Fault.WAITING)
 
 
+# The members the per-period path compares with, as module constants: a lookup
+# of an enum member costs about 0.1 us in CPython 3.11, compiled or not, and
+# tick() made about eight per period (a tenth of a 10 s study run's wall time).
+NONE: Final = Fault.NONE
+INACTIVE: Final = Fault.INACTIVE
+WAITING: Final = Fault.WAITING
+LATCHED: Final = Fault.LATCHED
+
+
 class Sample(NamedTuple):
     """The newest sample of one measured output."""
 
     stamp_ns: int       # the driver's stamp (sampling time)
     value: float        # SI units (v_e units for the spool)
     received: float     # s, the loop's steady clock when it arrived
+
+
+def sample(stamp_ns: int, value: float, received: float) -> Sample:
+    """Return ``Sample(stamp_ns, value, received)`` without the NamedTuple's Python-level __new__."""
+    return _new_tuple(Sample, (stamp_ns, value, received))
+
+
+_new_tuple: Final = tuple.__new__
 
 
 class Event(NamedTuple):
@@ -164,8 +182,8 @@ class Limits:
 class Supervisor:
     """Decide step or hold each period, name faults, restart and latch by the rules."""
 
-    def __init__(self, controller, policy: Policy = Policy(), limits: Limits = Limits(),
-                 lockstep: bool = False):
+    def __init__(self, controller: Controller, policy: Policy = Policy(),
+                 limits: Limits = Limits(), lockstep: bool = False) -> None:
         self.controller = controller
         self.policy = policy
         self.limits = limits
@@ -206,11 +224,11 @@ class Supervisor:
     @property
     def active(self) -> bool:
         """Return True between activate and deactivate."""
-        return self.fault is not Fault.INACTIVE
+        return self.fault is not INACTIVE
 
     def status(self) -> Tuple[str, str]:
         """Return (level, message) for /diagnostics: 'ok', 'warn' or 'error'."""
-        if self.fault is Fault.NONE:
+        if self.fault is NONE:
             return 'ok', 'controlling'
         if not self.fault.is_error:
             return 'warn', self.fault.value
@@ -224,7 +242,7 @@ class Supervisor:
         which is a configuration error to fix, not a glitch to ride through.
         """
         self._events = []
-        if others <= 0 or not self.active or self.fault is Fault.LATCHED:
+        if others <= 0 or not self.active or self.fault is LATCHED:
             return []
         return self._latch(f'second commander: {others} other publisher(s) on the '
                            f'command topic{": " + detail if detail else ""}')
@@ -243,18 +261,18 @@ class Supervisor:
         self._events = []
         if not self.active:
             return self._out(None, wall_ns)
-        if self.fault is Fault.LATCHED:
+        if self.fault is LATCHED:
             return self._out(0.0, self._safe_stamp(samples, wall_ns))
         fault, detail, m = self._check(samples, now, wall_ns, meas)
         piston = samples.get('piston')
-        if step and piston is not None and fault is not Fault.WAITING:
+        if step and piston is not None and fault is not WAITING:
             # every new set's stamp, sound or not: a gap after a fault is no glitch
             stamp_fault, stamp_detail = self._check_stamp(piston.stamp_ns, wall_ns)
-            if fault is Fault.NONE:
+            if fault is NONE:
                 fault, detail = stamp_fault, stamp_detail
-        elif fault is Fault.NONE:
+        elif fault is NONE:
             return self._out(None, wall_ns)     # the watchdog between lockstep sets
-        if fault is not Fault.NONE:
+        if fault is not NONE:
             return self._enter(fault, detail, now, self._safe_stamp(samples, wall_ns))
         assert piston is not None and m is not None      # a sound set has all three
         t_ns = piston.stamp_ns
@@ -304,17 +322,17 @@ class Supervisor:
                                now, t_ns)
         self.last_u = u
         if recovered:                           # only once a step has succeeded again
-            if self.fault is not Fault.WAITING:
+            if self.fault is not WAITING:
                 self._log('info', f'watchdog: measurements sound again, {recovered}')
             self._fault_since = None
-            self._set(Fault.NONE, '')
+            self._set(NONE, '')
         return self._out(u, t_ns, stepped=True)
 
     # -- checks -----------------------------------------------------------------
     def _check(self, samples, now, wall_ns, meas) -> Tuple[Fault, str, Optional[Measurement]]:
         missing = [k for k in INPUTS if samples.get(k) is None]
         if missing:
-            return Fault.WAITING, f'no measurement yet on {missing}', None
+            return WAITING, f'no measurement yet on {missing}', None
         s_y, s_p, s_v = (samples[k] for k in INPUTS)
         y, p, v = s_y.value, s_p.value, s_v.value
         if not all(math.isfinite(x) for x in (y, p, v)):
@@ -334,7 +352,7 @@ class Supervisor:
                                  f'(limit {1e3 * self.policy.stale_timeout:.1f} ms)'), None
         if meas is None:
             meas = Measurement(t=s_y.stamp_ns / 1e9, y=y, p_load=p, spool=v)
-        return Fault.NONE, '', meas
+        return NONE, '', meas
 
     def _check_stamp(self, t_ns: int, wall_ns: int) -> Tuple[Fault, str]:
         """
@@ -347,7 +365,7 @@ class Supervisor:
         """
         prev = self._prev_stamp
         if prev is not None and t_ns == prev:
-            return (Fault.STAMP, self._stamp_fault) if self._stamp_fault else (Fault.NONE, '')
+            return (Fault.STAMP, self._stamp_fault) if self._stamp_fault else (NONE, '')
         self._prev_stamp = t_ns
         limit = self.policy.max_stamp_jump * self.controller.dt_nominal
         ahead = (t_ns - (prev if self.lockstep and prev is not None else wall_ns)) * 1e-9
@@ -362,7 +380,7 @@ class Supervisor:
             self._stamp_fault = None
         if self._stamp_fault:
             return Fault.STAMP, self._stamp_fault
-        return Fault.NONE, ''
+        return NONE, ''
 
     # -- faults -----------------------------------------------------------------
     def _enter(self, fault: Fault, detail: str, now: float, stamp_ns: int) -> Output:
@@ -405,8 +423,9 @@ class Supervisor:
     def _log(self, level: str, text: str) -> None:
         self._events.append(Event(level, text))
 
-    def _out(self, u, stamp_ns: int, stepped: bool = False) -> Output:
-        return Output(u, stamp_ns, stepped, tuple(self._events))
+    def _out(self, u: Optional[float], stamp_ns: int, stepped: bool = False) -> Output:
+        # Output(...) without its Python-level __new__ (about 0.3 us a period)
+        return _new_tuple(Output, (u, stamp_ns, stepped, tuple(self._events)))
 
     def _safe_stamp(self, samples: Mapping[str, Optional[Sample]], wall_ns: int) -> int:
         latest = max((s.stamp_ns for s in samples.values() if s is not None), default=0)
