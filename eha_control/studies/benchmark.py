@@ -21,8 +21,11 @@ The software's own performance (``eha bench``), measured side by side in one run
   all of them alike.  Median / p99 / max of ``Controller.step`` and the ratio
   to FT-DOTC; FT-DOTC as a fraction of the 1 kHz period (target <= 3 %), with a
   cProfile of where its time goes.
-* Simulator: ``paper_tracking`` (10 s, FT-DOTC) wall time as a multiple of
-  real time (target >= 20x), split into controller and rig + logging.
+* Simulator: ``paper_tracking`` (10 s, FT-DOTC) in-process, this build and
+  the same sources interpreted side by side (target <= 0.05 s, 200x real
+  time), split into controller and rig + supervisor + logging; a whole
+  ``eha simulate`` process as a multiple of real time (target >= 20x) and its
+  start-up alone.
 * Batch: parameter variants (true mass 0.8 ... 1.2 x nominal) run one after
   another in this process, then in a process pool; runs per second and the
   speed-up.
@@ -34,16 +37,19 @@ The software's own performance (``eha bench``), measured side by side in one run
 import cProfile
 import dataclasses
 import io
+import json
 import math
 import os
 from pathlib import Path
 import platform
 import pstats
+import resource
+import shutil
 import subprocess
 import sys
 import tempfile
 import time
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -56,7 +62,8 @@ PERIOD_1KHZ = 1e-3
 JITTER = 50e-6      # s, the stamps' jitter of the jittered FT-DOTC replay
 JITTERED = 'ftdotc, stamps jittered 50 us'
 TARGET_STEP_FRACTION = 0.03
-TARGET_REALTIME = 20.0
+TARGET_REALTIME = 20.0       # eha simulate, the whole process
+TARGET_RUN_WALL = 0.05       # s per 10 s run in-process (200x real time)
 
 
 def machine() -> Dict[str, object]:
@@ -172,22 +179,101 @@ def profile_step(controller: str = 'ftdotc', duration: float = 2.0,
     return rows[:top]
 
 
-def simulator_speed(scenario: str = 'paper_tracking',
-                    controller: str = 'ftdotc') -> Dict[str, float]:
-    """Wall time of one full scenario as a multiple of real time."""
+def simulator_speed(scenario: str = 'paper_tracking', controller: str = 'ftdotc',
+                    duration: Optional[float] = None, repeats: int = 3) -> Dict[str, object]:
+    """
+    One scenario's run, compiled and interpreted side by side, and a whole ``eha simulate``.
+
+    In-process: the best of ``repeats`` runs of this build (the hot path
+    compiled or not, as installed) and one run of the same sources without
+    their extensions in a subprocess (interpreted), so the ratio is measured in
+    one go.  Whole process: ``eha simulate --json`` start to end, and the same
+    for a 10 ms scenario (start-up: imports, configuration).  Results of the
+    compiled and the interpreted run are compared to the bit.
+    """
     from eha_sim.scenarios import load_scenario
     from eha_sim.simulate import run
 
-    sc = load_scenario(scenario, {'controller.controller': controller})
-    t0 = time.perf_counter()
-    traj, _ = run(sc)
-    wall = time.perf_counter() - t0
-    ctrl_time = float(np.sum(traj['compute_time']))
+    overrides: Dict[str, object] = {'controller.controller': controller}
+    if duration is not None:
+        overrides['duration'] = duration
+    sc = load_scenario(scenario, overrides)
+    walls, cpus, shares = [], [], []
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        traj, metrics = run(sc)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+        shares.append(float(np.sum(traj['compute_time'])) / walls[-1])
+    best = int(np.argmin(walls))
+    wall = walls[best]
+    interpreted = _interpreted_run(scenario, overrides)
+    sets = [f'--set={k}={v}' for k, v in overrides.items()]
+    process = np.median([_process_time([*sets]) for _ in range(repeats)], axis=0)
+    startup = np.median([_process_time([*sets, '--set=duration=0.01'])
+                         for _ in range(repeats)], axis=0)
     return {'scenario': scenario, 'controller': controller, 'simulated': sc.duration,
-            'wall': wall, 'realtime_factor': sc.duration / wall,
-            'controller_share': ctrl_time / wall, 'rig_and_logging_share': 1 - ctrl_time / wall,
+            'hot_path': compiled.status(),
+            'wall': wall, 'cpu': min(cpus), 'realtime_factor': sc.duration / wall,
+            'controller_share': shares[best], 'rig_and_logging_share': 1 - shares[best],
+            'interpreted_wall': interpreted['wall'], 'interpreted_cpu': interpreted['cpu'],
+            'interpreted_realtime_factor': sc.duration / interpreted['wall'],
+            'speedup_over_interpreted': interpreted['wall'] / wall,
+            'identical_to_interpreted': interpreted['metrics'] == json.dumps(metrics,
+                                                                             sort_keys=True),
+            'process_wall': float(process[0]), 'process_cpu': float(process[1]),
+            'process_realtime_factor': sc.duration / float(process[0]),
+            'startup_wall': float(startup[0]), 'startup_cpu': float(startup[1]),
+            'target_in_process_wall': TARGET_RUN_WALL * sc.duration / 10.0,
             'target_realtime_factor': TARGET_REALTIME,
-            'meets_target': sc.duration / wall >= TARGET_REALTIME}
+            'meets_target': sc.duration / wall >= 10.0 / TARGET_RUN_WALL,
+            'process_meets_target': sc.duration / float(process[0]) >= TARGET_REALTIME}
+
+
+INTERPRETED_RUN = """
+import json, sys, time
+from eha_control.control import compiled
+from eha_sim.scenarios import load_scenario
+from eha_sim.simulate import run
+assert not compiled.extensions(), compiled.status()
+sc = load_scenario(sys.argv[1], json.loads(sys.argv[2]))
+t0, c0 = time.perf_counter(), time.process_time()
+traj, metrics = run(sc)
+print(json.dumps({'wall': time.perf_counter() - t0, 'cpu': time.process_time() - c0,
+                  'metrics': json.dumps(metrics, sort_keys=True)}))
+"""
+
+
+def _interpreted_run(scenario: str, overrides: Dict[str, object]) -> Dict[str, object]:
+    """Run ``scenario`` from a copy of the sources without their compiled extensions."""
+    from eha_control.resources import config_dir
+
+    with tempfile.TemporaryDirectory(prefix='eha_bench_interpreted_') as tmp:
+        for package in ('eha_control', 'eha_sim'):
+            shutil.copytree(compiled.TOP / package, Path(tmp) / package,
+                            ignore=shutil.ignore_patterns('*.so', '*.pyd', '__pycache__'))
+        env = dict(os.environ, PYTHONPATH=tmp, EHA_CONFIG_DIR=str(config_dir()))
+        done = subprocess.run([sys.executable, '-c', INTERPRETED_RUN, scenario,
+                               json.dumps(overrides)], env=env, cwd=tmp, capture_output=True,
+                              text=True, timeout=600, check=True)
+    result: Dict[str, object] = json.loads(done.stdout)
+    return result
+
+
+def _process_time(args: Sequence[str]) -> Tuple[float, float]:
+    """
+    Return (wall, CPU) seconds of one ``eha simulate --json`` process.
+
+    The CPU time (user + system) is what the process would take on an idle
+    core: on a shared machine the wall time also counts the waits.
+    """
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, '-m', 'eha_control', 'simulate', '--json', *args],
+                   capture_output=True, check=True, timeout=600)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def _variant_run(task: dict) -> float:
@@ -261,7 +347,8 @@ def bench(quick: bool = False, ros: bool = True,
     say('profile of the FT-DOTC step')
     doc['profile_ftdotc'] = profile_step(duration=duration)
     say('simulator speed on paper_tracking')
-    doc['simulator'] = simulator_speed() if not quick else _quick_speed()
+    doc['simulator'] = (simulator_speed() if not quick
+                        else simulator_speed(duration=1.0, repeats=1))
     say('batch throughput of parameter variants')
     doc['batch'] = batch_throughput(n=4 if quick else 6, duration=0.5 if quick else 2.0)
     if ros:
@@ -270,22 +357,6 @@ def bench(quick: bool = False, ros: bool = True,
     else:
         doc['ros'] = {'available': False, 'reason': 'skipped (--no-ros)'}
     return doc
-
-
-def _quick_speed() -> Dict[str, float]:
-    from eha_sim.scenarios import load_scenario
-    from eha_sim.simulate import run
-
-    sc = load_scenario('paper_tracking', {'duration': 1.0})
-    t0 = time.perf_counter()
-    traj, _ = run(sc)
-    wall = time.perf_counter() - t0
-    ctrl_time = float(np.sum(traj['compute_time']))
-    return {'scenario': 'paper_tracking (1 s, quick)', 'controller': 'ftdotc',
-            'simulated': sc.duration, 'wall': wall, 'realtime_factor': sc.duration / wall,
-            'controller_share': ctrl_time / wall, 'rig_and_logging_share': 1 - ctrl_time / wall,
-            'target_realtime_factor': TARGET_REALTIME,
-            'meets_target': sc.duration / wall >= TARGET_REALTIME}
 
 
 def format_report(doc: Dict[str, object]) -> str:
@@ -321,12 +392,28 @@ def format_report(doc: Dict[str, object]) -> str:
         lines.append(f'| `{r["function"]}` | {r["calls"]} | {100 * r["tottime_share"]:.1f} % | '
                      f'{1e6 * r["cumtime_per_step"]:.1f} |')
     sim = doc['simulator']
+    run_target = 'met' if sim['meets_target'] else 'MISSED'
+    process_target = 'met' if sim['process_meets_target'] else 'MISSED'
     lines += ['', '### Offline simulator', '',
-              f'{sim["scenario"]} ({sim["controller"]}): {sim["simulated"]:g} s simulated in '
-              f'{sim["wall"]:.2f} s = **{sim["realtime_factor"]:.1f}x real time** '
-              f'(target >= {TARGET_REALTIME:g}x: {"met" if sim["meets_target"] else "MISSED"}); '
-              f'controller {100 * sim["controller_share"]:.0f} % of the wall time, rig RK4 '
-              f'(10 kHz) + logging {100 * sim["rig_and_logging_share"]:.0f} %.']
+              f'{sim["scenario"]} ({sim["controller"]}), {sim["simulated"]:g} s simulated, '
+              'side by side (in-process: best of the runs; interpreted: the same sources '
+              'without their extensions, in a subprocess):', '',
+              '| | wall [s] | CPU [s] | real time factor (wall) |', '|---|---|---|---|',
+              f'| in-process, interpreted | {sim["interpreted_wall"]:.3f} | '
+              f'{sim["interpreted_cpu"]:.3f} | {sim["interpreted_realtime_factor"]:.1f}x |',
+              f'| in-process, this build | {sim["wall"]:.3f} | {sim["cpu"]:.3f} | '
+              f'{sim["realtime_factor"]:.1f}x |',
+              f'| `eha simulate --json`, whole process | {sim["process_wall"]:.3f} | '
+              f'{sim["process_cpu"]:.3f} | {sim["process_realtime_factor"]:.1f}x |',
+              f'| the same, 10 ms scenario (start-up) | {sim["startup_wall"]:.3f} | '
+              f'{sim["startup_cpu"]:.3f} | |', '',
+              f'This build / interpreted: **{sim["speedup_over_interpreted"]:.1f}x** faster; '
+              f'identical results: {sim["identical_to_interpreted"]}. In-process target '
+              f'<= {sim["target_in_process_wall"]:.3g} s: {run_target}; whole process >= '
+              f'{TARGET_REALTIME:g}x: {process_target}. The controller is '
+              f'{100 * sim["controller_share"]:.0f} % of the in-process wall time, the rig '
+              f'(RK4 at 10 kHz), the supervisor and the logging '
+              f'{100 * sim["rig_and_logging_share"]:.0f} %.']
     b = doc['batch']
     lines += ['', '### Batch of parameter variants', '',
               f'{b["variants"]} variants x {b["duration"]:g} s: serial {b["serial_wall"]:.2f} s '
