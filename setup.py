@@ -49,7 +49,7 @@ def compiled_hot_path():
 def write_digests(package, digests):
     """Write control/_built.py: what this build compiled, for compiled.check()."""
     header = (package / 'compiled.py').read_text().split('\n\n')[0]
-    lines = ''.join(f"    '{name}': '{value}',\n" for name, value in digests.items())
+    lines = ''.join(f"    '{name}':\n        '{value}',\n" for name, value in digests.items())
     (package / '_built.py').write_text(
         f'{header}\n\n"""Written by setup.py: the hot-path sources compiled into this build."""'
         f'\n\nDIGESTS = {{\n{lines}}}\n')

@@ -130,7 +130,7 @@ class Rig:
         return self._rhs(x[0], x[1], x[2], x[3], x[4], u, self._eta(t))
 
     def _eta(self, t: float) -> Eta:
-        """The disturbances eta_y, eta_P, eta_v at time t."""
+        """Return the disturbances eta_y, eta_P, eta_v at time t."""
         return (self._ay * math.sin(self._wy * t + self._py),
                 self._ap * math.sin(self._wp * t + self._pp),
                 self._av * math.sin(self._wv * t + self._pv))

@@ -88,7 +88,7 @@ class Sample(NamedTuple):
 
 
 def sample(stamp_ns: int, value: float, received: float) -> Sample:
-    """Return ``Sample(stamp_ns, value, received)`` without the NamedTuple's Python-level __new__."""
+    """Return ``Sample(stamp_ns, value, received)``, without the NamedTuple's slow __new__."""
     return _new_tuple(Sample, (stamp_ns, value, received))
 
 
