@@ -29,8 +29,9 @@ def compiled_hot_path():
         try:
             from mypyc.build import mypycify
         except ImportError:
-            print('eha_control: mypyc not found, the controller runs interpreted '
-                  '(about 7x slower step; pip install mypy to compile)', file=sys.stderr)
+            print('eha_control: mypyc not found, the controller and the offline loop run '
+                  'interpreted (about 7x and 5x slower; pip install mypy to compile)',
+                  file=sys.stderr)
         else:
             os.chdir(ROOT)      # mypyc names modules by their relative paths
             try:
@@ -38,7 +39,7 @@ def compiled_hot_path():
                     str(p.relative_to(ROOT)) for p in compiled.sources(ROOT))],
                     opt_level='3')
             except SystemExit as exc:      # mypy's type errors (another mypy version)
-                print(f'eha_control: mypyc failed ({exc}); the controller runs '
+                print(f'eha_control: mypyc failed ({exc}); the hot path runs '
                       'interpreted', file=sys.stderr)
             else:
                 write_digests(package, {name: compiled.digest(compiled.source(name, ROOT))

@@ -19,7 +19,7 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   "$venv/bin/python" -m pip install --quiet -r "$root/requirements-dev.txt"
   echo "$want" > "$stamp"
 fi
-echo "[setup] installing eha_control (editable; the controller's hot path compiled by mypyc unless EHA_COMPILE=0)"
+echo "[setup] installing eha_control (editable; the closed loop's hot path compiled by mypyc unless EHA_COMPILE=0)"
 # an earlier in-place build of other sources would shadow them (control/compiled.py)
 find "$root/eha_control" "$root/eha_sim" -name '*.so' -delete
 rm -f "$root"/*__mypyc.*.so
