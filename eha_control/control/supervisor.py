@@ -329,13 +329,14 @@ class Supervisor:
         return self._out(u, t_ns, stepped=True)
 
     # -- checks -----------------------------------------------------------------
-    def _check(self, samples, now, wall_ns, meas) -> Tuple[Fault, str, Optional[Measurement]]:
-        missing = [k for k in INPUTS if samples.get(k) is None]
-        if missing:
+    def _check(self, samples: Mapping[str, Optional[Sample]], now: float, wall_ns: int,
+               meas: Optional[Measurement]) -> Tuple[Fault, str, Optional[Measurement]]:
+        s_y, s_p, s_v = samples.get('piston'), samples.get('p_load'), samples.get('spool')
+        if s_y is None or s_p is None or s_v is None:
+            missing = [k for k in INPUTS if samples.get(k) is None]
             return WAITING, f'no measurement yet on {missing}', None
-        s_y, s_p, s_v = (samples[k] for k in INPUTS)
         y, p, v = s_y.value, s_p.value, s_v.value
-        if not all(math.isfinite(x) for x in (y, p, v)):
+        if not (math.isfinite(y) and math.isfinite(p) and math.isfinite(v)):
             return Fault.NON_FINITE, f'non-finite measurement: y={y}, p_load={p}, spool={v}', None
         implausible = self.limits.check(y, p, v)
         if implausible:
@@ -344,9 +345,10 @@ class Supervisor:
         # it was sampled (stamps share the controller's clock, by the contract),
         # so a backlog delivered late never counts as fresh.  In lockstep stamps
         # are the rig's time: the receive age alone.
-        age = now - min(s.received for s in (s_y, s_p, s_v))
+        age = now - min(min(s_y.received, s_p.received), s_v.received)
         if not self.lockstep:
-            age = max(age, (wall_ns - min(s.stamp_ns for s in (s_y, s_p, s_v))) * 1e-9)
+            oldest = min(min(s_y.stamp_ns, s_p.stamp_ns), s_v.stamp_ns)
+            age = max(age, (wall_ns - oldest) * 1e-9)
         if age > self.policy.stale_timeout:
             return Fault.STALE, (f'stale measurements: newest set is {1e3 * age:.1f} ms old '
                                  f'(limit {1e3 * self.policy.stale_timeout:.1f} ms)'), None
