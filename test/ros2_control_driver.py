@@ -24,7 +24,10 @@ load pressure in **bar**) and ``valve`` (spool position).  The command on
 the next command (unstamped: the first after the set is its answer), re-sent
 every 0.5 s unanswered.  At the end, prints the applied commands as JSON.
 
-    python ros2_control_driver.py SCENARIO DURATION
+    python ros2_control_driver.py SCENARIO DURATION [chambers]
+
+``chambers``: the cylinder's two chamber pressures (joints ``cylinder_a`` and
+``cylinder_b``, effort in bar) in place of the load pressure.
 """
 
 import json
@@ -44,7 +47,7 @@ def main() -> int:
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
+    from std_msgs.msg import Float64MultiArray, Header
 
     scenario = load_scenario(sys.argv[1], {'duration': float(sys.argv[2])})
     nominal = make_controller(dict(scenario.controller_params)).model
@@ -57,21 +60,39 @@ def main() -> int:
     polled = PolledSubscriptions(node)
     polled.add(Float64MultiArray, '/valve_controller/commands',
                QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    # the array's stamp, published just before it (docs/topic-contract.md)
+    polled.add(Header, '/valve_controller/commands/stamp',
+               QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
     while pub.get_subscription_count() < 1:
         time.sleep(0.05)
 
+    chambers = len(sys.argv) > 3 and sys.argv[3] == 'chambers'
+    supply = scenario.rig.plant.P_s
+
     def measure():
         m = rig.measure()
+        if chambers:        # P_A, P_B of a symmetric cylinder: P_A - P_B = P_L
+            return joint_state(seconds_to_ns(m.t),
+                               ['boom', 'cylinder', 'valve', 'cylinder_a', 'cylinder_b'],
+                               position=[0.0, m.y * MM, m.spool, 0.0, 0.0],
+                               effort=[0.0, 0.0, 0.0, 0.5 * (supply + m.p_load) * BAR,
+                                       0.5 * (supply - m.p_load) * BAR])
         return joint_state(seconds_to_ns(m.t), ['boom', 'cylinder', 'valve'],
                            position=[0.0, m.y * MM, m.spool],
                            effort=[0.0, m.p_load * BAR, 0.0])
 
     applied = []
+    stamps = []         # the stamp beside each applied command, and the set's own
+    newest_stamp = None
     msg = measure()
     pub.publish(msg)
     sent = time.monotonic()
     while len(applied) < n:
         msgs = polled.wait(0.05)
+        for index, m, _ in msgs:
+            if index == 1:
+                newest_stamp = int(m.stamp.sec) * 1_000_000_000 + m.stamp.nanosec
+        msgs = [m for m in msgs if m[0] == 0]
         if not msgs:
             if time.monotonic() - sent > 0.5:
                 pub.publish(msg)       # unanswered (discovery): the same set again
@@ -79,12 +100,14 @@ def main() -> int:
             continue
         u, _ = rig.sanitize_command(float(msgs[-1][1].data[0]) * FULL_SCALE_V)
         applied.append(u)
+        stamps.append((newest_stamp, int(msg.header.stamp.sec) * 1_000_000_000
+                       + msg.header.stamp.nanosec))
         if len(applied) < n:
             rig.advance(u, dt)
             msg = measure()
             pub.publish(msg)
             sent = time.monotonic()
-    print(json.dumps({'u': applied}), flush=True)
+    print(json.dumps({'u': applied, 'stamps': stamps}), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

@@ -279,7 +279,7 @@ def stamp_glitch(offset_s, first, last, every=1, zero_during=True, text='stamp g
 def rig_killed(mode, stale=0.05):
     """SIGKILL a running sim_node: 0 V and ERROR stale within stale_timeout, also in lockstep."""
     def fault(b):
-        sim = node_proc('sim_node', b.env, b.tmp_path / 'sim.log', f'mode:={mode}',
+        sim = node_proc('sim_node', b.env, b.tmp_path / 'sim.log', f'loop:={mode}',
                         'wait_for_subscribers:=2')          # the controller and the listener
         b.procs.append(sim)
         b.wait_nonzero(n=300, timeout=60)
@@ -402,6 +402,25 @@ def second_commander(b):
     return {'time_to_detect_s': t_seen - t0, 'nonzero_after': sum(1 for u in ours if u)}
 
 
+def twin_controller(b):
+    """A second ftdotc_node of the same name (red team: never detected): both latch, named."""
+    b.start_driver()
+    b.wait_nonzero()
+    twin = node_proc('ftdotc_node', b.env, b.tmp_path / 'twin.log', 'u_max:=10.0', NO_LATCH)
+    b.procs.append(twin)
+    t0 = time.monotonic()
+    try:
+        ok = b.wait(lambda: 'another node of this name' in b.log(), 30)
+        assert ok, b.log()[-1500:]
+        t_seen = time.monotonic()
+        time.sleep(0.3)
+        assert 'second commander: 1 other publisher(s) on the command topic: /eha/ftdotc_node ' \
+            '(another node of this name)' in b.log()
+    finally:
+        twin.stop()
+    return {'time_to_detect_s': t_seen - t0}
+
+
 # The fake driver publishes from the test process: on a loaded machine it can
 # stall past stale_timeout, and five such stale entries in 10 s latch.  Rows whose
 # subject is neither staleness nor latching turn the latch off (NO_LATCH); the
@@ -425,6 +444,7 @@ NODE_FAULTS = [
      stamp_glitch(3600.0, 300, 500, 2, zero_during=False)),
     ('watchdog-latches-after-5-nan-bursts', ('u_max:=10.0',), watchdog_latches()),
     ('second-commander-latches', ('u_max:=10.0', NO_LATCH), second_commander),  # at once
+    ('twin-controller-latches', ('u_max:=10.0', NO_LATCH), twin_controller),
 ]
 
 
@@ -459,8 +479,8 @@ def test_a_failing_service_thread_commands_the_safe_value_and_stops(ros_env):
             Parameter('realtime.gc', value='default')])
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        assert node.trigger_configure().name == 'SUCCESS'
-        assert node.trigger_activate().name == 'SUCCESS'
+        assert node.change(1).name == 'SUCCESS'          # configure
+        assert node.change(ACTIVATE).name == 'SUCCESS'
         driver = Driver(listener)
         assert driver.matched()
         driver.running.set()
@@ -687,7 +707,45 @@ BAD_NODE_PARAMS = [
      'parameter watchdog.latch_faults = -1 violates the rule: must be an integer >= 0'),
     ('ftdotc_node', ('watchdog.latch_window:=0.0',),
      'parameter watchdog.latch_window = 0.0 violates the rule: must be a finite number > 0'),
+    # red team: no watchdog, an absurd command range, the command on a measurement topic
+    ('ftdotc_node', ('watchdog.stale_timeout:=1e9',),
+     'watchdog.stale_timeout = 1000000000.0 violates the rule: must be in (0, 10] s'),
+    ('ftdotc_node', ('u_max:=1e300',), 'u_max = 1e+300 violates the rule: must be in (0, 1000]'),
+    ('ftdotc_node', ('io.command.topic:=/eha/piston',),
+     "io.command.topic = '/eha/piston' violates the rule: must not be a measurement topic"),
+    ('sim_node', ('command_timeout:=.nan',), 'command_timeout = nan violates the rule'),
+    ('sim_node', ('command_timeout:=-1.0',),
+     'command_timeout = -1.0 violates the rule: must be a finite number > 0'),
+    ('sim_node', ('rate_hz:=.inf',), 'rate_hz = inf violates the rule: must be finite'),
+    ('sim_node', ('resend_period:=.nan',), 'resend_period = nan violates the rule'),
+    ('sim_node', ('duration:=-5.0',), 'duration = -5.0 violates the rule: must be >= 0'),
+    ('sim_node', ('rig_overrides:=[1]',), 'rig_overrides = [1] violates the rule'),
 ]
+
+
+# (file content, the line ftdotc_node must log): a file that sets nothing for
+# the node would start it on the default gains without a word
+BAD_PARAMS_FILES = [
+    (b'', 'no section for /eha/ftdotc_node'),
+    (b'5\n', 'a parameter file is a mapping of node names'),
+    (bytes(range(128, 256)), 'not a YAML parameter file'),
+    (b'/eha/ftdotc_nod:\n  ros__parameters:\n    u_max: 5.0\n', 'no section for /eha/ftdotc_node'),
+    (None, 'cannot be read (No such file or directory)'),
+]
+
+
+@pytest.mark.parametrize('content,text', BAD_PARAMS_FILES,
+                         ids=['empty', 'scalar', 'binary', 'misnamed', 'missing'])
+def test_a_params_file_that_sets_nothing_for_the_node_refuses_to_start(
+        content, text, tmp_path, ros_env):
+    path = tmp_path / 'params.yaml'
+    if content is not None:
+        path.write_bytes(content)
+    out = subprocess.run([*node_args('ftdotc_node'), '--params-file', str(path)], env=ros_env,
+                         capture_output=True, text=True, timeout=60)
+    log = out.stdout + out.stderr
+    assert out.returncode == 2 and text in log and str(path) in log, log[-2000:]
+    assert 'Traceback' not in log and len(log.strip().splitlines()) == 1, log
 
 
 @pytest.mark.parametrize('module,params,text', BAD_NODE_PARAMS,
@@ -949,9 +1007,27 @@ def test_bag_metadata_paths_outside_the_bag_are_refused(entry, tmp_path, capsys)
     assert ('is absolute' if entry == 'ABS' else 'points outside the bag directory') in err[0]
 
 
+def test_recorder_node_imports_a_graph_type_only_from_the_allow_list(tmp_path, ros_env, procs):
+    """Red team: extra_topics imported <pkg>.msg for any type name read off the graph."""
+    from lifecycle_msgs.msg import State
+    from test_recorder import start_recorder
+    rec = start_recorder(tmp_path / 'bag', ros_env, tmp_path, procs, topics=12,
+                         extra_topics="['/eha/other']")
+    listener = Listener(ros_env)
+    try:
+        pub = listener.node.create_publisher(State, '/eha/other', 10)
+        pub.publish(State(id=1, label='unconfigured'))
+        rec.wait_for("/eha/other: not recorded: message type 'lifecycle_msgs/msg/State' "
+                     "(topic /eha/other) refused: package 'lifecycle_msgs' is not one of the "
+                     'allowed', 30)
+    finally:
+        listener.close()
+    assert rec.stop(signal.SIGINT) == 0
+
+
 def test_replay_node_imports_message_modules_only_from_the_allow_list(tmp_path, ros_env):
     from eha_control.bag.writer import BagWriter
-    from eha_control.nodes.replay_node import allowed_msg_class
+    from eha_control.nodes.common import allowed_msg_class
     from sensor_msgs.msg import JointState
     assert allowed_msg_class('sensor_msgs/msg/JointState') is JointState
     for bad, rule in (('os/msg/Path', "package 'os' is not one of the allowed"),

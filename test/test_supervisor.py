@@ -137,6 +137,55 @@ def test_realtime_staleness_counts_the_stamp_age():
     assert out.u == 0.0 and sup.fault is Fault.STALE
 
 
+def test_a_lockstep_rig_under_a_realtime_controller_is_named_in_one_line():
+    sup = Supervisor(make_controller(dict(DEFAULT_PARAMS)), Policy(stale_timeout=0.05),
+                     lockstep=False)
+    sup.activate()
+    s = sets(1000, received=10.0)          # rig time 1 s, arriving fresh, wall clock 2026
+    out = sup.tick(s, 10.0, 1_797_600_000 * 10 ** 9)
+    assert out.u == 0.0 and sup.fault is Fault.STALE
+    assert 'a lockstep rig (its own time) under a realtime controller?' in sup.detail
+
+
+def test_a_piston_that_jumps_faster_than_the_valve_can_move_it_is_implausible():
+    sup = supervisor()
+    assert tick(sup, 0).stepped and tick(sup, 1, y=0.001).stepped     # 1 m/s: plausible
+    out = tick(sup, 2, y=-1.9)                          # -1.9 m in one sample (red team)
+    assert out.u == 0.0 and sup.fault is Fault.IMPLAUSIBLE
+    assert 'piston jumped -1901 mm in 1 ms' in sup.detail, sup.detail
+    again = sup.tick(sets(2, y=-1.9), 0.0025, 2 * PERIOD_NS)   # the same set, a deadline later
+    assert not again.stepped and sup.fault is Fault.IMPLAUSIBLE
+    assert tick(sup, 3, y=-1.9).stepped          # it stays there: sound from the next set
+
+
+@pytest.mark.parametrize('key', ['p_load', 'spool'])
+def test_a_pressure_or_spool_stamp_ahead_of_the_clock_is_a_stamp_glitch(key):
+    sup = Supervisor(make_controller(dict(DEFAULT_PARAMS)), Policy(), lockstep=False)
+    sup.activate()
+    s = sets(1000, received=10.0)
+    wall = s['piston'].stamp_ns
+    assert sup.tick(s, 10.0, wall).stepped
+    s = sets(1001, received=10.001)
+    s[key] = s[key]._replace(stamp_ns=s[key].stamp_ns + 3600 * 10 ** 9)     # an hour ahead
+    out = sup.tick(s, 10.001, wall + PERIOD_NS)
+    assert out.u == 0.0 and sup.fault is Fault.STAMP, sup.detail
+    assert f'the {key} stamp is 3600000.000 ms ahead of the clock' in sup.detail
+
+
+def test_a_realtime_rig_under_a_lockstep_controller_is_named_once():
+    sup = supervisor()
+    wall = 1_797_600_000 * 10 ** 9
+    texts = []
+    for k in range(3):                     # a driver's wall-clock stamps
+        s = sets(k, received=k * 1e-3)
+        s = {key: Sample(wall + k * PERIOD_NS, x.value, x.received) for key, x in s.items()}
+        out = sup.tick(s, k * 1e-3, wall + k * PERIOD_NS)
+        texts += [e.text for e in out.events]
+    assert out.stepped
+    assert sum('lockstep loop on stamps of the wall clock' in t for t in texts) == 1
+    assert not any('wall clock' in e.text for e in tick(supervisor(), 0).events)
+
+
 @pytest.mark.parametrize('stamps,text,recovery', [
     # the set that went back never reached the observer: 1 ms since the last it stepped
     ((0, 1, 2, 1), 'went back by 1.000 ms', 'resuming'),
@@ -353,3 +402,27 @@ def test_the_pressure_trip_is_a_fraction_of_the_supply_pressure():
     out = tick(sup, 1, p=-0.81e7)
     assert out.u == 0.0 and sup.fault is Fault.IMPLAUSIBLE
     assert 'load_pressure = -8.1e+06 Pa beyond ±8e+06 Pa' in out.events[0].text
+
+
+def test_chatter_is_named_for_a_bang_bang_command_and_never_for_control():
+    from eha_control.control.supervisor import Chatter
+    bang = Chatter(10.0, 1e-3)
+    details = [bang.add(10.0 if (k // 3) % 2 else -10.0) for k in range(600)]
+    first = next(i for i, d in enumerate(details) if d)
+    assert first == 499 and '332 sign changes/s with 100 % of the commands at +-10 V' in (
+        details[first]), details[first]
+    smooth = Chatter(10.0, 1e-3)            # 5 Hz at the limit half the time: no chatter
+    assert not any(smooth.add(max(-10.0, min(10.0, 20.0 * math.sin(2 * math.pi * 5 * k * 1e-3))))
+                   for k in range(2000))
+    noisy = Chatter(10.0, 1e-3)             # sign changes near 0 V: the deadband
+    assert not any(noisy.add(0.1 * (-1) ** k) for k in range(2000))
+
+
+def test_a_gain_far_too_high_chatters_and_the_supervisor_names_it():
+    """Red team: gains.a1 = 2100 chattered at +-10 V under an OK status."""
+    scenario = load_scenario('paper_tracking', {'duration': 1.0, 'controller.gains.a1': 2100.0})
+    _, metrics = run(scenario)
+    assert metrics['faults'] >= 1
+    assert any('chattering command' in e for e in metrics['events']), metrics['events']
+    _, nominal = run(load_scenario('paper_tracking', {'duration': 1.0}))
+    assert nominal['faults'] == 0

@@ -29,7 +29,7 @@ import difflib
 import math
 from pathlib import Path
 import re
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Dict, Mapping, Optional, Tuple
 
 import yaml
 
@@ -60,7 +60,8 @@ class Entry:
     search: Optional[Tuple[float, float]]
 
 
-def _entries(group: str, cls: Any) -> Dict[str, Entry]:
+def entries(group: str, cls: Any) -> Dict[str, Entry]:
+    """Return the flat entries of one spec group class (its fields with their metadata)."""
     out = {}
     for f in fields(cls):
         default: Any = f.default
@@ -76,10 +77,10 @@ def _entries(group: str, cls: Any) -> Dict[str, Entry]:
 # watchdog read) and ftdotc_node's own (the process: namespace, loop, ...).
 SPEC: Dict[str, Entry] = {}
 for _f in fields(Params):
-    SPEC.update(_entries(_f.name, _f.type))
-NODE_SPEC: Dict[str, Entry] = {**_entries('', spec.Node), **_entries('', spec.Realtime)}
+    SPEC.update(entries(_f.name, _f.type))
+NODE_SPEC: Dict[str, Entry] = {**entries('', spec.Node), **entries('', spec.Realtime)}
 for _io in spec.IO_GROUPS:
-    NODE_SPEC.update(_entries('', _io))
+    NODE_SPEC.update(entries('', _io))
 ALL_SPEC: Dict[str, Entry] = {**SPEC, **NODE_SPEC}
 DEFAULT_PARAMS: Dict[str, object] = {n: e.default for n, e in SPEC.items()}
 NODE_PARAMS: Dict[str, object] = {n: e.default for n, e in NODE_SPEC.items()}
@@ -337,15 +338,19 @@ def _misdirected(section: str, fqn: str) -> Optional[str]:
             f'(write "/**/{name}:" or "{fqn}:")')
 
 
-def misdirected_sections(path, fqn: str) -> List[str]:
-    """Return why each section of ``path`` that names the node in another namespace is skipped."""
+def read_params_tree(path) -> dict:
+    """Return a parameter file's YAML tree; ValueError naming the file if it is not one."""
     try:
-        with open(Path(path)) as f:
+        with open(Path(path), 'rb') as f:
             tree = yaml.load(f, Loader=_RclLoader) or {}
-        sections = [name for name, _ in _sections(tree)] if isinstance(tree, dict) else []
-    except (OSError, yaml.YAMLError, ValueError):
-        return []          # rcl reports a file it cannot read itself
-    return [f'{path}: {why}' for why in (_misdirected(s, fqn) for s in sections) if why]
+    except OSError as exc:
+        raise ValueError(f'{path}: cannot be read ({exc.strerror or exc})') from None
+    except (yaml.YAMLError, ValueError) as exc:
+        raise ValueError(f'{path}: not a YAML parameter file ({str(exc).splitlines()[0]})') \
+            from None
+    if not isinstance(tree, dict):
+        raise ValueError(f'{path}: a parameter file is a mapping of node names')
+    return tree
 
 
 def load_params_file(path, node: str = NODE_FQN) -> Dict[str, object]:
@@ -360,11 +365,8 @@ def load_params_file(path, node: str = NODE_FQN) -> Dict[str, object]:
     ``ftdotc_node:`` is ``/ftdotc_node``), which rcl would silently skip.
     """
     fqn = node if node.startswith('/') else '/' + node
+    tree = read_params_tree(path)
     try:
-        with open(Path(path)) as f:
-            tree = yaml.load(f, Loader=_RclLoader) or {}
-        if not isinstance(tree, dict):
-            raise ValueError('a parameter file is a mapping of node names')
         out: Dict[str, object] = {}
         matched = False
         for section, parameters in _sections(tree):

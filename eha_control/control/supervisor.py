@@ -41,7 +41,7 @@ import collections
 from dataclasses import dataclass
 import enum
 import math
-from typing import Any, Dict, Final, List, Mapping, NamedTuple, Optional, Tuple
+from typing import Any, Deque, Dict, Final, List, Mapping, NamedTuple, Optional, Tuple
 
 from eha_control.control.controllers import Controller
 from eha_control.control.signals import Measurement
@@ -62,6 +62,7 @@ class Fault(enum.Enum):
     CONTROLLER = 'non-finite controller output'
     STEP_FAILED = 'control step failed'
     COMMANDER = 'second commander'
+    CHATTER = 'chattering command'
     LATCHED = 'latched'
 
     @property
@@ -77,6 +78,60 @@ NONE: Final = Fault.NONE
 INACTIVE: Final = Fault.INACTIVE
 WAITING: Final = Fault.WAITING
 LATCHED: Final = Fault.LATCHED
+
+
+# a piston reading may jump this much beyond what its speed allows (noise, quantisation)
+JUMP_FLOOR = 1e-3           # m
+# stamps this far from the wall clock are another clock's (a lockstep rig's time)
+CLOCK_MISMATCH = 3600.0     # s
+WALL_CLOCK_NS = 10 ** 18    # stamps beyond 2001 are the wall clock's, not a simulation's
+
+
+# A command that changes sign this often while mostly at the limit is a
+# chattering valve (a gain far too high, a diverging observer), not control:
+# measured, gains.a1 = 2100 put 71 % of the commands at +-10 V with ~190 sign
+# changes/s under an OK status.  Normal runs stay far below both.
+CHATTER_WINDOW = 0.5        # s of steps looked at
+CHATTER_SIGN_RATE = 100.0   # sign changes per second, at least
+CHATTER_SATURATED = 0.5     # share of the window at +-u_max, at least
+CHATTER_DEADBAND = 0.05     # |u| below this share of u_max keeps the previous sign
+
+
+class Chatter:
+    """Sign changes and saturated commands over the last CHATTER_WINDOW of steps."""
+
+    def __init__(self, u_max: float, dt: float):
+        self.u_max = u_max
+        self.n = max(2, int(round(CHATTER_WINDOW / dt)))
+        self.window: Deque[Tuple[bool, bool]] = collections.deque()
+        self.changes = self.saturated = 0
+        self.sign = 0
+
+    def clear(self) -> None:
+        """Forget the window (a restart)."""
+        self.window.clear()
+        self.changes = self.saturated = self.sign = 0
+
+    def add(self, u: float) -> str:
+        """Take one step's command; return the fault detail once the window chatters."""
+        sign = 1 if u > CHATTER_DEADBAND * self.u_max else (
+            -1 if u < -CHATTER_DEADBAND * self.u_max else self.sign)
+        entry = (sign != self.sign and self.sign != 0, abs(u) >= self.u_max * (1 - 1e-9))
+        self.sign = sign
+        self.window.append(entry)
+        self.changes += entry[0]
+        self.saturated += entry[1]
+        if len(self.window) > self.n:
+            old = self.window.popleft()
+            self.changes -= old[0]
+            self.saturated -= old[1]
+        seconds = CHATTER_WINDOW * len(self.window) / self.n
+        if len(self.window) < self.n or self.changes < CHATTER_SIGN_RATE * seconds or \
+                self.saturated < CHATTER_SATURATED * len(self.window):
+            return ''
+        return (f'chattering command: {self.changes / seconds:.0f} sign changes/s with '
+                f'{100 * self.saturated / len(self.window):.0f} % of the commands at '
+                f'+-{self.u_max:g} V over {CHATTER_WINDOW:g} s (a gain far too high?)')
 
 
 class Sample(NamedTuple):
@@ -142,6 +197,7 @@ class Limits:
     position: Tuple[float, float] = (-2.0, 2.0)     # m, the stroke window
     pressure: float = 1.2e7                         # Pa, |P_L| above it is implausible
     spool: float = 9.8                              # v_e units, |v_e| above it
+    speed: float = 3.1                              # m/s, a piston never moves faster
 
     @classmethod
     def from_params(cls, params: Mapping[str, object]) -> 'Limits':
@@ -162,7 +218,20 @@ class Limits:
         pressure = number('limits.pressure_trip', 1.2) * number('model.P_s', d.pressure / 1.2)
         spool = (number('limits.spool_margin', 2.0) * number('model.k_e', 0.49)
                  * number('u_max', 10.0))
-        return cls((lo, hi), pressure, spool)
+        # twice the no-load speed at full opening, K u_max (K = k_q k_e sqrt(P_s) / A_p)
+        speed = 2.0 * (number('model.k_q', 1e-6) * number('model.k_e', 0.49)
+                       * math.sqrt(max(number('model.P_s', 1e7), 0.0))
+                       / number('model.A_p', 0.01) * number('u_max', 10.0))
+        return cls((lo, hi), pressure, spool, speed)
+
+    def jump(self, dy: float, dt: float) -> Optional[str]:
+        """Return a fault detail if the piston moved ``dy`` in ``dt`` faster than it can."""
+        allowed = self.speed * dt + JUMP_FLOOR
+        if abs(dy) <= allowed:
+            return None
+        return (f'piston jumped {1e3 * dy:.4g} mm in {1e3 * dt:.4g} ms (at most '
+                f'{1e3 * allowed:.4g} mm: twice the full-opening speed K u_max, '
+                f'{self.speed:.3g} m/s, plus {1e3 * JUMP_FLOOR:g} mm)')
 
     def check(self, y: float, p_load: float, spool: float) -> Optional[str]:
         """Return the first value outside its range, as a fault detail, or None."""
@@ -188,6 +257,10 @@ class Supervisor:
         self.policy = policy
         self.limits = limits
         self.lockstep = lockstep
+        self._clock_named = False       # lockstep: a wall-clock rig named once
+        self._chatter = Chatter(controller.u_max, controller.dt_nominal)
+        self._last_y: Optional[Tuple[int, float]] = None   # (stamp, y) of the newest set
+        self._jump_fault: Optional[str] = None      # why that set's move was implausible
         self.fault, self.detail = Fault.INACTIVE, ''
         self.last_stepped_ns: Optional[int] = None
         self.last_u = 0.0
@@ -210,6 +283,7 @@ class Supervisor:
         if self.fault is Fault.LATCHED or self._was_latched:
             events.append(Event('info', 'watchdog: latch reset by activate'))
         self._force_reset = True         # the observer restarts from the current set
+        self._chatter.clear()
         self._entries.clear()
         self._needs_reset = True
         self._was_latched = False
@@ -320,6 +394,12 @@ class Supervisor:
             self.last_u = 0.0
             return self._enter(Fault.CONTROLLER, f'non-finite controller output: {names}',
                                now, t_ns)
+        chatter = self._chatter.add(u)
+        if chatter:
+            self._force_reset = True
+            self._chatter.clear()
+            self.last_u = 0.0
+            return self._enter(Fault.CHATTER, chatter, now, t_ns)
         self.last_u = u
         if recovered:                           # only once a step has succeeded again
             if self.fault is not WAITING:
@@ -338,7 +418,7 @@ class Supervisor:
         y, p, v = s_y.value, s_p.value, s_v.value
         if not (math.isfinite(y) and math.isfinite(p) and math.isfinite(v)):
             return Fault.NON_FINITE, f'non-finite measurement: y={y}, p_load={p}, spool={v}', None
-        implausible = self.limits.check(y, p, v)
+        implausible = self.limits.check(y, p, v) or self._jumped(s_y.stamp_ns, y)
         if implausible:
             return Fault.IMPLAUSIBLE, f'implausible measurement: {implausible}', None
         # age: since the set was received (steady clock); in realtime also since
@@ -346,15 +426,44 @@ class Supervisor:
         # so a backlog delivered late never counts as fresh.  In lockstep stamps
         # are the rig's time: the receive age alone.
         age = now - min(min(s_y.received, s_p.received), s_v.received)
+        stamp_age = (wall_ns - min(min(s_y.stamp_ns, s_p.stamp_ns), s_v.stamp_ns)) * 1e-9
         if not self.lockstep:
-            oldest = min(min(s_y.stamp_ns, s_p.stamp_ns), s_v.stamp_ns)
-            age = max(age, (wall_ns - oldest) * 1e-9)
+            if stamp_age > CLOCK_MISMATCH and age <= self.policy.stale_timeout:
+                return Fault.STALE, (
+                    f'stale measurements: they arrive fresh but their stamps are '
+                    f'{stamp_age:.0f} s behind this clock: a lockstep rig (its own time) under '
+                    'a realtime controller? Run both loop:=realtime (a driver) or both '
+                    'loop:=lockstep (eha demo)'), None
+            age = max(age, stamp_age)
+            # the piston's stamp is _check_stamp's; the others may not run ahead either
+            limit = self.policy.max_stamp_jump * self.controller.dt_nominal
+            for key, s in (('p_load', s_p), ('spool', s_v)):
+                ahead = (s.stamp_ns - wall_ns) * 1e-9
+                if ahead > limit:
+                    text = (f'stamp glitch: the {key} stamp is {1e3 * ahead:.3f} ms ahead of '
+                            f'the clock (limit {1e3 * limit:.3f} ms)')
+                    return Fault.STAMP, text, None
+        elif not self._clock_named and s_y.stamp_ns > WALL_CLOCK_NS:
+            self._clock_named = True       # once: it may be meant (sim time on the wall clock)
+            self._log('warning', 'lockstep loop on stamps of the wall clock: a realtime rig or '
+                      'driver? Run both loop:=realtime unless its stamps are simulated time')
         if age > self.policy.stale_timeout:
             return Fault.STALE, (f'stale measurements: newest set is {1e3 * age:.1f} ms old '
                                  f'(limit {1e3 * self.policy.stale_timeout:.1f} ms)'), None
         if meas is None:
             meas = Measurement(t=s_y.stamp_ns / 1e9, y=y, p_load=p, spool=v)
         return NONE, '', meas
+
+    def _jumped(self, t_ns: int, y: float) -> Optional[str]:
+        """Return why the piston's move since the previous set is implausible (None: it is not)."""
+        last = self._last_y
+        if last is not None and t_ns == last[0]:
+            return self._jump_fault          # the same set again: the same answer
+        self._last_y = (t_ns, y)
+        self._jump_fault = None
+        if last is not None and t_ns > last[0]:
+            self._jump_fault = self.limits.jump(y - last[1], (t_ns - last[0]) * 1e-9)
+        return self._jump_fault
 
     def _check_stamp(self, t_ns: int, wall_ns: int) -> Tuple[Fault, str]:
         """

@@ -25,11 +25,15 @@ QoS of the contract:
   would block the controller's publisher (see COMMAND_SUB_QOS).
 """
 
+import importlib
 import math
+import re
 from typing import Callable, List
 
 from builtin_interfaces.msg import Time
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.exceptions import InvalidTopicNameException
+from rclpy.validate_full_topic_name import validate_full_topic_name
+from rclpy.validate_topic_name import validate_topic_name
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from sensor_msgs.msg import FluidPressure, JointState
 
@@ -50,6 +54,12 @@ CONTROL_SUB_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
 COMMAND_SUB_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.VOLATILE,
                              history=HistoryPolicy.KEEP_LAST, depth=10)
+
+# Setpoints: a latched publisher's last message reaches a subscriber that
+# starts later (ros2 topic pub --qos-durability transient_local ...)
+LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         history=HistoryPolicy.KEEP_LAST, depth=1)
 
 
 def to_stamp(t_ns: int) -> Time:
@@ -112,12 +122,13 @@ def check_namespace(namespace, name: str = 'namespace') -> str:
     for topic in (contract.PISTON, contract.VALVE_COMMAND):
         full = contract.topic(namespace, topic)
         # a relative name as the node expands it (in the root namespace)
-        error = (_rclpy.rclpy_get_validation_error_for_topic_name(full)
-                 or _rclpy.rclpy_get_validation_error_for_full_topic_name(
-                     full if full.startswith(('/', '~')) else '/' + full))
-        if error is not None:
+        try:
+            validate_topic_name(full)
+            validate_full_topic_name(full if full.startswith(('/', '~')) else '/' + full)
+        except (InvalidTopicNameException, ValueError) as exc:
+            reason = str(exc).split(':', 1)[-1].strip().splitlines()[0].rstrip(':')
             raise ParameterError(name, namespace,
-                                 f'must be a ROS namespace such as /eha ({error[0]})')
+                                 f'must be a ROS namespace such as /eha ({reason})') from None
     return namespace
 
 
@@ -182,3 +193,27 @@ def former_parameter(node, old: str, new: str, value, kind):
         return value
     node.get_logger().warning(message(f'parameter {old!r}', repr(new)))
     return former
+
+
+# Message packages whose modules are imported by a name read from outside (a
+# bag's schema, the ROS graph): anything else could name any Python module
+ALLOWED_MSG_PACKAGES = ('sensor_msgs', 'std_msgs', 'diagnostic_msgs', 'builtin_interfaces',
+                        'rosgraph_msgs', 'trajectory_msgs', 'geometry_msgs', 'control_msgs')
+_MSG_TYPE = re.compile(r'^([a-z][a-z0-9_]*)/msg/([A-Z][A-Za-z0-9]*)$')
+
+
+def allowed_msg_class(msgtype: str, topic: str = ''):
+    """Return the class of ``pkg/msg/Name`` if ``pkg`` is allowed; ValueError otherwise."""
+    where = f' (topic {topic})' if topic else ''
+    m = _MSG_TYPE.match(str(msgtype))
+    if not m:
+        raise ValueError(f'message type {msgtype!r}{where} is not of the form pkg/msg/Name')
+    pkg, name = m.groups()
+    if pkg not in ALLOWED_MSG_PACKAGES:
+        raise ValueError(f'message type {msgtype!r}{where} refused: package {pkg!r} is not '
+                         f'one of the allowed {", ".join(ALLOWED_MSG_PACKAGES)}')
+    module = importlib.import_module(f'{pkg}.msg')
+    cls = getattr(module, name, None)
+    if cls is None:
+        raise ValueError(f'message type {msgtype!r}{where}: {pkg}.msg has no {name}')
+    return cls

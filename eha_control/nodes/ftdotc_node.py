@@ -71,19 +71,22 @@ import time
 import traceback
 
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.lifecycle import TransitionCallbackReturn
 
 from eha_control import contract
 from eha_control.control.controllers import make_controller
-from eha_control.control.params import (ALL_SPEC, misdirected_sections, ParameterError, review,
-                                        typed, validate)
+from eha_control.control.params import (ALL_SPEC, load_params_file, ParameterError,
+                                        read_params_tree, review, typed, validate)
 from eha_control.control.supervisor import (INPUTS, Limits, Policy, safe_stamp, samples_of,
                                             Supervisor)
 from eha_control.nodes import mapping, parameters
+from eha_control.nodes.lifecycle import ACTIVATE, CONFIGURE, DEACTIVATE, ManagedNode
 from eha_control.nodes.common import (check_namespace, contract_names, CONTROL_SUB_QOS,
-                                      joint_state, params_files, PUBLISH_QOS)
+                                      joint_state, LATCHED_QOS, params_files, PUBLISH_QOS,
+                                      stamp_ns)
 from eha_control.nodes.loopstats import LOOP_STATS_PREFIX, LoopStats
 from eha_control.nodes.mapping import command_of
+from eha_control.nodes.setpoints import Setpoints
 from eha_control.nodes.rt import (apply_realtime, LoopTimer, middleware_threads,
                                   PolledSubscriptions, RealtimeOptions, realtime_interpreter,
                                   SafePointCollector, serve)
@@ -91,11 +94,12 @@ from eha_control.nodes.rt import (apply_realtime, LoopTimer, middleware_threads,
 SERVICE_FAILURES = 5      # exceptions in a row after which the service thread gives up
 
 
-class FtdotcNode(LifecycleNode):
+class FtdotcNode(ManagedNode):
     """Thin adapter: contract topics in, Controller.step, valve command out."""
 
     def __init__(self, **kwargs):
         kwargs.setdefault('namespace', contract.DEFAULT_NAMESPACE)   # -r __ns:= moves it
+        kwargs['automatically_declare_parameters_from_overrides'] = True   # parameters.declare
         super().__init__(contract.CONTROLLER_NODE, **kwargs)
         from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import JointState
@@ -124,6 +128,8 @@ class FtdotcNode(LifecycleNode):
         self.stats = None                # LoopStats, built by configure; printed at exit
         self.tick_lock = threading.RLock()   # a step never interleaves with a transition
         io = {k: self.get_parameter(k).value for k in ALL_SPEC if k.startswith('io.')}
+        self.chambers = {}               # 'p_a'/'p_b' -> (stamp_ns, Pa): the newest of each
+        self.area_ratio = io['io.chambers.area_ratio']
         try:
             self.command = command_of(io)
             grouped = mapping.subscriptions(mapping.inputs_of(io))
@@ -134,6 +140,12 @@ class FtdotcNode(LifecycleNode):
             raise
         self.pub_command = self.create_publisher(
             self.command.msg_class(), resolve(self.command.topic), PUBLISH_QOS)
+        self.pub_command_stamp = None
+        if self.command.type == 'Float64MultiArray':
+            # the array has no header: its stamp goes just before it on <topic>/stamp
+            from std_msgs.msg import Header
+            self.pub_command_stamp = self.create_publisher(
+                Header, resolve(self.command.topic) + '/stamp', PUBLISH_QOS)
         self.pub_state = self.create_publisher(JointState, resolve('~/state'), PUBLISH_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         # taken by the loop thread, never by the executor
@@ -145,46 +157,18 @@ class FtdotcNode(LifecycleNode):
             self.inputs.append(inputs)
         self.command_topic = self.pub_command.topic_name   # resolved and remapped
         from std_msgs.msg import Float64
+        from trajectory_msgs.msg import JointTrajectory
         # run-time setpoints (reference.source topic), taken by the executor: a
-        # setpoint is rare next to the measurements and waits at most one step
-        self.create_subscription(Float64, '~/reference', self.on_reference, 10)
+        # setpoint is rare next to the measurements and waits at most one step.
+        # Each topic twice: VOLATILE for any publisher, TRANSIENT_LOCAL for a
+        # latched one's last message sent before we were there
+        self.setpoints = Setpoints(io['io.piston.joint'],
+                                   lambda text: self.get_logger().warning(text))
+        for qos in (10, LATCHED_QOS):
+            self.create_subscription(Float64, '~/reference', self.on_reference, qos)
+            self.create_subscription(JointTrajectory, '~/trajectory', self.on_trajectory, qos)
         self.create_timer(1.0 / float(rate), self._graph_and_diagnostics)
         self.interface_lost = False
-        self._guard_change_state()
-
-    def _guard_change_state(self) -> None:
-        """
-        Answer an invalid ChangeState request with success=False instead of raising.
-
-        rclpy's lifecycle service raises RCLError ("Transition is not registered")
-        out of the executor for a transition the current state does not have
-        (activate while active, deactivate twice: ``ros2 lifecycle set`` checks
-        client-side, ``ros2 service call``, launch events and lifecycle managers do
-        not), which would end the thread that serves every service of the node.
-        """
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-        service = getattr(self, '_service_change_state', None)
-        if service is None:
-            return
-        original = service.callback
-
-        def change_state(request, response):
-            transition = request.transition.label or str(request.transition.id)
-            try:
-                return original(request, response)
-            except _rclpy.RCLError as exc:
-                state = self._state_machine.current_state[1]
-                self.get_logger().warning(
-                    f'lifecycle: transition {transition} refused in state {state!r} '
-                    f'({str(exc).split(",")[0]})')
-            except Exception:  # noqa: BLE001 - a transition callback failed: be safe
-                self.get_logger().error(
-                    f'lifecycle: transition {transition} failed; commanding 0 V\n'
-                    + traceback.format_exc())
-                self._stop()
-            response.success = False
-            return response
-        service.callback = change_state
 
     # -- parameters and transitions ------------------------------------------
     def _params(self):
@@ -225,6 +209,7 @@ class FtdotcNode(LifecycleNode):
             self.controller = None
             return TransitionCallbackReturn.FAILURE
         self.controller = controller
+        self.setpoints.configured(controller, time.monotonic())
         self.lockstep = loop == 'lockstep' or sim_time
         self.sup = Supervisor(controller, Policy.from_params(params), Limits.from_params(params),
                               lockstep=self.lockstep)
@@ -249,8 +234,10 @@ class FtdotcNode(LifecycleNode):
         return super().on_deactivate(state)
 
     def on_cleanup(self, state) -> TransitionCallbackReturn:
-        """Drop the controller; configure builds a new one."""
-        self.controller = None
+        """Drop the controller and its supervisor; configure builds new ones."""
+        with self.tick_lock:
+            self.controller = None
+            self.sup = None
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state) -> TransitionCallbackReturn:
@@ -273,9 +260,15 @@ class FtdotcNode(LifecycleNode):
     # -- measurements ---------------------------------------------------------
     def on_measurement(self, key: str, stamp: int, value: float) -> None:
         """Store the newest sample; in lockstep, a complete new set triggers a step."""
+        if key in mapping.CHAMBERS:          # io.chambers.combine: P_L from a pair
+            self.chambers[key] = (stamp, value)
+            a, b = self.chambers.get('p_a'), self.chambers.get('p_b')
+            if a is None or b is None or a[0] != b[0]:
+                return
+            key, value = 'p_load', mapping.load_pressure(a[1], b[1], self.area_ratio)
         with self.lock:
             self.latest[key] = (stamp, value, time.monotonic())
-        if self.lockstep and self.active:
+        if self.lockstep and self.active and self.sup is not None:
             stamp = self._complete_stamp()
             if stamp is None:
                 return
@@ -288,14 +281,15 @@ class FtdotcNode(LifecycleNode):
     def on_reference(self, msg) -> None:
         """Hand a setpoint (m) to the controller's pre-filter; it applies from the next step."""
         with self.tick_lock:
-            if self.controller is None:
-                self.get_logger().warning(f'setpoint {msg.data!r} ignored: not configured',
-                                          throttle_duration_sec=1.0)
-                return
-            try:
-                self.controller.setpoint(msg.data)
-            except ValueError as exc:
-                self.get_logger().warning(str(exc), throttle_duration_sec=1.0)
+            self.setpoints.give(self.controller, msg.data, time.monotonic())
+
+    def on_trajectory(self, msg) -> None:
+        """Schedule a JointTrajectory's points as setpoints (nodes/setpoints.py)."""
+        points = [(int(p.time_from_start.sec) * 1_000_000_000 + p.time_from_start.nanosec,
+                   list(p.positions)) for p in msg.points]
+        with self.tick_lock:
+            self.setpoints.trajectory(msg.joint_names, points, stamp_ns(msg.header.stamp),
+                                      self._latest_stamp(), time.monotonic())
 
     def _complete_stamp(self):
         """Return the stamp shared by the three newest samples, or None."""
@@ -310,8 +304,9 @@ class FtdotcNode(LifecycleNode):
         for index, msg, _ in self.polled.wait(timeout):
             for channel in self.inputs[index]:
                 self.on_measurement(channel.key, *channel.read(msg))
+        sup = self.sup          # None while unconfigured: the rig may publish already
         stamp = self._complete_stamp()
-        return stamp is not None and stamp != self.sup.last_stepped_ns
+        return sup is not None and stamp is not None and stamp != sup.last_stepped_ns
 
     def _latest_stamp(self) -> int:
         with self.lock:
@@ -325,11 +320,17 @@ class FtdotcNode(LifecycleNode):
                 return
             with self.lock:
                 samples = samples_of(self.latest)
+            if 'piston' in samples:
+                target = self.setpoints.due(samples['piston'].stamp_ns)
+                if target is not None:
+                    self.setpoints.give(self.controller, target, time.monotonic())
             wall_ns = time.time_ns()
             out = self.sup.tick(samples, time.monotonic(), wall_ns, step)
             # lockstep: a fault's 0 V once, when it begins (a rig that waits needs
             # no more; a flood of them would push its set's answer out of its queue)
             once = self.lockstep and not out.stepped and not out.events
+            if out.stepped and not self.lockstep and self._frozen(samples):
+                out = out._replace(u=0.0, stepped=False)
             if out.u is not None and not once:
                 self.publish_command(out.stamp_ns, out.u)
                 if not out.stepped and not self.lockstep and self.controller.t0 is not None:
@@ -337,6 +338,7 @@ class FtdotcNode(LifecycleNode):
                     self.controller.held(out.u, wall_ns * 1e-9)
             if out.stepped:
                 internals = self.controller.internals()
+                internals.update({k: v[1] for k, v in self.chambers.items()})
                 internals['latency'] = (
                     time.monotonic() - max(s.received for s in samples.values())
                     if self.lockstep else (time.time_ns() - out.stamp_ns) * 1e-9)
@@ -350,6 +352,21 @@ class FtdotcNode(LifecycleNode):
             if out.events:
                 self._log(out.events)
                 self.publish_diagnostics()
+
+    def _frozen(self, samples) -> bool:
+        """
+        Say whether the loop was frozen between taking the set and publishing its answer.
+
+        A SIGSTOP (or a pause of the machine) inside a step: the answer to a set
+        older than the stale limit must not reach the valve (the driver rule
+        refuses it too); 0 V goes out instead and the watchdog takes over.
+        """
+        age = time.monotonic() - max(s.received for s in samples.values())
+        if age <= self.sup.policy.stale_timeout:
+            return False
+        self.get_logger().warning(f'command withheld: it answers a set {1e3 * age:.0f} ms old '
+                                  '(the loop was frozen); 0 V', throttle_duration_sec=1.0)
+        return True
 
     def _log(self, events) -> None:
         # one call site per severity: rclpy refuses a second severity at one site
@@ -396,7 +413,7 @@ class FtdotcNode(LifecycleNode):
                          SERVICE_FAILURES, None if self.lockstep else self.realtime)
         timer = LoopTimer()
         try:
-            while not stop.is_set():
+            while not (stop.is_set() or self.finalized.is_set()):
                 if not self.active or self.lockstep:
                     # inactive: keep the latest values.  Lockstep: steps happen
                     # inside poll, on each complete new set; the watchdog runs by
@@ -446,15 +463,20 @@ class FtdotcNode(LifecycleNode):
         if not math.isfinite(u):
             u = 0.0
         u = min(max(u, -limit), limit)
+        if self.pub_command_stamp is not None:
+            self.pub_command_stamp.publish(self.command.stamp(t_ns))
         self.pub_command.publish(self.command.message(t_ns, u))
 
     def _graph_and_diagnostics(self) -> None:
         """Timer: look for another commander on the command topic, then report."""
         if self.active and self.sup is not None:
-            others = [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                      for i in self.get_publishers_info_by_topic(self.command_topic)
-                      if (i.node_name, i.node_namespace) != (self.get_name(),
-                                                             self.get_namespace())]
+            me = (self.get_name(), self.get_namespace())
+            infos = self.get_publishers_info_by_topic(self.command_topic)
+            others = [f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos
+                      if (i.node_name, i.node_namespace) != me]
+            # this node has one command publisher: more under its name are a twin's
+            twins = sum(1 for i in infos if (i.node_name, i.node_namespace) == me) - 1
+            others += [f'{self.get_fully_qualified_name()} (another node of this name)'] * twins
             if others:
                 with self.tick_lock:
                     self._log(self.sup.commanders(len(others), ', '.join(sorted(others))))
@@ -492,12 +514,21 @@ def main(args=None) -> int:
     # watchdog's safe command went out 1 s after the rig was killed instead of
     # 51 ms.  The controller talks UDP (loopback) unless told otherwise.
     os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
+    files = params_files(sys.argv if args is None else args)
+    try:          # rcl's own error for a missing or broken file is a 15-line traceback
+        for path in files:
+            read_params_tree(path)
+    except ValueError as exc:
+        print(f'[ERROR] [ftdotc_node]: refusing to start: {exc}', file=sys.stderr)
+        return 2
     # our own SIGINT/SIGTERM handling: the safe command must go out while the
     # context is still alive
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     realtime_interpreter()
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    # every signal that ends a process by default ends it through the safe command
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGUSR1,
+                signal.SIGUSR2):
         signal.signal(sig, lambda *_: stop.set())
     try:
         node = FtdotcNode()
@@ -505,10 +536,11 @@ def main(args=None) -> int:
         rclpy.logging.get_logger('ftdotc_node').error(f'refusing to start: {exc}')
         rclpy.try_shutdown()
         return 2
-    skipped = [why for path in params_files(sys.argv if args is None else args)
-               for why in misdirected_sections(path, node.get_fully_qualified_name())]
-    if skipped:       # rcl skipped them without a word: the gains would be the defaults
-        node.get_logger().error('refusing to start: ' + '; '.join(skipped))
+    try:          # rcl skips a section for another name without a word: the gains
+        for path in files:        # would be the defaults
+            load_params_file(path, node.get_fully_qualified_name())
+    except ValueError as exc:
+        node.get_logger().error(f'refusing to start: {exc}')
         node.destroy_node()
         rclpy.try_shutdown()
         return 2
@@ -516,10 +548,10 @@ def main(args=None) -> int:
     executor.add_node(node)
     rc = 0
     if node.get_parameter('autostart').value:
-        if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+        if node.change(CONFIGURE) != TransitionCallbackReturn.SUCCESS:
             rc = 2          # invalid parameters refuse to start
             stop.set()
-        elif node.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+        elif node.change(ACTIVATE) != TransitionCallbackReturn.SUCCESS:
             rc = 1
             stop.set()
     try:
@@ -527,7 +559,7 @@ def main(args=None) -> int:
     finally:
         try:
             if node.active:
-                node.trigger_deactivate()
+                node.change(DEACTIVATE)
         except Exception:  # noqa: BLE001 - the safe command below must still go out
             node.get_logger().error('deactivate on exit failed\n' + traceback.format_exc())
             node.active = False

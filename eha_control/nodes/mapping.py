@@ -38,10 +38,11 @@ import struct
 from typing import Dict, List, Mapping, Tuple
 
 from eha_control.bag import cdr
-from eha_control.control.params import ParameterError
+from eha_control.control.params import ALL_SPEC, ParameterError
 from eha_control.control.supervisor import INPUTS
 
 JOINT_FIELDS = ('position', 'velocity', 'effort')
+CHAMBERS = ('p_a', 'p_b')       # io.chambers.combine: measured in place of p_load
 DYNAMIC_JOINT_STATE = 'control_msgs/msg/DynamicJointState'
 
 
@@ -101,16 +102,31 @@ class Command:
         raw = self.scale * u + self.offset
         if self.type == 'Float64MultiArray':
             msg = self.msg_class()()
-            msg.data = [float(raw)]   # unstamped: the driver takes the newest
+            msg.data = [float(raw)]   # unstamped: its stamp is on <topic>/stamp (stamp())
             return msg
         from eha_control.nodes.common import joint_state
         return joint_state(t_ns, [self.joint], effort=[raw])
 
+    def stamp(self, t_ns: int):
+        """Return the std_msgs/Header published on ``<topic>/stamp`` before a Float64MultiArray."""
+        from std_msgs.msg import Header
+        msg = Header(frame_id=self.joint or 'valve')
+        msg.stamp.sec, msg.stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
+        return msg
+
 
 def inputs_of(params: Mapping[str, object]) -> List[Input]:
-    """Return the three measurements of ``io.*`` parameters; refuse a field a type lacks."""
+    """
+    Return the measurements of ``io.*`` parameters; refuse a field a type lacks.
+
+    piston, p_load and spool; with ``io.chambers.combine`` p_a and p_b in place
+    of p_load (the node combines them: :func:`load_pressure`).
+    """
+    keys = [k for k in INPUTS if k != 'p_load' or not params['io.chambers.combine']]
+    if params['io.chambers.combine']:
+        keys[1:1] = list(CHAMBERS)
     out = []
-    for key in INPUTS:
+    for key in keys:
         p = {k: params[f'io.{key}.{k}'] for k in ('topic', 'type', 'joint', 'interface',
                                                   'scale', 'offset')}
         ch = Input(key=key, **p)
@@ -124,8 +140,17 @@ def inputs_of(params: Mapping[str, object]) -> List[Input]:
     return out
 
 
+def load_pressure(p_a: float, p_b: float, area_ratio: float) -> float:
+    """Return P_L = P_A - (A_B / A_A) P_B: the load force over the piston-side area."""
+    return p_a - area_ratio * p_b
+
+
 def command_of(params: Mapping[str, object]) -> Command:
-    """Return the command of ``io.command.*`` parameters."""
+    """Return the command of ``io.command.*`` parameters (its topic no measurement's)."""
+    for rule in ALL_SPEC['io.command.topic'].rules:
+        if rule.uses and not rule.check(params['io.command.topic'], params):
+            raise ParameterError('io.command.topic', params['io.command.topic'],
+                                 rule.describe(params))
     keys = ('topic', 'type', 'joint', 'scale', 'offset')
     return Command(**{k: params[f'io.command.{k}'] for k in keys})
 

@@ -41,10 +41,12 @@ Where it publishes: every topic goes out relative to the node's namespace,
 ``/replay`` unless ``-r __ns:=...`` moves it: the bag's ``/eha/piston``
 becomes ``/replay/piston``, ``/diagnostics`` becomes ``/replay/diagnostics``,
 so a replay on the lab network never lands on the live names by default.
-Replayed into the live namespace (``-r __ns:=/eha``, to drive a controller
-from recorded measurements), what a controller publishes (``valve_command``,
-its state, ``/diagnostics``) is still left out unless ``publish_commands:=true``:
-a recorded command on a live name would move the real valve.  (``namespace``,
+A recorded valve command (``valve_command`` in any namespace, an ``io.*``
+``Float64MultiArray`` command and its stamp) is never published unless
+``publish_commands:=true``: wherever it lands, a driver may listen.  Replayed
+into the live namespace (``-r __ns:=/eha``, to drive a controller from
+recorded measurements), the controller's state and ``/diagnostics`` are left
+out too.  (``namespace``,
 the former parameter, still names the output namespace until the next release.)
 * ``wait_for_subscribers`` (double, 0.0): wait up to this many seconds for a
   subscriber on every published topic before starting.
@@ -54,14 +56,13 @@ comes from a dedicated thread that sleeps to absolute deadlines; the node
 exits when the bag is done, logging how late the messages were published.
 """
 
-import importlib
-import re
 import sys
 import threading
 import time
 from typing import Iterator, Optional, Sequence, Tuple
 
 from eha_control import contract
+from eha_control.nodes.common import allowed_msg_class
 from eha_control.analysis.stats import rank_percentile
 from eha_control.bag.cdr import encode_clock, stamp_of
 
@@ -103,6 +104,13 @@ CONTROLLER_OUTPUTS = {contract.VALVE_COMMAND, contract.CONTROLLER_STATE,
                       *contract.FORMER_TOPICS.values(), contract.DIAGNOSTICS.lstrip('/')}
 
 
+def is_command(topic: str, msg_type: str) -> bool:
+    """Say whether a recorded topic is a valve command (the contract's, or an io.* one)."""
+    name = topic.rstrip('/').rsplit('/', 1)[-1]
+    return name == contract.VALVE_COMMAND or msg_type == 'std_msgs/msg/Float64MultiArray' or (
+        name == 'stamp' and msg_type == 'std_msgs/msg/Header')
+
+
 def relative(topic: str, bag_namespace: str) -> str:
     """Return a bag topic's name relative to the bag's namespace (or to the root)."""
     prefix = bag_namespace.rstrip('/') + '/'
@@ -142,8 +150,11 @@ class Replayer:
             if namespace:
                 name = contract.topic(namespace, name)
             live = node.resolve_topic_name(name) == t
-            if live and relative(t, run.namespace) in CONTROLLER_OUTPUTS and not publish_commands:
-                self.withheld.append(t)       # a recorded command on its live name
+            output = relative(t, run.namespace) in CONTROLLER_OUTPUTS
+            if not publish_commands and (is_command(t, info.topics[t]) or live and output):
+                # a command by what it is, in any namespace (a bag of /rig3 replayed
+                # into /eha would drive the live valve); other outputs on live names
+                self.withheld.append(t)
                 continue
             self.pubs[t] = node.create_publisher(allowed_msg_class(info.topics[t], t), name, qos)
         self.clock_pub = None
@@ -207,28 +218,6 @@ class Replayer:
 
 # The message packages a bag's schemas may name: the topic contract's and /clock's.
 # A bag is data from elsewhere, so its schema names never choose what is imported.
-ALLOWED_MSG_PACKAGES = ('sensor_msgs', 'std_msgs', 'diagnostic_msgs', 'builtin_interfaces',
-                        'rosgraph_msgs')
-_MSG_TYPE = re.compile(r'^([a-z][a-z0-9_]*)/msg/([A-Z][A-Za-z0-9]*)$')
-
-
-def allowed_msg_class(msgtype: str, topic: str = ''):
-    """Return the class of ``pkg/msg/Name`` if ``pkg`` is allowed; ValueError otherwise."""
-    where = f' (topic {topic})' if topic else ''
-    m = _MSG_TYPE.match(str(msgtype))
-    if not m:
-        raise ValueError(f'message type {msgtype!r}{where} is not of the form pkg/msg/Name')
-    pkg, name = m.groups()
-    if pkg not in ALLOWED_MSG_PACKAGES:
-        raise ValueError(f'message type {msgtype!r}{where} refused: package {pkg!r} is not '
-                         f'one of the allowed {", ".join(ALLOWED_MSG_PACKAGES)}')
-    module = importlib.import_module(f'{pkg}.msg')
-    cls = getattr(module, name, None)
-    if cls is None:
-        raise ValueError(f'message type {msgtype!r}{where}: {pkg}.msg has no {name}')
-    return cls
-
-
 def main(args=None) -> int:
     """Entry point of ``replay_node``."""
     import rclpy
