@@ -403,7 +403,7 @@ def second_commander(b):
 
 
 def twin_controller(b):
-    """A second ftdotc_node of the same name (red team: never detected): both latch, named."""
+    """Start a second ftdotc_node of the same name (red team: never detected): both latch."""
     b.start_driver()
     b.wait_nonzero()
     twin = node_proc('ftdotc_node', b.env, b.tmp_path / 'twin.log', 'u_max:=10.0', NO_LATCH)
