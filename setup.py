@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parent
 
 def compiled_hot_path():
     """
-    Return mypyc's extensions of the controller's hot path (control/compiled.py).
+    Return mypyc's extensions of the closed loop's hot path (control/compiled.py).
 
     EHA_COMPILE=0, or no mypyc at build time: none, and the same sources run
     interpreted.  The digests of what is compiled are recorded for the
@@ -29,27 +29,28 @@ def compiled_hot_path():
         try:
             from mypyc.build import mypycify
         except ImportError:
-            print('eha_control: mypyc not found, the controller runs interpreted '
-                  '(about 7x slower step; pip install mypy to compile)', file=sys.stderr)
+            print('eha_control: mypyc not found, the controller and the offline loop run '
+                  'interpreted (about 7x and 5x slower; pip install mypy to compile)',
+                  file=sys.stderr)
         else:
             os.chdir(ROOT)      # mypyc names modules by their relative paths
             try:
                 modules = mypycify(['--config-file', 'setup.cfg', *(
-                    str(p.relative_to(ROOT)) for p in compiled.sources(package))],
+                    str(p.relative_to(ROOT)) for p in compiled.sources(ROOT))],
                     opt_level='3')
             except SystemExit as exc:      # mypy's type errors (another mypy version)
-                print(f'eha_control: mypyc failed ({exc}); the controller runs '
+                print(f'eha_control: mypyc failed ({exc}); the hot path runs '
                       'interpreted', file=sys.stderr)
             else:
-                write_digests(package, {p.stem: compiled.digest(p)
-                                        for p in compiled.sources(package)})
+                write_digests(package, {name: compiled.digest(compiled.source(name, ROOT))
+                                        for name in compiled.HOT_PATH})
     return modules
 
 
 def write_digests(package, digests):
     """Write control/_built.py: what this build compiled, for compiled.check()."""
     header = (package / 'compiled.py').read_text().split('\n\n')[0]
-    lines = ''.join(f"    '{name}': '{value}',\n" for name, value in digests.items())
+    lines = ''.join(f"    '{name}':\n        '{value}',\n" for name, value in digests.items())
     (package / '_built.py').write_text(
         f'{header}\n\n"""Written by setup.py: the hot-path sources compiled into this build."""'
         f'\n\nDIGESTS = {{\n{lines}}}\n')
