@@ -20,7 +20,10 @@ A trajectory with samples taken out (single misses and runs of them) is
 written as a bag; analysis/timing.py and metrics.py count its missed periods
 and e1 from the bag, LoopStats from the same steps fed one at a time: the
 counts and the tracking figures must agree, the latency quantiles within one
-histogram bin of the nearest-rank percentile.
+histogram bin of the nearest-rank percentile.  Missed periods have one
+definition (analysis.stats.missed_periods), counted from the first
+controlled step: the node's exit line, its loop statistics and the analysis
+of its ``~/state`` stamps give the same number.
 """
 
 import math
@@ -29,7 +32,8 @@ import numpy as np
 import pytest
 
 from eha_control.analysis.metrics import compute_metrics
-from eha_control.analysis.stats import rank_percentile
+from eha_control.analysis import stats as stats_module, timing as timing_module
+from eha_control.analysis.stats import missed_periods, rank_percentile
 from eha_control.analysis.timing import loop_timing
 from eha_control.analysis.trajectory import Trajectory
 from eha_control.bag import read_run, trajectory_from_run
@@ -67,6 +71,7 @@ def test_missed_periods_and_e1_agree_with_the_bag_analysis(tmp_path, seed):
     assert got['missed_fraction'] == pytest.approx(
         timing['measurement_period']['missed_fraction'], rel=1e-3)
     assert got['steps'] == len(traj)
+    assert timing['steps']['missed'] == got['missed'] and timing['steps']['count'] == len(traj)
     assert got['max_abs_e1_after_1s'] == pytest.approx(metrics['max_abs_e1_after_1s'],
                                                        rel=1e-12)
     assert got['rms_e1_after_1s'] == pytest.approx(metrics['rms_e1_after_1s'], rel=1e-9)
@@ -100,3 +105,40 @@ def test_non_finite_step_is_reported_and_bad_period_refused():
     assert got['finite'] is False and got['latency_max'] == 1e-4
     with pytest.raises(ValueError, match='dt_nominal'):
         LoopStats(0.0, u_max=10.0)
+
+
+@pytest.mark.parametrize('gap, missed', [(0.2, 0), (1.0, 0), (1.49, 0), (1.5, 1), (2.0, 1),
+                                         (2.49, 1), (2.5, 2), (3.0, 2), (10.0, 9)])
+def test_missed_periods_definition(gap, missed):
+    assert missed_periods(gap * 1e6, 1e6) == missed
+    assert list(missed_periods(np.array([gap, 1.0]), 1.0)) == [missed, 0]
+
+
+def test_one_definition_for_node_exit_line_and_analysis():
+    from eha_control.nodes import loopstats, sim_node
+    assert loopstats.missed_periods is stats_module.missed_periods
+    assert timing_module.missed_periods is stats_module.missed_periods
+    assert sim_node.missed_periods is stats_module.missed_periods
+    stats = LoopStats(1e-3, u_max=10.0)
+    assert stats.exit_line() == 'ftdotc_node: stopped after 0 steps, 0 missed periods'
+    for k in (0, 1, 4, 5):           # 1 -> 4: three periods, two missed
+        stats.step(500_000_000 + k * 1_000_000, 1e-4, 1e-3, 0.0, 0.0)
+    assert stats.exit_line() == 'ftdotc_node: stopped after 4 steps, 2 missed periods'
+    assert stats.summary()['missed'] == 2
+
+
+def test_missed_periods_count_from_the_first_controlled_step(tmp_path):
+    traj = _with_gaps(3)
+    first = 600                        # the controller answers from this sample on
+    write_trajectory_bag(traj, tmp_path / 'bag', drop_commands=range(first))
+    timing = loop_timing(read_run(tmp_path / 'bag'))
+    stats = LoopStats(1e-3, u_max=10.0)
+    stamps = np.round(traj['t'] * 1e9).astype(np.int64)
+    for k in range(first, len(traj)):
+        stats.step(int(stamps[k]), 250e-6, 1e-3, 0.0, 0.0)
+    got = stats.summary()
+    before = int(np.sum(missed_periods(np.diff(stamps[:first + 1]), 1e6)))
+    assert before > 0                                   # gaps before the first step ...
+    assert timing['steps']['missed'] == got['missed']   # ... count in neither
+    assert timing['measurement_period']['missed'] == got['missed']
+    assert timing['steps']['count'] == got['steps'] == len(traj) - first

@@ -14,7 +14,7 @@
 
 
 """
-The statistics every report shares: RMS, a distribution's spread, a rank percentile.
+The statistics every report shares: RMS, spread, a rank percentile, missed periods.
 
 One home so that a metric, a loop-timing figure and a benchmark say the same
 thing by the same name.
@@ -66,3 +66,18 @@ def rank_percentile(values: Sequence[float], q: float) -> float:
         return math.nan
     s = sorted(values)
     return s[min(len(s) - 1, max(0, int(math.ceil(q / 100.0 * len(s))) - 1))]
+
+
+def missed_periods(gap, period):
+    """
+    Return the periods missed in a gap between two successive controlled steps.
+
+    The one definition the controller (nodes/loopstats.py, its exit line) and
+    ``eha analyze`` (analysis/timing.py) share: a gap of g = gap / period
+    nominal periods misses round(g) - 1 (halves up), none below g = 1.5.  Only
+    gaps between steps count, so nothing before the first controlled step or
+    after the last.  ``gap`` and ``period`` in one unit; scalars give a float,
+    numpy arrays an array (sum it).
+    """
+    n = (gap / period + 0.5) // 1 - 1
+    return (n + abs(n)) / 2          # max(n, 0), for a scalar or an array

@@ -18,16 +18,23 @@ Numbers ``eha analyze`` computes from a run besides :func:`compute_metrics`.
 
 Loop timing comes from stamps, never from the analysis machine's clock:
 
+* ``steps``: the controller's steps (the ``~/state`` stamps) and the periods
+  missed between them, by :func:`~eha_control.analysis.stats.missed_periods`
+  (the definition ftdotc_node's exit line and loop statistics use) with the
+  controller's nominal period (``rate_hz`` of the run's controller
+  parameters, else the measurement's): from the first controlled step on.
 * ``measurement_period``: differences of successive distinct ``piston``
   stamps; the nominal period is their median.  Jitter = |period - nominal|
-  (median, p99, max, in s).  A gap of g nominal periods (g >= 1.5) counts
-  round(g) - 1 missed periods; ``missed_fraction`` = missed / expected samples.
+  (median, p99, max, in s).  ``missed``: the rig's missed periods by the same
+  definition, from the first controlled step on; ``missed_fraction`` = missed /
+  expected samples.
 * ``commands``: measurement stamps the controller answered (a valve command
   with that exact stamp); ``unanswered_fraction`` is the rest.
 * ``latency_reported``: the controller's own measurement-to-publish latency
-  (``controller/state`` ``latency``).  ``latency_observed``: receive time of a
-  command at the recorder minus the receive time of the piston message it
-  answers (one clock, so valid in sim time too); it includes transport twice.
+  (``controller/state`` ``latency``).  ``latency_observed``: receive time of the
+  first command of a stamp at the recorder minus the receive time of the
+  piston message it answers (a later safe command with that stamp is no
+  answer; one clock, so valid in sim time too); it includes transport twice.
 * ``controller_period`` and ``compute_time`` from ``controller/state``.
 * ``recorder``: the recorder's counts and publication-sequence drops.
 """
@@ -38,7 +45,7 @@ from typing import Dict, Optional
 import numpy as np
 
 from eha_control import contract
-from eha_control.analysis.stats import finite_rms, spread
+from eha_control.analysis.stats import finite_rms, missed_periods, spread
 from eha_control.analysis.trajectory import Trajectory
 from eha_control.bag.reader import Run
 
@@ -48,12 +55,16 @@ def loop_timing(run: Run) -> Dict[str, object]:
     out: Dict[str, object] = {}
     piston = run.topic(contract.PISTON)
     stamps = np.unique(piston.stamp_ns)
+    steps = (np.unique(run.topic(contract.CONTROLLER_STATE).stamp_ns)
+             if run.has(contract.CONTROLLER_STATE) else np.zeros(0, dtype=np.int64))
+    nominal = None
     if len(stamps) > 2:
         periods = np.diff(stamps) * 1e-9
         nominal = float(np.median(periods))
-        gaps = periods / nominal
-        missed = int(np.sum(np.maximum(np.round(gaps[gaps >= 1.5]) - 1, 0)))
-        expected = len(periods) + missed
+        # the rig's missed periods while controlled (a wait before the first step is none)
+        ctl = stamps[stamps >= steps[0]] if len(steps) else stamps
+        missed = int(np.sum(missed_periods(np.diff(ctl) * 1e-9, nominal))) if nominal else 0
+        expected = max(len(ctl) - 1, 0) + missed
         jitter = np.abs(periods - nominal)
         out['measurement_period'] = {
             'nominal': nominal, 'rate_hz': 1.0 / nominal if nominal > 0 else None,
@@ -65,6 +76,15 @@ def loop_timing(run: Run) -> Dict[str, object]:
         }
         out['_periods'] = periods
         out['_period_t'] = stamps[1:] * 1e-9          # when each period ended
+    if len(steps):
+        rate = _rate_hz(run.metadata)
+        dt = 1.0 / rate if rate else nominal
+        missed = int(np.sum(missed_periods(np.diff(steps) * 1e-9, dt))) if dt else 0
+        out['steps'] = {
+            'count': int(len(steps)), 'nominal': dt, 'missed': missed,
+            'missed_fraction': missed / (len(steps) + missed),
+            'first': int(steps[0]) * 1e-9, 'last': int(steps[-1]) * 1e-9,
+        }
     if run.has(contract.VALVE_COMMAND):
         cmd = run.topic(contract.VALVE_COMMAND)
         answered = np.isin(stamps, cmd.stamp_ns)
@@ -77,15 +97,19 @@ def loop_timing(run: Run) -> Dict[str, object]:
             'unanswered_after_first': int(n_after - answered[after].sum()),
             'unanswered_fraction': float(1 - answered[after].mean()) if n_after else None,
         }
-        # Observed latency: command receive - receive of the measurement it answers.
+        # Observed latency: receive of the first command of a stamp - receive of
+        # the measurement it answers (the exit's safe command repeats a stamp)
         p_order = np.argsort(piston.stamp_ns, kind='stable')
         ps, pr = piston.stamp_ns[p_order], piston.receive_ns[p_order]
-        idx = np.searchsorted(ps, cmd.stamp_ns)
-        ok = (idx < len(ps)) & (ps[np.minimum(idx, len(ps) - 1)] == cmd.stamp_ns)
-        lat = (cmd.receive_ns[ok] - pr[idx[ok]]) * 1e-9
+        c_order = np.argsort(cmd.receive_ns, kind='stable')
+        cs, first_of = np.unique(cmd.stamp_ns[c_order], return_index=True)
+        cr = cmd.receive_ns[c_order][first_of]
+        idx = np.searchsorted(ps, cs)
+        ok = (idx < len(ps)) & (ps[np.minimum(idx, len(ps) - 1)] == cs)
+        lat = (cr[ok] - pr[idx[ok]]) * 1e-9
         out['latency_observed'] = spread(lat)
         out['_latency_observed'] = lat
-        out['_latency_observed_t'] = cmd.stamp_ns[ok] * 1e-9
+        out['_latency_observed_t'] = cs[ok] * 1e-9
     if run.has(contract.CONTROLLER_STATE):
         st = run.topic(contract.CONTROLLER_STATE)
         for key, name in (('latency', 'latency_reported'), ('period', 'controller_period'),
@@ -100,6 +124,17 @@ def loop_timing(run: Run) -> Dict[str, object]:
         out['recorder'] = {'drops': int(sum(drops.values())) if drops else 0,
                            'drops_by_topic': {k: v for k, v in drops.items() if v}}
     return out
+
+
+def _rate_hz(meta: Dict) -> Optional[float]:
+    """Return the controller's ``rate_hz`` from the run metadata (None if absent)."""
+    for key in ('controller_params', 'params', 'controller'):
+        params = meta.get(key)
+        if isinstance(params, dict):
+            rate = params.get('rate_hz')
+            ok = isinstance(rate, (int, float)) and not isinstance(rate, bool)
+            return float(rate) if ok and math.isfinite(rate) and rate > 0 else None
+    return None
 
 
 def observer_errors(traj: Trajectory) -> Dict[str, Dict[str, Optional[float]]]:

@@ -35,7 +35,8 @@ periods and destabilised the loop).  ``loop: realtime`` (default): the
 controller steps as soon as a complete new measurement set (three topics, one
 stamp) is in, else at the latest at an absolute deadline on the steady clock
 1.5 periods after the last step (newest value of each topic); a deadline
-without a new sample holds the command and counts a missed period.  The
+without a new sample holds the command.  Missed periods are the gaps between
+the stamps it stepped on (``analysis.stats.missed_periods``).  The
 controller integrates with the measured stamp interval.  ``loop: lockstep``
 (or ``use_sim_time: true``) steps once per complete measurement set with a new
 stamp, and answers a re-sent set with the command it already computed.
@@ -121,7 +122,6 @@ class FtdotcNode(ManagedNode):
         self.lockstep = False
         self.lock = threading.Lock()
         self.latest = {}                 # topic -> (stamp_ns, value, monotonic receive)
-        self.missed = 0
         self.stats = None                # LoopStats, built by configure; printed at exit
         self.tick_lock = threading.RLock()   # a step never interleaves with a transition
         io = {k: self.get_parameter(k).value for k in ALL_SPEC if k.startswith('io.')}
@@ -385,8 +385,6 @@ class FtdotcNode(ManagedNode):
                 now = time.monotonic()
                 if not fresh and now < timer.deadline:
                     continue
-                if not fresh:
-                    self.missed += 1          # a period without a new sample
                 self._guarded_tick()
                 collect()                     # the safe point: the command is out
                 if fresh:
@@ -440,7 +438,9 @@ class FtdotcNode(ManagedNode):
         status.level = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN,
                         'error': DiagnosticStatus.ERROR}[level]
         status.values = [KeyValue(key=k, value=str(v)) for k, v in (
-            ('steps', self.sup.steps if self.sup else 0), ('missed_periods', self.missed),
+            ('steps', self.sup.steps if self.sup else 0),
+            ('missed_periods', self.stats.missed if self.stats else 0),
+            ('restarts', self.sup.restarts if self.sup else 0),
             ('fault', self.sup.fault.name if self.sup else 'INACTIVE'),
             ('controller', self.controller.name if self.controller else 'none'))]
         msg = DiagnosticArray()
@@ -505,9 +505,8 @@ def main(args=None) -> int:
             rc = 1
         node.pub_command.wait_for_all_acked(Duration(seconds=0.5))
         node.pub_state.wait_for_all_acked(Duration(seconds=0.5))
-        steps = node.sup.steps if node.sup else 0
-        print(f'ftdotc_node: stopped after {steps} steps, {node.missed} missed periods',
-              file=sys.stderr, flush=True)
+        stats = node.stats or LoopStats(1.0, 0.0)      # never configured: 0 steps, 0 missed
+        print(stats.exit_line(), file=sys.stderr, flush=True)
         if node.stats is not None:      # eha demo --record off reads this line
             print(f'{LOOP_STATS_PREFIX}{json.dumps(node.stats.summary())}', file=sys.stderr,
                   flush=True)

@@ -20,10 +20,11 @@ summary as one line at exit (``ftdotc_node: loop statistics {json}``).  The
 quantities are those ``eha analyze`` computes from ``controller/state`` in a
 bag, seen from the controller:
 
-* ``missed_fraction``: gaps in the stamps the controller stepped on, a gap of
-  g nominal periods (g >= 1.5) counting round(g) - 1 (as analysis/timing.py
-  counts them on the piston stamps; here a set the controller never stepped
-  on counts too);
+* ``missed``, ``missed_fraction``: the periods missed between successive
+  steps (:func:`eha_control.analysis.stats.missed_periods`, the definition
+  ``eha analyze`` applies to the ``~/state`` stamps of a bag), so from the
+  first controlled step on: a set the controller never stepped on counts, a
+  wait before the first step or after the last does not;
 * ``latency``: the controller's measurement-to-publish latency (the
   ``latency`` field), median and p99 from a histogram of LATENCY_BIN, max exact;
 * ``period_max``: the largest measured stamp interval (``period``), i.e. dt;
@@ -40,6 +41,7 @@ import math
 from typing import Dict, Optional
 
 from eha_control.analysis.metrics import SAT_LEVEL
+from eha_control.analysis.stats import missed_periods
 
 LOOP_STATS_PREFIX = 'ftdotc_node: loop statistics '   # + the JSON of summary(), at exit
 LATENCY_BIN = 10e-6          # s: the resolution of median and p99
@@ -79,9 +81,7 @@ class LoopStats:
         if last is None:
             self.first_ns = stamp_ns
         else:
-            gap = (stamp_ns - last) / self.dt_ns
-            if gap >= 1.5:
-                self.missed += int(round(gap)) - 1
+            self.missed += int(missed_periods(stamp_ns - last, self.dt_ns))
         self.last_ns = stamp_ns
         if latency == latency:                      # not NaN
             i = int(latency / LATENCY_BIN) if latency > 0 else 0
@@ -101,6 +101,10 @@ class LoopStats:
                 self.e1_max = abs(e1)
             if abs(u) >= self.u_sat:
                 self.saturated += 1
+
+    def exit_line(self) -> str:
+        """Return the node's closing line: steps and missed periods (this definition)."""
+        return f'ftdotc_node: stopped after {self.steps} steps, {self.missed} missed periods'
 
     def quantile(self, q: float) -> Optional[float]:
         """Return the q-quantile of the latency (upper edge of its bin), None if none."""
