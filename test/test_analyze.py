@@ -367,3 +367,76 @@ def test_foxglove_index_table_is_the_contract():
     table = doc[doc.index('| index | field | unit |'):]
     rows = re.findall(r'^\| (\d+) \| (\w+) \|', table.split('\n\n')[0], re.M)
     assert [(int(i), f) for i, f in rows] == list(enumerate(contract.CONTROLLER_STATE_FIELDS))
+
+
+# -- the supervisor's record: report.md and the console --------------------------------
+SCRIPT = {   # second of the run -> what the controller's /diagnostics said then
+    0: (1, 'WAITING', 'waiting for measurements', 0),
+    1: (0, 'NONE', 'controlling', 1),
+    2: (2, 'STALE', 'watchdog: stale measurements: newest set is 51.0 ms old', 1),
+    3: (0, 'NONE', 'controlling', 2),                      # the observer restarted
+    4: (2, 'LATCHED', 'watchdog: latched after 5 faults within 10 s', 2),
+    5: (2, 'LATCHED', 'watchdog: latched after 5 faults within 10 s', 2),   # periodic
+}
+
+
+def _status(stamp_ns: int, level: int, fault: str, message: str, restarts: int) -> bytes:
+    from eha_control.bag.writer import typestore
+    ts = typestore()
+    t = ts.types
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    values = [t['diagnostic_msgs/msg/KeyValue'](key=k, value=str(v)) for k, v in (
+        ('steps', 0), ('missed_periods', 0), ('restarts', restarts), ('fault', fault))]
+    status = t['diagnostic_msgs/msg/DiagnosticStatus'](
+        level=level, name='eha_control: /eha/ftdotc_node', message=message,
+        hardware_id='eha', values=values)
+    msg = t['diagnostic_msgs/msg/DiagnosticArray'](
+        header=t['std_msgs/msg/Header'](
+            stamp=t['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id=''),
+        status=[status])
+    return bytes(ts.serialize_cdr(msg, 'diagnostic_msgs/msg/DiagnosticArray'))
+
+
+@pytest.fixture(scope='module')
+def fault_bag(tmp_path_factory):
+    """A 6 s bag whose controller reports the SCRIPT (the synthetic writer's 1 Hz slot)."""
+    from eha_control.bag import synth
+    bag = tmp_path_factory.mktemp('faults') / 'faults'
+    mp = pytest.MonkeyPatch()
+    mp.setattr(synth, '_diagnostic', lambda stamp_ns, level, message: _status(
+        stamp_ns, *SCRIPT[int(round(stamp_ns * 1e-9))]))
+    try:
+        write_trajectory_bag(synthetic_trajectory(6.0, seed=3), bag)
+    finally:
+        mp.undo()
+    return bag
+
+
+def test_report_and_console_show_the_supervisor_record(fault_bag, tmp_path, capsys):
+    assert cli.main(['analyze', str(fault_bag), '--out', str(tmp_path), '--no-plots']) == 0
+    out = capsys.readouterr().out
+    assert 'supervisor: 2 faults, 1 latches, 1 observer restarts, ended LATCHED' in out
+    lines = [ln.split() for ln in out.splitlines()]
+    assert ['2.000', 's', 'error', 'fault', 'watchdog:', 'stale'] in [ln[:6] for ln in lines]
+    assert ['3.000', 's', 'ok', 'restart'] in [ln[:4] for ln in lines]
+    assert ['4.000', 's', 'error', 'latch'] in [ln[:4] for ln in lines]
+    report = (tmp_path / 'report.md').read_text()
+    assert '## Supervisor' in report and 'the run ended **LATCHED**' in report
+    assert '| 2.000 | error | fault | watchdog: stale measurements' in report
+    assert '| 3.000 | ok | restart | observer restarted |' in report
+    assert report.count('| latch |') == 1                  # the periodic repeat is not listed
+    sup = json.loads((tmp_path / 'analysis.json').read_text())['supervision']
+    assert (sup['faults'], sup['latches'], sup['restarts'], sup['latched']) == (2, 1, 1, True)
+    assert [e['what'] for e in sup['record']] == ['status', 'status', 'fault', 'status',
+                                                  'restart', 'latch']
+
+
+def test_record_lists_what_follows_the_run_without_counting_it():
+    from eha_control.analysis.health import record
+    diags = [(int(k * 1e9), _status(int(k * 1e9), *SCRIPT[k])) for k in (0, 1, 2, 3)]
+    full = record(diags)
+    assert (full['faults'], full['restarts']) == (1, 1)
+    cut = record(diags, end_ns=int(1.5e9))
+    assert (cut['faults'], cut['restarts']) == (0, 0)
+    assert [e['what'] for e in cut['entries']] == ['status', 'status', 'after end', 'after end']
+    assert record([])['restarts'] is None and record([])['entries'] == []

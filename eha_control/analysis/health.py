@@ -20,15 +20,41 @@ The same three keys ``eha simulate`` reports from the supervisor itself:
 ended latched) and ``events`` (one line per change of status, seconds from
 the first diagnostics message).  The controller publishes /diagnostics at
 every change of status, so entries are transitions OK -> ERROR.
+
+:func:`record` is the same as a table for report.md and the console: each
+change of status, entry into a latch and observer restart with its time from
+the run's start, and the counts.  Restarts come from the ``restarts`` value
+the controller reports (bags of older versions have none: ``restarts`` None).
 """
 
-from typing import Dict, Iterable, Optional, Tuple
+from typing import Dict, Iterable, List, Optional, Tuple
 
 from eha_control import contract
 
 OK, WARN, ERROR = 0, 1, 2
+LEVELS = ('ok', 'warn', 'error')
 PREFIX = 'eha_control: '
 FORMER_NAME = PREFIX + contract.CONTROLLER_NODE   # before names were resolved (0.1)
+
+
+def _statuses(diagnostics, until_ns, namespace) -> List[Tuple[int, int, str, str, Dict]]:
+    """Return (log time ns, level, fault kind, message, values) of the controller's statuses."""
+    from eha_control.bag.writer import typestore
+    ts = typestore()
+    statuses = []
+    names = (FORMER_NAME, PREFIX + contract.topic(namespace, contract.CONTROLLER_NODE))
+    for t_ns, raw in sorted(diagnostics, key=lambda d: d[0]):
+        if until_ns is not None and t_ns > until_ns:
+            break
+        msg = ts.deserialize_cdr(raw, 'diagnostic_msgs/msg/DiagnosticArray')
+        for s in msg.status:
+            if s.name not in names:
+                continue
+            level = s.level[0] if isinstance(s.level, (bytes, bytearray)) else int(s.level)
+            values = {kv.key: kv.value for kv in s.values}
+            # the fault's kind: the 'fault' value (Fault enum name), else the level
+            statuses.append((t_ns, level, values.get('fault', str(level)), s.message, values))
+    return statuses
 
 
 def supervision(diagnostics: Iterable[Tuple[int, bytes]], until_ns: Optional[int] = None,
@@ -42,29 +68,65 @@ def supervision(diagnostics: Iterable[Tuple[int, bytes]], until_ns: Optional[int
     ``until_ns``: ignore what was reported after it (``eha demo`` passes the
     rig's end, after which a stale fault is the end of the run, not a fault in it).
     """
-    from eha_control.bag.writer import typestore
-    ts = typestore()
-    statuses = []
-    names = (FORMER_NAME, PREFIX + contract.topic(namespace, contract.CONTROLLER_NODE))
-    for t_ns, raw in sorted(diagnostics, key=lambda d: d[0]):
-        if until_ns is not None and t_ns > until_ns:
-            break
-        msg = ts.deserialize_cdr(raw, 'diagnostic_msgs/msg/DiagnosticArray')
-        for s in msg.status:
-            if s.name not in names:
-                continue
-            level = s.level[0] if isinstance(s.level, (bytes, bytearray)) else int(s.level)
-            # the fault's kind: the 'fault' value (Fault enum name), else the level
-            kind = next((kv.value for kv in s.values if kv.key == 'fault'), str(level))
-            statuses.append((t_ns, level, kind, s.message))
-    faults, events, prev, t0 = 0, [], None, None
-    for t_ns, level, kind, message in statuses:
-        t0 = t_ns if t0 is None else t0
-        if prev is not None and (level, kind) == prev:
-            continue                  # the same state reported again (a periodic message)
-        if level == ERROR and prev is not None and prev[0] == OK:
-            faults += 1
-        events.append(f'{(t_ns - t0) * 1e-9:.4f} s {("ok", "warn", "error")[level]}: {message}')
-        prev = (level, kind)
-    latched = prev is not None and prev[1] == 'LATCHED'
-    return {'faults': faults, 'latched': latched, 'events': events}
+    rec = record(diagnostics, until_ns, namespace)
+    t0 = rec['t0_ns']
+    events = [f'{(e["t_ns"] - t0) * 1e-9:.4f} s {e["level"]}: {e["message"]}'
+              for e in rec['entries'] if e['what'] != 'restart']
+    return {'faults': rec['faults'], 'latched': rec['latched'], 'events': events}
+
+
+def record(diagnostics: Iterable[Tuple[int, bytes]], until_ns: Optional[int] = None,
+           namespace: str = contract.DEFAULT_NAMESPACE, t0_ns: Optional[int] = None,
+           end_ns: Optional[int] = None) -> Dict[str, object]:
+    """
+    Return the supervisor's record: counts and entries with times (see the module docstring).
+
+    ``entries``: dicts of ``t`` (s from ``t0_ns``, default the first
+    diagnostics message; log times), ``t_ns``, ``level`` (ok, warn, error),
+    ``what`` (status, fault, latch or restart), ``kind`` (the Fault name) and
+    ``message``.  Counts: ``faults``, ``latches``, ``restarts`` (observer
+    restarts after the first start; None when the bag does not say), ``latched``.
+    ``end_ns``: the run's last measurement; what follows it is listed as
+    ``after end`` and not counted (the stale fault of a rig that stopped).
+    """
+    statuses = _statuses(diagnostics, until_ns, namespace)
+    first = statuses[0][0] if statuses else None
+    t0 = first if t0_ns is None else t0_ns
+    entries: List[Dict[str, object]] = []
+    faults = latches = 0
+    restarts: Optional[int] = None      # restarts seen (None: the bag does not say)
+    prev, last, latched = None, None, False
+
+    def add(t_ns, level, what, kind, message):
+        entries.append({'t': (t_ns - t0) * 1e-9, 't_ns': t_ns, 'level': LEVELS[level],
+                        'what': what, 'kind': kind, 'message': message})
+    for t_ns, level, kind, message, values in statuses:
+        if end_ns is not None and t_ns > end_ns:
+            if (level, kind) != prev:
+                add(t_ns, level, 'after end', kind, message)
+                prev = (level, kind)
+            continue
+        if (level, kind) != prev:     # else the same state reported again (periodic)
+            entering = level == ERROR and prev is not None and prev[0] == OK
+            faults += entering
+            latches += kind == 'LATCHED'
+            add(t_ns, level, 'latch' if kind == 'LATCHED' else 'fault' if entering
+                else 'status', kind, message)
+            prev = (level, kind)
+            latched = kind == 'LATCHED'
+        r = values.get('restarts', '')
+        if not r.isdigit():
+            continue
+        r = int(r)
+        restarts = restarts or 0
+        if last is not None and r != last:
+            base = 0 if r < last else last       # fewer: configured again (a new count)
+            n = r - base - (base == 0)          # the count includes the first start
+            if n > 0:
+                restarts += n
+                add(t_ns, OK, 'restart', kind,
+                    f'observer restarted{f" ({n} times)" if n > 1 else ""}')
+        last = r
+    return {'faults': faults, 'latches': latches, 'restarts': restarts,
+            'latched': latched, 'entries': entries,
+            't0_ns': t0}

@@ -29,9 +29,10 @@ from typing import Dict, Optional
 
 import numpy as np
 
+from eha_control import contract
 from eha_control.analysis import timing
 from eha_control.bag import read_run, trajectory_from_run
-from eha_control.analysis.health import supervision
+from eha_control.analysis.health import record, supervision
 from eha_control.analysis.metrics import compute_metrics, METRIC, SUMMARY, v_hat_metrics
 
 
@@ -61,7 +62,7 @@ def analyze_bag(path, out: Optional[Path] = None, plots: bool = True,
     result['p_load_source'] = traj.info.get('p_load')
     result['pressures'] = pressure_summary(traj)
     result['controller'] = _controller_name(run.metadata)
-    result['supervision'] = supervision(run.diagnostics, namespace=run.namespace)
+    result['supervision'] = supervisor_record(run)
     result['timing'] = timing.public(loop)
     result['observer'] = obs
     info = run.info
@@ -87,6 +88,52 @@ def analyze_bag(path, out: Optional[Path] = None, plots: bool = True,
         (out / 'analysis.json').write_text(json.dumps(result, indent=2, default=str) + '\n')
     result['bag']['analyze_seconds'] = time.perf_counter() - t0
     return result
+
+
+def supervisor_record(run) -> Dict[str, object]:
+    """
+    Return the supervisor's record of a bag: ``supervision`` keys, counts and ``record``.
+
+    ``record``: its changes of status, latches and observer restarts, each
+    with ``t``, s from the first measurement stamp (the plots' time axis): the
+    stamp of the last piston message received before the diagnostics message.
+    What follows the last measurement is listed, not counted (as ``eha demo``).
+    """
+    piston = run.topic(contract.PISTON) if run.has(contract.PISTON) else None
+    end = int(piston.receive_ns.max()) if piston is not None and len(piston) else None
+    # counted until the rig's last sample, as eha demo counts them
+    sup = supervision(run.diagnostics, until_ns=end, namespace=run.namespace)
+    rec = record(run.diagnostics, namespace=run.namespace, end_ns=end)
+    entries = rec['entries']
+    if entries and piston is not None and len(piston):
+        order = np.argsort(piston.receive_ns, kind='stable')
+        recv, stamp = piston.receive_ns[order], piston.stamp_ns[order]
+        s0, r0 = int(stamp.min()), int(recv[0])
+        for e in entries:
+            i = int(np.searchsorted(recv, e['t_ns'], side='right')) - 1
+            # before the first measurement: the receive clock's own offset
+            e['t'] = ((int(stamp[i]) - s0) if i >= 0 else (e['t_ns'] - r0)) * 1e-9
+    sup.update(latches=rec['latches'], restarts=rec['restarts'],
+               record=[{k: e[k] for k in ('t', 'level', 'what', 'kind', 'message')}
+                       for e in entries])
+    return sup
+
+
+def supervisor_lines(sup: Dict, limit: Optional[int] = None) -> list:
+    """Return the record as text lines: the counts, then one line per entry (``limit``)."""
+    restarts = sup.get('restarts')
+    rec = sup.get('record') or []
+    head = (f'supervisor: {sup["faults"]} faults, {sup.get("latches", 0)} latches, '
+            f'{"n/a (not in this bag)" if restarts is None else restarts} observer restarts'
+            f'{", ended LATCHED" if sup["latched"] else ""}'
+            f'{"" if rec else "; no /diagnostics from the controller in this bag"}')
+    lines = [head]
+    shown = rec if limit is None or len(rec) <= limit else rec[:limit]
+    for e in shown:
+        lines.append(f'{e["t"]:10.3f} s  {e["level"]:<5}  {e["what"]:<9}  {e["message"]}')
+    if len(shown) < len(rec):
+        lines.append(f'  ... {len(rec) - len(shown)} more in report.md and analysis.json')
+    return lines
 
 
 def pressure_summary(traj) -> Dict[str, Dict[str, float]]:
@@ -123,6 +170,26 @@ def controller_params(meta: Dict) -> Optional[Dict]:
     return None
 
 
+def _supervisor_section(sup: Dict) -> list:
+    restarts = sup.get('restarts')
+    lines = ['## Supervisor', '',
+             f'- Faults (entries from controlling into a fault): **{sup["faults"]}**',
+             f'- Latches: {sup.get("latches", 0)}; the run ended '
+             + ('**LATCHED**' if sup['latched'] else 'not latched'),
+             '- Observer restarts (after the first start): '
+             + ('not reported by the controller that made this bag'
+                if restarts is None else str(restarts)), '']
+    rec = sup.get('record') or []
+    if not rec:
+        return lines + ['No /diagnostics from the controller in this bag.', '']
+    lines += ['Times in s from the first measurement stamp (the plots\' time axis).', '',
+              '| t [s] | level | what | message |', '|---|---|---|---|']
+    for e in rec:
+        msg = str(e['message']).replace('|', '\\|')
+        lines.append(f'| {e["t"]:.3f} | {e["level"]} | {e["what"]} | {msg} |')
+    return lines + ['']
+
+
 def render_report(result: Dict, pngs, out: Path) -> str:
     """Return the Markdown report of one analysed run."""
     b = result['bag']
@@ -132,6 +199,7 @@ def render_report(result: Dict, pngs, out: Path) -> str:
              f'- Controller: {result.get("controller") or "unknown"}', '']
     if b['truncated'] or not b['closed']:
         lines += ['> **Warning:** the bag was not closed properly; see "Read" above.', '']
+    lines += _supervisor_section(result['supervision'])
     lines += ['## Metrics', '', '| metric | value | unit |', '|---|---|---|']
     for key in SUMMARY:
         if key in result:

@@ -21,6 +21,8 @@ import sys
 
 from eha_control.errors import UsageError
 
+SUPERVISOR_LINES = 20     # the console's share of the supervisor's record (report.md: all)
+
 
 def default_out(bag: Path) -> Path:
     """Return the default output directory: ``<bag>_analysis`` beside the bag."""
@@ -45,7 +47,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Analyse the bag and print a summary (or JSON)."""
-    from eha_control.analysis.report import analyze_bag
+    from eha_control.analysis.report import analyze_bag, supervisor_lines
     from eha_control.bag import BagError
     from eha_control.commands.simulate import format_table
     from eha_control.progress import Progress
@@ -80,9 +82,15 @@ def run(args) -> int:
     if mp:
         print(f'  loop: {mp["rate_hz"]:.1f} Hz, jitter p99 {mp["jitter_p99"] * 1e3:.3f} ms, '
               f'missed {100 * mp["missed_fraction"]:.3f} %')
+    st = result['timing'].get('steps')
+    if st:      # the definition of ftdotc_node's exit line
+        print(f'  controller: {st["count"]} steps, {st["missed"]} missed periods '
+              f'({100 * st["missed_fraction"]:.3f} %)')
     lat = result['timing'].get('latency_reported') or {}
     if lat.get('n'):
         print(f'  latency (controller): median {lat["median"] * 1e3:.3f} ms, '
               f'p99 {lat["p99"] * 1e3:.3f} ms')
+    for line in supervisor_lines(result['supervision'], limit=SUPERVISOR_LINES):
+        print('  ' + line)
     print(f'wrote {result["report"]}')
     return 0
