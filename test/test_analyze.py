@@ -415,7 +415,8 @@ def fault_bag(tmp_path_factory):
 def test_report_and_console_show_the_supervisor_record(fault_bag, tmp_path, capsys):
     assert cli.main(['analyze', str(fault_bag), '--out', str(tmp_path), '--no-plots']) == 0
     out = capsys.readouterr().out
-    assert 'supervisor: 2 faults, 1 latches, 1 observer restarts, ended LATCHED' in out
+    assert ('supervisor: 2 faults (entries from controlling), 1 latches, 1 observer restarts, '
+            'ended LATCHED') in out
     lines = [ln.split() for ln in out.splitlines()]
     assert ['2.000', 's', 'error', 'fault', 'watchdog:', 'stale'] in [ln[:6] for ln in lines]
     assert ['3.000', 's', 'ok', 'restart'] in [ln[:4] for ln in lines]
@@ -440,3 +441,38 @@ def test_record_lists_what_follows_the_run_without_counting_it():
     assert (cut['faults'], cut['restarts']) == (0, 0)
     assert [e['what'] for e in cut['entries']] == ['status', 'status', 'after end', 'after end']
     assert record([])['restarts'] is None and record([])['entries'] == []
+
+
+def test_timing_panels_readable_with_float_noise_and_a_spike():
+    """Period in ms around the nominal, no offset label; latency log-scaled, spike marked."""
+    from eha_control.analysis.plots import _plt, panel_latency, panel_period, PlotContext
+    plt = _plt()
+    rng = np.random.default_rng(4)
+    n = 5000
+    periods = 1e-3 + rng.normal(0, 1e-15, n)           # float noise around 1 ms
+    periods[1234] = 48e-3                               # one stall ...
+    periods[2345] = 3e-3                                # ... and a short gap
+    t = np.cumsum(periods)
+    lat = rng.lognormal(np.log(0.6e-3), 0.2, n)
+    lat[4000] = 0.2                                     # a 200 ms latency spike
+    timing = {'_periods': periods, '_period_t': t, '_latency_reported': lat, '_state_t': t,
+              'steps': {'count': n, 'missed': 48}}
+    fig, (a1, a2) = plt.subplots(2, 1)
+    panel_period(a1, PlotContext(timing=timing), 0.0)
+    panel_latency(a2, PlotContext(timing=timing), 0.0)
+    fig.canvas.draw()
+    assert a1.yaxis.get_offset_text().get_text() == ''
+    labels = [tl.get_text() for tl in a1.get_yticklabels() if tl.get_text()]
+    assert '1.0' in labels or '1' in labels                    # the nominal reads as 1 ms
+    lo, hi = a1.get_ylim()
+    assert lo == 0.0 and 2.5 <= hi <= 6.5                      # the stall does not stretch it
+    legend = ' '.join(tx.get_text() for tx in a1.get_legend().get_texts())
+    assert 'max 48 ms' in ' '.join(tx.get_text() for tx in a1.texts)   # but is named
+    assert 'above' in legend and '48 missed periods' in legend
+    assert a2.get_yscale() == 'log'
+    lo, hi = a2.get_ylim()
+    p99 = np.percentile(lat, 99) * 1e3
+    assert lo < np.median(lat) * 1e3 < p99 < hi and hi >= 200  # median, p99 and the spike
+    assert {round(line.get_ydata()[0], 6) for line in a2.lines if len(line.get_ydata()) == 2} \
+        >= {round(np.median(lat) * 1e3, 6), round(p99, 6)}     # their lines are drawn
+    plt.close(fig)

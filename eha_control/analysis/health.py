@@ -107,10 +107,10 @@ def record(diagnostics: Iterable[Tuple[int, bytes]], until_ns: Optional[int] = N
                 prev = (level, kind)
             continue
         if (level, kind) != prev:     # else the same state reported again (periodic)
-            entering = level == ERROR and prev is not None and prev[0] == OK
-            faults += entering
+            # counted from controlling (as the supervisor counts); listed from any state
+            faults += level == ERROR and prev is not None and prev[0] == OK
             latches += kind == 'LATCHED'
-            add(t_ns, level, 'latch' if kind == 'LATCHED' else 'fault' if entering
+            add(t_ns, level, 'latch' if kind == 'LATCHED' else 'fault' if level == ERROR
                 else 'status', kind, message)
             prev = (level, kind)
             latched = kind == 'LATCHED'

@@ -29,6 +29,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from eha_control.analysis.stats import missed_periods
 from eha_control.analysis.trajectory import Trajectory
 
 MAX_POINTS = 4000
@@ -301,52 +302,125 @@ def panel_observer(ax, t, traj, ctx, ch, unit, scale=1.0, after=None):
         ax.legend(loc='upper right', fontsize='small')
 
 
-def panel_period(ax, ctx, t0):
+PERIOD_SPAN = (2.5, 6.0)   # the period axis: 0 to 2.5 nominal at least, 6 at most
+CLIP_QUANTILE = 99.9       # of the periods, the axis's top within PERIOD_SPAN
+
+
+def _plain_axis(ax, log: bool = False) -> None:
+    """Tick labels as plain numbers (no offset such as '1e-12+1', no 10^k on a log axis)."""
+    from matplotlib.ticker import FuncFormatter, NullFormatter, ScalarFormatter
+    if log:
+        plain = FuncFormatter(lambda v, _: f'{v:g}')
+        lo, hi = ax.get_ylim()
+        ax.yaxis.set_major_formatter(plain)
+        # under two decades the majors are too few: label the minor 2 and 5 too
+        two_five = FuncFormatter(lambda v, _: f'{v:g}' if v > 0 and round(
+            v / 10 ** np.floor(np.log10(v))) in (2, 5) else '')
+        ax.yaxis.set_minor_formatter(two_five if hi < 100 * lo else NullFormatter())
+    else:
+        fmt = ScalarFormatter(useOffset=False)
+        fmt.set_scientific(False)
+        ax.yaxis.set_major_formatter(fmt)
+
+
+def _clipped(ax, t, v, top, colour, what):
+    """Mark the values above ``top`` on the axis's top edge; annotate the largest."""
+    over = v > top
+    if not over.any():
+        return
+    ax.plot(t[over], np.full(int(over.sum()), top), '^', color=colour, ms=5, clip_on=False,
+            label=f'{what} above {top:.3g} ms ({int(over.sum())}, on the edge)')
+    k = int(np.argmax(np.where(over, v, -np.inf)))
+    ax.annotate(f'max {v[k]:.3g} ms', (t[k], top), xytext=(4, -12),
+                textcoords='offset points', fontsize='small', color=colour)
+
+
+def _legend(ax, outside: bool) -> None:
+    if outside:     # beside the axis: the panel's data stays uncovered
+        ax.legend(loc='upper left', bbox_to_anchor=(1.01, 1.0), fontsize='small',
+                  borderaxespad=0.0)
+    else:
+        ax.legend(loc='upper left', fontsize='small', framealpha=0.6)
+
+
+def panel_period(ax, ctx, t0, legend_outside=False):
+    """Stamp periods in ms on an axis around the nominal; long gaps marked on its edge."""
     tm = ctx.timing
     per, pt = tm.get('_periods'), tm.get('_period_t')
     if per is None or pt is None or not len(per):
         ax.text(0.5, 0.5, 'no loop timing', ha='center', transform=ax.transAxes)
         return
-    nominal = float(np.median(per))
-    _line(ax, pt - t0, per * 1e3, color='tab:blue', lw=0.8, label='measurement stamp period')
+    nominal = float(np.median(per)) * 1e3
+    per_ms, t = per * 1e3, pt - t0
+    lo, hi = PERIOD_SPAN
+    top = float(np.clip(1.15 * np.percentile(per_ms, CLIP_QUANTILE), lo * nominal,
+                        hi * nominal))
     cp, ct = tm.get('_controller_period'), tm.get('_state_t')
     if cp is not None and ct is not None and len(cp) == len(ct):
         ok = np.isfinite(cp)
-        _line(ax, ct[ok] - t0, cp[ok] * 1e3, color='tab:orange', lw=0.6, alpha=0.8,
-              label='controller measured dt')
-    miss = per >= 1.5 * nominal
+        _line(ax, ct[ok] - t0, np.minimum(cp[ok] * 1e3, top), color='tab:orange', lw=0.6,
+              alpha=0.6, label='controller measured dt')
+    _line(ax, t, np.minimum(per_ms, top), color='tab:blue', lw=0.7,
+          label='measurement stamp period')
+    miss = per_ms >= 1.5 * nominal
     if miss.any():
-        lost = int(np.sum(np.maximum(np.round(per[miss] / nominal) - 1, 0)))
-        ax.plot(pt[miss] - t0, per[miss] * 1e3, 'x', color='tab:red', ms=6,
-                label=f'{int(miss.sum())} gaps, {lost} missed periods')
+        lost = int(np.sum(missed_periods(per_ms[miss], nominal)))
+        inside = miss & (per_ms <= top)
+        ax.plot(t[inside], per_ms[inside], 'x', color='tab:red', ms=6,
+                label=f'{int(miss.sum())} gaps, {lost} missed periods (rig)')
+        _clipped(ax, t, per_ms, top, 'tab:red', 'gaps')
+    steps = tm.get('steps')
+    if steps:
+        ax.plot([], [], ' ', label=f'controller: {steps["missed"]} missed periods in '
+                                   f'{steps["count"]} steps')
     un = tm.get('_unanswered_t')
     if un is not None and len(un):
-        ax.plot(un - t0, np.full(len(un), nominal * 1e3), '|', color='tab:red', ms=14, mew=1.5,
+        ax.plot(un - t0, np.full(len(un), nominal), '|', color='tab:red', ms=14, mew=1.5,
                 label=f'no command for a measurement ({len(un)})')
-    ax.axhline(nominal * 1e3, color='k', lw=0.6, ls=':', label=f'nominal {nominal * 1e3:g} ms')
+    ax.axhline(nominal, color='k', lw=0.6, ls=':', label=f'nominal {nominal:.4g} ms')
+    ax.set_ylim(0.0, top * 1.04)
+    _plain_axis(ax)
     ax.set(ylabel='period [ms]')
-    ax.legend(loc='upper right', fontsize='small')
+    _legend(ax, legend_outside)
 
 
-def panel_latency(ax, ctx, t0):
+def panel_latency(ax, ctx, t0, legend_outside=False):
+    """Latencies in ms on a log axis (median and p99 visible, a spike not stretching it)."""
     tm = ctx.timing
-    drawn = False
-    for key, tkey, label, colour in (
-            ('_latency_reported', '_state_t', 'latency (controller: measurement to publish)',
-             'tab:purple'),
-            ('_latency_observed', '_latency_observed_t', 'latency (recorder: receive to receive)',
-             'tab:gray'),
-            ('_compute_time', '_state_t', 'compute time of a step', 'tab:green')):
+    drawn, lows, highs = False, [], []
+    for key, tkey, label, colour in (     # the controller's own latency drawn last, on top
+            ('_latency_observed', '_latency_observed_t', 'latency (recorder: receive to\n'
+             'receive)', 'tab:gray'),
+            ('_compute_time', '_state_t', 'compute time of a step', 'tab:green'),
+            ('_latency_reported', '_state_t', 'latency (controller: measurement\nto publish)',
+             'tab:purple')):
         v, tv = tm.get(key), tm.get(tkey)
-        if v is not None and tv is not None and len(v) == len(tv) and len(v):
-            ok = np.isfinite(v)
-            _line(ax, tv[ok] - t0, v[ok] * 1e3, color=colour, lw=0.7, label=label)
-            drawn = True
+        if v is None or tv is None or len(v) != len(tv) or not len(v):
+            continue
+        ok = np.isfinite(v) & (v > 0)        # a log axis: a 0 (or clock-skewed) value is off it
+        if not ok.any():
+            continue
+        ms, tt = v[ok] * 1e3, tv[ok] - t0
+        med, p99 = np.median(ms), np.percentile(ms, 99)
+        k = int(np.argmax(ms))
+        _line(ax, tt, ms, color=colour, lw=0.5, alpha=0.55 if colour == 'tab:gray' else 0.8,
+              label=f'{label}: median {med:.3g}, p99 {p99:.3g}, max {ms[k]:.3g} ms')
+        for q, ls in ((med, '--'), (p99, ':')):
+            ax.axhline(q, color=colour, lw=1.2, ls=ls)
+        if ms[k] > p99:
+            ax.plot(tt[k], ms[k], 'v', color=colour, ms=7, mec='k', mew=0.5)   # the max
+        lows.append(np.percentile(ms, 0.1))
+        highs.append(ms[k])
+        drawn = True
     if not drawn:
         ax.text(0.5, 0.5, 'no latency recorded', ha='center', transform=ax.transAxes)
         return
-    ax.set(ylabel='time [ms]')
-    ax.legend(loc='upper right', fontsize='small')
+    ax.set_yscale('log')
+    ax.set_ylim(min(lows) / 2, max(highs) * 3)
+    _plain_axis(ax, log=True)
+    ax.plot([], [], 'k--', lw=1.0, label='median (dashed), p99 (dotted),\nmax (triangle)')
+    ax.set(ylabel='time [ms] (log scale)')
+    _legend(ax, legend_outside)
 
 
 def _grid(axes):
@@ -434,9 +508,9 @@ def plot_run(traj: Trajectory, out: Path, ctx: Optional[PlotContext] = None) -> 
         'against truth' if has_truth else '(no ground truth in this bag)'))
     paths.append(_save(fig, out / 'observer.png'))
 
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
-    panel_period(a1, ctx, t0)
-    panel_latency(a2, ctx, t0)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(13, 7.5), sharex=True)
+    panel_period(a1, ctx, t0, legend_outside=True)
+    panel_latency(a2, ctx, t0, legend_outside=True)
     a2.set_xlabel('time [s]')
     _grid((a1, a2))
     _finish(fig, ctx, 'Loop timing over the run (misses marked)')

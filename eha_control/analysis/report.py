@@ -123,7 +123,8 @@ def supervisor_lines(sup: Dict, limit: Optional[int] = None) -> list:
     """Return the record as text lines: the counts, then one line per entry (``limit``)."""
     restarts = sup.get('restarts')
     rec = sup.get('record') or []
-    head = (f'supervisor: {sup["faults"]} faults, {sup.get("latches", 0)} latches, '
+    head = (f'supervisor: {sup["faults"]} faults (entries from controlling), '
+            f'{sup.get("latches", 0)} latches, '
             f'{"n/a (not in this bag)" if restarts is None else restarts} observer restarts'
             f'{", ended LATCHED" if sup["latched"] else ""}'
             f'{"" if rec else "; no /diagnostics from the controller in this bag"}')
