@@ -63,6 +63,11 @@ SIM_TRUTH = 'sim/truth'
 SIM_TRUTH_FIELDS = ('velocity', 'spool_rate', 'd2', 'd3', 'd5')
 
 DIAGNOSTICS = '/diagnostics'       # diagnostic_msgs/DiagnosticArray (absolute name)
+# The controller's status there: name 'eha_control: <node's full name>', this
+# hardware_id, and these values (strings of numbers but 'fault', the Fault
+# name, and 'controller')
+DIAGNOSTICS_HARDWARE_ID = 'eha'
+DIAGNOSTIC_KEYS = ('steps', 'missed_periods', 'restarts', 'fault', 'controller')
 CLOCK = '/clock'                   # rosgraph_msgs/Clock, lockstep loop only
 
 # names that bags of version 0.1 used (the bag reader still finds them)
@@ -80,6 +85,7 @@ MEASUREMENT_TOPICS = (
     (LOAD_PRESSURE, FLUID_PRESSURE, None),
     (SPOOL, JOINT_STATE, 'spool'),
 )
+COMMAND_JOINT = ('valve', 'effort')   # the command's joint and the JointState array of u
 
 # Plausible ranges a driver's values must stay inside (check-driver, watchdog).
 PLAUSIBLE = {

@@ -433,16 +433,16 @@ class FtdotcNode(ManagedNode):
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         status = DiagnosticStatus()
         status.name = 'eha_control: ' + self.get_fully_qualified_name()
-        status.hardware_id = 'eha'
+        status.hardware_id = contract.DIAGNOSTICS_HARDWARE_ID
         level, status.message = self.sup.status() if self.sup else ('warn', 'not active')
         status.level = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN,
                         'error': DiagnosticStatus.ERROR}[level]
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in (
-            ('steps', self.sup.steps if self.sup else 0),
-            ('missed_periods', self.stats.missed if self.stats else 0),
-            ('restarts', self.sup.restarts if self.sup else 0),
-            ('fault', self.sup.fault.name if self.sup else 'INACTIVE'),
-            ('controller', self.controller.name if self.controller else 'none'))]
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in zip(
+            contract.DIAGNOSTIC_KEYS, (
+                self.sup.steps if self.sup else 0, self.stats.missed if self.stats else 0,
+                self.sup.restarts if self.sup else 0,
+                self.sup.fault.name if self.sup else 'INACTIVE',
+                self.controller.name if self.controller else 'none'), strict=True)]
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [status]
