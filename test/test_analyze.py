@@ -399,7 +399,7 @@ def _status(stamp_ns: int, level: int, fault: str, message: str, restarts: int) 
 
 @pytest.fixture(scope='module')
 def fault_bag(tmp_path_factory):
-    """A 6 s bag whose controller reports the SCRIPT (the synthetic writer's 1 Hz slot)."""
+    """Write a 6 s bag whose controller reports the SCRIPT (the synthetic 1 Hz slot)."""
     from eha_control.bag import synth
     bag = tmp_path_factory.mktemp('faults') / 'faults'
     mp = pytest.MonkeyPatch()

@@ -135,6 +135,7 @@ def test_foxglove_layout_tree_refers_to_its_panels():
     assert set(ids) == set(config), set(config) ^ set(ids)   # every panel placed, none missing
 
 
-@pytest.mark.parametrize('bad', ['/eha/piston/piston/velocity', '/eha/ftdotc_node/state/e3/position'])
+@pytest.mark.parametrize('bad', ['/eha/piston/piston/velocity',
+                                 '/eha/ftdotc_node/state/e3/position'])
 def test_a_series_outside_the_contract_is_caught(bad):
     assert bad not in plotjuggler_series()
