@@ -467,8 +467,8 @@ def test_timing_panels_readable_with_float_noise_and_a_spike():
     lo, hi = a1.get_ylim()
     assert lo == 0.0 and 2.5 <= hi <= 6.5                      # the stall does not stretch it
     legend = ' '.join(tx.get_text() for tx in a1.get_legend().get_texts())
-    assert 'max 48 ms' in ' '.join(tx.get_text() for tx in a1.texts)   # but is named
-    assert 'above' in legend and '48 missed periods' in legend
+    assert 'gaps above' in legend and 'max 48 ms' in legend     # but is marked and named
+    assert '48 missed periods' in legend
     assert a2.get_yscale() == 'log'
     lo, hi = a2.get_ylim()
     p99 = np.percentile(lat, 99) * 1e3

@@ -324,15 +324,12 @@ def _plain_axis(ax, log: bool = False) -> None:
 
 
 def _clipped(ax, t, v, top, colour, what):
-    """Mark the values above ``top`` on the axis's top edge; annotate the largest."""
+    """Mark the values above ``top`` on the axis's top edge; the legend names the largest."""
     over = v > top
-    if not over.any():
-        return
-    ax.plot(t[over], np.full(int(over.sum()), top), '^', color=colour, ms=5, clip_on=False,
-            label=f'{what} above {top:.3g} ms ({int(over.sum())}, on the edge)')
-    k = int(np.argmax(np.where(over, v, -np.inf)))
-    ax.annotate(f'max {v[k]:.3g} ms', (t[k], top), xytext=(4, -12),
-                textcoords='offset points', fontsize='small', color=colour)
+    if over.any():
+        ax.plot(t[over], np.full(int(over.sum()), top), '^', color=colour, ms=5, clip_on=False,
+                label=f'{what} above {top:.3g} ms: {int(over.sum())} on the edge, '
+                      f'max {np.max(v[over]):.3g} ms')
 
 
 def _legend(ax, outside: bool) -> None:
@@ -340,7 +337,7 @@ def _legend(ax, outside: bool) -> None:
         ax.legend(loc='upper left', bbox_to_anchor=(1.01, 1.0), fontsize='small',
                   borderaxespad=0.0)
     else:
-        ax.legend(loc='upper left', fontsize='small', framealpha=0.6)
+        ax.legend(loc='upper left', fontsize='x-small', framealpha=0.6)
 
 
 def panel_period(ax, ctx, t0, legend_outside=False):
@@ -360,6 +357,7 @@ def panel_period(ax, ctx, t0, legend_outside=False):
         ok = np.isfinite(cp)
         _line(ax, ct[ok] - t0, np.minimum(cp[ok] * 1e3, top), color='tab:orange', lw=0.6,
               alpha=0.6, label='controller measured dt')
+        _clipped(ax, ct[ok] - t0, cp[ok] * 1e3, top, 'tab:orange', 'controller dt')
     _line(ax, t, np.minimum(per_ms, top), color='tab:blue', lw=0.7,
           label='measurement stamp period')
     miss = per_ms >= 1.5 * nominal
@@ -547,8 +545,11 @@ def _summary_text(ctx: PlotContext) -> str:
              f'u_max = {f("u_max", unit=" V")}, TV(u) = {f("u_tv", unit=" V", digits=4)}']
     mp = (ctx.timing.get('measurement_period') or {}) if ctx.timing else {}
     if mp:
-        lines.append(f'loop {mp["rate_hz"]:.1f} Hz, missed {100 * mp["missed_fraction"]:.3g} %, '
-                     f'jitter p99 {mp["jitter_p99"] * 1e3:.3g} ms')
+        st = ctx.timing.get('steps') or {}
+        ctl = (f', controller {st["missed"]} missed periods in {st["count"]} steps'
+               if st else '')
+        lines.append(f'loop {mp["rate_hz"]:.1f} Hz, rig missed {100 * mp["missed_fraction"]:.3g} %'
+                     f'{ctl}, jitter p99 {mp["jitter_p99"] * 1e3:.3g} ms')
     if ctx.velocity:
         lines.append('v: ' + ('true velocity (sim)' if ctx.velocity.startswith('true')
                               else 'measured position, S-G differentiated'))
