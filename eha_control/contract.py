@@ -67,7 +67,7 @@ DIAGNOSTICS = '/diagnostics'       # diagnostic_msgs/DiagnosticArray (absolute n
 # hardware_id, and these values (strings of numbers but 'fault', the Fault
 # name, and 'controller')
 DIAGNOSTICS_HARDWARE_ID = 'eha'
-DIAGNOSTIC_KEYS = ('steps', 'missed_periods', 'restarts', 'fault', 'controller')
+DIAGNOSTIC_KEYS = ('steps', 'missed_periods', 'faults', 'restarts', 'fault', 'controller')
 CLOCK = '/clock'                   # rosgraph_msgs/Clock, lockstep loop only
 
 # names that bags of version 0.1 used (the bag reader still finds them)

@@ -370,26 +370,30 @@ def test_foxglove_index_table_is_the_contract():
 
 
 # -- the supervisor's record: report.md and the console --------------------------------
-SCRIPT = {   # second of the run -> what the controller's /diagnostics said then
-    0: (1, 'WAITING', 'waiting for measurements', 0),
-    1: (0, 'NONE', 'controlling', 1),
-    2: (2, 'STALE', 'watchdog: stale measurements: newest set is 51.0 ms old', 1),
-    3: (0, 'NONE', 'controlling', 2),                      # the observer restarted
-    4: (2, 'LATCHED', 'watchdog: latched after 5 faults within 10 s', 2),
-    5: (2, 'LATCHED', 'watchdog: latched after 5 faults within 10 s', 2),   # periodic
+SCRIPT = {   # second of the run -> (level, fault, message, restarts, faults) on /diagnostics
+    0: (1, 'WAITING', 'waiting for measurements', 0, 0),
+    # a fault at the first steps: the node's OK never went out, its own count says 1
+    1: (2, 'STALE', 'watchdog: stale measurements: newest set is 51.0 ms old', 1, 1),
+    2: (0, 'NONE', 'controlling', 2, 1),                   # the observer restarted
+    3: (2, 'LATCHED', 'watchdog: latched after 5 faults within 10 s', 2, 2),
+    4: (2, 'LATCHED', 'watchdog: latched after 5 faults within 10 s', 2, 2),   # periodic
+    5: (2, 'LATCHED', 'watchdog: latched after 5 faults within 10 s', 2, 2),
 }
 
 
-def _status(stamp_ns: int, level: int, fault: str, message: str, restarts: int) -> bytes:
+def _status(stamp_ns: int, level: int, fault: str, message: str, restarts: int, faults: int,
+            counts: bool = True) -> bytes:
     from eha_control.bag.writer import typestore
     ts = typestore()
     t = ts.types
     sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
-    values = [t['diagnostic_msgs/msg/KeyValue'](key=k, value=str(v)) for k, v in (
-        ('steps', 0), ('missed_periods', 0), ('restarts', restarts), ('fault', fault))]
+    values = [('steps', 0), ('missed_periods', 0), ('fault', fault)]
+    if counts:                                  # a controller before they were reported: none
+        values += [('faults', faults), ('restarts', restarts)]
     status = t['diagnostic_msgs/msg/DiagnosticStatus'](
         level=level, name='eha_control: /eha/ftdotc_node', message=message,
-        hardware_id='eha', values=values)
+        hardware_id='eha',
+        values=[t['diagnostic_msgs/msg/KeyValue'](key=k, value=str(v)) for k, v in values])
     msg = t['diagnostic_msgs/msg/DiagnosticArray'](
         header=t['std_msgs/msg/Header'](
             stamp=t['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id=''),
@@ -418,28 +422,33 @@ def test_report_and_console_show_the_supervisor_record(fault_bag, tmp_path, caps
     assert ('supervisor: 2 faults (entries from controlling), 1 latches, 1 observer restarts, '
             'ended LATCHED') in out
     lines = [ln.split() for ln in out.splitlines()]
-    assert ['2.000', 's', 'error', 'fault', 'watchdog:', 'stale'] in [ln[:6] for ln in lines]
-    assert ['3.000', 's', 'ok', 'restart'] in [ln[:4] for ln in lines]
-    assert ['4.000', 's', 'error', 'latch'] in [ln[:4] for ln in lines]
+    assert ['1.000', 's', 'error', 'fault', 'watchdog:', 'stale'] in [ln[:6] for ln in lines]
+    assert ['2.000', 's', 'ok', 'restart'] in [ln[:4] for ln in lines]
+    assert ['3.000', 's', 'error', 'latch'] in [ln[:4] for ln in lines]
     report = (tmp_path / 'report.md').read_text()
     assert '## Supervisor' in report and 'the run ended **LATCHED**' in report
-    assert '| 2.000 | error | fault | watchdog: stale measurements' in report
-    assert '| 3.000 | ok | restart | observer restarted |' in report
-    assert report.count('| latch |') == 1                  # the periodic repeat is not listed
+    assert '(entries from controlling into a fault): **2**' in report
+    assert '| 1.000 | error | fault | watchdog: stale measurements' in report
+    assert '| 2.000 | ok | restart | observer restarted |' in report
+    assert report.count('| latch |') == 1                  # the periodic repeats are not listed
     sup = json.loads((tmp_path / 'analysis.json').read_text())['supervision']
     assert (sup['faults'], sup['latches'], sup['restarts'], sup['latched']) == (2, 1, 1, True)
-    assert [e['what'] for e in sup['record']] == ['status', 'status', 'fault', 'status',
-                                                  'restart', 'latch']
+    assert [e['what'] for e in sup['record']] == ['status', 'fault', 'status', 'restart',
+                                                  'latch']
 
 
-def test_record_lists_what_follows_the_run_without_counting_it():
+def test_record_counts_what_the_controller_counted_until_the_end():
     from eha_control.analysis.health import record
     diags = [(int(k * 1e9), _status(int(k * 1e9), *SCRIPT[k])) for k in (0, 1, 2, 3)]
     full = record(diags)
-    assert (full['faults'], full['restarts']) == (1, 1)
-    cut = record(diags, end_ns=int(1.5e9))
-    assert (cut['faults'], cut['restarts']) == (0, 0)
-    assert [e['what'] for e in cut['entries']] == ['status', 'status', 'after end', 'after end']
+    assert (full['faults'], full['restarts'], full['latches']) == (2, 1, 1)
+    cut = record(diags, end_ns=int(1.5e9))          # what follows the rig's end: listed only
+    assert (cut['faults'], cut['restarts'], cut['latched']) == (1, 0, False)
+    assert [e['what'] for e in cut['entries']] == ['status', 'fault', 'after end', 'after end']
+    # a controller that did not report its counts: faults are the transitions from OK
+    legacy = record([(t, _status(t, *SCRIPT[k], counts=False))
+                     for k, t in ((k, int(k * 1e9)) for k in (0, 1, 2, 3))])
+    assert (legacy['faults'], legacy['restarts']) == (1, None)
     assert record([])['restarts'] is None and record([])['entries'] == []
 
 

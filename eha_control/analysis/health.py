@@ -23,8 +23,10 @@ every change of status, so entries are transitions OK -> ERROR.
 
 :func:`record` is the same as a table for report.md and the console: each
 change of status, entry into a latch and observer restart with its time from
-the run's start, and the counts.  Restarts come from the ``restarts`` value
-the controller reports (bags of older versions have none: ``restarts`` None).
+the run's start, and the counts.  Faults and restarts are the controller's
+own counts (the ``faults`` and ``restarts`` values it reports); a bag from a
+controller that did not report them has faults counted as transitions from
+OK to ERROR and ``restarts`` None.
 """
 
 from typing import Dict, Iterable, List, Optional, Tuple
@@ -93,9 +95,10 @@ def record(diagnostics: Iterable[Tuple[int, bytes]], until_ns: Optional[int] = N
     first = statuses[0][0] if statuses else None
     t0 = first if t0_ns is None else t0_ns
     entries: List[Dict[str, object]] = []
-    faults = latches = 0
-    restarts: Optional[int] = None      # restarts seen (None: the bag does not say)
-    prev, last, latched = None, None, False
+    entered = latches = 0               # entries from controlling seen as transitions
+    counts: Dict[str, Optional[int]] = {'faults': None, 'restarts': None}   # the node's own
+    last: Dict[str, Optional[int]] = {'faults': None, 'restarts': None}
+    prev, latched = None, False
 
     def add(t_ns, level, what, kind, message):
         entries.append({'t': (t_ns - t0) * 1e-9, 't_ns': t_ns, 'level': LEVELS[level],
@@ -108,25 +111,32 @@ def record(diagnostics: Iterable[Tuple[int, bytes]], until_ns: Optional[int] = N
             continue
         if (level, kind) != prev:     # else the same state reported again (periodic)
             # counted from controlling (as the supervisor counts); listed from any state
-            faults += level == ERROR and prev is not None and prev[0] == OK
+            entered += level == ERROR and prev is not None and prev[0] == OK
             latches += kind == 'LATCHED'
             add(t_ns, level, 'latch' if kind == 'LATCHED' else 'fault' if level == ERROR
                 else 'status', kind, message)
             prev = (level, kind)
             latched = kind == 'LATCHED'
-        r = values.get('restarts', '')
-        if not r.isdigit():
-            continue
-        r = int(r)
-        restarts = restarts or 0
-        if last is not None and r != last:
-            base = 0 if r < last else last       # fewer: configured again (a new count)
-            n = r - base - (base == 0)          # the count includes the first start
-            if n > 0:
-                restarts += n
+        for key in counts:
+            text = values.get(key, '')
+            if not text.isdigit():
+                continue
+            n = _rise(last[key], int(text), includes_start=key == 'restarts')
+            counts[key] = (counts[key] or 0) + n
+            last[key] = int(text)
+            if key == 'restarts' and n > 0:
                 add(t_ns, OK, 'restart', kind,
                     f'observer restarted{f" ({n} times)" if n > 1 else ""}')
-        last = r
-    return {'faults': faults, 'latches': latches, 'restarts': restarts,
-            'latched': latched, 'entries': entries,
-            't0_ns': t0}
+    # the supervisor's own count when the bag has it: an entry whose OK the
+    # node never published (a fault at the first steps) is no transition
+    faults = entered if counts['faults'] is None else counts['faults']
+    return {'faults': faults, 'latches': latches, 'restarts': counts['restarts'],
+            'latched': latched, 'entries': entries, 't0_ns': t0}
+
+
+def _rise(last: Optional[int], value: int, includes_start: bool) -> int:
+    """Return how much a cumulative count rose (a drop: configured again, a new count)."""
+    if last is None or value == last:
+        return 0
+    base = 0 if value < last else last
+    return max(value - base - (includes_start and base == 0), 0)    # the first start

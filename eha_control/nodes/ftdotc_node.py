@@ -440,7 +440,7 @@ class FtdotcNode(ManagedNode):
         status.values = [KeyValue(key=k, value=str(v)) for k, v in zip(
             contract.DIAGNOSTIC_KEYS, (
                 self.sup.steps if self.sup else 0, self.stats.missed if self.stats else 0,
-                self.sup.restarts if self.sup else 0,
+                self.sup.fault_entries if self.sup else 0, self.sup.restarts if self.sup else 0,
                 self.sup.fault.name if self.sup else 'INACTIVE',
                 self.controller.name if self.controller else 'none'), strict=True)]
         msg = DiagnosticArray()
