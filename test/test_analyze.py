@@ -401,19 +401,46 @@ def _status(stamp_ns: int, level: int, fault: str, message: str, restarts: int, 
     return bytes(ts.serialize_cdr(msg, 'diagnostic_msgs/msg/DiagnosticArray'))
 
 
-@pytest.fixture(scope='module')
-def fault_bag(tmp_path_factory):
-    """Write a 6 s bag whose controller reports the SCRIPT (the synthetic 1 Hz slot)."""
+def _scripted_bag(bag, script, duration, drop_commands=()):
+    """Write a synthetic bag whose /diagnostics (its 1 Hz slot) says what ``script`` says."""
     from eha_control.bag import synth
-    bag = tmp_path_factory.mktemp('faults') / 'faults'
     mp = pytest.MonkeyPatch()
     mp.setattr(synth, '_diagnostic', lambda stamp_ns, level, message: _status(
-        stamp_ns, *SCRIPT[int(round(stamp_ns * 1e-9))]))
+        stamp_ns, *script[int(round(stamp_ns * 1e-9))]))
     try:
-        write_trajectory_bag(synthetic_trajectory(6.0, seed=3), bag)
+        write_trajectory_bag(synthetic_trajectory(duration, seed=3), bag,
+                             drop_commands=drop_commands)
     finally:
         mp.undo()
     return bag
+
+
+@pytest.fixture(scope='module')
+def fault_bag(tmp_path_factory):
+    """Write a 6 s bag whose controller reports the SCRIPT."""
+    return _scripted_bag(tmp_path_factory.mktemp('faults') / 'faults', SCRIPT, 6.0)
+
+
+def test_an_inactive_gap_is_no_missed_period_for_the_node_nor_the_analysis(tmp_path):
+    """Inactive from 0.3 s; activated at 1 s (WAITING, with the first step); a gap at 2.5 s."""
+    from eha_control.analysis.timing import loop_timing
+    from eha_control.bag import read_run
+    from eha_control.nodes.loopstats import LoopStats
+    script = {0: (0, 'NONE', 'controlling', 1, 0),
+              1: (1, 'WAITING', 'waiting for measurements', 1, 0),
+              2: (0, 'NONE', 'controlling', 2, 0), 3: (0, 'NONE', 'controlling', 2, 0)}
+    inactive, stall = range(300, 1000), range(2500, 2600)
+    bag = _scripted_bag(tmp_path / 'bag', script, 3.5, [*inactive, *stall])
+    steps = loop_timing(read_run(bag))['steps']
+    stats = LoopStats(1e-3, u_max=10.0)
+    n = len(synthetic_trajectory(3.5, seed=3))
+    for k in range(n):
+        if k == inactive[-1] + 1:
+            stats.resume()                   # what ftdotc_node does at activation
+        if k not in inactive and k not in stall:
+            stats.step(k * 1_000_000, 1e-4, 1e-3, 0.0, 0.0)
+    assert steps['missed'] == stats.summary()['missed'] == len(stall)
+    assert steps['count'] == stats.steps == n - len(inactive) - len(stall)
 
 
 def test_report_and_console_show_the_supervisor_record(fault_bag, tmp_path, capsys):

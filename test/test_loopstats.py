@@ -115,16 +115,33 @@ def test_missed_periods_definition(gap, missed):
 
 
 def test_one_definition_for_node_exit_line_and_analysis():
-    from eha_control.nodes import loopstats, sim_node
+    from eha_control.nodes import loopstats
     assert loopstats.missed_periods is stats_module.missed_periods
     assert timing_module.missed_periods is stats_module.missed_periods
-    assert sim_node.missed_periods is stats_module.missed_periods
     stats = LoopStats(1e-3, u_max=10.0)
     assert stats.exit_line() == 'ftdotc_node: stopped after 0 steps, 0 missed periods'
     for k in (0, 1, 4, 5):           # 1 -> 4: three periods, two missed
         stats.step(500_000_000 + k * 1_000_000, 1e-4, 1e-3, 0.0, 0.0)
     assert stats.exit_line() == 'ftdotc_node: stopped after 4 steps, 2 missed periods'
     assert stats.summary()['missed'] == 2
+
+
+def test_an_activation_resumes_the_count_without_the_inactive_gap():
+    stats = LoopStats(1e-3, u_max=10.0)
+    stats.resume()                           # activated, never stepped: still a summary
+    assert stats.summary()['steps'] == 0
+    stats.step(0, 1e-4, 1e-3, 0.0, 0.0)
+    stats.resume()                           # deactivated after one step, no step since
+    assert stats.summary()['duration'] == 0.0
+    stats = LoopStats(1e-3, u_max=10.0)
+    for ms in (0, 1, 2):
+        stats.step(ms * 1_000_000, 1e-4, 1e-3, 0.0, 0.0)
+    stats.resume()                           # deactivated, activated again
+    for ms in (500, 501, 504):               # 501 -> 504: two missed
+        stats.step(ms * 1_000_000, 1e-4, 1e-3, 0.0, 0.0)
+    got = stats.summary()
+    assert (got['steps'], got['missed']) == (6, 2)
+    assert got['duration'] == pytest.approx(0.504)      # from the first step of the run
 
 
 def test_missed_periods_count_from_the_first_controlled_step(tmp_path):

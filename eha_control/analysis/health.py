@@ -59,6 +59,18 @@ def _statuses(diagnostics, until_ns, namespace) -> List[Tuple[int, int, str, str
     return statuses
 
 
+def activation_times(diagnostics: Iterable[Tuple[int, bytes]],
+                     namespace: str = contract.DEFAULT_NAMESPACE) -> List[int]:
+    """
+    Return the log times (ns) of the controller's WAITING statuses: an activation.
+
+    ftdotc_node reports one at each activation, before the first step of it (the
+    INACTIVE status at a deactivation can arrive among its last steps' states).
+    """
+    return [t for t, _, kind, _, _ in _statuses(diagnostics, None, namespace)
+            if kind == 'WAITING']
+
+
 def supervision(diagnostics: Iterable[Tuple[int, bytes]], until_ns: Optional[int] = None,
                 namespace: str = contract.DEFAULT_NAMESPACE) -> Dict[str, object]:
     """

@@ -22,7 +22,9 @@ Loop timing comes from stamps, never from the analysis machine's clock:
   missed between them, by :func:`~eha_control.analysis.stats.missed_periods`
   (the definition ftdotc_node's exit line and loop statistics use) with the
   controller's nominal period (``rate_hz`` of the run's controller
-  parameters, else the measurement's): from the first controlled step on.
+  parameters, else the measurement's): from the first controlled step on,
+  and not across a gap with an activation in it (a WAITING status on
+  /diagnostics: a deactivate and activate; ftdotc_node's ``resume``).
 * ``measurement_period``: differences of successive distinct ``piston``
   stamps; the nominal period is their median.  Jitter = |period - nominal|
   (median, p99, max, in s).  ``missed``: the rig's missed periods by the same
@@ -45,9 +47,16 @@ from typing import Dict, Optional
 import numpy as np
 
 from eha_control import contract
+from eha_control.analysis.health import activation_times
 from eha_control.analysis.stats import finite_rms, missed_periods, spread
 from eha_control.analysis.trajectory import Trajectory
 from eha_control.bag.reader import Run
+
+
+# s: how much later than its first step's state a recorder may log an activation's
+# status (8.5 ms measured on this loaded 2-core machine); the largest gap within
+# it is the inactive one
+ACTIVATION_TOLERANCE = 0.25
 
 
 def loop_timing(run: Run) -> Dict[str, object]:
@@ -55,8 +64,11 @@ def loop_timing(run: Run) -> Dict[str, object]:
     out: Dict[str, object] = {}
     piston = run.topic(contract.PISTON)
     stamps = np.unique(piston.stamp_ns)
-    steps = (np.unique(run.topic(contract.CONTROLLER_STATE).stamp_ns)
-             if run.has(contract.CONTROLLER_STATE) else np.zeros(0, dtype=np.int64))
+    steps = np.zeros(0, dtype=np.int64)
+    if run.has(contract.CONTROLLER_STATE):
+        st = run.topic(contract.CONTROLLER_STATE)
+        steps, first = np.unique(st.stamp_ns, return_index=True)
+        steps_recv = np.maximum.accumulate(st.receive_ns[first])
     nominal = None
     if len(stamps) > 2:
         periods = np.diff(stamps) * 1e-9
@@ -79,11 +91,24 @@ def loop_timing(run: Run) -> Dict[str, object]:
     if len(steps):
         rate = _rate_hz(run.metadata)
         dt = 1.0 / rate if rate else nominal
-        missed = int(np.sum(missed_periods(np.diff(steps) * 1e-9, dt))) if dt else 0
+        gaps = missed_periods(np.diff(steps) * 1e-9, dt) if dt else np.zeros(len(steps) - 1)
+        # the gap with an activation in it (the controller was inactive) misses none:
+        # the largest near its status, which may be logged after the first step
+        tol = ACTIVATION_TOLERANCE * 1e9
+        for w in activation_times(run.diagnostics, run.namespace):
+            lo = max(int(np.searchsorted(steps_recv, w - tol)) - 1, 0)
+            hi = min(int(np.searchsorted(steps_recv, w + tol, side='right')), len(gaps))
+            if lo < hi:
+                gaps[lo + int(np.argmax(np.diff(steps[lo:hi + 1])))] = 0
+        missed = int(np.sum(gaps))
+        drops = (run.recorder or {}).get('drops') or {}
         out['steps'] = {
             'count': int(len(steps)), 'nominal': dt, 'missed': missed,
             'missed_fraction': missed / (len(steps) + missed),
             'first': int(steps[0]) * 1e-9, 'last': int(steps[-1]) * 1e-9,
+            # steps the node took that the bag lacks: here they count as missed
+            'dropped_by_recorder': int(drops.get(
+                contract.topic(run.namespace, contract.CONTROLLER_STATE), 0)),
         }
     if run.has(contract.VALVE_COMMAND):
         cmd = run.topic(contract.VALVE_COMMAND)

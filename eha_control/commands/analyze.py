@@ -84,8 +84,11 @@ def run(args) -> int:
               f'missed {100 * mp["missed_fraction"]:.3f} %')
     st = result['timing'].get('steps')
     if st:      # the definition of ftdotc_node's exit line
+        lost = st.get('dropped_by_recorder')
         print(f'  controller: {st["count"]} steps, {st["missed"]} missed periods '
-              f'({100 * st["missed_fraction"]:.3f} %)')
+              f'({100 * st["missed_fraction"]:.3f} %)'
+              + (f'; {lost} of its state messages the recorder dropped count as missed'
+                 if lost else ''))
     lat = result['timing'].get('latency_reported') or {}
     if lat.get('n'):
         print(f'  latency (controller): median {lat["median"] * 1e3:.3f} ms, '

@@ -205,7 +205,9 @@ class FtdotcNode(ManagedNode):
         """Reset the observer from the current measurements and start the loop."""
         with self.tick_lock:
             self._log(self.sup.activate())   # clears a latch: the explicit reset
+            self.stats.resume()              # the inactive gap is no missed period
             self.active = True
+            self.publish_diagnostics()       # WAITING: a bag's analysis sees the activation
         self.get_logger().info('active')
         return super().on_activate(state)
 

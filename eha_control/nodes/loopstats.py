@@ -24,7 +24,8 @@ bag, seen from the controller:
   steps (:func:`eha_control.analysis.stats.missed_periods`, the definition
   ``eha analyze`` applies to the ``~/state`` stamps of a bag), so from the
   first controlled step on: a set the controller never stepped on counts, a
-  wait before the first step or after the last does not;
+  wait before the first step, after the last or while inactive (``resume``
+  at each activation) does not;
 * ``latency``: the controller's measurement-to-publish latency (the
   ``latency`` field), median and p99 from a histogram of LATENCY_BIN, max exact;
 * ``period_max``: the largest measured stamp interval (``period``), i.e. dt;
@@ -61,6 +62,7 @@ class LoopStats:
         self.steps = 0
         self.first_ns: Optional[int] = None
         self.last_ns: Optional[int] = None
+        self.prev_ns: Optional[int] = None    # the last step of this activation
         self.missed = 0
         self.lat_max = -math.inf
         self.lat_min = math.inf
@@ -77,12 +79,11 @@ class LoopStats:
         """Record one step: its measurement stamp, latency and dt (s), e1 (m), u (V)."""
         self.steps += 1
         self.faults = faults
-        last = self.last_ns
-        if last is None:
+        if self.first_ns is None:
             self.first_ns = stamp_ns
-        else:
-            self.missed += int(missed_periods(stamp_ns - last, self.dt_ns))
-        self.last_ns = stamp_ns
+        if self.prev_ns is not None:
+            self.missed += int(missed_periods(stamp_ns - self.prev_ns, self.dt_ns))
+        self.last_ns = self.prev_ns = stamp_ns
         if latency == latency:                      # not NaN
             i = int(latency / LATENCY_BIN) if latency > 0 else 0
             self.hist[i if i < LATENCY_BINS else LATENCY_BINS - 1] += 1
@@ -101,6 +102,10 @@ class LoopStats:
                 self.e1_max = abs(e1)
             if abs(u) >= self.u_sat:
                 self.saturated += 1
+
+    def resume(self) -> None:
+        """Start a new activation: the gap to its first step is no missed period."""
+        self.prev_ns = None
 
     def exit_line(self) -> str:
         """Return the node's closing line: steps and missed periods (this definition)."""

@@ -49,7 +49,6 @@ import threading
 import time
 
 from eha_control import contract
-from eha_control.analysis.stats import missed_periods
 from eha_control.control.model import NominalModel
 from eha_control.nodes.common import (check_namespace, COMMAND_SUB_QOS, contract_names,
                                       fluid_pressure, former_parameter, joint_state,
@@ -247,10 +246,11 @@ class SimNode:
             self.stamp_offset_ns = wall_ns - seconds_to_ns(self.rig.t)
             previous = self.t_ns
             self.publish()
-            # the one definition, as analysis/timing.py counts the piston stamps
-            # of a bag (eha demo --record off reports it)
-            if self.steps:
-                self.missed += int(missed_periods(self.t_ns - previous, period * 1e9))
+            # as analysis/timing.py counts them in a bag: a gap of g periods
+            # (g >= 1.5) is round(g) - 1 missed (eha demo --record off reports it)
+            gap = (self.t_ns - previous) / (period * 1e9) if self.steps else 0.0
+            if gap >= 1.5:
+                self.missed += int(round(gap)) - 1
             self.steps += 1
             if self.steps % int(round(0.5 / period)) == 0:
                 print(f'sim_node: t = {self.rig.t:.3f} s', file=sys.stderr, flush=True)
