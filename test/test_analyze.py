@@ -277,6 +277,15 @@ def test_decimation_keeps_extremes():
     assert len(tt) <= 4100 and yy.max() == 5.0 and tt[-1] == t[-1]
 
 
+def test_decimation_keeps_a_pause_a_break_in_the_line():
+    from eha_control.analysis.plots import _broken, decimate
+    t = np.r_[np.arange(0.0, 4.5, 1e-3), np.arange(6.1, 10.0, 1e-3)]   # inactive 4.5-6.1 s
+    tt, yy = decimate(*_broken(t, np.sin(t), 0.05))
+    gap = np.nonzero(np.isnan(yy))[0]
+    assert len(gap) == 1 and tt[gap[0] - 1] < 4.5 and tt[gap[0] + 1] >= 6.1
+    assert np.all(np.diff(tt[np.isfinite(yy)]) >= 0) and len(tt) <= 4100
+
+
 def _sim_without_truth(sim_bag, tmp_path, v_hat_bias=0.0, **kw):
     """Write the simulated run as a real rig's bag: no sim/truth; v_hat biased if asked."""
     from eha_control.analysis.trajectory import Trajectory

@@ -59,9 +59,15 @@ def decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS
     first = np.minimum(lo, hi)
     second = np.maximum(lo, hi)
     rows = np.arange(bins)
-    tt = np.column_stack([tb[rows, first], tb[rows, second]]).ravel()
-    yy = np.column_stack([yb[rows, first], yb[rows, second]]).ravel()
-    return tt, yy
+    # a NaN (a break in the line) stays one, in its place between the two
+    gap = np.isnan(yb)
+    nan_at = np.where(gap.any(axis=1), np.argmax(gap, axis=1), -1)       # -1: none
+    idx = np.column_stack([first, second, nan_at])
+    idx = np.take_along_axis(idx, np.argsort(np.where(idx < 0, per, idx), axis=1,
+                                             kind='stable'), axis=1)
+    keep = idx >= 0
+    idx = np.where(keep, idx, 0)
+    return tb[rows[:, None], idx][keep], yb[rows[:, None], idx][keep]
 
 
 def _rel_t(traj: Trajectory) -> np.ndarray:
@@ -302,6 +308,7 @@ def panel_observer(ax, t, traj, ctx, ch, unit, scale=1.0, after=None):
         ax.legend(loc='upper right', fontsize='small')
 
 
+PAUSE = 50                 # periods without a step: no line is drawn across them
 PERIOD_SPAN = (2.5, 6.0)   # the period axis: 0 to 2.5 nominal at least, 6 at most
 CLIP_QUANTILE = 99.9       # of the periods, the axis's top within PERIOD_SPAN
 
@@ -321,6 +328,15 @@ def _plain_axis(ax, log: bool = False) -> None:
         fmt = ScalarFormatter(useOffset=False)
         fmt.set_scientific(False)
         ax.yaxis.set_major_formatter(fmt)
+
+
+def _broken(t, v, gap: float):
+    """Insert NaN where t jumps by more than ``gap``: no line drawn across a pause."""
+    if len(t) < 2:
+        return t, v
+    cut = np.nonzero(np.diff(t) > gap)[0] + 1
+    return (np.insert(np.asarray(t, dtype=float), cut, np.nan),
+            np.insert(np.asarray(v, dtype=float), cut, np.nan))
 
 
 def _clipped(ax, t, v, top, colour, what):
@@ -355,8 +371,8 @@ def panel_period(ax, ctx, t0, legend_outside=False):
     cp, ct = tm.get('_controller_period'), tm.get('_state_t')
     if cp is not None and ct is not None and len(cp) == len(ct):
         ok = np.isfinite(cp)
-        _line(ax, ct[ok] - t0, np.minimum(cp[ok] * 1e3, top), color='tab:orange', lw=0.6,
-              alpha=0.6, label='controller measured dt')
+        _line(ax, *_broken(ct[ok] - t0, np.minimum(cp[ok] * 1e3, top), PAUSE * nominal * 1e-3),
+              color='tab:orange', lw=0.6, alpha=0.6, label='controller measured dt')
         _clipped(ax, ct[ok] - t0, cp[ok] * 1e3, top, 'tab:orange', 'controller dt')
     _line(ax, t, np.minimum(per_ms, top), color='tab:blue', lw=0.7,
           label='measurement stamp period')
@@ -401,7 +417,9 @@ def panel_latency(ax, ctx, t0, legend_outside=False):
         ms, tt = v[ok] * 1e3, tv[ok] - t0
         med, p99 = np.median(ms), np.percentile(ms, 99)
         k = int(np.argmax(ms))
-        _line(ax, tt, ms, color=colour, lw=0.5, alpha=0.55 if colour == 'tab:gray' else 0.8,
+        pause = PAUSE * float(np.median(np.diff(tt))) if len(tt) > 1 else np.inf
+        _line(ax, *_broken(tt, ms, pause), color=colour, lw=0.5,
+              alpha=0.55 if colour == 'tab:gray' else 0.8,
               label=f'{label}: median {med:.3g}, p99 {p99:.3g}, max {ms[k]:.3g} ms')
         for q, ls in ((med, '--'), (p99, ':')):
             ax.axhline(q, color=colour, lw=1.2, ls=ls)
