@@ -277,6 +277,15 @@ def test_decimation_keeps_extremes():
     assert len(tt) <= 4100 and yy.max() == 5.0 and tt[-1] == t[-1]
 
 
+def test_decimation_keeps_a_pause_a_break_in_the_line():
+    from eha_control.analysis.plots import _broken, decimate
+    t = np.r_[np.arange(0.0, 4.5, 1e-3), np.arange(6.1, 10.0, 1e-3)]   # inactive 4.5-6.1 s
+    tt, yy = decimate(*_broken(t, np.sin(t), 0.05))
+    gap = np.nonzero(np.isnan(yy))[0]
+    assert len(gap) == 1 and tt[gap[0] - 1] < 4.5 and tt[gap[0] + 1] >= 6.1
+    assert np.all(np.diff(tt[np.isfinite(yy)]) >= 0) and len(tt) <= 4100
+
+
 def _sim_without_truth(sim_bag, tmp_path, v_hat_bias=0.0, **kw):
     """Write the simulated run as a real rig's bag: no sim/truth; v_hat biased if asked."""
     from eha_control.analysis.trajectory import Trajectory
@@ -367,3 +376,148 @@ def test_foxglove_index_table_is_the_contract():
     table = doc[doc.index('| index | field | unit |'):]
     rows = re.findall(r'^\| (\d+) \| (\w+) \|', table.split('\n\n')[0], re.M)
     assert [(int(i), f) for i, f in rows] == list(enumerate(contract.CONTROLLER_STATE_FIELDS))
+
+
+# -- the supervisor's record: report.md and the console --------------------------------
+SCRIPT = {   # second of the run -> (level, fault, message, restarts, faults) on /diagnostics
+    0: (1, 'WAITING', 'waiting for measurements', 0, 0),
+    # a fault at the first steps: the node's OK never went out, its own count says 1
+    1: (2, 'STALE', 'watchdog: stale measurements: newest set is 51.0 ms old', 1, 1),
+    2: (0, 'NONE', 'controlling', 2, 1),                   # the observer restarted
+    3: (2, 'LATCHED', 'watchdog: latched after 5 faults within 10 s', 2, 2),
+    4: (2, 'LATCHED', 'watchdog: latched after 5 faults within 10 s', 2, 2),   # periodic
+    5: (2, 'LATCHED', 'watchdog: latched after 5 faults within 10 s', 2, 2),
+}
+
+
+def _status(stamp_ns: int, level: int, fault: str, message: str, restarts: int, faults: int,
+            counts: bool = True) -> bytes:
+    from eha_control.bag.writer import typestore
+    ts = typestore()
+    t = ts.types
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    values = [('steps', 0), ('missed_periods', 0), ('fault', fault)]
+    if counts:                                  # a controller before they were reported: none
+        values += [('faults', faults), ('restarts', restarts)]
+    status = t['diagnostic_msgs/msg/DiagnosticStatus'](
+        level=level, name='eha_control: /eha/ftdotc_node', message=message,
+        hardware_id='eha',
+        values=[t['diagnostic_msgs/msg/KeyValue'](key=k, value=str(v)) for k, v in values])
+    msg = t['diagnostic_msgs/msg/DiagnosticArray'](
+        header=t['std_msgs/msg/Header'](
+            stamp=t['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id=''),
+        status=[status])
+    return bytes(ts.serialize_cdr(msg, 'diagnostic_msgs/msg/DiagnosticArray'))
+
+
+def _scripted_bag(bag, script, duration, drop_commands=()):
+    """Write a synthetic bag whose /diagnostics (its 1 Hz slot) says what ``script`` says."""
+    from eha_control.bag import synth
+    mp = pytest.MonkeyPatch()
+    mp.setattr(synth, '_diagnostic', lambda stamp_ns, level, message: _status(
+        stamp_ns, *script[int(round(stamp_ns * 1e-9))]))
+    try:
+        write_trajectory_bag(synthetic_trajectory(duration, seed=3), bag,
+                             drop_commands=drop_commands)
+    finally:
+        mp.undo()
+    return bag
+
+
+@pytest.fixture(scope='module')
+def fault_bag(tmp_path_factory):
+    """Write a 6 s bag whose controller reports the SCRIPT."""
+    return _scripted_bag(tmp_path_factory.mktemp('faults') / 'faults', SCRIPT, 6.0)
+
+
+def test_an_inactive_gap_is_no_missed_period_for_the_node_nor_the_analysis(tmp_path):
+    """Inactive from 0.3 s; activated at 1 s (WAITING, with the first step); a gap at 2.5 s."""
+    from eha_control.analysis.timing import loop_timing
+    from eha_control.bag import read_run
+    from eha_control.nodes.loopstats import LoopStats
+    script = {0: (0, 'NONE', 'controlling', 1, 0),
+              1: (1, 'WAITING', 'waiting for measurements', 1, 0),
+              2: (0, 'NONE', 'controlling', 2, 0), 3: (0, 'NONE', 'controlling', 2, 0)}
+    inactive, stall = range(300, 1000), range(2500, 2600)
+    bag = _scripted_bag(tmp_path / 'bag', script, 3.5, [*inactive, *stall])
+    steps = loop_timing(read_run(bag))['steps']
+    stats = LoopStats(1e-3, u_max=10.0)
+    n = len(synthetic_trajectory(3.5, seed=3))
+    for k in range(n):
+        if k == inactive[-1] + 1:
+            stats.resume()                   # what ftdotc_node does at activation
+        if k not in inactive and k not in stall:
+            stats.step(k * 1_000_000, 1e-4, 1e-3, 0.0, 0.0)
+    assert steps['missed'] == stats.summary()['missed'] == len(stall)
+    assert steps['count'] == stats.steps == n - len(inactive) - len(stall)
+
+
+def test_report_and_console_show_the_supervisor_record(fault_bag, tmp_path, capsys):
+    assert cli.main(['analyze', str(fault_bag), '--out', str(tmp_path), '--no-plots']) == 0
+    out = capsys.readouterr().out
+    assert ('supervisor: 2 faults (entries from controlling), 1 latches, 1 observer restarts, '
+            'ended LATCHED') in out
+    lines = [ln.split() for ln in out.splitlines()]
+    assert ['1.000', 's', 'error', 'fault', 'watchdog:', 'stale'] in [ln[:6] for ln in lines]
+    assert ['2.000', 's', 'ok', 'restart'] in [ln[:4] for ln in lines]
+    assert ['3.000', 's', 'error', 'latch'] in [ln[:4] for ln in lines]
+    report = (tmp_path / 'report.md').read_text()
+    assert '## Supervisor' in report and 'the run ended **LATCHED**' in report
+    assert '(entries from controlling into a fault): **2**' in report
+    assert '| 1.000 | error | fault | watchdog: stale measurements' in report
+    assert '| 2.000 | ok | restart | observer restarted |' in report
+    assert report.count('| latch |') == 1                  # the periodic repeats are not listed
+    sup = json.loads((tmp_path / 'analysis.json').read_text())['supervision']
+    assert (sup['faults'], sup['latches'], sup['restarts'], sup['latched']) == (2, 1, 1, True)
+    assert [e['what'] for e in sup['record']] == ['status', 'fault', 'status', 'restart',
+                                                  'latch']
+
+
+def test_record_counts_what_the_controller_counted_until_the_end():
+    from eha_control.analysis.health import record
+    diags = [(int(k * 1e9), _status(int(k * 1e9), *SCRIPT[k])) for k in (0, 1, 2, 3)]
+    full = record(diags)
+    assert (full['faults'], full['restarts'], full['latches']) == (2, 1, 1)
+    cut = record(diags, end_ns=int(1.5e9))          # what follows the rig's end: listed only
+    assert (cut['faults'], cut['restarts'], cut['latched']) == (1, 0, False)
+    assert [e['what'] for e in cut['entries']] == ['status', 'fault', 'after end', 'after end']
+    # a controller that did not report its counts: faults are the transitions from OK
+    legacy = record([(t, _status(t, *SCRIPT[k], counts=False))
+                     for k, t in ((k, int(k * 1e9)) for k in (0, 1, 2, 3))])
+    assert (legacy['faults'], legacy['restarts']) == (1, None)
+    assert record([])['restarts'] is None and record([])['entries'] == []
+
+
+def test_timing_panels_readable_with_float_noise_and_a_spike():
+    """Period in ms around the nominal, no offset label; latency log-scaled, spike marked."""
+    from eha_control.analysis.plots import _plt, panel_latency, panel_period, PlotContext
+    plt = _plt()
+    rng = np.random.default_rng(4)
+    n = 5000
+    periods = 1e-3 + rng.normal(0, 1e-15, n)           # float noise around 1 ms
+    periods[1234] = 48e-3                               # one stall ...
+    periods[2345] = 3e-3                                # ... and a short gap
+    t = np.cumsum(periods)
+    lat = rng.lognormal(np.log(0.6e-3), 0.2, n)
+    lat[4000] = 0.2                                     # a 200 ms latency spike
+    timing = {'_periods': periods, '_period_t': t, '_latency_reported': lat, '_state_t': t,
+              'steps': {'count': n, 'missed': 48}}
+    fig, (a1, a2) = plt.subplots(2, 1)
+    panel_period(a1, PlotContext(timing=timing), 0.0)
+    panel_latency(a2, PlotContext(timing=timing), 0.0)
+    fig.canvas.draw()
+    assert a1.yaxis.get_offset_text().get_text() == ''
+    labels = [tl.get_text() for tl in a1.get_yticklabels() if tl.get_text()]
+    assert '1.0' in labels or '1' in labels                    # the nominal reads as 1 ms
+    lo, hi = a1.get_ylim()
+    assert lo == 0.0 and 2.5 <= hi <= 6.5                      # the stall does not stretch it
+    legend = ' '.join(tx.get_text() for tx in a1.get_legend().get_texts())
+    assert 'gaps above' in legend and 'max 48 ms' in legend     # but is marked and named
+    assert '48 missed periods' in legend
+    assert a2.get_yscale() == 'log'
+    lo, hi = a2.get_ylim()
+    p99 = np.percentile(lat, 99) * 1e3
+    assert lo < np.median(lat) * 1e3 < p99 < hi and hi >= 200  # median, p99 and the spike
+    assert {round(line.get_ydata()[0], 6) for line in a2.lines if len(line.get_ydata()) == 2} \
+        >= {round(np.median(lat) * 1e3, 6), round(p99, 6)}     # their lines are drawn
+    plt.close(fig)

@@ -35,7 +35,8 @@ periods and destabilised the loop).  ``loop: realtime`` (default): the
 controller steps as soon as a complete new measurement set (three topics, one
 stamp) is in, else at the latest at an absolute deadline on the steady clock
 1.5 periods after the last step (newest value of each topic); a deadline
-without a new sample holds the command and counts a missed period.  The
+without a new sample holds the command.  Missed periods are the gaps between
+the stamps it stepped on (``analysis.stats.missed_periods``).  The
 controller integrates with the measured stamp interval.  ``loop: lockstep``
 (or ``use_sim_time: true``) steps once per complete measurement set with a new
 stamp, and answers a re-sent set with the command it already computed.
@@ -122,7 +123,6 @@ class FtdotcNode(ManagedNode):
         self.lockstep = False
         self.lock = threading.Lock()
         self.latest = {}                 # topic -> (stamp_ns, value, monotonic receive)
-        self.missed = 0
         self.stats = None                # LoopStats, built by configure; printed at exit
         self.tick_lock = threading.RLock()   # a step never interleaves with a transition
         io = {k: self.get_parameter(k).value for k in ALL_SPEC if k.startswith('io.')}
@@ -223,7 +223,9 @@ class FtdotcNode(ManagedNode):
         """Reset the observer from the current measurements and start the loop."""
         with self.tick_lock:
             self._log(self.sup.activate())   # clears a latch: the explicit reset
+            self.stats.resume()              # the inactive gap is no missed period
             self.active = True
+            self.publish_diagnostics()       # WAITING: a bag's analysis sees the activation
         self.get_logger().info('active')
         return super().on_activate(state)
 
@@ -444,8 +446,6 @@ class FtdotcNode(ManagedNode):
                 now = time.monotonic()
                 if not fresh and now < timer.deadline:
                     continue
-                if not fresh:
-                    self.missed += 1          # a period without a new sample
                 self._guarded_tick()
                 collect()                     # the safe point: the command is out
                 if fresh:
@@ -499,14 +499,16 @@ class FtdotcNode(ManagedNode):
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         status = DiagnosticStatus()
         status.name = 'eha_control: ' + self.get_fully_qualified_name()
-        status.hardware_id = 'eha'
+        status.hardware_id = contract.DIAGNOSTICS_HARDWARE_ID
         level, status.message = self.sup.status() if self.sup else ('warn', 'not active')
         status.level = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN,
                         'error': DiagnosticStatus.ERROR}[level]
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in (
-            ('steps', self.sup.steps if self.sup else 0), ('missed_periods', self.missed),
-            ('fault', self.sup.fault.name if self.sup else 'INACTIVE'),
-            ('controller', self.controller.name if self.controller else 'none'))]
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in zip(
+            contract.DIAGNOSTIC_KEYS, (
+                self.sup.steps if self.sup else 0, self.stats.missed if self.stats else 0,
+                self.sup.fault_entries if self.sup else 0, self.sup.restarts if self.sup else 0,
+                self.sup.fault.name if self.sup else 'INACTIVE',
+                self.controller.name if self.controller else 'none'), strict=True)]
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [status]
@@ -579,9 +581,8 @@ def main(args=None) -> int:
             rc = 1
         node.pub_command.wait_for_all_acked(Duration(seconds=0.5))
         node.pub_state.wait_for_all_acked(Duration(seconds=0.5))
-        steps = node.sup.steps if node.sup else 0
-        print(f'ftdotc_node: stopped after {steps} steps, {node.missed} missed periods',
-              file=sys.stderr, flush=True)
+        stats = node.stats or LoopStats(1.0, 0.0)      # never configured: 0 steps, 0 missed
+        print(stats.exit_line(), file=sys.stderr, flush=True)
         if node.stats is not None:      # eha demo --record off reads this line
             print(f'{LOOP_STATS_PREFIX}{json.dumps(node.stats.summary())}', file=sys.stderr,
                   flush=True)
