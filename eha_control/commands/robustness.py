@@ -20,6 +20,7 @@ import sys
 
 from eha_control.errors import UsageError
 from eha_control.control.params import CONTROLLERS
+from eha_control.studies.executor import add_arguments
 
 
 def register(sub) -> None:
@@ -37,8 +38,6 @@ def register(sub) -> None:
                    help='Monte Carlo seed (default: the box\'s, 0)')
     p.add_argument('--duration', type=float, metavar='T',
                    help='seconds per run (default: the box\'s, 10)')
-    p.add_argument('--workers', type=int, metavar='W',
-                   help='worker processes (default: os.cpu_count())')
     p.add_argument('--axes', metavar='A1,A2',
                    help='only these axes of the box (default: all)')
     p.add_argument('--mc-only', action='store_true',
@@ -50,6 +49,7 @@ def register(sub) -> None:
                         '(default: %(default)s)')
     p.add_argument('--json', action='store_true',
                    help='print summary, records and wall time as one JSON object')
+    add_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -67,7 +67,7 @@ def _names(text: str, what: str, allowed, one: str) -> list:
 
 def run(args) -> int:
     """Check the arguments, run the box, print the tables (or JSON), write the files."""
-    from eha_control.studies.pool import jsonable
+    from eha_control.studies.executor import from_args, jsonable
     from eha_control.studies.robustness import BoxError, load_box, robustness, select_axes
 
     controllers = _names(args.controllers, 'controllers', CONTROLLERS, 'controller')
@@ -83,18 +83,18 @@ def run(args) -> int:
     if args.duration is not None and not args.duration > 1.0:
         raise UsageError(f'--duration must be > 1 s (metrics are taken after 1 s), '
                          f'got {args.duration}')
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f'--workers must be >= 1, got {args.workers}')
     try:
-        doc = robustness(box, rigs, controllers, samples=args.samples, seed=args.seed,
-                         duration=args.duration, workers=args.workers, out=args.out,
-                         corners=not args.mc_only)
+        with from_args(args) as executor:
+            doc = robustness(box, rigs, controllers, samples=args.samples, seed=args.seed,
+                             duration=args.duration, out=args.out,
+                             corners=not args.mc_only, executor=executor)
     except BoxError as exc:
         raise UsageError(str(exc)) from None
     if args.json:
         print(json.dumps(jsonable({k: v for k, v in doc.items() if k != 'markdown'})))
     else:
         print(doc['markdown'])
-    print(f'eha robustness: {doc["runs"]} runs in {doc["wall_time"]:.1f} s; wrote '
+    print(f'eha robustness: {doc["runs"]} runs in {doc["wall_time"]:.1f} s on '
+          f'{doc["executor_text"]}; wrote '
           f'{doc["results"]} and {doc["plot"]}', file=sys.stderr)
     return 0

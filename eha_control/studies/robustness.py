@@ -30,18 +30,17 @@ Monte Carlo section.  ``expand`` turns it into variants:
   ``i mod len(references)``, noise seed the scenario's plus ``i``.
 
 Only the rig changes: the controller's ``model.*`` parameters are pinned to the
-base scenario's unperturbed values in every variant.  Runs go to a process pool
-(``compare_controllers.run_case`` per run, single-threaded BLAS in every worker).
+base scenario's unperturbed values in every variant.  Runs go to the studies'
+executor (studies/executor.py: ``compare_controllers.run_case`` per run, on an
+embedded dask LocalCluster or a cluster's scheduler).
 """
 
 from dataclasses import dataclass
 import json
 import math
-import multiprocessing
-import os
 from pathlib import Path
 import time
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import yaml
@@ -49,7 +48,7 @@ import yaml
 from eha_control.analysis.metrics import heading, scale
 from eha_control.progress import Progress
 from eha_control.resources import config_dir
-from eha_control.studies.pool import jsonable
+from eha_control.studies.executor import Executor, jsonable
 
 # rig.model_error keys a multiplier axis may name: the plant's, and the
 # rig-side ones of eha_sim/params.py (friction, dead zone, bias, noise level)
@@ -59,7 +58,6 @@ MODEL_ERROR_KEYS = PLANT_KEYS + RIG_KEYS
 LATENCY = 'latency'
 RECORD_KEYS = ('rms_e1_after_1s', 'max_abs_e1_after_1s', 'u_max', 'u_tv',
                'sat_frac_after_1s', 'domain_events', 'finite')
-BLAS_ENV = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
 
 
 class BoxError(ValueError):
@@ -401,37 +399,6 @@ def run_variant(case: dict) -> dict:
     return record
 
 
-def _init_worker() -> None:
-    for k in BLAS_ENV:
-        os.environ[k] = '1'
-
-
-def run_pool(func: Callable, items: Sequence, workers: int,
-             progress: Optional[Callable[[int], None]] = None) -> List:
-    """
-    Apply ``func`` to ``items`` in ``workers`` fresh processes; results in input order.
-
-    The workers are spawned with one BLAS thread each (the environment is set
-    before they import numpy), so ``workers`` processes use ``workers`` cores.
-    """
-    from eha_control.studies.pool import run_parallel
-
-    if workers <= 1:
-        return run_parallel(func, items, workers, progress)
-    saved = {k: os.environ.get(k) for k in BLAS_ENV}
-    _init_worker()
-    try:
-        return run_parallel(func, items, workers, progress,
-                            mp_context=multiprocessing.get_context('spawn'),
-                            initializer=_init_worker)
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
 # -- summaries -----------------------------------------------------------
 def rms_or_inf(record: dict) -> float:
     """Return the RMS e1 after 1 s of a record; inf for a diverged run."""
@@ -622,16 +589,18 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
                samples: Optional[int] = None, seed: Optional[int] = None,
                duration: Optional[float] = None, workers: Optional[int] = None,
                out: Optional[Path] = None, progress: bool = True,
-               corners: bool = True) -> dict:
+               corners: bool = True, scheduler: Optional[str] = None,
+               executor: Optional[Executor] = None) -> dict:
     """
     Run the box for every controller on every rig; write results.json and robustness.png.
 
     Returns the document (``summary[rig][controller]`` with ``variants``,
     ``diverged``, ``worst_rms_e1_after_1s``, ``median_rms_e1_after_1s``; the
-    per-variant ``records``; ``wall_time``; ``markdown``).  Infinite values are
-    null in the JSON file.
+    per-variant ``records``; ``wall_time``; ``workers`` and ``executor``, what
+    ran it; ``markdown``).  Infinite values are null in the JSON file.  The
+    runs go to ``executor``, else to one made of ``scheduler`` and ``workers``
+    (``Executor``) for this study.
     """
-    workers = workers or os.cpu_count() or 1
     samples = box.samples if samples is None else samples
     seed = box.seed if seed is None else seed
     duration = box.duration if duration is None else duration
@@ -644,8 +613,16 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
                 cases.append(dict(v, controller=c, variant=v['name']))
     bar = Progress('robustness', len(cases), log=True) if progress else None
     start = time.perf_counter()
-    records = run_pool(run_variant, cases, workers, bar)
+    own = executor is None
+    ex = Executor(scheduler, workers) if own else executor
+    try:
+        records = ex.map(run_variant, cases, bar, name='robustness')
+        ran = ex.report()
+    finally:
+        if own:
+            ex.close()
     wall = time.perf_counter() - start
+    workers = ran['workers']
     summary = {rig: {c: stats([r for r in records if r['rig'] == rig
                                and r['controller'] == c], box.rigs[rig].target)
                      for c in controllers} for rig in rigs}
@@ -655,7 +632,7 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
                   and r['kind'] == 'mc']
             summary[rig][c]['monte_carlo'] = stats(mc, box.rigs[rig].target)
     text = ['# Robustness box', '',
-            f'{len(cases)} runs of {duration:g} s in {wall:.1f} s on {workers} process(es); '
+            f'{len(cases)} runs of {duration:g} s in {wall:.1f} s on {ex.describe()}; '
             f'Monte Carlo N = {samples}, seed {seed}; box {box.source}.', '',
             summary_table(summary)]
     for rig in rigs:
@@ -665,7 +642,9 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
     doc = {'box': box.source, 'rigs': list(rigs), 'controllers': list(controllers),
            'corners': corners,
            'axes': [a.name for a in box.axes], 'samples': samples, 'seed': seed,
-           'duration': duration, 'workers': workers, 'runs': len(cases), 'wall_time': wall,
+           'duration': duration, 'workers': workers, 'executor': ran,
+           'executor_text': ex.describe(), 'runs': len(cases),
+           'wall_time': wall,
            'summary': summary, 'records': records, 'markdown': '\n'.join(text)}
     if out is not None:
         out = Path(out)
