@@ -25,7 +25,8 @@ import functools
 import numpy as np
 import pytest
 
-from eha_control.studies.pool import run_parallel
+from eha_control.studies.compare_controllers import run_case
+from eha_control.studies.executor import Executor
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run
 
@@ -40,15 +41,12 @@ BOUNDS = {
 }
 
 
-def _metrics(controller):
-    _, m = run(load_scenario('paper_tracking'), controller=controller)
-    return m
-
-
 @pytest.fixture(scope='module')
 def baseline_metrics():
     names = sorted(BOUNDS)
-    return dict(zip(names, run_parallel(_metrics, names, jobs=2)))
+    cases = [{'scenario': 'paper_tracking', 'overrides': {}, 'controller': c} for c in names]
+    with Executor(workers=2) as ex:
+        return {r['controller']: r['metrics'] for r in ex.map(run_case, cases)}
 
 
 @pytest.mark.parametrize('controller', sorted(BOUNDS))

@@ -33,7 +33,7 @@ def small(tmp_path_factory):
         [sys.executable, '-m', 'eha_control', 'compare-controllers',
          '--scenarios', 'paper_tracking', '--controllers', 'ofcdr', 'ftdotc',
          '--variants', 'nominal', 'noise', '--seeds', '2', '--duration', '2',
-         '--jobs', '2', '--out', str(out)],
+         '--workers', '2', '--out', str(out)],
         capture_output=True, text=True, timeout=180)
     doc = json.loads((out / 'comparison.json').read_text()) if proc.returncode == 0 else None
     return proc, out, doc

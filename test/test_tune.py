@@ -41,7 +41,7 @@ def tuned(tmp_path_factory):
     proc = subprocess.run(
         [sys.executable, '-m', 'eha_control', 'tune', '--controller', 'pid',
          '--scenario', 'paper_tracking', '--budget', '6', '--set', 'duration=2',
-         *sets, '--jobs', '2', '--out', str(path), '--json'],
+         *sets, '--workers', '2', '--out', str(path), '--json'],
         capture_output=True, text=True, timeout=180)
     return proc, path
 

@@ -20,6 +20,7 @@ import sys
 
 from eha_control.errors import UsageError
 from eha_control.control.spec import TRACKING_CONTROLLERS
+from eha_control.studies.executor import add_arguments, from_args
 
 
 def register(sub) -> None:
@@ -42,12 +43,12 @@ def register(sub) -> None:
     p.add_argument('--gains', nargs='+', type=Path, default=[], metavar='FILE',
                    help='tuned gain files (eha tune); each applies to the controller it names')
     p.add_argument('--duration', type=float, help='override the scenario duration (s)')
-    p.add_argument('--jobs', type=int, help='worker processes (default: cores, at most 2)')
     p.add_argument('--out', type=Path, default=Path('runs/compare_controllers'),
                    help='output directory (default: %(default)s)')
     p.add_argument('--no-plots', action='store_true', help='skip the PNG overlays')
     p.add_argument('--json', action='store_true',
                    help='print the aggregate and the claim as JSON on stdout')
+    add_arguments(p, former_jobs=True)
     p.set_defaults(func=run)
 
 
@@ -88,10 +89,11 @@ def run(args) -> int:
         for v in args.variants or ():
             if v not in known:
                 raise UsageError(f'unknown variant {v!r}; known: {", ".join(known)}')
-    doc = compare_controllers(args.scenarios, args.controllers, args.seeds, out=args.out,
-                              gains=gains, duration=args.duration,
-                              variant_names=args.variants, jobs=args.jobs,
-                              plots=not args.no_plots, progress=True)
+    with from_args(args) as executor:
+        doc = compare_controllers(args.scenarios, args.controllers, args.seeds, out=args.out,
+                                  gains=gains, duration=args.duration,
+                                  variant_names=args.variants, plots=not args.no_plots,
+                                  progress=True, executor=executor)
     if args.json:
         print(json.dumps({'aggregate': doc['aggregate'], 'claim': doc['claim']}, default=str))
     else:

@@ -21,6 +21,7 @@ import sys
 from eha_control.errors import UsageError
 from eha_control.commands.simulate import parse_sets
 from eha_control.control.spec import TRACKING_CONTROLLERS
+from eha_control.studies.executor import add_arguments, from_args
 
 
 def register(sub) -> None:
@@ -42,9 +43,9 @@ def register(sub) -> None:
                    help='effort constraint: max |u| in V (default: %(default)s)')
     p.add_argument('--max-tv', type=float, default=300.0,
                    help='effort constraint: total variation of u in V (default: %(default)s)')
-    p.add_argument('--jobs', type=int, help='worker processes (default: cores, at most 2)')
     p.add_argument('--seed', type=int, default=0, help='optimiser seed (default: 0)')
     p.add_argument('--json', action='store_true', help='print the result as JSON on stdout')
+    add_arguments(p, former_jobs=True)
     p.set_defaults(func=run)
 
 
@@ -73,8 +74,10 @@ def run(args) -> int:
         bar(min(done, bar.total))
 
     try:
-        result = tune(args.controller, args.scenario, args.budget, overrides, objective,
-                      args.jobs, args.seed, progress)
+        with from_args(args) as executor:
+            result = tune(args.controller, args.scenario, args.budget, overrides, objective,
+                          seed=args.seed, progress=progress, executor=executor)
+            ran = executor.describe()
     except ParameterError as exc:
         raise UsageError(f'start gains: {exc}') from None
     out = args.out or Path('runs/tuned') / f'{args.controller}_{Path(args.scenario).stem}.yaml'
@@ -84,13 +87,13 @@ def run(args) -> int:
         print(json.dumps({
             'controller': result.controller, 'scenario': result.scenario,
             'objective': objective.describe(), 'evaluations': len(result.evaluations),
-            'wall_time': result.wall_time, 'jobs': result.jobs,
+            'wall_time': result.wall_time, 'workers': result.workers, 'executor': ran,
             'before': {k: result.before[k] for k in ('gains', 'cost', 'metrics')},
             'after': {k: result.best[k] for k in ('gains', 'cost', 'metrics')},
             'improvement': result.improvement, 'file': str(out)}))
     else:
         print(f'tuned {args.controller} on {args.scenario}: {len(result.evaluations)} '
-              f'simulations in {result.wall_time:.1f} s on {result.jobs} process(es)')
+              f'simulations in {result.wall_time:.1f} s on {ran}')
         print(f'gains searched: {", ".join(SPACES[args.controller])}')
         print(objective.describe())
         print(f'  {"metric":<22} {"before":>12} {"after":>12}')

@@ -24,7 +24,7 @@ The software's own performance (``eha bench``), measured side by side in one run
 * Simulator: ``paper_tracking`` (10 s, FT-DOTC) wall time as a multiple of
   real time (target >= 20x), split into controller and rig + logging.
 * Batch: parameter variants (true mass 0.8 ... 1.2 x nominal) run one after
-  another in this process, then in a process pool; runs per second and the
+  another in this process, then on the studies' executor; runs per second and the
   speed-up.
 * ROS loop: if ``eha demo`` exists, a short demo per loop (lockstep and
   realtime), its bag read back with ``eha_control.bag.read_run`` and
@@ -50,7 +50,7 @@ import numpy as np
 from eha_control.analysis.stats import spread
 from eha_control.control import compiled
 from eha_control.control.spec import CONTROLLERS
-from eha_control.studies.pool import default_jobs, run_parallel
+from eha_control.studies.executor import Executor
 
 PERIOD_1KHZ = 1e-3
 JITTER = 50e-6      # s, the stamps' jitter of the jittered FT-DOTC replay
@@ -198,10 +198,9 @@ def _variant_run(task: dict) -> float:
     return m['J'] if m['J'] is not None else math.nan
 
 
-def batch_throughput(n: int = 6, duration: float = 2.0, jobs: Optional[int] = None,
+def batch_throughput(n: int = 6, duration: float = 2.0, workers: Optional[int] = None,
                      scenario: str = 'paper_tracking') -> Dict[str, object]:
-    """Parameter variants serially in this process, then in a process pool."""
-    jobs = jobs or default_jobs()
+    """Parameter variants serially in this process, then on the studies' executor."""
     tasks = [{'scenario': scenario,
               'overrides': {'duration': duration, 'rig.model_error.m': float(f)}}
              for f in np.linspace(0.8, 1.2, n)]
@@ -209,10 +208,12 @@ def batch_throughput(n: int = 6, duration: float = 2.0, jobs: Optional[int] = No
     serial = [_variant_run(t) for t in tasks]
     t_serial = time.perf_counter() - t0
     t0 = time.perf_counter()
-    parallel = run_parallel(_variant_run, tasks, jobs)
+    with Executor(workers=workers) as ex:        # its start-up counted, as a study's
+        parallel = ex.map(_variant_run, tasks, name='bench')
+        workers = ex.workers
     t_parallel = time.perf_counter() - t0
     same = all((a == b) or (math.isnan(a) and math.isnan(b)) for a, b in zip(serial, parallel))
-    return {'variants': n, 'duration': duration, 'jobs': jobs,
+    return {'variants': n, 'duration': duration, 'workers': workers,
             'serial_wall': t_serial, 'parallel_wall': t_parallel,
             'serial_runs_per_s': n / t_serial, 'parallel_runs_per_s': n / t_parallel,
             'speedup': t_serial / t_parallel,
@@ -330,7 +331,7 @@ def format_report(doc: Dict[str, object]) -> str:
     b = doc['batch']
     lines += ['', '### Batch of parameter variants', '',
               f'{b["variants"]} variants x {b["duration"]:g} s: serial {b["serial_wall"]:.2f} s '
-              f'({b["serial_runs_per_s"]:.2f} runs/s), {b["jobs"]} processes '
+              f'({b["serial_runs_per_s"]:.2f} runs/s), {b["workers"]} workers '
               f'{b["parallel_wall"]:.2f} s ({b["parallel_runs_per_s"]:.2f} runs/s): speed-up '
               f'**{b["speedup"]:.2f}x**, {b["parallel_simulated_s_per_wall_s"]:.1f} simulated s '
               f'per wall s; identical results: {b["identical_results"]}.']

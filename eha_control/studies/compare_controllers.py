@@ -44,7 +44,7 @@ from eha_control.analysis.metrics import heading, scale
 from eha_control.analysis.stats import mean_sd
 from eha_control.control.spec import TRACKING_CONTROLLERS
 from eha_control.progress import Progress
-from eha_control.studies.pool import default_jobs, jsonable, run_parallel
+from eha_control.studies.executor import Executor, jsonable
 
 DEFAULT_SCENARIOS = ('paper_tracking', 'realistic_tracking')
 DEFAULT_CONTROLLERS = TRACKING_CONTROLLERS
@@ -327,19 +327,27 @@ def compare_controllers(scenarios: Sequence[str] = DEFAULT_SCENARIOS,
                         gains: Optional[Dict[str, Dict[str, object]]] = None,
                         duration: Optional[float] = None,
                         variant_names: Optional[Sequence[str]] = None,
-                        jobs: Optional[int] = None, plots: bool = True,
-                        progress: bool = True, header: str = '') -> dict:
+                        workers: Optional[int] = None, plots: bool = True,
+                        progress: bool = True, header: str = '',
+                        executor: Optional[Executor] = None) -> dict:
     """
     Run the comparison; write comparison.md, comparison.json and PNGs into ``out``.
 
     ``gains`` maps a controller name to ``load_scenario`` overrides (from
-    ``gain_overrides``).  Returns the JSON document (with ``markdown``).
+    ``gain_overrides``).  Returns the JSON document (with ``markdown``).  The
+    runs go to ``executor``, else to an ``Executor(workers=workers)`` of their own.
     """
-    jobs = jobs or default_jobs()
     cases = make_cases(scenarios, controllers, seeds, duration, gains, variant_names)
     bar = Progress('compare-controllers', len(cases), log=True) if progress else None
     start = time.perf_counter()
-    results = run_parallel(run_case, cases, jobs, bar)
+    own = executor is None
+    ex = Executor(workers=workers) if own else executor
+    try:
+        results = ex.map(run_case, cases, bar, name='compare-controllers')
+        ran = ex.report()
+    finally:
+        if own:
+            ex.close()
     wall = time.perf_counter() - start
     agg = aggregate(results)
     order = []
@@ -348,7 +356,7 @@ def compare_controllers(scenarios: Sequence[str] = DEFAULT_SCENARIOS,
             if v not in order and (not variant_names or v in variant_names):
                 order.append(v)
     check = claim(agg)
-    info = (f'{len(cases)} simulations in {wall:.1f} s on {jobs} process(es). '
+    info = (f'{len(cases)} simulations in {wall:.1f} s on {ex.describe()}. '
             + (f'Tuned gains: {", ".join(sorted(gains))}.' if gains else
                'Gains: the package defaults (config/ftdotc.yaml).')
             + (f' Duration overridden to {duration:g} s.' if duration else ''))
@@ -358,7 +366,8 @@ def compare_controllers(scenarios: Sequence[str] = DEFAULT_SCENARIOS,
         text += '\n## The paper\'s claim\n\n' + check['text'] + '\n'
     doc = {
         'scenarios': list(scenarios), 'controllers': list(controllers), 'seeds': seeds,
-        'variants': order, 'jobs': jobs, 'wall_time': wall, 'duration_override': duration,
+        'variants': order, 'workers': ran['workers'], 'executor': ran, 'wall_time': wall,
+        'duration_override': duration,
         'gains': gains or {},
         'runs': [{k: v for k, v in r.items() if k != 'trace'} for r in results],
         'aggregate': [{'scenario': s, 'variant': v, 'controller': c, **stats}

@@ -43,7 +43,7 @@ import numpy as np
 from eha_control.analysis.metrics import scale
 from eha_control.control.params import nest, SPEC
 from eha_control.control.spec import REGISTRY
-from eha_control.studies.pool import default_jobs
+from eha_control.studies.executor import Executor
 
 # Gains tuned per controller (ROS parameter names) and their search ranges: the
 # spec's registry and the ``search`` of each parameter.  a1 and a2 get their
@@ -144,7 +144,7 @@ class TuneResult:
     best: dict
     evaluations: List[dict] = field(default_factory=list)
     wall_time: float = 0.0
-    jobs: int = 1
+    workers: int = 1
     bounds: List[Tuple[float, float]] = field(default_factory=list)
 
     @property
@@ -156,8 +156,8 @@ class TuneResult:
 class _Evaluator:
     """The map-like ``workers`` of differential_evolution: parallel, recorded, shown."""
 
-    def __init__(self, pool, base: dict, names, progress):
-        self.pool, self.base, self.names, self.progress = pool, base, names, progress
+    def __init__(self, executor: Executor, base: dict, names, progress):
+        self.executor, self.base, self.names, self.progress = executor, base, names, progress
         self.history: List[dict] = []
 
     def task(self, x) -> dict:
@@ -165,17 +165,7 @@ class _Evaluator:
         return dict(self.base, gains=gains)
 
     def run(self, tasks: Sequence[dict]) -> List[dict]:
-        if self.pool is None:
-            results = []
-            for t in tasks:
-                results.append(evaluate(t))
-                self._done(results[-1])
-            return results
-        futures = [self.pool.submit(evaluate, t) for t in tasks]
-        from concurrent.futures import as_completed
-        for fut in as_completed(futures):
-            self._done(fut.result())
-        return [f.result() for f in futures]
+        return self.executor.map(evaluate, tasks, on_result=self._done, name='tune')
 
     def _done(self, result: dict) -> None:
         self.history.append(result)
@@ -212,16 +202,17 @@ def start_gains(controller: str, params: Dict[str, object]) -> Dict[str, float]:
 
 def tune(controller: str, scenario: str = 'paper_tracking', budget: int = 60,
          overrides: Optional[Dict[str, object]] = None, objective: Optional[Objective] = None,
-         jobs: Optional[int] = None, seed: int = 0,
-         progress: Optional[Callable[[int, float], None]] = None) -> TuneResult:
+         workers: Optional[int] = None, seed: int = 0,
+         progress: Optional[Callable[[int, float], None]] = None,
+         executor: Optional[Executor] = None) -> TuneResult:
     """
     Tune ``controller`` on ``scenario`` with about ``budget`` simulations.
 
     ``overrides`` are ``load_scenario`` overrides (``controller.gains.a1`` sets
-    a start gain, ``duration`` shortens every evaluation).
+    a start gain, ``duration`` shortens every evaluation).  The candidates of a
+    generation go to ``executor``, else to an ``Executor(workers=workers)`` of
+    their own.
     """
-    from concurrent.futures import ProcessPoolExecutor
-
     from scipy.optimize import differential_evolution
 
     from eha_sim.scenarios import load_scenario
@@ -229,7 +220,6 @@ def tune(controller: str, scenario: str = 'paper_tracking', budget: int = 60,
     if controller not in SPACES:
         raise ValueError(f'no tuning space for controller {controller!r}')
     objective = objective or Objective()
-    jobs = jobs or default_jobs()
     overrides = dict(overrides or {})
     overrides['controller.controller'] = controller
     params = load_scenario(scenario, overrides).controller_params   # validates the start
@@ -254,9 +244,10 @@ def tune(controller: str, scenario: str = 'paper_tracking', budget: int = 60,
     base = {'controller': controller, 'scenario': scenario, 'objective': objective,
             'overrides': {k: v for k, v in overrides.items() if k != 'controller.controller'}}
     t_start = time.perf_counter()
-    pool = ProcessPoolExecutor(max_workers=jobs) if jobs > 1 else None
+    own = executor is None
+    executor = Executor(workers=workers) if own else executor
     try:
-        ev = _Evaluator(pool, base, names, progress)
+        ev = _Evaluator(executor, base, names, progress)
         if seed_point != x0:          # the exact start is outside log-space: measure it too
             ev.run([dict(base, gains={n: round_sig(v) for n, v in x0.items()})])
         differential_evolution(
@@ -264,13 +255,13 @@ def tune(controller: str, scenario: str = 'paper_tracking', budget: int = 60,
             popsize=1, mutation=(0.5, 1.0), recombination=0.7, tol=0.0, atol=0.0,
             polish=False, updating='deferred', workers=ev, rng=seed)
     finally:
-        if pool is not None:
-            pool.shutdown()
+        if own:
+            executor.close()
     start_rounded = {n: round_sig(v) for n, v in x0.items()}
     before = next(r for r in ev.history if r['gains'] == start_rounded)
     best = min(ev.history, key=lambda r: r['cost'])
     return TuneResult(controller, scenario, names, objective, before, best, ev.history,
-                      time.perf_counter() - t_start, jobs, bounds)
+                      time.perf_counter() - t_start, executor.workers, bounds)
 
 
 # the metrics a tuning reports, each in its displayed unit (after the cost)
