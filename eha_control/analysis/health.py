@@ -18,8 +18,10 @@ What the supervisor said during a recorded run, from the bag's /diagnostics.
 The same three keys ``eha simulate`` reports from the supervisor itself:
 ``faults`` (entries from controlling into a fault), ``latched`` (the run
 ended latched) and ``events`` (one line per change of status, seconds from
-the first diagnostics message).  The controller publishes /diagnostics at
-every change of status, so entries are transitions OK -> ERROR.
+the first diagnostics message); and ``restarts``, the observer (re)starts the
+node last reported (its ``restarts`` value; None from a bag without it).  The
+controller publishes /diagnostics at every change of status, so entries are
+transitions OK -> ERROR.
 """
 
 from typing import Dict, Iterable, Optional, Tuple
@@ -45,6 +47,7 @@ def supervision(diagnostics: Iterable[Tuple[int, bytes]], until_ns: Optional[int
     from eha_control.bag.writer import typestore
     ts = typestore()
     statuses = []
+    restarts: Optional[int] = None      # a bag of an older node: not reported
     names = (FORMER_NAME, PREFIX + contract.topic(namespace, contract.CONTROLLER_NODE))
     for t_ns, raw in sorted(diagnostics, key=lambda d: d[0]):
         if until_ns is not None and t_ns > until_ns:
@@ -57,6 +60,9 @@ def supervision(diagnostics: Iterable[Tuple[int, bytes]], until_ns: Optional[int
             # the fault's kind: the 'fault' value (Fault enum name), else the level
             kind = next((kv.value for kv in s.values if kv.key == 'fault'), str(level))
             statuses.append((t_ns, level, kind, s.message))
+            # observer (re)starts, the first one included: the node's newest count
+            restarts = next((int(kv.value) for kv in s.values if kv.key == 'restarts'
+                             and kv.value.isdigit()), restarts)
     faults, events, prev, t0 = 0, [], None, None
     for t_ns, level, kind, message in statuses:
         t0 = t_ns if t0 is None else t0
@@ -67,4 +73,4 @@ def supervision(diagnostics: Iterable[Tuple[int, bytes]], until_ns: Optional[int
         events.append(f'{(t_ns - t0) * 1e-9:.4f} s {("ok", "warn", "error")[level]}: {message}')
         prev = (level, kind)
     latched = prev is not None and prev[1] == 'LATCHED'
-    return {'faults': faults, 'latched': latched, 'events': events}
+    return {'faults': faults, 'latched': latched, 'restarts': restarts, 'events': events}

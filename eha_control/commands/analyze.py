@@ -13,13 +13,20 @@
 # limitations under the License.
 
 
-"""``eha analyze BAG``: metrics, loop timing, observer error, plots and report.md."""
+"""
+``eha analyze BAG``: metrics, loop timing, observer error, plots and report.md.
+
+``eha analyze DIR``, DIR a directory of bags (a campaign): every bag analysed
+on the studies' executor, one table (campaign.csv, campaign.md: one row per
+run, its metrics and the supervisor's record) and campaign.png.
+"""
 
 import json
 from pathlib import Path
 import sys
 
 from eha_control.errors import UsageError
+from eha_control.studies.executor import add_arguments
 
 
 def default_out(bag: Path) -> Path:
@@ -33,14 +40,38 @@ def register(sub) -> None:
     """Add the ``analyze`` sub-command."""
     p = sub.add_parser('analyze', help='analyse a recorded bag (metrics, timing, plots)',
                        description=__doc__)
-    p.add_argument('bag', type=Path, help='rosbag2 MCAP bag directory or .mcap file')
+    p.add_argument('bag', type=Path, help='rosbag2 MCAP bag directory or .mcap file, or a '
+                                          'directory of bags (a campaign)')
     p.add_argument('--out', type=Path, help='output directory (default: <bag>_analysis)')
     p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
     p.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
     p.add_argument('--area-ratio', type=float, metavar='A_B/A_A',
                    help='single-rod cylinder: P_L = P_A - ratio * P_B when the bag has only '
                         'P_A and P_B (default: the run metadata\'s area_ratio, else 1)')
+    add_arguments(p)
     p.set_defaults(func=run)
+
+
+def run_campaign(args, out: Path) -> int:
+    """Analyse every bag under ``args.bag`` on the executor; print the table (or JSON)."""
+    from eha_control.analysis.campaign import campaign
+    from eha_control.progress import Progress
+    from eha_control.studies.executor import from_args, jsonable
+
+    bar = Progress(f'analyze {args.bag.name}', log=True)
+    with from_args(args) as executor:
+        doc = campaign(args.bag, out=out, executor=executor, plots=not args.no_plots,
+                       progress=bar, area_ratio=args.area_ratio)
+    bar.close()
+    if args.json:
+        print(json.dumps(jsonable({k: v for k, v in doc.items() if k != 'markdown'}),
+                         default=str))
+    else:
+        print(doc['markdown'])
+    print(f'eha analyze: {doc["bags"]} bags, {doc["messages_per_s"]:,.0f} messages/s; wrote '
+          f'{doc["csv"]}, {doc["table"]}' + (f' and {doc["plot"]}' if 'plot' in doc else ''),
+          file=sys.stderr)
+    return 1 if doc['unreadable'] else 0
 
 
 def run(args) -> int:
@@ -50,7 +81,11 @@ def run(args) -> int:
     from eha_control.commands.simulate import format_table
     from eha_control.progress import Progress
 
+    from eha_control.analysis.campaign import is_bag
+
     out = args.out or default_out(args.bag)
+    if args.bag.is_dir() and not is_bag(args.bag):
+        return run_campaign(args, out)
     bar = Progress(f'reading {args.bag.name}', unit='MB', scale=1e-6, delay=0.5)
     try:
         result = analyze_bag(args.bag, out=out, plots=not args.no_plots, progress=bar,

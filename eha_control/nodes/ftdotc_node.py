@@ -473,6 +473,7 @@ class FtdotcNode(LifecycleNode):
         status.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ('steps', self.sup.steps if self.sup else 0), ('missed_periods', self.missed),
             ('fault', self.sup.fault.name if self.sup else 'INACTIVE'),
+            ('restarts', self.sup.restarts if self.sup else 0),
             ('controller', self.controller.name if self.controller else 'none'))]
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
