@@ -110,7 +110,9 @@ def run(args) -> int:
     from eha_control.bag.synth import write_run_bag
     from eha_sim.simulate import run as simulate
 
-    scenario = load_scenario(args.scenario, {**params_overrides(args.params),
+    # --controller in the scenario too: the bag's metadata name the controller that ran
+    chosen = {'controller.controller': args.controller} if args.controller else {}
+    scenario = load_scenario(args.scenario, {**params_overrides(args.params), **chosen,
                                              **parse_sets(args.set)})
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise UsageError(f'--out {args.out}: exists and is not a directory')
