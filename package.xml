@@ -31,6 +31,9 @@
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend version_gte="0.10.11" version_lt="0.12">python3-rosbags-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- the studies' executor (studies/executor.py): an embedded LocalCluster or a lab's cluster -->
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
   <!-- io.*.type DynamicJointState (ros2_control rigs); the package runs without it -->
   <exec_depend>control_msgs</exec_depend>
 

@@ -34,3 +34,9 @@ python3-lz4:
 python3-zstandard:
   debian: [python3-zstandard]
   ubuntu: [python3-zstandard]
+python3-dask:
+  debian: [python3-dask]
+  ubuntu: [python3-dask]
+python3-distributed:
+  debian: [python3-distributed]
+  ubuntu: [python3-distributed]

@@ -40,7 +40,7 @@ KEYS = {
     'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
     'matplotlib': 'python3-matplotlib', 'lz4': 'python3-lz4',
     'zstandard': 'python3-zstandard', 'rosbags': 'python3-rosbags-pip',
-    'mcap': 'python3-mcap-pip',
+    'mcap': 'python3-mcap-pip', 'dask': 'python3-dask', 'distributed': 'python3-distributed',
 }
 # keys of rosdep's own database (rosdistro base.yaml / python.yaml) and ROS packages
 UPSTREAM = {'python3-numpy', 'python3-scipy', 'python3-yaml', 'python3-matplotlib',
