@@ -125,7 +125,10 @@ class Executor:
             self.cluster = LocalCluster(
                 n_workers=workers, threads_per_worker=1, processes=True,
                 dashboard_address=None, silence_logs=logging.ERROR, env=dict(BLAS_ENV),
-                host='127.0.0.1', timeout=START_TIMEOUT)
+                host='127.0.0.1', timeout=START_TIMEOUT,
+                # no dashboard; its small HTTP server (health, metrics) on any free port,
+                # not 8787 (taken by another cluster: a warning)
+                scheduler_kwargs={'dashboard_address': ':0'})
             self.client = Client(self.cluster, set_as_default=False, timeout=START_TIMEOUT)
         self.client.wait_for_workers(workers, timeout=START_TIMEOUT)
 
