@@ -27,7 +27,7 @@ gives its tasks to the other workers (a task is given up only when it was
 running on more than ``distributed.scheduler.allowed-failures`` workers that
 died, default 3).  ``retries`` is something else: a task that *raised* is run
 again that many times.  ``report()`` says how many workers were lost and how
-many tasks ran again.
+many tasks were given to another worker.
 """
 
 import logging
@@ -63,8 +63,8 @@ def apply_chunk(func: Callable, chunk: Sequence) -> List:
     return [func(item) for item in chunk]
 
 
-def _reruns(dask_scheduler, keys) -> int:
-    """Count the tasks of ``keys`` that went to a worker more than once."""
+def _reassigned(dask_scheduler, keys) -> int:
+    """Count the tasks of ``keys`` given to a worker again (their first worker was lost)."""
     started: Dict[str, int] = {}
     for entry in dask_scheduler.story(*keys):
         if len(entry) > 2 and entry[2] == 'processing':
@@ -88,7 +88,7 @@ class Executor:
         self.client = None
         self.cluster = None
         self.lost_workers = 0
-        self.reruns = 0
+        self.reassigned = 0
         self.tasks = 0
         self._seen: set = set()
         if self.address:
@@ -199,7 +199,7 @@ class Executor:
         self.workers = self._slots()
         self.lost_workers = len(self._seen - set(self._workers()))
         try:
-            self.reruns += self.client.run_on_scheduler(_reruns, keys=list(where))
+            self.reassigned += self.client.run_on_scheduler(_reassigned, keys=list(where))
         except Exception:        # an older scheduler without story(): not counted
             pass
         return results
@@ -212,16 +212,16 @@ class Executor:
         """Return what ran the study: for its JSON (executor, workers, lost, re-run)."""
         return {'executor': self.kind, 'address': self.address, 'workers': self.workers,
                 'tasks': self.tasks, 'lost_workers': self.lost_workers,
-                'rerun_tasks': self.reruns}
+                'reassigned_tasks': self.reassigned}
 
     def describe(self) -> str:
         """One line: where the study ran, and what a lost worker cost."""
         where = {'serial': '(this process)', 'local': 'of an embedded dask LocalCluster',
                  'scheduler': f'of the dask cluster at {self.address}'}[self.kind]
         text = f'{self.workers} worker(s) {where}'
-        if self.lost_workers or self.reruns:
-            text += (f'; {self.lost_workers} worker(s) lost mid-study, {self.reruns} task(s) '
-                     'run again elsewhere: every result is there')
+        if self.lost_workers or self.reassigned:
+            text += (f'; {self.lost_workers} worker(s) lost mid-study, {self.reassigned} task(s) '
+                     'given to another worker: every result is there')
         return text
 
     def close(self) -> None:
