@@ -212,8 +212,8 @@ def campaign(root: Path, out: Optional[Path] = None, executor: Optional[Executor
     root = Path(root)
     bags = find_bags(root)
     if not bags:
-        raise ValueError(f'{root}: no bag in it (a bag is a directory with metadata.yaml or '
-                         '.mcap files, or a .mcap file)')
+        raise ValueError(f'{root}: not a bag, and no bag in it (a bag is a directory with '
+                         'metadata.yaml or .mcap files, or a .mcap file)')
     tasks = [{'path': str(b), 'name': str(b.relative_to(root)), 'area_ratio': area_ratio}
              for b in bags]
     start = time.perf_counter()

@@ -15,9 +15,11 @@
 """
 Fast, ROS-free reading of rosbag2 MCAP bags of the topic contract.
 
-The file is walked once, in file order, with ``mcap``'s non-decoding
-:class:`~mcap.stream_reader.StreamReader` (top-level records: schemas, channels,
-chunks, metadata).  Each chunk is decompressed, its message records are located
+The file is walked once, in file order, one top-level record at a time with
+``struct`` (schemas, channels and metadata parsed by ``mcap``'s record classes;
+message indexes, chunk indexes and the summary skipped unread: parsing them
+with ``mcap``'s :class:`~mcap.stream_reader.StreamReader` took about half of
+the read).  Each chunk is decompressed, its message records are located
 with one ``struct`` walk, and the payloads of the contract types are decoded
 per channel with numpy (:mod:`eha_control.bag.cdr`).  Memory holds the decoded
 columns plus one chunk; payload bytes are kept only for ``/diagnostics``.
@@ -45,7 +47,6 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 from mcap import records as mrec
 from mcap.exceptions import EndOfFile, McapError
-from mcap.stream_reader import StreamReader
 import numpy as np
 import yaml
 
@@ -59,6 +60,13 @@ RECORDER_STATS_KEY = 'eha_control.recorder'  # counts and drops, written at clos
 
 _MSG = struct.Struct('<BQHIQQ')      # opcode, record length, channel, seq, log, publish
 _REC = struct.Struct('<BQ')
+_CHUNK = struct.Struct('<QQQII')      # start, end, uncompressed size, CRC, compression length
+_U64 = struct.Struct('<Q')
+_MSG_BODY = struct.Struct('<HIQQ')    # a Message record's channel, seq, log, publish
+# top-level records the scan needs nothing of: skipped unread
+_SKIPPED = frozenset((0x01, 0x07, 0x08, 0x09, 0x0A, 0x0B, 0x0D, 0x0E))
+OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_METADATA, OP_FOOTER, OP_DATA_END = (
+    0x03, 0x04, 0x05, 0x06, 0x0C, 0x02, 0x0F)
 
 Progress = Callable[[int, int], None]
 
@@ -264,17 +272,16 @@ def _has_magic(path: Path) -> bool:
 
 # ---------------------------------------------------------------- decoding
 
-def _decompress(chunk: mrec.Chunk) -> bytes:
-    if chunk.compression == '':
-        return chunk.data
-    if chunk.compression == 'zstd':
+def _decompress(compression: str, data: bytes, uncompressed_size: int) -> bytes:
+    if compression == '':
+        return data
+    if compression == 'zstd':
         import zstandard
-        return zstandard.ZstdDecompressor().decompress(
-            chunk.data, max_output_size=chunk.uncompressed_size)
-    if chunk.compression == 'lz4':
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=uncompressed_size)
+    if compression == 'lz4':
         import lz4.frame
-        return lz4.frame.decompress(chunk.data)
-    raise BagError(f'unsupported chunk compression {chunk.compression!r}')
+        return lz4.frame.decompress(data)
+    raise BagError(f'unsupported chunk compression {compression!r}')
 
 
 class _Channel:
@@ -347,9 +354,14 @@ class _Scanner:
         self.by_topic[key] = ch
         self.channels[cid] = ch
 
-    def chunk(self, rec: mrec.Chunk) -> None:
+    def chunk(self, body: bytes) -> None:
+        """Read the messages of a Chunk record (its body, after opcode and length)."""
         self.chunks += 1
-        self.records(_decompress(rec))
+        _, _, usize, _, clen = _CHUNK.unpack_from(body, 0)
+        compression = body[32:32 + clen].decode()
+        (rlen,) = _U64.unpack_from(body, 32 + clen)
+        data = body[40 + clen:40 + clen + rlen]
+        self.records(_decompress(compression, data, usize))
 
     def records(self, raw: bytes) -> None:
         """Walk the records of a decompressed chunk (or unchunked data)."""
@@ -443,41 +455,55 @@ def _scan_file(path: Path, sc: _Scanner, info: BagInfo, progress: Optional[Progr
                done_before: int, total: int) -> None:
     size = os.path.getsize(path)
     with open(path, 'rb', buffering=1 << 20) as f:
-        reader = StreamReader(f, emit_chunks=True, record_size_limit=1 << 31)
         good = 0
         footer = False
         last_progress = 0
         batch = _Batch(sc)       # unchunked messages
-        try:
-            for rec in reader.records:
-                if isinstance(rec, mrec.Message):
-                    batch.add(rec.channel_id, rec.sequence, rec.log_time, rec.publish_time,
-                              rec.data)
-                    good = f.tell()
-                    continue
-                batch.flush()    # a channel must be known before its messages
-                if isinstance(rec, mrec.Chunk):
-                    sc.chunk(rec)
-                elif isinstance(rec, mrec.Schema):
-                    sc.schema(rec)
-                elif isinstance(rec, mrec.Channel):
-                    sc.channel(rec)
-                elif isinstance(rec, mrec.Metadata):
-                    sc.metadata[rec.name] = dict(rec.metadata)
-                elif isinstance(rec, mrec.DataEnd):
-                    # The summary repeats schemas/channels; nothing else needed.
-                    good = f.tell()
-                    footer = _has_footer(path, size)
-                    break
+        if f.read(len(MAGIC)) != MAGIC:
+            raise BagError(f'{path}: not a readable MCAP file: bad magic')
+        good = f.tell()
+        unpack_rec = _REC.unpack
+        while True:
+            head = f.read(9)
+            if len(head) < 9:
+                break                    # end of a file without its footer
+            op, length = unpack_rec(head)
+            if length > size - good - 9:
+                break                    # a record cut off by the end of the file
+            if op in _SKIPPED:
+                f.seek(length, os.SEEK_CUR)
                 good = f.tell()
-                if progress and good - last_progress > (4 << 20):
-                    last_progress = good
-                    progress(done_before + good, total)
-        except (EndOfFile, struct.error):
-            pass
-        except McapError as exc:
-            if good == 0:
-                raise BagError(f'{path}: not a readable MCAP file: {exc}') from None
+                continue
+            body = f.read(length)
+            if op == OP_MESSAGE:
+                cid, seq, log, publish = _MSG_BODY.unpack_from(body, 0)
+                batch.add(cid, seq, log, publish, body[_MSG_BODY.size:])
+                good = f.tell()
+                continue
+            batch.flush()    # a channel must be known before its messages
+            try:
+                if op == OP_CHUNK:
+                    sc.chunk(body)
+                elif op == OP_SCHEMA:
+                    sc.schema(mrec.Schema.read(_stream(body)))
+                elif op == OP_CHANNEL:
+                    sc.channel(mrec.Channel.read(_stream(body)))
+                elif op == OP_METADATA:
+                    rec = mrec.Metadata.read(_stream(body))
+                    sc.metadata[rec.name] = dict(rec.metadata)
+            except (EndOfFile, McapError, struct.error, UnicodeDecodeError) as exc:
+                if sc.chunks == 0 and not sc.channels:
+                    raise BagError(f'{path}: not a readable MCAP file: {exc}') from None
+                break                    # a damaged record: what came before it stands
+            if op in (OP_DATA_END, OP_FOOTER):
+                # The summary repeats schemas/channels; nothing else needed.
+                good = f.tell()
+                footer = _has_footer(path, size)
+                break
+            good = f.tell()
+            if progress and good - last_progress > (4 << 20):
+                last_progress = good
+                progress(done_before + good, total)
         batch.flush()
     info.read_bytes += good
     if not footer:

@@ -81,10 +81,11 @@ def run(args) -> int:
     from eha_control.commands.simulate import format_table
     from eha_control.progress import Progress
 
-    from eha_control.analysis.campaign import is_bag
+    from eha_control.analysis.campaign import find_bags, is_bag
 
     out = args.out or default_out(args.bag)
-    if args.bag.is_dir() and not is_bag(args.bag):
+    # a directory of bags is a campaign; a directory without any: the bag error below
+    if args.bag.is_dir() and not is_bag(args.bag) and find_bags(args.bag):
         return run_campaign(args, out)
     bar = Progress(f'reading {args.bag.name}', unit='MB', scale=1e-6, delay=0.5)
     try:
