@@ -71,6 +71,11 @@ OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_METADATA, OP_FOOTER, OP_DATA_END
 Progress = Callable[[int, int], None]
 
 
+def _yaml(text: str):
+    """``yaml.safe_load`` with libyaml's parser when PyYAML has it (a bag's metadata)."""
+    return yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
+
+
 class BagError(ValueError):
     """A path that is not a readable bag, or a bag that lacks what was asked for."""
 
@@ -217,7 +222,7 @@ def bag_files(path: Path) -> Tuple[List[Path], Optional[dict]]:
     metafile = path / 'metadata.yaml'
     if metafile.is_file():
         try:
-            meta = yaml.safe_load(metafile.read_text()) or {}
+            meta = _yaml(metafile.read_text()) or {}
         except yaml.YAMLError as exc:
             raise BagError(f'{metafile}: unreadable metadata.yaml: {exc}') from None
         info = _bag_information(meta)
@@ -636,7 +641,7 @@ def _run_metadata(meta: Optional[dict], mcap_meta: Dict[str, Dict[str, str]]) ->
         text = mcap_meta[RUN_METADATA_NAME].get('json')
     if text is None and 'rosbag2' in mcap_meta:
         try:
-            inner = yaml.safe_load(mcap_meta['rosbag2'].get('serialized_metadata', '')) or {}
+            inner = _yaml(mcap_meta['rosbag2'].get('serialized_metadata', '')) or {}
             text = (inner.get('custom_data') or {}).get(CUSTOM_DATA_KEY)
         except yaml.YAMLError:
             text = None
