@@ -38,7 +38,7 @@ RUN_COLUMNS = ('run', 'scenario', 'controller', 'loop', 'seed', 'duration')
 METRIC_COLUMNS = ('finite', 'diverged', 'rms_e1_after_1s', 'max_abs_e1_after_1s', 'rms_e1',
                   'rms_e2', 't_conv_e1', 'u_max', 'u_rms', 'u_tv')
 SUPERVISOR_COLUMNS = ('faults', 'latched', 'restarts', 'events')
-BAG_COLUMNS = ('messages', 'chunks', 'bytes', 'truncated', 'error')
+BAG_COLUMNS = ('messages', 'chunks', 'bytes', 'truncated', 'analyze_seconds', 'error')
 COLUMNS = RUN_COLUMNS + METRIC_COLUMNS + SUPERVISOR_COLUMNS + BAG_COLUMNS
 
 
@@ -84,7 +84,8 @@ def row(result: dict, name: str) -> Dict[str, object]:
     out.update(faults=sup.get('faults'), latched=sup.get('latched'),
                restarts=sup.get('restarts'), events=len(sup.get('events') or ()))
     out.update(messages=bag.get('messages'), chunks=bag.get('chunks'), bytes=bag.get('bytes'),
-               truncated=bag.get('truncated'), error=None)
+               truncated=bag.get('truncated'), analyze_seconds=bag.get('analyze_seconds'),
+               error=None)
     return out
 
 
