@@ -91,12 +91,14 @@ class Executor:
         self.reassigned = 0
         self.tasks = 0
         self._seen: set = set()
+        started = time.perf_counter()
         if self.address:
             self._connect(self.address)
         elif (workers or machine_workers()) > 1:
             self._start_local(workers or machine_workers())
         self.kind = 'scheduler' if self.address else ('local' if self.client else 'serial')
         self.workers = self._slots()
+        self.start_seconds = time.perf_counter() - started    # to start or reach the cluster
 
     # -- clusters ----------------------------------------------------------
     def _connect(self, address: str) -> None:
@@ -212,10 +214,10 @@ class Executor:
         return max(1, math.ceil(items / (per_worker * self.workers)))
 
     def report(self) -> dict:
-        """Return what ran the study: for its JSON (executor, workers, lost, re-run)."""
+        """Return what ran the study, for its JSON: executor, workers, lost, reassigned."""
         return {'executor': self.kind, 'address': self.address, 'workers': self.workers,
-                'tasks': self.tasks, 'lost_workers': self.lost_workers,
-                'reassigned_tasks': self.reassigned}
+                'start_seconds': self.start_seconds, 'tasks': self.tasks,
+                'lost_workers': self.lost_workers, 'reassigned_tasks': self.reassigned}
 
     def describe(self) -> str:
         """One line: where the study ran, and what a lost worker cost."""
