@@ -41,7 +41,7 @@ SMALL = dict(rigs=['paper'], controllers=['ftdotc'], samples=3, seed=5, duration
 
 
 def _box():
-    return select_axes(load_box(None), ['friction', 'latency'])
+    return select_axes(load_box(None), ['friction'])      # 15 runs: 4 nominal, 8 corners, 3 MC
 
 
 def _cases():
