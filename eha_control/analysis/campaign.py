@@ -155,14 +155,15 @@ def plot(rows: Sequence[dict], path: Path) -> Path:
 
     groups: Dict[str, List[int]] = {}
     for i, r in enumerate(rows):
-        groups.setdefault(str(r.get('scenario') or r.get('controller') or 'unknown'),
-                          []).append(i)
+        name = 'unreadable' if r.get('error') else str(
+            r.get('scenario') or r.get('controller') or 'unknown scenario')
+        groups.setdefault(name, []).append(i)
     vals = [r.get('rms_e1_after_1s') for r in rows]
     ok = [v for v, r in zip(vals, rows) if v is not None and v > 0 and math.isfinite(v)
           and not r.get('diverged')]
     lo = min(ok) / 3 if ok else 1e-6
     top = (max(ok) * 3 if ok else 1e-3) * 3
-    fig, ax = plt.subplots(figsize=(max(8.0, min(24.0, 0.12 * len(rows) + 6)), 5.0))
+    fig, ax = plt.subplots(figsize=(max(10.0, min(26.0, 0.12 * len(rows) + 8)), 5.0))
     colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
     for j, (name, idx) in enumerate(groups.items()):
         col = colors[j % len(colors)]
@@ -194,7 +195,7 @@ def plot(rows: Sequence[dict], path: Path) -> Path:
     ax.set_ylabel('RMS e1 after 1 s [mm]')
     ax.set_title(f'Campaign: {len(rows)} runs, RMS e1 after 1 s per run')
     ax.grid(True, which='both', alpha=0.3)
-    ax.legend(fontsize=8, loc='upper left', ncol=2)
+    ax.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0))   # beside, not over
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=90)
