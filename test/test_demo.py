@@ -88,6 +88,7 @@ def test_demo_json_bag_and_clean_stop(tmp_path, demo_env):
     # no fault (the controller stops before the rig: no stale fault at the end)
     assert metrics['faults'] == 0 and metrics['latched'] is False, metrics['events']
     assert any(e.endswith('ok: controlling') for e in metrics['events']), metrics['events']
+    assert metrics['restarts'] == 1, metrics['events']     # the observer's first start only
     assert metrics['finite'] and metrics['samples'] == 1001
     bag = Path(metrics['bag'])
     assert bag.is_dir() and (bag / 'metadata.yaml').is_file() and list(bag.glob('*.mcap'))
