@@ -86,7 +86,8 @@ def supervision(diagnostics: Iterable[Tuple[int, bytes]], until_ns: Optional[int
     t0 = rec['t0_ns']
     events = [f'{(e["t_ns"] - t0) * 1e-9:.4f} s {e["level"]}: {e["message"]}'
               for e in rec['entries'] if e['what'] != 'restart']
-    return {'faults': rec['faults'], 'latched': rec['latched'], 'events': events}
+    return {'faults': rec['faults'], 'latched': rec['latched'], 'restarts': rec['restarts'],
+            'events': events}
 
 
 def record(diagnostics: Iterable[Tuple[int, bytes]], until_ns: Optional[int] = None,

@@ -15,9 +15,11 @@
 """
 Fast, ROS-free reading of rosbag2 MCAP bags of the topic contract.
 
-The file is walked once, in file order, with ``mcap``'s non-decoding
-:class:`~mcap.stream_reader.StreamReader` (top-level records: schemas, channels,
-chunks, metadata).  Each chunk is decompressed, its message records are located
+The file is walked once, in file order, one top-level record at a time with
+``struct`` (schemas, channels, chunks and metadata parsed by ``mcap``'s record
+classes; message indexes, chunk indexes and the summary's index records skipped
+unread: parsing them with ``mcap``'s StreamReader took about half of the read).
+Each chunk is decompressed, its message records are located
 with one ``struct`` walk, and the payloads of the contract types are decoded
 per channel with numpy (:mod:`eha_control.bag.cdr`).  Memory holds the decoded
 columns plus one chunk; payload bytes are kept only for ``/diagnostics``.
@@ -68,6 +70,12 @@ RECORDER_STATS_KEY = 'eha_control.recorder'  # counts and drops, written at clos
 
 _MSG = struct.Struct('<BQHIQQ')      # opcode, record length, channel, seq, log, publish
 _REC = struct.Struct('<BQ')
+_MSG_BODY = struct.Struct('<HIQQ')    # a Message record's channel, seq, log, publish
+# top-level records the scan needs nothing of: skipped unread (parsing the
+# message and chunk indexes and the summary took about half of the read)
+_SKIPPED = frozenset((0x01, 0x07, 0x08, 0x09, 0x0A, 0x0B, 0x0D, 0x0E))
+OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_METADATA, OP_FOOTER, OP_DATA_END = (
+    0x03, 0x04, 0x05, 0x06, 0x0C, 0x02, 0x0F)
 
 Progress = Callable[[int, int], None]
 
@@ -246,6 +254,11 @@ _INFO_TYPES = {'version': int, 'storage_identifier': str, 'relative_file_paths':
 _NAMES = {int: 'an integer', str: 'a string', list: 'a list', dict: 'a mapping'}
 
 
+def _yaml(text: str):
+    """``yaml.safe_load`` with libyaml's parser when PyYAML has it (the same tree, faster)."""
+    return yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
+
+
 def read_metadata_yaml(metafile: Path) -> dict:
     """
     Return a bag's metadata.yaml, its keys checked; refuse it in one line naming file and key.
@@ -258,7 +271,7 @@ def read_metadata_yaml(metafile: Path) -> dict:
         shown = shown if len(shown) <= 40 else shown[:36] + ' ...'
         return BagError(f'{metafile}: {key} is {_kind_of(value)} ({shown}), expected {want}')
     try:
-        meta = yaml.safe_load(metafile.read_text(encoding='utf-8'))
+        meta = _yaml(metafile.read_text(encoding='utf-8'))
     except (yaml.YAMLError, UnicodeDecodeError, OSError) as exc:
         raise BagError(f'{metafile}: unreadable metadata.yaml: {exc}') from None
     if meta is None:
@@ -557,58 +570,73 @@ def check_chunk(path: Path, k: int, offset: int, rec: mrec.Chunk) -> bytes:
 
 def _scan_file(path: Path, sc: _Scanner, info: BagInfo, progress: Optional[Progress],
                done_before: int, total: int) -> None:
+    """Walk one MCAP file's top-level records with struct; check every chunk's CRC."""
     size = os.path.getsize(path)
     with open(path, 'rb', buffering=1 << 20) as f:
-        reader = StreamReader(f, emit_chunks=True, record_size_limit=1 << 31)
-        good = 0
         footer = False
         last_progress = 0
         chunks = 0
         batch = _Batch(sc)       # unchunked messages
-        try:
-            for rec in reader.records:
-                if isinstance(rec, mrec.DataEnd) and rec.data_section_crc:
+        if f.read(len(MAGIC)) != MAGIC:
+            raise BagError(f'{path}: not a readable MCAP file: bad magic')
+        good = f.tell()
+        unpack_rec = _REC.unpack
+        while True:
+            head = f.read(9)
+            if len(head) < 9:
+                break                    # end of a file without its footer
+            op, length = unpack_rec(head)
+            if length > size - good - 9:
+                break                    # a record cut off by the end of the file
+            if op in _SKIPPED:
+                f.seek(length, os.SEEK_CUR)
+                good = f.tell()
+                continue
+            body = f.read(length)
+            if op == OP_MESSAGE:
+                cid, seq, log, publish = _MSG_BODY.unpack_from(body, 0)
+                batch.add(cid, seq, log, publish, body[_MSG_BODY.size:])
+                good = f.tell()
+                continue
+            batch.flush()    # a channel must be known before its messages
+            try:
+                if op == OP_CHUNK:
+                    sc.chunk(check_chunk(path, chunks, good, mrec.Chunk.read(_stream(body))))
+                    chunks += 1
+                elif op == OP_SCHEMA:
+                    sc.schema(mrec.Schema.read(_stream(body)))
+                elif op == OP_CHANNEL:
+                    sc.channel(mrec.Channel.read(_stream(body)))
+                elif op == OP_METADATA:
+                    rec = mrec.Metadata.read(_stream(body))
+                    sc.metadata[rec.name] = dict(rec.metadata)
+                elif op == OP_DATA_END:
+                    stored = mrec.DataEnd.read(_stream(body)).data_section_crc
                     # one pass over the bytes before it (page cache): cheaper than a
                     # CRC per field read
-                    crc = _crc_of(path, good)
-                    if crc != rec.data_section_crc:
+                    crc = _crc_of(path, good) if stored else 0
+                    if crc != stored:
                         raise BagCorrupt(
                             f'{path}: the data section (bytes 0 to {good}) fails its CRC '
-                            f'(stored {rec.data_section_crc:08x}, computed {crc:08x}): '
-                            f'{CORRUPT_ADVICE}')
-                if isinstance(rec, mrec.Message):
-                    batch.add(rec.channel_id, rec.sequence, rec.log_time, rec.publish_time,
-                              rec.data)
-                    good = f.tell()
-                    continue
-                batch.flush()    # a channel must be known before its messages
-                if isinstance(rec, mrec.Chunk):
-                    sc.chunk(check_chunk(path, chunks, good, rec))
-                    chunks += 1
-                elif isinstance(rec, mrec.Schema):
-                    sc.schema(rec)
-                elif isinstance(rec, mrec.Channel):
-                    sc.channel(rec)
-                elif isinstance(rec, mrec.Metadata):
-                    sc.metadata[rec.name] = dict(rec.metadata)
-                elif isinstance(rec, mrec.DataEnd):
-                    good = f.tell()
-                    footer = _has_footer(path, size)
-                    break
+                            f'(stored {stored:08x}, computed {crc:08x}): {CORRUPT_ADVICE}')
+            except BagError:
+                raise
+            except (EndOfFile, McapError, struct.error) as exc:
+                if chunks == 0 and not sc.channels:
+                    raise BagError(f'{path}: not a readable MCAP file: {exc}') from None
+                break                    # a record cut short: what came before it stands
+            except (ValueError, UnicodeDecodeError) as exc:
+                # a record whose fields are not what they say (a string not UTF-8, ...)
+                raise BagCorrupt(f'{path}: unreadable record after byte {good}: {exc}') \
+                    from None
+            if op in (OP_DATA_END, OP_FOOTER):
                 good = f.tell()
-                if progress and good - last_progress > (4 << 20):
-                    last_progress = good
-                    progress(done_before + good, total)
-        except (EndOfFile, struct.error):
-            pass
-        except McapError as exc:
-            if good == 0:
-                raise BagError(f'{path}: not a readable MCAP file: {exc}') from None
-        except BagError:
-            raise
-        except (ValueError, UnicodeDecodeError) as exc:
-            # a record whose fields are not what they say (a string not UTF-8, ...)
-            raise BagCorrupt(f'{path}: unreadable record after byte {good}: {exc}') from None
+                footer = _has_footer(path, size)
+                break
+            good = f.tell()
+            if progress and good - last_progress > (4 << 20):
+                last_progress = good
+                progress(done_before + good, total)
         batch.flush()
         if footer:
             _read_summary(path, f, sc)
@@ -819,7 +847,7 @@ def _run_metadata(meta: Optional[dict], mcap_meta: Dict[str, Dict[str, str]]) ->
         text = mcap_meta[RUN_METADATA_NAME].get('json')
     if text is None and 'rosbag2' in mcap_meta:
         try:
-            inner = yaml.safe_load(mcap_meta['rosbag2'].get('serialized_metadata', '')) or {}
+            inner = _yaml(mcap_meta['rosbag2'].get('serialized_metadata', '')) or {}
             custom = inner.get('custom_data') if isinstance(inner, dict) else None
             text = custom.get(CUSTOM_DATA_KEY) if isinstance(custom, dict) else None
             text = text if isinstance(text, str) else None
