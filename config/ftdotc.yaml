@@ -20,25 +20,25 @@
     loop: realtime  # realtime: step on a new set or at a deadline; lockstep: one step per set (a simulated rig)
     diagnostics_rate: 10.0  # [Hz] rate of /diagnostics (start)
     gains:  # Transformation (4)/(34) and the backstepping chain (8)-(14), (22)-(24); rules (36).
-      tau: 0.05  # [s] time constant of mu(t) (4): the constant printed as "t" in (4), (34), (36)
-      delta_t: 0.15  # [s] mu(t) is held at mu(delta_t) after delta_t (34)
-      a1: 21.0  # [1/s] position stage: Phi_1 = -a1 E1 (live)
-      a2: 400.0  # [1/s] velocity stage (8) (live)
-      a3: 29.7  # [1/s] pressure stage (10)/(24) (live)
-      a4: 23.0  # [1/s] spool position stage (12) (live)
-      a5: 425.0  # [1/s] spool rate stage (14)/(22) (live)
-      theta2: 0.1  # [m/s^2] robust gain Theta_bar_2 of the velocity stage (22) (live)
-      theta3: 1000000.0  # [Pa/s] robust gain Theta_bar_3 of the pressure stage (24) (live)
-      theta5: 8.28  # [1/s^2] robust gain Theta_bar_5 of the spool stage (22) (live)
-      phi2: 0.05  # [m/s] boundary layer of tanh(E2~/phi2), the smooth sgn (G8) (live)
-      phi3: 100000.0  # [Pa] boundary layer of tanh(x3~/phi3) (live)
-      phi5: 1.0  # [1/s] boundary layer of tanh(x5~/phi5) (live)
-      c23: 1.0  # Lyapunov weight of the pressure stage (derivation G7) (live)
-      c34: 1.0e-16  # Lyapunov weight of the spool position stage (G7) (live)
-      c45: 46.9  # Lyapunov weight of the spool rate stage (G7) (live)
+      tau: 0.0  # [s] time constant of mu(t) (4): the constant printed as "t" in (4), (34), (36); 0: from the model (control/scaling.py, docs/derivation.md 11)
+      delta_t: 0.0  # [s] mu(t) is held at mu(delta_t) after delta_t (34); 0: from the model (control/scaling.py, docs/derivation.md 11)
+      a1: 0.0  # [1/s] position stage: Phi_1 = -a1 E1; 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
+      a2: 0.0  # [1/s] velocity stage (8); 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
+      a3: 0.0  # [1/s] pressure stage (10)/(24); 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
+      a4: 0.0  # [1/s] spool position stage (12); 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
+      a5: 0.0  # [1/s] spool rate stage (14)/(22); 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
+      theta2: 0.0  # [m/s^2] robust gain Theta_bar_2 of the velocity stage (22); 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
+      theta3: 0.0  # [Pa/s] robust gain Theta_bar_3 of the pressure stage (24); 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
+      theta5: 0.0  # [1/s^2] robust gain Theta_bar_5 of the spool stage (22); 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
+      phi2: 0.0  # [m/s] boundary layer of tanh(E2~/phi2), the smooth sgn (G8); 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
+      phi3: 0.0  # [Pa] boundary layer of tanh(x3~/phi3); 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
+      phi5: 0.0  # [1/s] boundary layer of tanh(x5~/phi5); 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
+      c23: 0.0  # Lyapunov weight of the pressure stage (derivation G7); 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
+      c34: 0.0  # Lyapunov weight of the spool position stage (G7); 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
+      c45: 0.0  # Lyapunov weight of the spool rate stage (G7); 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
       antiwindup: 0.0  # [1/s] rate of the anti-windup state zeta (0 = off; derivation 5a) (live)
-      dz_width: 0.0094  # [v_e] smoothing width of the dead-zone inverse (derivation 6) (live)
-      dz_filter_omega: 300.0  # [rad/s] bandwidth of the command filter of the dead-zone offset
+      dz_width: 0.0  # [v_e] smoothing width of the dead-zone inverse (derivation 6); 0: from the model (control/scaling.py, docs/derivation.md 11) (live)
+      dz_filter_omega: 0.0  # [rad/s] bandwidth of the command filter of the dead-zone offset; 0: from the model (control/scaling.py, docs/derivation.md 11)
       kv_cancel: 0.0  # share of the hydraulic coupling k_v s2 the law cancels (1 = the paper's chain; derivation 10.2) (live)
     bounds:  # Lemma 1: known bounds k_i > |Delta_i| and their smooth signs (controller lemma1).
       k2: 2.0  # [m/s^2] bound k_2 > |Delta_2| (friction, eta_y) (live)
@@ -51,19 +51,20 @@
     observer:  # FTDO (16)-(17), its output-feedback front end and velocity observer (derivation 4).
       p: 5  # denominator of the exponent q/p of sig(e)^(q/p) (16)
       q: 3  # numerator of the exponent q/p (16)
-      beta2: 18.1  # beta_2 of (16), velocity channel
-      beta3: 10000.0  # beta_3 of (16), pressure channel
-      beta5: 50.0  # beta_5 of (16), spool channel
-      lambda2: 300.0  # sqrt gain lambda_2 of alpha_2(r) = lambda r^1/2 + kappa r (G12)
-      lambda3: 3000000.0  # sqrt gain lambda_3 of alpha_3(r) = lambda r^1/2 + kappa r (G12)
-      lambda5: 100.0  # sqrt gain lambda_5 of alpha_5(r) = lambda r^1/2 + kappa r (G12)
-      kappa2: 300.0  # [1/s] linear gain kappa_2 of alpha_2(r)
-      kappa3: 300.0  # [1/s] linear gain kappa_3 of alpha_3(r)
-      kappa5: 300.0  # [1/s] linear gain kappa_5 of alpha_5(r)
-      filter_omega: 579.0  # [rad/s] bandwidth of the state-variable filter w^3/(s + w)^3 of output feedback (FTDO delay about 3/w)
-      omega_pos: 210.0  # [rad/s] double pole of the position injection of the velocity observer (G11)
-      omega_spool: 883.0  # [rad/s] double pole of the spool injection of the spool-rate observer (G11)
-      kq_adapt_rate: 3.84  # [1/s] rate of the online estimate of k_q(true) / k_q(nominal) (0 = off; derivation 10.3)
+      beta2: 0.0  # beta_2 of (16), velocity channel; 0: from the model (control/scaling.py, docs/derivation.md 11)
+      beta3: 0.0  # beta_3 of (16), pressure channel; 0: from the model (control/scaling.py, docs/derivation.md 11)
+      beta5: 0.0  # beta_5 of (16), spool channel; 0: from the model (control/scaling.py, docs/derivation.md 11)
+      lambda2: 0.0  # sqrt gain lambda_2 of alpha_2(r) = lambda r^1/2 + kappa r (G12); 0: from the model (control/scaling.py, docs/derivation.md 11)
+      lambda3: 0.0  # sqrt gain lambda_3 of alpha_3(r) = lambda r^1/2 + kappa r (G12); 0: from the model (control/scaling.py, docs/derivation.md 11)
+      lambda5: 0.0  # sqrt gain lambda_5 of alpha_5(r) = lambda r^1/2 + kappa r (G12); 0: from the model (control/scaling.py, docs/derivation.md 11)
+      kappa2: 0.0  # [1/s] linear gain kappa_2 of alpha_2(r); 0: from the model (control/scaling.py, docs/derivation.md 11)
+      kappa3: 0.0  # [1/s] linear gain kappa_3 of alpha_3(r); 0: from the model (control/scaling.py, docs/derivation.md 11)
+      kappa5: 0.0  # [1/s] linear gain kappa_5 of alpha_5(r); 0: from the model (control/scaling.py, docs/derivation.md 11)
+      filter_omega: 0.0  # [rad/s] bandwidth of the state-variable filter w^3/(s + w)^3 of output feedback (FTDO delay about 3/w); 0: from the model (control/scaling.py, docs/derivation.md 11)
+      omega_pos: 0.0  # [rad/s] double pole of the position injection of the velocity observer (G11); 0: from the model (control/scaling.py, docs/derivation.md 11)
+      omega_spool: 0.0  # [rad/s] double pole of the spool injection of the spool-rate observer (G11); 0: from the model (control/scaling.py, docs/derivation.md 11)
+      kq_adapt: true  # estimate k_q(true) / k_q(nominal) online (derivation 10.3)
+      kq_adapt_rate: 0.0  # [1/s] rate of the online estimate of k_q(true) / k_q(nominal) (derivation 10.3); 0: from the model (control/scaling.py, docs/derivation.md 11)
     ofcdr:  # ofcdr (reconstruction of [35]): Levant observers, bounds on |dDelta_i/dt|.
       L_pos: 1000.0  # [m/s^3] bound on |dDelta_2/dt|, position channel
       L_pressure: 10000000000.0  # [Pa/s^2] bound on |dDelta_3/dt|, pressure channel
@@ -124,6 +125,10 @@
       k_q: 1.0e-06  # [m^3/(s V sqrt(Pa))] valve flow gain
       deadzone_pos: 0.3  # [v_e] nominal valve overlap, opening side (0: the paper's linear valve)
       deadzone_neg: 0.3  # [v_e] nominal valve overlap, closing side
+    sensors:  # The sensors' noise (1 sigma, their data sheets): what the scaled defaults allow for.
+      sigma_y: 1.0e-05  # [m] position noise
+      sigma_p_load: 10000.0  # [Pa] load-pressure noise
+      sigma_spool: 0.001  # [v_e] spool-position noise
     watchdog:  # When ftdotc_node stops controlling (0 V) and when it comes back (topic-contract.md).
       stale_timeout: 0.05  # [s] a measurement set older than this is stale: 0 V
       reset_after: 0.1  # [s] on recovery, a gap since the last stepped set up to this resumes the observer over it, a longer one restarts it

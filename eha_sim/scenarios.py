@@ -200,6 +200,17 @@ def _check_noise_power(rig: RigParams) -> None:
             raise ValueError(f'rig.noise.power.{name} = {power!r} must be finite and >= 0')
 
 
+def sensor_noise(rig: RigParams) -> Dict[str, float]:
+    """Return the sensors.* a controller is told: the rig file's noise, 1 sigma (not perturbed)."""
+    noise = rig.source['noise']
+    out = {}
+    for key, name in (('y', 'sigma_y'), ('p_load', 'sigma_p_load'), ('spool', 'sigma_spool')):
+        sigma = math.sqrt(float(noise['power'][key]) / float(noise['sample_time']))
+        if sigma > 0.0:     # a noise-free rig keeps the default sensors
+            out['sensors.' + name] = sigma
+    return out
+
+
 def default_controller_params() -> Dict[str, object]:
     """DEFAULT_PARAMS overlaid with config/ftdotc.yaml (the node's parameter file)."""
     return merged(controller_part(load_params_file(config_dir() / 'ftdotc.yaml')))
@@ -293,6 +304,7 @@ def _resolve(path: Path, tree: dict, overrides: dict) -> Scenario:
     params['model.deadzone_pos'] = rig.nominal.deadzone_pos
     params['model.deadzone_neg'] = rig.nominal.deadzone_neg
     params['u_max'] = rig.valve.u_max
+    params.update(sensor_noise(rig))
     params['rate_hz'] = control_rate
     if tree.get('mode'):
         params['mode'] = tree['mode']

@@ -28,6 +28,7 @@ import yaml
 
 from eha_control.control import spec
 from eha_control.control.params import ALL_SPEC, DEFAULT_PARAMS, NODE_PARAMS
+from eha_control.control.scaling import resolve
 
 ROOT = Path(__file__).resolve().parent.parent
 YAML_PATH = ROOT / 'config' / 'ftdotc.yaml'
@@ -51,6 +52,8 @@ GROUPS = ([(g.name, g.type) for g in fields(spec.Params)]
           + [('node', spec.Node), ('realtime', spec.Realtime)]
           + [(g.PREFIX.rstrip('.'), g) for g in spec.IO_GROUPS])
 ALL_DEFAULTS = {**DEFAULT_PARAMS, **NODE_PARAMS}
+# the rules' numbers in the table: those of the scaled defaults on the default (paper) model
+RESOLVED = resolve(ALL_DEFAULTS)
 
 
 def _scalar(value) -> str:
@@ -104,7 +107,7 @@ def render_table() -> str:
         for f in fields(cls):
             name = cls.PREFIX + f.name
             e = ALL_SPEC[name]
-            rules = '; '.join(r.describe(ALL_DEFAULTS) for r in e.rules) or '-'
+            rules = '; '.join(r.describe(RESOLVED) for r in e.rules) or '-'
             out.append(f'| `{name}` | {kinds[e.kind]} | `{_scalar(e.default)}` | {e.unit} | '
                        f'{CHANGE[e.change]} | {_cell(rules)} | {_cell(e.description)} |')
         out.append('')

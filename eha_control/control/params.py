@@ -34,6 +34,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 import yaml
 
 from eha_control.control import spec
+from eha_control.control.scaling import resolve, SCALED
 from eha_control.control.spec import CONTROLLERS, MODES, Params, ROBUST_FORMS  # noqa: F401
 
 
@@ -58,6 +59,7 @@ class Entry:
     rules: Tuple[spec.Rule, ...]
     change: str             # spec.LIVE, spec.CONFIGURE or spec.START
     search: Optional[Tuple[float, float]]
+    scaled: bool = False    # FROM_MODEL (0) asks for the model-derived value (scaling.py)
 
 
 def _entries(group: str, cls: Any) -> Dict[str, Entry]:
@@ -68,7 +70,7 @@ def _entries(group: str, cls: Any) -> Dict[str, Entry]:
         out[cls.PREFIX + f.name] = Entry(
             cls.PREFIX + f.name, group, list(default) if kind is list else default, kind,
             f.metadata['unit'], f.metadata['description'], f.metadata['rules'],
-            f.metadata['change'], f.metadata['search'])
+            f.metadata['change'], f.metadata['search'], f.metadata.get('scaled', False))
     return out
 
 
@@ -110,6 +112,8 @@ def check_value(name: str, value, params: Mapping = DEFAULT_PARAMS,
     """Check one value on its own (type, finite, its own rules); raise ParameterError."""
     e = spec_[name]
     broken = _type_error(e, value)
+    if not broken and e.scaled and value == spec.FROM_MODEL:
+        return          # the model-derived value is checked once derived
     for rule in e.rules:
         if broken:
             break
@@ -120,8 +124,16 @@ def check_value(name: str, value, params: Mapping = DEFAULT_PARAMS,
 
 
 def validate(params: Dict[str, object], spec_: Mapping[str, Entry] = SPEC) -> Dict[str, object]:
-    """Check every rule of ``spec_``; return the params unchanged or raise ParameterError."""
+    """
+    Check every rule of ``spec_``; return the params, scaled defaults derived, or raise.
+
+    A scaled parameter at FROM_MODEL is checked as the value scaling.py
+    derives for it (rule (36) and the rest hold for the scaled set too).
+    """
     for name in spec_:
+        check_value(name, params[name], params, spec_)
+    params = resolve(params) if 'model.m' in params else params
+    for name in from_model_names(params, spec_):
         check_value(name, params[name], params, spec_)
     # every value is sound on its own: the rules between values can compute
     for name, e in spec_.items():
@@ -131,8 +143,14 @@ def validate(params: Dict[str, object], spec_: Mapping[str, Entry] = SPEC) -> Di
     return params
 
 
+def from_model_names(params: Mapping[str, object], spec_: Mapping[str, Entry]) -> List[str]:
+    """Return the scaled parameters of ``spec_`` (their values now derived)."""
+    return [n for n in SCALED if n in spec_ and n in params]
+
+
 def typed(params: Mapping[str, object]) -> Params:
-    """Turn a validated flat set into the typed groups (floats, tuples)."""
+    """Turn a validated flat set into the typed groups (floats, tuples), scaled defaults derived."""
+    params = resolve(params)
     groups = {}
     for f in fields(Params):
         cls: Any = f.type

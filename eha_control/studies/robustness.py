@@ -260,11 +260,12 @@ def nominal_point(box: Box) -> Dict[str, float]:
 
 
 def pinned_model(scenario: str) -> Dict[str, object]:
-    """Return the base scenario's controller model.* values as overrides (kept fixed)."""
+    """Return the base scenario's controller model.* and sensors.* as overrides (kept fixed)."""
     from eha_sim.scenarios import load_scenario
 
     params = load_scenario(scenario).controller_params
-    return {'controller.' + k: v for k, v in params.items() if k.startswith('model.')}
+    return {'controller.' + k: v for k, v in params.items()
+            if k.startswith(('model.', 'sensors.'))}
 
 
 def overrides(box: Box, rig: RigBox, point: Dict[str, float], reference: str,
