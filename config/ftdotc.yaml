@@ -14,7 +14,7 @@
     robust_form: compensation  # rho_i = Delta_hat + Theta tanh (compensation) or (Delta_hat + Theta) tanh (literal, as printed; derivation G9)
     rate_hz: 1000.0  # [Hz] control rate: the nominal period of every discretisation and of the predictor
     u_max: 10.0  # [V] valve command range: u is clipped to +-u_max
-    latency_samples: 3  # [periods] loop latency assumed: observers integrate the command the valve holds, the law acts on the state predicted that far (derivation 10.1)
+    latency_samples: -1  # [periods] loop latency assumed: observers integrate the command the valve holds, the law acts on the state predicted that far (derivation 10.1); -1: from the model (3, fewer on a rig too fast to predict that far; derivation 11)
     namespace: ''  # deprecated: put the contract topics under this namespace; '' = the node's own (move it with -r __ns:=/rig3) (start)
     autostart: true  # configure and activate on start (start)
     loop: realtime  # realtime: step on a new set or at a deadline; lockstep: one step per set (a simulated rig)

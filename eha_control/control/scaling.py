@@ -39,6 +39,12 @@ CAP_HYDRAULIC = 1.348
 NOISE_BUDGET = 1.962e-4
 # Observer bandwidths stay below half the Nyquist rate.
 NYQUIST_SHARE = 0.5
+# The latency predictor looks ahead at most LATENCY_MAX periods, and no further
+# than the rig's fastest mode turns PREDICTION_TURN rad (paper rig: 337 rad/s,
+# 3 ms, 1.01 rad): a prediction over more of a fast, lightly damped mode feeds
+# the observer's errors back amplified (servo_small diverges at 3 periods).
+LATENCY_MAX = 3
+PREDICTION_TURN = 1.05
 
 
 @dataclass(frozen=True)
@@ -71,6 +77,14 @@ def scales(p: Mapping[str, object]) -> Scales:
                   omega_hc=min(w_h, CAP_HYDRAULIC / t_loop), omega_vc=w_vc, t_loop=t_loop,
                   c_g_h=c_g_h, accel=p_s * a / m,
                   noise=max(1.0, u_noise / (NOISE_BUDGET * float(p['u_max']))))
+
+
+def latency(p: Mapping[str, object]) -> int:
+    """Return the latency the predictor assumes by default: LATENCY_MAX or fewer periods."""
+    m, a, v0 = float(p['model.m']), float(p['model.A_p']), float(p['model.V0'])
+    w_h = math.sqrt(2.0 * float(p['model.beta_e']) * a * a / (v0 * m))
+    fastest = max(w_h, float(p['model.omega_v']))
+    return min(LATENCY_MAX, int(PREDICTION_TURN * float(p['rate_hz']) / fastest))
 
 
 def scaled_defaults(p: Mapping[str, object]) -> Dict[str, float]:
@@ -127,7 +141,9 @@ SCALED = _scaled_names()
 
 def from_model(p: Mapping[str, object]) -> Tuple[str, ...]:
     """Return the scaled parameters of ``p`` that ask for their model-derived value."""
-    return tuple(n for n in SCALED if p.get(n) == spec.FROM_MODEL)
+    asked = tuple(n for n in SCALED if p.get(n) == spec.FROM_MODEL)
+    return asked + (('latency_samples',) if p.get('latency_samples') ==
+                    spec.LATENCY_FROM_MODEL else ())
 
 
 def resolve(p: Mapping[str, object]) -> Dict[str, object]:
@@ -135,19 +151,24 @@ def resolve(p: Mapping[str, object]) -> Dict[str, object]:
     asked = from_model(p)
     if not asked:
         return dict(p)
-    derived = scaled_defaults(p)
-    return {**p, **{n: derived[n] for n in asked}}
+    out = dict(p)
+    if 'latency_samples' in asked:      # the scales below depend on it
+        out['latency_samples'] = latency(p)
+    derived = scaled_defaults(out)
+    out.update({n: derived[n] for n in asked if n in derived})
+    return out
 
 
 def describe(p: Mapping[str, object]) -> str:
     """Say which gain set ``p`` runs: scaled from the model, explicit, or both."""
-    asked, explicit = from_model(p), [n for n in SCALED if n not in from_model(p)]
-    s = scales(p)
+    asked = from_model(p)
+    explicit = [n for n in SCALED + ('latency_samples',) if n not in asked]
+    s = scales(resolve(p))
     rig = (f'K = {s.K:.4g} m/s/V, omega_h = {s.omega_h:.4g} rad/s, omega_v = '
            f'{s.omega_v:.4g} rad/s, noise factor {s.noise:.3g}')
     if not explicit:
         return f'gains: scaled defaults from the model ({rig})'
     if not asked:
-        return f'gains: explicit (absolute) set, {len(explicit)} of {len(SCALED)} given'
+        return f'gains: explicit (absolute) set, all {len(explicit)} given'
     return (f'gains: scaled defaults from the model ({rig}) except {len(explicit)} '
             f'explicit: {", ".join(explicit)}')

@@ -87,6 +87,7 @@ def below_nyquist() -> Rule:
 
 
 FROM_MODEL = 0.0     # the value of a scaled parameter that asks for its model-derived default
+LATENCY_FROM_MODEL = -1     # the same for latency_samples, whose 0 is a latency
 _FROM_MODEL_TEXT = '; 0: from the model (control/scaling.py, docs/derivation.md 11)'
 
 
@@ -179,9 +180,11 @@ class Control:
                            'discretisation and of the predictor', above(0.0))
     u_max: float = param(10.0, 'V', 'valve command range: u is clipped to +-u_max', above(0.0))
     latency_samples: int = param(
-        3, 'periods', 'loop latency assumed: observers integrate the command the valve holds, '
-        'the law acts on the state predicted that far (derivation 10.1)',
-        within(0, 20, 'an integer number of control periods, 0 <= latency_samples <= 20'))
+        LATENCY_FROM_MODEL, 'periods', 'loop latency assumed: observers integrate the command '
+        'the valve holds, the law acts on the state predicted that far (derivation 10.1); '
+        '-1: from the model (3, fewer on a rig too fast to predict that far; derivation 11)',
+        within(-1, 20, 'an integer number of control periods, 0 <= latency_samples <= 20, '
+               'or -1 (from the model)'))
 
 
 def _gain(name: str, default: float, unit: str, description: str, *rules: Rule,
