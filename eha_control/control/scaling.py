@@ -97,7 +97,10 @@ def scaled_defaults(p: Mapping[str, object]) -> Dict[str, float]:
     # outer loop: the slower of valve and hydraulic mode; a1 tau = 1.05 keeps (36)
     a1 = min(0.1382 * wv, 0.06230 * wh)
     tau = 1.05 / a1
-    f_omega = min(1.718 * wh * nu ** -0.3, guard)
+    # the FTDO's filter: above the hydraulic mode, and never slower than a share of
+    # the rate (its delay 3 / omega_f counts against the loop's on a slow rig too:
+    # press_heavy tracks 4x better at 300 rad/s than at 1.718 omega_h = 95)
+    f_omega = min(max(1.718 * wh, 0.579 * float(p['rate_hz'])) * nu ** -0.3, guard)
     out = {
         'gains.tau': tau, 'gains.delta_t': 3.0 * tau, 'gains.a1': a1,
         # velocity stage: at the hydraulic mode, slowed by the noise it feeds the valve
