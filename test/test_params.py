@@ -31,7 +31,7 @@ CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'ftdotc.yaml'
     ('gains.a1', 19.0, 'a1 > 1/tau = 20'),
     ('gains.a2', 15.4, 'a2 > 1/tau - b/m = 15.4545'),  # a2 <= 1/tau - b/m
     ('gains.a3', 0.0, 'a3 > 0'),
-    ('gains.a5', -1.0, 'a5 > 0'),
+    ('gains.a5', -2.0, 'a5 > 0'),          # -1 is FROM_MODEL
     ('gains.tau', 0.0, 'tau > 0'),
     ('gains.theta2', 0.0, 'Theta_bar_i'),
     ('observer.p', 4, 'positive odd integers'),
@@ -92,4 +92,4 @@ def test_config_and_docs_are_generated_from_the_spec():
     docs = tool.DOCS_PATH.read_text()
     assert docs == tool.render_docs(docs), (
         'the table in docs/parameters.md is stale: run tools/write_ftdotc_yaml.py')
-    assert '| `gains.a1` | float | `21.0` | 1/s | live | a1 > 1/tau = 20 (36) |' in docs
+    assert '| `gains.a1` | float | `-1.0` | 1/s | live | a1 > 1/tau = 20 (36) |' in docs

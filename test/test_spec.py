@@ -25,6 +25,7 @@ from eha_control.control.law import BacksteppingLaw
 from eha_control.control.model import NominalModel
 from eha_control.control.params import (ALL_SPEC, CONTROLLERS, DEFAULT_PARAMS, flat, merged,
                                         NODE_PARAMS, ParameterError, review, SPEC, typed)
+from eha_control.control.scaling import resolve
 from eha_control.studies import benchmark, compare_controllers as comparison, tuning
 from eha_sim.params import load_rig
 from eha_sim.rig import Rig
@@ -62,13 +63,15 @@ def test_every_parameter_is_described_and_its_ros_range_is_never_stricter():
 
 def test_typed_groups_round_trip_and_model_is_the_nominal_model():
     settings = typed(DEFAULT_PARAMS)
-    assert flat(settings) == DEFAULT_PARAMS
-    assert settings.gains.a1 == 21.0 and settings.reference.amplitudes == (0.5, 0.25)
+    # typed derives the scaled defaults: on the default (paper) model, its tuned set
+    assert flat(settings) == resolve(DEFAULT_PARAMS)
+    assert typed(flat(settings)) == settings
+    assert settings.gains.a1 == pytest.approx(21.0) and settings.reference.amplitudes == (0.5, 0.25)
     assert settings.watchdog.stale_timeout == 0.05 and settings.limits.pressure_trip == 1.2
     assert ([f.name for f in dataclasses.fields(spec.Model)]
             == [f.name for f in dataclasses.fields(NominalModel)])
     assert typed({**DEFAULT_PARAMS, 'u_max': 7}).control.u_max == 7.0   # an int is a float
-    assert make_controller(settings).params == DEFAULT_PARAMS
+    assert make_controller(settings).params == resolve(DEFAULT_PARAMS)
 
 
 @pytest.mark.parametrize('name, nearest', [

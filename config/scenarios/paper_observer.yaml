@@ -15,7 +15,7 @@ controller:
   # (the default assumes a realtime loop's latency, docs/derivation.md 10.1)
   latency_samples: 0
   # the paper's FTDO alone: Delta_3 is the whole dead-zone effect, not a flow-gain error
-  observer: {kq_adapt: false}
+  observer: {kq_adapt_rate: 0.0}
   # As in the paper, the observer's nominal model (2) has a linear valve, so
   # Delta_3 is the whole dead-zone effect the FTDO has to estimate.
   model: {deadzone_pos: 0.0, deadzone_neg: 0.0}

@@ -308,7 +308,7 @@ class FtdoEstimator:
         else:
             self.front_end = FilteredFrontEnd(model, g.filter_omega)
         self.adaptation = None
-        if g.kq_adapt and use_ftdo and not full_state:
+        if g.kq_adapt_rate > 0.0 and use_ftdo and not full_state:
             self.adaptation = FlowGainAdaptation(g.kq_adapt_rate,
                                                  0.2 * model.c_g * math.sqrt(model.P_s))
         self.model = model

@@ -15,7 +15,7 @@
 """
 FT-DOTC's default gains from the rig's own scales (docs/derivation.md 11).
 
-A parameter the spec marks ``scaled`` whose value is ``spec.FROM_MODEL`` (0)
+A parameter the spec marks ``scaled`` whose value is ``spec.FROM_MODEL`` (-1)
 takes the value ``scaled_defaults`` derives from the nominal model, the
 control rate, the assumed loop latency, the command range and the sensors'
 noise; any other value is an explicit, absolute gain and is kept.  The
@@ -33,7 +33,7 @@ from eha_control.control import spec
 # use counts as the fastest it can (the paper rig, 1 kHz, 3 periods of latency,
 # sits exactly at both caps: omega_v = 0.608 / t_loop, omega_h = 1.348 / t_loop).
 CAP_VALVE = 0.608
-CAP_HYDRAULIC = 1.348
+CAP_HYDRAULIC = 1.3484
 # Pressure noise seen at the valve, as a share of the command range, that the
 # chain tolerates at full speed (the paper rig's: 2 mV of a 10 V valve).
 NOISE_BUDGET = 1.962e-4
@@ -87,47 +87,74 @@ def latency(p: Mapping[str, object]) -> int:
     return min(LATENCY_MAX, int(PREDICTION_TURN * float(p['rate_hz']) / fastest))
 
 
+# The paper rig's scales: the per-unit coefficients are its hand-searched set
+# (config/tuned/paper.yaml) divided by these, so it keeps that set exactly.
+PAPER_OMEGA_H = math.sqrt(2.0 * 1.0e9 * 0.01 ** 2 / (0.004 * 440.0))   # 337.1 rad/s
+PAPER_OMEGA_V = 152.0
+PAPER_RATE = 1000.0
+PAPER_ACCEL = 1.0e7 * 0.01 / 440.0                                      # P_s A_p / m
+PAPER_C_G_H = 2.0 * 1.0e9 * 1.0e-6 * math.sqrt(1.0e7) / 0.004
+PAPER_MASS_AREA = 440.0 / 0.01                                          # m / A_p
+PAPER_SIGMA = (1.0e-5, 1.0e4, 1.0e-3)                                   # y, P_L, v_e
+# FTDO (16) per channel: the frequency it runs at ('h' hydraulic, 'v' valve),
+# the paper's beta and lambda, and the channel's error scale: its noise, a
+# velocity and a spool rate at that frequency
+_FTDO = ((2, 'h', 18.1, 300.0), (3, 'h', 1.0e4, 3.0e6), (5, 'v', 50.0, 100.0))
+
+
+def _error_scale(i: int, sigma: Tuple[float, float, float], w: float) -> float:
+    return {2: sigma[0] * w, 3: sigma[1], 5: sigma[2] * w}[i]
+
+
 def scaled_defaults(p: Mapping[str, object]) -> Dict[str, float]:
     """Return the model-derived value of every scaled parameter (docs/derivation.md 11)."""
     s = scales(p)
     wh, wv, nu = s.omega_hc, s.omega_vc, s.noise
-    guard = NYQUIST_SHARE * math.pi * float(p['rate_hz'])
-    sy, sp, ss = (float(p['sensors.sigma_y']), float(p['sensors.sigma_p_load']),
-                  float(p['sensors.sigma_spool']))
-    # outer loop: the slower of valve and hydraulic mode; a1 tau = 1.05 keeps (36)
-    a1 = min(0.1382 * wv, 0.06230 * wh)
+    rh, rv = wh / PAPER_OMEGA_H, wv / PAPER_OMEGA_V     # frequency ratios to the paper's
+    rate = float(p['rate_hz'])
+    guard = NYQUIST_SHARE * math.pi * rate
+    sigma = (float(p['sensors.sigma_y']), float(p['sensors.sigma_p_load']),
+             float(p['sensors.sigma_spool']))
+    ry, rp, rs = (x / x0 for x, x0 in zip(sigma, PAPER_SIGMA))
+    # outer loop: the slower of valve and hydraulic mode; a1 tau = 1.05 keeps rule
+    # (36) a1 > 1/tau.  Every default depends on the model, the loop and the sensors
+    # only, never on another gain: a live gain change leaves the others as they are.
+    a1 = 21.0 * min(rv, rh)
     tau = 1.05 / a1
     # the FTDO's filter: above the hydraulic mode, and never slower than a share of
     # the rate (its delay 3 / omega_f counts against the loop's on a slow rig too:
-    # press_heavy tracks 4x better at 300 rad/s than at 1.718 omega_h = 95)
-    f_omega = min(max(1.718 * wh, 0.579 * float(p['rate_hz'])) * nu ** -0.3, guard)
+    # press_heavy tracks 4x better at 300 rad/s than at 579 rh = 184)
+    f_omega = min(579.0 * max(rh, rate / PAPER_RATE) * nu ** -0.3, guard)
     out = {
         'gains.tau': tau, 'gains.delta_t': 3.0 * tau, 'gains.a1': a1,
         # velocity stage: at the hydraulic mode, slowed by the noise it feeds the valve
-        'gains.a2': max(1.187 * wh / nu, 2.0 * a1),
-        'gains.a3': 0.1954 * wv, 'gains.a4': 0.1513 * wv * nu ** -0.25,
-        'gains.a5': 2.796 * wv * nu ** -0.5,
+        'gains.a2': max(400.0 * rh / nu, 2.0 * a1),
+        'gains.a3': 29.7 * rv, 'gains.a4': 23.0 * rv * nu ** -0.25,
+        'gains.a5': 425.0 * rv * nu ** -0.5,
         # robust gains in units of what they bound; boundary layers above the noise
-        'gains.theta2': 4.4e-4 * s.accel, 'gains.theta3': 0.6579 * sp * wv,
-        'gains.theta5': 0.3584 * ss * wv * wv,
-        'gains.phi2': 14.83 * sy * wh, 'gains.phi3': 10.0 * sp, 'gains.phi5': 6.579 * ss * wv,
+        'gains.theta2': 0.1 * s.accel / PAPER_ACCEL, 'gains.theta3': 1.0e6 * rp * rv,
+        'gains.theta5': 8.28 * rs * rv * rv,
+        'gains.phi2': 0.05 * ry * rh, 'gains.phi3': 1.0e5 * rp, 'gains.phi5': 1.0 * rs * rv,
         # Lyapunov weights: the skew pairs they leave at fixed shares of omega_v
-        'gains.c23': (1.495e-7 * wv * float(p['model.m']) / float(p['model.A_p'])) ** 2,
-        'gains.c34': (0.1040 * wv / s.c_g_h) ** 2, 'gains.c45': 2.030e-3 * wv * wv,
-        'gains.dz_width': 9.4 * ss, 'gains.dz_filter_omega': min(1.974 * wv, guard),
+        'gains.c23': 1.0 * (rv * float(p['model.m']) / float(p['model.A_p'])
+                            / PAPER_MASS_AREA) ** 2,
+        'gains.c34': 1.0e-16 * (rv * PAPER_C_G_H / s.c_g_h) ** 2,
+        'gains.c45': 46.9 * rv * rv,
+        'gains.dz_width': 0.0094 * rs, 'gains.dz_filter_omega': min(300.0 * rv, guard),
         'observer.filter_omega': f_omega,
-        'observer.omega_pos': min(0.6230 * wh, guard),
-        'observer.omega_spool': min(5.809 * wv * nu ** -0.33, guard),
-        'observer.kq_adapt_rate': 0.1829 * a1,
+        'observer.omega_pos': min(210.0 * rh, guard),
+        'observer.omega_spool': min(883.0 * rv * nu ** -0.33, guard),
+        'observer.kq_adapt_rate': 3.84 * a1 / 21.0,
     }
-    # FTDO (16): beta sig(e)^gamma and lambda sqrt(r) carry the channel's units;
-    # each channel's error scale is its noise (velocity and spool rate at their mode)
+    # FTDO (16): beta sig(e)^gamma and lambda sqrt(r) carry the channel's units:
+    # beta ~ w e^(1 - gamma), lambda ~ sqrt(e) w^1.5 for the error scale e at w
     gamma = int(p['observer.q']) / int(p['observer.p'])
-    for i, w, err, beta, lam in ((2, wh, sy * wh, 0.5234, 0.8348), (3, wh, sp, 0.7451, 4.847),
-                                 (5, wv, ss * wv, 0.6989, 0.1369)):
-        out[f'observer.beta{i}'] = beta * w * err ** (1.0 - gamma)
-        out[f'observer.lambda{i}'] = lam * math.sqrt(err) * w ** 1.5
-        out[f'observer.kappa{i}'] = 0.3 * float(p['rate_hz'])
+    for i, mode, beta, lam in _FTDO:
+        w, w0 = (wh, PAPER_OMEGA_H) if mode == 'h' else (wv, PAPER_OMEGA_V)
+        e_ratio = _error_scale(i, sigma, w) / _error_scale(i, PAPER_SIGMA, w0)
+        out[f'observer.beta{i}'] = beta * (w / w0) * e_ratio ** (1.0 - gamma)
+        out[f'observer.lambda{i}'] = lam * math.sqrt(e_ratio) * (w / w0) ** 1.5
+        out[f'observer.kappa{i}'] = 300.0 * rate / PAPER_RATE
     return out
 
 
@@ -144,9 +171,7 @@ SCALED = _scaled_names()
 
 def from_model(p: Mapping[str, object]) -> Tuple[str, ...]:
     """Return the scaled parameters of ``p`` that ask for their model-derived value."""
-    asked = tuple(n for n in SCALED if p.get(n) == spec.FROM_MODEL)
-    return asked + (('latency_samples',) if p.get('latency_samples') ==
-                    spec.LATENCY_FROM_MODEL else ())
+    return tuple(n for n in SCALED if p.get(n) == spec.FROM_MODEL)
 
 
 def resolve(p: Mapping[str, object]) -> Dict[str, object]:
@@ -165,7 +190,7 @@ def resolve(p: Mapping[str, object]) -> Dict[str, object]:
 def describe(p: Mapping[str, object]) -> str:
     """Say which gain set ``p`` runs: scaled from the model, explicit, or both."""
     asked = from_model(p)
-    explicit = [n for n in SCALED + ('latency_samples',) if n not in asked]
+    explicit = [n for n in SCALED if n not in asked]
     s = scales(resolve(p))
     rig = (f'K = {s.K:.4g} m/s/V, omega_h = {s.omega_h:.4g} rad/s, omega_v = '
            f'{s.omega_v:.4g} rad/s, noise factor {s.noise:.3g}')

@@ -86,9 +86,8 @@ def below_nyquist() -> Rule:
                           f'{math.pi * p["rate_hz"]:.6g} rad/s', uses=('rate_hz',))
 
 
-FROM_MODEL = 0.0     # the value of a scaled parameter that asks for its model-derived default
-LATENCY_FROM_MODEL = -1     # the same for latency_samples, whose 0 is a latency
-_FROM_MODEL_TEXT = '; 0: from the model (control/scaling.py, docs/derivation.md 11)'
+FROM_MODEL = -1     # the value of a scaled parameter that asks for its model-derived default
+_FROM_MODEL_TEXT = '; -1: from the model (control/scaling.py, docs/derivation.md 11)'
 
 
 def param(default, unit: str, description: str, *rules: Rule, change: str = CONFIGURE,
@@ -100,7 +99,7 @@ def param(default, unit: str, description: str, *rules: Rule, change: str = CONF
     from the nominal model, the rate, the command range and the sensors' noise;
     any other value is taken as given (an absolute gain).
     """
-    return field(default=FROM_MODEL if scaled else default, metadata={
+    return field(default=type(default)(FROM_MODEL) if scaled else default, metadata={
         'unit': unit, 'description': description + (_FROM_MODEL_TEXT if scaled else ''),
         'rules': rules, 'change': change, 'scaled': scaled,
         'search': search})    # search: the range ``eha tune`` searches (log-space)
@@ -180,11 +179,11 @@ class Control:
                            'discretisation and of the predictor', above(0.0))
     u_max: float = param(10.0, 'V', 'valve command range: u is clipped to +-u_max', above(0.0))
     latency_samples: int = param(
-        LATENCY_FROM_MODEL, 'periods', 'loop latency assumed: observers integrate the command '
-        'the valve holds, the law acts on the state predicted that far (derivation 10.1); '
-        '-1: from the model (3, fewer on a rig too fast to predict that far; derivation 11)',
-        within(-1, 20, 'an integer number of control periods, 0 <= latency_samples <= 20, '
-               'or -1 (from the model)'))
+        3, 'periods', 'loop latency assumed: observers integrate the command the valve holds, '
+        'the law acts on the state predicted that far (derivation 10.1; the model\'s: 3, '
+        'fewer on a rig too fast to predict that far, derivation 11)',
+        within(0, 20, 'an integer number of control periods, 0 <= latency_samples <= 20'),
+        scaled=True)
 
 
 def _gain(name: str, default: float, unit: str, description: str, *rules: Rule,
@@ -213,17 +212,17 @@ class Gains:
 
     PREFIX: ClassVar[str] = 'gains.'
 
-    tau: float = param(FROM_MODEL, 's', 'time constant of mu(t) (4): the constant printed as "t" '
+    tau: float = param(0.0, 's', 'time constant of mu(t) (4): the constant printed as "t" '
                        'in (4), (34), (36)',
                        above(0.0, 'tau > 0 (the constant printed as "t" in (4))'), scaled=True)
-    delta_t: float = param(FROM_MODEL, 's', 'mu(t) is held at mu(delta_t) after delta_t (34)',
+    delta_t: float = param(0.0, 's', 'mu(t) is held at mu(delta_t) after delta_t (34)',
         above(0.0, 'delta_t > 0 (34)'),
         Rule(lambda v, p: v / p['gains.tau'] <= 700.0,
              lambda p: f'delta_t / tau <= 700 so mu_max fits a double (tau = {p["gains.tau"]})',
              uses=('gains.tau',)), scaled=True)
-    a1: float = param(FROM_MODEL, '1/s', 'position stage: Phi_1 = -a1 E1', _over_tau('a1'),
+    a1: float = param(0.0, '1/s', 'position stage: Phi_1 = -a1 E1', _over_tau('a1'),
                       change=LIVE, search=(0.0, 200.0), scaled=True)
-    a2: float = _gain('a2', FROM_MODEL, '1/s', 'velocity stage (8)', _over_tau('a2', True),
+    a2: float = _gain('a2', 0.0, '1/s', 'velocity stage (8)', _over_tau('a2', True),
                       search=(0.0, 400.0))
     a3: float = _gain(
         'a3', 29.7, '1/s', 'pressure stage (10)/(24)',
@@ -231,35 +230,35 @@ class Gains:
              lambda p: f'a3 > 1/tau = {1.0 / p["gains.tau"]:.6g} when the hydraulic coupling '
                        'is kept (kv_cancel < 1; docs/derivation.md 10.2)',
              uses=('gains.kv_cancel', 'gains.tau')), search=(20.0, 1500.0))
-    a4: float = _gain('a4', FROM_MODEL, '1/s', 'spool position stage (12)', search=(30.0, 2500.0))
-    a5: float = _gain('a5', FROM_MODEL, '1/s', 'spool rate stage (14)/(22)', search=(40.0, 3500.0))
-    theta2: float = param(FROM_MODEL, 'm/s^2', 'robust gain Theta_bar_2 of the velocity stage (22)',
+    a4: float = _gain('a4', 0.0, '1/s', 'spool position stage (12)', search=(30.0, 2500.0))
+    a5: float = _gain('a5', 0.0, '1/s', 'spool rate stage (14)/(22)', search=(40.0, 3500.0))
+    theta2: float = param(0.0, 'm/s^2', 'robust gain Theta_bar_2 of the velocity stage (22)',
                           above(0.0, _THETA), change=LIVE, scaled=True)
-    theta3: float = param(FROM_MODEL, 'Pa/s', 'robust gain Theta_bar_3 of the pressure stage (24)',
+    theta3: float = param(0.0, 'Pa/s', 'robust gain Theta_bar_3 of the pressure stage (24)',
                           above(0.0, _THETA), change=LIVE, scaled=True)
-    theta5: float = param(FROM_MODEL, '1/s^2', 'robust gain Theta_bar_5 of the spool stage (22)',
+    theta5: float = param(0.0, '1/s^2', 'robust gain Theta_bar_5 of the spool stage (22)',
                           above(0.0, _THETA), change=LIVE, scaled=True)
-    phi2: float = param(FROM_MODEL, 'm/s', 'boundary layer of tanh(E2~/phi2), the smooth sgn (G8)',
+    phi2: float = param(0.0, 'm/s', 'boundary layer of tanh(E2~/phi2), the smooth sgn (G8)',
                         above(0.0, _LAYER), change=LIVE, scaled=True)
-    phi3: float = param(FROM_MODEL, 'Pa', 'boundary layer of tanh(x3~/phi3)', above(0.0, _LAYER),
+    phi3: float = param(0.0, 'Pa', 'boundary layer of tanh(x3~/phi3)', above(0.0, _LAYER),
                         change=LIVE, scaled=True)
-    phi5: float = param(FROM_MODEL, '1/s', 'boundary layer of tanh(x5~/phi5)', above(0.0, _LAYER),
+    phi5: float = param(0.0, '1/s', 'boundary layer of tanh(x5~/phi5)', above(0.0, _LAYER),
                         change=LIVE, scaled=True)
-    c23: float = param(FROM_MODEL, '', 'Lyapunov weight of the pressure stage (derivation G7)',
+    c23: float = param(0.0, '', 'Lyapunov weight of the pressure stage (derivation G7)',
                        above(0.0, _WEIGHT), change=LIVE, scaled=True)
-    c34: float = param(FROM_MODEL, '', 'Lyapunov weight of the spool position stage (G7)',
+    c34: float = param(0.0, '', 'Lyapunov weight of the spool position stage (G7)',
                        above(0.0, _WEIGHT), change=LIVE, scaled=True)
-    c45: float = param(FROM_MODEL, '', 'Lyapunov weight of the spool rate stage (G7)',
+    c45: float = param(0.0, '', 'Lyapunov weight of the spool rate stage (G7)',
                        above(0.0, _WEIGHT), change=LIVE, scaled=True)
     antiwindup: float = param(0.0, '1/s', 'rate of the anti-windup state zeta (0 = off; '
                               'derivation 5a)',
                               at_least(0.0, 'anti-windup rate must be >= 0 (0 = off)'),
                               change=LIVE)
-    dz_width: float = param(FROM_MODEL, 'v_e', 'smoothing width of the dead-zone inverse '
+    dz_width: float = param(0.0, 'v_e', 'smoothing width of the dead-zone inverse '
                             '(derivation 6)',
                             above(0.0, 'smoothing width of the dead-zone inverse > 0'),
                             change=LIVE, scaled=True)
-    dz_filter_omega: float = param(FROM_MODEL, 'rad/s', 'bandwidth of the command filter of the '
+    dz_filter_omega: float = param(0.0, 'rad/s', 'bandwidth of the command filter of the '
                                    'dead-zone offset', above(0.0), below_nyquist(), scaled=True)
     kv_cancel: float = param(0.0, '', 'share of the hydraulic coupling k_v s2 the law cancels '
                              "(1 = the paper's chain; derivation 10.2)",
@@ -301,13 +300,13 @@ def _class_k(i: int) -> Rule:
 
 
 def _lam(i: int, search=None):
-    return param(FROM_MODEL, '', f'sqrt gain lambda_{i} of alpha_{i}(r) = lambda r^1/2 + kappa r '
+    return param(0.0, '', f'sqrt gain lambda_{i} of alpha_{i}(r) = lambda r^1/2 + kappa r '
                  '(G12)', at_least(0.0, f'alpha_{i}(r) must be class K: lambda >= 0'),
                  _class_k(i), search=search, scaled=True)
 
 
 def _kappa(i: int):
-    return param(FROM_MODEL, '1/s', f'linear gain kappa_{i} of alpha_{i}(r)',
+    return param(0.0, '1/s', f'linear gain kappa_{i} of alpha_{i}(r)',
                  at_least(0.0, f'alpha_{i}(r) must be class K: kappa >= 0'),
                  Rule(lambda v, p: v / p['rate_hz'] < 1.0,
                       lambda p: 'kappa * dt < 1 for a stable discrete update '
@@ -315,7 +314,7 @@ def _kappa(i: int):
                  scaled=True)
 
 
-_ADAPT = 'flow-gain adaptation rate 0 <= rate <= 0.1 rate_hz (1/s)'
+_ADAPT = 'flow-gain adaptation rate 0 <= rate <= 0.1 rate_hz (1/s; 0 = off)'
 
 
 @dataclass(frozen=True)
@@ -329,27 +328,26 @@ class Observer:
                    Rule(lambda v, p: p['observer.p'] > v,
                         lambda p: f'p > q, so q must be < p = {p["observer.p"]} (16)',
                         uses=('observer.p',)))
-    beta2: float = param(FROM_MODEL, '', 'beta_2 of (16), velocity channel', above(0.0, 'beta > 0 (16)'), scaled=True)
-    beta3: float = param(FROM_MODEL, '', 'beta_3 of (16), pressure channel',
+    beta2: float = param(0.0, '', 'beta_2 of (16), velocity channel', above(0.0, 'beta > 0 (16)'), scaled=True)
+    beta3: float = param(0.0, '', 'beta_3 of (16), pressure channel',
                          above(0.0, 'beta > 0 (16)'), scaled=True)
-    beta5: float = param(FROM_MODEL, '', 'beta_5 of (16), spool channel', above(0.0, 'beta > 0 (16)'), scaled=True)
+    beta5: float = param(0.0, '', 'beta_5 of (16), spool channel', above(0.0, 'beta > 0 (16)'), scaled=True)
     lambda2: float = _lam(2, search=(30.0, 3000.0))
     lambda3: float = _lam(3)
     lambda5: float = _lam(5)
     kappa2: float = _kappa(2)
     kappa3: float = _kappa(3)
     kappa5: float = _kappa(5)
-    filter_omega: float = param(FROM_MODEL, 'rad/s', 'bandwidth of the state-variable filter '
+    filter_omega: float = param(0.0, 'rad/s', 'bandwidth of the state-variable filter '
                                 'w^3/(s + w)^3 of output feedback (FTDO delay about 3/w)',
                                 above(0.0), below_nyquist(), search=(100.0, 2800.0), scaled=True)
-    omega_pos: float = param(FROM_MODEL, 'rad/s', 'double pole of the position injection of the '
+    omega_pos: float = param(0.0, 'rad/s', 'double pole of the position injection of the '
                              'velocity observer (G11)', above(0.0), below_nyquist(), scaled=True)
-    omega_spool: float = param(FROM_MODEL, 'rad/s', 'double pole of the spool injection of the '
+    omega_spool: float = param(0.0, 'rad/s', 'double pole of the spool injection of the '
                                'spool-rate observer (G11)', above(0.0), below_nyquist(), scaled=True)
-    kq_adapt: bool = param(True, '', 'estimate k_q(true) / k_q(nominal) online (derivation 10.3)')
     kq_adapt_rate: float = param(
-        FROM_MODEL, '1/s', 'rate of the online estimate of k_q(true) / k_q(nominal) '
-        '(derivation 10.3)', at_least(0.0, _ADAPT),
+        0.0, '1/s', 'rate of the online estimate of k_q(true) / k_q(nominal) (0 = off; '
+        'derivation 10.3)', at_least(0.0, _ADAPT),
         Rule(lambda v, p: v <= 0.1 * p['rate_hz'], _ADAPT, uses=('rate_hz',)), scaled=True)
 
 

@@ -69,7 +69,8 @@ def descriptor(entry: Entry, params) -> ParameterDescriptor:
         name=entry.name, description=entry.description + unit,
         additional_constraints=(rules + '; ' if rules else '') + CHANGE[entry.change],
         read_only=entry.change == spec.START)
-    own = [r for r in entry.rules if not r.uses]
+    # a scaled parameter's FROM_MODEL lies outside its rules' range: no ROS range
+    own = [r for r in entry.rules if not r.uses and not entry.scaled]
     low = max((r.low for r in own), default=-math.inf)
     high = min((r.high for r in own), default=math.inf)
     if entry.kind is float and (low > -math.inf or high < math.inf):
