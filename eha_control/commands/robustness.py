@@ -30,7 +30,9 @@ def register(sub) -> None:
     p.add_argument('--controllers', default='ftdotc,pid', metavar='C1,C2',
                    help=f'comma-separated, of {", ".join(CONTROLLERS)} (default: %(default)s)')
     p.add_argument('--rig', default='all', metavar='RIG',
-                   help='a rig of the box (paper, realistic) or all (default: %(default)s)')
+                   help='comma-separated rigs: of the box, of config/rigs or rig files '
+                        '(their references scaled to stroke and valve), or all: the box\'s '
+                        'and every built-in rig (default: %(default)s)')
     p.add_argument('--samples', type=int, metavar='N',
                    help='Monte Carlo variants per rig (default: the box\'s, 200)')
     p.add_argument('--seed', type=int, metavar='S',
@@ -58,7 +60,7 @@ def _names(text: str, what: str, allowed, one: str) -> list:
     if not names:
         raise UsageError(f'--{what} names nothing')
     for n in names:
-        if n not in allowed:
+        if allowed is not None and n not in allowed:
             raise UsageError(f'unknown {one} {n!r}; allowed: {", ".join(allowed)}')
     if len(set(names)) != len(names):
         raise UsageError(f'--{what} names one twice: {text}')
@@ -68,7 +70,8 @@ def _names(text: str, what: str, allowed, one: str) -> list:
 def run(args) -> int:
     """Check the arguments, run the box, print the tables (or JSON), write the files."""
     from eha_control.studies.pool import jsonable
-    from eha_control.studies.robustness import BoxError, load_box, robustness, select_axes
+    from eha_control.studies.robustness import (BoxError, builtin_rigs, load_box, robustness,
+                                                select_axes, with_rigs)
 
     controllers = _names(args.controllers, 'controllers', CONTROLLERS, 'controller')
     try:
@@ -77,7 +80,12 @@ def run(args) -> int:
                           if args.axes else None)
     except BoxError as exc:
         raise UsageError(str(exc)) from None
-    rigs = list(box.rigs) if args.rig == 'all' else _names(args.rig, 'rig', list(box.rigs), 'rig')
+    names = (list(box.rigs) + [r for r in builtin_rigs() if r not in box.rigs]
+             if args.rig == 'all' else _names(args.rig, 'rig', None, 'rig'))
+    try:
+        box, rigs = with_rigs(box, names)
+    except BoxError as exc:
+        raise UsageError(str(exc)) from None
     if args.samples is not None and args.samples < 0:
         raise UsageError(f'--samples must be >= 0, got {args.samples}')
     if args.duration is not None and not args.duration > 1.0:

@@ -22,7 +22,9 @@ import sys
 import yaml
 
 from eha_control.analysis.metrics import METRIC, SUMMARY
+from eha_control.control import scaling
 from eha_control.control.params import CONTROLLERS
+from eha_control.control.spec import REGISTRY
 from eha_control.errors import UsageError
 from eha_control.progress import Progress
 
@@ -125,11 +127,17 @@ def run(args) -> int:
         print(f'eha simulate: error: {exc}; the run has no result', file=sys.stderr)
         return 1
     bar.close()
+    gain_set = (scaling.describe(scenario.controller_params)
+                if REGISTRY[metrics['controller']].law == 'chain' else None)
     if args.json:
+        if gain_set:        # stdout carries the JSON object alone
+            print(gain_set, file=sys.stderr)
         print(json.dumps(metrics), flush=True)
     else:
         print(f'scenario {scenario.name} ({metrics["mode"]}), controller {metrics["controller"]}, '
               f'{scenario.duration:g} s')
+        if gain_set:
+            print(gain_set)
         print(format_table(metrics), flush=True)
     if args.out:
         # the result is printed first: a failing --out loses nothing that finished

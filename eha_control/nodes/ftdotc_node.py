@@ -74,6 +74,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 from eha_control import contract
+from eha_control.control import scaling
 from eha_control.control.controllers import make_controller
 from eha_control.control.params import (ALL_SPEC, misdirected_sections, ParameterError, review,
                                         typed, validate)
@@ -233,6 +234,8 @@ class FtdotcNode(LifecycleNode):
         self.get_logger().info(
             f"configured {c.name} ({c.params['mode']}), {c.params['rate_hz']:g} Hz "
             f"{'lockstep' if self.lockstep else 'realtime'} loop, u_max {c.u_max:g} V")
+        if c.kind.law == 'chain':
+            self.get_logger().info(scaling.describe(self._params()))
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state) -> TransitionCallbackReturn:

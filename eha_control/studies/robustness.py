@@ -34,7 +34,7 @@ base scenario's unperturbed values in every variant.  Runs go to a process pool
 (``compare_controllers.run_case`` per run, single-threaded BLAS in every worker).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import json
 import math
 import multiprocessing
@@ -105,6 +105,7 @@ class RigBox:
     target: float                     # m, RMS e1 after 1 s
     v_max: float                      # m/s the valve delivers
     references: Dict[str, dict]       # name -> controller.reference.* values
+    base: Dict[str, object] = field(default_factory=dict)   # scenario overrides of every run
 
 
 @dataclass(frozen=True)
@@ -241,6 +242,74 @@ def load_box(path=None) -> Box:
     return box_from_tree(tree, str(path))
 
 
+GENERIC_SCENARIO = 'rig_tracking'     # the base of a rig the box does not list
+REFERENCE_SHARE = 0.4       # of the half-stroke: the sine's amplitude
+SPEED_SHARE = 0.25          # of K u_max: its peak speed (0.5 rad/s to 1 Hz)
+
+
+def derived_rig(rig: str) -> RigBox:
+    """
+    Return a box entry for a rig the box does not list (a name of config/rigs or a file).
+
+    Its base is config/scenarios/<name>_tracking.yaml (its sine) when that
+    exists, else rig_tracking with the rig set and a sine of REFERENCE_SHARE of
+    the half-stroke at SPEED_SHARE of the no-load speed K u_max; beside it the
+    realistic rig's other references scaled to that sine (multi-sine,
+    trapezoid, stick-slip); the target is 1 % of the sine's amplitude.
+    """
+    from eha_sim.params import load_rig
+    from eha_sim.scenarios import list_scenarios, load_scenario
+
+    try:
+        r = load_rig(rig)
+    except (OSError, ValueError) as exc:
+        raise BoxError(f'--rig {rig}: not a rig of the box, nor a rig name or file ({exc})') \
+            from None
+    own = f'{r.name}_tracking'
+    n = r.nominal
+    v_max = n.k_q * n.k_e * math.sqrt(n.P_s) / n.A_p * r.valve.u_max
+    offset = 0.5 * (r.stroke.y_max + r.stroke.y_min) if r.stroke else 0.0
+    if own in dict(list_scenarios()) and Path(rig).stem == rig:
+        scenario, base, sine = own, {}, {}
+        ref = load_scenario(own).controller_params
+        a, w = abs(float(ref['reference.amplitude'])), float(ref['reference.omega'])
+    else:
+        scenario, base = GENERIC_SCENARIO, {'rig': rig}
+        half = 0.5 * (r.stroke.y_max - r.stroke.y_min) if r.stroke else 1.0
+        a = REFERENCE_SHARE * half
+        w = min(max(SPEED_SHARE * v_max / a, 0.5), 2.0 * math.pi)
+        sine = {'type': 'sine', 'amplitude': a, 'omega': w, 'phase': 0.0, 'offset': offset}
+    refs = {
+        'sine': sine,
+        'multisine': {'type': 'multisine', 'amplitudes': [0.5 * a, 0.3 * a, 0.2 * a],
+                      'omegas': [0.7 * w, 1.9 * w, 4.3 * w], 'phases': [0.44, -3.08, -1.27],
+                      'offset': offset},
+        'trapezoid': {'type': 'steps', 'levels': [offset + x * a for x in
+                                                  (0.0, 0.4, 0.4, -0.4, -0.4, 0.0)],
+                      'period': 2.0, 'transition': 1.5},
+        'stick_slip': {'type': 'sine', 'amplitude': 0.1 * a, 'omega': 1.2566, 'phase': 0.0,
+                       'offset': offset},
+    }
+    return RigBox(r.name, scenario, 0.01 * a, v_max, refs, base)
+
+
+def builtin_rigs() -> List[str]:
+    """Return the names of config/rigs."""
+    return sorted(p.stem for p in (config_dir() / 'rigs').glob('*.yaml'))
+
+
+def with_rigs(box: Box, rigs: Sequence[str]) -> Tuple[Box, List[str]]:
+    """Return ``box`` with every rig of ``rigs`` it does not list derived, and their keys."""
+    added, keys = dict(box.rigs), []
+    for rig in rigs:
+        if rig not in added:
+            entry = derived_rig(rig)
+            rig = entry.name if entry.name not in added else rig
+            added[rig] = entry
+        keys.append(rig)
+    return Box(box.axes, added, box.samples, box.seed, box.duration, box.source), keys
+
+
 def select_axes(box: Box, names: Optional[Sequence[str]]) -> Box:
     """Return ``box`` restricted to the axes ``names`` (all when None)."""
     if not names:
@@ -259,11 +328,11 @@ def nominal_point(box: Box) -> Dict[str, float]:
     return {a.name: a.nominal for a in box.axes}
 
 
-def pinned_model(scenario: str) -> Dict[str, object]:
+def pinned_model(scenario: str, base: Optional[dict] = None) -> Dict[str, object]:
     """Return the base scenario's controller model.* and sensors.* as overrides (kept fixed)."""
     from eha_sim.scenarios import load_scenario
 
-    params = load_scenario(scenario).controller_params
+    params = load_scenario(scenario, base).controller_params
     return {'controller.' + k: v for k, v in params.items()
             if k.startswith(('model.', 'sensors.'))}
 
@@ -271,7 +340,7 @@ def pinned_model(scenario: str) -> Dict[str, object]:
 def overrides(box: Box, rig: RigBox, point: Dict[str, float], reference: str,
               duration: float, pinned: Dict[str, object]) -> Dict[str, object]:
     """Return the load_scenario overrides of one variant (rig perturbed, model pinned)."""
-    ov: Dict[str, object] = {'duration': float(duration)}
+    ov: Dict[str, object] = {**rig.base, 'duration': float(duration)}
     for a in box.axes:
         value = point[a.name]
         if a.latency:
@@ -317,8 +386,8 @@ def expand(box: Box, rig: str, samples: Optional[int] = None, seed: Optional[int
     samples = box.samples if samples is None else samples
     seed = box.seed if seed is None else seed
     duration = box.duration if duration is None else duration
-    pinned = pinned_model(rb.scenario) if pinned is None else pinned
-    base_seed = load_scenario(rb.scenario).seed
+    pinned = pinned_model(rb.scenario, rb.base) if pinned is None else pinned
+    base_seed = load_scenario(rb.scenario, rb.base).seed
     out = []
 
     def add(name, kind, point, reference, noise_seed, axis=None, value=None):
