@@ -67,7 +67,9 @@ def scales(p: Mapping[str, object]) -> Scales:
     m, a, v0 = float(p['model.m']), float(p['model.A_p']), float(p['model.V0'])
     beta, k_e, k_q = float(p['model.beta_e']), float(p['model.k_e']), float(p['model.k_q'])
     p_s, w_v = float(p['model.P_s']), float(p['model.omega_v'])
-    t_loop = (int(p['latency_samples']) + 1) / float(p['rate_hz'])
+    periods = p['latency_samples']
+    periods = latency(p) if periods == spec.FROM_MODEL else int(periods)
+    t_loop = (periods + 1) / float(p['rate_hz'])
     w_h = math.sqrt(2.0 * beta * a * a / (v0 * m))
     w_vc = min(w_v, CAP_VALVE / t_loop)
     c_g_h = 2.0 * beta * k_q * math.sqrt(p_s) / v0
@@ -191,7 +193,7 @@ def describe(p: Mapping[str, object]) -> str:
     """Say which gain set ``p`` runs: scaled from the model, explicit, or both."""
     asked = from_model(p)
     explicit = [n for n in SCALED if n not in asked]
-    s = scales(resolve(p))
+    s = scales(p)
     rig = (f'K = {s.K:.4g} m/s/V, omega_h = {s.omega_h:.4g} rad/s, omega_v = '
            f'{s.omega_v:.4g} rad/s, noise factor {s.noise:.3g}')
     if not explicit:
