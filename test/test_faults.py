@@ -794,7 +794,7 @@ BAD_INPUT = [
      "'realtime')"),
     (('robustness', '--controllers', 'ftdotc,nosuch'), 2,
      "eha robustness: error: unknown controller 'nosuch'; allowed: ftdotc, lemma1, ofcdr"),
-    (('robustness', '--rig', 'nosuch'), 2, "unknown rig 'nosuch'; allowed: paper, realistic"),
+    (('robustness', '--rig', 'nosuch'), 2, "--rig nosuch: not a rig of the box, nor a rig"),
     (('check-driver', '--rate', 'fast'), 2,
      "eha check-driver: error: argument --rate: invalid float value: 'fast'"),
     (('simulate', '--durration', '3'), 2,

@@ -16,6 +16,7 @@
 
 import json
 import math
+from pathlib import Path
 import subprocess
 import sys
 
@@ -23,8 +24,9 @@ import pytest
 
 from eha_control.control.params import ParameterError
 from eha_control.control.reference import make_reference
-from eha_control.studies.robustness import (BoxError, corner_count, expand, load_box,
-                                            peak_velocity, select_axes, stats)
+from eha_control.studies.robustness import (Box, BoxError, builtin_rigs, corner_count,
+                                            derived_rig, expand, load_box, peak_velocity,
+                                            select_axes, stats, with_rigs)
 from eha_sim.scenarios import load_scenario
 
 TINY_BOX = """\
@@ -104,6 +106,40 @@ def test_a_perturbation_reaches_only_the_rig(box):
     sc = load_scenario('paper_noise', variants['nominal/stick_slip']['overrides'])
     assert sc.controller_params['reference.amplitude'] == 0.005
     assert sc.rig.plant == base.rig.plant and sc.delay_samples == 0
+
+
+def test_a_rig_the_box_does_not_list_gets_references_scaled_to_its_stroke_and_valve(box):
+    rig_file = str(Path(load_scenario('press_heavy_tracking').rig_file))
+    wider, keys = with_rigs(box, builtin_rigs() + [rig_file])
+    assert keys[:len(builtin_rigs())] == builtin_rigs() and set(box.rigs) < set(wider.rigs)
+    for key in keys:
+        rig = wider.rigs[key]
+        assert list(rig.references) == ['sine', 'multisine', 'trapezoid', 'stick_slip']
+        sc = load_scenario(rig.scenario, rig.base)
+        stroke = sc.rig.stroke
+        for name, ref in rig.references.items():
+            assert peak_velocity(rig.scenario, ref, box.duration, rig.base) <= rig.v_max, \
+                (key, name)
+            params = load_scenario(rig.scenario, {**rig.base, **{
+                'controller.reference.' + k: v for k, v in ref.items()}}).controller_params
+            reach = abs(params['reference.amplitude']) if params['reference.type'] == 'sine' \
+                else 0.0
+            if stroke and reach:
+                assert stroke.y_min < params['reference.offset'] - reach
+                assert params['reference.offset'] + reach < stroke.y_max
+    # the file rig (its name already taken): the generic base with the rig set, the
+    # target 1 % of its sine
+    entry = wider.rigs[keys[-1]]
+    assert keys[-1] == rig_file and entry == derived_rig(rig_file)
+    assert entry.scenario == 'rig_tracking' and entry.base == {'rig': rig_file}
+    assert entry.target == pytest.approx(0.01 * entry.references['sine']['amplitude'])
+    variant = expand(Box(box.axes, {'f': entry}, 0, 0, 10.0), 'f', samples=1,
+                     corners=False)[0]
+    sc = load_scenario(entry.scenario, variant['overrides'])
+    assert sc.rig.name == 'press_heavy'
+    assert sc.controller_params['model.m'] == 8000.0           # pinned to its data sheet
+    with pytest.raises(BoxError, match="--rig nosuch: not a rig of the box"):
+        derived_rig('nosuch')
 
 
 @pytest.mark.parametrize('text, match', [
@@ -186,7 +222,7 @@ def test_cli_end_to_end_on_a_tiny_box(tmp_path):
 
 @pytest.mark.parametrize('args, match', [
     (['--controllers', 'ftdotc,lqr'], "unknown controller 'lqr'; allowed: ftdotc"),
-    (['--rig', 'moon'], "unknown rig 'moon'; allowed: paper, realistic"),
+    (['--rig', 'moon'], "--rig moon: not a rig of the box, nor a rig name or file"),
     (['--axes', 'mass'], "unknown axis 'mass'"),
     (['--samples', '-1'], '--samples'),
     (['--duration', '0.5'], '--duration'),

@@ -436,13 +436,14 @@ def check_variants(variants: Sequence[dict]) -> None:
             raise BoxError(f'rig {v["rig"]}, variant {v["name"]}: {exc}') from None
 
 
-def peak_velocity(scenario: str, reference: dict, duration: float) -> float:
+def peak_velocity(scenario: str, reference: dict, duration: float,
+                  base: Optional[dict] = None) -> float:
     """Return max |y_d'| over [0, duration] of a box reference on its scenario."""
     from eha_control.control.reference import make_reference
     from eha_sim.scenarios import load_scenario
 
-    sc = load_scenario(scenario, {'controller.reference.' + k: v
-                                  for k, v in reference.items()})
+    sc = load_scenario(scenario, {**(base or {}), **{'controller.reference.' + k: v
+                                                     for k, v in reference.items()}})
     ref = make_reference(sc.controller_params)
     return max(abs(ref.jet(t)[1]) for t in np.linspace(0.0, duration, 4001))
 

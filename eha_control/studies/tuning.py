@@ -42,6 +42,7 @@ import numpy as np
 
 from eha_control.analysis.metrics import scale
 from eha_control.control.params import nest, SPEC
+from eha_control.control.scaling import resolve
 from eha_control.control.spec import REGISTRY
 from eha_control.studies.pool import default_jobs
 
@@ -232,7 +233,8 @@ def tune(controller: str, scenario: str = 'paper_tracking', budget: int = 60,
     jobs = jobs or default_jobs()
     overrides = dict(overrides or {})
     overrides['controller.controller'] = controller
-    params = load_scenario(scenario, overrides).controller_params   # validates the start
+    # validates the start; the search starts from the scaled defaults where no gain is given
+    params = resolve(load_scenario(scenario, overrides).controller_params)
     names = SPACES[controller]
     x0 = start_gains(controller, params)
     bounds = bounds_for(controller, params)
