@@ -25,7 +25,7 @@ that rig's scales, so on the paper rig the scaled defaults are that set.
 
 from dataclasses import dataclass, fields
 import math
-from typing import Dict, Mapping, Tuple
+from typing import Any, Dict, Mapping, Tuple
 
 from eha_control.control import spec
 
@@ -62,7 +62,7 @@ class Scales:
     noise: float        # >= 1: pressure noise at the valve over NOISE_BUDGET u_max
 
 
-def scales(p: Mapping[str, object]) -> Scales:
+def scales(p: Mapping[str, Any]) -> Scales:
     """Return the scales of the flat parameters ``p`` (model.*, rate, latency, sensors)."""
     m, a, v0 = float(p['model.m']), float(p['model.A_p']), float(p['model.V0'])
     beta, k_e, k_q = float(p['model.beta_e']), float(p['model.k_e']), float(p['model.k_q'])
@@ -81,7 +81,7 @@ def scales(p: Mapping[str, object]) -> Scales:
                   noise=max(1.0, u_noise / (NOISE_BUDGET * float(p['u_max']))))
 
 
-def latency(p: Mapping[str, object]) -> int:
+def latency(p: Mapping[str, Any]) -> int:
     """Return the latency the predictor assumes by default: LATENCY_MAX or fewer periods."""
     m, a, v0 = float(p['model.m']), float(p['model.A_p']), float(p['model.V0'])
     w_h = math.sqrt(2.0 * float(p['model.beta_e']) * a * a / (v0 * m))
@@ -108,7 +108,7 @@ def _error_scale(i: int, sigma: Tuple[float, float, float], w: float) -> float:
     return {2: sigma[0] * w, 3: sigma[1], 5: sigma[2] * w}[i]
 
 
-def scaled_defaults(p: Mapping[str, object]) -> Dict[str, float]:
+def scaled_defaults(p: Mapping[str, Any]) -> Dict[str, float]:
     """Return the model-derived value of every scaled parameter (docs/derivation.md 11)."""
     s = scales(p)
     wh, wv, nu = s.omega_hc, s.omega_vc, s.noise
@@ -163,7 +163,7 @@ def scaled_defaults(p: Mapping[str, object]) -> Dict[str, float]:
 def _scaled_names() -> Tuple[str, ...]:
     names = []
     for group in fields(spec.Params):
-        cls = group.type
+        cls: Any = group.type
         names += [cls.PREFIX + f.name for f in fields(cls) if f.metadata.get('scaled')]
     return tuple(names)
 
@@ -171,12 +171,12 @@ def _scaled_names() -> Tuple[str, ...]:
 SCALED = _scaled_names()
 
 
-def from_model(p: Mapping[str, object]) -> Tuple[str, ...]:
+def from_model(p: Mapping[str, Any]) -> Tuple[str, ...]:
     """Return the scaled parameters of ``p`` that ask for their model-derived value."""
     return tuple(n for n in SCALED if p.get(n) == spec.FROM_MODEL)
 
 
-def resolve(p: Mapping[str, object]) -> Dict[str, object]:
+def resolve(p: Mapping[str, Any]) -> Dict[str, Any]:
     """Return ``p`` with every FROM_MODEL value replaced by its scaled default."""
     asked = from_model(p)
     if not asked:
@@ -189,7 +189,7 @@ def resolve(p: Mapping[str, object]) -> Dict[str, object]:
     return out
 
 
-def describe(p: Mapping[str, object]) -> str:
+def describe(p: Mapping[str, Any]) -> str:
     """Say which gain set ``p`` runs: scaled from the model, explicit, or both."""
     asked = from_model(p)
     explicit = [n for n in SCALED if n not in asked]
