@@ -106,8 +106,9 @@ def test_live_gain_changes_apply_and_everything_else_is_refused(tmp_path, ros_en
         r = d['gains.kv_cancel'].floating_point_range[0]
         assert (r.from_value, r.to_value) == (0.0, 1.0)
         assert d['latency_samples'].type == ParameterType.PARAMETER_INTEGER
-        r = d['latency_samples'].integer_range[0]
-        assert (r.from_value, r.to_value) == (0, 20)
+        # -1 (from the model) lies outside 0..20: no ROS range, the rule says both
+        assert not d['latency_samples'].integer_range
+        assert '0 <= latency_samples <= 20' in d['latency_samples'].additional_constraints
         r = d['rate_hz'].floating_point_range[0]
         assert (r.from_value, r.to_value) == (0.0, math.inf)
         assert 'needs a reconfigure' in d['rate_hz'].additional_constraints

@@ -33,6 +33,7 @@ from rclpy.parameter import Parameter
 from eha_control.control import spec
 from eha_control.control.params import (ALL_SPEC, check_value, DEFAULT_PARAMS, Entry,
                                         NODE_PARAMS, ParameterError, unknown_rule)
+from eha_control.control.scaling import resolve
 
 INT64 = (-2 ** 63, 2 ** 63 - 1)
 # names with one of these prefixes can only be meant for ftdotc_node: a typo is refused
@@ -104,8 +105,9 @@ def declare(node) -> List[str]:
             raise ParameterError(name, value, unknown_rule(name, ALL_SPEC))
         elif not node.has_parameter(name):
             foreign.append(name)
+    numbers = resolve(values)     # the rules' texts name the numbers that will run
     for name, entry in ALL_SPEC.items():
-        node.declare_parameter(name, values[name], descriptor(entry, values),
+        node.declare_parameter(name, values[name], descriptor(entry, numbers),
                                ignore_override=True)
     return foreign
 
