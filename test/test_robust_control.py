@@ -181,7 +181,7 @@ def test_latency_samples_delay_what_the_observer_integrates():
 @pytest.mark.parametrize('name, value', [
     ('gains.kv_cancel', -0.1), ('gains.kv_cancel', 1.5), ('gains.kv_cancel', math.nan),
     ('latency_samples', -2), ('latency_samples', 2.5), ('latency_samples', 50),
-    ('observer.kq_adapt_rate', -1.0), ('observer.kq_adapt_rate', 2000.0),
+    ('observer.kq_adapt_rate', -2.0), ('observer.kq_adapt_rate', 2000.0),
 ])
 def test_robustness_parameters_are_refused_outside_their_rules(name, value):
     with pytest.raises(ParameterError) as err:

@@ -91,7 +91,8 @@ def round_sig(x: float, digits: int = 4) -> float:
 
 
 def bounds_for(controller: str, params: Dict[str, object]) -> List[Tuple[float, float]]:
-    """Search bounds of the controller's gains, honouring the rules (36)."""
+    """Search bounds of the controller's gains, honouring the rules (36) (scaled tau too)."""
+    params = resolve(params)
     tau = float(params['gains.tau'])
     b_m = float(params['model.b']) / float(params['model.m'])
     out = []
@@ -208,6 +209,7 @@ def planned_evaluations(controller: str, budget: int) -> int:
 
 def start_gains(controller: str, params: Dict[str, object]) -> Dict[str, float]:
     """Return the scenario's current values of the tuned gains (the start point)."""
+    params = resolve(params)
     return {n: float(params[n]) for n in SPACES[controller]}
 
 
@@ -233,8 +235,7 @@ def tune(controller: str, scenario: str = 'paper_tracking', budget: int = 60,
     jobs = jobs or default_jobs()
     overrides = dict(overrides or {})
     overrides['controller.controller'] = controller
-    # validates the start; the search starts from the scaled defaults where no gain is given
-    params = resolve(load_scenario(scenario, overrides).controller_params)
+    params = load_scenario(scenario, overrides).controller_params   # validates the start
     names = SPACES[controller]
     x0 = start_gains(controller, params)
     bounds = bounds_for(controller, params)
