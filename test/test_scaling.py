@@ -74,9 +74,9 @@ _TIME_POWER = {
 @pytest.mark.parametrize('s', [0.5, 2.0, 3.7])
 def test_a_rig_faster_by_a_similarity_transform_scales_every_gain_by_its_unit(s):
     base = dict(DEFAULT_PARAMS)
-    fast = {**base, 'model.m': base['model.m'] / s ** 2, 'model.omega_v': base['model.omega_v'] * s,
-            'model.k_q': base['model.k_q'] * s, 'model.b': base['model.b'] / s,
-            'rate_hz': base['rate_hz'] * s}
+    fast = {**base, 'model.m': base['model.m'] / s ** 2,
+            'model.omega_v': base['model.omega_v'] * s, 'model.k_q': base['model.k_q'] * s,
+            'model.b': base['model.b'] / s, 'rate_hz': base['rate_hz'] * s}
     slow, quick = scaling.resolve(base), scaling.resolve(fast)
     for name in scaling.SCALED:
         k = _TIME_POWER.get(name, 1)            # every other one is a rate (1/s)

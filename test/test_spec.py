@@ -66,7 +66,8 @@ def test_typed_groups_round_trip_and_model_is_the_nominal_model():
     # typed derives the scaled defaults: on the default (paper) model, its tuned set
     assert flat(settings) == resolve(DEFAULT_PARAMS)
     assert typed(flat(settings)) == settings
-    assert settings.gains.a1 == pytest.approx(21.0) and settings.reference.amplitudes == (0.5, 0.25)
+    assert settings.gains.a1 == pytest.approx(21.0)
+    assert settings.reference.amplitudes == (0.5, 0.25)
     assert settings.watchdog.stale_timeout == 0.05 and settings.limits.pressure_trip == 1.2
     assert ([f.name for f in dataclasses.fields(spec.Model)]
             == [f.name for f in dataclasses.fields(NominalModel)])

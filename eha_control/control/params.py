@@ -149,7 +149,7 @@ def from_model_names(params: Mapping[str, object], spec_: Mapping[str, Entry]) -
 
 
 def typed(params: Mapping[str, object]) -> Params:
-    """Turn a validated flat set into the typed groups (floats, tuples), scaled defaults derived."""
+    """Turn a validated flat set into the typed groups (floats, tuples), scaled values derived."""
     params = resolve(params)
     groups = {}
     for f in fields(Params):

@@ -215,7 +215,8 @@ class Gains:
     tau: float = param(0.0, 's', 'time constant of mu(t) (4): the constant printed as "t" '
                        'in (4), (34), (36)',
                        above(0.0, 'tau > 0 (the constant printed as "t" in (4))'), scaled=True)
-    delta_t: float = param(0.0, 's', 'mu(t) is held at mu(delta_t) after delta_t (34)',
+    delta_t: float = param(
+        0.0, 's', 'mu(t) is held at mu(delta_t) after delta_t (34)',
         above(0.0, 'delta_t > 0 (34)'),
         Rule(lambda v, p: v / p['gains.tau'] <= 700.0,
              lambda p: f'delta_t / tau <= 700 so mu_max fits a double (tau = {p["gains.tau"]})',
@@ -328,10 +329,12 @@ class Observer:
                    Rule(lambda v, p: p['observer.p'] > v,
                         lambda p: f'p > q, so q must be < p = {p["observer.p"]} (16)',
                         uses=('observer.p',)))
-    beta2: float = param(0.0, '', 'beta_2 of (16), velocity channel', above(0.0, 'beta > 0 (16)'), scaled=True)
+    beta2: float = param(0.0, '', 'beta_2 of (16), velocity channel',
+                         above(0.0, 'beta > 0 (16)'), scaled=True)
     beta3: float = param(0.0, '', 'beta_3 of (16), pressure channel',
                          above(0.0, 'beta > 0 (16)'), scaled=True)
-    beta5: float = param(0.0, '', 'beta_5 of (16), spool channel', above(0.0, 'beta > 0 (16)'), scaled=True)
+    beta5: float = param(0.0, '', 'beta_5 of (16), spool channel',
+                         above(0.0, 'beta > 0 (16)'), scaled=True)
     lambda2: float = _lam(2, search=(30.0, 3000.0))
     lambda3: float = _lam(3)
     lambda5: float = _lam(5)
@@ -344,7 +347,8 @@ class Observer:
     omega_pos: float = param(0.0, 'rad/s', 'double pole of the position injection of the '
                              'velocity observer (G11)', above(0.0), below_nyquist(), scaled=True)
     omega_spool: float = param(0.0, 'rad/s', 'double pole of the spool injection of the '
-                               'spool-rate observer (G11)', above(0.0), below_nyquist(), scaled=True)
+                               'spool-rate observer (G11)', above(0.0), below_nyquist(),
+                               scaled=True)
     kq_adapt_rate: float = param(
         0.0, '1/s', 'rate of the online estimate of k_q(true) / k_q(nominal) (0 = off; '
         'derivation 10.3)', at_least(0.0, _ADAPT),
