@@ -40,11 +40,13 @@ NOISE_BUDGET = 1.962e-4
 # Observer bandwidths stay below half the Nyquist rate.
 NYQUIST_SHARE = 0.5
 # The latency predictor looks ahead at most LATENCY_MAX periods, and no further
-# than the rig's fastest mode turns PREDICTION_TURN rad (paper rig: 337 rad/s,
-# 3 ms, 1.01 rad): a prediction over more of a fast, lightly damped mode feeds
-# the observer's errors back amplified (servo_small diverges at 3 periods).
+# than the oil column and the valve together turn PREDICTION_TURN rad (paper rig:
+# (337 + 152) rad/s x 3 ms = 1.47 rad): a prediction of the nominal model over
+# more of them feeds the model's errors back amplified (servo_small diverged
+# at 3 periods; test_bench with its mass x1.3 tracks to 9 mm at 2, 0.03 mm at 1;
+# servo_small at 0 tracks k_q x1.3 to 0.57 mm, at 1 to 0.02 mm).
 LATENCY_MAX = 3
-PREDICTION_TURN = 1.05
+PREDICTION_TURN = 1.8
 
 
 @dataclass(frozen=True)
@@ -85,8 +87,8 @@ def latency(p: Mapping[str, Any]) -> int:
     """Return the latency the predictor assumes by default: LATENCY_MAX or fewer periods."""
     m, a, v0 = float(p['model.m']), float(p['model.A_p']), float(p['model.V0'])
     w_h = math.sqrt(2.0 * float(p['model.beta_e']) * a * a / (v0 * m))
-    fastest = max(w_h, float(p['model.omega_v']))
-    return min(LATENCY_MAX, int(PREDICTION_TURN * float(p['rate_hz']) / fastest))
+    turn = w_h + float(p['model.omega_v'])
+    return min(LATENCY_MAX, int(PREDICTION_TURN * float(p['rate_hz']) / turn))
 
 
 # The paper rig's scales: the per-unit coefficients are its hand-searched set
@@ -129,8 +131,10 @@ def scaled_defaults(p: Mapping[str, Any]) -> Dict[str, float]:
     f_omega = min(579.0 * max(rh, rate / PAPER_RATE) * nu ** -0.3, guard)
     out = {
         'gains.tau': tau, 'gains.delta_t': 3.0 * tau, 'gains.a1': a1,
-        # velocity stage: at the hydraulic mode, slowed by the noise it feeds the valve
-        'gains.a2': max(400.0 * rh / nu, 2.0 * a1),
+        # velocity stage: at the hydraulic mode, slowed by the noise it feeds the valve,
+        # and a2 dt <= 0.4 as on the paper rig (servo_small: a2 = 800 at 1 kHz diverged
+        # with its mass x1.3, 400 tracks to 0.05 mm)
+        'gains.a2': max(min(400.0 * rh, 0.4 * rate) / nu, 2.0 * a1),
         'gains.a3': 29.7 * rv, 'gains.a4': 23.0 * rv * nu ** -0.25,
         'gains.a5': 425.0 * rv * nu ** -0.5,
         # robust gains in units of what they bound; boundary layers above the noise
