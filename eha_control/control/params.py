@@ -34,7 +34,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 import yaml
 
 from eha_control.control import spec
-from eha_control.control.scaling import resolve, SCALED
+from eha_control.control.scaling import from_model, resolve
 from eha_control.control.spec import CONTROLLERS, MODES, Params, ROBUST_FORMS  # noqa: F401
 
 
@@ -132,20 +132,31 @@ def validate(params: Dict[str, object], spec_: Mapping[str, Entry] = SPEC) -> Di
     """
     for name in spec_:
         check_value(name, params[name], params, spec_)
-    params = resolve(params) if 'model.m' in params else params
-    for name in from_model_names(params, spec_):
-        check_value(name, params[name], params, spec_)
+    derived = set(from_model(params)) & set(spec_) if 'model.m' in params else set()
+    if derived:
+        try:
+            params = resolve(params)
+        except ArithmeticError:
+            name = sorted(derived)[0]
+            raise ParameterError(name, params[name], 'cannot be scaled from this model'
+                                 + FROM_MODEL_RULE) from None
+    for name in sorted(derived):
+        try:
+            check_value(name, params[name], params, spec_)
+        except ParameterError as exc:
+            raise ParameterError(name, exc.value, exc.rule + FROM_MODEL_RULE) from None
     # every value is sound on its own: the rules between values can compute
     for name, e in spec_.items():
         for rule in e.rules:
             if rule.uses and not rule.check(params[name], params):
-                raise ParameterError(name, params[name], rule.describe(params))
+                raise ParameterError(name, params[name], rule.describe(params)
+                                     + (FROM_MODEL_RULE if name in derived else ''))
     return params
 
 
-def from_model_names(params: Mapping[str, object], spec_: Mapping[str, Entry]) -> List[str]:
-    """Return the scaled parameters of ``spec_`` (their values now derived)."""
-    return [n for n in SCALED if n in spec_ and n in params]
+# what a refusal of a model-derived value adds: where it came from, what to do
+FROM_MODEL_RULE = (' (the value scaled from the model: m, A_p, V0, beta_e, k_e, omega_v, '
+                   'P_s, k_q, rate_hz, u_max, sensors.*; check them or give it explicitly)')
 
 
 def typed(params: Mapping[str, object]) -> Params:

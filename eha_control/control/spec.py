@@ -343,7 +343,9 @@ class Observer:
     kappa5: float = _kappa(5)
     filter_omega: float = param(0.0, 'rad/s', 'bandwidth of the state-variable filter '
                                 'w^3/(s + w)^3 of output feedback (FTDO delay about 3/w)',
-                                above(0.0), below_nyquist(), search=(100.0, 2800.0), scaled=True)
+                                above(1.0e-3, 'must be > 1e-3 rad/s (the filter\'s '
+                                      'discretisation scales its states by w^-2)'),
+                                below_nyquist(), search=(100.0, 2800.0), scaled=True)
     omega_pos: float = param(0.0, 'rad/s', 'double pole of the position injection of the '
                              'velocity observer (G11)', above(0.0), below_nyquist(), scaled=True)
     omega_spool: float = param(0.0, 'rad/s', 'double pole of the spool injection of the '
