@@ -266,3 +266,27 @@ def test_plan_writes_the_experiment_for_ftdotc_node(tmp_path):
     assert params['identification.u_limit'] == 9.8
     validate(merged(params))
     assert math.isfinite(params['identification.y_max'])
+
+
+def test_plan_derives_window_levels_and_duration_from_the_rigs_stroke_and_range(tmp_path):
+    # the README's step 2 (u_limit 6 V) runs: the openings scale to the limit
+    assert main(['identify', '--plan', str(tmp_path / 'u6.yaml'),
+                 '--set', 'controller.identification.u_limit=6']) == 0
+    six = load_params_file(tmp_path / 'u6.yaml')
+    assert max(abs(x) for x in six['identification.levels']) == pytest.approx(9.0 * 6 / 9.5,
+                                                                         abs=1e-4)
+    assert (six['limits.position_min'], six['limits.position_max']) == pytest.approx(
+        (-0.315, 0.315))                              # realistic: +-0.3 m stops, not +-2 m
+    # a rig of another scale: its stroke (+-50 mm) and command range set the plan
+    assert main(['identify', '--plan', str(tmp_path / 'servo.yaml'), '--set', 'rig=servo_small',
+                 '--set', 'controller.identification.period=2.5']) == 0
+    p = load_params_file(tmp_path / 'servo.yaml')
+    validate(merged(p))
+    assert -0.05 < p['identification.y_min'] < p['identification.y_max'] < 0.05
+    assert p['identification.y_max'] == pytest.approx(0.05 * 2 / 3)
+    assert p['reference.amplitude'] < p['identification.y_max']
+    assert max(abs(x) for x in p['identification.levels']) <= p['identification.u_limit'] <= 10
+    assert p['identification.period'] == 2.5            # --set wins over the derivation
+    text = (tmp_path / 'servo.yaml').read_text()
+    assert '(derived from the rig\'s stroke and command range unless --set)' in text
+    assert '(34 s)' in text                       # one period per opening and 4 s

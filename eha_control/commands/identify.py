@@ -62,6 +62,54 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+# the experiment of config/scenarios/identification.yaml on the realistic rig, as
+# shares of its stroke (half-stroke 0.3 m) and command range (10 V)
+WINDOW_SHARE = 2.0 / 3.0          # the stroke window: +-0.2 m
+REFERENCE_SHARE = 0.4             # of the window: the slow sine, 0.08 m
+U_LIMIT_SHARE = 0.95              # of u_max: 9.5 V
+DITHER_SHARE = 0.2                # of u_max: 2 V
+LEVELS = (1.6, -1.6, 2.4, -2.4, 3.6, -3.6, 5.0, -5.0, 7.0, -7.0, 9.0, -9.0)   # of 9.5 V
+SETTLE = 4.0                      # s after the last segment
+
+
+def plan_overrides(scenario_name: str, sets: dict) -> dict:
+    """
+    Return the experiment's settings derived from the rig's stroke and command range.
+
+    The stroke window, the plausible positions (the stroke itself), the command
+    limit, the constant openings (scaled to the limit), the dither, the slow
+    sine and the duration (one period per opening); what ``sets`` gives
+    explicitly stays as given.  A rig without end stops keeps the scenario's.
+    """
+    from eha_sim.scenarios import load_scenario
+
+    # the rig and its command range only: the experiment's own sets may not fit the
+    # scenario's defaults yet (u_limit=6 under the default levels up to 9 V)
+    scenario = load_scenario(scenario_name, {k: v for k, v in sets.items()
+                                             if not k.startswith('controller.')})
+    stroke, g = scenario.rig.stroke, scenario.controller_params
+    if stroke is None:
+        return {}
+    centre, half = 0.5 * (stroke.y_max + stroke.y_min), 0.5 * (stroke.y_max - stroke.y_min)
+    window = WINDOW_SHARE * half
+    u_limit = float(sets.get('controller.identification.u_limit',
+                             U_LIMIT_SHARE * float(g['u_max'])))
+    period = float(sets.get('controller.identification.period', g['identification.period']))
+    c = 'controller.'
+    derived = {
+        c + 'identification.y_min': centre - window, c + 'identification.y_max': centre + window,
+        # plausible positions: the stroke and 5 % beyond (the stops' give, a sensor offset)
+        c + 'limits.position_min': stroke.y_min - 0.05 * half,
+        c + 'limits.position_max': stroke.y_max + 0.05 * half,
+        c + 'identification.u_limit': u_limit,
+        c + 'identification.levels': [round(x * u_limit / 9.5, 4) for x in LEVELS],
+        c + 'identification.dither_amplitude': DITHER_SHARE * float(g['u_max']),
+        c + 'reference.amplitude': REFERENCE_SHARE * window, c + 'reference.offset': centre,
+        'duration': len(LEVELS) * period + SETTLE,
+    }
+    return {**derived, **sets}
+
+
 def write_plan(args) -> int:
     """Write the identification experiment as a ftdotc_node parameter file."""
     import yaml
@@ -71,7 +119,8 @@ def write_plan(args) -> int:
     from eha_control.identification.model_file import LICENCE
     from eha_sim.scenarios import load_scenario
 
-    scenario = load_scenario(args.scenario, parse_sets(args.set))
+    sets = parse_sets(args.set)
+    scenario = load_scenario(args.scenario, plan_overrides(args.scenario, sets))
     params = controller_part(scenario.controller_params)
     if params['controller'] != 'identification':
         raise UsageError(f'--scenario {args.scenario}: runs controller '
@@ -80,7 +129,8 @@ def write_plan(args) -> int:
     lines = [LICENCE, f'# The identification experiment of scenario {scenario.name} '
              f'({scenario.duration:g} s): run it on the rig, record it, then eha identify.',
              f'# Stroke window [{g["identification.y_min"]:g}, {g["identification.y_max"]:g}] m,'
-             f' |u| <= {g["identification.u_limit"]:g} V; model.* only scales the loop gain.',
+             f' |u| <= {g["identification.u_limit"]:g} V (derived from the rig\'s stroke and '
+             'command range unless --set); model.* only scales the loop gain.',
              '# Run: ros2 run eha_control ftdotc_node --ros-args --params-file THIS_FILE']
     body = yaml.safe_dump({'/**/ftdotc_node': {'ros__parameters': nest(dict(params))}},
                           sort_keys=False)
