@@ -273,8 +273,8 @@ def test_plan_derives_window_levels_and_duration_from_the_rigs_stroke_and_range(
     assert main(['identify', '--plan', str(tmp_path / 'u6.yaml'),
                  '--set', 'controller.identification.u_limit=6']) == 0
     six = load_params_file(tmp_path / 'u6.yaml')
-    assert max(abs(x) for x in six['identification.levels']) == pytest.approx(9.0 * 6 / 9.5,
-                                                                         abs=1e-4)
+    top = max(abs(x) for x in six['identification.levels'])
+    assert top == pytest.approx(9.0 * 6 / 9.5, abs=1e-4)
     assert (six['limits.position_min'], six['limits.position_max']) == pytest.approx(
         (-0.315, 0.315))                              # realistic: +-0.3 m stops, not +-2 m
     # a rig of another scale: its stroke (+-50 mm) and command range set the plan
