@@ -264,7 +264,7 @@ def test_replay_with_other_gains_differs(sim_bag, capsys):
 
 def test_replay_bad_parameter_is_an_error(sim_bag, capsys):
     bag, _, _ = sim_bag
-    assert cli.main(['replay-observer', str(bag), '--set', 'observer.beta2=-1']) == 2
+    assert cli.main(['replay-observer', str(bag), '--set', 'observer.beta2=-2']) == 2
     assert 'observer.beta2' in capsys.readouterr().err
 
 
