@@ -84,6 +84,8 @@ def test_live_gain_changes_apply_and_everything_else_is_refused(tmp_path, ros_en
         ctl = node('ftdotc_node', ros_env, tmp_path / 'ctl.log', 'loop:=lockstep')
         procs.append(ctl)
         ctl.wait_for('active', 30)
+        # the node says which gain set it runs: config/ftdotc.yaml's -1 = from the model
+        assert 'gains: scaled defaults from the model (K = 0.155 m/s/V' in ctl.log.read_text()
         sim = node('sim_node', ros_env, tmp_path / 'sim.log', 'mode:=lockstep',
                    'wait_for_subscribers:=2')       # the controller and this listener
         procs.append(sim)
