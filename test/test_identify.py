@@ -20,6 +20,7 @@ recorded as a real MCAP bag of the topic contract; ``eha identify`` reads
 only y, P_L, v_e, u back from it.  The identified model then runs FT-DOTC.
 """
 
+import dataclasses
 import contextlib
 import io
 import json
@@ -290,3 +291,24 @@ def test_plan_derives_window_levels_and_duration_from_the_rigs_stroke_and_range(
     text = (tmp_path / 'servo.yaml').read_text()
     assert '(derived from the rig\'s stroke and command range unless --set)' in text
     assert '(34 s)' in text                       # one period per opening and 4 s
+
+
+def test_a_sign_the_model_contradicts_is_refused_before_any_fit(tmp_path, monkeypatch):
+    from eha_control.identification import data
+    from eha_control.identification.polarity import check_signs
+
+    scenario, traj, bag = record_bag(tmp_path, 'bag', {'duration': 8.0})
+    g = {k: np.asarray(traj[k]) for k in ('t', 'y_meas', 'p_load_meas', 'spool_meas', 'u')}
+    good = check_signs(g['t'], g['y_meas'], g['p_load_meas'], g['spool_meas'], g['u'])
+    assert not good.problems() and not good.unexcited()
+    flipped = check_signs(g['t'], g['y_meas'], -g['p_load_meas'], g['spool_meas'], g['u'])
+    assert len(flipped.problems()) == 1 and 'load pressure' in flipped.problems()[0]
+    # a piston sensor mounted the other way: eha identify stops, naming it
+    load = data.load_record
+    monkeypatch.setattr(data, 'load_record', lambda path: dataclasses.replace(
+        load(path), y=-load(path).y))
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert main(['identify', str(bag), '--out', str(tmp_path / 'model.yaml')]) == 2
+    assert 'the sign check refuses to identify' in err.getvalue()
+    assert 'io.piston.scale' in err.getvalue() and not (tmp_path / 'model.yaml').exists()

@@ -142,6 +142,21 @@ def write_plan(args) -> int:
     return 0
 
 
+def sign_check(rec) -> None:
+    """Refuse a recording that contradicts one of the model's signs (polarity.py)."""
+    from eha_control.identification.polarity import check_signs
+
+    a, b = max(rec.pieces, key=lambda piece: piece[1] - piece[0])   # the longest gap-free
+    if b - a < 3:
+        return
+    signs = check_signs(rec.t[a:b], rec.y[a:b], rec.p_load[a:b], rec.spool[a:b], rec.u[a:b])
+    wrong = signs.problems()
+    if wrong:
+        raise UsageError(f'{rec.path}: the sign check refuses to identify: {"; ".join(wrong)}')
+    for name in signs.unexcited():
+        rec.report.append(f'sign check: too little motion to tell the sign of {name}')
+
+
 def priors(args, records) -> tuple:
     """Return (prior values, prior rig tree) from --prior/--rig or the bags' metadata."""
     import yaml
@@ -245,6 +260,8 @@ def run(args) -> int:
             records.append(load_record(bag))
         except BagError as exc:
             raise UsageError(str(exc)) from None
+    for rec in records:
+        sign_check(rec)
     prior, tree = priors(args, records)
     try:
         result = identify(records, prior, holdout=args.holdout)
