@@ -87,6 +87,8 @@ def test_live_gain_changes_apply_and_everything_else_is_refused(tmp_path, ros_en
                    'watchdog.stale_timeout:=2.0')
         procs.append(ctl)
         ctl.wait_for('active', 30)
+        # the node says which gain set it runs: config/ftdotc.yaml's -1 = from the model
+        assert 'gains: scaled defaults from the model (K = 0.155 m/s/V' in ctl.log.read_text()
         sim = node('sim_node', ros_env, tmp_path / 'sim.log', 'loop:=lockstep',
                    'wait_for_subscribers:=2')       # the controller and this listener
         procs.append(sim)
@@ -109,8 +111,9 @@ def test_live_gain_changes_apply_and_everything_else_is_refused(tmp_path, ros_en
         r = d['gains.kv_cancel'].floating_point_range[0]
         assert (r.from_value, r.to_value) == (0.0, 1.0)
         assert d['latency_samples'].type == ParameterType.PARAMETER_INTEGER
-        r = d['latency_samples'].integer_range[0]
-        assert (r.from_value, r.to_value) == (0, 20)
+        # -1 (from the model) lies outside 0..20: no ROS range, the rule says both
+        assert not d['latency_samples'].integer_range
+        assert '0 <= latency_samples <= 20' in d['latency_samples'].additional_constraints
         r = d['rate_hz'].floating_point_range[0]
         assert (r.from_value, r.to_value) == (0.0, math.inf)
         assert 'needs a reconfigure' in d['rate_hz'].additional_constraints

@@ -48,7 +48,7 @@ def register(sub) -> None:
     p.add_argument('--no-plots', action='store_true', help='skip the PNG overlays')
     p.add_argument('--json', action='store_true',
                    help='print the aggregate and the claim as JSON on stdout')
-    add_arguments(p, former_jobs=True)
+    add_arguments(p)
     p.set_defaults(func=run)
 
 

@@ -45,7 +45,7 @@ def register(sub) -> None:
                    help='effort constraint: total variation of u in V (default: %(default)s)')
     p.add_argument('--seed', type=int, default=0, help='optimiser seed (default: 0)')
     p.add_argument('--json', action='store_true', help='print the result as JSON on stdout')
-    add_arguments(p, former_jobs=True)
+    add_arguments(p)
     p.set_defaults(func=run)
 
 

@@ -34,6 +34,7 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 import yaml
 
 from eha_control.control import spec
+from eha_control.control.scaling import from_model, resolve
 from eha_control.control.spec import CONTROLLERS, MODES, Params, ROBUST_FORMS  # noqa: F401
 
 
@@ -58,6 +59,7 @@ class Entry:
     rules: Tuple[spec.Rule, ...]
     change: str             # spec.LIVE, spec.CONFIGURE or spec.START
     search: Optional[Tuple[float, float]]
+    scaled: bool = False    # FROM_MODEL (0) asks for the model-derived value (scaling.py)
 
 
 def entries(group: str, cls: Any) -> Dict[str, Entry]:
@@ -69,7 +71,7 @@ def entries(group: str, cls: Any) -> Dict[str, Entry]:
         out[cls.PREFIX + f.name] = Entry(
             cls.PREFIX + f.name, group, list(default) if kind is list else default, kind,
             f.metadata['unit'], f.metadata['description'], f.metadata['rules'],
-            f.metadata['change'], f.metadata['search'])
+            f.metadata['change'], f.metadata['search'], f.metadata.get('scaled', False))
     return out
 
 
@@ -111,6 +113,8 @@ def check_value(name: str, value, params: Mapping = DEFAULT_PARAMS,
     """Check one value on its own (type, finite, its own rules); raise ParameterError."""
     e = spec_[name]
     broken = _type_error(e, value)
+    if not broken and e.scaled and value == spec.FROM_MODEL:
+        return          # the model-derived value is checked once derived
     for rule in e.rules:
         if broken:
             break
@@ -121,19 +125,44 @@ def check_value(name: str, value, params: Mapping = DEFAULT_PARAMS,
 
 
 def validate(params: Dict[str, object], spec_: Mapping[str, Entry] = SPEC) -> Dict[str, object]:
-    """Check every rule of ``spec_``; return the params unchanged or raise ParameterError."""
+    """
+    Check every rule of ``spec_``; return the params, scaled defaults derived, or raise.
+
+    A scaled parameter at FROM_MODEL is checked as the value scaling.py
+    derives for it (rule (36) and the rest hold for the scaled set too).
+    """
     for name in spec_:
         check_value(name, params[name], params, spec_)
+    derived = set(from_model(params)) & set(spec_) if 'model.m' in params else set()
+    if derived:
+        try:
+            params = resolve(params)
+        except ArithmeticError:
+            name = sorted(derived)[0]
+            raise ParameterError(name, params[name], 'cannot be scaled from this model'
+                                 + FROM_MODEL_RULE) from None
+    for name in sorted(derived):
+        try:
+            check_value(name, params[name], params, spec_)
+        except ParameterError as exc:
+            raise ParameterError(name, exc.value, exc.rule + FROM_MODEL_RULE) from None
     # every value is sound on its own: the rules between values can compute
     for name, e in spec_.items():
         for rule in e.rules:
             if rule.uses and not rule.check(params[name], params):
-                raise ParameterError(name, params[name], rule.describe(params))
+                raise ParameterError(name, params[name], rule.describe(params)
+                                     + (FROM_MODEL_RULE if name in derived else ''))
     return params
 
 
+# what a refusal of a model-derived value adds: where it came from, what to do
+FROM_MODEL_RULE = (' (the value scaled from the model: m, A_p, V0, beta_e, k_e, omega_v, '
+                   'P_s, k_q, rate_hz, u_max, sensors.*; check them or give it explicitly)')
+
+
 def typed(params: Mapping[str, object]) -> Params:
-    """Turn a validated flat set into the typed groups (floats, tuples)."""
+    """Turn a validated flat set into the typed groups (floats, tuples), scaled values derived."""
+    params = resolve(params)
     groups = {}
     for f in fields(Params):
         cls: Any = f.type

@@ -75,6 +75,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import TransitionCallbackReturn
 
 from eha_control import contract
+from eha_control.control import scaling
 from eha_control.control.controllers import make_controller
 from eha_control.control.params import (ALL_SPEC, load_params_file, ParameterError,
                                         read_params_tree, review, typed, validate)
@@ -217,6 +218,8 @@ class FtdotcNode(ManagedNode):
         self.get_logger().info(
             f"configured {c.name} ({c.params['mode']}), {c.params['rate_hz']:g} Hz "
             f"{'lockstep' if self.lockstep else 'realtime'} loop, u_max {c.u_max:g} V")
+        if c.kind.law == 'chain':
+            self.get_logger().info(scaling.describe(self._params()))
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state) -> TransitionCallbackReturn:

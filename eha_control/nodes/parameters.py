@@ -32,6 +32,7 @@ from rclpy.parameter import Parameter
 
 from eha_control.control import spec
 from eha_control.control.params import ALL_SPEC, check_value, Entry, ParameterError, unknown_rule
+from eha_control.control.scaling import resolve
 
 INT64 = (-2 ** 63, 2 ** 63 - 1)
 RCLPY_OWN = ('use_sim_time', 'start_type_description_service')   # rclpy declares them
@@ -69,7 +70,8 @@ def descriptor(entry: Entry, params) -> ParameterDescriptor:
         name=entry.name, description=entry.description + unit,
         additional_constraints=(rules + '; ' if rules else '') + CHANGE[entry.change],
         read_only=entry.change == spec.START)
-    own = [r for r in entry.rules if not r.uses]
+    # a scaled parameter's FROM_MODEL lies outside its rules' range: no ROS range
+    own = [r for r in entry.rules if not r.uses and not entry.scaled]
     low = max((r.low for r in own), default=-math.inf)
     high = min((r.high for r in own), default=math.inf)
     if entry.kind is float and (low > -math.inf or high < math.inf):
@@ -110,8 +112,10 @@ def declare(node, spec_: Mapping[str, Entry] = ALL_SPEC,
             foreign.append(name)
     for name in overrides:
         node.undeclare_parameter(name)
+    # the rules' texts name the numbers that will run (the controller's scaled defaults)
+    numbers = resolve(values) if spec_ is ALL_SPEC else values
     for name, entry in spec_.items():
-        node.declare_parameter(name, values[name], descriptor(entry, values),
+        node.declare_parameter(name, values[name], descriptor(entry, numbers),
                                ignore_override=True)
     return foreign
 

@@ -257,18 +257,14 @@ def jsonable(x):
     return x
 
 
-def add_arguments(parser, former_jobs: bool = False) -> None:
-    """Add ``--workers`` and ``--scheduler`` (and the former ``--jobs``) to a study command."""
+def add_arguments(parser) -> None:
+    """Add ``--workers`` and ``--scheduler`` to a study command."""
     parser.add_argument('--workers', type=int, metavar='W',
                         help='worker processes of the embedded dask cluster (default: the '
                              'machine\'s cores; 1: run in this process)')
     parser.add_argument('--scheduler', metavar='tcp://HOST:PORT',
                         help=f'run on this dask cluster instead (default: ${ADDRESS_ENV} if '
                              'set); docs/studies.md')
-    if former_jobs:
-        from eha_control.deprecation import DeprecatedOption
-        parser.add_argument('--jobs', type=int, dest='workers', action=DeprecatedOption,
-                            new='--workers')
 
 
 def from_args(args) -> Executor:

@@ -42,6 +42,7 @@ import numpy as np
 
 from eha_control.analysis.metrics import scale
 from eha_control.control.params import nest, SPEC
+from eha_control.control.scaling import resolve
 from eha_control.control.spec import REGISTRY
 from eha_control.studies.executor import Executor
 
@@ -90,7 +91,8 @@ def round_sig(x: float, digits: int = 4) -> float:
 
 
 def bounds_for(controller: str, params: Dict[str, object]) -> List[Tuple[float, float]]:
-    """Search bounds of the controller's gains, honouring the rules (36)."""
+    """Search bounds of the controller's gains, honouring the rules (36) (scaled tau too)."""
+    params = resolve(params)
     tau = float(params['gains.tau'])
     b_m = float(params['model.b']) / float(params['model.m'])
     out = []
@@ -197,6 +199,7 @@ def planned_evaluations(controller: str, budget: int) -> int:
 
 def start_gains(controller: str, params: Dict[str, object]) -> Dict[str, float]:
     """Return the scenario's current values of the tuned gains (the start point)."""
+    params = resolve(params)
     return {n: float(params[n]) for n in SPACES[controller]}
 
 
