@@ -93,4 +93,5 @@ def test_config_and_docs_are_generated_from_the_spec():
     docs = tool.DOCS_PATH.read_text()
     assert docs == tool.render_docs(docs), (
         'the table in docs/parameters.md is stale: run tools/write_ftdotc_yaml.py')
-    assert '| `gains.a1` | float | `-1.0` | 1/s | live | a1 > 1/tau = 20 (36) |' in docs
+    assert '| `gains.a1` | float | `-1.0` | 1/s | live | a1 > 1/tau = 20 (36); must be <= 2 ' \
+        'omega_h' in docs

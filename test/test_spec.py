@@ -99,6 +99,11 @@ def test_a_node_setting_is_not_a_controller_parameter():
     ('controller', 'pid', 'controller: needs reconfigure'),
     ('gains.tau', 0.06, 'gains.tau: needs reconfigure'),
     ('autostart', False, 'autostart: needs a restart of ftdotc_node'),
+    # red team: live gains without upper bounds chattered at +-u_max
+    ('gains.a1', 2100.0, 'gains.a1 = 2100.0 violates the rule: must be <= 2 omega_h'),
+    ('gains.theta5', 1e12, 'must be <= 10 omega_v^2 k_e u_max'),
+    ('gains.a5', 5000.0, 'must be <= pi rate_hz, the Nyquist rate = 3141.59'),
+    ('bounds.k3', 1e15, 'must be <= 10 (2 beta_e k_q sqrt(P_s) / V0) k_e u_max'),
     ('gains.a1', 25.0, None), ('pid.ki', 50.0, None), ('gains.kv_cancel', 1.0, None),
 ])
 def test_a_configured_node_takes_live_gains_and_refuses_the_rest(name, value, reason):

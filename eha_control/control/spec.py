@@ -28,7 +28,7 @@ config/ftdotc.yaml and the table of docs/parameters.md
 
 from dataclasses import dataclass, field
 import math
-from typing import Any, Callable, ClassVar, Mapping, Optional, Tuple, Union
+from typing import Any, Callable, ClassVar, Dict, Mapping, Optional, Tuple, Union
 
 from eha_control import contract
 
@@ -189,6 +189,46 @@ class Control:
         scaled=True)
 
 
+# Upper bounds of the gains (issue 21: gains.a1 = 2100 or theta5 = 1e12 were taken
+# live and chattered at +-u_max).  Each is the rig's own scale (the nominal model,
+# the control rate) a stage cannot usefully exceed, with headroom; docs/parameters.md.
+_MODEL = ('model.m', 'model.A_p', 'model.V0', 'model.beta_e', 'model.k_e', 'model.omega_v',
+          'model.P_s', 'model.k_q', 'u_max', 'rate_hz')
+SCALES: Dict[str, Tuple[str, Callable[[Mapping[str, Any]], float]]] = {
+    # name -> (what it is, its value from the parameters)
+    'w_h': ('2 omega_h, twice the hydraulic natural frequency sqrt(2 beta_e A_p^2 / (V0 m))',
+            lambda p: 2.0 * math.sqrt(2.0 * p['model.beta_e'] * p['model.A_p'] ** 2
+                                      / (p['model.V0'] * p['model.m']))),
+    'half_rate': ('rate_hz / 2', lambda p: 0.5 * p['rate_hz']),
+    'nyquist': ('pi rate_hz, the Nyquist rate', lambda p: math.pi * p['rate_hz']),
+    'acc': ('10 P_s A_p / m, ten times the largest acceleration',
+            lambda p: 10.0 * p['model.P_s'] * p['model.A_p'] / p['model.m']),
+    'speed': ('10 K u_max, ten times the full-opening speed',
+              lambda p: 10.0 * p['model.k_q'] * p['model.k_e'] * math.sqrt(p['model.P_s'])
+              / p['model.A_p'] * p['u_max']),
+    'p_rate': ('10 (2 beta_e k_q sqrt(P_s) / V0) k_e u_max, ten times the fastest pressure '
+               'rate', lambda p: 20.0 * p['model.beta_e'] * p['model.k_q']
+               * math.sqrt(p['model.P_s']) / p['model.V0'] * p['model.k_e'] * p['u_max']),
+    'pressure': ('10 P_s', lambda p: 10.0 * p['model.P_s']),
+    's_rate': ('10 omega_v k_e u_max, ten times the fastest spool rate',
+               lambda p: 10.0 * p['model.omega_v'] * p['model.k_e'] * p['u_max']),
+    's_acc': ('10 omega_v^2 k_e u_max, ten times the largest spool acceleration',
+              lambda p: 10.0 * p['model.omega_v'] ** 2 * p['model.k_e'] * p['u_max']),
+}
+
+
+def at_most(scale: str) -> Rule:
+    """Return the rule value <= one of the rig's SCALES (the gain's upper bound)."""
+    what, limit = SCALES[scale]
+
+    def ok(v, p) -> bool:
+        try:
+            return v <= limit(p)
+        except (ArithmeticError, ValueError):
+            return True            # the model's own rules name a broken model
+    return Rule(ok, lambda p: f'must be <= {what} = {limit(p):.6g}', uses=_MODEL)
+
+
 def _gain(name: str, default: float, unit: str, description: str, *rules: Rule,
           search=None):
     return param(default, unit, description, above(0.0, f'{name} > 0 (36)'), *rules,
@@ -225,29 +265,31 @@ class Gains:
              lambda p: f'delta_t / tau <= 700 so mu_max fits a double (tau = {p["gains.tau"]})',
              uses=('gains.tau',)), scaled=True)
     a1: float = param(0.0, '1/s', 'position stage: Phi_1 = -a1 E1', _over_tau('a1'),
-                      change=LIVE, search=(0.0, 200.0), scaled=True)
+                      at_most('w_h'), change=LIVE, search=(0.0, 200.0), scaled=True)
     a2: float = _gain('a2', 0.0, '1/s', 'velocity stage (8)', _over_tau('a2', True),
-                      search=(0.0, 400.0))
+                      at_most('half_rate'), search=(0.0, 400.0))
     a3: float = _gain(
         'a3', 29.7, '1/s', 'pressure stage (10)/(24)',
         Rule(lambda v, p: p['gains.kv_cancel'] >= 1.0 or v > 1.0 / p['gains.tau'],
              lambda p: f'a3 > 1/tau = {1.0 / p["gains.tau"]:.6g} when the hydraulic coupling '
                        'is kept (kv_cancel < 1; docs/derivation.md 10.2)',
-             uses=('gains.kv_cancel', 'gains.tau')), search=(20.0, 1500.0))
-    a4: float = _gain('a4', 0.0, '1/s', 'spool position stage (12)', search=(30.0, 2500.0))
-    a5: float = _gain('a5', 0.0, '1/s', 'spool rate stage (14)/(22)', search=(40.0, 3500.0))
+             uses=('gains.kv_cancel', 'gains.tau')), at_most('nyquist'), search=(20.0, 1500.0))
+    a4: float = _gain('a4', 0.0, '1/s', 'spool position stage (12)', at_most('nyquist'),
+                      search=(30.0, 2500.0))
+    a5: float = _gain('a5', 0.0, '1/s', 'spool rate stage (14)/(22)', at_most('nyquist'),
+                      search=(40.0, 3000.0))
     theta2: float = param(0.0, 'm/s^2', 'robust gain Theta_bar_2 of the velocity stage (22)',
-                          above(0.0, _THETA), change=LIVE, scaled=True)
+                          above(0.0, _THETA), at_most('acc'), change=LIVE, scaled=True)
     theta3: float = param(0.0, 'Pa/s', 'robust gain Theta_bar_3 of the pressure stage (24)',
-                          above(0.0, _THETA), change=LIVE, scaled=True)
+                          above(0.0, _THETA), at_most('p_rate'), change=LIVE, scaled=True)
     theta5: float = param(0.0, '1/s^2', 'robust gain Theta_bar_5 of the spool stage (22)',
-                          above(0.0, _THETA), change=LIVE, scaled=True)
+                          above(0.0, _THETA), at_most('s_acc'), change=LIVE, scaled=True)
     phi2: float = param(0.0, 'm/s', 'boundary layer of tanh(E2~/phi2), the smooth sgn (G8)',
-                        above(0.0, _LAYER), change=LIVE, scaled=True)
+                        above(0.0, _LAYER), at_most('speed'), change=LIVE, scaled=True)
     phi3: float = param(0.0, 'Pa', 'boundary layer of tanh(x3~/phi3)', above(0.0, _LAYER),
-                        change=LIVE, scaled=True)
+                        at_most('pressure'), change=LIVE, scaled=True)
     phi5: float = param(0.0, '1/s', 'boundary layer of tanh(x5~/phi5)', above(0.0, _LAYER),
-                        change=LIVE, scaled=True)
+                        at_most('s_rate'), change=LIVE, scaled=True)
     c23: float = param(0.0, '', 'Lyapunov weight of the pressure stage (derivation G7)',
                        above(0.0, _WEIGHT), change=LIVE, scaled=True)
     c34: float = param(0.0, '', 'Lyapunov weight of the spool position stage (G7)',
@@ -280,11 +322,11 @@ class Bounds:
     PREFIX: ClassVar[str] = 'bounds.'
 
     k2: float = param(2.0, 'm/s^2', 'bound k_2 > |Delta_2| (friction, eta_y)',
-                      above(0.0, _BOUND), change=LIVE)
+                      above(0.0, _BOUND), at_most('acc'), change=LIVE)
     k3: float = param(2.0e6, 'Pa/s', 'bound k_3 > |Delta_3| with the nominal dead zone '
-                      'compensated', above(0.0, _BOUND), change=LIVE)
+                      'compensated', above(0.0, _BOUND), at_most('p_rate'), change=LIVE)
     k5: float = param(1500.0, '1/s^2', 'bound k_5 > |Delta_5| (spool bias, eta_ve)',
-                      above(0.0, _BOUND), change=LIVE)
+                      above(0.0, _BOUND), at_most('s_acc'), change=LIVE)
     phi2: float = param(0.05, 'm/s', 'boundary layer of k_2 tanh(E2~/phi2)',
                         above(0.0, _LAYER), change=LIVE)
     phi3: float = param(1.0e5, 'Pa', 'boundary layer of k_3 tanh(x3~/phi3)',
@@ -397,10 +439,12 @@ class Pid:
 
     PREFIX: ClassVar[str] = 'pid.'
 
-    kp: float = param(25.0, '1/s', 'proportional gain', at_least(0.0, _PID), change=LIVE,
-                      search=(1.0, 300.0))
-    ki: float = param(100.0, '1/s^2', 'integral gain', at_least(0.0, _PID), change=LIVE,
-                      search=(0.1, 1.0e4))
+    kp: float = param(25.0, '1/s', 'proportional gain', at_least(0.0, _PID), at_most('w_h'),
+                      change=LIVE, search=(1.0, 300.0))
+    ki: float = param(100.0, '1/s^2', 'integral gain', at_least(0.0, _PID),
+                      Rule(lambda v, p: v <= SCALES['w_h'][1](p) ** 2,
+                           lambda p: f'must be <= (2 omega_h)^2 = {SCALES["w_h"][1](p) ** 2:.6g}',
+                           uses=_MODEL), change=LIVE, search=(0.1, 1.0e4))
     kd: float = param(0.0, '', 'derivative gain (on the filtered measurement)',
                       at_least(0.0, _PID), change=LIVE, search=(1.0e-3, 3.0))
     tf: float = param(0.005, 's', 'time constant of the derivative filter', above(0.0))
