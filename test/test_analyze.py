@@ -208,8 +208,8 @@ def test_one_metric_table_for_every_report_and_the_docs(sim_bag):
     root = Path(__file__).resolve().parent.parent
     assert markdown_table() in (root / 'docs' / 'analysis.md').read_text(), (
         'docs/analysis.md: the metrics table is stale; paste analysis.metrics.markdown_table()')
-    readme = (root / 'README.md').read_text()
-    named = readme[readme.index('Metrics (stable JSON keys'):readme.index('### Results')]
+    results = (root / 'docs' / 'results.md').read_text()
+    named = results[results.index('Metrics (stable JSON keys'):results.index('## Results')]
     assert set(re.findall(r'`([A-Za-z0-9_]+)`', named)) <= set(METRIC)
 
 
