@@ -109,6 +109,16 @@ def _check_keys(tree: dict, where) -> None:
                                      f'known: {", ".join(OPEN_LOOP_KEYS)})')
 
 
+def _yaml_number(value):
+    """Return a number YAML 1.1 read as a string (``1.0e9``: no dot before the e) as a float."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
 def _number(value, name: str, rule: str, ok) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not ok(float(value)):
@@ -287,8 +297,10 @@ def _resolve(path: Path, tree: dict, overrides: dict) -> Scenario:
         raise ValueError(f"rig = {tree['rig']!r} must be a rig name or YAML file")
     rig_overrides = deep_merge(tree.get('rig_overrides') or {}, rig_tree_overrides)
     rig = load_rig(tree.get('rig', 'paper'), rig_overrides)
-    control_rate = _number(tree.get('control_rate', 1000.0), 'control_rate',
-                           'finite and > 0', lambda r: math.isfinite(r) and r > 0.0)
+    top = rig.integrator_rate_hz     # the rig holds the command between its own samples
+    control_rate = _number(_yaml_number(tree.get('control_rate', 1000.0)), 'control_rate',
+                           f'a number in (0, {top:g}] Hz (the rig\'s integrator.rate_hz)',
+                           lambda r: math.isfinite(r) and 0.0 < r <= top)
     duration = check_duration(tree.get('duration', 10.0), control_rate)
     noise = tree.get('noise', False)
     if not isinstance(noise, bool):

@@ -788,6 +788,9 @@ BAD_SCENARIO_FILES = [
     ('rigtypo', 'rig_overrides: {friction: {columb: 1}}\n',
      "rigtypo.yaml: unknown rig key 'rig.friction.columb'"),
     ('dur0', 'duration: 0\n', 'dur0.yaml: duration = 0 must be finite'),
+    # red team: a scenario at 1e9 Hz ran for minutes; YAML 1.1 reads 1.0e9 as a string
+    ('rate1e9', 'control_rate: 1.0e9\n',
+     "rate1e9.yaml: control_rate = 1e+09 must be a number in (0, 10000] Hz (the rig's"),
 ]
 
 
@@ -808,7 +811,7 @@ BAD_INPUT = [
     *[(('simulate', '--set', f'duration={v}'), 2, f'duration = {shown} must be finite')
       for v, shown in (('0', '0'), ('0.0005', '0.0005'), ('1e9', '1e+09'), ('.inf', 'inf'),
                        ('-1', '-1'), ('.nan', 'nan'))],
-    (('simulate', '--set', 'control_rate=0'), 2, 'control_rate = 0 must be finite and > 0'),
+    (('simulate', '--set', 'control_rate=0'), 2, 'control_rate = 0 must be a number in (0, '),
     (('simulate', '--set', 'noise="false"'), 2, "noise = 'false' must be a boolean"),
     (('simulate', '--set', 'seed=x'), 2, "seed = 'x' must be an integer"),
     (('simulate', '--set', 'rig.noise.power.y=-1', '--set', 'noise=true'), 2,
@@ -841,8 +844,8 @@ BAD_INPUT = [
                          (('demo', '--controller', 'nosuch'), ", 'identification')"),
                          (('tune', '--controller', 'nosuch'), ')'),       # trackers only
                          (('compare-controllers', '--controllers', 'nosuch'), ')'))],
-    (('demo', '--mode', 'nosuch'), 2,
-     "eha demo: error: argument --mode: invalid choice: 'nosuch' (choose from 'lockstep', "
+    (('demo', '--loop', 'nosuch'), 2,
+     "eha demo: error: argument --loop: invalid choice: 'nosuch' (choose from 'lockstep', "
      "'realtime')"),
     (('robustness', '--controllers', 'ftdotc,nosuch'), 2,
      "eha robustness: error: unknown controller 'nosuch'; allowed: ftdotc, lemma1, ofcdr"),
@@ -866,6 +869,10 @@ BAD_INPUT = [
      "rigtypo.yaml: unknown rig key 'rig.friction.columb'"),
     (('simulate', '--scenario', 'dur0.yaml', '--set', 'duration=0.001'), 2,
      '--set: duration = 0.001 must be finite'),
+    # red team: a parameter file with ros__parameters: 5 was a traceback
+    (('simulate', '--params', 'params5.yaml'), 2,
+     "ros__parameters must be a mapping of names to values, not 5"),
+    (('identify', '--plan', 'params5.yaml'), 2, '--plan params5.yaml exists'),
 ]
 
 
@@ -874,6 +881,7 @@ def test_bad_input_is_one_line(argv, rc, text, ros_env, tmp_path):
     (tmp_path / 'afile').write_text('a file where a directory is expected\n')
     for name, content, _ in BAD_SCENARIO_FILES:
         (tmp_path / f'{name}.yaml').write_text(content)
+    (tmp_path / 'params5.yaml').write_text('/**/ftdotc_node:\n  ros__parameters: 5\n')
     out = subprocess.run([sys.executable, '-m', 'eha_control', *argv], env=ros_env,
                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert out.returncode == rc, (out.stdout[-1000:], out.stderr[-2000:])

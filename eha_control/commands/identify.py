@@ -134,6 +134,8 @@ def write_plan(args) -> int:
              '# Run: ros2 run eha_control ftdotc_node --ros-args --params-file THIS_FILE']
     body = yaml.safe_dump({'/**/ftdotc_node': {'ros__parameters': nest(dict(params))}},
                           sort_keys=False)
+    if args.plan.exists():
+        raise UsageError(f'--plan {args.plan} exists; choose another file or remove it')
     try:
         args.plan.write_text('\n'.join(lines) + '\n' + body)
     except OSError as exc:
@@ -252,6 +254,12 @@ def run(args) -> int:
         raise UsageError('give at least one BAG (or --plan FILE)')
     if args.out is None:
         raise UsageError('--out FILE is required: the parameter file to write')
+    outputs = (args.out, args.out.with_name(args.out.stem + '_rig.yaml'),
+               args.out.with_suffix('.json'), args.out.with_suffix('.png'))
+    existing = [str(p) for p in outputs if p.exists()]
+    if existing:       # before the fit: nothing is lost, nothing overwritten
+        raise UsageError(f'--out {args.out}: {", ".join(existing)} exist(s); choose another '
+                         '--out or remove them')
     if not 0.0 < args.holdout < 0.9:
         raise UsageError(f'--holdout {args.holdout:g} must be > 0 and < 0.9')
     records = []

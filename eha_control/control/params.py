@@ -332,6 +332,9 @@ def _sections(tree: dict, namespace: str = ''):
             yield from _sections(body, name)
         elif set(body) != {'ros__parameters'}:
             raise ValueError(f'section {name!r}: ros__parameters must be its only key')
+        elif not isinstance(body['ros__parameters'] or {}, dict):
+            raise ValueError(f'section {name!r}: ros__parameters must be a mapping of names '
+                             f"to values, not {body['ros__parameters']!r}")
         else:
             yield name, body['ros__parameters'] or {}
 
