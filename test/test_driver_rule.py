@@ -82,7 +82,8 @@ def test_a_frozen_or_killed_controller_gets_its_spool_nulled(tmp_path, ros_env, 
     os.kill(ctl.p.pid, signal.SIGSTOP)
     stamp, reason = _first_after(sim.log, 'nulled', t_stop)
     measured['sigstop_to_null_ms'] = 1e3 * (stamp - t_stop)
-    assert 'no command for' in reason, reason
+    # silence and the stamp of the last answer reach the timeout together: either
+    assert 'no command for' in reason or 'answers a set' in reason, reason
     time.sleep(0.5)
     t_cont = time.time()
     os.kill(ctl.p.pid, signal.SIGCONT)
@@ -93,7 +94,7 @@ def test_a_frozen_or_killed_controller_gets_its_spool_nulled(tmp_path, ros_env, 
     ctl.p.kill()
     stamp, reason = _first_after(sim.log, 'nulled', t_kill)
     measured['sigkill_to_null_ms'] = 1e3 * (stamp - t_kill)
-    assert 'no command for' in reason, reason
+    assert 'no command for' in reason or 'answers a set' in reason, reason
     print(f'DRIVER RULE {measured}')
     # the defect class: a valve held at its last command for a long timeout
     assert measured['sigstop_to_null_ms'] < 500 and measured['sigkill_to_null_ms'] < 500
