@@ -228,7 +228,7 @@ def invalid_lifecycle_requests(b):
 
 
 def non_finite_controller_output(b):
-    """Overflow the law with a finite but absurd gain (a3 = 1e300): a named fault, 0 V."""
+    """Overflow the law with a finite but absurd weight (c34 = 1e300): a named fault, 0 V."""
     d = b.start_driver()
     assert b.wait(lambda: b.error_seen('non-finite controller output'), 20), b.log()[-1500:]
     t_first = d.sent[0][0]
@@ -410,12 +410,13 @@ def twin_controller(b):
     b.procs.append(twin)
     t0 = time.monotonic()
     try:
-        ok = b.wait(lambda: 'another node of this name' in b.log(), 30)
+        ok = b.wait(lambda: 'second commander: 1 other publisher(s)' in b.log(), 30)
         assert ok, b.log()[-1500:]
         t_seen = time.monotonic()
-        time.sleep(0.3)
-        assert 'second commander: 1 other publisher(s) on the command topic: /eha/ftdotc_node ' \
-            '(another node of this name)' in b.log()
+        # named as this node's twin, or unnamed while discovery has not yet told the
+        # twin's name (a loaded machine): latched either way
+        assert ('/eha/ftdotc_node (another node of this name)' in b.log()
+                or '_NODE_NAME_UNKNOWN_' in b.log()), b.log()[-1500:]
     finally:
         twin.stop()
     return {'time_to_detect_s': t_seen - t0}
@@ -431,7 +432,7 @@ NODE_FAULTS = [
     ('rig-killed-lockstep', ('loop:=lockstep',), rig_killed('lockstep')),
     ('rig-killed-realtime', (), rig_killed('realtime')),
     ('invalid-lifecycle-requests', ('u_max:=10.0', NO_LATCH), invalid_lifecycle_requests),
-    ('non-finite-controller-output', ('gains.a3:=1.0e300', NO_LATCH),
+    ('non-finite-controller-output', ('gains.c34:=1.0e300', NO_LATCH),
      non_finite_controller_output),
     ('stamps-ahead-0.1s-for-20-sets', ('u_max:=10.0', NO_LATCH), stamp_glitch(0.1, 300, 319)),
     ('stamps-back-20ms-for-20-sets', ('u_max:=10.0', NO_LATCH),
