@@ -59,3 +59,24 @@ def procs():
     yield started
     for p in started:
         p.stop(signal.SIGKILL)
+
+
+# The suite's own rclpy participants end with the interpreter: once in three
+# full runs here (and never in a test) the process then aborted in native
+# teardown ("terminate called without an active exception", exit 134) after
+# every test had passed and the summary was out.  The result is decided by
+# then; end with it, skipping the native destructors.  A test that crashes
+# still fails, in its own process.
+_EXIT = {}
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT['status'] = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    if 'status' in _EXIT:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_EXIT['status'])

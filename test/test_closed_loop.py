@@ -194,15 +194,17 @@ def test_diverged_says_plainly_whether_a_closed_loop_failed():
     _, nominal = simulate('paper_tracking')
     assert nominal['diverged'] is False
     assert nominal['domain_events'] == 0 and nominal['sat_frac_after_1s'] == 0.0
-    # an obviously broken gain: u pinned at its range, P_L at the relief pressure
-    traj, broken = simulate('paper_tracking', duration=3.0, **{'controller.gains.a5': 1e6})
+    # an obviously broken gain (at its Nyquist bound): u at its range, P_L at the relief
+    traj, broken = simulate('paper_tracking', duration=3.0, **{'controller.gains.a5': 3000.0})
     assert broken['finite'] is True                # finite alone would hide it
     assert broken['diverged'] is True
     assert broken['domain_events'] > 0
     # the supervisor stops it by a named limit, 0 V from then on (since the command
-    # rate limit, P_L trips before the piston leaves the stroke window)
+    # rate limit, P_L trips before the piston leaves the stroke window; the chatter
+    # of a command mostly at its limit is named first)
     assert broken['faults'] >= 1 and any(
-        limit in broken['events'][0] for limit in ('outside the stroke window', 'load_pressure'))
+        limit in broken['events'][0] for limit in ('outside the stroke window', 'load_pressure',
+                                                    'chattering command'))
     P_s = load_scenario('paper_tracking').rig.plant.P_s
     # was 25-98 P_s; the paper rig's 1000 V range opens the valve 500x its rating,
     # so the relief valve needs some overpressure to pass that flow

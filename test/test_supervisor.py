@@ -296,7 +296,7 @@ def test_a_second_commander_latches_at_once():
 
 
 def test_a_non_finite_controller_output_is_a_fault_not_a_silent_0_V():
-    params = dict(DEFAULT_PARAMS, **{'gains.a3': 1.0e300})
+    params = dict(DEFAULT_PARAMS, **{'gains.c34': 1.0e300})      # an absurd weight
     sup = Supervisor(make_controller(params), lockstep=True)
     sup.activate()
     out = None
@@ -419,8 +419,8 @@ def test_chatter_is_named_for_a_bang_bang_command_and_never_for_control():
 
 
 def test_a_gain_far_too_high_chatters_and_the_supervisor_names_it():
-    """Red team: gains.a1 = 2100 chattered at +-10 V under an OK status."""
-    scenario = load_scenario('paper_tracking', {'duration': 1.0, 'controller.gains.a1': 2100.0})
+    """Red team: gains.a1 = 2100 chattered at +-10 V under an OK status (refused now: a4)."""
+    scenario = load_scenario('paper_tracking', {'duration': 1.0, 'controller.gains.a4': 3000.0})
     _, metrics = run(scenario)
     assert metrics['faults'] >= 1
     assert any('chattering command' in e for e in metrics['events']), metrics['events']
