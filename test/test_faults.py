@@ -870,6 +870,8 @@ BAD_INPUT = [
      "rigtypo.yaml: unknown rig key 'rig.friction.columb'"),
     (('simulate', '--scenario', 'dur0.yaml', '--set', 'duration=0.001'), 2,
      '--set: duration = 0.001 must be finite'),
+    # red team: the option named; no absurd "did you mean" for a key of another kind
+    (('robustness', '--seed', '-5'), 2, "argument --seed: '-5' must be an integer >= 0"),
     # red team: a parameter file with ros__parameters: 5 was a traceback
     (('simulate', '--params', 'params5.yaml'), 2,
      "ros__parameters must be a mapping of names to values, not 5"),

@@ -36,6 +36,12 @@ def register(sub) -> None:
 
 def controller_overrides(sets: dict) -> dict:
     """Accept the scenario form ``controller.observer.lambda2`` as well as ``observer.lambda2``."""
+    from eha_control.errors import UsageError
+    for key in sets:
+        if key.split('.')[0] in ('rig', 'duration', 'seed', 'noise', 'scenario'):
+            raise UsageError(f'--set {key}: a scenario key; replay-observer re-runs the '
+                             'observer on the recorded data, so only controller parameters '
+                             '(controller.observer.beta2=...) apply')
     return {(k[len('controller.'):] if k.startswith('controller.') else k): v
             for k, v in sets.items()}
 

@@ -14,6 +14,7 @@
 
 """``eha robustness``: controllers side by side over the robustness box (docs/robustness.md)."""
 
+import argparse
 import json
 from pathlib import Path
 import sys
@@ -36,7 +37,7 @@ def register(sub) -> None:
                         'and every built-in rig (default: %(default)s)')
     p.add_argument('--samples', type=int, metavar='N',
                    help='Monte Carlo variants per rig (default: the box\'s, 200)')
-    p.add_argument('--seed', type=int, metavar='S',
+    p.add_argument('--seed', type=_seed, metavar='S',
                    help='Monte Carlo seed (default: the box\'s, 0)')
     p.add_argument('--duration', type=float, metavar='T',
                    help='seconds per run (default: the box\'s, 10)')
@@ -65,6 +66,17 @@ def _names(text: str, what: str, allowed, one: str) -> list:
     if len(set(names)) != len(names):
         raise UsageError(f'--{what} names one twice: {text}')
     return names
+
+
+def _seed(text: str) -> int:
+    """Return ``--seed``'s value: an integer >= 0 (argparse names the option on refusal)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f'{text!r} must be an integer >= 0')
+    return value
 
 
 def run(args) -> int:

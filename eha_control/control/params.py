@@ -189,7 +189,7 @@ def flat(settings: Params) -> Dict[str, object]:
 
 def nearest(name: str, known) -> str:
     """Return the known name closest to ``name`` (difflib), or '' if there is none."""
-    close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.0)
+    close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.6)
     return close[0] if close else ''
 
 
