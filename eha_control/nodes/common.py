@@ -34,7 +34,6 @@ from builtin_interfaces.msg import Time
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from sensor_msgs.msg import FluidPressure, JointState
 
-from eha_control.control.params import ParameterError
 
 PUBLISH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE,
@@ -113,22 +112,6 @@ def params_files(argv) -> List[str]:
         elif ros and arg == '--params-file' and i + 1 < len(argv):
             out.append(argv[i + 1])
     return out
-
-
-def check_number(name: str, value, low: float, integer: bool = False,
-                 strict: bool = True) -> float:
-    """
-    Return ``value`` if it is a finite number > ``low`` (>= if not ``strict``).
-
-    ``integer`` also requires an int.  Raise :class:`ParameterError` otherwise.
-    """
-    kind = 'an integer' if integer else 'a finite number'
-    rule = f'must be {kind} {">" if strict else ">="} {low:g}'
-    ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
-    if isinstance(value, bool) or not ok_type or not math.isfinite(value) or (
-            value <= low if strict else value < low):
-        raise ParameterError(name, value, rule)
-    return value
 
 
 # Message packages whose modules are imported by a name read from outside (a

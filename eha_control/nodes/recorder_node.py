@@ -90,9 +90,9 @@ import time
 
 from eha_control import __version__, contract
 from eha_control.bag.reader import RECORDER_STATS_KEY
-from eha_control.bag.writer import BagWriteError, BagWriter, CHUNK_BYTES, CHUNK_SECONDS
+from eha_control.bag.writer import BagWriteError, BagWriter
 from eha_control.bag.writer import qos_from_rclpy
-from eha_control.nodes.common import allowed_msg_class, check_number
+from eha_control.nodes.common import allowed_msg_class
 from eha_control.nodes.rt import middleware_threads, normal_scheduling, PolledSubscriptions
 from eha_control.control.params import ParameterError
 
@@ -108,7 +108,6 @@ TOPICS = (
     (contract.SIM_TRUTH, contract.JOINT_STATE),
     (contract.DIAGNOSTICS, contract.DIAGNOSTIC_ARRAY),
 )
-KEEP_FREE_BYTES = 256 * 1024
 
 
 def _msg_class(msgtype: str):
@@ -189,11 +188,15 @@ class Recorder:
 
     def __init__(self, node):
         self.node = node
-        p = {name: node.declare_parameter(name, default).value for name, default in (
-            ('bag', ''), ('metadata_json', '{}'),
-            ('record_clock', True), ('queue_depth', 1000), ('chunk_bytes', CHUNK_BYTES),
-            ('chunk_seconds', CHUNK_SECONDS), ('flush_period', 0.05),
-            ('keep_free_bytes', KEEP_FREE_BYTES), ('graph_period', 0.1))}
+        from eha_control.control.params import validate
+        from eha_control.nodes import parameters
+        from eha_control.nodes.settings import RECORDER_SPEC
+        # every check before the bag directory exists: a refusal leaves nothing
+        for name in parameters.declare(node, RECORDER_SPEC):
+            if name != 'extra_topics':          # a string array: declared below
+                node.get_logger().warning(f'parameter {name} is not a parameter of '
+                                          'recorder_node: ignored')
+        p = validate(parameters.current(node, RECORDER_SPEC), RECORDER_SPEC)
         from rclpy.exceptions import ParameterUninitializedException
         from rclpy.parameter import Parameter
         node.declare_parameter('extra_topics', Parameter.Type.STRING_ARRAY)
@@ -201,18 +204,7 @@ class Recorder:
             p['extra_topics'] = node.get_parameter('extra_topics').value
         except ParameterUninitializedException:
             p['extra_topics'] = []
-        if not p['bag']:
-            raise ValueError('parameter "bag" (output directory) is required')
-        # every check before the bag directory exists: a refusal leaves nothing
-        check_number('queue_depth', p['queue_depth'], 1, integer=True, strict=False)
-        check_number('chunk_bytes', p['chunk_bytes'], 1, integer=True, strict=False)
-        check_number('chunk_seconds', p['chunk_seconds'], 0.0)
-        check_number('flush_period', p['flush_period'], 0.0)
-        check_number('keep_free_bytes', p['keep_free_bytes'], 0, integer=True, strict=False)
-        check_number('graph_period', p['graph_period'], 0.0)
         p['extra_topics'] = check_extra_topics(p['extra_topics'])
-        if not isinstance(p['record_clock'], bool):
-            raise ParameterError('record_clock', p['record_clock'], 'must be a boolean')
         meta = run_metadata(p['metadata_json'], node.get_namespace())
         self.writer = BagWriter(p['bag'], metadata=meta, chunk_bytes=int(p['chunk_bytes']),
                                 chunk_seconds=float(p['chunk_seconds']),
@@ -422,7 +414,8 @@ def main(args=None) -> int:
 
     lowered = below_the_loop()        # before rclpy.init: the DDS threads inherit it
     rclpy.init(args=args)
-    node = rclpy.create_node('recorder_node', namespace=contract.DEFAULT_NAMESPACE)
+    node = rclpy.create_node('recorder_node', namespace=contract.DEFAULT_NAMESPACE,
+                             automatically_declare_parameters_from_overrides=True)
     if lowered:
         node.get_logger().info(lowered)
     try:

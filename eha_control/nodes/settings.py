@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-The parameters of sim_node and replay_node, declared as ftdotc_node's are (``spec.param``).
+The parameters of sim_node, replay_node and recorder_node, declared as ftdotc_node's are.
 
 Each field is one ROS parameter with its unit, description and rules;
 nodes/parameters.py turns them into descriptors with ranges and refuses a bad
@@ -25,6 +25,7 @@ import json
 import math
 from typing import ClassVar, Dict
 
+from eha_control.bag.writer import CHUNK_BYTES, CHUNK_SECONDS
 from eha_control.control import spec
 from eha_control.control.params import ALL_SPEC, entries, Entry
 from eha_control.control.spec import at_least, one_of, param, Rule, START
@@ -112,6 +113,40 @@ class ReplayNode:
 
 
 REPLAY_SPEC: Dict[str, Entry] = entries('', ReplayNode)
+
+KEEP_FREE_BYTES = 256 * 1024      # recorder_node: the disk reserve it stops before
+
+
+@dataclass(frozen=True)
+class RecorderNode:
+    """recorder_node: every contract topic into a crash-safe MCAP bag (nodes/recorder_node.py)."""
+
+    PREFIX: ClassVar[str] = ''
+
+    bag: str = param('', '', 'the output bag directory (required; must not exist)',
+                     Rule(lambda v, p: bool(v.strip()), 'is required: the output bag directory'),
+                     change=START)
+    metadata_json: str = param('{}', '', "the run's parameters (gains, rig, scenario), stored "
+                               "in the bag's metadata", _json_object('run parameters'),
+                               change=START)
+    record_clock: bool = param(True, '', 'also record /clock', change=START)
+    queue_depth: int = param(1000, 'messages', 'KEEP_LAST depth of every subscription',
+                             at_least(1, 'must be an integer >= 1'), change=START)
+    chunk_bytes: int = param(CHUNK_BYTES, 'bytes', 'a chunk is closed at this size (a crash '
+                             'loses at most the open one)', at_least(1, 'must be an integer >= 1'),
+                             change=START)
+    chunk_seconds: float = param(CHUNK_SECONDS, 's', 'or after this long',
+                                 _finite_positive(), change=START)
+    flush_period: float = param(0.05, 's', 'how often a chunk older than chunk_seconds is '
+                                'looked for', _finite_positive(), change=START)
+    keep_free_bytes: int = param(KEEP_FREE_BYTES, 'bytes', 'the disk space kept free: the '
+                                 'recorder closes the bag before the disk is full',
+                                 at_least(0, 'must be an integer >= 0'), change=START)
+    graph_period: float = param(0.1, 's', 'how often the graph is looked at (extra topics, '
+                                'publishers\' QoS)', _finite_positive(), change=START)
+
+
+RECORDER_SPEC: Dict[str, Entry] = entries('', RecorderNode)
 
 
 # A simulator runs at normal priority unless asked (eha demo --realtime asks): its
