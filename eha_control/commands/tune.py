@@ -15,6 +15,8 @@
 """``eha tune``: gains under the common effort constraint, written as a parameter file."""
 
 import json
+import math
+import os
 from pathlib import Path
 import sys
 
@@ -30,8 +32,10 @@ def register(sub) -> None:
     p.add_argument('--controller', required=True, choices=TRACKING_CONTROLLERS)
     p.add_argument('--scenario', default='paper_tracking',
                    help='scenario to tune on (default: %(default)s)')
-    p.add_argument('--budget', type=int, default=60,
-                   help='number of simulations (default: %(default)s, about 1 min on 2 cores)')
+    p.add_argument('--budget', type=int,
+                   help='number of simulations (default: 60, about 1 min on 2 cores); with '
+                        '--robust the number of candidate gain sets, each run on the tuning '
+                        'subset (default: 48)')
     p.add_argument('--out', type=Path,
                    help='parameter file to write (default: runs/tuned/CONTROLLER_SCENARIO.yaml)')
     p.add_argument('--start', type=Path, metavar='FILE',
@@ -41,16 +45,63 @@ def register(sub) -> None:
                         '(start gains)')
     p.add_argument('--max-u', type=float, default=15.0,
                    help='effort constraint: max |u| in V (default: %(default)s)')
-    p.add_argument('--max-tv', type=float, default=300.0,
-                   help='effort constraint: total variation of u in V (default: %(default)s)')
+    p.add_argument('--max-tv', type=float,
+                   help='effort constraint: total variation of u in V (default: 300; with '
+                        '--robust 1500 per run, on every variant)')
+    p.add_argument('--robust', action='store_true',
+                   help='FT-DOTC only: minimise the worst case of RMS e1 after 1 s over a box '
+                        'of variants around the nominal model; writes OUT, OUT.md and OUT.png')
+    p.add_argument('--box', type=Path, metavar='FILE',
+                   help='--robust: the box\'s axes (default: config/robustness.yaml)')
+    p.add_argument('--params', type=Path, metavar='FILE',
+                   help='--robust: a parameter file (e.g. eha identify\'s model.yaml) applied '
+                        'to the controller before the start gains')
+    p.add_argument('--samples', type=int, metavar='N',
+                   help='--robust: Monte Carlo variants of the box (default: 40)')
+    p.add_argument('--duration', type=float, metavar='S',
+                   help='--robust: seconds per variant run (default: 5)')
+    p.add_argument('--quantile', type=float, default=1.0,
+                   help='--robust: the quantile of RMS e1 minimised (default: 1 = worst case)')
     p.add_argument('--seed', type=int, default=0, help='optimiser seed (default: 0)')
     p.add_argument('--json', action='store_true', help='print the result as JSON on stdout')
     add_arguments(p)
     p.set_defaults(func=run)
 
 
+def _positive(option: str, value) -> None:
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise UsageError(f'{option} {value}: must be a finite number > 0')
+
+
+def check_out(out: Path, robust: bool) -> None:
+    """Refuse an existing output or one that cannot be written, before any run."""
+    paths = [out] + ([out.with_suffix('.md'), out.with_suffix('.png')] if robust else [])
+    for p in paths:
+        if p.exists():
+            raise UsageError(f'--out {out}: {p} exists; choose another path (nothing is '
+                             'overwritten)')
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f'--out {out}: cannot create {out.parent} '
+                         f'({exc.strerror or exc})') from None
+    if not os.access(out.parent, os.W_OK | os.X_OK):
+        raise UsageError(f'--out {out}: directory {out.parent} is not writable')
+
+
 def run(args) -> int:
     """Tune, print before/after, write the parameter file."""
+    _positive('--max-u', args.max_u)
+    _positive('--max-tv', args.max_tv)
+    if args.robust:
+        return run_robust(args)
+    for option in ('box', 'params', 'samples', 'duration'):
+        if getattr(args, option) is not None:
+            raise UsageError(f'--{option} needs --robust')
+    if args.quantile != 1.0:
+        raise UsageError('--quantile needs --robust')
+    args.budget = 60 if args.budget is None else args.budget
+    args.max_tv = 300.0 if args.max_tv is None else args.max_tv
     from eha_control.progress import Progress
     from eha_control.studies.compare_controllers import gain_overrides
     from eha_control.control.params import load_params_file, ParameterError
@@ -65,6 +116,8 @@ def run(args) -> int:
         if controller not in (None, args.controller):
             raise UsageError(f'{args.start} holds {controller} gains, not {args.controller}')
     overrides.update(parse_sets(args.set))
+    out = args.out or Path('runs/tuned') / f'{args.controller}_{Path(args.scenario).stem}.yaml'
+    check_out(out, robust=False)
     objective = Objective(u_limit=args.max_u, tv_limit=args.max_tv)
     bar = Progress(f'tune {args.controller}', planned_evaluations(args.controller, args.budget),
                    log=True)
@@ -80,8 +133,6 @@ def run(args) -> int:
             ran = executor.describe()
     except ParameterError as exc:
         raise UsageError(f'start gains: {exc}') from None
-    out = args.out or Path('runs/tuned') / f'{args.controller}_{Path(args.scenario).stem}.yaml'
-    out.parent.mkdir(parents=True, exist_ok=True)
     write_yaml(result, out)
     if args.json:
         print(json.dumps({
@@ -103,4 +154,77 @@ def run(args) -> int:
               f'({100 * result.improvement:.1f} % lower); wrote {out}')
     if result.best['error']:
         print(f'note: best candidate reported {result.best["error"]}', file=sys.stderr)
+    return 0
+
+
+def run_robust(args) -> int:
+    """``eha tune --robust``: tune over the box, write the file and its certificate."""
+    from eha_control.commands.simulate import params_overrides
+    from eha_control.control.params import ParameterError
+    from eha_control.studies import robust_tuning as rt
+    from eha_control.studies.robustness import BoxError, load_box
+    from eha_control.studies.tuning import LICENCE
+
+    if args.controller != 'ftdotc':
+        raise UsageError(f'--robust tunes ftdotc only, not {args.controller}')
+    if args.start:
+        raise UsageError('--robust starts from the scenario\'s gains (the scaled defaults); '
+                         'give explicit start gains with --set or --params')
+    budget = 48 if args.budget is None else args.budget
+    if budget < 2:
+        raise UsageError(f'--budget {budget}: --robust needs >= 2 candidate sets')
+    if args.samples is not None and args.samples < 0:
+        raise UsageError(f'--samples {args.samples}: must be >= 0')
+    _positive('--duration', args.duration)
+    if args.duration is not None and args.duration <= 1.0:
+        raise UsageError(f'--duration {args.duration}: must be > 1 s (metrics after 1 s)')
+    if not (math.isfinite(args.quantile) and 0.5 <= args.quantile <= 1.0):
+        raise UsageError(f'--quantile {args.quantile}: must be in [0.5, 1] (a high quantile)')
+    if args.out is None:
+        raise UsageError('--robust needs --out FILE (the tuned parameter file)')
+    check_out(args.out, robust=True)
+    try:
+        box = load_box(args.box)
+    except (BoxError, OSError) as exc:
+        raise UsageError(f'--box: {exc}') from None
+    base = {**params_overrides(args.params), **parse_sets(args.set)}
+    objective = rt.RobustObjective(u_limit=args.max_u,
+                                   tv_limit=1500.0 if args.max_tv is None else args.max_tv,
+                                   quantile=args.quantile)
+
+    def progress(label: str, done: int, new: int) -> None:
+        print(f'tune --robust: {label}: {new} runs ({done} done)', file=sys.stderr, flush=True)
+
+    try:
+        with from_args(args) as executor:
+            result = rt.tune_robust(
+                args.scenario, budget, base, box, objective,
+                rt.CERT_SAMPLES if args.samples is None else args.samples,
+                rt.DURATION if args.duration is None else args.duration,
+                args.seed, executor, progress)
+    except ParameterError as exc:
+        raise UsageError(f'start gains: {exc}') from None
+    except BoxError as exc:
+        raise UsageError(f'--box: {exc}') from None
+    files = rt.write_files(result, args.out, LICENCE)
+    summary = result.summary()
+    if args.json:
+        print(json.dumps({'scenario': result.scenario, 'objective': objective.describe(),
+                          'candidates': result.candidates, 'simulations': result.simulations,
+                          'wall_time': result.wall_time, 'executor': result.executor,
+                          'start': result.start, 'tuned': result.best,
+                          'start_cost': result.start_cost, 'tuned_cost': result.best_cost,
+                          'subset': result.subset, 'summary': summary,
+                          'files': list(files)}, default=str))
+        return 0
+    print(f'tuned ftdotc --robust on {result.scenario}: {result.candidates} candidate sets, '
+          f'{result.simulations} simulations in {result.wall_time:.1f} s on {result.executor}')
+    print(objective.describe())
+    print(f'cost on the tuning subset ({len(result.subset)} variants): '
+          f'{result.start_cost:.4g} -> {result.best_cost:.4g}')
+    print(f'over the box ({len(result.variants)} variants):')
+    for label, s in summary.items():
+        print(f'  {label:<16} worst {rt._mm(s["worst_rms_e1_after_1s"]):>8} mm  median '
+              f'{rt._mm(s["median_rms_e1_after_1s"]):>8} mm  diverged {s["diverged"]}')
+    print(f'wrote {", ".join(files)}')
     return 0

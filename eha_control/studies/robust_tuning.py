@@ -1,0 +1,368 @@
+# Copyright 2026 The eha_control authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Robust gain tuning over a box of variants (``eha tune --robust``).
+
+The box is the robustness box's axes (config/robustness.yaml, or ``--box``)
+around one scenario: its own reference only, the true rig perturbed, the
+controller's ``model.*`` pinned (studies/robustness.py ``expand``: nominal,
+single-axis corners, ``samples`` seeded Monte Carlo variants).
+
+Objective of a gain set over a list of variants (minimised)::
+
+    cost = 1000 * diverged / variants
+           + Q_q(RMS e1, t > 1 s) / 1 mm
+           + 100 [max(0, max|u| / U - 1) + max(0, max TV(u) / TV - 1)]
+
+Q_q is the q-quantile over the finite runs (q = 1: the worst case); max|u|
+and TV(u) are the largest over the variants.  The rules (36) are hard: the
+search bounds of a1, a2 (and a3) come from them (tuning.bounds_for) and a set
+the validation refuses costs 1e4.
+
+Search: the start (the scenario's gains, by default the scaled defaults) runs
+on the whole box; its worst ``SUBSET_WORST`` variants, the nominal one and
+``SUBSET_MC`` Monte Carlo variants are the tuning subset.  A (1+lambda)
+evolution strategy in log-gain space (lambda = ``OFFSPRING``, step size x1.3
+after a generation that improved, x0.8 after one that did not) spends half the
+budget; the incumbent then runs on the whole box, its own worst variants join
+the subset and the second half is spent.  The best set on the final subset is
+kept (the start is a candidate), then certified on the whole box beside the
+start and PID's defaults.  Every run goes through ``Executor.map`` in a fixed
+order with fixed seeds: the result is the same whatever the executor.
+"""
+
+from dataclasses import dataclass, field
+import math
+import time
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from eha_control.control.scaling import resolve, SCALED
+from eha_control.studies import robustness as rb
+from eha_control.studies.executor import Executor
+from eha_control.studies.tuning import (bounds_for, COST_DIVERGED, COST_INVALID, PENALTY,
+                                        round_sig, SPACES, start_gains)
+
+SUBSET_WORST = 6             # the start's worst variants in the tuning subset
+SUBSET_MC = 2                # and this many Monte Carlo variants
+SUBSET_ADD = 3               # the incumbent's worst, added after the first half
+OFFSPRING = 4                # candidates per generation
+SIGMA0 = 0.3                 # initial step, natural log of a gain
+CERT_SAMPLES = 40            # Monte Carlo variants of the default certificate
+DURATION = 5.0               # s, every run (the box's own is 10 s)
+LABELS = ('ftdotc defaults', 'ftdotc tuned', 'pid defaults')
+
+
+@dataclass
+class RobustObjective:
+    """The robust objective: a quantile of RMS e1 after 1 s, effort as constraints."""
+
+    u_limit: float = 15.0          # V, max |u| over the variants
+    tv_limit: float = 1500.0       # V, max TV(u) over the variants (per run)
+    quantile: float = 1.0          # 1: the worst case
+
+    def cost(self, records: Sequence[dict]) -> float:
+        """Return the cost of one gain set's records (one per variant)."""
+        if any(r.get('invalid') for r in records):
+            return COST_INVALID
+        n_div = sum(r['diverged'] for r in records)
+        ok = [r for r in records if not r['diverged']]
+        if not ok:
+            return 2.0 * COST_DIVERGED
+        rms = np.quantile([r['rms_e1_after_1s'] for r in ok], self.quantile)
+        excess = (max(0.0, max(r['u_max'] for r in ok) / self.u_limit - 1.0)
+                  + max(0.0, max(r['u_tv'] for r in ok) / self.tv_limit - 1.0))
+        return COST_DIVERGED * n_div / len(records) + rms / 1e-3 + PENALTY * excess
+
+    def describe(self) -> str:
+        """One line stating objective and constraints."""
+        q = 'worst case' if self.quantile == 1.0 else f'{self.quantile:g} quantile'
+        return (f'cost = {q} of RMS e1 (t > 1 s) / 1 mm over the variants + 1000 x the '
+                f'diverged fraction, subject to max|u| <= {self.u_limit:g} V and '
+                f'TV(u) <= {self.tv_limit:g} V on every variant (penalty {PENALTY:g} per '
+                'unit of relative excess); rules (36) hard')
+
+
+def rig_key(scenario: str) -> str:
+    """Return the name of the tuning box's one rig: the scenario's stem."""
+    from pathlib import Path
+
+    return Path(scenario).stem
+
+
+def tuning_box(box: rb.Box, scenario: str, base: Dict[str, object]) -> rb.Box:
+    """Return ``box`` with one rig: ``scenario`` and its own reference, ``base`` overrides."""
+    from eha_sim.scenarios import load_scenario
+
+    p = load_scenario(scenario, base).controller_params
+    amp = p.get('reference.amplitude')
+    if amp is None:
+        amp = sum(abs(float(a)) for a in p.get('reference.amplitudes') or [1.0])
+    target = 0.02 * abs(float(amp)) or 1e-3      # issue 22: <= 2 % of the amplitude
+    key = rig_key(scenario)
+    entry = rb.RigBox(key, scenario, target, 1.0, {'scenario': {}}, dict(base))
+    return rb.Box(box.axes, {key: entry}, box.samples, box.seed, box.duration, box.source)
+
+
+def run_one(task: dict) -> dict:
+    """Run one variant with one gain set (in a worker): its record."""
+    from eha_control.control.params import ParameterError
+
+    case = {'scenario': task['scenario'], 'controller': task['controller'],
+            'overrides': {**task['overrides'],
+                          **{'controller.' + k: v for k, v in task['gains'].items()}}}
+    out = {'variant': task['name'], 'kind': task['kind'], 'axis': task['axis'],
+           'value': task['value'], 'rig': task['rig']}
+    try:
+        rec = rb.run_variant(dict(task, **case))
+    except ParameterError as exc:
+        out.update(invalid=True, diverged=True, error=str(exc))
+        return out
+    except ValueError as exc:         # raised by the closed loop: counted as diverged
+        out.update(diverged=True, error=repr(exc))
+        return out
+    out.update({k: rec.get(k) for k in rb.RECORD_KEYS})
+    out['diverged'] = rec['diverged']
+    if 'error' in rec:
+        out['error'] = rec['error']
+    return out
+
+
+@dataclass
+class RobustResult:
+    """What ``tune_robust`` found, and the certificate's runs."""
+
+    scenario: str
+    names: Tuple[str, ...]
+    objective: RobustObjective
+    box: rb.Box
+    variants: List[dict]
+    subset: List[str]
+    start: Dict[str, float]
+    best: Dict[str, float]
+    start_cost: float
+    best_cost: float
+    params: Dict[str, object]                        # the controller's resolved parameters
+    records: Dict[str, List[dict]] = field(default_factory=dict)   # label -> full box
+    candidates: int = 0
+    simulations: int = 0
+    wall_time: float = 0.0
+    executor: str = ''
+
+    def summary(self) -> Dict[str, dict]:
+        """Return ``stats`` of each gain set over the whole box."""
+        target = self.box.rigs[rig_key(self.scenario)].target
+        return {k: rb.stats(v, target) for k, v in self.records.items()}
+
+
+def _order(records: Sequence[dict]) -> List[str]:
+    """Return variant names, worst first (diverged first, ties by name)."""
+    ranked = sorted(records, key=lambda r: (-rb.rms_or_inf(r), r['variant']))
+    return [r['variant'] for r in ranked]
+
+
+def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object]] = None,
+                box: Optional[rb.Box] = None, objective: Optional[RobustObjective] = None,
+                samples: int = CERT_SAMPLES, duration: float = DURATION,
+                seed: int = 0, executor: Optional[Executor] = None,
+                progress: Optional[Callable[[str, int, int], None]] = None) -> RobustResult:
+    """
+    Tune FT-DOTC's searched gains for the worst case over the box around ``scenario``.
+
+    ``budget`` is the number of candidate gain sets (each run on the tuning
+    subset); ``base`` are scenario overrides (``--set``, ``--params``);
+    ``samples`` and ``duration`` the box's Monte Carlo size and run length.
+    """
+    from eha_sim.scenarios import load_scenario
+
+    controller = 'ftdotc'
+    objective = objective or RobustObjective()
+    base = {k: v for k, v in (base or {}).items() if k != 'controller.controller'}
+    base['controller.controller'] = controller
+    box = tuning_box(box or rb.load_box(), scenario, base)
+    variants = rb.expand(box, rig_key(scenario), samples, box.seed, duration)
+    rb.check_variants(variants)
+    by_name = {v['name']: v for v in variants}
+    params = load_scenario(scenario, base).controller_params      # validates the start
+    names = SPACES[controller]
+    x0 = {n: round_sig(v) for n, v in start_gains(controller, params).items()}
+    bounds = [(min(lo, x0[n]), max(hi, x0[n])) for n, (lo, hi)
+              in zip(names, bounds_for(controller, params))]
+    lb, ub = np.log([b[0] for b in bounds]), np.log([b[1] for b in bounds])
+    t0 = time.perf_counter()
+    own = executor is None
+    ex = Executor(workers=1) if own else executor
+    sims = 0
+
+    def run(gain_sets: Sequence[Dict[str, float]], vnames: Sequence[str], label: str,
+            ctrl: str = controller) -> List[List[dict]]:
+        nonlocal sims
+        tasks = [dict(by_name[v], controller=ctrl, gains=g) for g in gain_sets for v in vnames]
+        if progress:
+            progress(label, sims, len(tasks))
+        out = ex.map(run_one, tasks, batch=ex.batch_for(len(tasks)), name='tune-robust')
+        sims += len(tasks)
+        k = len(vnames)
+        return [out[i * k:(i + 1) * k] for i in range(len(gain_sets))]
+
+    everything = [v['name'] for v in variants]
+    try:
+        full: Dict[str, List[dict]] = {}
+        full['start'] = run([x0], everything, 'start on the box')[0]
+        mc = [v['name'] for v in variants if v['kind'] == 'mc'][:SUBSET_MC]
+        subset = list(dict.fromkeys(_order(full['start'])[:SUBSET_WORST]
+                                    + ['nominal/scenario'] + mc))
+        known: Dict[Tuple, Dict[str, dict]] = {
+            _key(x0): {r['variant']: r for r in full['start']}}
+        rng = np.random.default_rng(seed)
+        best, sigma = dict(x0), SIGMA0
+        halves = [budget // 2, budget - budget // 2]
+        candidates = 0
+        for half, n_cand in enumerate(halves):
+            best_cost = objective.cost([known[_key(best)][v] for v in subset])
+            gens = math.ceil(n_cand / OFFSPRING)
+            for g in range(gens):
+                lam = min(OFFSPRING, n_cand - g * OFFSPRING)
+                xb = np.log([best[n] for n in names])
+                sets = [{n: round_sig(float(math.exp(v))) for n, v in
+                         zip(names, np.clip(xb + sigma * rng.normal(size=len(names)), lb, ub))}
+                        for _ in range(lam)]
+                results = run(sets, subset, f'search {half + 1}/2 ({candidates} sets)')
+                candidates += lam
+                costs = [objective.cost(r) for r in results]
+                i = int(np.argmin(costs))
+                for s, r in zip(sets, results):
+                    known.setdefault(_key(s), {}).update({x['variant']: x for x in r})
+                if costs[i] < best_cost:
+                    best, best_cost, sigma = sets[i], costs[i], sigma * 1.3
+                else:
+                    sigma *= 0.8
+            if half == 0 and _key(best) != _key(x0):
+                # the incumbent on the whole box: its own worst variants join the subset
+                rec = run([best], everything, 'incumbent on the box')[0]
+                known[_key(best)] = {r['variant']: r for r in rec}
+                subset += [v for v in _order(rec) if v not in subset][:SUBSET_ADD]
+        start_cost = objective.cost([known[_key(x0)][v] for v in subset])
+        best_cost = objective.cost([known[_key(best)][v] for v in subset])
+        if best_cost > start_cost:        # cannot happen with the rule above; kept explicit
+            best, best_cost = dict(x0), start_cost
+        if _key(best) in known and len(known[_key(best)]) == len(everything):
+            tuned = [known[_key(best)][v] for v in everything]
+        else:
+            tuned = run([best], everything, 'certify tuned')[0]
+        pid = run([{}], everything, 'certify pid', ctrl='pid')[0]
+    finally:
+        ran = ex.describe()
+        if own:
+            ex.close()
+    records = {}
+    for label, recs in zip(LABELS, (full['start'], tuned, pid)):
+        records[label] = [dict(r, controller=label) for r in recs]
+    resolved = resolve({**params, **{k: v for k, v in best.items()}})
+    return RobustResult(scenario, names, objective, box, variants, subset, x0, best,
+                        start_cost, best_cost, resolved, records, candidates, sims,
+                        time.perf_counter() - t0, ran)
+
+
+def _key(gains: Dict[str, float]) -> Tuple:
+    return tuple(sorted(gains.items()))
+
+
+# -- the parameter file and the certificate --------------------------------
+def file_params(result: RobustResult) -> Dict[str, object]:
+    """Return what the written file holds: controller, every scaled gain, model.*."""
+    p = result.params
+    out: Dict[str, object] = {'controller': 'ftdotc'}
+    out.update({n: float(p[n]) if not isinstance(p[n], (int, bool)) else p[n]
+                for n in SCALED if n in p})
+    out.update({n: result.best[n] for n in result.names})
+    out.update({k: v for k, v in p.items() if k.startswith('model.')})
+    return out
+
+
+def _mm(v) -> str:
+    return rb._fmt(v, 1e3)
+
+
+def write_files(result: RobustResult, out, licence: str) -> Tuple[str, str, str]:
+    """Write ``out`` (parameter file), ``out``.md and ``out``.png; return their paths."""
+    from pathlib import Path
+
+    import yaml
+
+    from eha_control.control.params import nest
+
+    out = Path(out)
+    md, png = out.with_suffix('.md'), out.with_suffix('.png')
+    s = result.summary()
+    tuned = s[LABELS[1]]
+    head = [licence.rstrip('\n'),
+            f'# FT-DOTC tuned for the worst case over a box: eha tune --robust --scenario '
+            f'{result.scenario} ({result.candidates} candidate sets, {result.simulations} '
+            f'simulations, {result.wall_time:.0f} s)',
+            f'# {result.objective.describe()}',
+            f'# box: {len(result.variants)} variants of {result.box.source}; tuned worst '
+            f'{_mm(tuned["worst_rms_e1_after_1s"])} mm, median '
+            f'{_mm(tuned["median_rms_e1_after_1s"])} mm, {tuned["diverged"]} diverged '
+            f'(certificate: {md.name})',
+            '# Every scaled gain is explicit and the model.* it was tuned for is here: run it',
+            f'#   eha simulate --scenario {result.scenario} --params THIS_FILE',
+            '#   ros2 run eha_control ftdotc_node --ros-args --params-file config/ftdotc.yaml '
+            '--params-file THIS_FILE']
+    body = yaml.safe_dump({'/**/ftdotc_node': {'ros__parameters': nest(file_params(result))}},
+                          sort_keys=False)
+    text = '\n'.join(head) + '\n' + body
+    recs = [r for v in result.records.values() for r in v]
+    rb.plot(recs, result.box, [rig_key(result.scenario)], list(LABELS), png)
+    out.write_text(text)
+    md.write_text(certificate(result, out.name, png.name))
+    return str(out), str(md), str(png)
+
+
+def certificate(result: RobustResult, file_name: str, png_name: str) -> str:
+    """Return the Markdown certificate of a robust tuning."""
+    box = result.box
+    s = result.summary()
+    axes = ', '.join(f'{a.name} [{a.low:g}, {a.high:g}]' + (' samples' if a.latency else '')
+                     for a in box.axes)
+    lines = [f'# Robust tuning certificate: {file_name}', '',
+             f'Scenario `{result.scenario}`, its own reference; the true rig perturbed, the '
+             f'controller\'s model.* pinned to the nominal. Box `{box.source}`: axes {axes}; '
+             f'{len(result.variants)} variants (nominal, single-axis corners, '
+             f'{sum(v["kind"] == "mc" for v in result.variants)} Monte Carlo, seed '
+             f'{box.seed}), each {result.variants[0]["overrides"]["duration"]:g} s.', '',
+             result.objective.describe() + '.', '',
+             f'Search: {result.candidates} candidate sets on a tuning subset of '
+             f'{len(result.subset)} variants ({", ".join(result.subset)}); '
+             f'{result.simulations} simulations in {result.wall_time:.0f} s on '
+             f'{result.executor}. Cost on the subset: start {result.start_cost:.4g}, tuned '
+             f'{result.best_cost:.4g}.', '',
+             '| gain set | variants | diverged | worst RMS e1 t>1s [mm] | median [mm] | '
+             'max TV(u) [V] | max abs u [V] |', '|---|---|---|---|---|---|---|']
+    for label, st in s.items():
+        ok = [r for r in result.records[label] if not r['diverged']]
+        tv = max((r['u_tv'] for r in ok), default=None)
+        um = max((r['u_max'] for r in ok), default=None)
+        lines.append(f'| {label} | {st["variants"]} | {st["diverged"]} | '
+                     f'{_mm(st["worst_rms_e1_after_1s"])} | '
+                     f'{_mm(st["median_rms_e1_after_1s"])} | {rb._fmt(tv, 1.0, ".0f")} | '
+                     f'{rb._fmt(um, 1.0, ".2f")} |')
+    lines += ['', '| gain | start | tuned |', '|---|---|---|']
+    lines += [f'| {n} | {result.start[n]:.4g} | {result.best[n]:.4g} |' for n in result.names]
+    lines += ['', f'![worst case per axis and Monte Carlo CDF]({png_name})', '']
+    for label in LABELS:
+        lines.append(rb.table(result.records[label], box, rig_key(result.scenario), label))
+    return '\n'.join(lines)
