@@ -57,9 +57,10 @@ def register(sub) -> None:
                    help='--robust: a parameter file (e.g. eha identify\'s model.yaml) applied '
                         'to the controller before the start gains')
     p.add_argument('--samples', type=int, metavar='N',
-                   help='--robust: Monte Carlo variants of the box (default: 40)')
+                   help='--robust: Monte Carlo variants of the box (default: the first 40 of '
+                        'the box\'s seeded sample)')
     p.add_argument('--duration', type=float, metavar='S',
-                   help='--robust: seconds per variant run (default: 5)')
+                   help='--robust: seconds per variant run (default: the box\'s, 10)')
     p.add_argument('--quantile', type=float, default=1.0,
                    help='--robust: the quantile of RMS e1 minimised (default: 1 = worst case)')
     p.add_argument('--seed', type=int, default=0, help='optimiser seed (default: 0)')
@@ -70,7 +71,7 @@ def register(sub) -> None:
 
 def _positive(option: str, value) -> None:
     if value is not None and not (math.isfinite(value) and value > 0):
-        raise UsageError(f'{option} {value}: must be a finite number > 0')
+        raise UsageError(f'{option} {value:g}: must be a finite number > 0')
 
 
 def check_out(out: Path, robust: bool) -> None:
@@ -177,7 +178,7 @@ def run_robust(args) -> int:
         raise UsageError(f'--samples {args.samples}: must be >= 0')
     _positive('--duration', args.duration)
     if args.duration is not None and args.duration <= 1.0:
-        raise UsageError(f'--duration {args.duration}: must be > 1 s (metrics after 1 s)')
+        raise UsageError(f'--duration {args.duration:g}: must be > 1 s (metrics after 1 s)')
     if not (math.isfinite(args.quantile) and 0.5 <= args.quantile <= 1.0):
         raise UsageError(f'--quantile {args.quantile}: must be in [0.5, 1] (a high quantile)')
     if args.out is None:
@@ -199,8 +200,8 @@ def run_robust(args) -> int:
         with from_args(args) as executor:
             result = rt.tune_robust(
                 args.scenario, budget, base, box, objective,
-                rt.CERT_SAMPLES if args.samples is None else args.samples,
-                rt.DURATION if args.duration is None else args.duration,
+                args.samples,
+                args.duration,
                 args.seed, executor, progress)
     except ParameterError as exc:
         raise UsageError(f'start gains: {exc}') from None

@@ -61,8 +61,7 @@ SUBSET_MC = 2                # and this many Monte Carlo variants
 SUBSET_ADD = 3               # the incumbent's worst, added after the first half
 OFFSPRING = 4                # candidates per generation
 SIGMA0 = 0.3                 # initial step, natural log of a gain
-CERT_SAMPLES = 40            # Monte Carlo variants of the default certificate
-DURATION = 5.0               # s, every run (the box's own is 10 s)
+CERT_SAMPLES = 40            # at most this many of the box's Monte Carlo variants (default)
 LABELS = ('ftdotc defaults', 'ftdotc tuned', 'pid defaults')
 
 
@@ -176,7 +175,7 @@ def _order(records: Sequence[dict]) -> List[str]:
 
 def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object]] = None,
                 box: Optional[rb.Box] = None, objective: Optional[RobustObjective] = None,
-                samples: int = CERT_SAMPLES, duration: float = DURATION,
+                samples: Optional[int] = None, duration: Optional[float] = None,
                 seed: int = 0, executor: Optional[Executor] = None,
                 progress: Optional[Callable[[str, int, int], None]] = None) -> RobustResult:
     """
@@ -184,7 +183,8 @@ def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object
 
     ``budget`` is the number of candidate gain sets (each run on the tuning
     subset); ``base`` are scenario overrides (``--set``, ``--params``);
-    ``samples`` and ``duration`` the box's Monte Carlo size and run length.
+    ``samples`` and ``duration`` the box's Monte Carlo size and run length
+    (default: the first CERT_SAMPLES of the box's seeded sample, the box's 10 s).
     """
     from eha_sim.scenarios import load_scenario
 
@@ -193,7 +193,8 @@ def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object
     base = {k: v for k, v in (base or {}).items() if k != 'controller.controller'}
     base['controller.controller'] = controller
     box = tuning_box(box or rb.load_box(), scenario, base)
-    variants = rb.expand(box, rig_key(scenario), samples, box.seed, duration)
+    samples = min(box.samples, CERT_SAMPLES) if samples is None else samples
+    variants = rb.expand(box, rig_key(scenario), samples, box.seed, duration or box.duration)
     rb.check_variants(variants)
     by_name = {v['name']: v for v in variants}
     params = load_scenario(scenario, base).controller_params      # validates the start
