@@ -24,8 +24,8 @@ import pytest
 import yaml
 
 from eha_control.control.params import load_params_file
-from eha_control.studies.robust_tuning import RobustObjective, tune_robust
-from eha_control.studies.robustness import box_from_tree
+from eha_control.studies.robust_tuning import RobustObjective, sigma_box, tune_robust
+from eha_control.studies.robustness import box_from_tree, load_box
 
 SCENARIO = 'test_bench_tracking'
 DURATION = 1.5
@@ -179,3 +179,18 @@ def test_same_result_in_process_and_on_a_cluster():
         local = tune_robust(SCENARIO, executor=ex, **kw)
     assert serial.best == local.best and serial.subset == local.subset
     assert serial.records == local.records
+
+
+def test_sigma_box_replaces_the_identified_axes():
+    est = {'k_q_pos': {'value': 2.0, 'sigma': 0.02, 'identified': True},
+           'k_q_neg': {'value': 2.0, 'sigma': 0.04, 'identified': True},
+           'm': {'value': 100.0, 'sigma': 4.0, 'identified': True},
+           'b': {'value': 800.0, 'sigma': 800.0, 'identified': False}}
+    box = sigma_box(load_box(), {'estimates': est}, 3.0, 'model.json')
+    axes = {a.name: a for a in box.axes}
+    assert (axes['k_q'].low, axes['k_q'].high) == (0.94, 1.06)     # 3 x the larger 2 %
+    assert (axes['m'].low, axes['m'].high) == (0.88, 1.12)
+    assert (axes['b'].low, axes['b'].high) == (0.5, 3.0)            # not identified: the box's
+    assert axes['latency'].latency and box.axes[-1].name == 'latency'
+    with pytest.raises(ValueError, match='estimates'):
+        sigma_box(load_box(), [], 3.0)

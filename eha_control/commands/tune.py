@@ -56,6 +56,10 @@ def register(sub) -> None:
     p.add_argument('--params', type=Path, metavar='FILE',
                    help='--robust: a parameter file (e.g. eha identify\'s model.yaml) applied '
                         'to the controller before the start gains')
+    p.add_argument('--widen', type=float, metavar='F',
+                   help='--robust with --params model.yaml of eha identify: the model axes '
+                        'of the box are its estimates +- F x 1-sigma (read from model.json '
+                        'beside it)')
     p.add_argument('--samples', type=int, metavar='N',
                    help='--robust: Monte Carlo variants of the box (default: the first 40 of '
                         'the box\'s seeded sample)')
@@ -96,7 +100,7 @@ def run(args) -> int:
     _positive('--max-tv', args.max_tv)
     if args.robust:
         return run_robust(args)
-    for option in ('box', 'params', 'samples', 'duration'):
+    for option in ('box', 'params', 'samples', 'duration', 'widen'):
         if getattr(args, option) is not None:
             raise UsageError(f'--{option} needs --robust')
     if args.quantile != 1.0:
@@ -188,6 +192,15 @@ def run_robust(args) -> int:
         box = load_box(args.box)
     except (BoxError, OSError) as exc:
         raise UsageError(f'--box: {exc}') from None
+    if args.widen is not None:
+        _positive('--widen', args.widen)
+        if args.params is None:
+            raise UsageError('--widen needs --params model.yaml (from eha identify)')
+        record = args.params.with_suffix('.json')
+        try:
+            box = rt.sigma_box(box, json.loads(record.read_text()), args.widen, str(record))
+        except (OSError, ValueError) as exc:
+            raise UsageError(f'--widen: cannot read the 1-sigma of {record} ({exc})') from None
     base = {**params_overrides(args.params), **parse_sets(args.set)}
     objective = rt.RobustObjective(u_limit=args.max_u,
                                    tv_limit=1500.0 if args.max_tv is None else args.max_tv,

@@ -95,6 +95,55 @@ class RobustObjective:
                 'unit of relative excess); rules (36) hard')
 
 
+# identification estimates -> the rig.model_error keys of one box axis
+SIGMA_AXES = {'m': ('m',), 'beta_e': ('beta_e',), 'k_e': ('k_e',), 'omega_v': ('omega_v',),
+              'zeta_v': ('zeta_v',), 'b': ('b',), 'k_q': ('k_q',), 'deadzone': ('deadzone',),
+              'friction': ('coulomb', 'breakaway'), 'bias': ('bias',)}
+SIGMA_SOURCES = {'m': ('m',), 'beta_e': ('beta_e',), 'k_e': ('k_e',),
+                 'omega_v': ('omega_v',), 'zeta_v': ('zeta_v',), 'b': ('b',),
+                 'k_q': ('k_q_pos', 'k_q_neg'), 'deadzone': ('deadzone_pos', 'deadzone_neg'),
+                 'friction': ('coulomb', 'breakaway'), 'bias': ('bias',)}
+MIN_MULTIPLIER = 0.05
+
+
+def sigma_box(box: rb.Box, record: dict, widen: float, source: str = '') -> rb.Box:
+    """
+    Return ``box`` with its model axes from an identification's 1-sigma (model.json).
+
+    Every identified estimate with a finite sigma gives a multiplier axis
+    [1 - widen s, 1 + widen s] (s = sigma / |value|, the largest of a pair such
+    as k_q_pos/k_q_neg; the low end at least MIN_MULTIPLIER); it replaces the
+    box's axis on the same rig keys.  Axes of what was not identified (and
+    latency, noise) stay as the box has them.  Bias is absolute (its value may
+    be 0): it keeps the box's axis.
+    """
+    est = record.get('estimates') if isinstance(record, dict) else None
+    if not isinstance(est, dict):
+        raise ValueError('no "estimates" mapping (not a model.json of eha identify)')
+    axes = {a.name: a for a in box.axes}
+    for name, sources in SIGMA_SOURCES.items():
+        if name == 'bias':
+            continue
+        rel = []
+        for src in sources:
+            e = est.get(src) or {}
+            v, sig = e.get('value'), e.get('sigma')
+            if (e.get('identified') and isinstance(v, (int, float)) and v
+                    and isinstance(sig, (int, float)) and math.isfinite(sig)):
+                rel.append(abs(sig / v))
+        if not rel:
+            continue
+        s = widen * max(rel)
+        keys = SIGMA_AXES[name]
+        for old in [a for a in axes.values() if set(a.keys) & set(keys)]:
+            del axes[old.name]
+        axes[name] = rb.Axis(name, keys, round_sig(max(MIN_MULTIPLIER, 1.0 - s), 3),
+                             round_sig(1.0 + s, 3))
+    ordered = tuple(sorted(axes.values(), key=lambda a: (a.latency, a.name)))
+    return rb.Box(ordered, box.rigs, box.samples, box.seed, box.duration,
+                  f'{source} 1-sigma x{widen:g} + {box.source}')
+
+
 def rig_key(scenario: str) -> str:
     """Return the name of the tuning box's one rig: the scenario's stem."""
     from pathlib import Path
