@@ -212,10 +212,9 @@ def run_robust(args) -> int:
     try:
         with from_args(args) as executor:
             result = rt.tune_robust(
-                args.scenario, budget, base, box, objective,
-                args.samples,
-                args.duration,
-                args.seed, executor, progress)
+                args.scenario, budget, base, box, objective, samples=args.samples,
+                duration=args.duration, seed=args.seed, executor=executor,
+                progress=progress)
     except ParameterError as exc:
         raise UsageError(f'start gains: {exc}') from None
     except BoxError as exc:

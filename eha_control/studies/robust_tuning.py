@@ -39,7 +39,8 @@ after a generation that improved, x0.8 after one that did not) spends half the
 budget; the incumbent then runs on the whole box, its own worst variants join
 the subset and the second half is spent.  The best set on the final subset is
 kept (the start is a candidate), then certified on the whole box beside the
-start and PID's defaults.  Every run goes through ``Executor.map`` in a fixed
+start and PID's defaults.  The search's runs last SEARCH_DURATION (5 s), the
+whole box's the box's duration (10 s): a diverging run costs up to 4x.  Every run goes through ``Executor.map`` in a fixed
 order with fixed seeds: the result is the same whatever the executor.
 """
 
@@ -61,6 +62,7 @@ SUBSET_MC = 2                # and this many Monte Carlo variants
 SUBSET_ADD = 3               # the incumbent's worst, added after the first half
 OFFSPRING = 4                # candidates per generation
 SIGMA0 = 0.3                 # initial step, natural log of a gain
+SEARCH_DURATION = 5.0        # s, the search's runs (the whole box runs the box's 10 s)
 CERT_SAMPLES = 40            # at most this many of the box's Monte Carlo variants (default)
 LABELS = ('ftdotc defaults', 'ftdotc tuned', 'pid defaults')
 
@@ -207,6 +209,7 @@ class RobustResult:
     records: Dict[str, List[dict]] = field(default_factory=dict)   # label -> full box
     candidates: int = 0
     simulations: int = 0
+    search_duration: float = 0.0
     wall_time: float = 0.0
     executor: str = ''
 
@@ -225,6 +228,7 @@ def _order(records: Sequence[dict]) -> List[str]:
 def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object]] = None,
                 box: Optional[rb.Box] = None, objective: Optional[RobustObjective] = None,
                 samples: Optional[int] = None, duration: Optional[float] = None,
+                search_duration: Optional[float] = None,
                 seed: int = 0, executor: Optional[Executor] = None,
                 progress: Optional[Callable[[str, int, int], None]] = None) -> RobustResult:
     """
@@ -233,7 +237,8 @@ def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object
     ``budget`` is the number of candidate gain sets (each run on the tuning
     subset); ``base`` are scenario overrides (``--set``, ``--params``);
     ``samples`` and ``duration`` the box's Monte Carlo size and run length
-    (default: the first CERT_SAMPLES of the box's seeded sample, the box's 10 s).
+    (default: the first CERT_SAMPLES of the box's seeded sample, the box's 10 s);
+    the search runs ``search_duration`` (default: SEARCH_DURATION or less).
     """
     from eha_sim.scenarios import load_scenario
 
@@ -243,7 +248,11 @@ def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object
     base['controller.controller'] = controller
     box = tuning_box(box or rb.load_box(), scenario, base)
     samples = min(box.samples, CERT_SAMPLES) if samples is None else samples
-    variants = rb.expand(box, rig_key(scenario), samples, box.seed, duration or box.duration)
+    duration = duration or box.duration
+    search_d = min(duration, SEARCH_DURATION) if search_duration is None else search_duration
+    variants = rb.expand(box, rig_key(scenario), samples, box.seed, duration)
+    short = {v['name']: v for v in rb.expand(box, rig_key(scenario), samples, box.seed,
+                                             search_d)}
     rb.check_variants(variants)
     by_name = {v['name']: v for v in variants}
     params = load_scenario(scenario, base).controller_params      # validates the start
@@ -258,9 +267,11 @@ def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object
     sims = 0
 
     def run(gain_sets: Sequence[Dict[str, float]], vnames: Sequence[str], label: str,
+            table: Optional[Dict[str, dict]] = None,
             ctrl: str = controller) -> List[List[dict]]:
         nonlocal sims
-        tasks = [dict(by_name[v], controller=ctrl, gains=g) for g in gain_sets for v in vnames]
+        table = by_name if table is None else table
+        tasks = [dict(table[v], controller=ctrl, gains=g) for g in gain_sets for v in vnames]
         if progress:
             progress(label, sims, len(tasks))
         out = ex.map(run_one, tasks, batch=ex.batch_for(len(tasks)), name='tune-robust')
@@ -269,20 +280,36 @@ def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object
         return [out[i * k:(i + 1) * k] for i in range(len(gain_sets))]
 
     everything = [v['name'] for v in variants]
+    same = search_d == duration
+    full: Dict[Tuple, List[dict]] = {}         # gains -> whole box, certificate's duration
+    known: Dict[Tuple, Dict[str, dict]] = {}   # gains -> variant -> record, search duration
+
+    def measure(gains: Dict[str, float], vnames: Sequence[str], label: str) -> List[dict]:
+        have = known.setdefault(_key(gains), {})
+        missing = [v for v in vnames if v not in have]
+        if missing:
+            have.update({r['variant']: r for r in run([gains], missing, label, short)[0]})
+        return [have[v] for v in vnames]
+
+    def whole_box(gains: Dict[str, float], label: str) -> List[dict]:
+        if _key(gains) not in full:
+            full[_key(gains)] = run([gains], everything, label)[0]
+            if same:
+                known.setdefault(_key(gains), {}).update(
+                    {r['variant']: r for r in full[_key(gains)]})
+        return full[_key(gains)]
+
     try:
-        full: Dict[str, List[dict]] = {}
-        full['start'] = run([x0], everything, 'start on the box')[0]
+        start_full = whole_box(x0, 'start on the box')
         mc = [v['name'] for v in variants if v['kind'] == 'mc'][:SUBSET_MC]
-        subset = list(dict.fromkeys(_order(full['start'])[:SUBSET_WORST]
+        subset = list(dict.fromkeys(_order(start_full)[:SUBSET_WORST]
                                     + ['nominal/scenario'] + mc))
-        known: Dict[Tuple, Dict[str, dict]] = {
-            _key(x0): {r['variant']: r for r in full['start']}}
         rng = np.random.default_rng(seed)
         best, sigma = dict(x0), SIGMA0
         halves = [budget // 2, budget - budget // 2]
         candidates = 0
         for half, n_cand in enumerate(halves):
-            best_cost = objective.cost([known[_key(best)][v] for v in subset])
+            best_cost = objective.cost(measure(best, subset, 'incumbent on the subset'))
             gens = math.ceil(n_cand / OFFSPRING)
             for g in range(gens):
                 lam = min(OFFSPRING, n_cand - g * OFFSPRING)
@@ -290,41 +317,37 @@ def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object
                 sets = [{n: round_sig(float(math.exp(v))) for n, v in
                          zip(names, np.clip(xb + sigma * rng.normal(size=len(names)), lb, ub))}
                         for _ in range(lam)]
-                results = run(sets, subset, f'search {half + 1}/2 ({candidates} sets)')
+                results = run(sets, subset, f'search {half + 1}/2 ({candidates} sets)', short)
                 candidates += lam
                 costs = [objective.cost(r) for r in results]
                 i = int(np.argmin(costs))
-                for s, r in zip(sets, results):
-                    known.setdefault(_key(s), {}).update({x['variant']: x for x in r})
+                for c, r in zip(sets, results):
+                    known.setdefault(_key(c), {}).update({x['variant']: x for x in r})
                 if costs[i] < best_cost:
                     best, best_cost, sigma = sets[i], costs[i], sigma * 1.3
                 else:
                     sigma *= 0.8
             if half == 0 and _key(best) != _key(x0):
                 # the incumbent on the whole box: its own worst variants join the subset
-                rec = run([best], everything, 'incumbent on the box')[0]
-                known[_key(best)] = {r['variant']: r for r in rec}
+                rec = whole_box(best, 'incumbent on the box')
                 subset += [v for v in _order(rec) if v not in subset][:SUBSET_ADD]
-        start_cost = objective.cost([known[_key(x0)][v] for v in subset])
-        best_cost = objective.cost([known[_key(best)][v] for v in subset])
+        start_cost = objective.cost(measure(x0, subset, 'start on the final subset'))
+        best_cost = objective.cost(measure(best, subset, 'tuned on the final subset'))
         if best_cost > start_cost:        # cannot happen with the rule above; kept explicit
             best, best_cost = dict(x0), start_cost
-        if _key(best) in known and len(known[_key(best)]) == len(everything):
-            tuned = [known[_key(best)][v] for v in everything]
-        else:
-            tuned = run([best], everything, 'certify tuned')[0]
+        tuned = whole_box(best, 'certify tuned')
         pid = run([{}], everything, 'certify pid', ctrl='pid')[0]
     finally:
         ran = ex.describe()
         if own:
             ex.close()
     records = {}
-    for label, recs in zip(LABELS, (full['start'], tuned, pid)):
+    for label, recs in zip(LABELS, (start_full, tuned, pid)):
         records[label] = [dict(r, controller=label) for r in recs]
     resolved = resolve({**params, **{k: v for k, v in best.items()}})
     return RobustResult(scenario, names, objective, box, variants, subset, x0, best,
                         start_cost, best_cost, resolved, records, candidates, sims,
-                        time.perf_counter() - t0, ran)
+                        search_d, time.perf_counter() - t0, ran)
 
 
 def _key(gains: Dict[str, float]) -> Tuple:
@@ -396,7 +419,8 @@ def certificate(result: RobustResult, file_name: str, png_name: str) -> str:
              f'{box.seed}), each {result.variants[0]["overrides"]["duration"]:g} s.', '',
              result.objective.describe() + '.', '',
              f'Search: {result.candidates} candidate sets on a tuning subset of '
-             f'{len(result.subset)} variants ({", ".join(result.subset)}); '
+             f'{len(result.subset)} variants ({", ".join(result.subset)}), runs of '
+             f'{result.search_duration:g} s; '
              f'{result.simulations} simulations in {result.wall_time:.0f} s on '
              f'{result.executor}. Cost on the subset: start {result.start_cost:.4g}, tuned '
              f'{result.best_cost:.4g}.', '',
