@@ -40,8 +40,9 @@ budget; the incumbent then runs on the whole box, its own worst variants join
 the subset and the second half is spent.  The best set on the final subset is
 kept (the start is a candidate), then certified on the whole box beside the
 start and PID's defaults.  The search's runs last SEARCH_DURATION (5 s), the
-whole box's the box's duration (10 s): a diverging run costs up to 4x.  Every run goes through ``Executor.map`` in a fixed
-order with fixed seeds: the result is the same whatever the executor.
+whole box's the box's duration (10 s): a diverging run costs up to 4x.
+Every run goes through ``Executor.map`` in a fixed order with fixed seeds:
+the result is the same whatever the executor.
 """
 
 from dataclasses import dataclass, field
