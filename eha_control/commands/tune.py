@@ -168,6 +168,7 @@ def run_robust(args) -> int:
     from eha_control.control.params import ParameterError
     from eha_control.studies import robust_tuning as rt
     from eha_control.studies.robustness import BoxError, load_box
+    from eha_control.studies.executor import jsonable
     from eha_control.studies.tuning import LICENCE
 
     if args.controller != 'ftdotc':
@@ -222,13 +223,13 @@ def run_robust(args) -> int:
     files = rt.write_files(result, args.out, LICENCE)
     summary = result.summary()
     if args.json:
-        print(json.dumps({'scenario': result.scenario, 'objective': objective.describe(),
-                          'candidates': result.candidates, 'simulations': result.simulations,
-                          'wall_time': result.wall_time, 'executor': result.executor,
-                          'start': result.start, 'tuned': result.best,
-                          'start_cost': result.start_cost, 'tuned_cost': result.best_cost,
-                          'subset': result.subset, 'summary': summary,
-                          'files': list(files)}, default=str))
+        doc = {'scenario': result.scenario, 'objective': objective.describe(),
+               'candidates': result.candidates, 'simulations': result.simulations,
+               'wall_time': result.wall_time, 'executor': result.executor,
+               'start': result.start, 'tuned': result.best,
+               'start_cost': result.start_cost, 'tuned_cost': result.best_cost,
+               'subset': result.subset, 'summary': summary, 'files': list(files)}
+        print(json.dumps(jsonable(doc), default=str))
         return 0
     print(f'tuned ftdotc --robust on {result.scenario}: {result.candidates} candidate sets, '
           f'{result.simulations} simulations in {result.wall_time:.1f} s on {result.executor}')

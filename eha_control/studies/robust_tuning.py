@@ -401,8 +401,9 @@ def write_files(result: RobustResult, out, licence: str) -> Tuple[str, str, str]
     text = '\n'.join(head) + '\n' + body
     recs = [r for v in result.records.values() for r in v]
     rb.plot(recs, result.box, [rig_key(result.scenario)], list(LABELS), png)
-    out.write_text(text)
-    md.write_text(certificate(result, out.name, png.name))
+    for path, content in ((out, text), (md, certificate(result, out.name, png.name))):
+        with open(path, 'x') as f:          # never overwrites (checked before the runs too)
+            f.write(content)
     return str(out), str(md), str(png)
 
 
