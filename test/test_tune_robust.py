@@ -71,6 +71,7 @@ def test_writes_file_and_certificate(tuned):
     assert flat['controller'] == 'ftdotc'
     assert all(flat[k] == v for k, v in doc['tuned'].items())
     assert flat['model.k_q'] > 0 and 'gains.tau' in flat     # model and every scaled gain
+    assert isinstance(doc['tuned']['latency_samples'], int)  # searched with the gains
 
 
 def test_file_round_trips_through_simulate(tuned):

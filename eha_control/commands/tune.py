@@ -65,6 +65,9 @@ def register(sub) -> None:
                         'the box\'s seeded sample)')
     p.add_argument('--duration', type=float, metavar='S',
                    help='--robust: seconds per variant run (default: the box\'s, 10)')
+    p.add_argument('--fixed-latency', action='store_true',
+                   help='--robust: keep the predictor\'s latency_samples (default: searched '
+                        'with the gains, 0..4)')
     p.add_argument('--quantile', type=float, default=1.0,
                    help='--robust: the quantile of RMS e1 minimised (default: 1 = worst case)')
     p.add_argument('--seed', type=int, default=0, help='optimiser seed (default: 0)')
@@ -103,8 +106,8 @@ def run(args) -> int:
     for option in ('box', 'params', 'samples', 'duration', 'widen'):
         if getattr(args, option) is not None:
             raise UsageError(f'--{option} needs --robust')
-    if args.quantile != 1.0:
-        raise UsageError('--quantile needs --robust')
+    if args.quantile != 1.0 or args.fixed_latency:
+        raise UsageError('--quantile and --fixed-latency need --robust')
     args.budget = 60 if args.budget is None else args.budget
     args.max_tv = 300.0 if args.max_tv is None else args.max_tv
     from eha_control.progress import Progress
@@ -215,6 +218,7 @@ def run_robust(args) -> int:
             result = rt.tune_robust(
                 args.scenario, budget, base, box, objective, samples=args.samples,
                 duration=args.duration, seed=args.seed, executor=executor,
+                latency=not args.fixed_latency,
                 progress=progress)
     except ParameterError as exc:
         raise UsageError(f'start gains: {exc}') from None

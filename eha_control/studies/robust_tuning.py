@@ -63,6 +63,9 @@ SUBSET_MC = 2                # and this many Monte Carlo variants
 SUBSET_ADD = 3               # the incumbent's worst, added after the first half
 OFFSPRING = 4                # candidates per generation
 SIGMA0 = 0.3                 # initial step, natural log of a gain
+LATENCY = 'latency_samples'  # the predictor's assumed latency, searched with the gains
+LATENCY_RANGE = 4            # samples: the box's latency axis
+LATENCY_STEP = 1.0 / SIGMA0  # its mutation: 1 sample at the initial step
 SEARCH_DURATION = 5.0        # s, the search's runs (the whole box runs the box's 10 s)
 CERT_SAMPLES = 40            # at most this many of the box's Monte Carlo variants (default)
 LABELS = ('ftdotc defaults', 'ftdotc tuned', 'pid defaults')
@@ -229,7 +232,7 @@ def _order(records: Sequence[dict]) -> List[str]:
 def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object]] = None,
                 box: Optional[rb.Box] = None, objective: Optional[RobustObjective] = None,
                 samples: Optional[int] = None, duration: Optional[float] = None,
-                search_duration: Optional[float] = None,
+                search_duration: Optional[float] = None, latency: bool = True,
                 seed: int = 0, executor: Optional[Executor] = None,
                 progress: Optional[Callable[[str, int, int], None]] = None) -> RobustResult:
     """
@@ -240,6 +243,8 @@ def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object
     ``samples`` and ``duration`` the box's Monte Carlo size and run length
     (default: the first CERT_SAMPLES of the box's seeded sample, the box's 10 s);
     the search runs ``search_duration`` (default: SEARCH_DURATION or less).
+    ``latency``: search the predictor's ``latency_samples`` (0..LATENCY_RANGE)
+    with the gains.
     """
     from eha_sim.scenarios import load_scenario
 
@@ -257,11 +262,28 @@ def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object
     rb.check_variants(variants)
     by_name = {v['name']: v for v in variants}
     params = load_scenario(scenario, base).controller_params      # validates the start
-    names = SPACES[controller]
+    gain_names = SPACES[controller]
     x0 = {n: round_sig(v) for n, v in start_gains(controller, params).items()}
     bounds = [(min(lo, x0[n]), max(hi, x0[n])) for n, (lo, hi)
-              in zip(names, bounds_for(controller, params))]
+              in zip(gain_names, bounds_for(controller, params))]
     lb, ub = np.log([b[0] for b in bounds]), np.log([b[1] for b in bounds])
+    names = gain_names
+    if latency:          # the predictor's latency: an integer, searched linearly
+        names = gain_names + (LATENCY,)
+        x0[LATENCY] = int(resolve(params)[LATENCY])
+        lb, ub = np.r_[lb, 0.0], np.r_[ub, float(LATENCY_RANGE)]
+    scale = np.array([1.0] * len(gain_names) + ([LATENCY_STEP] if latency else []))
+
+    def point(x) -> Dict[str, object]:
+        out: Dict[str, object] = {n: round_sig(float(math.exp(v)))
+                                  for n, v in zip(gain_names, x)}
+        if latency:
+            out[LATENCY] = int(round(float(x[-1])))
+        return out
+
+    def vector(g: Dict[str, object]) -> np.ndarray:
+        x = np.log([float(g[n]) for n in gain_names])
+        return np.r_[x, float(g[LATENCY])] if latency else x
     t0 = time.perf_counter()
     own = executor is None
     ex = Executor(workers=1) if own else executor
@@ -314,9 +336,8 @@ def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object
             gens = math.ceil(n_cand / OFFSPRING)
             for g in range(gens):
                 lam = min(OFFSPRING, n_cand - g * OFFSPRING)
-                xb = np.log([best[n] for n in names])
-                sets = [{n: round_sig(float(math.exp(v))) for n, v in
-                         zip(names, np.clip(xb + sigma * rng.normal(size=len(names)), lb, ub))}
+                xb = vector(best)
+                sets = [point(np.clip(xb + sigma * scale * rng.normal(size=len(names)), lb, ub))
                         for _ in range(lam)]
                 results = run(sets, subset, f'search {half + 1}/2 ({candidates} sets)', short)
                 candidates += lam
