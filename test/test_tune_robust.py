@@ -51,7 +51,7 @@ def tuned(tmp_path_factory):
     out = d / 'out' / 'tuned.yaml'
     proc = eha('tune', '--robust', '--controller', 'ftdotc', '--scenario', SCENARIO,
                '--box', box, '--budget', 4, '--duration', DURATION, '--workers', 1,
-               '--out', out, '--json')
+               '--search-latency', '--out', out, '--json')
     return proc, out, box
 
 
@@ -66,7 +66,11 @@ def test_writes_file_and_certificate(tuned):
         assert f'| {label} | 9 |' in md          # nominal, 6 corners, 2 Monte Carlo
     assert doc['candidates'] == 4
     # the optimiser keeps the best: never worse than the start on the tuning subset
+    # (with a subset as large as the box, the choice over the box keeps it so)
     assert doc['tuned_cost'] <= doc['start_cost']
+    records, objective = doc['records'], RobustObjective()
+    assert (objective.cost(records['ftdotc tuned'])
+            <= objective.cost(records['ftdotc defaults']))
     flat = load_params_file(out)
     assert flat['controller'] == 'ftdotc'
     assert all(flat[k] == v for k, v in doc['tuned'].items())

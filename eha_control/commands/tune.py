@@ -65,9 +65,9 @@ def register(sub) -> None:
                         'the box\'s seeded sample)')
     p.add_argument('--duration', type=float, metavar='S',
                    help='--robust: seconds per variant run (default: the box\'s, 10)')
-    p.add_argument('--fixed-latency', action='store_true',
-                   help='--robust: keep the predictor\'s latency_samples (default: searched '
-                        'with the gains, 0..4)')
+    p.add_argument('--search-latency', action='store_true',
+                   help='--robust: search the predictor\'s latency_samples (0..4) with the '
+                        'gains (default: kept as the scenario has it)')
     p.add_argument('--quantile', type=float, default=1.0,
                    help='--robust: the quantile of RMS e1 minimised (default: 1 = worst case)')
     p.add_argument('--seed', type=int, default=0, help='optimiser seed (default: 0)')
@@ -106,8 +106,8 @@ def run(args) -> int:
     for option in ('box', 'params', 'samples', 'duration', 'widen'):
         if getattr(args, option) is not None:
             raise UsageError(f'--{option} needs --robust')
-    if args.quantile != 1.0 or args.fixed_latency:
-        raise UsageError('--quantile and --fixed-latency need --robust')
+    if args.quantile != 1.0 or args.search_latency:
+        raise UsageError('--quantile and --search-latency need --robust')
     args.budget = 60 if args.budget is None else args.budget
     args.max_tv = 300.0 if args.max_tv is None else args.max_tv
     from eha_control.progress import Progress
@@ -218,7 +218,7 @@ def run_robust(args) -> int:
             result = rt.tune_robust(
                 args.scenario, budget, base, box, objective, samples=args.samples,
                 duration=args.duration, seed=args.seed, executor=executor,
-                latency=not args.fixed_latency,
+                latency=args.search_latency,
                 progress=progress)
     except ParameterError as exc:
         raise UsageError(f'start gains: {exc}') from None
@@ -232,7 +232,8 @@ def run_robust(args) -> int:
                'wall_time': result.wall_time, 'executor': result.executor,
                'start': result.start, 'tuned': result.best,
                'start_cost': result.start_cost, 'tuned_cost': result.best_cost,
-               'subset': result.subset, 'summary': summary, 'files': list(files)}
+               'subset': result.subset, 'summary': summary, 'files': list(files),
+               'records': result.records}
         print(json.dumps(jsonable(doc), default=str))
         return 0
     print(f'tuned ftdotc --robust on {result.scenario}: {result.candidates} candidate sets, '

@@ -38,8 +38,11 @@ evolution strategy in log-gain space (lambda = ``OFFSPRING``, step size x1.3
 after a generation that improved, x0.8 after one that did not) spends half the
 budget; the incumbent then runs on the whole box, its own worst variants join
 the subset and the second half is spent.  The best set on the final subset is
-kept (the start is a candidate), then certified on the whole box beside the
-start and PID's defaults.  The search's runs last SEARCH_DURATION (5 s), the
+kept (the start is a candidate) and run on the whole box; of the sets run
+there (start, incumbent, final) and no worse than the start on the subset,
+the best on the whole box is the result: never worse than the start on the
+tuning subset nor over the box.  It is
+certified beside the start and PID's defaults.  The search's runs last SEARCH_DURATION (5 s), the
 whole box's the box's duration (10 s): a diverging run costs up to 4x.
 Every run goes through ``Executor.map`` in a fixed order with fixed seeds:
 the result is the same whatever the executor.
@@ -232,7 +235,7 @@ def _order(records: Sequence[dict]) -> List[str]:
 def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object]] = None,
                 box: Optional[rb.Box] = None, objective: Optional[RobustObjective] = None,
                 samples: Optional[int] = None, duration: Optional[float] = None,
-                search_duration: Optional[float] = None, latency: bool = True,
+                search_duration: Optional[float] = None, latency: bool = False,
                 seed: int = 0, executor: Optional[Executor] = None,
                 progress: Optional[Callable[[str, int, int], None]] = None) -> RobustResult:
     """
@@ -357,7 +360,17 @@ def tune_robust(scenario: str, budget: int = 48, base: Optional[Dict[str, object
         best_cost = objective.cost(measure(best, subset, 'tuned on the final subset'))
         if best_cost > start_cost:        # cannot happen with the rule above; kept explicit
             best, best_cost = dict(x0), start_cost
-        tuned = whole_box(best, 'certify tuned')
+        whole_box(best, 'certify tuned')
+        # the subset can mislead (5 s runs, few variants): of the sets run on the
+        # whole box (start, incumbent, final) the one best there is kept
+        # (among those no worse than the start on the final subset: both hold)
+        fair = [k for k in full if k == _key(x0) or objective.cost(
+            measure(dict(k), subset, 'incumbent on the final subset')) <= start_cost]
+        chosen = min(fair, key=lambda k: (objective.cost(full[k]), k != _key(best)))
+        if chosen != _key(best):
+            best = dict(chosen)
+            best_cost = objective.cost(measure(best, subset, 'chosen on the final subset'))
+        tuned = full[chosen]
         pid = run([{}], everything, 'certify pid', ctrl='pid')[0]
     finally:
         ran = ex.describe()
