@@ -401,6 +401,12 @@ def file_params(result: RobustResult) -> Dict[str, object]:
     return out
 
 
+def _source(box: rb.Box) -> str:
+    from eha_control.resources import config_dir
+
+    return box.source.replace(str(config_dir()) + '/', 'config/')
+
+
 def _mm(v) -> str:
     return rb._fmt(v, 1e3)
 
@@ -422,7 +428,7 @@ def write_files(result: RobustResult, out, licence: str) -> Tuple[str, str, str]
             f'{result.scenario} ({result.candidates} candidate sets, {result.simulations} '
             f'simulations, {result.wall_time:.0f} s)',
             f'# {result.objective.describe()}',
-            f'# box: {len(result.variants)} variants of {result.box.source}; tuned worst '
+            f'# box: {len(result.variants)} variants of {_source(result.box)}; tuned worst '
             f'{_mm(tuned["worst_rms_e1_after_1s"])} mm, median '
             f'{_mm(tuned["median_rms_e1_after_1s"])} mm, {tuned["diverged"]} diverged '
             f'(certificate: {md.name})',
@@ -447,9 +453,10 @@ def certificate(result: RobustResult, file_name: str, png_name: str) -> str:
     s = result.summary()
     axes = ', '.join(f'{a.name} [{a.low:g}, {a.high:g}]' + (' samples' if a.latency else '')
                      for a in box.axes)
+    source = _source(box)
     lines = [f'# Robust tuning certificate: {file_name}', '',
              f'Scenario `{result.scenario}`, its own reference; the true rig perturbed, the '
-             f'controller\'s model.* pinned to the nominal. Box `{box.source}`: axes {axes}; '
+             f'controller\'s model.* pinned to the nominal. Box `{source}`: axes {axes}; '
              f'{len(result.variants)} variants (nominal, single-axis corners, '
              f'{sum(v["kind"] == "mc" for v in result.variants)} Monte Carlo, seed '
              f'{box.seed}), each {result.variants[0]["overrides"]["duration"]:g} s.', '',
