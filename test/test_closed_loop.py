@@ -202,9 +202,8 @@ def test_diverged_says_plainly_whether_a_closed_loop_failed():
     # the supervisor stops it by a named limit, 0 V from then on (since the command
     # rate limit, P_L trips before the piston leaves the stroke window; the chatter
     # of a command mostly at its limit is named first)
-    assert broken['faults'] >= 1 and any(
-        limit in broken['events'][0] for limit in ('outside the stroke window', 'load_pressure',
-                                                    'chattering command'))
+    limits = ('outside the stroke window', 'load_pressure', 'chattering command')
+    assert broken['faults'] >= 1 and any(limit in broken['events'][0] for limit in limits)
     P_s = load_scenario('paper_tracking').rig.plant.P_s
     # was 25-98 P_s; the paper rig's 1000 V range opens the valve 500x its rating,
     # so the relief valve needs some overpressure to pass that flow
