@@ -31,7 +31,7 @@ from pathlib import Path
 import time
 from typing import Dict, List, Optional, Sequence
 
-from eha_control.studies.executor import Executor, jsonable
+from eha_control.studies.executor import borrowed, Executor, jsonable
 
 # the columns of campaign.csv, in order
 RUN_COLUMNS = ('run', 'scenario', 'controller', 'loop', 'seed', 'duration')
@@ -219,17 +219,12 @@ def campaign(root: Path, out: Optional[Path] = None, executor: Optional[Executor
     tasks = [{'path': str(b), 'name': str(b.relative_to(root)), 'area_ratio': area_ratio}
              for b in bags]
     start = time.perf_counter()
-    own = executor is None
-    ex = Executor() if own else executor
-    try:
+    with borrowed(executor) as ex:
         if progress:
             progress.total = len(tasks)
         rows = ex.map(analyze_one, tasks, progress, batch=ex.batch_for(len(tasks)),
                       name='analyze')
         ran = ex.report()
-    finally:
-        if own:
-            ex.close()
     wall = time.perf_counter() - start
     messages = sum(int(r['messages'] or 0) for r in rows)
     failed = [r['run'] for r in rows if r.get('error')]

@@ -44,7 +44,7 @@ from eha_control.analysis.metrics import heading, scale
 from eha_control.analysis.stats import mean_sd
 from eha_control.control.spec import TRACKING_CONTROLLERS
 from eha_control.progress import Progress
-from eha_control.studies.executor import Executor, jsonable
+from eha_control.studies.executor import borrowed, Executor, jsonable
 
 DEFAULT_SCENARIOS = ('paper_tracking', 'realistic_tracking')
 DEFAULT_CONTROLLERS = TRACKING_CONTROLLERS
@@ -340,14 +340,9 @@ def compare_controllers(scenarios: Sequence[str] = DEFAULT_SCENARIOS,
     cases = make_cases(scenarios, controllers, seeds, duration, gains, variant_names)
     bar = Progress('compare-controllers', len(cases), log=True) if progress else None
     start = time.perf_counter()
-    own = executor is None
-    ex = Executor(workers=workers) if own else executor
-    try:
+    with borrowed(executor, workers=workers) as ex:
         results = ex.map(run_case, cases, bar, name='compare-controllers')
         ran = ex.report()
-    finally:
-        if own:
-            ex.close()
     wall = time.perf_counter() - start
     agg = aggregate(results)
     order = []

@@ -34,7 +34,8 @@ import logging
 import math
 import os
 import time
-from typing import Callable, Dict, List, Optional, Sequence
+from contextlib import contextmanager
+from typing import Callable, Dict, Iterator, List, Optional, Sequence
 import uuid
 
 from eha_control.errors import UsageError
@@ -244,6 +245,17 @@ class Executor:
     def __exit__(self, *exc) -> None:
         """Close it."""
         self.close()
+
+
+@contextmanager
+def borrowed(executor: Optional[Executor], scheduler: Optional[str] = None,
+             workers: Optional[int] = None) -> Iterator[Executor]:
+    """Yield ``executor``, or one made for this study and closed after it when none is given."""
+    if executor is not None:
+        yield executor
+        return
+    with Executor(scheduler, workers) as own:
+        yield own
 
 
 def jsonable(x):

@@ -48,7 +48,7 @@ import yaml
 from eha_control.analysis.metrics import heading, scale
 from eha_control.progress import Progress
 from eha_control.resources import config_dir
-from eha_control.studies.executor import Executor, jsonable
+from eha_control.studies.executor import borrowed, Executor, jsonable
 
 # rig.model_error keys a multiplier axis may name: the plant's, and the
 # rig-side ones of eha_sim/params.py (friction, dead zone, bias, noise level)
@@ -684,14 +684,9 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
                 cases.append(dict(v, controller=c, variant=v['name']))
     bar = Progress('robustness', len(cases), log=True) if progress else None
     start = time.perf_counter()
-    own = executor is None
-    ex = Executor(scheduler, workers) if own else executor
-    try:
+    with borrowed(executor, scheduler, workers) as ex:
         records = ex.map(run_variant, cases, bar, name='robustness')
         ran = ex.report()
-    finally:
-        if own:
-            ex.close()
     wall = time.perf_counter() - start
     workers = ran['workers']
     summary = {rig: {c: stats([r for r in records if r['rig'] == rig

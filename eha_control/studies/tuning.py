@@ -44,7 +44,7 @@ from eha_control.analysis.metrics import scale
 from eha_control.control.params import nest, SPEC
 from eha_control.control.scaling import resolve
 from eha_control.control.spec import REGISTRY
-from eha_control.studies.executor import Executor
+from eha_control.studies.executor import borrowed, Executor
 
 # Gains tuned per controller (ROS parameter names) and their search ranges: the
 # spec's registry and the ``search`` of each parameter.  a1 and a2 get their
@@ -247,24 +247,20 @@ def tune(controller: str, scenario: str = 'paper_tracking', budget: int = 60,
     base = {'controller': controller, 'scenario': scenario, 'objective': objective,
             'overrides': {k: v for k, v in overrides.items() if k != 'controller.controller'}}
     t_start = time.perf_counter()
-    own = executor is None
-    executor = Executor(workers=workers) if own else executor
-    try:
-        ev = _Evaluator(executor, base, names, progress)
+    with borrowed(executor, workers=workers) as ex:
+        ev = _Evaluator(ex, base, names, progress)
         if seed_point != x0:          # the exact start is outside log-space: measure it too
             ev.run([dict(base, gains={n: round_sig(v) for n, v in x0.items()})])
         differential_evolution(
             _unused_objective, list(zip(lb, ub)), init=np.array(init), maxiter=generations,
             popsize=1, mutation=(0.5, 1.0), recombination=0.7, tol=0.0, atol=0.0,
             polish=False, updating='deferred', workers=ev, rng=seed)
-    finally:
-        if own:
-            executor.close()
+        used = ex.workers
     start_rounded = {n: round_sig(v) for n, v in x0.items()}
     before = next(r for r in ev.history if r['gains'] == start_rounded)
     best = min(ev.history, key=lambda r: r['cost'])
     return TuneResult(controller, scenario, names, objective, before, best, ev.history,
-                      time.perf_counter() - t_start, executor.workers, bounds)
+                      time.perf_counter() - t_start, used, bounds)
 
 
 # the metrics a tuning reports, each in its displayed unit (after the cost)
