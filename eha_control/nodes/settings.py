@@ -40,6 +40,10 @@ def _json_object(what: str) -> Rule:
     return Rule(check, f'must be a JSON object of {what} (e.g. {{"plant.m": 500.0}})')
 
 
+def _required(what: str) -> Rule:
+    return Rule(lambda v, p: bool(v.strip()), f'is required: {what}')
+
+
 def _finite_positive() -> Rule:
     return Rule(lambda v, p: math.isfinite(v) and v > 0, 'must be a finite number > 0', low=0.0)
 
@@ -95,8 +99,7 @@ class ReplayNode:
     PREFIX: ClassVar[str] = ''
 
     bag: str = param('', '', 'the bag directory to replay (required)',
-                     Rule(lambda v, p: bool(v.strip()), 'is required: the bag directory'),
-                     change=START)
+                     _required('the bag directory'), change=START)
     speed: float = param(1.0, '', 'pace: 2 replays twice as fast as recorded',
                          _finite_positive(), change=START)
     timing: str = param('receive', '', "the recorded times that pace it: 'receive' (when the "
@@ -124,8 +127,7 @@ class RecorderNode:
     PREFIX: ClassVar[str] = ''
 
     bag: str = param('', '', 'the output bag directory (required; must not exist)',
-                     Rule(lambda v, p: bool(v.strip()), 'is required: the output bag directory'),
-                     change=START)
+                     _required('the output bag directory'), change=START)
     metadata_json: str = param('{}', '', "the run's parameters (gains, rig, scenario), stored "
                                "in the bag's metadata", _json_object('run parameters'),
                                change=START)
