@@ -231,3 +231,12 @@ def test_cli_bad_arguments_give_one_line(args, match):
     res = eha(*args)
     assert res.returncode == 2
     assert len(res.stderr.strip().splitlines()) == 1 and match in res.stderr, res.stderr
+
+
+def test_cli_refuses_an_out_it_cannot_write_before_any_run(tmp_path):
+    (tmp_path / 'file').write_text('x')
+    res = eha('--rig', 'paper', '--controllers', 'pid', '--samples', '2',
+              '--out', str(tmp_path / 'file' / 'out'))
+    assert res.returncode == 2
+    assert len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert 'cannot create' in res.stderr and 'nothing was run' in res.stderr
