@@ -37,6 +37,7 @@ A new fault is a function of a few lines and one row in a table.
 import gc
 import json
 from pathlib import Path
+import random
 import re
 import signal
 import subprocess
@@ -1050,3 +1051,27 @@ def test_replay_node_imports_message_modules_only_from_the_allow_list(tmp_path, 
     assert p.returncode == 2, p.stderr[-2000:]
     assert "'lifecycle_msgs/msg/State' (topic /eha/other) refused" in p.stderr + p.stdout
     assert 'Traceback' not in p.stderr
+
+
+def test_a_live_set_of_an_unknown_name_names_it_and_the_nearest():
+    """rclpy's own refusal reads "undeclared parameter(s): []"; the nodes name the typo."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from eha_control.nodes.sim_node import SimNode
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=random.Random(time.time_ns()).randint(20, 39))
+    try:
+        node = rclpy.create_node('sim_node', namespace='/unknown', context=context,
+                                 automatically_declare_parameters_from_overrides=True,
+                                 allow_undeclared_parameters=True)
+        SimNode(node)
+        typo, = node.set_parameters([Parameter('command_timeot', value=0.1)])
+        assert not typo.successful
+        assert typo.reason == ('command_timeot: not a parameter of sim_node '
+                               '(did you mean command_timeout?)')
+        assert not node.has_parameter('command_timeot')
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

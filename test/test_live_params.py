@@ -158,11 +158,13 @@ def test_live_gain_changes_apply_and_everything_else_is_refused(tmp_path, ros_en
                 ('mode', 'full_state', 'mode: needs reconfigure'),
                 ('gains.kv_cancel', 1.5, 'Parameter gains.kv_cancel out of range'),
                 ('autostart', False, 'read-only'),
-                ('gains.a7', 1.0, 'undeclared parameter')):
+                ('gains.a7', 1.0, 'gains.a7: not a parameter of ftdotc_node (did you mean gains.a'),
+                ('foo', 1.0, 'foo: not a parameter of ftdotc_node')):
             result = params.set(name, value)
             print(f"LIVE set {name} = {value!r}: {result.reason}")
             assert not result.successful and reason in result.reason, (name, result.reason)
         assert params.get('gains.a1') == 26.0 and params.get('rate_hz') == 1000.0
+        assert params.get('gains.a7') is None and params.get('foo') is None   # not declared
         assert sum(1 for u in _commands_after(listener, t_set) if u == 0.0) == 0
 
         # the reconfigure that "needs reconfigure" asks for

@@ -102,6 +102,7 @@ class FtdotcNode(ManagedNode):
     def __init__(self, **kwargs):
         kwargs.setdefault('namespace', contract.DEFAULT_NAMESPACE)   # -r __ns:= moves it
         kwargs['automatically_declare_parameters_from_overrides'] = True   # parameters.declare
+        kwargs['allow_undeclared_parameters'] = True        # parameters.refuse_unknown
         super().__init__(contract.CONTROLLER_NODE, **kwargs)
         from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import JointState
@@ -118,6 +119,7 @@ class FtdotcNode(ManagedNode):
         rate = self.get_parameter('diagnostics_rate').value
         self.add_pre_set_parameters_callback(parameters.coerce_all)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        parameters.refuse_unknown(self)
         self.controller = None
         self.sup = None                  # the supervisor, built by configure
         self.active = False

@@ -27,11 +27,13 @@ or "needs reconfigure".
 import math
 from typing import Dict, List, Mapping, Tuple
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 from rclpy.parameter import Parameter
 
 from eha_control.control import spec
-from eha_control.control.params import ALL_SPEC, check_value, Entry, ParameterError, unknown_rule
+from eha_control.control.params import (ALL_SPEC, check_value, Entry, nearest, ParameterError,
+                                        unknown_rule)
 from eha_control.control.scaling import resolve
 
 INT64 = (-2 ** 63, 2 ** 63 - 1)
@@ -118,6 +120,30 @@ def declare(node, spec_: Mapping[str, Entry] = ALL_SPEC,
         node.declare_parameter(name, values[name], descriptor(entry, numbers),
                                ignore_override=True)
     return foreign
+
+
+def refuse_unknown(node) -> None:
+    """
+    Refuse a live set of any name ``node`` has not declared, naming the nearest one.
+
+    Call it after the node's last declaration; the node is created with
+    ``allow_undeclared_parameters`` so that such a set reaches this callback:
+    rclpy's own refusal names nothing ("undeclared parameter(s): []", rclpy
+    7.1.6 consumes its generator of names before it lists them).
+    """
+    known = tuple(node.list_parameters([], 0).names)
+    label = node.get_name()
+
+    def callback(changed) -> SetParametersResult:
+        for p in changed:
+            if p.name not in known:
+                near = nearest(p.name, known)
+                return SetParametersResult(successful=False, reason=(
+                    f'{p.name}: not a parameter of {label}'
+                    + (f' (did you mean {near}?)' if near else '')))
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(callback)
 
 
 def coerce_all(parameters: List[Parameter]) -> List[Parameter]:

@@ -204,6 +204,7 @@ class Recorder:
             p['extra_topics'] = node.get_parameter('extra_topics').value
         except ParameterUninitializedException:
             p['extra_topics'] = []
+        parameters.refuse_unknown(node)
         p['extra_topics'] = check_extra_topics(p['extra_topics'])
         meta = run_metadata(p['metadata_json'], node.get_namespace())
         self.writer = BagWriter(p['bag'], metadata=meta, chunk_bytes=int(p['chunk_bytes']),
@@ -415,7 +416,8 @@ def main(args=None) -> int:
     lowered = below_the_loop()        # before rclpy.init: the DDS threads inherit it
     rclpy.init(args=args)
     node = rclpy.create_node('recorder_node', namespace=contract.DEFAULT_NAMESPACE,
-                             automatically_declare_parameters_from_overrides=True)
+                             automatically_declare_parameters_from_overrides=True,
+                             allow_undeclared_parameters=True)   # refuse_unknown
     if lowered:
         node.get_logger().info(lowered)
     try:

@@ -225,7 +225,8 @@ def main(args=None) -> int:
 
     rclpy.init(args=args)
     node = rclpy.create_node('replay_node', namespace=REPLAY_NAMESPACE,
-                             automatically_declare_parameters_from_overrides=True)
+                             automatically_declare_parameters_from_overrides=True,
+                             allow_undeclared_parameters=True)   # refuse_unknown
     log = node.get_logger()
     try:
         for name in parameters.declare(node, REPLAY_SPEC):
@@ -233,6 +234,7 @@ def main(args=None) -> int:
                 log.warning(f'parameter {name} is not a parameter of replay_node: ignored')
         p = validate(parameters.current(node, REPLAY_SPEC), REPLAY_SPEC)
         topics = node.declare_parameter('topics', Parameter.Type.STRING_ARRAY).value or []
+        parameters.refuse_unknown(node)
         rep = Replayer(node, p['bag'], float(p['speed']), p['timing'], bool(p['clock']),
                        list(topics), p['publish_commands'])
     except Exception as exc:  # noqa: BLE001 - BagError, ValueError: report and exit

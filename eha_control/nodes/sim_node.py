@@ -93,6 +93,7 @@ class SimNode:
         self.node = node
         for name in parameters.declare(node, SIM_SPEC, ('realtime.',)):
             node.get_logger().warning(f'parameter {name} is not a parameter of sim_node: ignored')
+        parameters.refuse_unknown(node)
         p = validate(parameters.current(node, SIM_SPEC), SIM_SPEC)
         self.realtime = RealtimeOptions.from_params(
             {k: v for k, v in p.items() if k.startswith('realtime.')})
@@ -284,7 +285,8 @@ def main(args=None) -> int:
     rclpy.init(args=args)
     realtime_interpreter()
     node = rclpy.create_node('sim_node', namespace=contract.DEFAULT_NAMESPACE,
-                             automatically_declare_parameters_from_overrides=True)
+                             automatically_declare_parameters_from_overrides=True,
+                             allow_undeclared_parameters=True)   # refuse_unknown
     try:
         sim = SimNode(node)
     except (ValueError, FileNotFoundError) as exc:   # ParameterError is a ValueError
