@@ -1075,3 +1075,14 @@ def test_a_live_set_of_an_unknown_name_names_it_and_the_nearest():
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+@pytest.mark.parametrize('command', ['replay-observer', 'identify'])
+def test_a_truncated_bag_is_named_by_every_command_that_reads_one(tmp_path, capsys, command):
+    """replay-observer and identify said nothing about the messages a cut bag lost."""
+    from eha_control import cli
+    cut = _short_cut_bag(tmp_path, duration=2.0, frac=0.6)
+    args = ['--out', str(tmp_path / 'model.yaml')] if command == 'identify' else ['--json']
+    cli.main([command, str(cut), *args])          # identify may then refuse the fit itself
+    err = capsys.readouterr().err
+    assert f'eha {command}: warning: {cut}: ' in err and 'TRUNCATED' in err, err

@@ -141,6 +141,11 @@ class BagInfo:
     kind: str = 'mcap'         # chunked/unchunked mcap, sqlite3, file-/message-compressed
     reader: str = 'fast'       # 'fast' (this module's walk) or 'rosbags' (AnyReader)
 
+    @property
+    def damaged(self) -> bool:
+        """Whether messages were lost: a file ended inside a record or lacks its footer."""
+        return self.truncated or not self.closed
+
     def summary(self) -> str:
         """One line a user can read."""
         s = (f'{self.message_count} messages on {len(self.counts)} topics '

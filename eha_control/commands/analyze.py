@@ -106,7 +106,7 @@ def run(args) -> int:
     finally:
         bar.close()
     b = result['bag']
-    if b['truncated'] or not b['closed']:
+    if b['truncated'] or not b['closed']:          # BagInfo.damaged, as a record
         print(f'eha analyze: warning: {b["summary"]}', file=sys.stderr)
     if args.json:
         print(json.dumps(result, default=str))

@@ -26,6 +26,7 @@ identification experiment (``--scenario``, ``--set``) to run on a rig.
 """
 
 from pathlib import Path
+import sys
 
 from eha_control.errors import UsageError
 
@@ -269,6 +270,8 @@ def run(args) -> int:
         except BagError as exc:
             raise UsageError(str(exc)) from None
     for rec in records:
+        if rec.damage:           # fitted on what was read; the user must know what was not
+            print(f'eha identify: warning: {rec.path}: {rec.damage}', file=sys.stderr)
         sign_check(rec)
     prior, tree = priors(args, records)
     try:

@@ -62,6 +62,9 @@ def run(args) -> int:
     try:
         run_ = read_run(args.bag, progress=reading)
         reading.close()
+        if run_.info.damaged:
+            print(f'eha replay-observer: warning: {args.bag}: {run_.info.summary()}',
+                  file=sys.stderr)
         if controller_params(run_.metadata) is None:
             print('eha replay-observer: warning: the bag stores no controller parameters; '
                   'replaying with the defaults (+ --set)', file=sys.stderr)

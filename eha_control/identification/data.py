@@ -55,6 +55,7 @@ class Record:
     metadata: Dict = field(default_factory=dict)
     report: List[str] = field(default_factory=list)   # what was found, one line each
     excluded: Dict[str, Tuple[int, int]] = field(default_factory=dict)  # why: (segments, samples)
+    damage: str = ''            # the bag's summary when it lost messages (truncated, not closed)
 
     @property
     def dt(self) -> float:
@@ -201,4 +202,5 @@ def load_record(path, u_max: Optional[float] = None,
             report.append(f'excluded {name}: {excluded[name][0]} segment(s), '
                           f'{excluded[name][1]} samples')
         valid &= ~mask
-    return Record(Path(path), t, y, p, ve, u, pieces, valid, metadata, report, excluded)
+    return Record(Path(path), t, y, p, ve, u, pieces, valid, metadata, report, excluded,
+                  run.info.summary() if run.info.damaged else '')
