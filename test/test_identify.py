@@ -132,10 +132,17 @@ def test_ftdotc_with_the_identified_model_tracks_as_with_the_true_one(identified
 
 
 def test_the_files_are_what_the_node_and_the_simulator_read(identified):
-    _, _, tmp, result = identified
+    _, scenario, tmp, result = identified
     params = load_params_file(tmp / 'model.yaml')
-    assert set(params) == {'model.' + k for k in MODEL_KEYS} == {
-        k for k in DEFAULT_PARAMS if k.startswith('model.')}
+    assert {k for k in params if k.startswith('model.')} == {'model.' + k for k in MODEL_KEYS} \
+        == {k for k in DEFAULT_PARAMS if k.startswith('model.')}
+    # the plausible window is the recorded rig's stroke, not the defaults' +-2 m
+    stroke = scenario.rig.stroke
+    half = 0.5 * (stroke.y_max - stroke.y_min)
+    assert set(params) - {'model.' + k for k in MODEL_KEYS} == {
+        'limits.position_min', 'limits.position_max'}
+    assert params['limits.position_min'] == pytest.approx(stroke.y_min - 0.05 * half)
+    assert params['limits.position_max'] == pytest.approx(stroke.y_max + 0.05 * half)
     validate(merged(params))
     text = (tmp / 'model.yaml').read_text()
     assert 'bag' in text and '1-sigma' in text and 'NRMSE' in text

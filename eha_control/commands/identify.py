@@ -91,6 +91,8 @@ def plan_overrides(scenario_name: str, sets: dict) -> dict:
     stroke, g = scenario.rig.stroke, scenario.controller_params
     if stroke is None:
         return {}
+    from eha_control.identification.model_file import plausible_positions
+
     centre, half = 0.5 * (stroke.y_max + stroke.y_min), 0.5 * (stroke.y_max - stroke.y_min)
     window = WINDOW_SHARE * half
     u_limit = float(sets.get('controller.identification.u_limit',
@@ -99,9 +101,7 @@ def plan_overrides(scenario_name: str, sets: dict) -> dict:
     c = 'controller.'
     derived = {
         c + 'identification.y_min': centre - window, c + 'identification.y_max': centre + window,
-        # plausible positions: the stroke and 5 % beyond (the stops' give, a sensor offset)
-        c + 'limits.position_min': stroke.y_min - 0.05 * half,
-        c + 'limits.position_max': stroke.y_max + 0.05 * half,
+        **{c + k: v for k, v in plausible_positions(stroke.y_min, stroke.y_max).items()},
         c + 'identification.u_limit': u_limit,
         c + 'identification.levels': [round(x * u_limit / 9.5, 4) for x in LEVELS],
         c + 'identification.dither_amplitude': DITHER_SHARE * float(g['u_max']),
@@ -247,7 +247,7 @@ def run(args) -> int:
     from eha_control.bag.reader import BagError
     from eha_control.identification.data import load_record
     from eha_control.identification.fit import identify
-    from eha_control.identification.model_file import record, write_model, write_rig
+    from eha_control.identification.model_file import record, rig_stroke, write_model, write_rig
 
     if args.plan is not None:
         return write_plan(args)
@@ -281,7 +281,7 @@ def run(args) -> int:
             from None
     bags = [str(b) for b in args.bags]
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    write_model(result, prior, bags, args.out)
+    write_model(result, prior, bags, args.out, rig_stroke(tree))
     rig_path = args.out.with_name(args.out.stem + '_rig.yaml')
     write_rig(result, prior, tree, bags, rig_path, round(float(records[0].dt), 9))
     png = args.out.with_suffix('.png')

@@ -30,7 +30,7 @@ from dataclasses import fields
 import json
 import math
 from pathlib import Path
-from typing import Dict, List
+from typing import Dict, List, Optional
 
 import yaml
 
@@ -54,6 +54,26 @@ def model_params(result: Identification, prior: Dict[str, float]) -> Dict[str, f
                   # the nominal model has one flow gain: the mean of the two directions
                   k_q=0.5 * (v('k_q_pos') + v('k_q_neg')))
     return {k: float(values[k]) for k in MODEL_KEYS}
+
+
+def plausible_positions(y_min: float, y_max: float) -> Dict[str, float]:
+    """Return the piston's plausible window: the stroke and 5 % of its half beyond.
+
+    The 5 % are the end stops' give and a sensor offset; the supervisor's jump
+    and range checks (``limits.*``) and the setpoint window follow from it.
+    """
+    half = 0.5 * (y_max - y_min)
+    return {'limits.position_min': y_min - 0.05 * half,
+            'limits.position_max': y_max + 0.05 * half}
+
+
+def rig_stroke(tree: Optional[dict]) -> Optional[tuple]:
+    """Return ``(y_min, y_max)`` of a rig tree's end stops, or None if it has none."""
+    try:
+        stroke = tree['stroke']
+        return float(stroke['y_min']), float(stroke['y_max'])
+    except (KeyError, TypeError, ValueError):
+        return None
 
 
 def _g(x: float) -> str:
@@ -106,11 +126,20 @@ def comments(result: Identification, prior: Dict[str, float], bags: List[str]) -
 
 
 def write_model(result: Identification, prior: Dict[str, float], bags: List[str],
-                path: Path) -> Dict[str, float]:
-    """Write the parameter file and the JSON record next to it; return model.*."""
+                path: Path, stroke: Optional[tuple] = None) -> Dict[str, float]:
+    """
+    Write the parameter file and the JSON record next to it; return model.*.
+
+    With the rig's ``stroke`` the file also sets the plausible window
+    (``limits.position_*``), so the node run on it watches and clamps to this
+    rig rather than to the defaults' +-2 m.
+    """
     model = model_params(result, prior)
-    body = yaml.safe_dump({'/**/ftdotc_node': {'ros__parameters': nest(
-        {'model.' + k: v for k, v in model.items()})}}, sort_keys=False)
+    flat = {'model.' + k: v for k, v in model.items()}
+    if stroke is not None:
+        flat.update(plausible_positions(*stroke))
+    body = yaml.safe_dump({'/**/ftdotc_node': {'ros__parameters': nest(flat)}},
+                          sort_keys=False)
     path.write_text('\n'.join(comments(result, prior, bags)) + '\n' + body)
     path.with_suffix('.json').write_text(
         json.dumps(record(result, prior, bags), indent=2) + '\n')
