@@ -229,14 +229,14 @@ def invalid_lifecycle_requests(b):
 
 
 def non_finite_controller_output(b):
-    """Overflow the law with a finite but absurd weight (c34 = 1e300): a named fault, 0 V."""
+    """Overflow the law with a finite but absurd supply pressure (1e300): a named fault, 0 V."""
     d = b.start_driver()
     assert b.wait(lambda: b.error_seen('non-finite controller output'), 20), b.log()[-1500:]
     t_first = d.sent[0][0]
     time.sleep(0.3)
     u = [c for _, c in b.commands_since(t_first)]
     assert len(u) > 20 and all(c == 0.0 for c in u)
-    assert 'non-finite controller output: u_unsat=' in b.log()
+    assert 'non-finite controller output: ' in b.log()
     return {'commands': len(u), 'nonzero': sum(1 for c in u if c != 0.0)}
 
 
@@ -433,7 +433,7 @@ NODE_FAULTS = [
     ('rig-killed-lockstep', ('loop:=lockstep',), rig_killed('lockstep')),
     ('rig-killed-realtime', (), rig_killed('realtime')),
     ('invalid-lifecycle-requests', ('u_max:=10.0', NO_LATCH), invalid_lifecycle_requests),
-    ('non-finite-controller-output', ('gains.c34:=1.0e300', NO_LATCH),
+    ('non-finite-controller-output', ('model.P_s:=1.0e300', NO_LATCH),
      non_finite_controller_output),
     ('stamps-ahead-0.1s-for-20-sets', ('u_max:=10.0', NO_LATCH), stamp_glitch(0.1, 300, 319)),
     ('stamps-back-20ms-for-20-sets', ('u_max:=10.0', NO_LATCH),

@@ -24,7 +24,8 @@ from eha_control.control.controllers import chain_gains, CONTROLLER_TYPES, make_
 from eha_control.control.law import BacksteppingLaw
 from eha_control.control.model import NominalModel
 from eha_control.control.params import (ALL_SPEC, CONTROLLERS, DEFAULT_PARAMS, flat, merged,
-                                        NODE_PARAMS, ParameterError, review, SPEC, typed)
+                                        NODE_PARAMS, ParameterError, review, SPEC, typed,
+                                        validate)
 from eha_control.control.scaling import resolve
 from eha_control.studies import benchmark, compare_controllers as comparison, tuning
 from eha_sim.params import load_rig
@@ -190,3 +191,18 @@ def test_retune_refuses_what_needs_a_reconfigure():
     ctrl, _, params = _running(steps=5)
     with pytest.raises(ParameterError, match='observer.beta2 = 20.0 violates the rule: needs'):
         ctrl.retune(typed(merged({**params, 'observer.beta2': 20.0})))
+
+
+# what is not a gain: exponents, times, filter constants, a share bounded by its range
+NOT_GAINS = {'observer.p', 'observer.q', 'gains.tau', 'gains.delta_t', 'pid.tf',
+             'gains.kv_cancel'}
+GAIN_GROUPS = ('gains.', 'observer.', 'bounds.', 'ofcdr.', 'eso.', 'pid.')
+
+
+@pytest.mark.parametrize('name', sorted(n for n in ALL_SPEC if n.startswith(GAIN_GROUPS)
+                                        and n not in NOT_GAINS))
+def test_every_gain_has_an_upper_bound_refused_with_its_rule(name):
+    with pytest.raises(ParameterError, match=f'parameter {name} = 1e[+]?300 violates the rule: '
+                       r'.*(must be <=|<=|< 1|below)'):
+        validate(merged({name: 1.0e300}))
+    assert ALL_SPEC[name].kind is float

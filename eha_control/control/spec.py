@@ -214,7 +214,23 @@ SCALES: Dict[str, Tuple[str, Callable[[Mapping[str, Any]], float]]] = {
                lambda p: 10.0 * p['model.omega_v'] * p['model.k_e'] * p['u_max']),
     's_acc': ('10 omega_v^2 k_e u_max, ten times the largest spool acceleration',
               lambda p: 10.0 * p['model.omega_v'] ** 2 * p['model.k_e'] * p['u_max']),
+    'opening': ('k_e u_max, the full spool opening', lambda p: p['model.k_e'] * p['u_max']),
+    # the Levant observers' bounds on a disturbance's rate: the largest value changing
+    # at the Nyquist rate
+    'jerk': ('10 P_s A_p / m x pi rate_hz', lambda p: 10.0 * p['model.P_s'] * p['model.A_p']
+             / p['model.m'] * math.pi * p['rate_hz']),
+    'p_acc': ('10 (2 beta_e k_q sqrt(P_s) / V0) k_e u_max x pi rate_hz',
+              lambda p: 20.0 * p['model.beta_e'] * p['model.k_q'] * math.sqrt(p['model.P_s'])
+              / p['model.V0'] * p['model.k_e'] * p['u_max'] * math.pi * p['rate_hz']),
+    's_jerk': ('10 omega_v^2 k_e u_max x pi rate_hz', lambda p: 10.0 * p['model.omega_v'] ** 2
+               * p['model.k_e'] * p['u_max'] * math.pi * p['rate_hz']),
 }
+# a weight or observer gain with no physical ceiling of its own: at most this many
+# times its value scaled from the model (docs/derivation.md 11); beta scales with
+# the observer's frequency, lambda with its 1.5th power, a weight with its square
+MODEL_FACTOR = 1000.0
+_SCALED_BY = _MODEL + ('sensors.sigma_y', 'sensors.sigma_p_load', 'sensors.sigma_spool',
+                       'observer.p', 'observer.q')
 
 
 def at_most(scale: str) -> Rule:
@@ -227,6 +243,26 @@ def at_most(scale: str) -> Rule:
         except (ArithmeticError, ValueError):
             return True            # the model's own rules name a broken model
     return Rule(ok, lambda p: f'must be <= {what} = {limit(p):.6g}', uses=_MODEL)
+
+
+def at_most_unit(name: str) -> Rule:
+    """A per-unit PID gain: at most ten times unity (1 = the loop gain K fed back or forward)."""
+    return within(0.0, 10.0, f'{name} <= 10, ten times unity per unit of K')
+
+
+def within_model(name: str) -> Rule:
+    """Return the rule value <= MODEL_FACTOR x the value scaled from the model."""
+    def limit(p) -> float:
+        from eha_control.control.scaling import scaled_defaults   # scaling imports spec
+        return MODEL_FACTOR * scaled_defaults(p)[name]
+
+    def ok(v, p) -> bool:
+        try:
+            return v <= limit(p)
+        except (ArithmeticError, ValueError):
+            return True            # the model's own rules name a broken model
+    return Rule(ok, lambda p: f'must be <= {MODEL_FACTOR:g} x its value scaled from the model '
+                f'= {limit(p):.6g}', uses=_SCALED_BY)
 
 
 def _gain(name: str, default: float, unit: str, description: str, *rules: Rule,
@@ -291,19 +327,19 @@ class Gains:
     phi5: float = param(0.0, '1/s', 'boundary layer of tanh(x5~/phi5)', above(0.0, _LAYER),
                         at_most('s_rate'), change=LIVE, scaled=True)
     c23: float = param(0.0, '', 'Lyapunov weight of the pressure stage (derivation G7)',
-                       above(0.0, _WEIGHT), change=LIVE, scaled=True)
+                       above(0.0, _WEIGHT), within_model('gains.c23'), change=LIVE, scaled=True)
     c34: float = param(0.0, '', 'Lyapunov weight of the spool position stage (G7)',
-                       above(0.0, _WEIGHT), change=LIVE, scaled=True)
+                       above(0.0, _WEIGHT), within_model('gains.c34'), change=LIVE, scaled=True)
     c45: float = param(0.0, '', 'Lyapunov weight of the spool rate stage (G7)',
-                       above(0.0, _WEIGHT), change=LIVE, scaled=True)
+                       above(0.0, _WEIGHT), within_model('gains.c45'), change=LIVE, scaled=True)
     antiwindup: float = param(0.0, '1/s', 'rate of the anti-windup state zeta (0 = off; '
                               'derivation 5a)',
                               at_least(0.0, 'anti-windup rate must be >= 0 (0 = off)'),
-                              change=LIVE)
+                              at_most('nyquist'), change=LIVE)
     dz_width: float = param(0.0, 'v_e', 'smoothing width of the dead-zone inverse '
                             '(derivation 6)',
                             above(0.0, 'smoothing width of the dead-zone inverse > 0'),
-                            change=LIVE, scaled=True)
+                            at_most('opening'), change=LIVE, scaled=True)
     dz_filter_omega: float = param(0.0, 'rad/s', 'bandwidth of the command filter of the '
                                    'dead-zone offset', above(0.0), below_nyquist(), scaled=True)
     kv_cancel: float = param(0.0, '', 'share of the hydraulic coupling k_v s2 the law cancels '
@@ -328,11 +364,14 @@ class Bounds:
     k5: float = param(1500.0, '1/s^2', 'bound k_5 > |Delta_5| (spool bias, eta_ve)',
                       above(0.0, _BOUND), at_most('s_acc'), change=LIVE)
     phi2: float = param(0.05, 'm/s', 'boundary layer of k_2 tanh(E2~/phi2)',
-                        above(0.0, _LAYER), change=LIVE)
+                        above(0.0, _LAYER), at_most('speed'),
+                        change=LIVE)
     phi3: float = param(1.0e5, 'Pa', 'boundary layer of k_3 tanh(x3~/phi3)',
-                        above(0.0, _LAYER), change=LIVE)
+                        above(0.0, _LAYER), at_most('pressure'),
+                        change=LIVE)
     phi5: float = param(20.0, '1/s', 'boundary layer of k_5 tanh(x5~/phi5)',
-                        above(0.0, _LAYER), change=LIVE)
+                        above(0.0, _LAYER), at_most('s_rate'),
+                        change=LIVE)
     omega_pos: float = param(800.0, 'rad/s', 'velocity observer poles without Delta_hat '
                              '(biased by 2 |Delta_2| / omega_pos, so faster)',
                              above(0.0), below_nyquist(), search=(100.0, 2800.0))
@@ -348,7 +387,7 @@ def _class_k(i: int) -> Rule:
 def _lam(i: int, search=None):
     return param(0.0, '', f'sqrt gain lambda_{i} of alpha_{i}(r) = lambda r^1/2 + kappa r '
                  '(G12)', at_least(0.0, f'alpha_{i}(r) must be class K: lambda >= 0'),
-                 _class_k(i), search=search, scaled=True)
+                 _class_k(i), within_model(f'observer.lambda{i}'), search=search, scaled=True)
 
 
 def _kappa(i: int):
@@ -375,11 +414,14 @@ class Observer:
                         lambda p: f'p > q, so q must be < p = {p["observer.p"]} (16)',
                         uses=('observer.p',)))
     beta2: float = param(0.0, '', 'beta_2 of (16), velocity channel',
-                         above(0.0, 'beta > 0 (16)'), scaled=True)
+                         above(0.0, 'beta > 0 (16)'), within_model('observer.beta2'),
+                         scaled=True)
     beta3: float = param(0.0, '', 'beta_3 of (16), pressure channel',
-                         above(0.0, 'beta > 0 (16)'), scaled=True)
+                         above(0.0, 'beta > 0 (16)'), within_model('observer.beta3'),
+                         scaled=True)
     beta5: float = param(0.0, '', 'beta_5 of (16), spool channel',
-                         above(0.0, 'beta > 0 (16)'), scaled=True)
+                         above(0.0, 'beta > 0 (16)'), within_model('observer.beta5'),
+                         scaled=True)
     lambda2: float = _lam(2, search=(30.0, 3000.0))
     lambda3: float = _lam(3)
     lambda5: float = _lam(5)
@@ -409,11 +451,11 @@ class Ofcdr:
     PREFIX: ClassVar[str] = 'ofcdr.'
 
     L_pos: float = param(1000.0, 'm/s^3', 'bound on |dDelta_2/dt|, position channel',
-                         above(0.0), search=(10.0, 1.0e5))
+                         above(0.0), at_most('jerk'), search=(10.0, 1.0e5))
     L_pressure: float = param(1.0e10, 'Pa/s^2', 'bound on |dDelta_3/dt|, pressure channel',
-                              above(0.0), search=(1.0e8, 1.0e12))
+                              above(0.0), at_most('p_acc'), search=(1.0e8, 1.0e12))
     L_spool: float = param(1.0e4, '1/s^3', 'bound on |dDelta_5/dt|, spool channel',
-                           above(0.0), search=(1.0e2, 1.0e6))
+                           above(0.0), at_most('s_jerk'), search=(1.0e2, 1.0e6))
 
 
 @dataclass(frozen=True)
@@ -446,11 +488,13 @@ class Pid:
                            lambda p: f'must be <= (2 omega_h)^2 = {SCALES["w_h"][1](p) ** 2:.6g}',
                            uses=_MODEL), change=LIVE, search=(0.1, 1.0e4))
     kd: float = param(0.0, '', 'derivative gain (on the filtered measurement)',
-                      at_least(0.0, _PID), change=LIVE, search=(1.0e-3, 3.0))
+                      at_least(0.0, _PID), at_most_unit('kd'), change=LIVE,
+                      search=(1.0e-3, 3.0))
     tf: float = param(0.005, 's', 'time constant of the derivative filter', above(0.0))
-    kff: float = param(1.0, '', 'velocity feed-forward gain', at_least(0.0, _PID), change=LIVE)
+    kff: float = param(1.0, '', 'velocity feed-forward gain', at_least(0.0, _PID),
+                       at_most_unit('kff'), change=LIVE)
     kaw: float = param(1.0, '', 'back-calculation anti-windup gain', at_least(0.0, _PID),
-                       change=LIVE)
+                       at_most_unit('kaw'), change=LIVE)
 
 
 def _per_amplitude() -> Rule:
