@@ -296,7 +296,7 @@ def test_a_second_commander_latches_at_once():
 
 
 def test_a_non_finite_controller_output_is_a_fault_not_a_silent_0_V():
-    params = dict(DEFAULT_PARAMS, **{'model.P_s': 1.0e300})   # overflows the law (gains are bounded)
+    params = dict(DEFAULT_PARAMS, **{'model.P_s': 1.0e300})   # overflows the law
     sup = Supervisor(make_controller(params), lockstep=True)
     sup.activate()
     out = None
