@@ -456,6 +456,114 @@ def _nrmse(sim: np.ndarray, meas: np.ndarray) -> float:
     return float(np.sqrt(np.mean((sim - meas) ** 2)) / spread) if spread > 0 else math.inf
 
 
+class _Estimates:
+    """The estimates as they are made: each kept, or its prior with the reason."""
+
+    def __init__(self, prior: Dict[str, float], pieces, dt: float, report: List[str]):
+        self.prior, self.pieces, self.dt, self.report = prior, pieces, dt, report
+        self.est: Dict[str, Estimate] = {}
+        self.delay = 0
+
+    def put(self, name: str, value: float, sigma: float, source: str, why: str = '') -> None:
+        """Keep an estimate, or its prior where it is not finite or not determined."""
+        p = self.prior[name if name not in ('k_q_pos', 'k_q_neg') else 'k_q']
+        why = why or _undetermined(name, value, sigma)
+        if why:
+            self.est[name] = Estimate(name, p, abs(p) if p else 1.0, p, UNITS[name], False,
+                                      why, source)
+        else:
+            self.est[name] = Estimate(name, float(value), float(sigma), p, UNITS[name], True,
+                                      '', source)
+
+    def refit(self, names, fit, source: str) -> None:
+        """Put ``fit()``'s estimates; again with the undetermined ones at their prior."""
+        value, sigma = fit(())
+        for name in names:
+            self.put(name, value[name], sigma[name], source)
+        fixed = [n for n in names if not self.est[n].identified]
+        if fixed and len(fixed) < len(names):
+            # what the data do not determine stays at its prior: the others again, given it
+            value, sigma = fit(fixed)
+            for name in names:
+                if name not in fixed:
+                    self.put(name, value[name], sigma[name],
+                             f'{source}, ' + ', '.join(fixed) + ' at the prior')
+
+    def spool(self) -> None:
+        """Spool: output error against the recorded command."""
+        names = ('omega_v', 'zeta_v', 'k_e', 'bias')
+        u_all = np.concatenate([r.u[lo:hi][r.valid[lo:hi]] for r, lo, hi in self.pieces])
+        if np.std(u_all) < 1e-3:
+            why = f'the command hardly varies (std {np.std(u_all):.2g} V)'
+            for name in names:
+                self.put(name, math.nan, math.nan, 'spool output error', why)
+            return
+
+        def fit(fixed):
+            if not fixed:
+                value, sigma, self.delay, _ = fit_spool(self.pieces, self.prior, self.dt)
+            else:
+                value, sigma, _, _ = fit_spool(self.pieces, self.prior, self.dt, fixed,
+                                               (self.delay,))
+            return value, sigma
+        self.refit(names, fit, 'spool output error')
+        if self.delay:
+            self.report.append(f'the spool answers the command {self.delay} sample(s) late: '
+                               'the model simulates that delay')
+
+    def flow(self) -> None:
+        """Flow: equation error of the pressure equation."""
+        prior = self.prior
+        segs = [_filtered(r, lo, hi, self.dt, prior) for r, lo, hi in self.pieces]
+        ve = np.concatenate([s['ve_raw'][s['keep']] for s in segs])
+        count = {'pos': int(np.count_nonzero(ve > prior['deadzone_pos'] + 0.05)),
+                 'neg': int(np.count_nonzero(ve < -prior['deadzone_neg'] - 0.05))}
+        value, sigma = fit_flow(segs, prior, self.dt)
+        c = value[4]
+        lack = {side: n < MIN_OPEN_SAMPLES for side, n in count.items()}
+        for i, name in enumerate(('k_q_pos', 'k_q_neg', 'deadzone_pos', 'deadzone_neg')):
+            side = name.split('_')[-1]
+            why = (f'only {count[side]} samples with the spool open in the '
+                   f'{"positive" if side == "pos" else "negative"} direction '
+                   f'(needs {MIN_OPEN_SAMPLES})' if lack[side] else '')
+            self.put(name, value[i], sigma[i], 'flow equation error', why)
+        beta = prior['V0'] / (2.0 * c)
+        self.put('beta_e', beta, beta * sigma[4] / c, 'flow equation error',
+                 'the spool never opened' if all(lack.values()) else '')
+
+    def force(self) -> None:
+        """Force balance: equation error of the piston's motion."""
+        names = ('m', 'b', 'coulomb', 'breakaway')
+        fsegs = [_force_data(r, lo, hi, self.dt, self.prior) for r, lo, hi in self.pieces]
+        moving = sum(int(s['keep'].sum()) for s in fsegs)
+        if moving < MIN_MOVING:
+            why = (f'only {moving} samples with the piston moving (|v| > {V_STILL:g} m/s, '
+                   f'needs {MIN_MOVING})')
+            for name in names:
+                self.put(name, math.nan, math.nan, 'force equation error', why)
+            return
+
+        def fit(fixed):
+            value, sigma, _ = fit_force_balance(fsegs, self.prior, tuple(fixed))
+            return dict(zip(names, value)), dict(zip(names, sigma))
+        self.refit(names, fit, 'force equation error')
+
+
+def _undetermined(name: str, value: float, sigma: float) -> str:
+    """Return why an estimate is not kept ('' if it is)."""
+    limit = MAX_RELATIVE.get(name, MAX_RELATIVE['default'])
+    if not (math.isfinite(value) and math.isfinite(sigma)):
+        return 'the fit did not converge to a finite value'
+    if name == 'bias':
+        return (f'sigma {sigma:.3g} > {BIAS_MAX_SIGMA:g} v_e: the command does not vary enough'
+                if sigma > BIAS_MAX_SIGMA else '')
+    if not (value > 0.0 and sigma / value <= limit) \
+            and not (name.startswith('deadzone') and sigma <= 0.01):
+        return (f'relative uncertainty {sigma / abs(value) if value else math.inf:.2g} > '
+                f'{limit:g}: the excitation does not determine it')
+    return ''
+
+
 def identify(records: Sequence[Record], prior: Dict[str, float], holdout: float = 0.25,
              free_run_seconds: float = 5.0,
              progress: Optional[Callable[[str], None]] = None) -> Identification:
@@ -475,105 +583,22 @@ def identify(records: Sequence[Record], prior: Dict[str, float], holdout: float 
     if max(dts) - min(dts) > 1e-6 * dt:
         report.append(f'the bags have different sample periods ({min(dts):g} to {max(dts):g}'
                       f' s): fitted at {dt:g} s')
-    fit_pieces = [(r, lo, hi) for r, lo, hi, part in _split(records, holdout) if part == 'fit']
-    held = [(r, lo, hi) for r, lo, hi, part in _split(records, holdout) if part == 'held_out']
+    split = list(_split(records, holdout))
+    fit_pieces = [(r, lo, hi) for r, lo, hi, part in split if part == 'fit']
+    held = [(r, lo, hi) for r, lo, hi, part in split if part == 'held_out']
     if not fit_pieces:
         raise ValueError('no gap-free piece long enough to fit')
-    est: Dict[str, Estimate] = {}
-
-    def put(name, value, sigma, source, why=''):
-        p = prior[name if name not in ('k_q_pos', 'k_q_neg') else 'k_q']
-        limit = MAX_RELATIVE.get(name, MAX_RELATIVE['default'])
-        if not why and not (math.isfinite(value) and math.isfinite(sigma)):
-            why = 'the fit did not converge to a finite value'
-        if not why and name == 'bias' and sigma > BIAS_MAX_SIGMA:
-            why = f'sigma {sigma:.3g} > {BIAS_MAX_SIGMA:g} v_e: the command does not vary enough'
-        elif not why and name != 'bias' and not (value > 0.0 and sigma / value <= limit) \
-                and not (name.startswith('deadzone') and sigma <= 0.01):
-            why = (f'relative uncertainty {sigma / abs(value) if value else math.inf:.2g} > '
-                   f'{limit:g}: the excitation does not determine it')
-        if why:
-            est[name] = Estimate(name, p, abs(p) if p else 1.0, p, UNITS[name], False, why,
-                                 source)
-        else:
-            est[name] = Estimate(name, float(value), float(sigma), p, UNITS[name], True, '',
-                                 source)
-
-    # spool: output error against the recorded command
-    say('spool')
-    u_all = np.concatenate([r.u[lo:hi][r.valid[lo:hi]] for r, lo, hi in fit_pieces])
-    if np.std(u_all) < 1e-3:
-        why = f'the command hardly varies (std {np.std(u_all):.2g} V)'
-        for name in ('omega_v', 'zeta_v', 'k_e', 'bias'):
-            put(name, math.nan, math.nan, 'spool output error', why)
-        delay = 0
-    else:
-        names = ('omega_v', 'zeta_v', 'k_e', 'bias')
-        value, sigma, delay, _ = fit_spool(fit_pieces, prior, dt)
-        for name in names:
-            put(name, value[name], sigma[name], 'spool output error')
-        fixed = [n for n in names if not est[n].identified]
-        if fixed and len(fixed) < len(names):
-            # the others again, given what stays at its prior
-            value, sigma, _, _ = fit_spool(fit_pieces, prior, dt, fixed, (delay,))
-            for name in names:
-                if name not in fixed:
-                    put(name, value[name], sigma[name],
-                        'spool output error, ' + ', '.join(fixed) + ' at the prior')
-        if delay:
-            report.append(f'the spool answers the command {delay} sample(s) late: the model '
-                          f'simulates that delay')
-
-    # flow: equation error of the pressure equation
-    say('flow')
-    segs = [_filtered(r, lo, hi, dt, prior) for r, lo, hi in fit_pieces]
-    ve = np.concatenate([s['ve_raw'][s['keep']] for s in segs])
-    n_pos = int(np.count_nonzero(ve > prior['deadzone_pos'] + 0.05))
-    n_neg = int(np.count_nonzero(ve < -prior['deadzone_neg'] - 0.05))
-    value, sigma = fit_flow(segs, prior, dt)
-    c = value[4]
-    lack = {'pos': n_pos < MIN_OPEN_SAMPLES, 'neg': n_neg < MIN_OPEN_SAMPLES}
-    for i, name in enumerate(('k_q_pos', 'k_q_neg', 'deadzone_pos', 'deadzone_neg')):
-        side = name.split('_')[-1]
-        count = n_pos if side == 'pos' else n_neg
-        why = (f'only {count} samples with the spool open in the '
-               f'{"positive" if side == "pos" else "negative"} direction '
-               f'(needs {MIN_OPEN_SAMPLES})' if lack[side] else '')
-        put(name, value[i], sigma[i], 'flow equation error', why)
-    beta = prior['V0'] / (2.0 * c)
-    put('beta_e', beta, beta * sigma[4] / c, 'flow equation error',
-        'the spool never opened' if all(lack.values()) else '')
-
-    # force balance
-    say('force')
-    fsegs = [_force_data(r, lo, hi, dt, prior) for r, lo, hi in fit_pieces]
-    moving = sum(int(s['keep'].sum()) for s in fsegs)
-    if moving < MIN_MOVING:
-        why = (f'only {moving} samples with the piston moving (|v| > {V_STILL:g} m/s, '
-               f'needs {MIN_MOVING})')
-        for name in ('m', 'b', 'coulomb', 'breakaway'):
-            put(name, math.nan, math.nan, 'force equation error', why)
-    else:
-        names = ('m', 'b', 'coulomb', 'breakaway')
-        value, sigma, _ = fit_force_balance(fsegs, prior)
-        for i, name in enumerate(names):
-            put(name, value[i], sigma[i], 'force equation error')
-        fixed = [n for n in names if not est[n].identified]
-        if fixed and len(fixed) < len(names):
-            # what the data do not determine stays at its prior: the others again, given it
-            value, sigma, _ = fit_force_balance(fsegs, prior, fixed)
-            for i, name in enumerate(names):
-                if name not in fixed:
-                    put(name, value[i], sigma[i], 'force equation error, '
-                        + ', '.join(fixed) + ' at the prior')
-    for name, e in est.items():
+    fit = _Estimates(prior, fit_pieces, dt, report)
+    for stage in (fit.spool, fit.flow, fit.force):
+        say(stage.__name__)
+        stage()
+    for name, e in fit.est.items():
         if not e.identified:
             report.append(f'{name} not identified: {e.why}; prior {e.prior:.4g} kept')
-
-    noise = {name: float(np.median([_noise(getattr(r, attr)[lo:hi])
+    noise = {name: float(np.median([_noise(getattr(r, name)[lo:hi])
                                     for r, lo, hi in fit_pieces]))
-             for name, attr in (('y', 'y'), ('p_load', 'p_load'), ('spool', 'spool'))}
-    result = Identification(est, delay, noise, {}, report, list(records))
+             for name in ('y', 'p_load', 'spool')}
+    result = Identification(fit.est, fit.delay, noise, {}, report, list(records))
     say('quality')
     _quality(result, prior, held, dt, free_run_seconds)
     return result
