@@ -112,48 +112,60 @@ def load_record(path, u_max: Optional[float] = None,
     parameter), ``stroke`` the end stops (default: the recorded rig's, if any).
     """
     run = read_run(path)
+    report: List[str] = []
+    t, grid, (y, p, ve, u) = _samples(run, path, report)
+    incomplete = ~(np.isfinite(y) & np.isfinite(p) & np.isfinite(ve) & np.isfinite(u))
+    if incomplete.any():
+        report.append(f'{int(incomplete.sum())} sample(s) lack y, P_L or v_e of their stamp '
+                      'or are not finite: the data are split there')
+    pieces = _pieces(path, t, grid, incomplete, run.topic(contract.PISTON).topic, report)
+    metadata = dict(run.metadata)
+    limits = _recorded_limits(metadata, u_max, stroke, report)
+    valid, excluded = _exclusions(y, p, u, incomplete, limits, report)
+    return Record(Path(path), t, y, p, ve, u, pieces, valid, metadata, report, excluded,
+                  run.info.summary() if run.info.damaged else '')
+
+
+def _samples(run, path, report: List[str]):
+    """Return (t, stamps, (y, P_L, v_e, u)) on the piston's stamps, first to last command."""
     need = (contract.PISTON, contract.LOAD_PRESSURE, contract.SPOOL, contract.VALVE_COMMAND)
     missing = [contract.topic(run.namespace, t) for t in need if not run.has(t)]
     if missing:
         raise BagError(f'{path}: no messages on {", ".join(missing)}: eha identify needs '
                        'y, P_L, v_e and u')
-    tds = {t: run.topic(t) for t in need}
-    report: List[str] = []
-    for td in tds.values():
+    piston, lp, sp, cmd = (run.topic(t) for t in need)
+    for td in (piston, lp, sp, cmd):
         report.extend(_stamp_problems(td.topic, td))
-    grid = np.unique(tds[contract.PISTON].stamp_ns)
-    piston, lp, sp, cmd = (tds[t] for t in need)
-    y = _on_grid(piston, piston.joint('piston'), grid, exact=True)
-    p = _on_grid(lp, lp.fields['fluid_pressure'], grid, exact=True)
-    ve = _on_grid(sp, sp.joint('spool'), grid, exact=True)
-    u = _on_grid(cmd, cmd.joint('valve', 'effort'), grid, exact=False)
+    grid = np.unique(piston.stamp_ns)
+    columns = (_on_grid(piston, piston.joint('piston'), grid, exact=True),
+               _on_grid(lp, lp.fields['fluid_pressure'], grid, exact=True),
+               _on_grid(sp, sp.joint('spool'), grid, exact=True),
+               _on_grid(cmd, cmd.joint('valve', 'effort'), grid, exact=False))
     answered = np.isin(grid, cmd.stamp_ns)
-    t = grid * 1e-9
     # the time base: from the first commanded sample to the last
     first = int(np.argmax(answered)) if answered.any() else len(grid)
     last = len(grid) - int(np.argmax(answered[::-1])) if answered.any() else 0
     sl = slice(first, last)
-    t, y, p, ve, u, answered = t[sl], y[sl], p[sl], ve[sl], u[sl], answered[sl]
-    if len(t) < MIN_SEGMENT:
-        raise BagError(f'{path}: {len(t)} commanded samples; identification needs at least '
-                       f'{MIN_SEGMENT}')
-    unanswered = int(np.count_nonzero(~answered))
+    if last - first < MIN_SEGMENT:
+        raise BagError(f'{path}: {max(last - first, 0)} commanded samples; identification '
+                       f'needs at least {MIN_SEGMENT}')
+    unanswered = int(np.count_nonzero(~answered[sl]))
     if unanswered:
         report.append(f'{cmd.topic}: {unanswered} sample(s) without a command of their stamp '
                       '(the previous command is held)')
-    incomplete = ~(np.isfinite(y) & np.isfinite(p) & np.isfinite(ve) & np.isfinite(u))
-    if incomplete.any():
-        report.append(f'{int(incomplete.sum())} sample(s) lack y, P_L or v_e of their stamp '
-                      'or are not finite: the data are split there')
-    dt_ns = np.diff(grid[sl])
+    return grid[sl] * 1e-9, grid[sl], tuple(c[sl] for c in columns)
+
+
+def _pieces(path, t, grid, incomplete, topic: str, report: List[str]) -> List[Tuple[int, int]]:
+    """Return the gap-free [start, end) pieces of complete samples, MIN_SEGMENT or longer."""
+    dt_ns = np.diff(grid)
     period = float(np.median(dt_ns))
     gaps = np.flatnonzero(dt_ns > GAP_FACTOR * period)
     if len(gaps):
         worst = int(np.argmax(dt_ns[gaps]))
-        report.append(f'{len(gaps)} gap(s) in the stamps of {piston.topic} (longest '
+        report.append(f'{len(gaps)} gap(s) in the stamps of {topic} (longest '
                       f'{dt_ns[gaps][worst] * 1e-9:.4f} s at {t[gaps[worst]]:.4f} s, period '
                       f'{period * 1e-9:.4g} s): the data are split there')
-    # gap-free pieces of complete samples
     breaks = np.zeros(len(t), bool)
     breaks[gaps + 1] = True
     pieces, start, short = [], None, 0
@@ -171,7 +183,12 @@ def load_record(path, u_max: Optional[float] = None,
         report.append(f'{short} gap-free piece(s) shorter than {MIN_SEGMENT} samples dropped')
     if not pieces:
         raise BagError(f'{path}: no gap-free piece of {MIN_SEGMENT} samples or more')
-    metadata = dict(run.metadata)
+    return pieces
+
+
+def _recorded_limits(metadata: Dict, u_max: Optional[float],
+                     stroke: Optional[Tuple[float, float]], report: List[str]):
+    """Return (u_max, stroke, P_s): given, or from the run's parameters and rig."""
     params = metadata.get('controller_params') or {}
     if not isinstance(params, dict):
         report.append('run metadata controller_params is not a mapping: not used')
@@ -187,7 +204,12 @@ def load_record(path, u_max: Optional[float] = None,
     if stroke is None and isinstance(rig.get('stroke'), dict):
         stroke = (float(rig['stroke']['y_min']), float(rig['stroke']['y_max']))
     plant = rig.get('plant') if isinstance(rig.get('plant'), dict) else {}
-    p_s = float(params.get('model.P_s', plant.get('P_s', math.inf)))
+    return u_max, stroke, float(params.get('model.P_s', plant.get('P_s', math.inf)))
+
+
+def _exclusions(y, p, u, incomplete, limits, report: List[str]):
+    """Return (valid, excluded): samples saturated, at P_s or at a stroke end are not fitted."""
+    u_max, stroke, p_s = limits
     valid = ~incomplete
     excluded = {}
     why = {'saturated': np.abs(np.nan_to_num(u)) >= u_max * (1.0 - 1e-9),
@@ -202,5 +224,4 @@ def load_record(path, u_max: Optional[float] = None,
             report.append(f'excluded {name}: {excluded[name][0]} segment(s), '
                           f'{excluded[name][1]} samples')
         valid &= ~mask
-    return Record(Path(path), t, y, p, ve, u, pieces, valid, metadata, report, excluded,
-                  run.info.summary() if run.info.damaged else '')
+    return valid, excluded
