@@ -450,9 +450,23 @@ def plot_run(traj: Trajectory, out: Path, ctx: Optional[PlotContext] = None) -> 
     ctx = ctx or PlotContext()
     out.mkdir(parents=True, exist_ok=True)
     t = _rel_t(traj)
-    t0 = float(traj['t'][0]) if len(traj) else 0.0
     paths = []
+    for name, figure in (('position', _position_figure), ('errors', _errors_figure),
+                         ('command', _command_figure), ('pressures', _pressures_figure),
+                         ('observer', _observer_figure), ('timing', _timing_figure),
+                         ('start', _start_figure)):
+        fig = figure(plt, t, traj, ctx)
+        paths.append(_save(fig, out / f'{name}.png'))
+    paths.append(plot_dashboard(traj, out / 'dashboard.png', ctx))
+    return paths
 
+
+def _after_start(t) -> float:
+    """The time after which the steady tracking shows (the start transient's scale hides it)."""
+    return min(1.0, 0.2 * float(t[-1])) if len(t) else 0.0
+
+
+def _position_figure(plt, t, traj, ctx):
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
     panel_position(a1, t, traj, ctx)
     panel_velocity(a2, t, traj, ctx)
@@ -460,14 +474,15 @@ def plot_run(traj: Trajectory, out: Path, ctx: Optional[PlotContext] = None) -> 
     _grid((a1, a2))
     _finish(fig, ctx, f'Position and velocity against the reference (v: {ctx.velocity})'
             if ctx.velocity else 'Position and velocity against the reference')
-    paths.append(_save(fig, out / 'position.png'))
+    return fig
 
+
+def _errors_figure(plt, t, traj, ctx):
     fig, axes = plt.subplots(2, 2, figsize=(13, 6.5), sharex='col',
                              gridspec_kw={'width_ratios': [3, 2]})
     panel_e1(axes[0, 0], t, traj, ctx)
     panel_e2(axes[1, 0], t, traj, ctx)
-    # the steady tracking, which the start transient's scale hides
-    after = min(1.0, 0.2 * float(t[-1])) if len(t) else 0.0
+    after = _after_start(t)
     sel = t >= after
     e1, e2 = _e1_e2(traj)
     for a, e, label, colour in ((axes[0, 1], e1, 'e1 [mm]', 'tab:red'),
@@ -481,16 +496,20 @@ def plot_run(traj: Trajectory, out: Path, ctx: Optional[PlotContext] = None) -> 
         a.set_xlabel('time [s]')
     _grid(axes)
     _finish(fig, ctx, 'Tracking errors')
-    paths.append(_save(fig, out / 'errors.png'))
+    return fig
 
+
+def _command_figure(plt, t, traj, ctx):
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
     panel_command(a1, t, traj, ctx)
     panel_spool(a2, t, traj, ctx)
     a2.set_xlabel('time [s]')
     _grid((a1, a2))
     _finish(fig, ctx, 'Valve command and spool response')
-    paths.append(_save(fig, out / 'command.png'))
+    return fig
 
+
+def _pressures_figure(plt, t, traj, ctx):
     if any(c in traj for c in ('p_a', 'p_b', 'p_s')):
         # absolute chamber pressures on their own axis: P_L is small beside P_s
         fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
@@ -506,10 +525,12 @@ def plot_run(traj: Trajectory, out: Path, ctx: Optional[PlotContext] = None) -> 
         ax.set_xlabel('time [s]')
         _grid(ax)
     _finish(fig, ctx, 'Pressures')
-    paths.append(_save(fig, out / 'pressures.png'))
+    return fig
 
+
+def _observer_figure(plt, t, traj, ctx):
     fig, axes = plt.subplots(3, 2, figsize=(12, 8), sharex='col')
-    after = min(1.0, 0.2 * float(t[-1])) if len(t) else 0.0
+    after = _after_start(t)
     for row, (ch, unit, scale) in enumerate(_CHANNELS):
         panel_observer(axes[row, 0], t, traj, ctx, ch, unit, scale)
         panel_observer(axes[row, 1], t, traj, ctx, ch, unit, scale, after=after)
@@ -522,16 +543,21 @@ def plot_run(traj: Trajectory, out: Path, ctx: Optional[PlotContext] = None) -> 
     _grid(axes)
     _finish(fig, ctx, 'Observer estimates ' + (
         'against truth' if has_truth else '(no ground truth in this bag)'))
-    paths.append(_save(fig, out / 'observer.png'))
+    return fig
 
+
+def _timing_figure(plt, t, traj, ctx):
+    t0 = float(traj['t'][0]) if len(traj) else 0.0
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(13, 7.5), sharex=True)
     panel_period(a1, ctx, t0, legend_outside=True)
     panel_latency(a2, ctx, t0, legend_outside=True)
     a2.set_xlabel('time [s]')
     _grid((a1, a2))
     _finish(fig, ctx, 'Loop timing over the run (misses marked)')
-    paths.append(_save(fig, out / 'timing.png'))
+    return fig
 
+
+def _start_figure(plt, t, traj, ctx):
     zoom = min(ctx.zoom, float(t[-1])) if len(t) else ctx.zoom
     fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True)
     panel_position(axes[0, 0], t, traj, ctx, zoom=zoom)
@@ -542,10 +568,7 @@ def plot_run(traj: Trajectory, out: Path, ctx: Optional[PlotContext] = None) -> 
         a.set_xlabel('time [s]')
     _grid(axes)
     _finish(fig, ctx, f'The start (first {zoom:g} s, which dominates J)')
-    paths.append(_save(fig, out / 'start.png'))
-
-    paths.append(plot_dashboard(traj, out / 'dashboard.png', ctx))
-    return paths
+    return fig
 
 
 def _summary_text(ctx: PlotContext) -> str:
