@@ -64,77 +64,16 @@ def loop_timing(run: Run) -> Dict[str, object]:
     out: Dict[str, object] = {}
     piston = run.topic(contract.PISTON)
     stamps = np.unique(piston.stamp_ns)
-    steps = np.zeros(0, dtype=np.int64)
+    steps, steps_recv = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     if run.has(contract.CONTROLLER_STATE):
         st = run.topic(contract.CONTROLLER_STATE)
         steps, first = np.unique(st.stamp_ns, return_index=True)
         steps_recv = np.maximum.accumulate(st.receive_ns[first])
-    nominal = None
-    if len(stamps) > 2:
-        periods = np.diff(stamps) * 1e-9
-        nominal = float(np.median(periods))
-        # the rig's missed periods while controlled (a wait before the first step is none)
-        ctl = stamps[stamps >= steps[0]] if len(steps) else stamps
-        missed = int(np.sum(missed_periods(np.diff(ctl) * 1e-9, nominal))) if nominal else 0
-        expected = max(len(ctl) - 1, 0) + missed
-        jitter = np.abs(periods - nominal)
-        out['measurement_period'] = {
-            'nominal': nominal, 'rate_hz': 1.0 / nominal if nominal > 0 else None,
-            'samples': int(len(stamps)), 'missed': missed,
-            'missed_fraction': missed / expected if expected else 0.0,
-            'jitter_median': float(np.median(jitter)),
-            'jitter_p99': float(np.percentile(jitter, 99)),
-            'jitter_max': float(np.max(jitter)),
-        }
-        out['_periods'] = periods
-        out['_period_t'] = stamps[1:] * 1e-9          # when each period ended
+    nominal = _measurement_period(out, stamps, steps)
     if len(steps):
-        rate = _rate_hz(run.metadata)
-        dt = 1.0 / rate if rate else nominal
-        gaps = missed_periods(np.diff(steps) * 1e-9, dt) if dt else np.zeros(len(steps) - 1)
-        # the gap with an activation in it (the controller was inactive) misses none:
-        # the largest near its status, which may be logged after the first step
-        tol = ACTIVATION_TOLERANCE * 1e9
-        for w in activation_times(run.diagnostics, run.namespace):
-            lo = max(int(np.searchsorted(steps_recv, w - tol)) - 1, 0)
-            hi = min(int(np.searchsorted(steps_recv, w + tol, side='right')), len(gaps))
-            if lo < hi:
-                gaps[lo + int(np.argmax(np.diff(steps[lo:hi + 1])))] = 0
-        missed = int(np.sum(gaps))
-        drops = (run.recorder or {}).get('drops') or {}
-        out['steps'] = {
-            'count': int(len(steps)), 'nominal': dt, 'missed': missed,
-            'missed_fraction': missed / (len(steps) + missed),
-            'first': int(steps[0]) * 1e-9, 'last': int(steps[-1]) * 1e-9,
-            # steps the node took that the bag lacks: here they count as missed
-            'dropped_by_recorder': int(drops.get(
-                contract.topic(run.namespace, contract.CONTROLLER_STATE), 0)),
-        }
+        _steps(out, run, steps, steps_recv, nominal)
     if run.has(contract.VALVE_COMMAND):
-        cmd = run.topic(contract.VALVE_COMMAND)
-        answered = np.isin(stamps, cmd.stamp_ns)
-        first = int(cmd.stamp_ns.min())
-        after = stamps >= first
-        n_after = int(after.sum())
-        out['_unanswered_t'] = stamps[after & ~answered] * 1e-9
-        out['commands'] = {
-            'count': int(len(cmd)), 'answered': int(answered.sum()),
-            'unanswered_after_first': int(n_after - answered[after].sum()),
-            'unanswered_fraction': float(1 - answered[after].mean()) if n_after else None,
-        }
-        # Observed latency: receive of the first command of a stamp - receive of
-        # the measurement it answers (the exit's safe command repeats a stamp)
-        p_order = np.argsort(piston.stamp_ns, kind='stable')
-        ps, pr = piston.stamp_ns[p_order], piston.receive_ns[p_order]
-        c_order = np.argsort(cmd.receive_ns, kind='stable')
-        cs, first_of = np.unique(cmd.stamp_ns[c_order], return_index=True)
-        cr = cmd.receive_ns[c_order][first_of]
-        idx = np.searchsorted(ps, cs)
-        ok = (idx < len(ps)) & (ps[np.minimum(idx, len(ps) - 1)] == cs)
-        lat = (cr[ok] - pr[idx[ok]]) * 1e-9
-        out['latency_observed'] = spread(lat)
-        out['_latency_observed'] = lat
-        out['_latency_observed_t'] = cs[ok] * 1e-9
+        _commands(out, piston, run.topic(contract.VALVE_COMMAND), stamps)
     if run.has(contract.CONTROLLER_STATE):
         st = run.topic(contract.CONTROLLER_STATE)
         for key, name in (('latency', 'latency_reported'), ('period', 'controller_period'),
@@ -149,6 +88,82 @@ def loop_timing(run: Run) -> Dict[str, object]:
         out['recorder'] = {'drops': int(sum(drops.values())) if drops else 0,
                            'drops_by_topic': {k: v for k, v in drops.items() if v}}
     return out
+
+
+def _measurement_period(out: Dict[str, object], stamps, steps) -> Optional[float]:
+    """Add the rig's period, misses and jitter to ``out``; return the nominal period."""
+    if len(stamps) <= 2:
+        return None
+    periods = np.diff(stamps) * 1e-9
+    nominal = float(np.median(periods))
+    # the rig's missed periods while controlled (a wait before the first step is none)
+    ctl = stamps[stamps >= steps[0]] if len(steps) else stamps
+    missed = int(np.sum(missed_periods(np.diff(ctl) * 1e-9, nominal))) if nominal else 0
+    expected = max(len(ctl) - 1, 0) + missed
+    jitter = np.abs(periods - nominal)
+    out['measurement_period'] = {
+        'nominal': nominal, 'rate_hz': 1.0 / nominal if nominal > 0 else None,
+        'samples': int(len(stamps)), 'missed': missed,
+        'missed_fraction': missed / expected if expected else 0.0,
+        'jitter_median': float(np.median(jitter)),
+        'jitter_p99': float(np.percentile(jitter, 99)),
+        'jitter_max': float(np.max(jitter)),
+    }
+    out['_periods'] = periods
+    out['_period_t'] = stamps[1:] * 1e-9          # when each period ended
+    return nominal
+
+
+def _steps(out: Dict[str, object], run: Run, steps, steps_recv, nominal) -> None:
+    """Add the controller's steps and missed periods (from its first step) to ``out``."""
+    rate = _rate_hz(run.metadata)
+    dt = 1.0 / rate if rate else nominal
+    gaps = missed_periods(np.diff(steps) * 1e-9, dt) if dt else np.zeros(len(steps) - 1)
+    # the gap with an activation in it (the controller was inactive) misses none:
+    # the largest near its status, which may be logged after the first step
+    tol = ACTIVATION_TOLERANCE * 1e9
+    for w in activation_times(run.diagnostics, run.namespace):
+        lo = max(int(np.searchsorted(steps_recv, w - tol)) - 1, 0)
+        hi = min(int(np.searchsorted(steps_recv, w + tol, side='right')), len(gaps))
+        if lo < hi:
+            gaps[lo + int(np.argmax(np.diff(steps[lo:hi + 1])))] = 0
+    missed = int(np.sum(gaps))
+    drops = (run.recorder or {}).get('drops') or {}
+    out['steps'] = {
+        'count': int(len(steps)), 'nominal': dt, 'missed': missed,
+        'missed_fraction': missed / (len(steps) + missed),
+        'first': int(steps[0]) * 1e-9, 'last': int(steps[-1]) * 1e-9,
+        # steps the node took that the bag lacks: here they count as missed
+        'dropped_by_recorder': int(drops.get(
+            contract.topic(run.namespace, contract.CONTROLLER_STATE), 0)),
+    }
+
+
+def _commands(out: Dict[str, object], piston, cmd, stamps) -> None:
+    """Add the commands' answered share and the observed latency to ``out``."""
+    answered = np.isin(stamps, cmd.stamp_ns)
+    first = int(cmd.stamp_ns.min())
+    after = stamps >= first
+    n_after = int(after.sum())
+    out['_unanswered_t'] = stamps[after & ~answered] * 1e-9
+    out['commands'] = {
+        'count': int(len(cmd)), 'answered': int(answered.sum()),
+        'unanswered_after_first': int(n_after - answered[after].sum()),
+        'unanswered_fraction': float(1 - answered[after].mean()) if n_after else None,
+    }
+    # Observed latency: receive of the first command of a stamp - receive of
+    # the measurement it answers (the exit's safe command repeats a stamp)
+    p_order = np.argsort(piston.stamp_ns, kind='stable')
+    ps, pr = piston.stamp_ns[p_order], piston.receive_ns[p_order]
+    c_order = np.argsort(cmd.receive_ns, kind='stable')
+    cs, first_of = np.unique(cmd.stamp_ns[c_order], return_index=True)
+    cr = cmd.receive_ns[c_order][first_of]
+    idx = np.searchsorted(ps, cs)
+    ok = (idx < len(ps)) & (ps[np.minimum(idx, len(ps) - 1)] == cs)
+    lat = (cr[ok] - pr[idx[ok]]) * 1e-9
+    out['latency_observed'] = spread(lat)
+    out['_latency_observed'] = lat
+    out['_latency_observed_t'] = cs[ok] * 1e-9
 
 
 def _rate_hz(meta: Dict) -> Optional[float]:
