@@ -24,8 +24,9 @@ bag for the analysis tools.  Each sample k becomes, all stamped t_k:
 ``/diagnostics`` once a second.  Log (receive) times are ``t0_ns`` + the stamp + the delay.
 """
 
+from dataclasses import dataclass
 import struct
-from typing import Dict, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 
@@ -77,73 +78,27 @@ def write_trajectory_bag(traj: Trajectory, path, metadata: Optional[Dict] = None
                          load_pressure: bool = True,
                          drop_commands: Sequence[int] = (), progress=None, **writer_kw) -> dict:
     """Write ``traj`` to a new bag at ``path``; return the per-topic message counts."""
-    def tp(name):
-        return contract.topic(namespace, name)
-
     meta = {'package': 'eha_control', 'version': __version__, 'source': 'synthetic'}
     meta.update(metadata or {})
     n = len(traj)
     stamps = np.round(np.asarray(traj['t']) * 1e9).astype(np.int64)
-    has_truth = truth and 'd2' in traj
-    state_names = [f for f in contract.CONTROLLER_STATE_FIELDS
-                   if f in traj or f in ('e1', 'e2', 'period', 'compute_time', 'latency')]
-    period = np.diff(stamps, prepend=stamps[0] - (stamps[1] - stamps[0] if n > 1 else 0)) * 1e-9
-    derived = {'e1': traj['y'] - traj['y_ref'], 'e2': traj['v'] - traj['v_ref'],
-               'period': period, 'compute_time': np.full(n, 40e-6),
-               'latency': np.full(n, command_delay - measure_delay)}
-    state_cols = np.column_stack([derived[f] if f in derived else traj[f] for f in state_names])
-    truth_names = [f for f in contract.SIM_TRUTH_FIELDS
-                   if (f == 'velocity' and 'v' in traj) or f in traj]
-    if has_truth:
-        truth_cols = np.column_stack([traj['v'] if f == 'velocity' else traj[f]
-                                      for f in truth_names])
-    piston = JointStateTemplate(['piston'])
-    spool = JointStateTemplate(['spool'])
-    valve = JointStateTemplate(['valve'], kind='effort')
-    state = JointStateTemplate(state_names)
-    truth_t = JointStateTemplate(truth_names) if has_truth else None
-    dm, dc = int(measure_delay * 1e9), int(command_delay * 1e9)
+    streams = _streams(traj, stamps, namespace, int(measure_delay * 1e9),
+                       int(command_delay * 1e9), command_delay - measure_delay,
+                       truth=truth and 'd2' in traj, clock=clock, load_pressure=load_pressure)
     dropped = set(int(i) for i in drop_commands)
-    y, p, s, u = (np.asarray(traj[c]) for c in ('y', 'p_load', 'spool', 'u'))
-    chambers = [(tp(name), np.asarray(traj[col])) for name, col in contract.OPTIONAL_PRESSURES
-                if col in traj]
+    dc = int(command_delay * 1e9)
     with BagWriter(path, metadata=meta, **writer_kw) as w:
-        for name, typ in ((contract.PISTON, contract.JOINT_STATE),
-                          (contract.LOAD_PRESSURE, contract.FLUID_PRESSURE),
-                          (contract.SPOOL, contract.JOINT_STATE),
-                          (contract.VALVE_COMMAND, contract.JOINT_STATE),
-                          (contract.CONTROLLER_STATE, contract.JOINT_STATE)):
-            if name != contract.LOAD_PRESSURE or load_pressure:
-                w.add_topic(tp(name), typ)
-        for name, _ in chambers:
-            w.add_topic(name, contract.FLUID_PRESSURE)
-        if has_truth:
-            w.add_topic(tp(contract.SIM_TRUTH), contract.JOINT_STATE)
-        if clock:
-            w.add_topic(contract.CLOCK, contract.CLOCK_TYPE)
+        for stream in sorted(streams, key=lambda x: x.rank):     # the topics' order
+            w.add_topic(stream.topic, stream.type)
         if diagnostics:
             w.add_topic(contract.DIAGNOSTICS, contract.DIAGNOSTIC_ARRAY)
-        t_piston, t_lp, t_spool = tp(contract.PISTON), tp(contract.LOAD_PRESSURE), tp(
-            contract.SPOOL)
-        t_cmd, t_state, t_truth = tp(contract.VALVE_COMMAND), tp(contract.CONTROLLER_STATE), tp(
-            contract.SIM_TRUTH)
         next_diag = stamps[0] if n else 0
         for k in range(n):
             st = int(stamps[k])
             r = t0_ns + st
-            if clock:
-                w.write(contract.CLOCK, r, encode_clock(st))
-            w.write(t_piston, r + dm, piston.encode(st, (y[k],)))
-            if load_pressure:
-                w.write(t_lp, r + dm, encode_fluid_pressure(st, p[k]))
-            for name, col in chambers:
-                w.write(name, r + dm, encode_fluid_pressure(st, col[k]))
-            w.write(t_spool, r + dm, spool.encode(st, (s[k],)))
-            if has_truth:
-                w.write(t_truth, r + dm, truth_t.encode(st, truth_cols[k]))
-            if k not in dropped:
-                w.write(t_cmd, r + dc, valve.encode(st, (u[k],)))
-                w.write(t_state, r + dc, state.encode(st, state_cols[k]))
+            for stream in streams:                                # the messages' order
+                if not (stream.command and k in dropped):
+                    w.write(stream.topic, r + stream.delay, stream.encode(k, st))
             if diagnostics and st >= next_diag:
                 w.write(contract.DIAGNOSTICS, r + dc, _diagnostic(st, 0, 'ok'))
                 next_diag += 1_000_000_000
@@ -151,6 +106,72 @@ def write_trajectory_bag(traj: Trajectory, path, metadata: Optional[Dict] = None
                 progress(k, n)
         counts = dict(w.counts)
     return counts
+
+
+@dataclass
+class _Stream:
+    """One topic of a synthetic bag: where it is registered, its delay, its encoder."""
+
+    rank: int
+    topic: str
+    type: str
+    delay: int
+    encode: Callable[[int, int], bytes]    # (sample, stamp) -> CDR
+    command: bool = False                   # dropped with drop_commands
+
+
+def _streams(traj: Trajectory, stamps, namespace: str, dm: int, dc: int, latency: float, *,
+             truth: bool, clock: bool, load_pressure: bool) -> List[_Stream]:
+    """Return the bag's per-sample topics in the order their messages are written."""
+    def tp(name):
+        return contract.topic(namespace, name)
+
+    y, p, s, u = (np.asarray(traj[c]) for c in ('y', 'p_load', 'spool', 'u'))
+    piston, spool = JointStateTemplate(['piston']), JointStateTemplate(['spool'])
+    valve = JointStateTemplate(['valve'], kind='effort')
+    state_names, state_cols = _state_columns(traj, stamps, latency)
+    state = JointStateTemplate(state_names)
+    out = []
+    if clock:
+        out.append(_Stream(7, contract.CLOCK, contract.CLOCK_TYPE, 0,
+                           lambda k, st: encode_clock(st)))
+    out.append(_Stream(0, tp(contract.PISTON), contract.JOINT_STATE, dm,
+                       lambda k, st: piston.encode(st, (y[k],))))
+    if load_pressure:
+        out.append(_Stream(1, tp(contract.LOAD_PRESSURE), contract.FLUID_PRESSURE, dm,
+                           lambda k, st: encode_fluid_pressure(st, p[k])))
+    for name, col in contract.OPTIONAL_PRESSURES:
+        if col in traj:
+            values = np.asarray(traj[col])
+            out.append(_Stream(5, tp(name), contract.FLUID_PRESSURE, dm,
+                               lambda k, st, v=values: encode_fluid_pressure(st, v[k])))
+    out.append(_Stream(2, tp(contract.SPOOL), contract.JOINT_STATE, dm,
+                       lambda k, st: spool.encode(st, (s[k],))))
+    if truth:
+        truth_names = [f for f in contract.SIM_TRUTH_FIELDS
+                       if (f == 'velocity' and 'v' in traj) or f in traj]
+        truth_cols = np.column_stack([traj['v'] if f == 'velocity' else traj[f]
+                                      for f in truth_names])
+        truth_t = JointStateTemplate(truth_names)
+        out.append(_Stream(6, tp(contract.SIM_TRUTH), contract.JOINT_STATE, dm,
+                           lambda k, st: truth_t.encode(st, truth_cols[k])))
+    out.append(_Stream(3, tp(contract.VALVE_COMMAND), contract.JOINT_STATE, dc,
+                       lambda k, st: valve.encode(st, (u[k],)), command=True))
+    out.append(_Stream(4, tp(contract.CONTROLLER_STATE), contract.JOINT_STATE, dc,
+                       lambda k, st: state.encode(st, state_cols[k]), command=True))
+    return out
+
+
+def _state_columns(traj: Trajectory, stamps, latency: float):
+    """Return the controller-state fields and their columns (errors, period, timing)."""
+    n = len(traj)
+    names = [f for f in contract.CONTROLLER_STATE_FIELDS
+             if f in traj or f in ('e1', 'e2', 'period', 'compute_time', 'latency')]
+    period = np.diff(stamps, prepend=stamps[0] - (stamps[1] - stamps[0] if n > 1 else 0)) * 1e-9
+    derived = {'e1': traj['y'] - traj['y_ref'], 'e2': traj['v'] - traj['v_ref'],
+               'period': period, 'compute_time': np.full(n, 40e-6),
+               'latency': np.full(n, latency)}
+    return names, np.column_stack([derived[f] if f in derived else traj[f] for f in names])
 
 
 def synthetic_trajectory(duration: float = 2.0, rate: float = 1000.0, seed: int = 0,
