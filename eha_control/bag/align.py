@@ -131,6 +131,20 @@ def _first_stamp(td: TopicData, mask: Optional[np.ndarray] = None) -> int:
     return int(s.min()) if len(s) else np.iinfo(np.int64).max
 
 
+class _Columns:
+    """The aligned columns as they are put, each with the topic it came from."""
+
+    def __init__(self, grid: np.ndarray):
+        self.grid = grid
+        self.cols: Dict[str, np.ndarray] = {}
+        self.sources: Dict[str, TopicData] = {}
+
+    def put(self, name: str, td: TopicData, values: Optional[np.ndarray]) -> None:
+        if values is not None:
+            self.cols[name] = zoh(td, values, self.grid)
+            self.sources[name] = td
+
+
 def trajectory_from_run(run: Run, area_ratio: Optional[float] = None) -> Trajectory:
     """
     Align a run's contract topics on the measurement stamps (see module doc).
@@ -138,65 +152,20 @@ def trajectory_from_run(run: Run, area_ratio: Optional[float] = None) -> Traject
     ``area_ratio`` (A_B / A_A): for P_L from P_A and P_B; default the run
     metadata's ``area_ratio``, else ``contract.AREA_RATIO``.
     """
-    if area_ratio is None:
-        area_ratio = run.metadata.get('area_ratio', contract.AREA_RATIO)
-    if isinstance(area_ratio, bool) or not isinstance(area_ratio, (int, float)) or not (
-            math.isfinite(area_ratio) and area_ratio > 0):
-        raise BagError(f'area_ratio {area_ratio!r}: must be a number > 0 (A_B / A_A)')
+    area_ratio = _area_ratio(run, area_ratio)
     check_contract(run)
     piston = run.topic(contract.PISTON)
-    grid = np.unique(piston.stamp_ns)
-    cols: Dict[str, np.ndarray] = {}
-    sources = {}
-
-    def put(name: str, td: TopicData, values: Optional[np.ndarray]) -> None:
-        if values is not None:
-            cols[name] = zoh(td, values, grid)
-            sources[name] = td
-
-    put('y', piston, piston.joint('piston'))
-    info = {}
-    for name, col in contract.OPTIONAL_PRESSURES:
-        if run.has(name):
-            td = run.topic(name)
-            put(col, td, td.fields.get('fluid_pressure'))
-    if run.has(contract.LOAD_PRESSURE):
-        lp = run.topic(contract.LOAD_PRESSURE)
-        put('p_load', lp, lp.fields.get('fluid_pressure'))
-        info['p_load'] = f'{lp.topic} (P_L as the driver measured it)'
-    else:
-        cols['p_load'] = cols['p_a'] - area_ratio * cols['p_b']
-        sources['p_load'] = max((sources['p_a'], sources['p_b']), key=_first_stamp)
-        info['p_load'] = f'P_A - {area_ratio:g} P_B (no load_pressure in the bag)'
-    info['area_ratio'] = f'{area_ratio:g}'
+    c = _Columns(np.unique(piston.stamp_ns))
+    c.put('y', piston, piston.joint('piston'))
+    info = _pressures(run, c, area_ratio)
     sp = run.topic(contract.SPOOL)
-    put('spool', sp, sp.joint('spool'))
+    c.put('spool', sp, sp.joint('spool'))
     cmd = run.topic(contract.VALVE_COMMAND)
-    put('u', cmd, cmd.joint('valve', 'effort'))
-    st = run.topic(contract.CONTROLLER_STATE)
-    for name in ('y_ref', 'v_ref') + STATE_COLUMNS:
-        put(name, st, st.fields.get('position.' + name))
-    for name in ('y_ref', 'v_ref'):
-        if name not in cols:
-            raise BagError(f'{run.path}: {st.topic} has no {name!r} field '
-                           f'(fields: {sorted(st.fields)})')
-    if run.has(contract.SIM_TRUTH):
-        tr = run.topic(contract.SIM_TRUTH)
-        put('v', tr, tr.fields.get('position.velocity'))
-        for name in TRUTH_COLUMNS:
-            put(name, tr, tr.fields.get('position.' + name))
-    t_all = grid * 1e-9
-    ok = np.isfinite(cols['y'])
-    v_diff = np.full(len(grid), np.nan)
-    if ok.any():
-        v_diff[ok] = velocity_from_position(t_all[ok], cols['y'][ok])
-    cols['v_diff'] = v_diff
-    if 'v' in cols:
-        info['velocity'] = f'true velocity ({contract.topic(run.namespace, contract.SIM_TRUTH)})'
-    else:
-        cols['v'] = v_diff.copy()
-        info['velocity'] = differentiator_label(t_all[ok])
-    start = max(_first_stamp(sources[c]) for c in ('y', 'p_load', 'spool', 'u', 'y_ref'))
+    c.put('u', cmd, cmd.joint('valve', 'effort'))
+    _state_and_truth(run, c)
+    info['velocity'] = _velocity(run, c)
+    grid, cols = c.grid, c.cols
+    start = max(_first_stamp(c.sources[n]) for n in ('y', 'p_load', 'spool', 'u', 'y_ref'))
     end = int(cmd.stamp_ns.max())
     keep = (grid >= start) & (grid <= end)
     if not keep.any():
@@ -204,6 +173,65 @@ def trajectory_from_run(run: Run, area_ratio: Optional[float] = None) -> Traject
     out = {'t': grid[keep] * 1e-9}
     out.update({k: v[keep] for k, v in cols.items()})
     return Trajectory(out, info)
+
+
+def _area_ratio(run: Run, area_ratio: Optional[float]) -> float:
+    """Return A_B / A_A: given, or the run metadata's, or the contract's; refuse a bad one."""
+    if area_ratio is None:
+        area_ratio = run.metadata.get('area_ratio', contract.AREA_RATIO)
+    if isinstance(area_ratio, bool) or not isinstance(area_ratio, (int, float)) or not (
+            math.isfinite(area_ratio) and area_ratio > 0):
+        raise BagError(f'area_ratio {area_ratio!r}: must be a number > 0 (A_B / A_A)')
+    return area_ratio
+
+
+def _pressures(run: Run, c: _Columns, area_ratio: float) -> Dict[str, str]:
+    """Put the chamber pressures and P_L (measured, or P_A - ratio P_B); return the info."""
+    info = {}
+    for name, col in contract.OPTIONAL_PRESSURES:
+        if run.has(name):
+            td = run.topic(name)
+            c.put(col, td, td.fields.get('fluid_pressure'))
+    if run.has(contract.LOAD_PRESSURE):
+        lp = run.topic(contract.LOAD_PRESSURE)
+        c.put('p_load', lp, lp.fields.get('fluid_pressure'))
+        info['p_load'] = f'{lp.topic} (P_L as the driver measured it)'
+    else:
+        c.cols['p_load'] = c.cols['p_a'] - area_ratio * c.cols['p_b']
+        c.sources['p_load'] = max((c.sources['p_a'], c.sources['p_b']), key=_first_stamp)
+        info['p_load'] = f'P_A - {area_ratio:g} P_B (no load_pressure in the bag)'
+    info['area_ratio'] = f'{area_ratio:g}'
+    return info
+
+
+def _state_and_truth(run: Run, c: _Columns) -> None:
+    """Put the controller's state (the reference is required) and the simulator's truth."""
+    st = run.topic(contract.CONTROLLER_STATE)
+    for name in ('y_ref', 'v_ref') + STATE_COLUMNS:
+        c.put(name, st, st.fields.get('position.' + name))
+    for name in ('y_ref', 'v_ref'):
+        if name not in c.cols:
+            raise BagError(f'{run.path}: {st.topic} has no {name!r} field '
+                           f'(fields: {sorted(st.fields)})')
+    if run.has(contract.SIM_TRUTH):
+        tr = run.topic(contract.SIM_TRUTH)
+        c.put('v', tr, tr.fields.get('position.velocity'))
+        for name in TRUTH_COLUMNS:
+            c.put(name, tr, tr.fields.get('position.' + name))
+
+
+def _velocity(run: Run, c: _Columns) -> str:
+    """Put v_diff (and v, where no truth gives it); return where v comes from."""
+    t_all = c.grid * 1e-9
+    ok = np.isfinite(c.cols['y'])
+    v_diff = np.full(len(c.grid), np.nan)
+    if ok.any():
+        v_diff[ok] = velocity_from_position(t_all[ok], c.cols['y'][ok])
+    c.cols['v_diff'] = v_diff
+    if 'v' in c.cols:
+        return f'true velocity ({contract.topic(run.namespace, contract.SIM_TRUTH)})'
+    c.cols['v'] = v_diff.copy()
+    return differentiator_label(t_all[ok])
 
 
 def read_trajectory(path, progress=None, area_ratio: Optional[float] = None) -> Trajectory:
