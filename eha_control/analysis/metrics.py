@@ -184,6 +184,24 @@ def compute_metrics(traj: Trajectory, band_e1: float = BAND_E1,
     m: Dict[str, Any] = {'duration': float(t[-1] - t[0]) if len(t) else 0.0,
                          'samples': len(t), 'finite': finite,
                          'band_e1': band_e1, 'band_e2': band_e2}
+    _tracking(m, traj, band_e1, band_e2)
+    sat = _command(m, traj, u_limit)
+    if domain_events is not None:
+        m['domain_events'] = int(domain_events)
+    max_e1 = m.get('max_abs_e1_after_1s')
+    m['diverged'] = bool(
+        not finite or (domain_events is not None and domain_events > 0)
+        or (closed_loop and sat is not None and sat > DIVERGED_SAT_FRACTION)
+        or (closed_loop and max_e1 is not None and not max_e1 <= DIVERGED_E1_BOUND))
+    for ch in ('d2', 'd3', 'd5'):
+        if ch in traj and ch + '_hat' in traj:
+            _observer(m, traj, ch)
+    return {k: (_json_float(v) if isinstance(v, float) else v) for k, v in m.items()}
+
+
+def _tracking(m: Dict[str, Any], traj: Trajectory, band_e1: float, band_e2: float) -> None:
+    """Add the errors' RMS, bounds, convergence times and the paper's J to ``m``."""
+    t = traj['t']
     if 'y_ref' in traj and 'y' in traj:
         e1 = traj['y'] - traj['y_ref']
         after = t >= t[0] + 1.0
@@ -199,35 +217,34 @@ def compute_metrics(traj: Trajectory, band_e1: float = BAND_E1,
             # The paper's Table 2 index: Euclidean norm of the two RMS errors
             # over the run (its numbers match this, not the infinity norm).
             m['J'] = math.hypot(m['rms_e1'], m['rms_e2'])
-    if 'u' in traj:
-        u = traj['u']
-        m['u_rms'] = rms(u)
-        m['u_max'] = float(np.max(np.abs(u))) if len(u) else None
-        m['u_tv'] = float(np.sum(np.abs(np.diff(u))))
-    sat = None
-    if 'u' in traj and u_limit is not None:
-        after = t >= t[0] + 1.0
-        sat = (float(np.mean(np.abs(traj['u'][after]) >= SAT_LEVEL * u_limit))
-               if after.any() else 0.0)
-        m['sat_frac_after_1s'] = sat
-    if domain_events is not None:
-        m['domain_events'] = int(domain_events)
-    max_e1 = m.get('max_abs_e1_after_1s')
-    m['diverged'] = bool(
-        not finite or (domain_events is not None and domain_events > 0)
-        or (closed_loop and sat is not None and sat > DIVERGED_SAT_FRACTION)
-        or (closed_loop and max_e1 is not None and not max_e1 <= DIVERGED_E1_BOUND))
-    for ch in ('d2', 'd3', 'd5'):
-        if ch in traj and ch + '_hat' in traj:
-            err = traj[ch + '_hat'] - traj[ch]
-            band = BAND_D_FRACTION * float(np.max(np.abs(traj[ch])))
-            m['rmse_' + ch] = rms(err)
-            m['band_' + ch] = band
-            m['t_conv_' + ch] = convergence_time(t, err, band) - t[0]
-            # the paper's convergence times are first entries into the band
-            t_in = first_entry_time(t, err, band)
-            m['t_enter_' + ch] = t_in - t[0]
-            after = t >= t_in
-            m['inband_' + ch] = (float(np.mean(np.abs(err[after]) <= band))
-                                 if after.any() else 0.0)
-    return {k: (_json_float(v) if isinstance(v, float) else v) for k, v in m.items()}
+
+
+def _command(m: Dict[str, Any], traj: Trajectory, u_limit: Optional[float]) -> Optional[float]:
+    """Add the command's RMS, peak, total variation and saturation; return the latter."""
+    if 'u' not in traj:
+        return None
+    u, t = traj['u'], traj['t']
+    m['u_rms'] = rms(u)
+    m['u_max'] = float(np.max(np.abs(u))) if len(u) else None
+    m['u_tv'] = float(np.sum(np.abs(np.diff(u))))
+    if u_limit is None:
+        return None
+    after = t >= t[0] + 1.0
+    sat = float(np.mean(np.abs(u[after]) >= SAT_LEVEL * u_limit)) if after.any() else 0.0
+    m['sat_frac_after_1s'] = sat
+    return sat
+
+
+def _observer(m: Dict[str, Any], traj: Trajectory, ch: str) -> None:
+    """Add one disturbance estimate's RMSE, band, convergence and in-band share."""
+    t = traj['t']
+    err = traj[ch + '_hat'] - traj[ch]
+    band = BAND_D_FRACTION * float(np.max(np.abs(traj[ch])))
+    m['rmse_' + ch] = rms(err)
+    m['band_' + ch] = band
+    m['t_conv_' + ch] = convergence_time(t, err, band) - t[0]
+    # the paper's convergence times are first entries into the band
+    t_in = first_entry_time(t, err, band)
+    m['t_enter_' + ch] = t_in - t[0]
+    after = t >= t_in
+    m['inband_' + ch] = float(np.mean(np.abs(err[after]) <= band)) if after.any() else 0.0
