@@ -65,43 +65,11 @@ def recover(src, dst) -> Dict[str, int]:
     are skipped (their definitions cannot be re-hashed here).
     """
     files, meta = bag_files(Path(src))
-    schemas: Dict[int, str] = {}
-    channels: Dict[int, mrec.Channel] = {}
-    ts = typestore()
-    # The run parameters: metadata.yaml, else the MCAP metadata record that
-    # BagWriter puts before the first message.
-    metadata: Dict[str, Dict[str, str]] = {}
-    with open(files[0], 'rb') as fh:
-        try:
-            for rec in StreamReader(fh).records:
-                if isinstance(rec, mrec.Metadata):
-                    metadata[rec.name] = dict(rec.metadata)
-                elif isinstance(rec, (mrec.Message, mrec.Chunk)):
-                    break
-        except EndOfFile:
-            pass
-    run_meta = _run_metadata(meta, metadata)
     counts: Dict[str, int] = {}
-    w = BagWriter(dst, metadata=run_meta or None)
+    w = BagWriter(dst, metadata=_run_metadata(meta, _mcap_metadata(files[0])) or None)
     try:
         for f in files:
-            schemas.clear()      # each file of a split bag numbers its own
-            channels.clear()
-            for rec in _records(f):
-                if isinstance(rec, mrec.Schema):
-                    schemas[rec.id] = rec.name
-                elif isinstance(rec, mrec.Channel):
-                    channels[rec.id] = rec
-                elif isinstance(rec, mrec.Message):
-                    ch = channels.get(rec.channel_id)
-                    typ = schemas.get(ch.schema_id) if ch else None
-                    if typ is None or typ not in ts.fielddefs:
-                        continue
-                    if ch.topic not in counts:
-                        w.add_topic(ch.topic, typ)
-                        counts[ch.topic] = 0
-                    w.write(ch.topic, rec.log_time, rec.data)
-                    counts[ch.topic] += 1
+            _copy(f, w, counts)
     except BaseException:
         w.abort()                # no half-copied bag that looks complete
         shutil.rmtree(dst, ignore_errors=True)
@@ -110,3 +78,40 @@ def recover(src, dst) -> Dict[str, int]:
     if not counts:
         raise BagError(f'{src}: no complete message to recover')
     return counts
+
+
+def _mcap_metadata(path) -> Dict[str, Dict[str, str]]:
+    """Return the MCAP metadata records BagWriter puts before the first message."""
+    metadata: Dict[str, Dict[str, str]] = {}
+    with open(path, 'rb') as fh:
+        try:
+            for rec in StreamReader(fh).records:
+                if isinstance(rec, mrec.Metadata):
+                    metadata[rec.name] = dict(rec.metadata)
+                elif isinstance(rec, (mrec.Message, mrec.Chunk)):
+                    break
+        except EndOfFile:
+            pass
+    return metadata
+
+
+def _copy(path, w: BagWriter, counts: Dict[str, int]) -> None:
+    """Write every complete message of one file whose type the typestore knows."""
+    ts = typestore()
+    schemas: Dict[int, str] = {}          # each file of a split bag numbers its own
+    channels: Dict[int, mrec.Channel] = {}
+    for rec in _records(path):
+        if isinstance(rec, mrec.Schema):
+            schemas[rec.id] = rec.name
+        elif isinstance(rec, mrec.Channel):
+            channels[rec.id] = rec
+        elif isinstance(rec, mrec.Message):
+            ch = channels.get(rec.channel_id)
+            typ = schemas.get(ch.schema_id) if ch else None
+            if typ is None or typ not in ts.fielddefs:
+                continue
+            if ch.topic not in counts:
+                w.add_topic(ch.topic, typ)
+                counts[ch.topic] = 0
+            w.write(ch.topic, rec.log_time, rec.data)
+            counts[ch.topic] += 1
