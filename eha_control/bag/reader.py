@@ -573,6 +573,36 @@ def check_chunk(path: Path, k: int, offset: int, rec: mrec.Chunk) -> bytes:
     return raw
 
 
+def _record(path: Path, sc: _Scanner, op: int, body: bytes, good: int, chunks: int) -> int:
+    """Take one top-level record other than a message; return the chunks it adds (0, 1)."""
+    try:
+        if op == OP_CHUNK:
+            sc.chunk(check_chunk(path, chunks, good, mrec.Chunk.read(_stream(body))))
+            return 1
+        if op == OP_SCHEMA:
+            sc.schema(mrec.Schema.read(_stream(body)))
+        elif op == OP_CHANNEL:
+            sc.channel(mrec.Channel.read(_stream(body)))
+        elif op == OP_METADATA:
+            rec = mrec.Metadata.read(_stream(body))
+            sc.metadata[rec.name] = dict(rec.metadata)
+        elif op == OP_DATA_END:
+            stored = mrec.DataEnd.read(_stream(body)).data_section_crc
+            # one pass over the bytes before it (page cache): cheaper than a CRC per
+            # field read
+            crc = _crc_of(path, good) if stored else 0
+            if crc != stored:
+                raise BagCorrupt(
+                    f'{path}: the data section (bytes 0 to {good}) fails its CRC '
+                    f'(stored {stored:08x}, computed {crc:08x}): {CORRUPT_ADVICE}')
+    except (ValueError, UnicodeDecodeError) as exc:
+        if isinstance(exc, BagError):
+            raise
+        # a record whose fields are not what they say (a string not UTF-8, ...)
+        raise BagCorrupt(f'{path}: unreadable record after byte {good}: {exc}') from None
+    return 0
+
+
 def _scan_file(path: Path, sc: _Scanner, info: BagInfo, progress: Optional[Progress],
                done_before: int, total: int) -> None:
     """Walk one MCAP file's top-level records with struct; check every chunk's CRC."""
@@ -605,35 +635,11 @@ def _scan_file(path: Path, sc: _Scanner, info: BagInfo, progress: Optional[Progr
                 continue
             batch.flush()    # a channel must be known before its messages
             try:
-                if op == OP_CHUNK:
-                    sc.chunk(check_chunk(path, chunks, good, mrec.Chunk.read(_stream(body))))
-                    chunks += 1
-                elif op == OP_SCHEMA:
-                    sc.schema(mrec.Schema.read(_stream(body)))
-                elif op == OP_CHANNEL:
-                    sc.channel(mrec.Channel.read(_stream(body)))
-                elif op == OP_METADATA:
-                    rec = mrec.Metadata.read(_stream(body))
-                    sc.metadata[rec.name] = dict(rec.metadata)
-                elif op == OP_DATA_END:
-                    stored = mrec.DataEnd.read(_stream(body)).data_section_crc
-                    # one pass over the bytes before it (page cache): cheaper than a
-                    # CRC per field read
-                    crc = _crc_of(path, good) if stored else 0
-                    if crc != stored:
-                        raise BagCorrupt(
-                            f'{path}: the data section (bytes 0 to {good}) fails its CRC '
-                            f'(stored {stored:08x}, computed {crc:08x}): {CORRUPT_ADVICE}')
-            except BagError:
-                raise
+                chunks += _record(path, sc, op, body, good, chunks)
             except (EndOfFile, McapError, struct.error) as exc:
                 if chunks == 0 and not sc.channels:
                     raise BagError(f'{path}: not a readable MCAP file: {exc}') from None
                 break                    # a record cut short: what came before it stands
-            except (ValueError, UnicodeDecodeError) as exc:
-                # a record whose fields are not what they say (a string not UTF-8, ...)
-                raise BagCorrupt(f'{path}: unreadable record after byte {good}: {exc}') \
-                    from None
             if op in (OP_DATA_END, OP_FOOTER):
                 good = f.tell()
                 footer = _has_footer(path, size)
