@@ -264,6 +264,12 @@ def _yaml(text: str):
     return yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
 
 
+def _bad(metafile: Path, key: str, value, want: str) -> BagError:
+    shown = repr(value)
+    shown = shown if len(shown) <= 40 else shown[:36] + ' ...'
+    return BagError(f'{metafile}: {key} is {_kind_of(value)} ({shown}), expected {want}')
+
+
 def read_metadata_yaml(metafile: Path) -> dict:
     """
     Return a bag's metadata.yaml, its keys checked; refuse it in one line naming file and key.
@@ -271,10 +277,6 @@ def read_metadata_yaml(metafile: Path) -> dict:
     Only the keys this package reads are checked (a key rosbag2 may add later
     passes); an empty value (``custom_data:``) is allowed where rosbag2 writes one.
     """
-    def bad(key: str, value, want: str) -> BagError:
-        shown = repr(value)
-        shown = shown if len(shown) <= 40 else shown[:36] + ' ...'
-        return BagError(f'{metafile}: {key} is {_kind_of(value)} ({shown}), expected {want}')
     try:
         meta = _yaml(metafile.read_text(encoding='utf-8'))
     except (yaml.YAMLError, UnicodeDecodeError, OSError) as exc:
@@ -282,36 +284,41 @@ def read_metadata_yaml(metafile: Path) -> dict:
     if meta is None:
         return {}
     if not isinstance(meta, dict):
-        raise bad('the document', meta, 'a mapping with rosbag2_bagfile_information')
+        raise _bad(metafile, 'the document', meta, 'a mapping with rosbag2_bagfile_information')
     info = meta.get('rosbag2_bagfile_information')
     if info is None:
         return meta
     key = 'rosbag2_bagfile_information'
     if not isinstance(info, dict):
-        raise bad(key, info, 'a mapping')
+        raise _bad(metafile, key, info, 'a mapping')
     for name, want in _INFO_TYPES.items():
         value = info.get(name)
         if value is not None and (not isinstance(value, want) or isinstance(value, bool)):
-            raise bad(f'{key}.{name}', value, _NAMES[want])
+            raise _bad(metafile, f'{key}.{name}', value, _NAMES[want])
     for name, value in (info.get('custom_data') or {}).items():
         if not isinstance(value, str):
-            raise bad(f'{key}.custom_data.{name}', value, 'a string (rosbag2 stores strings)')
+            raise _bad(metafile, f'{key}.custom_data.{name}', value,
+                       'a string (rosbag2 stores strings)')
     for i, p in enumerate(info.get('relative_file_paths') or []):
         if not isinstance(p, str):
-            raise bad(f'{key}.relative_file_paths[{i}]', p, 'a file name')
+            raise _bad(metafile, f'{key}.relative_file_paths[{i}]', p, 'a file name')
     for i, t in enumerate(info.get('topics_with_message_count') or []):
-        where = f'{key}.topics_with_message_count[{i}]'
-        if not isinstance(t, dict):
-            raise bad(where, t, 'a mapping')
-        tm = t.get('topic_metadata')
-        if not isinstance(tm, dict):
-            raise bad(f'{where}.topic_metadata', tm, 'a mapping')
-        if not isinstance(tm.get('name'), str):
-            raise bad(f'{where}.topic_metadata.name', tm.get('name'), 'a string')
-        n = t.get('message_count', 0)
-        if not isinstance(n, int) or isinstance(n, bool):
-            raise bad(f'{where}.message_count', n, 'an integer')
+        _check_topic_count(metafile, f'{key}.topics_with_message_count[{i}]', t)
     return meta
+
+
+def _check_topic_count(metafile: Path, where: str, t) -> None:
+    """Refuse a topics_with_message_count entry that is not what rosbag2 writes."""
+    if not isinstance(t, dict):
+        raise _bad(metafile, where, t, 'a mapping')
+    tm = t.get('topic_metadata')
+    if not isinstance(tm, dict):
+        raise _bad(metafile, f'{where}.topic_metadata', tm, 'a mapping')
+    if not isinstance(tm.get('name'), str):
+        raise _bad(metafile, f'{where}.topic_metadata.name', tm.get('name'), 'a string')
+    n = t.get('message_count', 0)
+    if not isinstance(n, int) or isinstance(n, bool):
+        raise _bad(metafile, f'{where}.message_count', n, 'an integer')
 
 
 # storage identifier -> the file pattern when metadata.yaml lists none
@@ -786,6 +793,31 @@ def read_run(path, progress: Optional[Progress] = None,
         raise BagError(f'{path}: a {info.kind} bag needs the rosbags reader (reader=auto)')
     info.reader = 'fast' if (reader == 'fast' or reader == 'auto' and info.kind == 'mcap') \
         else 'rosbags'
+    sc = _scan(path, files, info, progress)
+    topics: Dict[str, TopicData] = {}
+    diagnostics: List[Tuple[int, bytes]] = []
+    for ch in sc.by_topic.values():
+        info.topics[ch.topic] = ch.msgtype
+        info.counts[ch.topic] = info.counts.get(ch.topic, 0) + ch.count
+        if ch.raw:
+            diagnostics.extend(ch.raw)
+        topics[ch.topic] = ch.finish()
+    info.message_count = sc.messages
+    info.chunks = sc.chunks
+    if meta:
+        binfo = _bag_information(meta)
+        for t in binfo.get('topics_with_message_count', []) or []:
+            info.expected[t['topic_metadata']['name']] = int(t.get('message_count', 0))
+    _estimate_loss(info, topics)
+    run_meta = _run_metadata(meta, sc.metadata)
+    ns = namespace or _detect_namespace(topics)
+    recorder = _recorder_stats(meta)
+    return Run(path=path, topics=topics, info=info, metadata=run_meta, bag_metadata=meta,
+               diagnostics=diagnostics, namespace=ns, recorder=recorder)
+
+
+def _scan(path: Path, files, info: BagInfo, progress: Optional[Progress]) -> '_Scanner':
+    """Scan every file of the bag with the reader ``info`` names."""
     sc = _Scanner()
     if info.reader == 'rosbags':
         if info.kind == 'mcap':          # an MCAP bag decoded by rosbags: its CRCs all the same
@@ -802,20 +834,11 @@ def read_run(path, progress: Optional[Progress] = None,
             info.kind = 'unchunked mcap'
     if progress:
         progress(info.file_bytes, info.file_bytes)
-    topics: Dict[str, TopicData] = {}
-    diagnostics: List[Tuple[int, bytes]] = []
-    for ch in sc.by_topic.values():
-        info.topics[ch.topic] = ch.msgtype
-        info.counts[ch.topic] = info.counts.get(ch.topic, 0) + ch.count
-        if ch.raw:
-            diagnostics.extend(ch.raw)
-        topics[ch.topic] = ch.finish()
-    info.message_count = sc.messages
-    info.chunks = sc.chunks
-    if meta:
-        binfo = _bag_information(meta)
-        for t in binfo.get('topics_with_message_count', []) or []:
-            info.expected[t['topic_metadata']['name']] = int(t.get('message_count', 0))
+    return sc
+
+
+def _estimate_loss(info: BagInfo, topics: Dict[str, TopicData]) -> None:
+    """Estimate the messages and seconds a truncated file lost, from its bytes per message."""
     if info.truncated and info.read_bytes and info.message_count:
         per_msg = info.read_bytes / info.message_count
         info.lost_messages_estimate = int(round(info.lost_bytes / per_msg))
@@ -823,19 +846,18 @@ def read_run(path, progress: Optional[Progress] = None,
         if span > 0:
             info.lost_seconds_estimate = info.lost_messages_estimate / (
                 info.message_count / span)
-    run_meta = _run_metadata(meta, sc.metadata)
-    ns = namespace or _detect_namespace(topics)
-    recorder = {}
-    if meta:
-        custom = _bag_information(meta).get('custom_data') or {}
-        try:
-            recorder = json.loads(custom.get(RECORDER_STATS_KEY) or '{}')
-        except json.JSONDecodeError:
-            recorder = {}
-        if not isinstance(recorder, dict):
-            recorder = {}
-    return Run(path=path, topics=topics, info=info, metadata=run_meta, bag_metadata=meta,
-               diagnostics=diagnostics, namespace=ns, recorder=recorder)
+
+
+def _recorder_stats(meta: Optional[dict]) -> Dict[str, object]:
+    """Return the recorder's counts and drops from metadata.yaml's custom_data ({} if none)."""
+    if not meta:
+        return {}
+    custom = _bag_information(meta).get('custom_data') or {}
+    try:
+        recorder = json.loads(custom.get(RECORDER_STATS_KEY) or '{}')
+    except json.JSONDecodeError:
+        return {}
+    return recorder if isinstance(recorder, dict) else {}
 
 
 def _span_seconds(topics: Dict[str, TopicData]) -> float:
