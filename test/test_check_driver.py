@@ -187,6 +187,27 @@ def test_check_driver_passes_against_the_simulated_rig(tmp_path, driver_env, sta
 
 
 @pytest.mark.ros
+def test_polarity_pulses_pass_on_the_rig_and_name_an_inverted_sensor(
+        tmp_path, driver_env, started):
+    """--polarity: open-loop pulses, the model's three signs; a wrong one fails, exit 1."""
+    log = tmp_path / 'sim.log'
+    sim = _start(started, [sys.executable, '-m', 'eha_control.nodes.sim_node', '--ros-args',
+                           '-p', 'loop:=realtime', '-p', 'rate_hz:=100.0'],
+                 driver_env, log)
+    _wait_for(log, 'realtime loop', sim)
+    _, _, rows = _check_driver(driver_env, '--rate', '100', '--polarity')
+    row = rows[('/eha/valve_command', 'polarity')]
+    assert row['status'] == 'PASS' and 'every sign as the model' in row['detail'], row
+    rc, _, rows = _check_driver(driver_env, '--rate', '100', '--polarity',
+                                '--set', 'io.piston.scale=-1.0')
+    row = rows[('/eha/valve_command', 'polarity')]
+    assert rc == 1 and row['status'] == 'FAIL', row
+    assert 'the piston moves against the spool opening' in row['detail'], row
+    assert 'io.piston.scale' in row['detail']
+    assert sim.poll() is None, 'the pulses must not stop the driver'
+
+
+@pytest.mark.ros
 def test_check_driver_reports_each_defect_of_a_broken_driver(tmp_path, driver_env, started):
     script = tmp_path / 'broken_driver.py'
     script.write_text(BROKEN_DRIVER)

@@ -72,6 +72,8 @@ PLAUSIBLE_OF = {'piston': contract.PISTON, 'p_load': contract.LOAD_PRESSURE,
 DISCOVERY_S = 15.0
 SETTLE_S = 3.0
 
+PULSE_S = 0.25      # s per pulse of --polarity: a few hydraulic and valve time constants
+
 
 def register(sub) -> None:
     """Add the ``check-driver`` sub-command."""
@@ -93,6 +95,14 @@ def register(sub) -> None:
                    help='also send a small command and check that it is answered')
     p.add_argument('--probe-volts', type=float, default=0.05,
                    help='probe command in V (default %(default)s)')
+    p.add_argument('--polarity', action='store_true',
+                   help=f'also send small open-loop pulses (+V, 0, -V, 0; {PULSE_S:g} s each) '
+                   'and check the signs the model assumes: +u opens the spool positively, a '
+                   'positive opening extends the piston, P_L pushes the way it moves '
+                   '(fails, exit 1, on a sign the rig contradicts)')
+    p.add_argument('--polarity-volts', type=float, default=1.0,
+                   help='pulse height in V, beyond the valve\'s dead zone '
+                   '(0 < |V| <= 2; default %(default)s)')
     p.add_argument('--params-file', metavar='FILE',
                    help="ftdotc_node's parameter file: its io.* mapping is what is checked "
                    '(a driver in its own dialect: /joint_states in mm and bar, ...)')
@@ -400,6 +410,9 @@ def run(args) -> int:
         if args.probe:
             rows += _probe(node, executor, listener, args, command, command_topic,
                            PUBLISH_QOS)
+        if args.polarity:
+            rows += _polarity(node, executor, listener, args, command, command_topic,
+                              PUBLISH_QOS, io)
         for r in rows:     # node names are discovered late (ros_discovery_info)
             if getattr(r, 'infos', None):
                 r.detail = _node_names(node.get_publishers_info_by_topic(r.infos[1]))
@@ -436,16 +449,7 @@ def _probe(node, executor, listener, args, command, full, qos):
         rows.append(Row(full, 'probe', FAIL, f'--probe-volts {args.probe_volts} V is not '
                         'small (|u| <= 0.5 V)'))
         return rows
-    pub = node.create_publisher(command.msg_class(), full, qos)
-    stamp_pub = None
-    if command.type == 'Float64MultiArray':     # as the controller: its stamp beside it
-        from std_msgs.msg import Header
-        stamp_pub = node.create_publisher(Header, full + '/stamp', qos)
-
-    def send(t_ns, volts):
-        if stamp_pub is not None:
-            stamp_pub.publish(command.stamp(t_ns))
-        pub.publish(command.message(t_ns, volts))
+    send, close = _sender(node, command, full, qos)
     _spin_for(executor, 0.5)          # let the driver discover us
     with listener.lock:
         before = len(listener.samples['piston'])
@@ -472,7 +476,112 @@ def _probe(node, executor, listener, args, command, full, qos):
     rows.append(Row(full, 'probe', PASS if ok else FAIL,
                     f'{args.probe_volts:g} V for 0.3 s, then 0 V: {new} measurement sets '
                     f'arrived meanwhile' + ('' if ok else ' (the driver did not answer)')))
-    node.destroy_publisher(pub)
-    if stamp_pub is not None:
-        node.destroy_publisher(stamp_pub)
+    close()
     return rows
+
+
+def _sender(node, command, full: str, qos):
+    """Return (send(stamp_ns, volts), close()) of a command as the controller sends it."""
+    pub = node.create_publisher(command.msg_class(), full, qos)
+    stamp_pub = None
+    if command.type == 'Float64MultiArray':     # as the controller: its stamp beside it
+        from std_msgs.msg import Header
+        stamp_pub = node.create_publisher(Header, full + '/stamp', qos)
+
+    def send(t_ns, volts):
+        if stamp_pub is not None:
+            stamp_pub.publish(command.stamp(t_ns))
+        pub.publish(command.message(t_ns, volts))
+
+    def close():
+        node.destroy_publisher(pub)
+        if stamp_pub is not None:
+            node.destroy_publisher(stamp_pub)
+    return send, close
+
+
+def _may_command(node, full: str, qos) -> list:
+    """Return the rows that forbid commanding the valve (no subscriber, another commander)."""
+    subs = node.get_subscriptions_info_by_topic(full)
+    if not subs:
+        return [Row(full, 'polarity', FAIL, 'nobody subscribes to the valve command')]
+    others = node.get_publishers_info_by_topic(full)
+    if others:
+        return [Row(full, 'polarity', FAIL,
+                    f'{_node_names(others)} already commands the valve; stop it first')]
+    return []
+
+
+def _polarity(node, executor, listener, args, command, full, qos, io) -> list:
+    """Pulse the valve open loop (+V, 0, -V, 0) and check the model's three signs."""
+    volts = args.polarity_volts
+    if not (math.isfinite(volts) and 0.0 < abs(volts) <= 2.0):
+        return [Row(full, 'polarity', FAIL, f'--polarity-volts {volts:g} V must be in '
+                    '(0, 2] V: a pulse, not a move')]
+    refused = _may_command(node, full, qos)
+    if refused:
+        return refused
+    send, close = _sender(node, command, full, qos)
+    _spin_for(executor, 0.5)          # let the driver discover us
+    with listener.lock:
+        for s in listener.samples.values():
+            s.clear()
+    sent = {}                         # measurement stamp -> the command answering it
+    try:
+        for u in (volts, 0.0, -volts, 0.0):
+            end = time.monotonic() + PULSE_S
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.002)
+                with listener.lock:
+                    stamp = listener.newest_stamp
+                if stamp is not None and stamp not in sent:
+                    sent[stamp] = u
+                    send(stamp, u)
+    finally:
+        for _ in range(3):            # whatever happened: the valve closed
+            with listener.lock:
+                stamp = listener.newest_stamp
+            send(stamp if stamp is not None else time.time_ns(), 0.0)
+            _spin_for(executor, 0.02)
+        close()
+    with listener.lock:
+        collected = {k: list(v) for k, v in listener.samples.items()}
+    return [polarity_row(full, collected, sent, volts, io)]
+
+
+def polarity_row(full: str, collected: dict, sent: dict, volts: float, io: dict) -> 'Row':
+    """Return the sign check of the pulses' response, on the piston's stamps."""
+    import numpy as np
+
+    from eha_control.identification.polarity import check_signs
+    from eha_control.nodes.mapping import load_pressure
+
+    by = {k: {stamp: value for stamp, _, value, _ in v} for k, v in collected.items()}
+    stamps = sorted(by.get('piston', {}))
+    if io.get('io.chambers.combine'):
+        ratio = float(io['io.chambers.area_ratio'])
+        pressure = {s: load_pressure(a, by['p_b'][s], ratio)
+                    for s, a in by.get('p_a', {}).items() if s in by.get('p_b', {})}
+    else:
+        pressure = by.get('p_load', {})
+    stamps = [s for s in stamps if s in pressure and s in by.get('spool', {})]
+    if len(stamps) < 10:
+        return Row(full, 'polarity', FAIL, f'{len(stamps)} complete measurement sets during '
+                   'the pulses (needs 10): the driver did not answer')
+    u, held = [], 0.0
+    for s in stamps:                  # the command in force: the one answering the set before
+        u.append(held)
+        held = sent.get(s, held)
+    signs = check_signs(np.array(stamps) * 1e-9, np.array([by['piston'][s] for s in stamps]),
+                        np.array([pressure[s] for s in stamps]),
+                        np.array([by['spool'][s] for s in stamps]), np.array(u))
+    problems = signs.problems()
+    if problems:
+        return Row(full, 'polarity', FAIL, '; '.join(problems))
+    unexcited = signs.unexcited()
+    if unexcited:
+        return Row(full, 'polarity', FAIL, 'too little motion to tell the sign of '
+                   + ', '.join(unexcited) + f': raise --polarity-volts ({volts:g} V)')
+    return Row(full, 'polarity', PASS, f'+-{volts:g} V pulses: corr(v_e, u) = '
+               f'{signs.spool_vs_command:.2f}, corr(dy/dt, v_e) = {signs.piston_vs_spool:.2f}, '
+               f'corr(P_L, dy/dt) = {signs.pressure_vs_piston:.2f}: every sign as the model')
