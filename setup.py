@@ -2,6 +2,7 @@
 
 from glob import glob
 import importlib.util
+from itertools import takewhile
 import os
 from pathlib import Path
 import sys
@@ -49,10 +50,11 @@ def compiled_hot_path():
 
 def write_digests(package, digests):
     """Write control/_built.py: what this build compiled, for compiled.check()."""
-    header = (package / 'compiled.py').read_text().split('\n\n')[0]
+    source = (package / 'compiled.py').read_text().splitlines(keepends=True)
+    header = ''.join(takewhile(lambda line: line.startswith('#'), source))
     lines = ''.join(f"    '{name}':\n        '{value}',\n" for name, value in digests.items())
     (package / '_built.py').write_text(
-        f'{header}\n\n"""Written by setup.py: the hot-path sources compiled into this build."""'
+        f'{header}"""Written by setup.py: the hot-path sources compiled into this build."""'
         f'\n\nDIGESTS = {{\n{lines}}}\n')
 
 
