@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 #
 # Parameters of ftdotc_node:
 #   ros2 run eha_control ftdotc_node --ros-args --params-file config/ftdotc.yaml

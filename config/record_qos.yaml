@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 #
 # QoS overrides for recording the topic contract with rosbag2 instead of
 # recorder_node (docs/realtime.md, "Recording with ros2 bag record"):

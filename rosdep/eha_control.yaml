@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 #
 # rosdep keys of eha_control's dependencies that Ubuntu 24.04 has no apt package
 # for (pip) or that we name to be sure of (apt).  Add this file as a rosdep

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 #
 # Set up ./.venv (first run only) and run the whole test suite: unit tests,
 # closed-loop acceptance, real rclpy nodes over real topics, MCAP read-back,

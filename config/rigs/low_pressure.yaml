@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 #
 # A light positioning axis at low pressure: a 40/28 mm double-rod industrial
 # cylinder class (+-150 mm stroke, 50 kg carriage) on an NG6 proportional

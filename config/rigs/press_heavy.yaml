@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 #
 # A heavy press-type cylinder: a 200/140 mm class cylinder modelled as its
 # mean area (0.02 m^2), 8 t of ram and tool, +-250 mm stroke, long hoses

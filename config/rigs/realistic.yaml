@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 #
 # A realistic lab rig: Table 1 cylinder with a realistic proportional valve
 # (about 90 L/min at full opening), a +-10 V command range, end stops, an

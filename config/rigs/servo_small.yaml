@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 #
 # A small, fast servo cylinder: a 32/22 mm double-rod servo cylinder class
 # (low-friction seals, magnetostrictive position sensor, +-50 mm stroke) on a

@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 #
 # A servo-hydraulic test bench actuator: a 63/45 mm double-rod test cylinder
 # class (+-100 mm stroke, 100 kg moving mass with fixture) on a direct-drive

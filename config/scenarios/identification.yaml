@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 description: >
   Identification experiment on the realistic rig (eha identify): a low-gain PID
   around a slow sine, a multi-sine command dither and constant openings in

@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 description: >
   low_pressure rig (low-pressure axis, A_p = 6.5 cm^2): y_d = 0.05 sin(1.5 t) m
   (peak 75 mm/s, 12 % of the valve's no-load speed), noise on.

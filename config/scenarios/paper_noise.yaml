@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 description: >
   paper_tracking with band-limited white measurement noise on y, P_L and v_e
   (Fig. 7; the paper gives neither power nor sample time: config/rigs/paper.yaml).

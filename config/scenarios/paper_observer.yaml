@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 description: >
   The paper's observer test (Fig. 3): open-loop valve input u = 2 sin(pi t);
   the FTDO only estimates Delta_2, Delta_3, Delta_5 (dead zone, friction, bias).

@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 description: >
   The paper's tracking test (Fig. 4, Table 2): y_d = sin t m, 10 s, zero initial
   state, Table 1 rig with documented estimates, no measurement noise.

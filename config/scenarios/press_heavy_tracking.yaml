@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 description: >
   press_heavy rig (heavy press cylinder, A_p = 0.02 m^2): y_d = 0.1 sin(0.5 t) m
   (peak 50 mm/s, 26 % of the valve's no-load speed), noise on.

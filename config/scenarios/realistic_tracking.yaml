@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 description: >
   Realistic rig: 90 L/min valve, +-10 V command, end stops, asymmetric dead
   zone, measurement noise; reference scaled to 0.05 sin t m.

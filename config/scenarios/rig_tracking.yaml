@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 description: >
   Any rig (--set rig=NAME|FILE): the base of eha robustness on a rig the box
   does not list, which sets the reference from the rig's stroke and valve;

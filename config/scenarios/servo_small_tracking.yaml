@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 description: >
   servo_small rig (small servo cylinder, A_p = 5 cm^2): y_d = 0.02 sin(3.1416 t) m
   (peak 62.8319 mm/s, 6 % of the valve's no-load speed), noise on.

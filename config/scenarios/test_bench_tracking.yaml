@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 description: >
   test_bench rig (test bench actuator, A_p = 15 cm^2): y_d = 0.03 sin(3.1416 t) m
   (peak 94.2478 mm/s, 12 % of the valve's no-load speed), noise on.

@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 #
 # The paper rig's hand-searched FT-DOTC set: the package's defaults until the
 # defaults were scaled from the model (docs/derivation.md 10.4, 11).  Every

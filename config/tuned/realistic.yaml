@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 #
 # The realistic rig's hand-searched FT-DOTC set (formerly the controller
 # section of realistic_tracking; docs/robustness.md): searched for the worst

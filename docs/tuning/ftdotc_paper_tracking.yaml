@@ -1,5 +1,5 @@
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 # Gains tuned by: eha tune --controller ftdotc --scenario paper_tracking (63 simulations, 90 s)
 # cost = RMS e1 (t > 1 s) / 1 mm + 10 J, subject to max|u| <= 15 V and TV(u) <= 300 V (penalty 100 per unit of relative excess); rules (36) hard
 # Load: ros2 run eha_control ftdotc_node --ros-args --params-file THIS_FILE
