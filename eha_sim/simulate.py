@@ -22,9 +22,9 @@ the step of their time).  No ROS needed.
 from typing import Callable, Dict, Optional, Tuple
 
 from eha_control.analysis.metrics import compute_metrics
-from eha_control.analysis.trajectory import Trajectory
 from eha_control.control.controllers import make_controller
 from eha_control.control.supervisor import Fault, Limits, Policy, Supervisor
+from eha_control.trajectory import Trajectory
 from eha_sim.loop import closed_loop, Inject, LOGGED
 from eha_sim.rig import Rig
 from eha_sim.scenarios import Scenario

@@ -62,7 +62,7 @@ def test_analyze_metrics_equal_simulation(sim_bag, tmp_path, capsys):
     exact (1e-9) against the source trajectory with t rounded to ns, and
     within one sample in 1000 (1e-3) against the raw simulation metrics.
     """
-    from eha_control.analysis.trajectory import Trajectory
+    from eha_control.trajectory import Trajectory
     bag, traj, sim_metrics = sim_bag
     res = _cli_json(capsys, 'analyze', str(bag), '--out', str(tmp_path), '--json')
     expected = {k: v for k, v in sim_metrics.items() if k not in SIM_EXTRA}
@@ -280,7 +280,7 @@ def test_decimation_keeps_a_pause_a_break_in_the_line():
 
 def _sim_without_truth(sim_bag, tmp_path, v_hat_bias=0.0, **kw):
     """Write the simulated run as a real rig's bag: no sim/truth; v_hat biased if asked."""
-    from eha_control.analysis.trajectory import Trajectory
+    from eha_control.trajectory import Trajectory
     _, traj, _ = sim_bag
     cols = dict(traj.columns)
     cols['v_hat'] = cols['v_hat'] + v_hat_bias
@@ -315,8 +315,8 @@ def test_without_truth_velocity_is_the_measured_position_differentiated(
 
 def test_chamber_pressures_give_the_load_pressure(sim_bag, tmp_path, capsys):
     """P_A, P_B, P_s recorded, no load_pressure: P_L = P_A - ratio * P_B, analysed, plotted."""
-    from eha_control.analysis.trajectory import Trajectory
     from eha_control.bag import read_trajectory
+    from eha_control.trajectory import Trajectory
     _, traj, _ = sim_bag
     cols = dict(traj.columns)
     ratio = 0.5          # a single-rod cylinder, A_B = A_A / 2

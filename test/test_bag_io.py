@@ -87,7 +87,7 @@ def contract_messages(traj, ns='/eha', frame_id='rig_frame'):
 
 
 def _subset(traj):
-    from eha_control.analysis.trajectory import Trajectory
+    from eha_control.trajectory import Trajectory
     keep = ('t', 'y', 'y_ref', 'v', 'v_ref', 'p_load', 'spool', 'u',
             'd2', 'd3', 'd5', 'd2_hat', 'd3_hat', 'd5_hat', 'v_hat')
     return Trajectory({c: traj[c] for c in keep})

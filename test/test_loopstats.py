@@ -27,10 +27,10 @@ from eha_control.analysis.metrics import compute_metrics
 from eha_control.analysis import stats as stats_module, timing as timing_module
 from eha_control.analysis.stats import missed_periods, rank_percentile
 from eha_control.analysis.timing import loop_timing
-from eha_control.analysis.trajectory import Trajectory
 from eha_control.bag import read_run, trajectory_from_run
 from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
 from eha_control.nodes.loopstats import LATENCY_BIN, LATENCY_BINS, LoopStats
+from eha_control.trajectory import Trajectory
 
 
 def _with_gaps(seed: int) -> Trajectory:

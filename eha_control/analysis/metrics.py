@@ -20,7 +20,7 @@ from typing import Any, Dict, NamedTuple, Optional, Sequence
 import numpy as np
 
 from eha_control.analysis.stats import rms
-from eha_control.analysis.trajectory import Trajectory
+from eha_control.trajectory import Trajectory
 
 # Bands that define the convergence times t_conv_e1, t_conv_e2 (stated in the
 # JSON output too, so a number is never read without its band).

@@ -22,7 +22,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from eha_control.analysis.stats import missed_periods
-from eha_control.analysis.trajectory import Trajectory
+from eha_control.trajectory import Trajectory
 
 MAX_POINTS = 4000
 DPI = 100

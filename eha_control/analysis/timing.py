@@ -41,8 +41,8 @@ import numpy as np
 from eha_control import contract
 from eha_control.analysis.health import activation_times
 from eha_control.analysis.stats import finite_rms, missed_periods, spread
-from eha_control.analysis.trajectory import Trajectory
 from eha_control.bag.reader import Run
+from eha_control.trajectory import Trajectory
 
 
 # s: how much later than its first step's state a recorder may log an activation's

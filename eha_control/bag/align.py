@@ -6,7 +6,7 @@
 # WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
 # language governing permissions and limitations under the License.
 """
-Build a :class:`~eha_control.analysis.trajectory.Trajectory` from the contract topics of a run.
+Build a :class:`~eha_control.trajectory.Trajectory` from the contract topics of a run.
 
 Alignment (the same rule for every column):
 
@@ -46,7 +46,7 @@ import numpy as np
 
 from eha_control import contract
 from eha_control.bag.reader import BagError, read_run, Run, TopicData
-from eha_control.analysis.trajectory import Trajectory
+from eha_control.trajectory import Trajectory
 
 REQUIRED = (contract.PISTON, contract.LOAD_PRESSURE, contract.SPOOL,
             contract.VALVE_COMMAND, contract.CONTROLLER_STATE)

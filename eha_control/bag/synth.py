@@ -26,7 +26,7 @@ from eha_control import __version__, contract
 from eha_control.bag.cdr import _HDR, encode_clock, encode_fluid_pressure, encode_joint_state
 from eha_control.bag.cdr import layout_of
 from eha_control.bag.writer import BagWriter, typestore
-from eha_control.analysis.trajectory import Trajectory
+from eha_control.trajectory import Trajectory
 
 
 class JointStateTemplate:
