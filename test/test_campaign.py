@@ -24,7 +24,7 @@ import sys
 import pytest
 
 from eha_control import cli
-from eha_control.analysis.campaign import COLUMNS, find_bags, METRIC_COLUMNS
+from eha_control.studies.campaign import COLUMNS, find_bags, METRIC_COLUMNS
 from eha_control.analysis.health import supervision
 from eha_control.bag.synth import write_run_bag
 from eha_control.bag.writer import typestore

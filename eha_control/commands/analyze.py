@@ -48,7 +48,7 @@ def register(sub) -> None:
 
 def run_campaign(args, out: Path) -> int:
     """Analyse every bag under ``args.bag`` on the executor; print the table (or JSON)."""
-    from eha_control.analysis.campaign import campaign
+    from eha_control.studies.campaign import campaign
     from eha_control.progress import Progress
     from eha_control.studies.executor import from_args, jsonable
 
@@ -75,7 +75,7 @@ def run(args) -> int:
     from eha_control.commands.simulate import format_table
     from eha_control.progress import Progress
 
-    from eha_control.analysis.campaign import find_bags, is_bag
+    from eha_control.studies.campaign import find_bags, is_bag
 
     out = args.out or default_out(args.bag)
     # a directory of bags is a campaign; a directory without any: the bag error below
