@@ -34,8 +34,9 @@ from typing import Callable, Dict, Optional, Tuple
 
 import yaml
 
-from eha_control.control.params import (controller_part, flatten, load_params_file, merged,
-                                        nearest, ParameterError, validate)
+from eha_control.control.param_files import load_params_file
+from eha_control.control.params import (controller_part, flatten, merged, nearest, ParameterError,
+                                        validate)
 from eha_control.resources import config_dir, resolve_config
 from eha_sim.params import deep_merge, load_rig, RigParams
 

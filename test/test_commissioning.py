@@ -72,5 +72,5 @@ def test_plan_identify_and_track_a_rig_off_its_data_sheet(tmp_path):
 
 def _params(path: Path) -> dict:
     """Return the flat parameters of ftdotc_node in a parameter file."""
-    from eha_control.control.params import load_params_file
+    from eha_control.control.param_files import load_params_file
     return load_params_file(path)

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from eha_control.control.controllers import make_controller
-from eha_control.control.params import (DEFAULT_PARAMS, load_params_file, NODE_PARAMS,
-                                        ParameterError)
+from eha_control.control.param_files import load_params_file
+from eha_control.control.params import DEFAULT_PARAMS, NODE_PARAMS, ParameterError
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'ftdotc.yaml'
 

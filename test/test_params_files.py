@@ -23,7 +23,7 @@ import sys
 import pytest
 from rclpy.parameter import parameter_dict_from_yaml_file, parameter_value_to_python
 
-from eha_control.control.params import load_params_file
+from eha_control.control.param_files import load_params_file
 
 FILES = {
     # the usual layout: shared values first, the node's own section wins

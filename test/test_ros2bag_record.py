@@ -49,7 +49,8 @@ import yaml
 from eha_control import cli, contract
 from eha_control.bag.reader import CUSTOM_DATA_KEY, RECORDER_STATS_KEY, RUN_METADATA_NAME
 from eha_control.bag.writer import typestore
-from eha_control.control.params import controller_part, load_params_file
+from eha_control.control.param_files import load_params_file
+from eha_control.control.params import controller_part
 
 ROOT = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.ros

@@ -14,8 +14,8 @@ import pytest
 
 from eha_control.control import scaling, spec
 from eha_control.control.controllers import make_controller
-from eha_control.control.params import (DEFAULT_PARAMS, load_params_file, ParameterError,
-                                        validate)
+from eha_control.control.param_files import load_params_file
+from eha_control.control.params import DEFAULT_PARAMS, ParameterError, validate
 from eha_control.studies.robustness import builtin_rigs
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run

@@ -16,7 +16,8 @@ import pytest
 
 from eha_control.commands.compare_controllers import load_gains
 from eha_control.control.controllers import make_controller, PidController
-from eha_control.control.params import load_params_file, merged, ParameterError, validate
+from eha_control.control.param_files import load_params_file
+from eha_control.control.params import merged, ParameterError, validate
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run
 from eha_control.studies.tuning import (bounds_for, COST_INVALID, evaluate, Objective,

@@ -16,7 +16,7 @@ import sys
 import pytest
 import yaml
 
-from eha_control.control.params import load_params_file
+from eha_control.control.param_files import load_params_file
 from eha_control.studies.robust_tuning import RobustObjective, sigma_box, tune_robust
 from eha_control.studies.robustness import box_from_tree, load_box
 

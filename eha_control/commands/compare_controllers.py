@@ -48,7 +48,7 @@ def register(sub) -> None:
 def load_gains(paths) -> dict:
     """Gain files -> {controller: scenario overrides}; one file per controller."""
     from eha_control.studies.compare_controllers import gain_overrides
-    from eha_control.control.params import load_params_file
+    from eha_control.control.param_files import load_params_file
 
     gains = {}
     for path in paths:

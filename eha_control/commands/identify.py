@@ -156,7 +156,7 @@ def priors(args, records) -> tuple:
     """Return (prior values, prior rig tree) from --prior/--rig or the bags' metadata."""
     import yaml
 
-    from eha_control.control.params import load_params_file
+    from eha_control.control.param_files import load_params_file
     from eha_control.identification.data import prior_from_metadata
     from eha_control.resources import config_dir, resolve_config
 

@@ -68,7 +68,8 @@ def format_table(metrics: dict) -> str:
 
 def params_overrides(path) -> dict:
     """Turn a ftdotc_node parameter file into scenario overrides ``controller.<name>``."""
-    from eha_control.control.params import controller_part, load_params_file
+    from eha_control.control.param_files import load_params_file
+    from eha_control.control.params import controller_part
 
     if path is None:
         return {}

@@ -105,7 +105,8 @@ def run(args) -> int:
     args.max_tv = 300.0 if args.max_tv is None else args.max_tv
     from eha_control.progress import Progress
     from eha_control.studies.compare_controllers import gain_overrides
-    from eha_control.control.params import load_params_file, ParameterError
+    from eha_control.control.param_files import load_params_file
+    from eha_control.control.params import ParameterError
     from eha_control.studies.tuning import (before_after, Objective,
                                             planned_evaluations, SPACES, tune, write_yaml)
 

@@ -70,8 +70,8 @@ from rclpy.lifecycle import TransitionCallbackReturn
 from eha_control import contract
 from eha_control.control import scaling
 from eha_control.control.controllers import make_controller
-from eha_control.control.params import (ALL_SPEC, load_params_file, ParameterError,
-                                        read_params_tree, review, typed, validate)
+from eha_control.control.param_files import load_params_file, read_params_tree
+from eha_control.control.params import ALL_SPEC, ParameterError, review, typed, validate
 from eha_control.control.supervisor import (INPUTS, Limits, Policy, safe_stamp, samples_of,
                                             Supervisor)
 from eha_control.nodes import mapping, parameters
