@@ -242,7 +242,7 @@ def set_items(draw):
 @settings(FUZZ, max_examples=800)
 @given(set_items(), st.sampled_from(['paper_tracking', 'realistic_tracking', 'paper_observer']))
 def test_set_overrides_give_a_scenario_or_one_line(items, scenario):
-    from eha_control.commands.simulate import parse_sets
+    from eha_control.options import parse_sets
     from eha_sim.rig import Rig, RigDiverged
     from eha_sim.scenarios import load_scenario
     from eha_sim.simulate import run as simulate

@@ -24,11 +24,11 @@ import pytest
 
 from eha_control.bag.synth import write_run_bag
 from eha_control.cli import main
-from eha_control.commands.simulate import params_overrides
 from eha_control.control.param_files import load_params_file
 from eha_control.control.params import DEFAULT_PARAMS, merged, ParameterError, validate
 from eha_control.identification.data import load_record
 from eha_control.identification.model_file import MODEL_KEYS
+from eha_control.options import params_overrides
 from eha_sim.params import load_rig
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run

@@ -15,11 +15,12 @@ docs/analysis.md shows, test_analyze checks that it is the same).
 """
 
 import math
-from typing import Any, Dict, NamedTuple, Optional, Sequence
+from typing import Any, Dict, Mapping, NamedTuple, Optional, Sequence
 
 import numpy as np
 
 from eha_control.analysis.stats import rms
+from eha_control.tables import text_table
 from eha_control.trajectory import Trajectory
 
 # Bands that define the convergence times t_conv_e1, t_conv_e2 (stated in the
@@ -118,6 +119,18 @@ def markdown_table(keys: Sequence[str] = tuple(METRIC)) -> str:
     rows += [f'| `{k}` | {METRIC[k].unit or "-"} | '
              + METRIC[k].description.replace('|', '\\|') + ' |' for k in keys]
     return '\n'.join(rows) + '\n'
+
+
+def summary_table(metrics: Mapping[str, Any]) -> str:
+    """Return the summary metrics (eha simulate, demo, analyze) as an aligned table."""
+    rows = []
+    for key in SUMMARY:
+        if key not in metrics:
+            continue
+        v = metrics[key]
+        text = 'n/a (never)' if v is None else (f'{v:.6g}' if isinstance(v, float) else str(v))
+        rows.append((key, text, METRIC[key].unit))
+    return text_table(rows, align='<>', widths=(22, 14), gap=' ', indent='  ')
 
 
 def convergence_time(t: np.ndarray, err: np.ndarray, band: float) -> float:

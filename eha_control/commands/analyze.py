@@ -48,8 +48,8 @@ def register(sub) -> None:
 
 def run_campaign(args, out: Path) -> int:
     """Analyse every bag under ``args.bag`` on the executor; print the table (or JSON)."""
-    from eha_control.studies.campaign import campaign
     from eha_control.progress import Progress
+    from eha_control.studies.campaign import campaign
     from eha_control.studies.executor import from_args, jsonable
 
     bar = Progress(f'analyze {args.bag.name}', log=True)
@@ -70,9 +70,9 @@ def run_campaign(args, out: Path) -> int:
 
 def run(args) -> int:
     """Analyse the bag and print a summary (or JSON)."""
+    from eha_control.analysis.metrics import summary_table
     from eha_control.analysis.report import analyze_bag, supervisor_lines
     from eha_control.bag import BagError
-    from eha_control.commands.simulate import format_table
     from eha_control.progress import Progress
 
     from eha_control.studies.campaign import find_bags, is_bag
@@ -104,7 +104,7 @@ def run(args) -> int:
         print(json.dumps(result, default=str))
         return 0
     print(f'{b["path"]}: {b["summary"]}')
-    print(format_table(result))
+    print(summary_table(result))
     print(f'  velocity: {result["velocity_source"]}')
     mp = result['timing'].get('measurement_period')
     if mp:

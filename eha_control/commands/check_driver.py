@@ -300,9 +300,9 @@ def _topic_rows(node, groups: dict, rows: list) -> list:
 
 def io_mapping(args) -> dict:
     """Return the ``io.*`` parameters the controller would run with (defaults, file, --set)."""
-    from eha_control.commands.simulate import parse_sets
     from eha_control.control.param_files import load_params_file
     from eha_control.control.params import ALL_SPEC, check_value
+    from eha_control.options import parse_sets
 
     io = {k: e.default for k, e in ALL_SPEC.items() if k.startswith('io.')}
     given = {}

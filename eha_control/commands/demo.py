@@ -52,9 +52,10 @@ from typing import Optional
 import yaml
 
 from eha_control import contract
-from eha_control.commands.simulate import format_table, params_overrides, parse_sets
-from eha_control.errors import UsageError
+from eha_control.analysis.metrics import summary_table
 from eha_control.control.params import CONTROLLERS, nest
+from eha_control.errors import UsageError
+from eha_control.options import params_overrides, parse_sets
 
 
 def _params_file(path: Path, node: str, params: dict) -> Path:
@@ -224,7 +225,7 @@ def run(args) -> int:
         print(f'scenario {scenario.name}, controller {metrics["controller"]}, {args.loop} loop '
               f'over ROS 2 topics, ' + (f'{metrics["duration"]:.3f} s recorded' if record
                                         else 'not recorded'))
-        print(format_table(metrics))
+        print(summary_table(metrics))
         print(format_loop(metrics['loop']))
         if record:
             print(f'bag: {bag}')

@@ -107,9 +107,9 @@ def write_plan(args) -> int:
     """Write the identification experiment as a ftdotc_node parameter file."""
     import yaml
 
-    from eha_control.commands.simulate import parse_sets
     from eha_control.control.params import controller_part, nest
     from eha_control.identification.model_file import LICENCE
+    from eha_control.options import parse_sets
     from eha_sim.scenarios import load_scenario
 
     sets = parse_sets(args.set)

@@ -45,8 +45,8 @@ def run(args) -> int:
     from eha_control.analysis.replay import plot_replay, replay, replay_params
     from eha_control.analysis.report import controller_params
     from eha_control.bag import BagError, read_run
-    from eha_control.commands.simulate import parse_sets
     from eha_control.control.params import ParameterError
+    from eha_control.options import parse_sets
     from eha_control.progress import Progress
 
     reading = Progress(f'reading {args.bag.name}', unit='MB', scale=1e-6, delay=0.5)

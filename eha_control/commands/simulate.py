@@ -9,75 +9,15 @@
 
 import json
 from pathlib import Path
-import re
 import sys
 
-import yaml
-
-from eha_control.analysis.metrics import METRIC, SUMMARY
+from eha_control.analysis.metrics import summary_table
 from eha_control.control import scaling
 from eha_control.control.params import CONTROLLERS
 from eha_control.control.spec import REGISTRY
 from eha_control.errors import UsageError
+from eha_control.options import params_overrides, parse_sets
 from eha_control.progress import Progress
-
-
-KEY = re.compile(r'[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_+-]+)*')
-
-
-def parse_sets(items) -> dict:
-    """
-    ``KEY=VALUE`` strings -> dict, values parsed as YAML scalars.
-
-    A key that is not a dotted name, or a value that is not YAML, is a
-    UsageError naming the item (one line).
-    """
-    out = {}
-    for item in items or ():
-        if '=' not in item:
-            raise UsageError(f'--set {item!r}: expected KEY=VALUE')
-        key, value = item.split('=', 1)
-        if not KEY.fullmatch(key.strip()):
-            raise UsageError(f'--set {item!r}: the key {key!r} must be a dotted name such as '
-                             'controller.gains.a1')
-        try:
-            parsed = yaml.safe_load(value)
-        except yaml.YAMLError as exc:
-            problem = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
-            raise UsageError(f'--set {item!r}: the value is not valid YAML ({problem})') from None
-        if isinstance(parsed, str):      # YAML 1.1 reads 1e5 as a string
-            try:
-                parsed = float(parsed)
-            except ValueError:
-                pass
-        out[key.strip()] = parsed
-    return out
-
-
-def format_table(metrics: dict) -> str:
-    """Return the summary metrics (eha simulate, demo, analyze) as an aligned table."""
-    lines = []
-    for key in SUMMARY:
-        if key not in metrics:
-            continue
-        v = metrics[key]
-        text = 'n/a (never)' if v is None else (f'{v:.6g}' if isinstance(v, float) else str(v))
-        lines.append(f'  {key:<22} {text:>14} {METRIC[key].unit}')
-    return '\n'.join(lines)
-
-
-def params_overrides(path) -> dict:
-    """Turn a ftdotc_node parameter file into scenario overrides ``controller.<name>``."""
-    from eha_control.control.param_files import load_params_file
-    from eha_control.control.params import controller_part
-
-    if path is None:
-        return {}
-    try:
-        return {'controller.' + k: v
-                for k, v in controller_part(load_params_file(path)).items()}
-    except (OSError, ValueError) as exc:
-        raise UsageError(f'--params {path}: {exc}') from None
 
 
 def register(sub) -> None:
@@ -133,7 +73,7 @@ def run(args) -> int:
               f'{scenario.duration:g} s')
         if gain_set:
             print(gain_set)
-        print(format_table(metrics), flush=True)
+        print(summary_table(metrics), flush=True)
     if args.out:
         # the result is printed first: a failing --out loses nothing that finished
         try:

@@ -13,9 +13,9 @@ import os
 from pathlib import Path
 import sys
 
-from eha_control.errors import UsageError
-from eha_control.commands.simulate import parse_sets
 from eha_control.control.spec import TRACKING_CONTROLLERS
+from eha_control.errors import UsageError
+from eha_control.options import parse_sets
 from eha_control.studies.executor import add_arguments, from_args
 
 
@@ -103,10 +103,10 @@ def run(args) -> int:
         raise UsageError('--quantile and --search-latency need --robust')
     args.budget = 60 if args.budget is None else args.budget
     args.max_tv = 300.0 if args.max_tv is None else args.max_tv
-    from eha_control.progress import Progress
-    from eha_control.studies.compare_controllers import gain_overrides
     from eha_control.control.param_files import load_params_file
     from eha_control.control.params import ParameterError
+    from eha_control.progress import Progress
+    from eha_control.studies.compare_controllers import gain_overrides
     from eha_control.studies.tuning import (before_after, Objective,
                                             planned_evaluations, SPACES, tune, write_yaml)
 
@@ -161,11 +161,11 @@ def run(args) -> int:
 
 def run_robust(args) -> int:
     """``eha tune --robust``: tune over the box, write the file and its certificate."""
-    from eha_control.commands.simulate import params_overrides
     from eha_control.control.params import ParameterError
+    from eha_control.options import params_overrides
     from eha_control.studies import robust_tuning as rt
-    from eha_control.studies.robustness import BoxError, load_box
     from eha_control.studies.executor import jsonable
+    from eha_control.studies.robustness import BoxError, load_box
     from eha_control.studies.tuning import LICENCE
 
     if args.controller != 'ftdotc':
