@@ -26,6 +26,7 @@ from eha_control.analysis import timing
 from eha_control.bag import read_run, trajectory_from_run
 from eha_control.analysis.health import record, supervision
 from eha_control.analysis.metrics import compute_metrics, METRIC, SUMMARY, v_hat_metrics
+from eha_control.tables import text_table
 
 
 def _fmt(v) -> str:
@@ -122,8 +123,9 @@ def supervisor_lines(sup: Dict, limit: Optional[int] = None) -> list:
             f'{"" if rec else "; no /diagnostics from the controller in this bag"}')
     lines = [head]
     shown = rec if limit is None or len(rec) <= limit else rec[:limit]
-    for e in shown:
-        lines.append(f'{e["t"]:10.3f} s  {e["level"]:<5}  {e["what"]:<9}  {e["message"]}')
+    if shown:
+        lines += text_table([(f'{e["t"]:.3f} s', e['level'], e['what'], e['message'])
+                             for e in shown], align='>', widths=(12, 5, 9)).split('\n')
     if len(shown) < len(rec):
         lines.append(f'  ... {len(rec) - len(shown)} more in report.md and analysis.json')
     return lines

@@ -50,6 +50,7 @@ import time
 from eha_control import contract
 from eha_control.analysis.stats import rank_percentile
 from eha_control.errors import UsageError
+from eha_control.tables import text_table
 
 PASS, FAIL, WARN = 'PASS', 'FAIL', 'WARN'
 IO_TYPES = {'JointState': contract.JOINT_STATE, 'FluidPressure': contract.FLUID_PRESSURE,
@@ -182,12 +183,8 @@ def aligned_row(samples: dict) -> Row:
 
 def format_rows(rows) -> str:
     """Return the aligned pass/fail table."""
-    w_topic = max([len(r.topic) for r in rows] + [5])
-    w_check = max([len(r.check) for r in rows] + [5])
-    lines = [f'{"topic":<{w_topic}}  {"check":<{w_check}}  result  detail']
-    for r in rows:
-        lines.append(f'{r.topic:<{w_topic}}  {r.check:<{w_check}}  {r.status:<6}  {r.detail}')
-    return '\n'.join(lines)
+    return text_table([(r.topic, r.check, r.status, r.detail) for r in rows],
+                      header=('topic', 'check', 'result', 'detail'))
 
 
 class _Listener:

@@ -15,6 +15,7 @@ from typing import List
 
 from eha_control.analysis.metrics import METRIC
 from eha_control.errors import UsageError
+from eha_control.tables import markdown_table, text_table
 
 COLUMNS = ('J', 'rms_e1', 'rms_e2', 'max_abs_e1_after_1s', 't_conv_e1', 'u_rms', 'u_tv',
            'rmse_d2', 'rmse_d3', 'rmse_d5', 'duration')
@@ -116,14 +117,10 @@ def render(rows, pngs, out: Path) -> str:
     """Return the Markdown comparison (ranked by J, best first)."""
     head = ['rank', 'run', 'controller'] + [
         f'{k} [{METRIC[k].unit}]' if METRIC[k].unit else k for k in COLUMNS] + ['missed periods']
-    lines = ['# Run comparison (ordered by J, best first)', '',
-             '| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
-    for r in rows:
-        cells = [str(r['rank']), f'`{r["run"]}`' + ('' if r['complete'] else ' (incomplete)'),
-                 r['controller'] or '?'] + [_fmt(r[k]) for k in COLUMNS] + [
-            _fmt(r['missed_fraction'])]
-        lines.append('| ' + ' | '.join(cells) + ' |')
-    lines.append('')
+    cells = [[str(r['rank']), f'`{r["run"]}`' + ('' if r['complete'] else ' (incomplete)'),
+              r['controller'] or '?'] + [_fmt(r[k]) for k in COLUMNS]
+             + [_fmt(r['missed_fraction'])] for r in rows]
+    lines = ['# Run comparison (ordered by J, best first)', '', markdown_table(head, cells), '']
     for r in rows:
         if r.get('warning'):
             lines += [f'* warning: {r["warning"]}']
@@ -159,8 +156,9 @@ def run(args) -> int:
     if args.json:
         print(json.dumps({'runs': rows}))
         return 0
-    for r in rows:
-        print(f'{r["rank"]:>3}. J={_fmt(r["J"]):<10} rms_e1={_fmt(r["rms_e1"]):<10} '
-              f'{r["controller"] or "?":<8} {r["run"]}')
+    if rows:
+        print(text_table([(f'{r["rank"]}.', f'J={_fmt(r["J"])}', f'rms_e1={_fmt(r["rms_e1"])}',
+                           r['controller'] or '?', r['run']) for r in rows],
+                         align='>', widths=(4, 12, 17, 8), gap=' '))
     print(f'wrote {args.out / "compare.md"} and {args.out / "compare.json"}')
     return 0

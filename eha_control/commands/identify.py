@@ -21,6 +21,7 @@ identification experiment (``--scenario``, ``--set``) to run on a rig.
 from pathlib import Path
 
 from eha_control.errors import UsageError
+from eha_control.tables import text_table
 
 # rig-file values eha identify needs as priors besides model.* (friction shape, bias)
 RIG_PRIORS = {'coulomb': ('friction', 'coulomb'), 'breakaway': ('friction', 'breakaway'),
@@ -283,10 +284,12 @@ def run(args) -> int:
     for rec in records:
         for text in rec.report:
             print(f'{rec.path}: {text}')
-    print(f'{"parameter":<14} {"estimate":>12} {"1-sigma":>10} {"prior":>12}')
-    for name, e in result.estimates.items():
-        flag = '' if e.identified else f'  NOT IDENTIFIED: {e.why}; prior kept'
-        print(f'{name:<14} {e.value:>12.5g} {e.sigma:>10.3g} {e.prior:>12.5g} {e.unit}{flag}')
+    print(text_table(
+        [(name, f'{e.value:.5g}', f'{e.sigma:.3g}', f'{e.prior:.5g}',
+          e.unit + ('' if e.identified else f'  NOT IDENTIFIED: {e.why}; prior kept'))
+         for name, e in result.estimates.items()],
+        header=('parameter', 'estimate', '1-sigma', 'prior'), align='<>>>',
+        widths=(14, 12, 10, 12), gap=' '))
     for kind, q in result.quality.items():
         if q:
             print(f'NRMSE held-out {kind.replace("_", "-")}: '

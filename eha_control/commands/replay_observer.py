@@ -11,6 +11,7 @@ import json
 from pathlib import Path
 
 from eha_control.errors import UsageError
+from eha_control.tables import text_table
 
 
 def register(sub) -> None:
@@ -81,11 +82,10 @@ def run(args) -> int:
           f'{params.get("controller")}')
     cols = ('rms_diff_vs_recorded', 'max_abs_diff_vs_recorded', 'rmse_replayed_vs_truth',
             'rmse_recorded_vs_truth')
-    print(f'  {"estimate":<16}' + ''.join(f'{c:>26}' for c in cols))
-    for name, row in summary.items():
-        cells = ''.join(f'{row[c]:>26.6g}' if row.get(c) is not None else f'{"n/a":>26}'
-                        for c in cols)
-        print(f'  {name:<16}{cells}')
+    print(text_table([[name] + [f'{row[c]:.6g}' if row.get(c) is not None else 'n/a'
+                                for c in cols] for name, row in summary.items()],
+                     header=('estimate',) + cols, align='<' + '>' * len(cols),
+                     widths=(16,) + (26,) * len(cols), gap='', indent='  '))
     if args.out:
         print(f'wrote {doc["plot"]}')
     return 0

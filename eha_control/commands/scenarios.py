@@ -7,6 +7,7 @@
 # language governing permissions and limitations under the License.
 """``eha scenarios``: list the scenarios in config/scenarios."""
 
+from eha_control.tables import text_table
 from eha_sim.scenarios import list_scenarios
 
 
@@ -18,8 +19,5 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Print one line per scenario: name and description."""
-    rows = list_scenarios()
-    width = max(len(name) for name, _ in rows)
-    for name, description in rows:
-        print(f'{name:<{width}}  {description}')
+    print(text_table(list_scenarios()))
     return 0

@@ -17,6 +17,7 @@ from eha_control.control.spec import TRACKING_CONTROLLERS
 from eha_control.errors import UsageError
 from eha_control.options import parse_sets
 from eha_control.studies.executor import add_arguments, from_args
+from eha_control.tables import text_table
 
 
 def register(sub) -> None:
@@ -149,9 +150,9 @@ def run(args) -> int:
               f'simulations in {result.wall_time:.1f} s on {ran}')
         print(f'gains searched: {", ".join(SPACES[args.controller])}')
         print(objective.describe())
-        print(f'  {"metric":<22} {"before":>12} {"after":>12}')
-        for key, unit, b, a in before_after(result):
-            print(f'  {key:<22} {b:>12} {a:>12} {unit}'.rstrip())
+        print(text_table([(key, b, a, unit) for key, unit, b, a in before_after(result)],
+                         header=('metric', 'before', 'after'), align='<>>',
+                         widths=(22, 12, 12), gap=' ', indent='  '))
         print(f'cost {result.before["cost"]:.4g} -> {result.best["cost"]:.4g} '
               f'({100 * result.improvement:.1f} % lower); wrote {out}')
     if result.best['error']:
@@ -236,8 +237,10 @@ def run_robust(args) -> int:
     print(f'cost on the tuning subset ({len(result.subset)} variants): '
           f'{result.start_cost:.4g} -> {result.best_cost:.4g}')
     print(f'over the box ({len(result.variants)} variants):')
-    for label, s in summary.items():
-        print(f'  {label:<16} worst {rt._mm(s["worst_rms_e1_after_1s"]):>8} mm  median '
-              f'{rt._mm(s["median_rms_e1_after_1s"]):>8} mm  diverged {s["diverged"]}')
+    print(text_table([(label, rt._mm(s['worst_rms_e1_after_1s']),
+                       rt._mm(s['median_rms_e1_after_1s']), str(s['diverged']))
+                      for label, s in summary.items()],
+                     header=('', 'worst [mm]', 'median [mm]', 'diverged'), align='<>>>',
+                     widths=(16,), indent='  '))
     print(f'wrote {", ".join(files)}')
     return 0

@@ -31,6 +31,7 @@ from eha_control import __version__
 from eha_control.control.params import nest
 from eha_control.control.spec import Model
 from eha_control.identification.fit import Identification
+from eha_control.tables import text_table
 
 LICENCE = ('# Copyright 2026 The eha_control authors\n'
            '# SPDX-License-Identifier: Apache-2.0')
@@ -76,12 +77,13 @@ def comments(result: Identification, prior: Dict[str, float], bags: List[str]) -
              f'{len(bags)} bag(s):']
     lines += [f'#   {b}' for b in bags]
     lines += ['# Load: ros2 run eha_control ftdotc_node --ros-args --params-file THIS_FILE',
-              '#       eha simulate --scenario realistic_tracking --params THIS_FILE',
-              '# estimate                      value      1-sigma        prior  status']
-    for name, e in result.estimates.items():
-        status = 'identified' if e.identified else f'NOT IDENTIFIED (prior kept): {e.why}'
-        lines.append(f'#   {name:<14} {_g(e.value):>14} {_g(e.sigma):>12} {_g(e.prior):>12}  '
-                     f'{status} [{e.unit}]'.rstrip())
+              '#       eha simulate --scenario realistic_tracking --params THIS_FILE']
+    lines += text_table(
+        [(name, _g(e.value), _g(e.sigma), _g(e.prior),
+          ('identified' if e.identified else f'NOT IDENTIFIED (prior kept): {e.why}')
+          + f' [{e.unit}]') for name, e in result.estimates.items()],
+        header=('estimate', 'value', '1-sigma', 'prior', 'status'), align='<>>>',
+        widths=(14, 14, 12, 12), gap=' ', indent='#   ').split('\n')
     lines.append('#   known (not fitted): ' + ', '.join(
         f'{k} = {_g(prior[k])}' for k in ('A_p', 'V0', 'P_s', 'v_stribeck', 'v_smooth')))
     lines.append(f'#   command delay: {result.delay} sample(s); model.k_q is the mean of '

@@ -38,6 +38,7 @@ from eha_control.control.params import nest, SPEC
 from eha_control.control.scaling import resolve
 from eha_control.control.spec import REGISTRY
 from eha_control.studies.executor import borrowed, Executor
+from eha_control.tables import text_table
 
 # Gains tuned per controller (ROS parameter names) and their search ranges: the
 # spec's registry and the ``search`` of each parameter.  a1 and a2 get their
@@ -295,10 +296,10 @@ def write_yaml(result: TuneResult, path, licence: str = LICENCE) -> None:
         f'# {result.objective.describe()}',
         '# Load: ros2 run eha_control ftdotc_node --ros-args --params-file THIS_FILE',
         '#       eha compare-controllers --gains THIS_FILE',
-        '# metric                  before -> after',
     ]
-    for key, unit, b, a in before_after(result):
-        lines.append(f'#   {key:<22} {b:>10} -> {a:<10} {unit}'.rstrip())
+    lines += text_table([(key, b, '->', a, unit) for key, unit, b, a in before_after(result)],
+                        header=('metric', 'before', '', 'after'), align='<>',
+                        widths=(22, 10, 2, 10), gap=' ', indent='#   ').split('\n')
     body = yaml.safe_dump({'/**/ftdotc_node': {'ros__parameters': nest(flat)}},
                           sort_keys=False)
     with open(path, 'w') as f:
