@@ -22,6 +22,7 @@ import yaml
 from eha_control.control import spec
 from eha_control.control.params import ALL_SPEC, DEFAULT_PARAMS, NODE_PARAMS
 from eha_control.control.scaling import resolve
+from eha_control.tables import markdown_table
 
 ROOT = Path(__file__).resolve().parent.parent
 YAML_PATH = ROOT / 'config' / 'ftdotc.yaml'
@@ -85,25 +86,24 @@ def render_table() -> str:
     """Return the Markdown tables of every group (rules with the defaults' numbers)."""
     kinds = {float: 'float', int: 'int', str: 'string', bool: 'bool', list: 'float[]'}
     out = [BEGIN, '', '**The controllers** (`spec.REGISTRY`, `controller`):', '',
-           '| controller | what it is | estimator | law | groups it reads | `eha tune` searches |',
-           '|---|---|---|---|---|---|']
-    for name, c in spec.REGISTRY.items():
-        out.append(f'| `{name}` | {c.summary} | {c.estimator or "-"} | {c.law} | '
-                   f'{", ".join(c.groups)} | {", ".join(f"`{g}`" for g in c.tuning)} |')
-    out.append('')
+           markdown_table(('controller', 'what it is', 'estimator', 'law', 'groups it reads',
+                           '`eha tune` searches'),
+                          [(f'`{name}`', c.summary, c.estimator or '-', c.law, ', '.join(c.groups),
+                            ', '.join(f'`{g}`' for g in c.tuning))
+                           for name, c in spec.REGISTRY.items()]), '']
     for attr, cls in GROUPS:
         readers = [n for n, c in spec.REGISTRY.items() if attr in c.groups]
         read_by = f' Read by {", ".join(readers)}.' if readers else ''
-        out += [f'**{attr}** — {cls.__doc__.strip()}{read_by}', '',
-                '| parameter | type | default | unit | change | rules | description |',
-                '|---|---|---|---|---|---|---|']
+        rows = []
         for f in fields(cls):
             name = cls.PREFIX + f.name
             e = ALL_SPEC[name]
             rules = '; '.join(r.describe(RESOLVED) for r in e.rules) or '-'
-            out.append(f'| `{name}` | {kinds[e.kind]} | `{_scalar(e.default)}` | {e.unit} | '
-                       f'{CHANGE[e.change]} | {_cell(rules)} | {_cell(e.description)} |')
-        out.append('')
+            rows.append((f'`{name}`', kinds[e.kind], f'`{_scalar(e.default)}`', e.unit,
+                         CHANGE[e.change], _cell(rules), _cell(e.description)))
+        out += [f'**{attr}** — {cls.__doc__.strip()}{read_by}', '',
+                markdown_table(('parameter', 'type', 'default', 'unit', 'change', 'rules',
+                                'description'), rows), '']
     return '\n'.join(out + [END])
 
 

@@ -19,8 +19,8 @@ from typing import Any, Dict, Mapping, NamedTuple, Optional, Sequence
 
 import numpy as np
 
+from eha_control import tables
 from eha_control.analysis.stats import rms
-from eha_control.tables import text_table
 from eha_control.trajectory import Trajectory
 
 # Bands that define the convergence times t_conv_e1, t_conv_e2 (stated in the
@@ -115,10 +115,10 @@ def heading(key: str, unit: Optional[str] = None) -> str:
 
 def markdown_table(keys: Sequence[str] = tuple(METRIC)) -> str:
     """Return the table of ``keys`` (all) as Markdown: key, unit, meaning."""
-    rows = ['| key | unit | meaning |', '|---|---|---|']
-    rows += [f'| `{k}` | {METRIC[k].unit or "-"} | '
-             + METRIC[k].description.replace('|', '\\|') + ' |' for k in keys]
-    return '\n'.join(rows) + '\n'
+    return tables.markdown_table(
+        ('key', 'unit', 'meaning'),
+        [(f'`{k}`', METRIC[k].unit or '-', METRIC[k].description.replace('|', '\\|'))
+         for k in keys]) + '\n'
 
 
 def summary_table(metrics: Mapping[str, Any]) -> str:
@@ -130,7 +130,7 @@ def summary_table(metrics: Mapping[str, Any]) -> str:
         v = metrics[key]
         text = 'n/a (never)' if v is None else (f'{v:.6g}' if isinstance(v, float) else str(v))
         rows.append((key, text, METRIC[key].unit))
-    return text_table(rows, align='<>', widths=(22, 14), gap=' ', indent='  ')
+    return tables.text_table(rows, align='<>', widths=(22, 14), gap=' ', indent='  ')
 
 
 def convergence_time(t: np.ndarray, err: np.ndarray, band: float) -> float:

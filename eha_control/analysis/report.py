@@ -26,7 +26,10 @@ from eha_control.analysis import timing
 from eha_control.bag import read_run, trajectory_from_run
 from eha_control.analysis.health import record, supervision
 from eha_control.analysis.metrics import compute_metrics, METRIC, SUMMARY, v_hat_metrics
-from eha_control.tables import text_table
+from eha_control.tables import markdown_table, text_table
+
+
+PRESSURE_NAMES = {'p_load': 'P_L', 'p_a': 'P_A', 'p_b': 'P_B', 'p_s': 'P_s'}
 
 
 def _fmt(v) -> str:
@@ -178,10 +181,9 @@ def _supervisor_section(sup: Dict) -> list:
     if not rec:
         return lines + ['No /diagnostics from the controller in this bag.', '']
     lines += ['Times in s from the first measurement stamp (the plots\' time axis).', '',
-              '| t [s] | level | what | message |', '|---|---|---|---|']
-    for e in rec:
-        msg = str(e['message']).replace('|', '\\|')
-        lines.append(f'| {e["t"]:.3f} | {e["level"]} | {e["what"]} | {msg} |')
+              markdown_table(('t [s]', 'level', 'what', 'message'),
+                             [(f'{e["t"]:.3f}', e['level'], e['what'],
+                               str(e['message']).replace('|', '\\|')) for e in rec])]
     return lines + ['']
 
 
@@ -195,10 +197,8 @@ def render_report(result: Dict, pngs, out: Path) -> str:
     if b['truncated'] or not b['closed']:
         lines += ['> **Warning:** the bag was not closed properly; see "Read" above.', '']
     lines += _supervisor_section(result['supervision'])
-    lines += ['## Metrics', '', '| metric | value | unit |', '|---|---|---|']
-    for key in SUMMARY:
-        if key in result:
-            lines.append(f'| {key} | {_fmt(result[key])} | {METRIC[key].unit} |')
+    lines += ['## Metrics', '', markdown_table(('metric', 'value', 'unit'), [
+        (key, _fmt(result[key]), METRIC[key].unit) for key in SUMMARY if key in result])]
     lines += ['', f'Bands: e1 {result.get("band_e1")} m, e2 {result.get("band_e2")} m/s.', '']
     lines += ['**Which velocity:** `rms_e2`, `t_conv_e2` and `J` use e2 = v - v_ref with v = '
               f'{result.get("velocity_source") or "unknown"}.']
@@ -210,28 +210,22 @@ def render_report(result: Dict, pngs, out: Path) -> str:
     lines += ['']
     if result.get('pressures'):
         lines += ['## Pressures', '', f'P_L: {result.get("p_load_source")}.', '',
-                  '| signal | min [MPa] | mean [MPa] | max [MPa] |', '|---|---|---|---|']
-        names = {'p_load': 'P_L', 'p_a': 'P_A', 'p_b': 'P_B', 'p_s': 'P_s'}
-        for col, v in result['pressures'].items():
-            lines.append(f'| {names[col]} | {v["min"] * 1e-6:.4g} | {v["mean"] * 1e-6:.4g} | '
-                         f'{v["max"] * 1e-6:.4g} |')
-        lines += ['']
-    lines += ['## Loop timing', '', '| quantity | value |', '|---|---|']
-    for sect, vals in result['timing'].items():
-        if isinstance(vals, dict):
-            for k, v in vals.items():
-                if isinstance(v, dict):
-                    v = json.dumps(v)
-                lines.append(f'| {sect}.{k} | {_fmt(v)} |')
-    lines += ['', 'Periods, jitter and latencies in seconds.', '']
+                  markdown_table(('signal', 'min [MPa]', 'mean [MPa]', 'max [MPa]'), [
+                      (PRESSURE_NAMES[col], f'{v["min"] * 1e-6:.4g}', f'{v["mean"] * 1e-6:.4g}',
+                       f'{v["max"] * 1e-6:.4g}') for col, v in result['pressures'].items()]),
+                  '']
+    timing = [(f'{sect}.{k}', _fmt(json.dumps(v) if isinstance(v, dict) else v))
+              for sect, vals in result['timing'].items() if isinstance(vals, dict)
+              for k, v in vals.items()]
+    lines += ['## Loop timing', '', markdown_table(('quantity', 'value'), timing),
+              '', 'Periods, jitter and latencies in seconds.', '']
     if result['observer']:
         lines += ['## Observer estimation error (against ground truth)', '',
-                  '| signal | RMSE | RMSE after 1 s | max abs after 1 s | peak true value |',
-                  '|---|---|---|---|---|']
-        for ch, v in result['observer'].items():
-            lines.append(f'| {ch} | {_fmt(v["rmse"])} | {_fmt(v["rmse_after_1s"])} | '
-                         f'{_fmt(v["max_abs_after_1s"])} | {_fmt(v["peak_truth"])} |')
-        lines.append('')
+                  markdown_table(
+                      ('signal', 'RMSE', 'RMSE after 1 s', 'max abs after 1 s', 'peak true value'),
+                      [(ch, _fmt(v['rmse']), _fmt(v['rmse_after_1s']), _fmt(v['max_abs_after_1s']),
+                        _fmt(v['peak_truth'])) for ch, v in result['observer'].items()]),
+                  '']
     else:
         lines += ['## Observer estimation error', '',
                   'No ground truth in this bag (a real rig): the disturbance estimates cannot be '

@@ -50,6 +50,7 @@ from eha_control.analysis.stats import spread
 from eha_control.control import compiled
 from eha_control.control.spec import CONTROLLERS
 from eha_control.studies.executor import Executor
+from eha_control.tables import markdown_table
 
 PERIOD_1KHZ = 1e-3
 JITTER = 50e-6      # s, the stamps' jitter of the jittered FT-DOTC replay
@@ -362,13 +363,14 @@ def format_report(doc: Dict[str, object]) -> str:
     st = doc['step']
     lines += [f'### Controller step (observer + law, one tick; {st["steps_per_controller"]} '
               'steps each, interleaved replay of recorded measurements)', '',
-              '| controller | median [us] | p99 [us] | max [us] | median / ftdotc | '
-              'p99 / ftdotc | p99 / 1 kHz period |', '|---|---|---|---|---|---|---|']
-    for c, s in st['controllers'].items():
-        lines.append(f'| {c} | {1e6 * s["median"]:.1f} | {1e6 * s["p99"]:.1f} | '
-                     f'{1e6 * s["max"]:.0f} | {s.get("median_ratio_to_ftdotc", math.nan):.2f} | '
-                     f'{s.get("p99_ratio_to_ftdotc", math.nan):.2f} | '
-                     f'{100 * s["p99_fraction_of_1khz"]:.2f} % |')
+              markdown_table(('controller', 'median [us]', 'p99 [us]', 'max [us]',
+                              'median / ftdotc', 'p99 / ftdotc', 'p99 / 1 kHz period'),
+                             [(c, f'{1e6 * s["median"]:.1f}', f'{1e6 * s["p99"]:.1f}',
+                               f'{1e6 * s["max"]:.0f}',
+                               f'{s.get("median_ratio_to_ftdotc", math.nan):.2f}',
+                               f'{s.get("p99_ratio_to_ftdotc", math.nan):.2f}',
+                               f'{100 * s["p99_fraction_of_1khz"]:.2f} %')
+                              for c, s in st['controllers'].items()])]
     f = st['controllers'].get('ftdotc')
     if f:
         verdict = 'meets' if st['ftdotc_meets_target'] else 'MISSES'
@@ -380,11 +382,10 @@ def format_report(doc: Dict[str, object]) -> str:
         lines.append('Compiled: cProfile sees one call per step. `EHA_COMPILE=0 bash '
                      'scripts/setup.sh`, then `eha bench`, shows the interpreted split.')
     else:
-        lines += ['| function | calls | share of time | cumulative per step [us] |',
-                  '|---|---|---|---|']
-    for r in doc['profile_ftdotc']:
-        lines.append(f'| `{r["function"]}` | {r["calls"]} | {100 * r["tottime_share"]:.1f} % | '
-                     f'{1e6 * r["cumtime_per_step"]:.1f} |')
+        lines.append(markdown_table(
+            ('function', 'calls', 'share of time', 'cumulative per step [us]'),
+            [(f'`{r["function"]}`', str(r['calls']), f'{100 * r["tottime_share"]:.1f} %',
+              f'{1e6 * r["cumtime_per_step"]:.1f}') for r in doc['profile_ftdotc']]))
     sim = doc['simulator']
     run_target = 'met' if sim['meets_target'] else 'MISSED'
     process_target = 'met' if sim['process_meets_target'] else 'MISSED'
@@ -392,15 +393,15 @@ def format_report(doc: Dict[str, object]) -> str:
               f'{sim["scenario"]} ({sim["controller"]}), {sim["simulated"]:g} s simulated, '
               'side by side (in-process: best of the runs; interpreted: the same sources '
               'without their extensions, in a subprocess):', '',
-              '| | wall [s] | CPU [s] | real time factor (wall) |', '|---|---|---|---|',
-              f'| in-process, interpreted | {sim["interpreted_wall"]:.3f} | '
-              f'{sim["interpreted_cpu"]:.3f} | {sim["interpreted_realtime_factor"]:.1f}x |',
-              f'| in-process, this build | {sim["wall"]:.3f} | {sim["cpu"]:.3f} | '
-              f'{sim["realtime_factor"]:.1f}x |',
-              f'| `eha simulate --json`, whole process | {sim["process_wall"]:.3f} | '
-              f'{sim["process_cpu"]:.3f} | {sim["process_realtime_factor"]:.1f}x |',
-              f'| the same, 10 ms scenario (start-up) | {sim["startup_wall"]:.3f} | '
-              f'{sim["startup_cpu"]:.3f} | |', '',
+              markdown_table(('', 'wall [s]', 'CPU [s]', 'real time factor (wall)'), [
+                  ('in-process, interpreted', f'{sim["interpreted_wall"]:.3f}',
+                   f'{sim["interpreted_cpu"]:.3f}', f'{sim["interpreted_realtime_factor"]:.1f}x'),
+                  ('in-process, this build', f'{sim["wall"]:.3f}', f'{sim["cpu"]:.3f}',
+                   f'{sim["realtime_factor"]:.1f}x'),
+                  ('`eha simulate --json`, whole process', f'{sim["process_wall"]:.3f}',
+                   f'{sim["process_cpu"]:.3f}', f'{sim["process_realtime_factor"]:.1f}x'),
+                  ('the same, 10 ms scenario (start-up)', f'{sim["startup_wall"]:.3f}',
+                   f'{sim["startup_cpu"]:.3f}', '')]), '',
               f'This build / interpreted: **{sim["speedup_over_interpreted"]:.1f}x** faster; '
               f'identical results: {sim["identical_to_interpreted"]}. In-process target '
               f'<= {sim["target_in_process_wall"]:.3g} s: {run_target}; whole process >= '

@@ -25,6 +25,7 @@ import time
 from typing import Dict, List, Optional, Sequence
 
 from eha_control.studies.executor import borrowed, Executor, jsonable
+from eha_control.tables import markdown_table
 
 # the columns of campaign.csv, in order
 RUN_COLUMNS = ('run', 'scenario', 'controller', 'loop', 'seed', 'duration')
@@ -134,10 +135,8 @@ MD_COLUMNS = (('run', ''), ('scenario', ''), ('controller', ''), ('diverged', ''
 def markdown(rows: Sequence[dict], header: str) -> str:
     """Return the campaign as a Markdown table (e1 in mm) under ``header``."""
     head = [k.replace('_', ' ') + (f' [{u}]' if u else '') for k, u in MD_COLUMNS]
-    lines = [header, '', '| ' + ' | '.join(head) + ' |', '|---' * len(head) + '|']
-    for r in rows:
-        lines.append('| ' + ' | '.join(_md(r.get(k), k) for k, _ in MD_COLUMNS) + ' |')
-    return '\n'.join(lines) + '\n'
+    cells = [[_md(r.get(k), k) for k, _ in MD_COLUMNS] for r in rows]
+    return '\n'.join([header, '', markdown_table(head, cells)]) + '\n'
 
 
 def plot(rows: Sequence[dict], path: Path) -> Path:

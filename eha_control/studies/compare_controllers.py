@@ -38,6 +38,7 @@ from eha_control.analysis.stats import mean_sd
 from eha_control.control.spec import TRACKING_CONTROLLERS
 from eha_control.progress import Progress
 from eha_control.studies.executor import borrowed, Executor, jsonable
+from eha_control.tables import markdown_table
 
 DEFAULT_SCENARIOS = ('paper_tracking', 'realistic_tracking')
 DEFAULT_CONTROLLERS = TRACKING_CONTROLLERS
@@ -243,15 +244,11 @@ def markdown(agg: Dict[Tuple[str, str, str], dict], scenarios: Sequence[str],
             rows.sort(key=lambda cs: (cs[1]['rms_e1_after_1s']['mean'] is None,
                                       cs[1]['rms_e1_after_1s']['mean'] or 0.0))
             n = max(s['n'] for _, s in rows)
+            cells = [[c + ('' if s['finite'] else ' (non-finite!)')]
+                     + [_cell(s[k], scale(k, u), fmt) for k, u, fmt in COLUMNS] for c, s in rows]
             lines += [f'## {scenario} / {variant} ({n} run(s) per controller)', '',
-                      '| controller | ' + ' | '.join(heading(k, u) for k, u, _ in COLUMNS)
-                      + ' |',
-                      '|---' * (len(COLUMNS) + 1) + '|']
-            for c, s in rows:
-                cells = [_cell(s[k], scale(k, u), fmt) for k, u, fmt in COLUMNS]
-                flag = '' if s['finite'] else ' (non-finite!)'
-                lines.append(f'| {c}{flag} | ' + ' | '.join(cells) + ' |')
-            lines.append('')
+                      markdown_table(['controller'] + [heading(k, u) for k, u, _ in COLUMNS],
+                                     cells), '']
         lines += robustness_table(agg, scenario, controllers, variant_order)
     return '\n'.join(lines)
 
@@ -262,13 +259,10 @@ def robustness_table(agg, scenario: str, controllers: Sequence[str],
     present = [v for v in variant_order if any((scenario, v, c) in agg for c in controllers)]
     if len(present) < 2:
         return []
-    lines = [f'### {scenario}: RMS e1 for t > 1 s [mm] across variants', '',
-             '| controller | ' + ' | '.join(present) + ' |', '|---' * (len(present) + 1) + '|']
-    for c in controllers:
-        cells = [_cell(agg[(scenario, v, c)][key], scale(key, 'mm'), '.3f')
-                 if (scenario, v, c) in agg else '-' for v in present]
-        lines.append(f'| {c} | ' + ' | '.join(cells) + ' |')
-    return lines + ['']
+    cells = [[c] + [_cell(agg[(scenario, v, c)][key], scale(key, 'mm'), '.3f')
+                    if (scenario, v, c) in agg else '-' for v in present] for c in controllers]
+    return [f'### {scenario}: RMS e1 for t > 1 s [mm] across variants', '',
+            markdown_table(['controller'] + present, cells), '']
 
 
 def plot_overlays(results: Sequence[dict], out: Path) -> List[Path]:

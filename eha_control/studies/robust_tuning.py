@@ -53,6 +53,7 @@ from eha_control.studies import robustness as rb
 from eha_control.studies.executor import Executor
 from eha_control.studies.tuning import (bounds_for, COST_DIVERGED, COST_INVALID, PENALTY,
                                         round_sig, SPACES, start_gains)
+from eha_control.tables import markdown_table
 
 SUBSET_WORST = 6             # the start's worst variants in the tuning subset
 SUBSET_MC = 2                # and this many Monte Carlo variants
@@ -459,19 +460,20 @@ def certificate(result: RobustResult, file_name: str, png_name: str) -> str:
              f'{result.search_duration:g} s; '
              f'{result.simulations} simulations in {result.wall_time:.0f} s on '
              f'{result.executor}. Cost on the subset: start {result.start_cost:.4g}, tuned '
-             f'{result.best_cost:.4g}.', '',
-             '| gain set | variants | diverged | worst RMS e1 t>1s [mm] | median [mm] | '
-             'max TV(u) [V] | max abs u [V] |', '|---|---|---|---|---|---|---|']
+             f'{result.best_cost:.4g}.', '']
+    rows = []
     for label, st in s.items():
         ok = [r for r in result.records[label] if not r['diverged']]
         tv = max((r['u_tv'] for r in ok), default=None)
         um = max((r['u_max'] for r in ok), default=None)
-        lines.append(f'| {label} | {st["variants"]} | {st["diverged"]} | '
-                     f'{_mm(st["worst_rms_e1_after_1s"])} | '
-                     f'{_mm(st["median_rms_e1_after_1s"])} | {rb._fmt(tv, 1.0, ".0f")} | '
-                     f'{rb._fmt(um, 1.0, ".2f")} |')
-    lines += ['', '| gain | start | tuned |', '|---|---|---|']
-    lines += [f'| {n} | {result.start[n]:.4g} | {result.best[n]:.4g} |' for n in result.names]
+        rows.append((label, str(st['variants']), str(st['diverged']),
+                     _mm(st['worst_rms_e1_after_1s']), _mm(st['median_rms_e1_after_1s']),
+                     rb._fmt(tv, 1.0, '.0f'), rb._fmt(um, 1.0, '.2f')))
+    lines += [markdown_table(('gain set', 'variants', 'diverged', 'worst RMS e1 t>1s [mm]',
+                              'median [mm]', 'max TV(u) [V]', 'max abs u [V]'), rows), '',
+              markdown_table(('gain', 'start', 'tuned'),
+                             [(n, f'{result.start[n]:.4g}', f'{result.best[n]:.4g}')
+                              for n in result.names])]
     lines += ['', f'![worst case per axis and Monte Carlo CDF]({png_name})', '']
     for label in LABELS:
         lines.append(rb.table(result.records[label], box, rig_key(result.scenario), label))

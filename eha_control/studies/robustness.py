@@ -42,6 +42,7 @@ from eha_control.analysis.metrics import heading, scale
 from eha_control.progress import Progress
 from eha_control.resources import config_dir
 from eha_control.studies.executor import borrowed, Executor, jsonable
+from eha_control.tables import markdown_table
 
 # rig.model_error keys a multiplier axis may name: the plant's, and the
 # rig-side ones of eha_sim/params.py (friction, dead zone, bias, noise level)
@@ -527,7 +528,7 @@ def table(records: Sequence[dict], box: Box, rig: str, controller: str) -> str:
              f'{s["variants"]} runs, {s["diverged"]} diverged, worst '
              f'{_fmt(s["worst_rms_e1_after_1s"], 1e3)} mm, median '
              f'{_fmt(s["median_rms_e1_after_1s"], 1e3)} mm, {s["over_target"]} over target.',
-             '', '| ' + ' | '.join(head) + ' |', '|---' * len(head) + '|']
+             '']
 
     def worst(rs, key):
         vals = [r.get(key) for r in rs if r.get(key) is not None]
@@ -535,26 +536,21 @@ def table(records: Sequence[dict], box: Box, rig: str, controller: str) -> str:
             return math.inf
         return max(vals) if vals else None
 
-    for key, rs in rows.items():
-        if key == 'Monte Carlo':
-            key = f'Monte Carlo ({len(rs)} combined)'
-        cells = [key, str(len(rs)), str(sum(r['diverged'] for r in rs))] + [
-            _fmt(worst(rs, k), scale(k, u), fmt) for k, u, fmt in columns]
-        lines.append('| ' + ' | '.join(cells) + ' |')
-    return '\n'.join(lines) + '\n'
+    cells = [[f'Monte Carlo ({len(rs)} combined)' if key == 'Monte Carlo' else key, str(len(rs)),
+              str(sum(r['diverged'] for r in rs))]
+             + [_fmt(worst(rs, k), scale(k, u), fmt) for k, u, fmt in columns]
+             for key, rs in rows.items()]
+    return '\n'.join(lines + [markdown_table(head, cells)]) + '\n'
 
 
 def summary_table(summary: Dict[str, Dict[str, dict]]) -> str:
     """Render the controllers side by side: one row per rig and controller."""
-    lines = ['| rig | controller | variants | diverged | over target | worst RMS e1 t>1s [mm] '
-             '| median [mm] |', '|---|---|---|---|---|---|---|']
-    for rig, per in summary.items():
-        for c, s in per.items():
-            lines.append(f'| {rig} | {c} | {s["variants"]} | {s["diverged"]} | '
-                         f'{s.get("over_target", "-")} | '
-                         f'{_fmt(s["worst_rms_e1_after_1s"], 1e3)} | '
-                         f'{_fmt(s["median_rms_e1_after_1s"], 1e3)} |')
-    return '\n'.join(lines) + '\n'
+    return markdown_table(
+        ('rig', 'controller', 'variants', 'diverged', 'over target', 'worst RMS e1 t>1s [mm]',
+         'median [mm]'),
+        [(rig, c, str(s['variants']), str(s['diverged']), str(s.get('over_target', '-')),
+          _fmt(s['worst_rms_e1_after_1s'], 1e3), _fmt(s['median_rms_e1_after_1s'], 1e3))
+         for rig, per in summary.items() for c, s in per.items()]) + '\n'
 
 
 def plot(records: Sequence[dict], box: Box, rigs: Sequence[str],
