@@ -21,7 +21,7 @@ entries: ESTIMATORS and LAWS below hold the pieces.
   mu = 1 around Levant differentiators (eha_control/control/baselines.py).
 * ``eso``: the same chain around linear extended state observers.
 * ``pid``: PID position loop with feed-forward and anti-windup.
-* ``identification``: the identification experiment (identification/experiment.py).
+* ``identification``: the identification experiment (control/excitation.py).
 """
 
 import collections
@@ -31,6 +31,7 @@ import time
 from typing import Callable, Dict, Mapping, Optional, Tuple, Union
 
 from eha_control.control.baselines import EsoEstimator, LevantEstimator, PidLaw
+from eha_control.control.excitation import Excitation
 from eha_control.control.interfaces import Estimator, Jet, TimeTransformation
 from eha_control.control.law import BacksteppingLaw, ChainGains
 from eha_control.control.model import NominalModel, predict
@@ -42,7 +43,6 @@ from eha_control.control.reference import (limits_of, make_reference, SetpointFi
 from eha_control.control.signals import Measurement
 from eha_control.control.spec import Params, REGISTRY, window
 from eha_control.control.transformation import Transformation
-from eha_control.identification.experiment import Excitation
 
 
 # A setpoint flood retargets the pre-filter at most this often (s): each retarget
