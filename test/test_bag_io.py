@@ -1,18 +1,10 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """
 Bag layer: independent writers (mcap, rosbags) read back by the numpy reader.
 
@@ -95,7 +87,7 @@ def contract_messages(traj, ns='/eha', frame_id='rig_frame'):
 
 
 def _subset(traj):
-    from eha_control.analysis.trajectory import Trajectory
+    from eha_control.trajectory import Trajectory
     keep = ('t', 'y', 'y_ref', 'v', 'v_ref', 'p_load', 'spool', 'u',
             'd2', 'd3', 'd5', 'd2_hat', 'd3_hat', 'd5_hat', 'v_hat')
     return Trajectory({c: traj[c] for c in keep})

@@ -1,17 +1,10 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """
 Property-based fuzzing (hypothesis): what an attacker or a careless user feeds in.
 
@@ -249,7 +242,7 @@ def set_items(draw):
 @settings(FUZZ, max_examples=800)
 @given(set_items(), st.sampled_from(['paper_tracking', 'realistic_tracking', 'paper_observer']))
 def test_set_overrides_give_a_scenario_or_one_line(items, scenario):
-    from eha_control.commands.simulate import parse_sets
+    from eha_control.options import parse_sets
     from eha_sim.rig import Rig, RigDiverged
     from eha_sim.scenarios import load_scenario
     from eha_sim.simulate import run as simulate

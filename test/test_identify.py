@@ -1,17 +1,10 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """
 eha identify and the identification experiment, on simulated rigs whose truth is known.
 
@@ -31,11 +24,11 @@ import pytest
 
 from eha_control.bag.synth import write_run_bag
 from eha_control.cli import main
-from eha_control.commands.simulate import params_overrides
-from eha_control.control.params import (DEFAULT_PARAMS, load_params_file, merged,
-                                        ParameterError, validate)
+from eha_control.control.param_files import load_params_file
+from eha_control.control.params import DEFAULT_PARAMS, merged, ParameterError, validate
 from eha_control.identification.data import load_record
 from eha_control.identification.model_file import MODEL_KEYS
+from eha_control.options import params_overrides
 from eha_sim.params import load_rig
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run

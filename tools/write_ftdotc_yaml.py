@@ -1,17 +1,10 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """
 Regenerate config/ftdotc.yaml and the parameter table of docs/parameters.md.
 
@@ -29,6 +22,7 @@ import yaml
 from eha_control.control import spec
 from eha_control.control.params import ALL_SPEC, DEFAULT_PARAMS, NODE_PARAMS
 from eha_control.control.scaling import resolve
+from eha_control.tables import markdown_table
 
 ROOT = Path(__file__).resolve().parent.parent
 YAML_PATH = ROOT / 'config' / 'ftdotc.yaml'
@@ -38,7 +32,7 @@ END = '<!-- END parameter table -->'
 
 HEADER = """\
 # Copyright 2026 The eha_control authors
-# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
+# SPDX-License-Identifier: Apache-2.0
 #
 # Parameters of ftdotc_node:
 #   ros2 run eha_control ftdotc_node --ros-args --params-file config/ftdotc.yaml
@@ -92,25 +86,24 @@ def render_table() -> str:
     """Return the Markdown tables of every group (rules with the defaults' numbers)."""
     kinds = {float: 'float', int: 'int', str: 'string', bool: 'bool', list: 'float[]'}
     out = [BEGIN, '', '**The controllers** (`spec.REGISTRY`, `controller`):', '',
-           '| controller | what it is | estimator | law | groups it reads | `eha tune` searches |',
-           '|---|---|---|---|---|---|']
-    for name, c in spec.REGISTRY.items():
-        out.append(f'| `{name}` | {c.summary} | {c.estimator or "-"} | {c.law} | '
-                   f'{", ".join(c.groups)} | {", ".join(f"`{g}`" for g in c.tuning)} |')
-    out.append('')
+           markdown_table(('controller', 'what it is', 'estimator', 'law', 'groups it reads',
+                           '`eha tune` searches'),
+                          [(f'`{name}`', c.summary, c.estimator or '-', c.law, ', '.join(c.groups),
+                            ', '.join(f'`{g}`' for g in c.tuning))
+                           for name, c in spec.REGISTRY.items()]), '']
     for attr, cls in GROUPS:
         readers = [n for n, c in spec.REGISTRY.items() if attr in c.groups]
         read_by = f' Read by {", ".join(readers)}.' if readers else ''
-        out += [f'**{attr}** — {cls.__doc__.strip()}{read_by}', '',
-                '| parameter | type | default | unit | change | rules | description |',
-                '|---|---|---|---|---|---|---|']
+        rows = []
         for f in fields(cls):
             name = cls.PREFIX + f.name
             e = ALL_SPEC[name]
             rules = '; '.join(r.describe(RESOLVED) for r in e.rules) or '-'
-            out.append(f'| `{name}` | {kinds[e.kind]} | `{_scalar(e.default)}` | {e.unit} | '
-                       f'{CHANGE[e.change]} | {_cell(rules)} | {_cell(e.description)} |')
-        out.append('')
+            rows.append((f'`{name}`', kinds[e.kind], f'`{_scalar(e.default)}`', e.unit,
+                         CHANGE[e.change], _cell(rules), _cell(e.description)))
+        out += [f'**{attr}** — {cls.__doc__.strip()}{read_by}', '',
+                markdown_table(('parameter', 'type', 'default', 'unit', 'change', 'rules',
+                                'description'), rows), '']
     return '\n'.join(out + [END])
 
 

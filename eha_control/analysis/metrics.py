@@ -1,17 +1,10 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """
 Performance metrics of a run, with stable JSON keys.
 
@@ -22,12 +15,13 @@ docs/analysis.md shows, test_analyze checks that it is the same).
 """
 
 import math
-from typing import Any, Dict, NamedTuple, Optional, Sequence
+from typing import Any, Dict, Mapping, NamedTuple, Optional, Sequence
 
 import numpy as np
 
+from eha_control import tables
 from eha_control.analysis.stats import rms
-from eha_control.analysis.trajectory import Trajectory
+from eha_control.trajectory import Trajectory
 
 # Bands that define the convergence times t_conv_e1, t_conv_e2 (stated in the
 # JSON output too, so a number is never read without its band).
@@ -121,10 +115,22 @@ def heading(key: str, unit: Optional[str] = None) -> str:
 
 def markdown_table(keys: Sequence[str] = tuple(METRIC)) -> str:
     """Return the table of ``keys`` (all) as Markdown: key, unit, meaning."""
-    rows = ['| key | unit | meaning |', '|---|---|---|']
-    rows += [f'| `{k}` | {METRIC[k].unit or "-"} | '
-             + METRIC[k].description.replace('|', '\\|') + ' |' for k in keys]
-    return '\n'.join(rows) + '\n'
+    return tables.markdown_table(
+        ('key', 'unit', 'meaning'),
+        [(f'`{k}`', METRIC[k].unit or '-', METRIC[k].description.replace('|', '\\|'))
+         for k in keys]) + '\n'
+
+
+def summary_table(metrics: Mapping[str, Any]) -> str:
+    """Return the summary metrics (eha simulate, demo, analyze) as an aligned table."""
+    rows = []
+    for key in SUMMARY:
+        if key not in metrics:
+            continue
+        v = metrics[key]
+        text = 'n/a (never)' if v is None else (f'{v:.6g}' if isinstance(v, float) else str(v))
+        rows.append((key, text, METRIC[key].unit))
+    return tables.text_table(rows, align='<>', widths=(22, 14), gap=' ', indent='  ')
 
 
 def convergence_time(t: np.ndarray, err: np.ndarray, band: float) -> float:

@@ -1,19 +1,12 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """
-Build a :class:`~eha_control.analysis.trajectory.Trajectory` from the contract topics of a run.
+Build a :class:`~eha_control.trajectory.Trajectory` from the contract topics of a run.
 
 Alignment (the same rule for every column):
 
@@ -53,7 +46,7 @@ import numpy as np
 
 from eha_control import contract
 from eha_control.bag.reader import BagError, read_run, Run, TopicData
-from eha_control.analysis.trajectory import Trajectory
+from eha_control.trajectory import Trajectory
 
 REQUIRED = (contract.PISTON, contract.LOAD_PRESSURE, contract.SPOOL,
             contract.VALVE_COMMAND, contract.CONTROLLER_STATE)

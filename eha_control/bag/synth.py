@@ -1,17 +1,10 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """
 Write a :class:`Trajectory` as a bag of the topic contract, as the ROS nodes would.
 
@@ -34,7 +27,7 @@ from eha_control import __version__, contract
 from eha_control.bag.cdr import _HDR, encode_clock, encode_fluid_pressure, encode_joint_state
 from eha_control.bag.cdr import layout_of
 from eha_control.bag.writer import BagWriter, typestore
-from eha_control.analysis.trajectory import Trajectory
+from eha_control.trajectory import Trajectory
 
 
 class JointStateTemplate:

@@ -1,18 +1,10 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """
 ``eha analyze BAG``: metrics, loop timing, observer error, plots and report.md.
 
@@ -56,8 +48,8 @@ def register(sub) -> None:
 
 def run_campaign(args, out: Path) -> int:
     """Analyse every bag under ``args.bag`` on the executor; print the table (or JSON)."""
-    from eha_control.analysis.campaign import campaign
     from eha_control.progress import Progress
+    from eha_control.studies.campaign import campaign
     from eha_control.studies.executor import from_args, jsonable
 
     bar = Progress(f'analyze {args.bag.name}', log=True)
@@ -78,12 +70,12 @@ def run_campaign(args, out: Path) -> int:
 
 def run(args) -> int:
     """Analyse the bag and print a summary (or JSON)."""
+    from eha_control.analysis.metrics import summary_table
     from eha_control.analysis.report import analyze_bag, supervisor_lines
     from eha_control.bag import BagError
-    from eha_control.commands.simulate import format_table
     from eha_control.progress import Progress
 
-    from eha_control.analysis.campaign import find_bags, is_bag
+    from eha_control.studies.campaign import find_bags, is_bag
 
     out = args.out or default_out(args.bag)
     # a directory of bags is a campaign; a directory without any: the bag error below
@@ -112,7 +104,7 @@ def run(args) -> int:
         print(json.dumps(result, default=str))
         return 0
     print(f'{b["path"]}: {b["summary"]}')
-    print(format_table(result))
+    print(summary_table(result))
     print(f'  velocity: {result["velocity_source"]}')
     mp = result['timing'].get('measurement_period')
     if mp:

@@ -1,17 +1,10 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """
 ``eha check-driver``: check that a valve driver honours the topic contract.
 
@@ -57,6 +50,7 @@ import time
 from eha_control import contract
 from eha_control.analysis.stats import rank_percentile
 from eha_control.errors import UsageError
+from eha_control.tables import text_table
 
 PASS, FAIL, WARN = 'PASS', 'FAIL', 'WARN'
 IO_TYPES = {'JointState': contract.JOINT_STATE, 'FluidPressure': contract.FLUID_PRESSURE,
@@ -199,12 +193,8 @@ def aligned_row(samples: dict) -> Row:
 
 def format_rows(rows) -> str:
     """Return the aligned pass/fail table."""
-    w_topic = max([len(r.topic) for r in rows] + [5])
-    w_check = max([len(r.check) for r in rows] + [5])
-    lines = [f'{"topic":<{w_topic}}  {"check":<{w_check}}  result  detail']
-    for r in rows:
-        lines.append(f'{r.topic:<{w_topic}}  {r.check:<{w_check}}  {r.status:<6}  {r.detail}')
-    return '\n'.join(lines)
+    return text_table([(r.topic, r.check, r.status, r.detail) for r in rows],
+                      header=('topic', 'check', 'result', 'detail'))
 
 
 class _Listener:
@@ -317,8 +307,9 @@ def _topic_rows(node, groups: dict, rows: list) -> list:
 
 def io_mapping(args) -> dict:
     """Return the ``io.*`` parameters the controller would run with (defaults, file, --set)."""
-    from eha_control.commands.simulate import parse_sets
-    from eha_control.control.params import ALL_SPEC, check_value, load_params_file
+    from eha_control.control.param_files import load_params_file
+    from eha_control.control.params import ALL_SPEC, check_value
+    from eha_control.options import parse_sets
 
     io = {k: e.default for k, e in ALL_SPEC.items() if k.startswith('io.')}
     given = {}

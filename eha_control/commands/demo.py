@@ -1,17 +1,10 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """
 ``eha demo``: the closed loop over real ROS 2 topics, recorded, with its metrics.
 
@@ -59,9 +52,10 @@ from typing import Optional
 import yaml
 
 from eha_control import contract
-from eha_control.commands.simulate import format_table, params_overrides, parse_sets
-from eha_control.errors import UsageError
+from eha_control.analysis.metrics import summary_table
 from eha_control.control.params import CONTROLLERS, nest
+from eha_control.errors import UsageError
+from eha_control.options import params_overrides, parse_sets
 
 
 def _params_file(path: Path, node: str, params: dict) -> Path:
@@ -231,7 +225,7 @@ def run(args) -> int:
         print(f'scenario {scenario.name}, controller {metrics["controller"]}, {args.loop} loop '
               f'over ROS 2 topics, ' + (f'{metrics["duration"]:.3f} s recorded' if record
                                         else 'not recorded'))
-        print(format_table(metrics))
+        print(summary_table(metrics))
         print(format_loop(metrics['loop']))
         if record:
             print(f'bag: {bag}')

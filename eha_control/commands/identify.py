@@ -1,17 +1,10 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """
 ``eha identify``: the nominal model from a rig's own bags (docs/identification.md).
 
@@ -29,6 +22,7 @@ from pathlib import Path
 import sys
 
 from eha_control.errors import UsageError
+from eha_control.tables import text_table
 
 # rig-file values eha identify needs as priors besides model.* (friction shape, bias)
 RIG_PRIORS = {'coulomb': ('friction', 'coulomb'), 'breakaway': ('friction', 'breakaway'),
@@ -115,9 +109,9 @@ def write_plan(args) -> int:
     """Write the identification experiment as a ftdotc_node parameter file."""
     import yaml
 
-    from eha_control.commands.simulate import parse_sets
     from eha_control.control.params import controller_part, nest
     from eha_control.identification.model_file import LICENCE
+    from eha_control.options import parse_sets
     from eha_sim.scenarios import load_scenario
 
     sets = parse_sets(args.set)
@@ -164,7 +158,7 @@ def priors(args, records) -> tuple:
     """Return (prior values, prior rig tree) from --prior/--rig or the bags' metadata."""
     import yaml
 
-    from eha_control.control.params import load_params_file
+    from eha_control.control.param_files import load_params_file
     from eha_control.identification.data import prior_from_metadata
     from eha_control.resources import config_dir, resolve_config
 
@@ -293,10 +287,12 @@ def run(args) -> int:
     for rec in records:
         for text in rec.report:
             print(f'{rec.path}: {text}')
-    print(f'{"parameter":<14} {"estimate":>12} {"1-sigma":>10} {"prior":>12}')
-    for name, e in result.estimates.items():
-        flag = '' if e.identified else f'  NOT IDENTIFIED: {e.why}; prior kept'
-        print(f'{name:<14} {e.value:>12.5g} {e.sigma:>10.3g} {e.prior:>12.5g} {e.unit}{flag}')
+    print(text_table(
+        [(name, f'{e.value:.5g}', f'{e.sigma:.3g}', f'{e.prior:.5g}',
+          e.unit + ('' if e.identified else f'  NOT IDENTIFIED: {e.why}; prior kept'))
+         for name, e in result.estimates.items()],
+        header=('parameter', 'estimate', '1-sigma', 'prior'), align='<>>>',
+        widths=(14, 12, 10, 12), gap=' '))
     for kind, q in result.quality.items():
         if q:
             print(f'NRMSE held-out {kind.replace("_", "-")}: '

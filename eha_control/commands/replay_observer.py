@@ -1,24 +1,17 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """``eha replay-observer BAG``: re-run the observer on a recorded bag and compare (no ROS)."""
 
 import json
 from pathlib import Path
 
 from eha_control.errors import UsageError
+from eha_control.tables import text_table
 
 
 def register(sub) -> None:
@@ -53,8 +46,8 @@ def run(args) -> int:
     from eha_control.analysis.replay import plot_replay, replay, replay_params
     from eha_control.analysis.report import controller_params
     from eha_control.bag import BagError, read_run
-    from eha_control.commands.simulate import parse_sets
     from eha_control.control.params import ParameterError
+    from eha_control.options import parse_sets
     from eha_control.progress import Progress
 
     reading = Progress(f'reading {args.bag.name}', unit='MB', scale=1e-6, delay=0.5)
@@ -92,11 +85,10 @@ def run(args) -> int:
           f'{params.get("controller")}')
     cols = ('rms_diff_vs_recorded', 'max_abs_diff_vs_recorded', 'rmse_replayed_vs_truth',
             'rmse_recorded_vs_truth')
-    print(f'  {"estimate":<16}' + ''.join(f'{c:>26}' for c in cols))
-    for name, row in summary.items():
-        cells = ''.join(f'{row[c]:>26.6g}' if row.get(c) is not None else f'{"n/a":>26}'
-                        for c in cols)
-        print(f'  {name:<16}{cells}')
+    print(text_table([[name] + [f'{row[c]:.6g}' if row.get(c) is not None else 'n/a'
+                                for c in cols] for name, row in summary.items()],
+                     header=('estimate',) + cols, align='<' + '>' * len(cols),
+                     widths=(16,) + (26,) * len(cols), gap='', indent='  '))
     if args.out:
         print(f'wrote {doc["plot"]}')
     return 0

@@ -1,19 +1,13 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """``eha scenarios``: list the scenarios in config/scenarios."""
 
+from eha_control.tables import text_table
 from eha_sim.scenarios import list_scenarios
 
 
@@ -25,8 +19,5 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Print one line per scenario: name and description."""
-    rows = list_scenarios()
-    width = max(len(name) for name, _ in rows)
-    for name, description in rows:
-        print(f'{name:<{width}}  {description}')
+    print(text_table(list_scenarios()))
     return 0

@@ -1,17 +1,10 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """``eha tune``: gains under the common effort constraint, written as a parameter file."""
 
 import json
@@ -20,10 +13,11 @@ import os
 from pathlib import Path
 import sys
 
-from eha_control.errors import UsageError
-from eha_control.commands.simulate import parse_sets
 from eha_control.control.spec import TRACKING_CONTROLLERS
+from eha_control.errors import UsageError
+from eha_control.options import parse_sets
 from eha_control.studies.executor import add_arguments, from_args
+from eha_control.tables import text_table
 
 
 def register(sub) -> None:
@@ -110,9 +104,10 @@ def run(args) -> int:
         raise UsageError('--quantile and --search-latency need --robust')
     args.budget = 60 if args.budget is None else args.budget
     args.max_tv = 300.0 if args.max_tv is None else args.max_tv
+    from eha_control.control.param_files import load_params_file
+    from eha_control.control.params import ParameterError
     from eha_control.progress import Progress
     from eha_control.studies.compare_controllers import gain_overrides
-    from eha_control.control.params import load_params_file, ParameterError
     from eha_control.studies.tuning import (before_after, Objective,
                                             planned_evaluations, SPACES, tune, write_yaml)
 
@@ -155,9 +150,9 @@ def run(args) -> int:
               f'simulations in {result.wall_time:.1f} s on {ran}')
         print(f'gains searched: {", ".join(SPACES[args.controller])}')
         print(objective.describe())
-        print(f'  {"metric":<22} {"before":>12} {"after":>12}')
-        for key, unit, b, a in before_after(result):
-            print(f'  {key:<22} {b:>12} {a:>12} {unit}'.rstrip())
+        print(text_table([(key, b, a, unit) for key, unit, b, a in before_after(result)],
+                         header=('metric', 'before', 'after'), align='<>>',
+                         widths=(22, 12, 12), gap=' ', indent='  '))
         print(f'cost {result.before["cost"]:.4g} -> {result.best["cost"]:.4g} '
               f'({100 * result.improvement:.1f} % lower); wrote {out}')
     if result.best['error']:
@@ -167,11 +162,11 @@ def run(args) -> int:
 
 def run_robust(args) -> int:
     """``eha tune --robust``: tune over the box, write the file and its certificate."""
-    from eha_control.commands.simulate import params_overrides
     from eha_control.control.params import ParameterError
+    from eha_control.options import params_overrides
     from eha_control.studies import robust_tuning as rt
-    from eha_control.studies.robustness import BoxError, load_box
     from eha_control.studies.executor import jsonable
+    from eha_control.studies.robustness import BoxError, load_box
     from eha_control.studies.tuning import LICENCE
 
     if args.controller != 'ftdotc':
@@ -242,8 +237,10 @@ def run_robust(args) -> int:
     print(f'cost on the tuning subset ({len(result.subset)} variants): '
           f'{result.start_cost:.4g} -> {result.best_cost:.4g}')
     print(f'over the box ({len(result.variants)} variants):')
-    for label, s in summary.items():
-        print(f'  {label:<16} worst {rt._mm(s["worst_rms_e1_after_1s"]):>8} mm  median '
-              f'{rt._mm(s["median_rms_e1_after_1s"]):>8} mm  diverged {s["diverged"]}')
+    print(text_table([(label, rt._mm(s['worst_rms_e1_after_1s']),
+                       rt._mm(s['median_rms_e1_after_1s']), str(s['diverged']))
+                      for label, s in summary.items()],
+                     header=('', 'worst [mm]', 'median [mm]', 'diverged'), align='<>>>',
+                     widths=(16,), indent='  '))
     print(f'wrote {", ".join(files)}')
     return 0

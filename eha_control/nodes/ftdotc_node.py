@@ -1,17 +1,10 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """
 The FT-DOTC controller as a managed (lifecycle) node: ``ros2 run eha_control ftdotc_node``.
 
@@ -77,8 +70,8 @@ from rclpy.lifecycle import TransitionCallbackReturn
 from eha_control import contract
 from eha_control.control import scaling
 from eha_control.control.controllers import make_controller
-from eha_control.control.params import (ALL_SPEC, load_params_file, ParameterError,
-                                        read_params_tree, review, typed, validate)
+from eha_control.control.param_files import load_params_file, read_params_tree
+from eha_control.control.params import ALL_SPEC, ParameterError, review, typed, validate
 from eha_control.control.supervisor import (INPUTS, Limits, Policy, safe_stamp, samples_of,
                                             Supervisor)
 from eha_control.nodes import mapping, parameters

@@ -1,17 +1,10 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """
 Gain tuning under one effort constraint for every controller (``eha tune``).
 
@@ -45,6 +38,7 @@ from eha_control.control.params import nest, SPEC
 from eha_control.control.scaling import resolve
 from eha_control.control.spec import REGISTRY
 from eha_control.studies.executor import borrowed, Executor
+from eha_control.tables import text_table
 
 # Gains tuned per controller (ROS parameter names) and their search ranges: the
 # spec's registry and the ``search`` of each parameter.  a1 and a2 get their
@@ -286,7 +280,7 @@ def before_after(result: TuneResult) -> List[Tuple[str, str, str, str]]:
 
 
 LICENCE = ('# Copyright 2026 The eha_control authors\n'
-           '# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).')
+           '# SPDX-License-Identifier: Apache-2.0')
 
 
 def write_yaml(result: TuneResult, path, licence: str = LICENCE) -> None:
@@ -302,10 +296,10 @@ def write_yaml(result: TuneResult, path, licence: str = LICENCE) -> None:
         f'# {result.objective.describe()}',
         '# Load: ros2 run eha_control ftdotc_node --ros-args --params-file THIS_FILE',
         '#       eha compare-controllers --gains THIS_FILE',
-        '# metric                  before -> after',
     ]
-    for key, unit, b, a in before_after(result):
-        lines.append(f'#   {key:<22} {b:>10} -> {a:<10} {unit}'.rstrip())
+    lines += text_table([(key, b, '->', a, unit) for key, unit, b, a in before_after(result)],
+                        header=('metric', 'before', '', 'after'), align='<>',
+                        widths=(22, 10, 2, 10), gap=' ', indent='#   ').split('\n')
     body = yaml.safe_dump({'/**/ftdotc_node': {'ros__parameters': nest(flat)}},
                           sort_keys=False)
     with open(path, 'w') as f:

@@ -1,17 +1,10 @@
 # Copyright 2026 The eha_control authors
-#
-# Licensed under the Apache License, Version 2.0 (the "License");
-# you may not use this file except in compliance with the License.
-# You may obtain a copy of the License at
-#
-#     http://www.apache.org/licenses/LICENSE-2.0
-#
-# Unless required by applicable law or agreed to in writing, software
-# distributed under the License is distributed on an "AS IS" BASIS,
-# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
-# See the License for the specific language governing permissions and
-# limitations under the License.
-
+# Licensed under the Apache License, Version 2.0 (the "License"); you may not use this file except
+# in compliance with the License. You may obtain a copy of the License at
+# http://www.apache.org/licenses/LICENSE-2.0 Unless required by applicable law or agreed to in
+# writing, software distributed under the License is distributed on an "AS IS" BASIS, WITHOUT
+# WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied. See the License for the specific
+# language governing permissions and limitations under the License.
 """
 A campaign: every bag under a directory analysed on the studies' executor, one table.
 
@@ -32,6 +25,7 @@ import time
 from typing import Dict, List, Optional, Sequence
 
 from eha_control.studies.executor import borrowed, Executor, jsonable
+from eha_control.tables import markdown_table
 
 # the columns of campaign.csv, in order
 RUN_COLUMNS = ('run', 'scenario', 'controller', 'loop', 'seed', 'duration')
@@ -141,10 +135,8 @@ MD_COLUMNS = (('run', ''), ('scenario', ''), ('controller', ''), ('diverged', ''
 def markdown(rows: Sequence[dict], header: str) -> str:
     """Return the campaign as a Markdown table (e1 in mm) under ``header``."""
     head = [k.replace('_', ' ') + (f' [{u}]' if u else '') for k, u in MD_COLUMNS]
-    lines = [header, '', '| ' + ' | '.join(head) + ' |', '|---' * len(head) + '|']
-    for r in rows:
-        lines.append('| ' + ' | '.join(_md(r.get(k), k) for k, _ in MD_COLUMNS) + ' |')
-    return '\n'.join(lines) + '\n'
+    cells = [[_md(r.get(k), k) for k, _ in MD_COLUMNS] for r in rows]
+    return '\n'.join([header, '', markdown_table(head, cells)]) + '\n'
 
 
 def plot(rows: Sequence[dict], path: Path) -> Path:
