@@ -1047,7 +1047,7 @@ def test_replay_node_imports_message_modules_only_from_the_allow_list(tmp_path, 
 
 
 def test_a_live_set_of_an_unknown_name_names_it_and_the_nearest():
-    """rclpy's own refusal reads "undeclared parameter(s): []"; the nodes name the typo."""
+    """The nodes name the typo (rclpy's own refusal reads "undeclared parameter(s): []")."""
     import rclpy
     from rclpy.parameter import Parameter
 

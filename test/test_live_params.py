@@ -151,7 +151,8 @@ def test_live_gain_changes_apply_and_everything_else_is_refused(tmp_path, ros_en
                 ('mode', 'full_state', 'mode: needs reconfigure'),
                 ('gains.kv_cancel', 1.5, 'Parameter gains.kv_cancel out of range'),
                 ('autostart', False, 'read-only'),
-                ('gains.a7', 1.0, 'gains.a7: not a parameter of ftdotc_node (did you mean gains.a'),
+                ('gains.a7', 1.0,
+                 'gains.a7: not a parameter of ftdotc_node (did you mean gains.a'),
                 ('foo', 1.0, 'foo: not a parameter of ftdotc_node')):
             result = params.set(name, value)
             print(f"LIVE set {name} = {value!r}: {result.reason}")

@@ -454,7 +454,7 @@ def plot_run(traj: Trajectory, out: Path, ctx: Optional[PlotContext] = None) -> 
 
 
 def _after_start(t) -> float:
-    """The time after which the steady tracking shows (the start transient's scale hides it)."""
+    """Return the time after which the steady tracking shows (the start's scale hides it)."""
     return min(1.0, 0.2 * float(t[-1])) if len(t) else 0.0
 
 

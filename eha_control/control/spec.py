@@ -239,7 +239,7 @@ def at_most(scale: str) -> Rule:
 
 
 def at_most_unit(name: str) -> Rule:
-    """A per-unit PID gain: at most ten times unity (1 = the loop gain K fed back or forward)."""
+    """Return the rule of a per-unit PID gain: at most ten times unity (1 = K itself)."""
     return within(0.0, 10.0, f'{name} <= 10, ten times unity per unit of K')
 
 

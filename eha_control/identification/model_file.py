@@ -51,7 +51,8 @@ def model_params(result: Identification, prior: Dict[str, float]) -> Dict[str, f
 
 
 def plausible_positions(y_min: float, y_max: float) -> Dict[str, float]:
-    """Return the piston's plausible window: the stroke and 5 % of its half beyond.
+    """
+    Return the piston's plausible window: the stroke and 5 % of its half beyond.
 
     The 5 % are the end stops' give and a sensor offset; the supervisor's jump
     and range checks (``limits.*``) and the setpoint window follow from it.
