@@ -338,11 +338,6 @@ def io_mapping(args) -> dict:
 def run(args) -> int:
     """Listen to the mapping's topics and print the table; non-zero exit on a failure."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
-    from eha_control.control.params import ParameterError
-    from eha_control.nodes import mapping
-    from eha_control.nodes.common import CONTROL_SUB_QOS, PUBLISH_QOS
 
     for name in ('duration', 'rate', 'max_age', 'discovery'):
         value = getattr(args, name, None)
@@ -350,63 +345,11 @@ def run(args) -> int:
             flag = '--' + name.replace('_', '-')
             raise UsageError(f'{flag} {value:g} must be finite and > 0')
     io = io_mapping(args)
-    try:
-        inputs = mapping.inputs_of(io)
-        command = mapping.command_of(io)
-        groups = {(contract.topic(args.namespace, topic), kind): channels
-                  for (topic, kind), channels in mapping.subscriptions(inputs).items()}
-        for _, kind in groups:
-            mapping.msg_class(kind)
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
-    command_topic = contract.topic(args.namespace, command.topic)
+    inputs, command, groups = _mapped(args, io)
     rclpy.init(args=[])
     node = rclpy.create_node('eha_check_driver')
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    rows = []
-    listener = _Listener([ch.key for ch in inputs])
     try:
-        seen = {'n': 0, 'since': time.monotonic()}
-
-        def discovered():
-            found = dict(node.get_topic_names_and_types())
-            n = sum(1 for t, _ in groups if t in found)
-            if n != seen['n']:
-                seen['n'], seen['since'] = n, time.monotonic()
-            return n == len(groups) or (n > 0 and time.monotonic() - seen['since'] > SETTLE_S)
-        _spin_for(executor, args.discovery, discovered)
-        to_listen = _topic_rows(node, groups, rows)
-        for full, msg_cls, channels in to_listen:
-            node.create_subscription(msg_cls, full, listener.callback(channels),
-                                     CONTROL_SUB_QOS,
-                                     raw=channels[0].type == 'DynamicJointState')
-        _spin_for(executor, 0.3)      # discovery of our subscriptions
-        with listener.lock:
-            for s in listener.samples.values():
-                s.clear()
-        _spin_for(executor, args.duration)
-        with listener.lock:
-            collected = {k: list(v) for k, v in listener.samples.items()}
-        for full, _, channels in to_listen:
-            for ch in channels:
-                label = full if len(channels) == 1 else f'{full} ({ch.key})'
-                for r in evaluate_samples(PLAUSIBLE_OF[ch.key], collected[ch.key], args.rate,
-                                          args.max_age):
-                    r.topic = label
-                    rows.append(r)
-        if len(to_listen) == len(groups):
-            rows.append(aligned_row(collected))
-        rows.append(commanders_row(node, command_topic))
-        if args.probe:
-            rows += _probe(node, executor, listener, args, command, command_topic,
-                           PUBLISH_QOS)
-        if args.polarity:
-            rows += _polarity(node, executor, listener, args, command, command_topic,
-                              PUBLISH_QOS, io)
-        for r in rows:     # node names are discovered late (ros_discovery_info)
-            if getattr(r, 'infos', None):
-                r.detail = _node_names(node.get_publishers_info_by_topic(r.infos[1]))
+        rows = _check(node, args, io, inputs, command, groups)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -420,6 +363,79 @@ def run(args) -> int:
               f'({len(failed)} of {len(rows)} checks failed)')
     sys.stdout.flush()
     return 1 if failed else 0
+
+
+def _mapped(args, io: dict):
+    """Return (inputs, command, {(topic, type): channels}) of the mapping; refuse a bad one."""
+    from eha_control.control.params import ParameterError
+    from eha_control.nodes import mapping
+    try:
+        inputs = mapping.inputs_of(io)
+        command = mapping.command_of(io)
+        groups = {(contract.topic(args.namespace, topic), kind): channels
+                  for (topic, kind), channels in mapping.subscriptions(inputs).items()}
+        for _, kind in groups:
+            mapping.msg_class(kind)
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
+    return inputs, command, groups
+
+
+def _check(node, args, io: dict, inputs, command, groups: dict) -> list:
+    """Discover, listen, evaluate; then probe and pulse if asked: the rows."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    from eha_control.nodes.common import CONTROL_SUB_QOS, PUBLISH_QOS
+
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    command_topic = contract.topic(args.namespace, command.topic)
+    rows = []
+    listener = _Listener([ch.key for ch in inputs])
+    _spin_for(executor, args.discovery, _discovery(node, groups))
+    to_listen = _topic_rows(node, groups, rows)
+    for full, msg_cls, channels in to_listen:
+        node.create_subscription(msg_cls, full, listener.callback(channels), CONTROL_SUB_QOS,
+                                 raw=channels[0].type == 'DynamicJointState')
+    _spin_for(executor, 0.3)      # discovery of our subscriptions
+    with listener.lock:
+        for s in listener.samples.values():
+            s.clear()
+    _spin_for(executor, args.duration)
+    with listener.lock:
+        collected = {k: list(v) for k, v in listener.samples.items()}
+    for full, _, channels in to_listen:
+        for ch in channels:
+            label = full if len(channels) == 1 else f'{full} ({ch.key})'
+            for r in evaluate_samples(PLAUSIBLE_OF[ch.key], collected[ch.key], args.rate,
+                                      args.max_age):
+                r.topic = label
+                rows.append(r)
+    if len(to_listen) == len(groups):
+        rows.append(aligned_row(collected))
+    rows.append(commanders_row(node, command_topic))
+    if args.probe:
+        rows += _probe(node, executor, listener, args, command, command_topic, PUBLISH_QOS)
+    if args.polarity:
+        rows += _polarity(node, executor, listener, args, command, command_topic,
+                          PUBLISH_QOS, io)
+    for r in rows:     # node names are discovered late (ros_discovery_info)
+        if getattr(r, 'infos', None):
+            r.detail = _node_names(node.get_publishers_info_by_topic(r.infos[1]))
+    return rows
+
+
+def _discovery(node, groups: dict):
+    """Return until(): all topics found, or some and none new for SETTLE_S."""
+    seen = {'n': 0, 'since': time.monotonic()}
+
+    def discovered():
+        found = dict(node.get_topic_names_and_types())
+        n = sum(1 for t, _ in groups if t in found)
+        if n != seen['n']:
+            seen['n'], seen['since'] = n, time.monotonic()
+        return n == len(groups) or (n > 0 and time.monotonic() - seen['since'] > SETTLE_S)
+    return discovered
 
 
 def _probe(node, executor, listener, args, command, full, qos):
