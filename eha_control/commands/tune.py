@@ -108,8 +108,7 @@ def run(args) -> int:
     from eha_control.control.params import ParameterError
     from eha_control.progress import Progress
     from eha_control.studies.compare_controllers import gain_overrides
-    from eha_control.studies.tuning import (before_after, Objective,
-                                            planned_evaluations, SPACES, tune, write_yaml)
+    from eha_control.studies.tuning import Objective, planned_evaluations, tune, write_yaml
 
     if args.budget < 5:
         raise UsageError('--budget must be >= 5 simulations')
@@ -137,24 +136,7 @@ def run(args) -> int:
     except ParameterError as exc:
         raise UsageError(f'start gains: {exc}') from None
     write_yaml(result, out)
-    if args.json:
-        print(json.dumps({
-            'controller': result.controller, 'scenario': result.scenario,
-            'objective': objective.describe(), 'evaluations': len(result.evaluations),
-            'wall_time': result.wall_time, 'workers': result.workers, 'executor': ran,
-            'before': {k: result.before[k] for k in ('gains', 'cost', 'metrics')},
-            'after': {k: result.best[k] for k in ('gains', 'cost', 'metrics')},
-            'improvement': result.improvement, 'file': str(out)}))
-    else:
-        print(f'tuned {args.controller} on {args.scenario}: {len(result.evaluations)} '
-              f'simulations in {result.wall_time:.1f} s on {ran}')
-        print(f'gains searched: {", ".join(SPACES[args.controller])}')
-        print(objective.describe())
-        print(text_table([(key, b, a, unit) for key, unit, b, a in before_after(result)],
-                         header=('metric', 'before', 'after'), align='<>>',
-                         widths=(22, 12, 12), gap=' ', indent='  '))
-        print(f'cost {result.before["cost"]:.4g} -> {result.best["cost"]:.4g} '
-              f'({100 * result.improvement:.1f} % lower); wrote {out}')
+    _report(args, result, objective, ran, out)
     if result.best['error']:
         print(f'note: best candidate reported {result.best["error"]}', file=sys.stderr)
     return 0
@@ -165,41 +147,11 @@ def run_robust(args) -> int:
     from eha_control.control.params import ParameterError
     from eha_control.options import params_overrides
     from eha_control.studies import robust_tuning as rt
-    from eha_control.studies.executor import jsonable
-    from eha_control.studies.robustness import BoxError, load_box
+    from eha_control.studies.robustness import BoxError
     from eha_control.studies.tuning import LICENCE
 
-    if args.controller != 'ftdotc':
-        raise UsageError(f'--robust tunes ftdotc only, not {args.controller}')
-    if args.start:
-        raise UsageError('--robust starts from the scenario\'s gains (the scaled defaults); '
-                         'give explicit start gains with --set or --params')
-    budget = 48 if args.budget is None else args.budget
-    if budget < 2:
-        raise UsageError(f'--budget {budget}: --robust needs >= 2 candidate sets')
-    if args.samples is not None and args.samples < 0:
-        raise UsageError(f'--samples {args.samples}: must be >= 0')
-    _positive('--duration', args.duration)
-    if args.duration is not None and args.duration <= 1.0:
-        raise UsageError(f'--duration {args.duration:g}: must be > 1 s (metrics after 1 s)')
-    if not (math.isfinite(args.quantile) and 0.5 <= args.quantile <= 1.0):
-        raise UsageError(f'--quantile {args.quantile}: must be in [0.5, 1] (a high quantile)')
-    if args.out is None:
-        raise UsageError('--robust needs --out FILE (the tuned parameter file)')
-    check_out(args.out, robust=True)
-    try:
-        box = load_box(args.box)
-    except (BoxError, OSError) as exc:
-        raise UsageError(f'--box: {exc}') from None
-    if args.widen is not None:
-        _positive('--widen', args.widen)
-        if args.params is None:
-            raise UsageError('--widen needs --params model.yaml (from eha identify)')
-        record = args.params.with_suffix('.json')
-        try:
-            box = rt.sigma_box(box, json.loads(record.read_text()), args.widen, str(record))
-        except (OSError, ValueError) as exc:
-            raise UsageError(f'--widen: cannot read the 1-sigma of {record} ({exc})') from None
+    budget = _robust_checks(args)
+    box = _robust_box(args)
     base = {**params_overrides(args.params), **parse_sets(args.set)}
     objective = rt.RobustObjective(u_limit=args.max_u,
                                    tv_limit=1500.0 if args.max_tv is None else args.max_tv,
@@ -219,9 +171,61 @@ def run_robust(args) -> int:
         raise UsageError(f'start gains: {exc}') from None
     except BoxError as exc:
         raise UsageError(f'--box: {exc}') from None
-    files = rt.write_files(result, args.out, LICENCE)
+    _robust_report(result, objective, rt.write_files(result, args.out, LICENCE), args.json)
+    return 0
+
+
+def _robust_checks(args) -> int:
+    """Refuse what --robust cannot take, before any run; return the budget."""
+    if args.controller != 'ftdotc':
+        raise UsageError(f'--robust tunes ftdotc only, not {args.controller}')
+    if args.start:
+        raise UsageError('--robust starts from the scenario\'s gains (the scaled defaults); '
+                         'give explicit start gains with --set or --params')
+    budget = 48 if args.budget is None else args.budget
+    if budget < 2:
+        raise UsageError(f'--budget {budget}: --robust needs >= 2 candidate sets')
+    if args.samples is not None and args.samples < 0:
+        raise UsageError(f'--samples {args.samples}: must be >= 0')
+    _positive('--duration', args.duration)
+    if args.duration is not None and args.duration <= 1.0:
+        raise UsageError(f'--duration {args.duration:g}: must be > 1 s (metrics after 1 s)')
+    if not (math.isfinite(args.quantile) and 0.5 <= args.quantile <= 1.0):
+        raise UsageError(f'--quantile {args.quantile}: must be in [0.5, 1] (a high quantile)')
+    if args.out is None:
+        raise UsageError('--robust needs --out FILE (the tuned parameter file)')
+    check_out(args.out, robust=True)
+    return budget
+
+
+def _robust_box(args):
+    """Return the box: the file's (default config/robustness.yaml), widened to a 1-sigma."""
+    from eha_control.studies import robust_tuning as rt
+    from eha_control.studies.robustness import BoxError, load_box
+
+    try:
+        box = load_box(args.box)
+    except (BoxError, OSError) as exc:
+        raise UsageError(f'--box: {exc}') from None
+    if args.widen is not None:
+        _positive('--widen', args.widen)
+        if args.params is None:
+            raise UsageError('--widen needs --params model.yaml (from eha identify)')
+        record = args.params.with_suffix('.json')
+        try:
+            box = rt.sigma_box(box, json.loads(record.read_text()), args.widen, str(record))
+        except (OSError, ValueError) as exc:
+            raise UsageError(f'--widen: cannot read the 1-sigma of {record} ({exc})') from None
+    return box
+
+
+def _robust_report(result, objective, files, as_json: bool) -> None:
+    """Print the robust tuning's result: JSON, or the summary over the box."""
+    from eha_control.studies import robust_tuning as rt
+    from eha_control.studies.executor import jsonable
+
     summary = result.summary()
-    if args.json:
+    if as_json:
         doc = {'scenario': result.scenario, 'objective': objective.describe(),
                'candidates': result.candidates, 'simulations': result.simulations,
                'wall_time': result.wall_time, 'executor': result.executor,
@@ -230,7 +234,7 @@ def run_robust(args) -> int:
                'subset': result.subset, 'summary': summary, 'files': list(files),
                'records': result.records}
         print(json.dumps(jsonable(doc), default=str))
-        return 0
+        return
     print(f'tuned ftdotc --robust on {result.scenario}: {result.candidates} candidate sets, '
           f'{result.simulations} simulations in {result.wall_time:.1f} s on {result.executor}')
     print(objective.describe())
@@ -243,4 +247,27 @@ def run_robust(args) -> int:
                      header=('', 'worst [mm]', 'median [mm]', 'diverged'), align='<>>>',
                      widths=(16,), indent='  '))
     print(f'wrote {", ".join(files)}')
-    return 0
+
+
+def _report(args, result, objective, ran: str, out: Path) -> None:
+    """Print the nominal tuning's result: JSON, or before/after."""
+    from eha_control.studies.tuning import before_after, SPACES
+
+    if args.json:
+        print(json.dumps({
+            'controller': result.controller, 'scenario': result.scenario,
+            'objective': objective.describe(), 'evaluations': len(result.evaluations),
+            'wall_time': result.wall_time, 'workers': result.workers, 'executor': ran,
+            'before': {k: result.before[k] for k in ('gains', 'cost', 'metrics')},
+            'after': {k: result.best[k] for k in ('gains', 'cost', 'metrics')},
+            'improvement': result.improvement, 'file': str(out)}))
+    else:
+        print(f'tuned {args.controller} on {args.scenario}: {len(result.evaluations)} '
+              f'simulations in {result.wall_time:.1f} s on {ran}')
+        print(f'gains searched: {", ".join(SPACES[args.controller])}')
+        print(objective.describe())
+        print(text_table([(key, b, a, unit) for key, unit, b, a in before_after(result)],
+                         header=('metric', 'before', 'after'), align='<>>',
+                         widths=(22, 12, 12), gap=' ', indent='  '))
+        print(f'cost {result.before["cost"]:.4g} -> {result.best["cost"]:.4g} '
+              f'({100 * result.improvement:.1f} % lower); wrote {out}')
