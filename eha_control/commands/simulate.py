@@ -74,6 +74,12 @@ def run(args) -> int:
         if gain_set:
             print(gain_set)
         print(summary_table(metrics), flush=True)
+    _write(args, traj, metrics, scenario)
+    return 0 if metrics['finite'] else 1
+
+
+def _write(args, traj, metrics, scenario) -> None:
+    """Write --out (trajectory.csv, metrics.json) and --bag, after the result is printed."""
     if args.out:
         # the result is printed first: a failing --out loses nothing that finished
         try:
@@ -94,4 +100,3 @@ def run(args) -> int:
             raise UsageError(f'--bag {args.bag}: cannot write the bag ({exc})') from None
         if not args.json:
             print(f'bag: {args.bag}')
-    return 0 if metrics['finite'] else 1
