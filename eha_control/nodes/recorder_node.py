@@ -435,33 +435,39 @@ def main(args=None) -> int:
         if rclpy.ok():
             raise
     finally:
-        try:
-            stats, closed = rec.close(fault), None
-        except BagWriteError as exc:
-            stats, closed = None, exc
-        if fault is None and closed is None:
-            _say(f'recorder_node: closed {rec.path} with {sum(stats["counts"].values())} '
-                 'messages: ' + ', '.join(f'{t}={n}' for t, n in stats['counts'].items())
-                 + f'; drops (publication sequence gaps): {sum(stats["drops"].values())} '
-                 + json.dumps({t: d for t, d in stats['drops'].items() if d}))
-        else:
-            if closed is None:
-                lost = rec.writer.dropped
-                line = (f'{fault}; recording stopped, the bag is closed with the '
-                        f'{sum(stats["counts"].values())} messages received before '
-                        '(metadata.yaml written)' + (
-                            f'; the last {lost} did not fit and are lost' if lost else ''))
-            else:
-                line = f'{fault}; {closed}' if fault is not None else str(closed)
-            node.get_logger().error(line)
-            try:
-                rec.report_error(line)
-            except Exception:  # noqa: BLE001 - the context may be going down (a signal)
-                pass
+        closed = _close(node, rec, fault)
         executor.shutdown(timeout_sec=0.1) if hasattr(executor, 'shutdown') else None
         node.destroy_node()
         rclpy.try_shutdown()
     return 0 if fault is None and closed is None else 1
+
+
+def _close(node, rec, fault) -> object:
+    """Close the bag and say how (one line, also on /rosout); return the close's own error."""
+    try:
+        stats, closed = rec.close(fault), None
+    except BagWriteError as exc:
+        stats, closed = None, exc
+    if fault is None and closed is None:
+        _say(f'recorder_node: closed {rec.path} with {sum(stats["counts"].values())} '
+             'messages: ' + ', '.join(f'{t}={n}' for t, n in stats['counts'].items())
+             + f'; drops (publication sequence gaps): {sum(stats["drops"].values())} '
+             + json.dumps({t: d for t, d in stats['drops'].items() if d}))
+        return None
+    if closed is None:
+        lost = rec.writer.dropped
+        line = (f'{fault}; recording stopped, the bag is closed with the '
+                f'{sum(stats["counts"].values())} messages received before '
+                '(metadata.yaml written)' + (
+                    f'; the last {lost} did not fit and are lost' if lost else ''))
+    else:
+        line = f'{fault}; {closed}' if fault is not None else str(closed)
+    node.get_logger().error(line)
+    try:
+        rec.report_error(line)
+    except Exception:  # noqa: BLE001 - the context may be going down (a signal)
+        pass
+    return closed
 
 
 def _say(line: str) -> None:
