@@ -92,6 +92,7 @@
       levels: [1.6, -1.6, 2.4, -2.4, 3.6, -3.6, 5.0, -5.0, 7.0, -7.0, 9.0, -9.0]  # [V] constant openings, one per segment period (|level| <= u_limit)
       period: 3.0  # [s] time from one constant-opening segment to the next
       hold: 0.8  # [s] duration of a constant-opening segment (ends early at the window)
+      cycles: 1  # passes through levels; after the last the experiment ends by itself: it holds the piston where it is with the loop alone (no dither, no opening) and reports phase 3, done (0: repeat forever)
     reference:  # The reference y_d(t), C^5 (control/reference.py): a trajectory or run-time setpoints.
       source: trajectory  # trajectory: the function of time reference.type; topic: setpoints on ~/reference through the pre-filter
       type: hold  # hold (the position measured at activation), sine, multisine, steps (C^5 transitions) or zero

@@ -33,8 +33,9 @@ from eha_control.bag.synth import write_run_bag
 from eha_control.cli import main
 from eha_control.commands.simulate import params_overrides
 from eha_control.control.params import (DEFAULT_PARAMS, load_params_file, merged,
-                                        ParameterError, validate)
+                                        ParameterError, typed, validate)
 from eha_control.identification.data import load_record
+from eha_control.identification.experiment import DONE, Excitation
 from eha_control.identification.model_file import MODEL_KEYS
 from eha_sim.params import load_rig
 from eha_sim.scenarios import load_scenario
@@ -291,6 +292,7 @@ def test_plan_derives_window_levels_and_duration_from_the_rigs_stroke_and_range(
     text = (tmp_path / 'servo.yaml').read_text()
     assert '(derived from the rig\'s stroke and command range unless --set)' in text
     assert '(34 s)' in text                       # one period per opening and 4 s
+    assert 'It ends by itself at 30 s' in text
 
 
 def test_a_sign_the_model_contradicts_is_refused_before_any_fit(tmp_path, monkeypatch):
@@ -312,3 +314,29 @@ def test_a_sign_the_model_contradicts_is_refused_before_any_fit(tmp_path, monkey
         assert main(['identify', str(bag), '--out', str(tmp_path / 'model.yaml')]) == 2
     assert 'the sign check refuses to identify' in err.getvalue()
     assert 'io.piston.scale' in err.getvalue() and not (tmp_path / 'model.yaml').exists()
+
+
+def test_the_experiment_ends_by_itself_and_then_holds_the_piston():
+    # two openings of 1 s periods: one pass (cycles = 1, the default) ends at 2 s
+    sets = {'controller.identification.levels': [3.0, -3.0],
+            'controller.identification.period': 1.0, 'controller.identification.hold': 0.3}
+    g = load_scenario('identification', sets).controller_params
+    ex = Excitation(typed(g).identification, 1.0)
+    assert ex.end_time == pytest.approx(2.0)
+    assert g['identification.cycles'] == 1
+    traj, metrics = run(load_scenario('identification', {**sets, 'duration': 4.0}))
+    t, u, y = traj['t'], traj['u'], traj['y']
+    before, after = (t > 0.2) & (t < 1.9), t > 2.5
+    tv = [np.abs(np.diff(u[k])).sum() / (t[k][-1] - t[k][0]) for k in (before, after)]
+    assert tv[1] < 0.1 * tv[0]          # no dither after the end (V/s; the loop on noise)
+    assert np.abs(u[after]).max() < 0.5           # no opening either: only the loop
+    assert np.ptp(y[after]) < 2e-3                # and the piston stays where it was
+    assert np.allclose(u[(t > 0.75) & (t < 0.95)], 3.0)    # the openings ran before it
+    assert np.allclose(u[(t > 1.75) & (t < 1.95)], -3.0)
+    # cycles = 0: the experiment never ends
+    forever = Excitation(dataclasses.replace(ex.g, cycles=0), 1.0)
+    assert forever.end_time == math.inf
+    forever.reset(0.0)
+    assert forever.compute(0.0, (0.0,) * 5, 100.0, 1e-3)[2] != DONE
+    ex.reset(0.0)
+    assert ex.compute(0.0, (0.0,) * 5, 2.0, 1e-3)[2] == DONE

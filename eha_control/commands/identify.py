@@ -95,6 +95,7 @@ def plan_overrides(scenario_name: str, sets: dict) -> dict:
     u_limit = float(sets.get('controller.identification.u_limit',
                              U_LIMIT_SHARE * float(g['u_max'])))
     period = float(sets.get('controller.identification.period', g['identification.period']))
+    cycles = int(sets.get('controller.identification.cycles', g['identification.cycles']))
     c = 'controller.'
     derived = {
         c + 'identification.y_min': centre - window, c + 'identification.y_max': centre + window,
@@ -105,9 +106,20 @@ def plan_overrides(scenario_name: str, sets: dict) -> dict:
         c + 'identification.levels': [round(x * u_limit / 9.5, 4) for x in LEVELS],
         c + 'identification.dither_amplitude': DITHER_SHARE * float(g['u_max']),
         c + 'reference.amplitude': REFERENCE_SHARE * window, c + 'reference.offset': centre,
-        'duration': len(LEVELS) * period + SETTLE,
+        # the experiment ends by itself after its passes; the run ends SETTLE later
+        'duration': max(cycles, 1) * len(LEVELS) * period + SETTLE,
     }
     return {**derived, **sets}
+
+
+def _ending(g) -> str:
+    """Say when the experiment ends by itself (identification.cycles)."""
+    cycles = int(g['identification.cycles'])
+    if cycles == 0:
+        return '# identification.cycles = 0: the experiment repeats until the node is stopped.'
+    end = cycles * len(g['identification.levels']) * float(g['identification.period'])
+    return (f'# It ends by itself at {end:g} s ({cycles} pass(es) through the openings): '
+            'then the loop alone holds the piston where it is, no dither (phase 3, done).')
 
 
 def write_plan(args) -> int:
@@ -131,6 +143,7 @@ def write_plan(args) -> int:
              f'# Stroke window [{g["identification.y_min"]:g}, {g["identification.y_max"]:g}] m,'
              f' |u| <= {g["identification.u_limit"]:g} V (derived from the rig\'s stroke and '
              'command range unless --set); model.* only scales the loop gain.',
+             _ending(g),
              '# Run: ros2 run eha_control ftdotc_node --ros-args --params-file THIS_FILE']
     body = yaml.safe_dump({'/**/ftdotc_node': {'ros__parameters': nest(dict(params))}},
                           sort_keys=False)

@@ -581,6 +581,10 @@ class Identification:
                         Rule(lambda v, p: v < p['identification.period'],
                              lambda p: f'must be < period = {p["identification.period"]:g} s',
                              uses=('identification.period',)))
+    cycles: int = param(1, '', 'passes through levels; after the last the experiment ends by '
+                        'itself: it holds the piston where it is with the loop alone (no '
+                        'dither, no opening) and reports phase 3, done (0: repeat forever)',
+                        at_least(0, 'must be an integer >= 0'))
 
 
 _POSITIVE = 'must be > 0'

@@ -23,7 +23,10 @@ hydraulic mode (beta_e, m); the constant openings give the flow gain per
 direction and the dead zone (velocity against opening).  Two limits hold at
 every sample: |u| <= u_limit, and outside the stroke window [y_min, y_max] the
 dither and any constant opening stop and only the loop acts, never pushing
-further out.  ROS-free; ``IdentificationController`` (control/controllers.py)
+further out.  After ``cycles`` passes through ``levels`` (``end_time``) the
+experiment ends by itself: the loop alone holds the piston where it was at
+that moment (no dither, no constant opening), phase DONE, for as long as the
+node runs.  ROS-free; ``IdentificationController`` (control/controllers.py)
 wraps it in the step API.
 """
 
@@ -36,7 +39,7 @@ from eha_control.control import spec
 from eha_control.control.baselines import PidLaw
 
 # the phase the experiment is in at a sample (controller state, for the record)
-LOOP, HOLD, RECOVER = 0.0, 1.0, 2.0
+LOOP, HOLD, RECOVER, DONE = 0.0, 1.0, 2.0, 3.0
 
 
 def multisine(amplitude: float, omega_min: float, omega_max: float, n: int,
@@ -69,10 +72,17 @@ class Excitation:
             gains.dither_sines, gains.seed)
         self.reset(0.0)
 
+    @property
+    def end_time(self) -> float:
+        """Return when the experiment ends (s after its start; inf: never, cycles = 0)."""
+        g = self.g
+        return g.cycles * len(g.levels) * g.period if g.cycles > 0 else math.inf
+
     def reset(self, y: float) -> None:
         """Start over at position y: loop at rest, no segment aborted."""
         self.loop.reset(y)
         self.aborted = -1          # the cycle whose constant opening met the window
+        self.parked = math.nan     # the position held once the experiment has ended
 
     def dither(self, t: float) -> float:
         """Return the multi-sine dither at time t (V)."""
@@ -82,6 +92,13 @@ class Excitation:
         """Return (u, velocity estimate, phase) for this sample; |u| <= u_limit."""
         g = self.g
         limit = g.u_limit
+        if t >= self.end_time:
+            # done: the loop alone holds the piston where the end found it (inside
+            # the window), at rest
+            if math.isnan(self.parked):
+                self.parked = min(max(y, g.y_min), g.y_max)
+            u, v = self.loop.compute(y, (self.parked, 0.0, 0.0, 0.0, 0.0), dt, limit)
+            return min(max(u, -limit), limit), v, DONE
         inside = g.y_min <= y <= g.y_max
         # the loop's reference stays inside the window whatever reference.* says
         target = (min(max(ref[0], g.y_min), g.y_max),) + tuple(ref[1:])
