@@ -139,7 +139,7 @@
       position_max: 2.0  # [m] highest plausible piston position
       stroke_margin: 0.01  # [m] soft stroke window: setpoints are clamped, and a trajectory must stay, this far inside [position_min, position_max]
       pressure_trip: 1.2  # |P_L| above pressure_trip * model.P_s trips (a fault: 0 V)
-      command_rate: 1000.0  # [u_max/s] |du/dt| limit, in u_max per second (1000: 0 to u_max in 1 ms); the controller is told the command it limits to; a fault's 0 V is not limited
+      command_rate: -1.0  # [u_max/s] |du/dt| limit, in u_max per second (1000: 0 to u_max in 1 ms); the controller is told the command it limits to; a fault's 0 V is not limited; -1: from the model (control/scaling.py, docs/derivation.md 11)
       spool_margin: 2.0  # |v_e| above spool_margin * model.k_e * u_max (the valve's full opening) is implausible
     realtime:  # How the loop thread runs (ros2_control's defaults; docs/benchmarks.md measures each).
       policy: fifo  # scheduling of the loop thread: fifo, rr or other (normal) (start)

@@ -39,7 +39,12 @@ def test_the_paper_rig_keeps_its_hand_searched_set_and_rules_36():
     derived = validate(dict(DEFAULT_PARAMS))          # the default model is the paper rig's
     tuned = load_params_file(CONFIG / 'tuned' / 'paper.yaml')
     for name in scaling.SCALED:
-        assert derived[name] == pytest.approx(tuned[name], rel=1e-9), name
+        if name != 'limits.command_rate':    # not a gain of that set: it ran unlimited
+            assert derived[name] == pytest.approx(tuned[name], rel=1e-9), name
+    # the command's rate limit: RATE_SHARE u_max/s per rad/s of the valve (152 rad/s)
+    assert derived['limits.command_rate'] == pytest.approx(30.4)
+    assert validate({**DEFAULT_PARAMS, 'controller': 'identification'})[
+        'limits.command_rate'] == scaling.RATE_UNLIMITED      # the dither is not limited
     g = {k[len('gains.'):]: v for k, v in derived.items() if k.startswith('gains.')}
     b_m = derived['model.b'] / derived['model.m']
     assert g['a1'] > 1.0 / g['tau'] and g['a2'] > 1.0 / g['tau'] - b_m   # (36)

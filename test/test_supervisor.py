@@ -420,7 +420,10 @@ def test_chatter_is_named_for_a_bang_bang_command_and_never_for_control():
 
 def test_a_gain_far_too_high_chatters_and_the_supervisor_names_it():
     """Red team: gains.a1 = 2100 chattered at +-10 V under an OK status (refused now: a4)."""
-    scenario = load_scenario('paper_tracking', {'duration': 1.0, 'controller.gains.a4': 3000.0})
+    # the scaled command-rate limit (0.2 omega_v u_max/s) keeps a bang-bang command
+    # from forming at all: unlimited, as before, the supervisor must name it
+    scenario = load_scenario('paper_tracking', {'duration': 1.0, 'controller.gains.a4': 3000.0,
+                                                'controller.limits.command_rate': 1000.0})
     _, metrics = run(scenario)
     assert metrics['faults'] >= 1
     assert any('chattering command' in e for e in metrics['events']), metrics['events']

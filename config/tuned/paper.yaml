@@ -43,3 +43,5 @@
       omega_pos: 210.0
       omega_spool: 883.0
       kq_adapt_rate: 3.84
+    limits:
+      command_rate: 1000.0   # u_max/s: unlimited, as the set was searched (the scaled default is 0.2 omega_v)

@@ -41,3 +41,5 @@
       omega_pos: 300.0
       omega_spool: 404.0
       kq_adapt_rate: 5.63
+    limits:
+      command_rate: 1000.0   # u_max/s: unlimited, as the set was searched (the scaled default is 0.2 omega_v)

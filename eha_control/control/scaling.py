@@ -47,6 +47,14 @@ NYQUIST_SHARE = 0.5
 # servo_small at 0 tracks k_q x1.3 to 0.57 mm, at 1 to 0.02 mm).
 LATENCY_MAX = 3
 PREDICTION_TURN = 1.8
+# The command's rate limit, in u_max per second per rad/s of the (capped) valve
+# bandwidth: a command that moves faster than the valve can usefully follow is
+# a spike (noise or a friction reversal through the chain's high-gain terms),
+# and one sample of a saturated spike is what threw the fast rigs' worst
+# variants off by mm (test_bench mc014: one -15 V sample at a reversal, 8.7 mm).
+# The identification experiment's dither is its own excitation: not limited.
+RATE_SHARE = 0.2
+RATE_UNLIMITED = 1000.0     # u_max/s: 0 to u_max in 1 ms, the limit before (no limit)
 
 
 @dataclass(frozen=True)
@@ -151,6 +159,8 @@ def scaled_defaults(p: Mapping[str, Any]) -> Dict[str, float]:
         'observer.omega_pos': min(210.0 * rh, guard),
         'observer.omega_spool': min(883.0 * rv * nu ** -0.33, guard),
         'observer.kq_adapt_rate': 3.84 * a1 / 21.0,
+        'limits.command_rate': (RATE_UNLIMITED if p.get('controller') == 'identification'
+                                else min(RATE_SHARE * wv, RATE_UNLIMITED)),
     }
     # FTDO (16): beta sig(e)^gamma and lambda sqrt(r) carry the channel's units:
     # beta ~ w e^(1 - gamma), lambda ~ sqrt(e) w^1.5 for the error scale e at w

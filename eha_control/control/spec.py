@@ -670,7 +670,7 @@ class Limits:
     command_rate: float = param(
         1000.0, 'u_max/s', '|du/dt| limit, in u_max per second (1000: 0 to u_max in 1 ms); '
         "the controller is told the command it limits to; a fault's 0 V is not limited",
-        above(0.0))
+        above(0.0), scaled=True)
     spool_margin: float = param(2.0, '', '|v_e| above spool_margin * model.k_e * u_max (the '
                                 "valve's full opening) is implausible", above(0.0))
 
