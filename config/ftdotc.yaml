@@ -92,6 +92,7 @@
       levels: [1.6, -1.6, 2.4, -2.4, 3.6, -3.6, 5.0, -5.0, 7.0, -7.0, 9.0, -9.0]  # [V] constant openings, one per segment period (|level| <= u_limit)
       period: 3.0  # [s] time from one constant-opening segment to the next
       hold: 0.8  # [s] duration of a constant-opening segment (ends early at the window)
+      cycles: 1  # passes through levels; after the last the experiment ends by itself: it holds the piston where it is with the loop alone (no dither, no opening) and reports phase 3, done (0: repeat forever)
     reference:  # The reference y_d(t), C^5 (control/reference.py): a trajectory or run-time setpoints.
       source: trajectory  # trajectory: the function of time reference.type; topic: setpoints on ~/reference through the pre-filter
       type: hold  # hold (the position measured at activation), sine, multisine, steps (C^5 transitions) or zero
@@ -138,7 +139,7 @@
       position_max: 2.0  # [m] highest plausible piston position
       stroke_margin: 0.01  # [m] soft stroke window: setpoints are clamped, and a trajectory must stay, this far inside [position_min, position_max]
       pressure_trip: 1.2  # |P_L| above pressure_trip * model.P_s trips (a fault: 0 V)
-      command_rate: 1000.0  # [u_max/s] |du/dt| limit, in u_max per second (1000: 0 to u_max in 1 ms); the controller is told the command it limits to; a fault's 0 V is not limited
+      command_rate: -1.0  # [u_max/s] |du/dt| limit, in u_max per second (1000: 0 to u_max in 1 ms); the controller is told the command it limits to; a fault's 0 V is not limited; -1: from the model (control/scaling.py, docs/derivation.md 11)
       spool_margin: 2.0  # |v_e| above spool_margin * model.k_e * u_max (the valve's full opening) is implausible
     realtime:  # How the loop thread runs (ros2_control's defaults; docs/benchmarks.md measures each).
       policy: fifo  # scheduling of the loop thread: fifo, rr or other (normal) (start)

@@ -618,6 +618,10 @@ class Identification:
                         Rule(lambda v, p: v < p['identification.period'],
                              lambda p: f'must be < period = {p["identification.period"]:g} s',
                              uses=('identification.period',)))
+    cycles: int = param(1, '', 'passes through levels; after the last the experiment ends by '
+                        'itself: it holds the piston where it is with the loop alone (no '
+                        'dither, no opening) and reports phase 3, done (0: repeat forever)',
+                        at_least(0, 'must be an integer >= 0'))
 
 
 _POSITIVE = 'must be > 0'
@@ -703,7 +707,7 @@ class Limits:
     command_rate: float = param(
         1000.0, 'u_max/s', '|du/dt| limit, in u_max per second (1000: 0 to u_max in 1 ms); '
         "the controller is told the command it limits to; a fault's 0 V is not limited",
-        above(0.0))
+        above(0.0), scaled=True)
     spool_margin: float = param(2.0, '', '|v_e| above spool_margin * model.k_e * u_max (the '
                                 "valve's full opening) is implausible", above(0.0))
 
