@@ -254,13 +254,7 @@ def main(args=None) -> int:
     if rep.error is not None:
         log.error(f'replay failed: {rep.error}')
         code = 1
-    late = rep.late
-    p99 = rank_percentile(late, 99.0) if late else 0.0
-    span = (rep.last_publish - rep.first_publish) if rep.first_publish is not None else 0.0
-    print(f'replay_node: published {rep.published} messages and {rep.clock_published} '
-          f'/clock in {span:.6f} s (schedule {rep.schedule:.6f} s); {len(late)} more '
-          f'than 1 ms behind schedule (p99 of those {p99 * 1e3:.3f} ms)',
-          file=sys.stderr, flush=True)
+    _exit_line(rep)
     for pub in rep.pubs.values():
         from rclpy.duration import Duration
         pub.wait_for_all_acked(Duration(seconds=2.0))
@@ -271,3 +265,14 @@ def main(args=None) -> int:
 
 if __name__ == '__main__':
     sys.exit(main())
+
+
+def _exit_line(rep) -> None:
+    """Print what was published and how late, on stderr."""
+    late = rep.late
+    p99 = rank_percentile(late, 99.0) if late else 0.0
+    span = (rep.last_publish - rep.first_publish) if rep.first_publish is not None else 0.0
+    print(f'replay_node: published {rep.published} messages and {rep.clock_published} '
+          f'/clock in {span:.6f} s (schedule {rep.schedule:.6f} s); {len(late)} more '
+          f'than 1 ms behind schedule (p99 of those {p99 * 1e3:.3f} ms)',
+          file=sys.stderr, flush=True)
