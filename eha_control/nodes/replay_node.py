@@ -206,6 +206,18 @@ class Replayer:
 
 # The message packages a bag's schemas may name: the topic contract's and /clock's.
 # A bag is data from elsewhere, so its schema names never choose what is imported.
+
+def _exit_line(rep) -> None:
+    """Print what was published and how late, on stderr."""
+    late = rep.late
+    p99 = rank_percentile(late, 99.0) if late else 0.0
+    span = (rep.last_publish - rep.first_publish) if rep.first_publish is not None else 0.0
+    print(f'replay_node: published {rep.published} messages and {rep.clock_published} '
+          f'/clock in {span:.6f} s (schedule {rep.schedule:.6f} s); {len(late)} more '
+          f'than 1 ms behind schedule (p99 of those {p99 * 1e3:.3f} ms)',
+          file=sys.stderr, flush=True)
+
+
 def main(args=None) -> int:
     """Entry point of ``replay_node``."""
     import rclpy
@@ -265,14 +277,3 @@ def main(args=None) -> int:
 
 if __name__ == '__main__':
     sys.exit(main())
-
-
-def _exit_line(rep) -> None:
-    """Print what was published and how late, on stderr."""
-    late = rep.late
-    p99 = rank_percentile(late, 99.0) if late else 0.0
-    span = (rep.last_publish - rep.first_publish) if rep.first_publish is not None else 0.0
-    print(f'replay_node: published {rep.published} messages and {rep.clock_published} '
-          f'/clock in {span:.6f} s (schedule {rep.schedule:.6f} s); {len(late)} more '
-          f'than 1 ms behind schedule (p99 of those {p99 * 1e3:.3f} ms)',
-          file=sys.stderr, flush=True)
