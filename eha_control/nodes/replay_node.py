@@ -204,9 +204,6 @@ class Replayer:
             self.published += 1
 
 
-# The message packages a bag's schemas may name: the topic contract's and /clock's.
-# A bag is data from elsewhere, so its schema names never choose what is imported.
-
 def _exit_line(rep) -> None:
     """Print what was published and how late, on stderr."""
     late = rep.late
