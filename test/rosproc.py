@@ -7,6 +7,7 @@
 # language governing permissions and limitations under the License.
 """Child processes for the ROS tests: always ended, by their PID."""
 
+import os
 from pathlib import Path
 import signal
 import subprocess
@@ -50,3 +51,24 @@ class Proc:
                 self.p.wait(5)
         self.fh.close()
         return self.p.returncode
+
+
+def node(module, env, log, *params):
+    """Start an eha_control node module as a process with ``-p`` parameters."""
+    return Proc(node_args(module, *params), env, log)
+
+
+def processes_of_domain(domain: str):
+    """Return the (pid, command line) of processes with this ROS_DOMAIN_ID (not ours)."""
+    found = []
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            environ = (entry / 'environ').read_bytes().split(b'\0')
+            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+        except OSError:
+            continue
+        if f'ROS_DOMAIN_ID={domain}'.encode() in environ and 'eha_control' in cmdline:
+            found.append((int(entry.name), cmdline))
+    return found

@@ -8,6 +8,7 @@
 """An in-process rclpy node of a test, in its own context, spun by its own thread."""
 
 import threading
+import time
 
 
 class SpinningNode:
@@ -51,3 +52,26 @@ class SpinningNode:
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
         self.context.try_shutdown()
+
+
+class Listener(SpinningNode):
+    """An in-process rclpy node that records commands and diagnostics with receive times."""
+
+    def __init__(self, env):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from sensor_msgs.msg import JointState
+
+        from eha_control.nodes.common import CONTROL_SUB_QOS
+        super().__init__(env, 'test_listener')
+        self.commands, self.diagnostics, self.measurements = [], [], []
+        self.node.create_subscription(
+            JointState, '/eha/valve_command',
+            lambda m: self.commands.append((time.monotonic(), m.effort[0])), CONTROL_SUB_QOS)
+        self.node.create_subscription(
+            JointState, '/eha/piston',
+            lambda m: self.measurements.append(time.monotonic()), CONTROL_SUB_QOS)
+        self.node.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda m: self.diagnostics.append((ord(m.status[0].level), m.status[0].message)),
+            10)
+        self.start()

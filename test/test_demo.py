@@ -27,6 +27,8 @@ import time
 
 import pytest
 
+from rosproc import processes_of_domain
+
 ROOT = Path(__file__).resolve().parent.parent
 
 pytestmark = pytest.mark.ros
@@ -43,22 +45,6 @@ def demo_env():
 def _eha(env, *args, timeout=240):
     return subprocess.run([sys.executable, '-m', 'eha_control', *args], env=env,
                           capture_output=True, text=True, timeout=timeout)
-
-
-def _processes_of_domain(domain: str):
-    """Return the (pid, command line) of processes with this ROS_DOMAIN_ID (not ours)."""
-    found = []
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit() or int(entry.name) == os.getpid():
-            continue
-        try:
-            environ = (entry / 'environ').read_bytes().split(b'\0')
-            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
-        except OSError:
-            continue
-        if f'ROS_DOMAIN_ID={domain}'.encode() in environ and 'eha_control' in cmdline:
-            found.append((int(entry.name), cmdline))
-    return found
 
 
 def test_demo_json_bag_and_clean_stop(tmp_path, demo_env):
@@ -87,7 +73,7 @@ def test_demo_json_bag_and_clean_stop(tmp_path, demo_env):
     assert bag.is_dir() and (bag / 'metadata.yaml').is_file() and list(bag.glob('*.mcap'))
     assert json.loads((out_dir / 'metrics.json').read_text())['J'] == metrics['J']
     assert 'ROS_DOMAIN_ID=' in done.stderr          # progress and set-up on stderr
-    assert _processes_of_domain(demo_env['ROS_DOMAIN_ID']) == []
+    assert processes_of_domain(demo_env['ROS_DOMAIN_ID']) == []
 
     from rosbags.highlevel import AnyReader       # readable without eha_control
     with AnyReader([bag]) as reader:
@@ -103,7 +89,7 @@ def test_demo_text_output_names_the_bag(tmp_path, demo_env):
     assert 'rms_e1' in done.stdout and 'bag: ' in done.stdout
     bag = done.stdout.split('bag: ')[1].split()[0]
     assert Path(bag).is_dir()
-    assert _processes_of_domain(demo_env['ROS_DOMAIN_ID']) == []
+    assert processes_of_domain(demo_env['ROS_DOMAIN_ID']) == []
     again = _eha(demo_env, 'demo', '--duration', '0.3', '--out', str(tmp_path / 'run'))
     assert again.returncode == 2 and 'exists' in again.stderr   # never overwrites a bag
 
@@ -122,7 +108,7 @@ def test_demo_stopped_by_a_signal_stops_its_nodes_and_closes_the_bag(tmp_path, d
                 sim_log.exists() and 't = 0.500' in sim_log.read_text(errors='replace')):
             assert demo.poll() is None, (tmp_path / 'demo.log').read_text()
             time.sleep(0.1)
-        assert _processes_of_domain(demo_env['ROS_DOMAIN_ID']), 'the nodes are running'
+        assert processes_of_domain(demo_env['ROS_DOMAIN_ID']), 'the nodes are running'
         t0 = time.monotonic()
         demo.send_signal(sig)
         rc = demo.wait(60)
@@ -135,7 +121,7 @@ def test_demo_stopped_by_a_signal_stops_its_nodes_and_closes_the_bag(tmp_path, d
     text = (tmp_path / 'demo.log').read_text()
     assert rc == 128 + sig, text[-2000:]
     assert f'stopped by {signal.Signals(sig).name}' in text
-    assert _processes_of_domain(demo_env['ROS_DOMAIN_ID']) == []
+    assert processes_of_domain(demo_env['ROS_DOMAIN_ID']) == []
     assert stopped_in < 30, stopped_in
     from rosbags.highlevel import AnyReader       # closed: readable without recovery
     bag = out_dir / 'bag'
@@ -170,7 +156,7 @@ def test_demo_record_off_has_no_bag_and_the_controllers_own_figures(tmp_path, de
     # 50 ms watchdog; the errors above are the same either way)
     assert off['diverged'] is False and off['loop']['missed'] == 0
     assert off['loop']['rig_steps'] == on['loop']['rig_steps']
-    assert _processes_of_domain(demo_env['ROS_DOMAIN_ID']) == []
+    assert processes_of_domain(demo_env['ROS_DOMAIN_ID']) == []
 
 
 def test_demo_refuses_a_domain_where_another_rig_runs(tmp_path, demo_env):

@@ -40,10 +40,9 @@ import time
 
 import pytest
 
-from rosproc import node_args, Proc
-from test_demo import _processes_of_domain
-from test_nodes import Listener
-from test_recorder import PUBLISHER, tmpfs
+from recording import PUBLISHER, tmpfs
+from rosproc import node_args, processes_of_domain, Proc
+from spinning import Listener
 
 pytestmark = pytest.mark.ros
 
@@ -630,7 +629,7 @@ def demo_disk_full(disk, env, tmp_path, procs):
     assert 'the run was stopped at ' in errors[0]
     # this run's nodes (their parameter files are in out): another session's tests on
     # this machine may have drawn the same ROS_DOMAIN_ID
-    assert [p for p in _processes_of_domain(env['ROS_DOMAIN_ID']) if str(out) in p[1]] == []
+    assert [p for p in processes_of_domain(env['ROS_DOMAIN_ID']) if str(out) in p[1]] == []
     rec_log = (out / 'recorder.log').read_text(errors='replace')
     assert len(_error_lines(rec_log)) == 1 and 'Traceback' not in rec_log, rec_log[-2000:]
     sim_log = (out / 'sim_node.log').read_text(errors='replace')
@@ -1009,7 +1008,7 @@ def test_bag_metadata_paths_outside_the_bag_are_refused(entry, tmp_path, capsys)
 def test_recorder_node_imports_a_graph_type_only_from_the_allow_list(tmp_path, ros_env, procs):
     """Red team: extra_topics imported <pkg>.msg for any type name read off the graph."""
     from lifecycle_msgs.msg import State
-    from test_recorder import start_recorder
+    from recording import start_recorder
     rec = start_recorder(tmp_path / 'bag', ros_env, tmp_path, procs, topics=12,
                          extra_topics="['/eha/other']")
     listener = Listener(ros_env)

@@ -28,8 +28,7 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from eha_control.nodes.lifecycle import (ACTIVATE, CLEANUP, CONFIGURE, DEACTIVATE,
                                          ManagedNode, SHUTDOWN)
 from rosproc import node_args, Proc
-from spinning import SpinningNode
-from test_nodes import Listener
+from spinning import Listener, SpinningNode
 
 SUCCESS, FAILURE, ERROR = (TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE,
                            TransitionCallbackReturn.ERROR)

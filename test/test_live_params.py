@@ -24,7 +24,8 @@ from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
 from rclpy.parameter import Parameter, parameter_value_to_python
 
-from test_nodes import Listener, node
+from rosproc import node
+from spinning import Listener
 
 pytestmark = pytest.mark.ros
 

@@ -30,8 +30,8 @@ import pytest
 from eha_control.bag import read_run
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run
-from rosproc import node_args, Proc
-from spinning import SpinningNode
+from rosproc import node
+from spinning import Listener
 
 pytestmark = pytest.mark.ros
 
@@ -39,10 +39,6 @@ pytestmark = pytest.mark.ros
 def eha(env, *args, timeout=300):
     return subprocess.run([sys.executable, '-m', 'eha_control', *args], env=env,
                           capture_output=True, text=True, timeout=timeout)
-
-
-def node(module, env, log, *params):
-    return Proc(node_args(module, *params), env, log)
 
 
 def test_lockstep_loop_over_topics_equals_the_offline_simulation(tmp_path, ros_env):
@@ -141,29 +137,6 @@ def test_realtime_run_at_1khz_records_its_loop_timing(tmp_path, ros_env):
     assert np.all(np.isfinite(compute)) and np.median(compute) < 1e-3
     assert np.all(latency > 0) and np.median(latency) < 0.05
     assert np.all(np.isfinite(u)) and np.max(np.abs(u)) <= 1000.0
-
-
-class Listener(SpinningNode):
-    """An in-process rclpy node that records commands and diagnostics with receive times."""
-
-    def __init__(self, env):
-        from diagnostic_msgs.msg import DiagnosticArray
-        from sensor_msgs.msg import JointState
-
-        from eha_control.nodes.common import CONTROL_SUB_QOS
-        super().__init__(env, 'test_listener')
-        self.commands, self.diagnostics, self.measurements = [], [], []
-        self.node.create_subscription(
-            JointState, '/eha/valve_command',
-            lambda m: self.commands.append((time.monotonic(), m.effort[0])), CONTROL_SUB_QOS)
-        self.node.create_subscription(
-            JointState, '/eha/piston',
-            lambda m: self.measurements.append(time.monotonic()), CONTROL_SUB_QOS)
-        self.node.create_subscription(
-            DiagnosticArray, '/diagnostics',
-            lambda m: self.diagnostics.append((ord(m.status[0].level), m.status[0].message)),
-            10)
-        self.start()
 
 
 def test_watchdog_commands_the_safe_value_when_the_rig_dies(tmp_path, ros_env, procs):

@@ -17,7 +17,6 @@ mounting is not permitted), the bag read back by ``mcap`` and ``rosbags``.
 The recorder process on a full disk is a row of test_faults.py.
 """
 
-import contextlib
 import errno
 import json
 import os
@@ -38,25 +37,14 @@ from rosbags.highlevel import AnyReader
 from eha_control.bag import read_run
 from eha_control.bag.recover import recover
 from eha_control.bag.writer import BagWriteError, BagWriter, RESERVE_NAME, typestore
+from recording import PUBLISHER, start_recorder, tmpfs
 from rosproc import Proc
 
 pytestmark = pytest.mark.ros
 
 ROOT = Path(__file__).resolve().parent.parent
-PUBLISHER = ROOT / 'bench' / 'contract_publisher.py'
 TOPICS = ('/eha/piston', '/eha/load_pressure', '/eha/spool', '/eha/valve_command',
           '/eha/ftdotc_node/state', '/eha/sim/truth', '/clock')
-
-
-def start_recorder(bag, env, tmp_path, procs, ros_args=(), topics=11, **params):
-    args = [sys.executable, '-m', 'eha_control.nodes.recorder_node', '--ros-args',
-            '-p', f'bag:={bag}', *ros_args]
-    for k, v in params.items():
-        args += ['-p', f'{k}:={v}']
-    rec = Proc(args, env, tmp_path / 'recorder.log')
-    procs.append(rec)
-    rec.wait_for(f'recording {topics} topics', 30)
-    return rec
 
 
 def publish(env, tmp_path, duration, *extra, wait=True):
@@ -221,29 +209,6 @@ def test_recorder_started_at_sched_fifo_runs_below_the_loop(tmp_path, ros_env, p
 
 
 # -- the writer on a full disk -----------------------------------------------------
-
-@contextlib.contextmanager
-def tmpfs(path: Path, size: str):
-    """Mount a tmpfs of ``size`` (mount's syntax: 1m) at ``path``; always unmounted."""
-    path.mkdir(parents=True, exist_ok=True)
-    try:
-        done = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs',
-                               str(path)], capture_output=True, text=True, timeout=30)
-    except FileNotFoundError:
-        pytest.skip('no mount command: the disk-full tests need a small tmpfs')
-    if done.returncode != 0:
-        pytest.skip(f'cannot mount a tmpfs here ({done.stderr.strip()}); the disk-full '
-                    'tests need root or CAP_SYS_ADMIN')
-    try:
-        yield path
-    finally:
-        for _ in range(50):           # a process that was just killed may still hold it
-            if subprocess.run(['umount', str(path)], capture_output=True).returncode == 0:
-                break
-            time.sleep(0.1)
-        else:
-            subprocess.run(['umount', '-l', str(path)], capture_output=True)
-
 
 def _piston(k: int) -> bytes:
     """Return a CDR JointState whose position is k (so every message is identifiable)."""

@@ -19,7 +19,7 @@ from eha_control.bag import read_run
 from eha_control.bag.synth import synthetic_trajectory, write_trajectory_bag
 
 from rosproc import Proc
-from test_recorder import start_recorder
+from recording import start_recorder
 
 pytestmark = pytest.mark.ros
 
