@@ -7,7 +7,7 @@ default namespace /eha: File > Load layout, or plotjuggler -l this file, then
 load a bag (docs/analysis.md).  Series are named as PlotJuggler's ROS 2
 parsers name them: JointState <topic>/<joint>/position|effort,
 FluidPressure <topic>/fluid_pressure, /diagnostics
-/diagnostics/<hardware_id>/<status name>/<key>.  test/test_layouts.py checks
+/diagnostics/<hardware_id>/<status name>/<key>.  test/analysis/test_layouts.py checks
 every topic and field against the contract.
 -->
 <root>

@@ -13,7 +13,7 @@ The estimators (``observer.FtdoEstimator``, ``baselines.LevantEstimator``,
 ``baselines.EsoEstimator``) turn measurements into the velocity estimates and
 Delta_hat; the FTDO reads its channels through a ``FrontEnd`` (the full state,
 or filtered outputs).  A class fits a protocol by its methods alone, no base
-class: test/test_mypy.py checks every place one is plugged in.
+class: test/package/test_mypy.py checks every place one is plugged in.
 """
 
 from typing import Any, Mapping, Protocol, Tuple

@@ -13,7 +13,7 @@ ROS 2 parameter files, read as rcl reads them: sections, wildcards, scalar types
 one); ``read_params_tree`` the file's YAML tree.  rclpy's
 ``parameter_dict_from_yaml_file`` gives other answers (it puts ``/**`` first
 whatever the file order, types scalars as PyYAML does, and refuses nothing
-misdirected: test/test_params_files.py), and the control core stays ROS-free.
+misdirected: test/control/test_params_files.py), and the control core stays ROS-free.
 """
 
 import math

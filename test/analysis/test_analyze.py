@@ -197,7 +197,7 @@ def test_one_metric_table_for_every_report_and_the_docs(sim_bag):
     printed = (set(compare.COLUMNS) | {k for k, _, _ in compare_controllers.COLUMNS}
                | {k for k, _ in tuning.REPORT_KEYS} | set(robustness.RECORD_KEYS))
     assert printed <= set(METRIC)
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     assert markdown_table() in (root / 'docs' / 'analysis.md').read_text(), (
         'docs/analysis.md: the metrics table is stale; paste analysis.metrics.markdown_table()')
     results = (root / 'docs' / 'results.md').read_text()
@@ -364,7 +364,7 @@ def test_plot_titles_and_limits_come_from_the_run(sim_bag):
 def test_foxglove_index_table_is_the_contract():
     """docs/analysis.md's ftdotc_node/state index table lists CONTROLLER_STATE_FIELDS in order."""
     from eha_control import contract
-    doc = (Path(__file__).resolve().parent.parent / 'docs' / 'analysis.md').read_text()
+    doc = (Path(__file__).resolve().parents[2] / 'docs' / 'analysis.md').read_text()
     table = doc[doc.index('| index | field | unit |'):]
     rows = re.findall(r'^\| (\d+) \| (\w+) \|', table.split('\n\n')[0], re.M)
     assert [(int(i), f) for i, f in rows] == list(enumerate(contract.CONTROLLER_STATE_FIELDS))

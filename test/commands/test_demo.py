@@ -29,7 +29,7 @@ import pytest
 
 from rosproc import processes_of_domain
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 pytestmark = pytest.mark.ros
 

@@ -16,7 +16,7 @@ from eha_control.control.controllers import make_controller
 from eha_control.control.param_files import load_params_file
 from eha_control.control.params import DEFAULT_PARAMS, NODE_PARAMS, ParameterError
 
-CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'ftdotc.yaml'
+CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'ftdotc.yaml'
 
 
 @pytest.mark.parametrize('name, value, rule', [

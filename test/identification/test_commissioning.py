@@ -52,7 +52,7 @@ def test_plan_identify_and_track_a_rig_off_its_data_sheet(tmp_path):
          *TRUE_RIG, '--params', 'ident.yaml', '--bag', 'ident_bag')
     _eha(tmp_path, 'identify', 'ident_bag', '--out', 'model.yaml', '--rig', 'test_bench')
     model = json.loads((tmp_path / 'model.json').read_text())
-    sheet = yaml.safe_load((Path(__file__).resolve().parent.parent / 'config' / 'rigs'
+    sheet = yaml.safe_load((Path(__file__).resolve().parents[2] / 'config' / 'rigs'
                             / 'test_bench.yaml').read_text())['plant']
     found = {k: float(v) for k, v in _params(tmp_path / 'model.yaml').items()
              if k.startswith('model.')}

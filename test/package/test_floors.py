@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 FLOORS = {
     'eha_control/__main__.py': 8, 'eha_control/cli.py': 7,    # cli loads the commands by name
     'eha_control/commands': 6,

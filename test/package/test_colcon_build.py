@@ -29,7 +29,7 @@ import pytest
 
 from eha_control.control.compiled import HOT_PATH
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 COLCON = Path(sys.executable).parent / 'colcon'
 
 # colcon is a dev requirement (requirements-dev.txt): missing, the test fails.

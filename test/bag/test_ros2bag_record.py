@@ -52,7 +52,7 @@ from eha_control.bag.writer import typestore
 from eha_control.control.param_files import load_params_file
 from eha_control.control.params import controller_part
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.ros
 
 INFINITE = QosTime(9223372036, 854775807)     # rmw's infinite duration, as rosbag2 writes it

@@ -22,7 +22,7 @@ import subprocess
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 COPYRIGHT = 'Copyright 2026 The eha_control authors'
 SPDX = 'SPDX-License-Identifier: Apache-2.0'
 PY_HEADER = (ROOT / 'tools' / 'licence_header.txt').read_text()

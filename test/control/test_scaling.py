@@ -20,7 +20,7 @@ from eha_control.studies.robustness import builtin_rigs
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run
 
-CONFIG = Path(__file__).resolve().parent.parent / 'config'
+CONFIG = Path(__file__).resolve().parents[2] / 'config'
 NEW_RIGS = ('servo_small', 'test_bench', 'press_heavy', 'low_pressure')
 
 

@@ -28,7 +28,7 @@ import pytest
 
 from eha_control.commands.check_driver import evaluate_samples, FAIL, PASS
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 RATE = 1000.0
 
 

@@ -25,7 +25,7 @@ import pytest
 
 from eha_control.control import compiled
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 CLOSED_LOOP = '''
 import json, sys

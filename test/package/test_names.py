@@ -23,7 +23,7 @@ import pytest
 
 from eha_control.cli import build_parser
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize('argv, loop', [([], 'lockstep'), (['--loop', 'realtime'], 'realtime')])

@@ -25,7 +25,7 @@ import pytest
 
 from eha_control import contract
 
-CONFIG = Path(__file__).resolve().parent.parent / 'config'
+CONFIG = Path(__file__).resolve().parents[2] / 'config'
 NS = contract.DEFAULT_NAMESPACE
 STATE = contract.topic(NS, contract.CONTROLLER_STATE)
 STATUS_NAME = 'eha_control: ' + contract.topic(NS, contract.CONTROLLER_NODE)

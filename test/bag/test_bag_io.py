@@ -445,7 +445,7 @@ def test_writer_is_on_public_apis_and_rosbags_is_unpinned():
     """
     import ast
     import importlib.metadata
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     public = {'mcap.writer', 'mcap.records', 'mcap.stream_reader', 'mcap.exceptions',
               'mcap.reader', 'mcap.data_stream', 'rosbags.interfaces', 'rosbags.typesys',
               'rosbags.highlevel'}

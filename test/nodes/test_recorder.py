@@ -42,7 +42,7 @@ from rosproc import Proc
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TOPICS = ('/eha/piston', '/eha/load_pressure', '/eha/spool', '/eha/valve_command',
           '/eha/ftdotc_node/state', '/eha/sim/truth', '/clock')
 

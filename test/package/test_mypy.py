@@ -21,7 +21,7 @@ import sys
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 CHECKED = ('eha_control/control', 'eha_sim')
 
 

@@ -45,9 +45,9 @@ from rosproc import Proc
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 PROFILE = ROOT / 'config' / 'fastdds_udp.xml'
-PROBE = Path(__file__).resolve().parent / 'ddsprobe.py'
+PROBE = Path(__file__).resolve().parents[1] / 'ddsprobe.py'
 PARITY_KEYS = ('rms_e1', 'rms_e2', 'J', 'u_max', 'u_tv', 'rmse_d2', 'rmse_d3', 'rmse_d5')
 # what would steer discovery or transports away from what a test sets
 DDS_VARIABLES = ('ROS_STATIC_PEERS', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOCALHOST_ONLY',

@@ -32,7 +32,7 @@ from eha_sim.simulate import run
 
 from rosproc import Proc
 
-HERE = Path(__file__).resolve().parent
+HERE = Path(__file__).resolve().parents[1]   # test/: the helper scripts
 
 ROS2_CONTROL = {
     'io.piston.topic': '/joint_states', 'io.piston.joint': 'cylinder', 'io.piston.scale': 1e-3,
