@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 # shared-memory transport (SharedMemChannelResource::release locks a mutex the
 # dead process shared; gdb backtrace of rclpy destroy_node, docs/reliability.md).
 # Set before any rclpy.init here.  The nodes keep the transports they choose
-# (ros_env): the controller's own UDP default is what test_faults guards.
+# (ros_env): the controller's own UDP default is what the fault suite guards.
 USER_TRANSPORTS = os.environ.get('FASTDDS_BUILTIN_TRANSPORTS')
 os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
 

@@ -50,7 +50,7 @@ def _eha(env, *args, timeout=240):
 def test_demo_json_bag_and_clean_stop(tmp_path, demo_env):
     out_dir = tmp_path / 'run'
     # the JSON, the bag and a clean stop; a busy core stalled the lockstep rig past
-    # the 50 ms stale limit once (102 ms): the watchdog's business (test_faults)
+    # the 50 ms stale limit once (102 ms): the watchdog's business (test/faults)
     done = _eha(demo_env, 'demo', '--scenario', 'paper_tracking', '--duration', '1.0',
                 '--loop', 'lockstep', '--json', '--out', str(out_dir),
                 '--set', 'controller.watchdog.stale_timeout=2.0')

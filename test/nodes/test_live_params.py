@@ -75,7 +75,7 @@ def _commands_after(listener, t):
 def test_live_gain_changes_apply_and_everything_else_is_refused(tmp_path, ros_env, procs):
     listener = Listener(ros_env)
     try:
-        # staleness is test_faults' subject: a busy core that stalls the lockstep
+        # staleness is the fault suite's subject: a busy core that stalls the lockstep
         # rig past 50 ms must not put a watchdog 0 V among the commands checked here
         ctl = node('ftdotc_node', ros_env, tmp_path / 'ctl.log', 'loop:=lockstep',
                    'watchdog.stale_timeout:=2.0')

@@ -14,7 +14,7 @@ with deterministic values, so losses and reordering are visible exactly.
 
 The bag writer on a full disk: a real, small tmpfs (``tmpfs()``, skipped where
 mounting is not permitted), the bag read back by ``mcap`` and ``rosbags``.
-The recorder process on a full disk is a row of test_faults.py.
+The recorder process on a full disk is a row of test/faults/test_disk_full.py.
 """
 
 import errno
