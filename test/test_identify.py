@@ -295,6 +295,21 @@ def test_plan_derives_window_levels_and_duration_from_the_rigs_stroke_and_range(
     assert 'It ends by itself at 30 s' in text
 
 
+@pytest.mark.parametrize('item, rule', [
+    ('cycles=abc', "identification.cycles = 'abc' violates the rule: must be an integer"),
+    ('period=abc', "identification.period = 'abc' violates the rule: must be a number"),
+    ('period=.inf', 'identification.period = inf violates the rule: must be finite'),
+])
+def test_plan_refuses_a_value_that_is_not_a_number_naming_the_parameter(tmp_path, capsys, item,
+                                                                        rule):
+    # the plan's duration is derived from period and cycles: a bad value reached int()
+    # or float() there and was refused without its name ("invalid literal for int()")
+    plan = tmp_path / 'plan.yaml'
+    assert main(['identify', '--plan', str(plan), '--set',
+                 f'controller.identification.{item}']) == 2
+    assert rule in capsys.readouterr().err and not plan.exists()
+
+
 def test_a_sign_the_model_contradicts_is_refused_before_any_fit(tmp_path, monkeypatch):
     from eha_control.identification import data
     from eha_control.identification.polarity import check_signs

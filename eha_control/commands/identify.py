@@ -18,6 +18,7 @@ against model-simulated y, P_L, v_e on held-out data (``model.png``).
 identification experiment (``--scenario``, ``--set``) to run on a rig.
 """
 
+import math
 from pathlib import Path
 import sys
 
@@ -89,10 +90,9 @@ def plan_overrides(scenario_name: str, sets: dict) -> dict:
 
     centre, half = 0.5 * (stroke.y_max + stroke.y_min), 0.5 * (stroke.y_max - stroke.y_min)
     window = WINDOW_SHARE * half
-    u_limit = float(sets.get('controller.identification.u_limit',
-                             U_LIMIT_SHARE * float(g['u_max'])))
-    period = float(sets.get('controller.identification.period', g['identification.period']))
-    cycles = int(sets.get('controller.identification.cycles', g['identification.cycles']))
+    u_limit = float(_given(sets, 'identification.u_limit', U_LIMIT_SHARE * float(g['u_max'])))
+    period = float(_given(sets, 'identification.period', g['identification.period']))
+    cycles = int(_given(sets, 'identification.cycles', g['identification.cycles']))
     c = 'controller.'
     derived = {
         c + 'identification.y_min': centre - window, c + 'identification.y_max': centre + window,
@@ -105,6 +105,18 @@ def plan_overrides(scenario_name: str, sets: dict) -> dict:
         'duration': max(cycles, 1) * len(LEVELS) * period + SETTLE,
     }
     return {**derived, **sets}
+
+
+def _given(sets: dict, name: str, default):
+    """
+    Return ``--set controller.NAME`` if it is a finite number, else ``default``.
+
+    Any other value is left to the scenario's validation, which
+    refuses it naming the parameter and its rule.
+    """
+    value = sets.get('controller.' + name, default)
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    return value if number and math.isfinite(value) else default
 
 
 def _ending(g) -> str:
