@@ -471,11 +471,7 @@ def _probe(node, executor, listener, args, command, full, qos):
             last_sent = stamp
             answered_stamps.add(last_sent)
             send(last_sent, args.probe_volts)
-    for _ in range(3):
-        with listener.lock:
-            stamp = listener.newest_stamp
-        send(stamp if stamp is not None else time.time_ns(), 0.0)
-        _spin_for(executor, 0.02)
+    _close_valve(executor, listener, send)
     with listener.lock:
         after = len(listener.samples['piston'])
     new = after - before
@@ -507,7 +503,16 @@ def _sender(node, command, full: str, qos):
     return send, close
 
 
-def _may_command(node, full: str, qos) -> list:
+def _close_valve(executor, listener, send) -> None:
+    """Send 0 V three times, each on the newest measurement stamp: the valve closed."""
+    for _ in range(3):
+        with listener.lock:
+            stamp = listener.newest_stamp
+        send(stamp if stamp is not None else time.time_ns(), 0.0)
+        _spin_for(executor, 0.02)
+
+
+def _may_command(node, full: str) -> list:
     """Return the rows that forbid commanding the valve (no subscriber, another commander)."""
     subs = node.get_subscriptions_info_by_topic(full)
     if not subs:
@@ -523,9 +528,9 @@ def _polarity(node, executor, listener, args, command, full, qos, io) -> list:
     """Pulse the valve open loop (+V, 0, -V, 0) and check the model's three signs."""
     volts = args.polarity_volts
     if not (math.isfinite(volts) and 0.0 < abs(volts) <= 2.0):
-        return [Row(full, 'polarity', FAIL, f'--polarity-volts {volts:g} V must be in '
-                    '(0, 2] V: a pulse, not a move')]
-    refused = _may_command(node, full, qos)
+        return [Row(full, 'polarity', FAIL, f'--polarity-volts {volts:g} V: |V| must be in '
+                    '(0, 2] V, a pulse, not a move')]
+    refused = _may_command(node, full)
     if refused:
         return refused
     send, close = _sender(node, command, full, qos)
@@ -545,11 +550,7 @@ def _polarity(node, executor, listener, args, command, full, qos, io) -> list:
                     sent[stamp] = u
                     send(stamp, u)
     finally:
-        for _ in range(3):            # whatever happened: the valve closed
-            with listener.lock:
-                stamp = listener.newest_stamp
-            send(stamp if stamp is not None else time.time_ns(), 0.0)
-            _spin_for(executor, 0.02)
+        _close_valve(executor, listener, send)      # whatever happened
         close()
     with listener.lock:
         collected = {k: list(v) for k, v in listener.samples.items()}
