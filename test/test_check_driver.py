@@ -26,7 +26,8 @@ import time
 
 import pytest
 
-from eha_control.commands.check_driver import evaluate_samples, FAIL, PASS
+from eha_control.commands.check_driver import (_polarity, evaluate_samples, FAIL, PASS,
+                                               polarity_row)
 
 ROOT = Path(__file__).resolve().parent.parent
 RATE = 1000.0
@@ -68,6 +69,44 @@ def test_each_defect_fails_its_own_check():
     unnamed = _samples(joint_ok=False)
     assert _status(evaluate_samples('piston', unnamed, RATE, 0.02))['joint'] == FAIL
     assert _status(evaluate_samples('piston', [], RATE, 0.02)) == {'messages': FAIL}
+
+
+def _pulse_response(piston_sign=1.0, chambers=False, per_pulse=25):
+    """Return (collected, sent): 100 Hz sets answering +1, 0, -1, 0 V pulses, a lagging spool."""
+    stamps = [1_000_000_000 + k * 10_000_000 for k in range(4 * per_pulse)]
+    sent = {s: (1.0, 0.0, -1.0, 0.0)[i // per_pulse] for i, s in enumerate(stamps)}
+    collected = {'piston': [], 'p_load': [], 'p_a': [], 'p_b': [], 'spool': []}
+    ve = y = held = 0.0
+    for s in stamps:
+        ve += 0.3 * (held - ve)          # the command in force: the one of the set before
+        y += 0.05 * ve * 0.01
+        values = {'piston': piston_sign * y, 'spool': ve}
+        values.update({'p_a': 1e6 * 0.05 * ve + 0.5 * 2e6, 'p_b': 2e6} if chambers
+                      else {'p_load': 1e6 * 0.05 * ve})
+        for key, value in values.items():
+            collected[key].append((s, 0, value, 0))
+        held = sent[s]
+    return collected, sent
+
+
+@pytest.mark.parametrize('chambers', [False, True])
+def test_the_polarity_row_passes_the_model_signs_and_names_an_inverted_sensor(chambers):
+    io = {'io.chambers.combine': chambers, 'io.chambers.area_ratio': 0.5}
+    row = polarity_row('/eha/valve_command', *_pulse_response(chambers=chambers), 1.0, io)
+    assert row.status == PASS and 'every sign as the model' in row.detail, row.detail
+    row = polarity_row('/eha/valve_command', *_pulse_response(-1.0, chambers), 1.0, io)
+    assert row.status == FAIL and 'io.piston.scale' in row.detail, row.detail
+    collected, sent = _pulse_response(chambers=chambers)
+    row = polarity_row('/eha/valve_command', {k: v[:9] for k, v in collected.items()}, sent,
+                       1.0, io)
+    assert row.status == FAIL and '9 complete measurement sets' in row.detail, row.detail
+
+
+@pytest.mark.parametrize('volts', [0.0, 2.5, -3.0, math.nan])
+def test_polarity_volts_beyond_a_pulse_fail_before_any_command(volts):
+    from argparse import Namespace
+    row, = _polarity(None, None, None, Namespace(polarity_volts=volts), None, '/eha/v', None, {})
+    assert row.status == FAIL and '|V| must be in (0, 2] V' in row.detail, row.detail
 
 
 # -- real processes ----------------------------------------------------------
