@@ -226,16 +226,21 @@ _SCALED_BY = _MODEL + ('sensors.sigma_y', 'sensors.sigma_p_load', 'sensors.sigma
                        'observer.p', 'observer.q')
 
 
-def at_most(scale: str) -> Rule:
-    """Return the rule value <= one of the rig's SCALES (the gain's upper bound)."""
-    what, limit = SCALES[scale]
-
+def _at_most(what: str, limit: Callable[[Mapping[str, Any]], float],
+             uses: Tuple[str, ...]) -> Rule:
+    """Return the rule value <= limit(parameters), ``what`` naming the limit."""
     def ok(v, p) -> bool:
         try:
             return v <= limit(p)
         except (ArithmeticError, ValueError):
             return True            # the model's own rules name a broken model
-    return Rule(ok, lambda p: f'must be <= {what} = {limit(p):.6g}', uses=_MODEL)
+    return Rule(ok, lambda p: f'must be <= {what} = {limit(p):.6g}', uses=uses)
+
+
+def at_most(scale: str) -> Rule:
+    """Return the rule value <= one of the rig's SCALES (the gain's upper bound)."""
+    what, limit = SCALES[scale]
+    return _at_most(what, limit, _MODEL)
 
 
 def at_most_unit(name: str) -> Rule:
@@ -248,14 +253,7 @@ def within_model(name: str) -> Rule:
     def limit(p) -> float:
         from eha_control.control.scaling import scaled_defaults   # scaling imports spec
         return MODEL_FACTOR * scaled_defaults(p)[name]
-
-    def ok(v, p) -> bool:
-        try:
-            return v <= limit(p)
-        except (ArithmeticError, ValueError):
-            return True            # the model's own rules name a broken model
-    return Rule(ok, lambda p: f'must be <= {MODEL_FACTOR:g} x its value scaled from the model '
-                f'= {limit(p):.6g}', uses=_SCALED_BY)
+    return _at_most(f'{MODEL_FACTOR:g} x its value scaled from the model', limit, _SCALED_BY)
 
 
 def _gain(name: str, default: float, unit: str, description: str, *rules: Rule,
