@@ -809,7 +809,7 @@ def read_run(path, progress: Optional[Progress] = None,
                diagnostics=diagnostics, namespace=ns, recorder=recorder)
 
 
-def _scan(path: Path, files, info: BagInfo, progress: Optional[Progress]) -> '_Scanner':
+def _scan(path: Path, files, info: BagInfo, progress: Optional[Progress]) -> _Scanner:
     """Scan every file of the bag with the reader ``info`` names."""
     sc = _Scanner()
     if info.reader == 'rosbags':

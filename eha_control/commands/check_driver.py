@@ -557,7 +557,7 @@ def _polarity(node, executor, listener, args, command, full, qos, io) -> list:
     return [polarity_row(full, collected, sent, volts, io)]
 
 
-def polarity_row(full: str, collected: dict, sent: dict, volts: float, io: dict) -> 'Row':
+def polarity_row(full: str, collected: dict, sent: dict, volts: float, io: dict) -> Row:
     """Return the sign check of the pulses' response, on the piston's stamps."""
     import numpy as np
 

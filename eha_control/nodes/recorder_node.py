@@ -80,6 +80,7 @@ import shutil
 import socket
 import sys
 import time
+from typing import Optional
 
 from eha_control import __version__, contract
 from eha_control.bag.reader import RECORDER_STATS_KEY
@@ -442,7 +443,7 @@ def main(args=None) -> int:
     return 0 if fault is None and closed is None else 1
 
 
-def _close(node, rec, fault) -> object:
+def _close(node, rec, fault) -> Optional[BagWriteError]:
     """Close the bag and say how (one line, also on /rosout); return the close's own error."""
     try:
         stats, closed = rec.close(fault), None
