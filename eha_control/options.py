@@ -10,10 +10,13 @@ The options several ``eha`` commands share, read into scenario overrides.
 
 ``--set KEY=VALUE`` (``parse_sets``: simulate, demo, tune, identify,
 check-driver, replay-observer) and ``--params FILE`` (``params_overrides``:
-a ftdotc_node parameter file's controller values as ``controller.<name>``).
-A bad item is a UsageError naming it, in one line.
+a ftdotc_node parameter file's controller values as ``controller.<name>``),
+and the output directory of ``--out`` (``writable_dir``: robustness, tune),
+checked before any run.  A bad item is a UsageError naming it, in one line.
 """
 
+import os
+from pathlib import Path
 import re
 
 import yaml
@@ -65,3 +68,15 @@ def params_overrides(path) -> dict:
                 for k, v in controller_part(load_params_file(path)).items()}
     except (OSError, ValueError) as exc:
         raise UsageError(f'--params {path}: {exc}') from None
+
+
+def writable_dir(option: str, value, directory: Path) -> None:
+    """Create ``directory`` for ``option value``; refuse one that cannot be written."""
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f'{option} {value}: cannot create {directory} '
+                         f'({exc.strerror or exc}); nothing was run') from None
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise UsageError(f'{option} {value}: directory {directory} is not writable; '
+                         'nothing was run')

@@ -9,12 +9,12 @@
 
 import argparse
 import json
-import os
 from pathlib import Path
 import sys
 
 from eha_control.errors import UsageError
 from eha_control.control.params import CONTROLLERS
+from eha_control.options import writable_dir
 from eha_control.studies.executor import add_arguments
 
 
@@ -73,17 +73,6 @@ def _seed(text: str) -> int:
     return value
 
 
-def _check_out(out: Path) -> None:
-    """Refuse an output directory that cannot be written, before the study's budget."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f'--out {out}: cannot create the directory ({exc.strerror}); '
-                         f'nothing was run') from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise UsageError(f'--out {out}: directory is not writable; nothing was run')
-
-
 def run(args) -> int:
     """Check the arguments, run the box, print the tables (or JSON), write the files."""
     from eha_control.studies.executor import from_args, jsonable
@@ -108,7 +97,7 @@ def run(args) -> int:
     if args.duration is not None and not args.duration > 1.0:
         raise UsageError(f'--duration must be > 1 s (metrics are taken after 1 s), '
                          f'got {args.duration}')
-    _check_out(args.out)
+    writable_dir('--out', args.out, args.out)     # before the budget: nothing is lost
     try:
         with from_args(args) as executor:
             doc = robustness(box, rigs, controllers, samples=args.samples, seed=args.seed,

@@ -9,13 +9,12 @@
 
 import json
 import math
-import os
 from pathlib import Path
 import sys
 
 from eha_control.control.spec import TRACKING_CONTROLLERS
 from eha_control.errors import UsageError
-from eha_control.options import parse_sets
+from eha_control.options import parse_sets, writable_dir
 from eha_control.studies.executor import add_arguments, from_args
 from eha_control.tables import text_table
 
@@ -82,13 +81,7 @@ def check_out(out: Path, robust: bool) -> None:
         if p.exists():
             raise UsageError(f'--out {out}: {p} exists; choose another path (nothing is '
                              'overwritten)')
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f'--out {out}: cannot create {out.parent} '
-                         f'({exc.strerror or exc})') from None
-    if not os.access(out.parent, os.W_OK | os.X_OK):
-        raise UsageError(f'--out {out}: directory {out.parent} is not writable')
+    writable_dir('--out', out, out.parent)
 
 
 def run(args) -> int:
