@@ -1079,3 +1079,30 @@ def test_a_truncated_bag_is_named_by_every_command_that_reads_one(tmp_path, caps
     cli.main([command, str(cut), *args])          # identify may then refuse the fit itself
     err = capsys.readouterr().err
     assert f'eha {command}: warning: {cut}: ' in err and 'TRUNCATED' in err, err
+
+
+def test_recorder_node_names_an_unknown_name_of_a_live_set_too(tmp_path):
+    """recorder_node calls refuse_unknown after its last declaration (extra_topics)."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from eha_control.nodes.recorder_node import Recorder
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=random.Random(time.time_ns()).randint(20, 39))
+    try:
+        node = rclpy.create_node('recorder_node', namespace='/unknown', context=context,
+                                 parameter_overrides=[Parameter('bag',
+                                                                value=str(tmp_path / 'bag'))],
+                                 automatically_declare_parameters_from_overrides=True,
+                                 allow_undeclared_parameters=True)
+        rec = Recorder(node)
+        typo, = node.set_parameters([Parameter('extra_topic', value=['/x'])])
+        assert not typo.successful
+        assert typo.reason == ('extra_topic: not a parameter of recorder_node '
+                               '(did you mean extra_topics?)')
+        assert not node.has_parameter('extra_topic')
+        rec.close()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
