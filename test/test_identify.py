@@ -310,6 +310,15 @@ def test_plan_refuses_a_value_that_is_not_a_number_naming_the_parameter(tmp_path
     assert rule in capsys.readouterr().err and not plan.exists()
 
 
+def test_plan_duration_follows_the_levels_given(tmp_path):
+    # two openings of 3 s: the experiment ends at 6 s, the run 4 s later (was 12 openings')
+    plan = tmp_path / 'two.yaml'
+    assert main(['identify', '--plan', str(plan), '--set',
+                 'controller.identification.levels=[2.0, -2.0]']) == 0
+    text = plan.read_text()
+    assert '(10 s)' in text and 'It ends by itself at 6 s' in text
+
+
 def test_a_sign_the_model_contradicts_is_refused_before_any_fit(tmp_path, monkeypatch):
     from eha_control.identification import data
     from eha_control.identification.polarity import check_signs

@@ -93,6 +93,8 @@ def plan_overrides(scenario_name: str, sets: dict) -> dict:
     u_limit = float(_given(sets, 'identification.u_limit', U_LIMIT_SHARE * float(g['u_max'])))
     period = float(_given(sets, 'identification.period', g['identification.period']))
     cycles = int(_given(sets, 'identification.cycles', g['identification.cycles']))
+    given = sets.get('controller.identification.levels')
+    levels = given if isinstance(given, list) and given else LEVELS     # --set levels: its own
     c = 'controller.'
     derived = {
         c + 'identification.y_min': centre - window, c + 'identification.y_max': centre + window,
@@ -102,7 +104,7 @@ def plan_overrides(scenario_name: str, sets: dict) -> dict:
         c + 'identification.dither_amplitude': DITHER_SHARE * float(g['u_max']),
         c + 'reference.amplitude': REFERENCE_SHARE * window, c + 'reference.offset': centre,
         # the experiment ends by itself after its passes; the run ends SETTLE later
-        'duration': max(cycles, 1) * len(LEVELS) * period + SETTLE,
+        'duration': max(cycles, 1) * len(levels) * period + SETTLE,
     }
     return {**derived, **sets}
 
