@@ -38,6 +38,13 @@ valve, and a small command (``--probe-volts``, default 0.05 V, stamped with the
 newest measurement stamp, for 0.3 s, then 0 V) is answered: measurements keep
 arriving while it is applied (a lockstep driver advances only on a command).
 
+With ``--polarity`` (never without it, and refused while another node commands
+the valve) open-loop pulses of ``--polarity-volts`` (default 1 V: +V, 0, -V, 0,
+``PULSE_S`` each, then 0 V) check the three signs the model assumes (+u opens
+the spool positively, a positive opening extends the piston, P_L rises with
+the motion it drives: ``identification/polarity.py``); a contradicted sign
+fails, naming the ``io.*`` scale to fix.
+
 The exit code is 0 only if no row failed.  ROS is imported inside ``run``.
 """
 
