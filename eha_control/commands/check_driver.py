@@ -38,6 +38,13 @@ valve, and a small command (``--probe-volts``, default 0.05 V, stamped with the
 newest measurement stamp, for 0.3 s, then 0 V) is answered: measurements keep
 arriving while it is applied (a lockstep driver advances only on a command).
 
+With ``--polarity`` (never without it, and refused while another node commands
+the valve) open-loop pulses of ``--polarity-volts`` (default 1 V: +V, 0, -V, 0,
+``PULSE_S`` each, then 0 V) check the three signs the model assumes (+u opens
+the spool positively, a positive opening extends the piston, P_L rises with
+the motion it drives: ``identification/polarity.py``); a contradicted sign
+fails, naming the ``io.*`` scale to fix.
+
 The exit code is 0 only if no row failed.  ROS is imported inside ``run``.
 """
 
@@ -471,11 +478,7 @@ def _probe(node, executor, listener, args, command, full, qos):
             last_sent = stamp
             answered_stamps.add(last_sent)
             send(last_sent, args.probe_volts)
-    for _ in range(3):
-        with listener.lock:
-            stamp = listener.newest_stamp
-        send(stamp if stamp is not None else time.time_ns(), 0.0)
-        _spin_for(executor, 0.02)
+    _close_valve(executor, listener, send)
     with listener.lock:
         after = len(listener.samples['piston'])
     new = after - before
@@ -507,7 +510,16 @@ def _sender(node, command, full: str, qos):
     return send, close
 
 
-def _may_command(node, full: str, qos) -> list:
+def _close_valve(executor, listener, send) -> None:
+    """Send 0 V three times, each on the newest measurement stamp: the valve closed."""
+    for _ in range(3):
+        with listener.lock:
+            stamp = listener.newest_stamp
+        send(stamp if stamp is not None else time.time_ns(), 0.0)
+        _spin_for(executor, 0.02)
+
+
+def _may_command(node, full: str) -> list:
     """Return the rows that forbid commanding the valve (no subscriber, another commander)."""
     subs = node.get_subscriptions_info_by_topic(full)
     if not subs:
@@ -523,9 +535,9 @@ def _polarity(node, executor, listener, args, command, full, qos, io) -> list:
     """Pulse the valve open loop (+V, 0, -V, 0) and check the model's three signs."""
     volts = args.polarity_volts
     if not (math.isfinite(volts) and 0.0 < abs(volts) <= 2.0):
-        return [Row(full, 'polarity', FAIL, f'--polarity-volts {volts:g} V must be in '
-                    '(0, 2] V: a pulse, not a move')]
-    refused = _may_command(node, full, qos)
+        return [Row(full, 'polarity', FAIL, f'--polarity-volts {volts:g} V: |V| must be in '
+                    '(0, 2] V, a pulse, not a move')]
+    refused = _may_command(node, full)
     if refused:
         return refused
     send, close = _sender(node, command, full, qos)
@@ -545,18 +557,14 @@ def _polarity(node, executor, listener, args, command, full, qos, io) -> list:
                     sent[stamp] = u
                     send(stamp, u)
     finally:
-        for _ in range(3):            # whatever happened: the valve closed
-            with listener.lock:
-                stamp = listener.newest_stamp
-            send(stamp if stamp is not None else time.time_ns(), 0.0)
-            _spin_for(executor, 0.02)
+        _close_valve(executor, listener, send)      # whatever happened
         close()
     with listener.lock:
         collected = {k: list(v) for k, v in listener.samples.items()}
     return [polarity_row(full, collected, sent, volts, io)]
 
 
-def polarity_row(full: str, collected: dict, sent: dict, volts: float, io: dict) -> 'Row':
+def polarity_row(full: str, collected: dict, sent: dict, volts: float, io: dict) -> Row:
     """Return the sign check of the pulses' response, on the piston's stamps."""
     import numpy as np
 

@@ -248,3 +248,30 @@ def test_a_live_set_of_an_unknown_name_names_it_and_the_nearest():
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_recorder_node_names_an_unknown_name_of_a_live_set_too(tmp_path):
+    """recorder_node calls refuse_unknown after its last declaration (extra_topics)."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from eha_control.nodes.recorder_node import Recorder
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=random.Random(time.time_ns()).randint(20, 39))
+    try:
+        node = rclpy.create_node('recorder_node', namespace='/unknown', context=context,
+                                 parameter_overrides=[Parameter('bag',
+                                                                value=str(tmp_path / 'bag'))],
+                                 automatically_declare_parameters_from_overrides=True,
+                                 allow_undeclared_parameters=True)
+        rec = Recorder(node)
+        typo, = node.set_parameters([Parameter('extra_topic', value=['/x'])])
+        assert not typo.successful
+        assert typo.reason == ('extra_topic: not a parameter of recorder_node '
+                               '(did you mean extra_topics?)')
+        assert not node.has_parameter('extra_topic')
+        rec.close()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
