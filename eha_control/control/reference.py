@@ -73,6 +73,18 @@ def _smoothstep_coefficients(n: int = ORDER) -> np.ndarray:
 
 _SMOOTH = np.poly1d(_smoothstep_coefficients())
 _SMOOTH_DERIVS = [_SMOOTH.deriv(k) for k in range(ORDER + 1)]
+# their coefficients as floats, for the per-step jets: a poly1d call costs
+# microseconds of numpy overhead on a scalar (a steps reference: 4x a run's CPU)
+_SMOOTH_COEFFS: Tuple[Tuple[float, ...], ...] = tuple(
+    tuple(float(c) for c in d.coeffs) for d in _SMOOTH_DERIVS)
+
+
+def smooth(k: int, x: float) -> float:
+    """Return S^(k)(x) for a float: numpy.polyval's Horner arithmetic, to the bit."""
+    y = 0.0
+    for c in _SMOOTH_COEFFS[k]:
+        y = y * x + c
+    return y
 
 
 @dataclass(frozen=True)
@@ -93,7 +105,7 @@ class SmoothSteps(Reference):
             level = hi if frac >= 1.0 or t >= (len(self.levels) - 1) * self.period else lo
             return (float(level),) + (0.0,) * ORDER
         span = hi - lo
-        return tuple((lo if k == 0 else 0.0) + span * _SMOOTH_DERIVS[k](frac)
+        return tuple((lo if k == 0 else 0.0) + span * smooth(k, frac)
                      / self.transition ** k for k in range(ORDER + 1))
 
 
@@ -161,7 +173,7 @@ class StartBlend(Reference):
         if tau <= 0.0:
             return (self.y0,) + (0.0,) * ORDER
         g = (r[0] - self.y0,) + tuple(r[1:])
-        s = [_SMOOTH_DERIVS[j](tau) / self.duration ** j for j in range(ORDER + 1)]
+        s = [smooth(j, tau) / self.duration ** j for j in range(ORDER + 1)]
         out = [sum(math.comb(k, j) * s[j] * g[k - j] for j in range(k + 1))
                for k in range(ORDER + 1)]
         out[0] += self.y0
@@ -286,7 +298,7 @@ class SetpointFilter(Reference):
                 out[0] += span
             elif tau > 0.0:
                 for k in range(ORDER + 1):
-                    out[k] += span * _SMOOTH_DERIVS[k](tau) / T ** k
+                    out[k] += span * smooth(k, tau) / T ** k
         return tuple(out)
 
 
