@@ -14,9 +14,15 @@
 
 """Locate the package's configuration files in a source tree or an install tree."""
 
+import copy
 import os
 from pathlib import Path
 import sys
+from typing import Any, Callable, Dict, Tuple
+
+# parsed YAML by (parser, the file's bytes): see read_yaml
+_PARSED: Dict[Tuple[Callable[[bytes], Any], bytes], Any] = {}
+PARSED_MAX = 64
 
 
 def config_dir() -> Path:
@@ -57,3 +63,22 @@ def resolve_config(kind: str, name_or_path: str) -> Path:
     raise FileNotFoundError(
         f'{kind[:-1]} {name_or_path!r} not found: not a YAML file and not one of '
         f'{available}')
+
+
+def read_yaml(path, parse: Callable[[bytes], Any]) -> Any:
+    """
+    Return ``parse(the bytes of path)``, parsed once per content in this process (a copy).
+
+    A study's worker loads the same scenario, rig and parameter files for each
+    of its hundreds of runs, and parsing them (pure-Python YAML) was a tenth of
+    a 10 s run's CPU.  Keyed by the content, not the file's time stamps (a
+    file rewritten within their granularity is read anew); errors are not kept.
+    """
+    with open(path, 'rb') as f:
+        data = f.read()
+    key = (parse, data)
+    if key not in _PARSED:
+        if len(_PARSED) >= PARSED_MAX:
+            _PARSED.clear()
+        _PARSED[key] = parse(data)
+    return copy.deepcopy(_PARSED[key])

@@ -32,7 +32,7 @@ import yaml
 
 from eha_control.control.model import NominalModel
 from eha_control.control.params import nearest
-from eha_control.resources import resolve_config
+from eha_control.resources import read_yaml, resolve_config
 
 
 def deep_set(tree: dict, dotted: str, value) -> None:
@@ -356,8 +356,7 @@ def check_override_keys(tree: dict, overrides: Optional[dict], prefix: str = '')
 def load_rig(name_or_path: str, overrides: Optional[dict] = None) -> RigParams:
     """Load ``config/rigs/<name>.yaml`` (or a YAML path) and apply dotted overrides."""
     path = resolve_config('rigs', str(name_or_path))
-    with open(path) as f:
-        tree = yaml.safe_load(f)
+    tree = read_yaml(path, yaml.safe_load)
     if not isinstance(tree, dict):
         raise ValueError(f'rig file {path}: must be a mapping of rig sections, '
                          f'not {type(tree).__name__}')

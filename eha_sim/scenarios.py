@@ -43,7 +43,7 @@ import yaml
 
 from eha_control.control.params import (controller_part, flatten, load_params_file, merged,
                                         nearest, ParameterError, validate)
-from eha_control.resources import config_dir, resolve_config
+from eha_control.resources import config_dir, read_yaml, resolve_config
 from eha_sim.params import deep_merge, load_rig, RigParams
 
 
@@ -228,8 +228,7 @@ def default_controller_params() -> Dict[str, object]:
 
 def _read_tree(path: Path) -> dict:
     try:
-        with open(path) as f:
-            tree = yaml.safe_load(f)
+        tree = read_yaml(path, yaml.safe_load)
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         at = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''

@@ -36,6 +36,7 @@ import yaml
 from eha_control.control import spec
 from eha_control.control.scaling import from_model, resolve
 from eha_control.control.spec import CONTROLLERS, MODES, Params, ROBUST_FORMS  # noqa: F401
+from eha_control.resources import read_yaml
 
 
 class ParameterError(ValueError):
@@ -370,11 +371,14 @@ def _misdirected(section: str, fqn: str) -> Optional[str]:
             f'(write "/**/{name}:" or "{fqn}:")')
 
 
+def _load_rcl(data: bytes):
+    return yaml.load(data, Loader=_RclLoader)
+
+
 def read_params_tree(path) -> dict:
     """Return a parameter file's YAML tree; ValueError naming the file if it is not one."""
     try:
-        with open(Path(path), 'rb') as f:
-            tree = yaml.load(f, Loader=_RclLoader) or {}
+        tree = read_yaml(Path(path), _load_rcl) or {}
     except OSError as exc:
         raise ValueError(f'{path}: cannot be read ({exc.strerror or exc})') from None
     except (yaml.YAMLError, ValueError) as exc:
