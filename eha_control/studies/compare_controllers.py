@@ -341,7 +341,8 @@ def compare_controllers(scenarios: Sequence[str] = DEFAULT_SCENARIOS,
     bar = Progress('compare-controllers', len(cases), log=True) if progress else None
     start = time.perf_counter()
     with borrowed(executor, workers=workers) as ex:
-        results = ex.map(run_case, cases, bar, name='compare-controllers')
+        results = ex.map(run_case, cases, bar, name='compare-controllers',
+                         batch=ex.batch_for(len(cases), per_worker=8))
         ran = ex.report()
     wall = time.perf_counter() - start
     agg = aggregate(results)

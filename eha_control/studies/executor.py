@@ -124,10 +124,16 @@ class Executor:
         from distributed import Client, LocalCluster
 
         # no statistical profiler in the workers: it samples the running task's
-        # stack every 10 ms (measured: 20-30 % more CPU per bag analysed)
+        # stack every 10 ms (measured: 20-30 % more CPU per bag analysed); the
+        # event-loop tick (20 ms), system monitor and memory monitor at slower
+        # rates: an idle 2-worker cluster took 9 % of a core, now 2 % (their
+        # CPU grows with a study's wall time, on a loaded machine most)
         with dask.config.set({'distributed.scheduler.allowed-failures': 3,
                               'distributed.worker.daemon': True,
-                              'distributed.worker.profile.enabled': False}):
+                              'distributed.worker.profile.enabled': False,
+                              'distributed.admin.tick.interval': '1s',
+                              'distributed.admin.system-monitor.interval': '5s',
+                              'distributed.worker.memory.monitor-interval': '1s'}):
             self.cluster = LocalCluster(
                 n_workers=workers, threads_per_worker=1, processes=True,
                 dashboard_address=None, silence_logs=logging.ERROR, env=dict(BLAS_ENV),

@@ -685,7 +685,10 @@ def robustness(box: Box, rigs: Sequence[str], controllers: Sequence[str],
     bar = Progress('robustness', len(cases), log=True) if progress else None
     start = time.perf_counter()
     with borrowed(executor, scheduler, workers) as ex:
-        records = ex.map(run_variant, cases, bar, name='robustness')
+        # a chunk of variants per task (8 per worker): the scheduler's and the
+        # transport's cost per task paid once per chunk; results in input order
+        records = ex.map(run_variant, cases, bar, name='robustness',
+                         batch=ex.batch_for(len(cases), per_worker=8))
         ran = ex.report()
     wall = time.perf_counter() - start
     workers = ran['workers']
