@@ -130,7 +130,7 @@ def _closed_loop(scenario: Scenario, ctrl: Controller, sup: Supervisor, rig: Rig
                 ctrl.command_applied(u_valid)     # another command than the step's
         u = u_held = u_valid
         _log_row(buf, k * WIDTH, rig, u, d2, d3, d5, meas.y, meas.p_load, meas.spool,
-                 ctrl.internals())
+                 ctrl.latest())
         if progress and k % report_every == 0:
             progress(k / (n - 1))
         if k < n - 1:

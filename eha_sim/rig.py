@@ -31,13 +31,14 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from eha_control.control.model import dead_zone, NominalModel
-from eha_control.control.signals import Measurement
+from eha_control.control.signals import finite, Measurement, TANH
 from eha_sim.params import RigDiverged, RigParams
 
 __all__ = ['friction_force', 'Rig', 'RigDiverged']
 
 State = Tuple[float, float, float, float, float]
 Eta = Tuple[float, float, float]
+NOISE_BLOCK = 1024      # noise samples drawn per numpy call
 
 
 def friction_force(v: float, coulomb: float, breakaway: float, v_stribeck: float,
@@ -50,7 +51,7 @@ def friction_force(v: float, coulomb: float, breakaway: float, v_stribeck: float
     without friction, whose v_s may be 0).
     """
     r = v / v_stribeck
-    return (coulomb + (breakaway - coulomb) * math.exp(-r * r)) * math.tanh(v / v_smooth)
+    return (coulomb + (breakaway - coulomb) * math.exp(-r * r)) * TANH(v / v_smooth)
 
 
 class Rig:
@@ -118,6 +119,10 @@ class Rig:
         self._rng = np.random.default_rng(self.seed)
         self._noise_index: Optional[int] = None
         self._noise: Tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self._draws: List[float] = []       # standard normals drawn, not yet used
+        self._next = 0
+        self._dt = math.nan                 # the step of advance's sub-step counts
+        self._n = self._fine = 1
 
     @property
     def state(self) -> Tuple[float, ...]:
@@ -157,7 +162,7 @@ class Rig:
             # relief valve opens; both always drive |P_L| back towards P_s
             over = -root_arg
             gain = self._c_flow * abs(opening)
-            vent = (gain * over / math.sqrt(over + (gain * self._inv_vent_rate) ** 2)
+            vent = (gain * over / math.sqrt(over + math.pow(gain * self._inv_vent_rate, 2.0))
                     if gain != 0.0 else 0.0)
             relief = self._relief_rate * over
             flow = -(vent + relief) if pL > 0.0 else vent + relief
@@ -211,12 +216,15 @@ class Rig:
         stiff, the rest of the plant is not, and a run that stays inside the
         domain is integrated exactly as before.
         """
-        if not math.isfinite(u):
+        if not finite(u):
             raise ValueError(f'rig command u = {u} is not finite; use sanitize_command')
-        n = max(1, int(round(dt * self._rate_hz)))
+        if dt != self._dt:      # the sub-step counts of this dt (a loop's is constant)
+            self._n = max(1, int(round(dt * self._rate_hz)))
+            self._fine = max(1, int(math.ceil(dt / self._n * self._stiff_rate)))
+            self._dt = dt
+        n, fine = self._n, self._fine
         h = dt / n
         P_s = self._Ps
-        fine = max(1, int(math.ceil(h * self._stiff_rate)))
         x = self.x
         x0, x1, x2, x3, x4 = x[0], x[1], x[2], x[3], x[4]
         t = self.t
@@ -234,8 +242,7 @@ class Rig:
             eta = eta_next      # t + h of this step is the next step's t, to the bit
             if abs(x2) >= P_s:
                 self.domain_events += 1
-        if not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2)
-                and math.isfinite(x3) and math.isfinite(x4)):
+        if not (finite(x0) and finite(x1) and finite(x2) and finite(x3) and finite(x4)):
             raise RigDiverged(f'rig state became non-finite at t = {t:.6f} s: '
                               f'{[x0, x1, x2, x3, x4]}')
         # sample times on the 1 ns grid of ROS stamps: no drift from summing h
@@ -244,7 +251,7 @@ class Rig:
     def sanitize_command(self, u: float) -> Tuple[float, Optional[str]]:
         """Return (value to apply, warning): NaN -> 0 V, out of range -> clipped."""
         limit = self._u_max
-        if not math.isfinite(u):
+        if not finite(u):
             return 0.0, f'valve command {u} is not finite; applying the safe value 0 V'
         if abs(u) > limit:
             return math.copysign(limit, u), (
@@ -259,8 +266,14 @@ class Rig:
         index = int(math.floor(self.t / self._noise_dt + 1e-9))
         if index != self._noise_index:
             sy, sp, sv = self._sigma
-            z = self._rng.standard_normal(3).tolist()
-            self._noise = (sy * z[0], sp * z[1], sv * z[2])
+            if self._next == len(self._draws):
+                # in blocks: a Generator fills an array in order, so the stream is
+                # the same as three at a time, without a numpy call per sample
+                self._draws = self._rng.standard_normal(3 * NOISE_BLOCK).tolist()
+                self._next = 0
+            z, i = self._draws, self._next
+            self._noise = (sy * z[i], sp * z[i + 1], sv * z[i + 2])
+            self._next = i + 3
             self._noise_index = index
         return self._noise
 

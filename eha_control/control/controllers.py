@@ -46,7 +46,7 @@ from eha_control.control.params import (fixed_changes, flat, merged, ParameterEr
                                         validate)
 from eha_control.control.reference import (limits_of, make_reference, SetpointFilter,
                                            start_reference)
-from eha_control.control.signals import Measurement
+from eha_control.control.signals import finite, Measurement
 from eha_control.control.spec import Params, REGISTRY, window
 from eha_control.control.transformation import Transformation
 from eha_control.identification.experiment import Excitation
@@ -160,24 +160,26 @@ class Controller:
             ref, u_unsat = (math.nan,) * 5, math.nan
             internals = dict.fromkeys(('mu', 'd2_hat', 'd3_hat', 'd5_hat', 'v_hat',
                                        'spool_rate_hat'), math.nan)
-        if math.isfinite(u_unsat):
+        if finite(u_unsat):
             u = min(max(u_unsat, -self.u_max), self.u_max)
             step = self.command_rate * dt       # limits.command_rate, over the measured dt
             u = min(max(u, self.u_last - step), self.u_last + step)
         else:
             u = self.safe_command
         self.u_last = u
-        self._saturated(u - u_unsat if math.isfinite(u_unsat) else 0.0, dt)
+        self._saturated(u - u_unsat if finite(u_unsat) else 0.0, dt)
         self.t_prev = meas.t
         self.held_known = False
         # the valve now holds the command sent latency periods ago (this one if 0)
         self.pending.append(u)
         self.u_prev = self.pending.popleft()
-        internals.update({
-            'y_ref': ref[0], 'v_ref': ref[1], 'e1': meas.y - ref[0],
-            'e2': internals['v_hat'] - ref[1], 'u_unsat': u_unsat, 'period': dt,
-            'compute_time': time.perf_counter() - start,
-        })
+        internals['y_ref'] = ref[0]
+        internals['v_ref'] = ref[1]
+        internals['e1'] = meas.y - ref[0]
+        internals['e2'] = internals['v_hat'] - ref[1]
+        internals['u_unsat'] = u_unsat
+        internals['period'] = dt
+        internals['compute_time'] = time.perf_counter() - start
         self._internals = internals
         return u
 
@@ -239,6 +241,14 @@ class Controller:
     def internals(self) -> Dict[str, float]:
         """Return the latest reference, errors, mu, estimates and timing."""
         return dict(self._internals)
+
+    def latest(self) -> Dict[str, float]:
+        """
+        Return ``internals()`` without the copy: for reading only, every period.
+
+        Each step makes a new dict, so what this returned stays as it was.
+        """
+        return self._internals
 
     # -- what a controller defines ----------------------------------------
     def _reset(self, meas: Measurement) -> None:
@@ -335,8 +345,9 @@ class BacksteppingController(Controller):
         if self.antiwindup > 0.0:
             m = self.model
             a = self.antiwindup
+            w2 = math.pow(m.omega_v, 2.0)
             self.zeta = (self.zeta * math.exp(-a * dt)
-                         + m.k_e * m.omega_v ** 2 * excess * (1.0 - math.exp(-a * dt)) / a)
+                         + m.k_e * w2 * excess * (1.0 - math.exp(-a * dt)) / a)
 
 
 class PidController(Controller):

@@ -30,6 +30,8 @@ compiled by mypyc where the build can (setup.py), so every function is typed.
 import math
 from typing import Tuple
 
+from eha_control.control.signals import TANH
+
 Jet = Tuple[float, float, float, float]
 
 NAN = float('nan')
@@ -82,7 +84,7 @@ def compose(f: Jet, a: Jet) -> Jet:
 def reciprocal(a: Jet) -> Jet:
     """Return 1 / a."""
     r = 1.0 / a[0]
-    return compose((r, -r * r, 2.0 * r ** 3, -6.0 * r ** 4), a)
+    return compose((r, -r * r, 2.0 * math.pow(r, 3.0), -6.0 * math.pow(r, 4.0)), a)
 
 
 def div(a: Jet, b: Jet) -> Jet:
@@ -92,7 +94,7 @@ def div(a: Jet, b: Jet) -> Jet:
 
 def tanh(a: Jet) -> Jet:
     """Return the jet of the hyperbolic tangent: the smooth sign used for sgn()."""
-    t = math.tanh(a[0])
+    t = TANH(a[0])
     d = 1.0 - t * t
     return compose((t, d, -2.0 * t * d, d * (6.0 * t * t - 2.0)), a)
 

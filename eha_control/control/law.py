@@ -34,6 +34,7 @@ from eha_control.control import jets as J
 from eha_control.control.filters import CommandFilter
 from eha_control.control.jets import Jet
 from eha_control.control.model import NominalModel, reduce_frozen, State
+from eha_control.control.signals import TANH
 
 StateJets = Tuple[Jet, Jet, Jet, Jet, Jet]      # X1 .. X4 and G = c_g h(x3)
 
@@ -111,7 +112,7 @@ class BacksteppingLaw:
         derivatives would be impulses; see docs/derivation.md, "Dead zone").
         """
         m = self.model
-        t = math.tanh(z / self.g.dz_width)
+        t = TANH(z / self.g.dz_width)
         return (0.5 * (m.deadzone_pos + m.deadzone_neg) * t
                 + 0.5 * (m.deadzone_pos - m.deadzone_neg) * t * t)
 
@@ -124,7 +125,8 @@ class BacksteppingLaw:
         h = m.orifice_root(x3)
         sgn3 = 1.0 if x3 >= 0.0 else -1.0
         # derivatives of h(x3) = sqrt(P_s - |x3|) with respect to x3
-        hd: Jet = (h, -sgn3 / (2.0 * h), -1.0 / (4.0 * h ** 3), -3.0 * sgn3 / (8.0 * h ** 5))
+        hd: Jet = (h, -sgn3 / (2.0 * h), -1.0 / (4.0 * math.pow(h, 3.0)),
+                   -3.0 * sgn3 / (8.0 * math.pow(h, 5.0)))
         x2d1 = -bm * x2 + am * x3 + d2
         z4 = m.opening(x4)
         x3d1 = -m.k_v * x2 + m.c_g * h * z4 + d3
@@ -182,7 +184,7 @@ class BacksteppingLaw:
         x5t = x5 - phi4[0]
         # with saturation, the last stage regulates x5~ - zeta (anti-windup state)
         x5t_aw = x5t - zeta
-        sg5 = math.tanh(x5t_aw / g.phi5)
+        sg5 = TANH(x5t_aw / g.phi5)
         rho5 = (dhat[2] + g.theta5) * sg5 if g.literal else dhat[2] + g.theta5 * sg5
         w2 = m.omega_v * m.omega_v
         u = (-g.c45 * x4t[0] + w2 * x[3] + 2.0 * m.zeta_v * m.omega_v * x5 + phi4[1]

@@ -50,7 +50,7 @@ from eha_control.control.signals import command_at, first_order_hold, Measuremen
 
 def sig(e: float, gamma: float) -> float:
     """sign(e) |e|^gamma: the real odd root of (16) for gamma = q/p."""
-    return math.copysign(abs(e) ** gamma, e)
+    return math.copysign(math.pow(abs(e), gamma), e)
 
 
 @dataclass(frozen=True)
@@ -95,7 +95,7 @@ class FtdoChannel:
         step = min(dt * self.g.alpha(abs(s)), abs(s))
         self.z -= math.copysign(step, s)
         # beta sig(e)^(q/p), limited so one step does not carry e past zero
-        corr = math.copysign(min(self.g.beta * abs(e) ** self.gamma, abs(e) / dt), e)
+        corr = math.copysign(min(self.g.beta * math.pow(abs(e), self.gamma), abs(e) / dt), e)
         self.dhat = self.z - corr
         self.xhat += dt * (phi + self.dhat)
         self.s = s

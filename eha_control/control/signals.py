@@ -16,9 +16,18 @@
 
 from dataclasses import dataclass
 import math
-from typing import List, Tuple
+from typing import Callable, Final, List, Tuple
 
 NAN = float('nan')
+# mypyc compiles math.isinf, isnan, pow and copysign to C but calls isfinite and
+# tanh through the module, boxed: these are the hot path's (a module-level Final
+# is a C global; the Python call of tanh remains, the attribute lookup goes)
+TANH: Final[Callable[[float], float]] = math.tanh
+
+
+def finite(x: float) -> bool:
+    """Return ``math.isfinite(x)``, compiled to two C tests."""
+    return not (math.isinf(x) or math.isnan(x))
 
 
 @dataclass

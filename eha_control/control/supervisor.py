@@ -44,7 +44,7 @@ import math
 from typing import Any, Deque, Dict, Final, List, Mapping, NamedTuple, Optional, Tuple
 
 from eha_control.control.controllers import Controller
-from eha_control.control.signals import Measurement
+from eha_control.control.signals import finite, Measurement
 
 INPUTS = ('piston', 'p_load', 'spool')     # the measured outputs y, P_L, v_e
 
@@ -384,9 +384,9 @@ class Supervisor:
             return self._enter(Fault.STEP_FAILED, f'control step failed: {exc!r}', now, t_ns)
         self.last_stepped_ns = t_ns
         self.steps += 1
-        bad = {k: v for k, v in c.internals().items()
-               if isinstance(v, float) and not math.isfinite(v)}
-        if bad or not math.isfinite(u):
+        bad = {k: v for k, v in c.latest().items()
+               if isinstance(v, float) and not finite(v)}
+        if bad or not finite(u):
             # Controller.step returns 0 V for a non-finite command: a fault with a
             # name, not a silent 0 V under an OK status; restart from the next set
             names = ', '.join(f'{k}={v}' for k, v in sorted(bad.items())) or f'u={u}'
@@ -416,7 +416,7 @@ class Supervisor:
             missing = [k for k in INPUTS if samples.get(k) is None]
             return WAITING, f'no measurement yet on {missing}', None
         y, p, v = s_y.value, s_p.value, s_v.value
-        if not (math.isfinite(y) and math.isfinite(p) and math.isfinite(v)):
+        if not (finite(y) and finite(p) and finite(v)):
             return Fault.NON_FINITE, f'non-finite measurement: y={y}, p_load={p}, spool={v}', None
         implausible = self.limits.check(y, p, v) or self._jumped(s_y.stamp_ns, y)
         if implausible:
