@@ -50,16 +50,27 @@ class MultiSine(Reference):
     offset: float = 0.0
 
     def jet(self, t: float) -> Tuple[float, ...]:
-        out = [self.offset, 0.0, 0.0, 0.0, 0.0, 0.0]
-        for a, w, p in zip(self.amplitudes, self.omegas, self.phases):
+        # unrolled in C doubles (a list and a cycle tuple were boxed floats, and
+        # two calls a step with a latency predictor: a tenth of the step)
+        o0, o1, o2, o3, o4, o5 = self.offset, 0.0, 0.0, 0.0, 0.0, 0.0
+        amplitudes, omegas, phases = self.amplitudes, self.omegas, self.phases
+        for i in range(min(len(amplitudes), len(omegas), len(phases))):
+            w, p = omegas[i], phases[i]
             s, c = math.sin(w * t + p), math.cos(w * t + p)
             # d^k/dt^k sin = sin, cos, -sin, -cos, sin, cos (times w^k)
-            cyc = (s, c, -s, -c)
-            wk = a
-            for k in range(ORDER + 1):
-                out[k] += wk * cyc[k % 4]
-                wk *= w
-        return tuple(out)
+            wk = amplitudes[i]
+            o0 += wk * s
+            wk *= w
+            o1 += wk * c
+            wk *= w
+            o2 += wk * -s
+            wk *= w
+            o3 += wk * -c
+            wk *= w
+            o4 += wk * s
+            wk *= w
+            o5 += wk * c
+        return (o0, o1, o2, o3, o4, o5)
 
 
 def _smoothstep_coefficients(n: int = ORDER) -> np.ndarray:
