@@ -27,7 +27,7 @@ is the same code and gives the same numbers to the bit (test_compiled.py).
 import collections
 import gc
 import math
-from typing import Callable, Deque, Dict, List, Optional, Tuple
+from typing import Callable, Deque, Dict, Final, List, Optional, Tuple
 
 import numpy as np
 
@@ -44,10 +44,10 @@ LOGGED = ('t', 'y', 'y_ref', 'v', 'v_ref', 'p_load', 'spool', 'u', 'u_unsat', 'm
           'd2', 'd3', 'd5', 'd2_hat', 'd3_hat', 'd5_hat', 'compute_time',
           'y_meas', 'p_load_meas', 'spool_meas')
 # the columns a controller's internals give (NaN where it has none), by index in LOGGED
-FROM_INTERNALS = tuple((i, name) for i, name in enumerate(LOGGED) if name in (
+FROM_INTERNALS: Final = tuple((i, name) for i, name in enumerate(LOGGED) if name in (
     'y_ref', 'v_ref', 'u_unsat', 'mu', 'v_hat', 'spool_rate_hat', 'd2_hat', 'd3_hat',
     'd5_hat', 'compute_time'))
-WIDTH = len(LOGGED)
+WIDTH: Final = len(LOGGED)
 
 
 def closed_loop(scenario: Scenario, ctrl: Controller, sup: Supervisor, rig: Rig,

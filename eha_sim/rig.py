@@ -26,7 +26,7 @@ stage 1): the same numbers, half the sines.
 """
 
 import math
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, Final, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -38,7 +38,7 @@ __all__ = ['friction_force', 'Rig', 'RigDiverged']
 
 State = Tuple[float, float, float, float, float]
 Eta = Tuple[float, float, float]
-NOISE_BLOCK = 1024      # noise samples drawn per numpy call
+NOISE_BLOCK: Final = 1024     # noise samples drawn per numpy call
 
 
 def friction_force(v: float, coulomb: float, breakaway: float, v_stribeck: float,

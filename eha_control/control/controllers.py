@@ -35,7 +35,7 @@ import collections
 import dataclasses
 import math
 import time
-from typing import Callable, Dict, Mapping, Optional, Tuple, Union
+from typing import Callable, Dict, Final, Mapping, Optional, Tuple, Union
 
 from eha_control.control.baselines import EsoEstimator, LevantEstimator, PidLaw
 from eha_control.control.interfaces import Estimator, Jet, TimeTransformation
@@ -55,7 +55,7 @@ from eha_control.identification.experiment import Excitation
 # A setpoint flood retargets the pre-filter at most this often (s): each retarget
 # adds a step to the filter's sum, and a step costs the next retarget time
 # (400 setpoints at 1 kHz: 40 ms per retarget, measured, inside the control step).
-RETARGET_INTERVAL = 0.02
+RETARGET_INTERVAL: Final = 0.02
 
 
 class Controller:

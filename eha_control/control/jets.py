@@ -28,13 +28,13 @@ compiled by mypyc where the build can (setup.py), so every function is typed.
 """
 
 import math
-from typing import Tuple
+from typing import Final, Tuple
 
 from eha_control.control.signals import TANH
 
 Jet = Tuple[float, float, float, float]
 
-NAN = float('nan')
+NAN: Final = float('nan')
 
 
 def const(c: float) -> Jet:

@@ -22,14 +22,14 @@ those are the lumped Delta_2, Delta_3, Delta_5 that the FTDO estimates.
 
 from dataclasses import dataclass, fields
 import math
-from typing import Any, Dict, Iterable, Mapping, Tuple
+from typing import Any, Dict, Final, Iterable, Mapping, Tuple
 
 State = Tuple[float, float, float, float, float]    # x1 .. x5
 
 # Where the orifice term sqrt(P_s - |P_L|) is evaluated, |P_L| is capped at
 # (1 - H_FLOOR_FRACTION) * P_s: the law divides by it (24), and a zero there
 # would command an infinite spool opening.
-H_FLOOR_FRACTION = 0.01
+H_FLOOR_FRACTION: Final = 0.01
 
 
 def reduce_frozen(obj: Any) -> Tuple[Any, Tuple[Any, ...]]:

@@ -23,7 +23,7 @@ polynomial whose first five derivatives vanish at both ends.
 
 from dataclasses import dataclass
 import math
-from typing import Mapping, Sequence, Tuple, Union
+from typing import Final, Mapping, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -86,7 +86,7 @@ _SMOOTH = np.poly1d(_smoothstep_coefficients())
 _SMOOTH_DERIVS = [_SMOOTH.deriv(k) for k in range(ORDER + 1)]
 # their coefficients as floats, for the per-step jets: a poly1d call costs
 # microseconds of numpy overhead on a scalar (a steps reference: 4x a run's CPU)
-_SMOOTH_COEFFS: Tuple[Tuple[float, ...], ...] = tuple(
+_SMOOTH_COEFFS: Final[Tuple[Tuple[float, ...], ...]] = tuple(
     tuple(float(c) for c in d.coeffs) for d in _SMOOTH_DERIVS)
 
 

@@ -26,7 +26,7 @@ TANH: Final[Callable[[float], float]] = math.tanh
 
 
 def finite(x: float) -> bool:
-    """Return ``math.isfinite(x)``, compiled to two C tests."""
+    """Return True unless x is infinite or NaN (math.isfinite, in two C tests)."""
     return not (math.isinf(x) or math.isnan(x))
 
 

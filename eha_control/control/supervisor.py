@@ -81,20 +81,20 @@ LATCHED: Final = Fault.LATCHED
 
 
 # a piston reading may jump this much beyond what its speed allows (noise, quantisation)
-JUMP_FLOOR = 1e-3           # m
+JUMP_FLOOR: Final = 1e-3          # m
 # stamps this far from the wall clock are another clock's (a lockstep rig's time)
-CLOCK_MISMATCH = 3600.0     # s
-WALL_CLOCK_NS = 10 ** 18    # stamps beyond 2001 are the wall clock's, not a simulation's
+CLOCK_MISMATCH: Final = 3600.0    # s
+WALL_CLOCK_NS: Final = 10 ** 18   # stamps beyond 2001 are the wall clock's, not a simulation's
 
 
 # A command that changes sign this often while mostly at the limit is a
 # chattering valve (a gain far too high, a diverging observer), not control:
 # measured, gains.a1 = 2100 put 71 % of the commands at +-10 V with ~190 sign
 # changes/s under an OK status.  Normal runs stay far below both.
-CHATTER_WINDOW = 0.5        # s of steps looked at
-CHATTER_SIGN_RATE = 100.0   # sign changes per second, at least
-CHATTER_SATURATED = 0.5     # share of the window at +-u_max, at least
-CHATTER_DEADBAND = 0.05     # |u| below this share of u_max keeps the previous sign
+CHATTER_WINDOW: Final = 0.5       # s of steps looked at
+CHATTER_SIGN_RATE: Final = 100.0  # sign changes per second, at least
+CHATTER_SATURATED: Final = 0.5    # share of the window at +-u_max, at least
+CHATTER_DEADBAND: Final = 0.05    # |u| below this share of u_max keeps the previous sign
 
 
 class Chatter:
