@@ -227,7 +227,11 @@ def simulator_speed(scenario: str = 'paper_tracking', controller: str = 'ftdotc'
             'target_in_process_wall': TARGET_RUN_WALL * sc.duration / 10.0,
             'target_realtime_factor': TARGET_REALTIME,
             'meets_target': sc.duration / wall >= 10.0 / TARGET_RUN_WALL,
-            'process_meets_target': sc.duration / float(process[0]) >= TARGET_REALTIME}
+            'process_meets_target': sc.duration / float(process[0]) >= TARGET_REALTIME,
+            # the same on CPU time: what an idle core gives (a shared machine's
+            # wall clock reads 2-4x the CPU time)
+            'meets_target_cpu': sc.duration / min(cpus) >= 10.0 / TARGET_RUN_WALL,
+            'process_meets_target_cpu': sc.duration / float(process[1]) >= TARGET_REALTIME}
 
 
 INTERPRETED_RUN = """
@@ -414,7 +418,12 @@ def format_report(doc: Dict[str, object]) -> str:
               f'{TARGET_REALTIME:g}x: {process_target}. The controller is '
               f'{100 * sim["controller_share"]:.0f} % of the in-process wall time, the rig '
               f'(RK4 at 10 kHz), the supervisor and the logging '
-              f'{100 * sim["rig_and_logging_share"]:.0f} %.']
+              f'{100 * sim["rig_and_logging_share"]:.0f} %.',
+              '', f'On CPU time (an idle core): in-process {sim["cpu"]:.3f} s, '
+              f'{sim["simulated"] / sim["cpu"]:.0f}x real time (target '
+              f'{"met" if sim.get("meets_target_cpu") else "MISSED"}); whole process '
+              f'{sim["simulated"] / sim["process_cpu"]:.1f}x (target '
+              f'{"met" if sim.get("process_meets_target_cpu") else "MISSED"}).']
     b = doc['batch']
     lines += ['', '### Batch of parameter variants', '',
               f'{b["variants"]} variants x {b["duration"]:g} s: serial {b["serial_wall"]:.2f} s '
