@@ -235,7 +235,13 @@ class VelocityObserver:
         m = self.model
         n = self.SUBSTEPS
         h = dt / n
-        for y, p, ve in first_order_hold(self._previous, meas, n, at=0.5):
+        # first_order_hold(self._previous, meas, n, at=0.5) inline: no list of
+        # tuples of boxed floats each step, the same arithmetic
+        y0, p0, v0 = self._previous
+        gy, gp, gv = meas.y - y0, meas.p_load - p0, meas.spool - v0
+        for j in range(n):
+            frac = (j + 0.5) / n
+            y, p, ve = y0 + frac * gy, p0 + frac * gp, v0 + frac * gv
             ey = y - self.y
             ev = ve - self.ve
             dy = self.v + self.l_pos[0] * ey
