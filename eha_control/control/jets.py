@@ -21,11 +21,13 @@ compiled by mypyc where the build can (setup.py), so every function is typed.
 """
 
 import math
-from typing import Tuple
+from typing import Final, Tuple
+
+from eha_control.control.signals import TANH
 
 Jet = Tuple[float, float, float, float]
 
-NAN = float('nan')
+NAN: Final = float('nan')
 
 
 def const(c: float) -> Jet:
@@ -75,7 +77,7 @@ def compose(f: Jet, a: Jet) -> Jet:
 def reciprocal(a: Jet) -> Jet:
     """Return 1 / a."""
     r = 1.0 / a[0]
-    return compose((r, -r * r, 2.0 * r ** 3, -6.0 * r ** 4), a)
+    return compose((r, -r * r, 2.0 * math.pow(r, 3.0), -6.0 * math.pow(r, 4.0)), a)
 
 
 def div(a: Jet, b: Jet) -> Jet:
@@ -85,7 +87,7 @@ def div(a: Jet, b: Jet) -> Jet:
 
 def tanh(a: Jet) -> Jet:
     """Return the jet of the hyperbolic tangent: the smooth sign used for sgn()."""
-    t = math.tanh(a[0])
+    t = TANH(a[0])
     d = 1.0 - t * t
     return compose((t, d, -2.0 * t * d, d * (6.0 * t * t - 2.0)), a)
 

@@ -43,7 +43,7 @@ from eha_control.control.signals import command_at, first_order_hold, Measuremen
 
 def sig(e: float, gamma: float) -> float:
     """sign(e) |e|^gamma: the real odd root of (16) for gamma = q/p."""
-    return math.copysign(abs(e) ** gamma, e)
+    return math.copysign(math.pow(abs(e), gamma), e)
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ class FtdoChannel:
         step = min(dt * self.g.alpha(abs(s)), abs(s))
         self.z -= math.copysign(step, s)
         # beta sig(e)^(q/p), limited so one step does not carry e past zero
-        corr = math.copysign(min(self.g.beta * abs(e) ** self.gamma, abs(e) / dt), e)
+        corr = math.copysign(min(self.g.beta * math.pow(abs(e), self.gamma), abs(e) / dt), e)
         self.dhat = self.z - corr
         self.xhat += dt * (phi + self.dhat)
         self.s = s
@@ -228,7 +228,13 @@ class VelocityObserver:
         m = self.model
         n = self.SUBSTEPS
         h = dt / n
-        for y, p, ve in first_order_hold(self._previous, meas, n, at=0.5):
+        # first_order_hold(self._previous, meas, n, at=0.5) inline: no list of
+        # tuples of boxed floats each step, the same arithmetic
+        y0, p0, v0 = self._previous
+        gy, gp, gv = meas.y - y0, meas.p_load - p0, meas.spool - v0
+        for j in range(n):
+            frac = (j + 0.5) / n
+            y, p, ve = y0 + frac * gy, p0 + frac * gp, v0 + frac * gv
             ey = y - self.y
             ev = ve - self.ve
             dy = self.v + self.l_pos[0] * ey

@@ -24,6 +24,7 @@ from typing import Any, Dict, Optional
 import yaml
 
 from eha_control.control.params import flatten
+from eha_control.resources import read_yaml
 
 _TRUE = {'y', 'Y', 'yes', 'Yes', 'YES', 'true', 'True', 'TRUE', 'on', 'On', 'ON'}
 _FALSE = {'n', 'N', 'no', 'No', 'NO', 'false', 'False', 'FALSE', 'off', 'Off', 'OFF'}
@@ -121,11 +122,14 @@ def _misdirected(section: str, fqn: str) -> Optional[str]:
             f'(write "/**/{name}:" or "{fqn}:")')
 
 
+def _load_rcl(data: bytes):
+    return yaml.load(data, Loader=_RclLoader)
+
+
 def read_params_tree(path) -> dict:
     """Return a parameter file's YAML tree; ValueError naming the file if it is not one."""
     try:
-        with open(Path(path), 'rb') as f:
-            tree = yaml.load(f, Loader=_RclLoader) or {}
+        tree = read_yaml(Path(path), _load_rcl) or {}
     except OSError as exc:
         raise ValueError(f'{path}: cannot be read ({exc.strerror or exc})') from None
     except (yaml.YAMLError, ValueError) as exc:

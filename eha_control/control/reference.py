@@ -16,7 +16,7 @@ polynomial whose first five derivatives vanish at both ends.
 
 from dataclasses import dataclass
 import math
-from typing import Mapping, Sequence, Tuple, Union
+from typing import Final, Mapping, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -43,16 +43,27 @@ class MultiSine(Reference):
     offset: float = 0.0
 
     def jet(self, t: float) -> Tuple[float, ...]:
-        out = [self.offset, 0.0, 0.0, 0.0, 0.0, 0.0]
-        for a, w, p in zip(self.amplitudes, self.omegas, self.phases):
+        # unrolled in C doubles (a list and a cycle tuple were boxed floats, and
+        # two calls a step with a latency predictor: a tenth of the step)
+        o0, o1, o2, o3, o4, o5 = self.offset, 0.0, 0.0, 0.0, 0.0, 0.0
+        amplitudes, omegas, phases = self.amplitudes, self.omegas, self.phases
+        for i in range(min(len(amplitudes), len(omegas), len(phases))):
+            w, p = omegas[i], phases[i]
             s, c = math.sin(w * t + p), math.cos(w * t + p)
             # d^k/dt^k sin = sin, cos, -sin, -cos, sin, cos (times w^k)
-            cyc = (s, c, -s, -c)
-            wk = a
-            for k in range(ORDER + 1):
-                out[k] += wk * cyc[k % 4]
-                wk *= w
-        return tuple(out)
+            wk = amplitudes[i]
+            o0 += wk * s
+            wk *= w
+            o1 += wk * c
+            wk *= w
+            o2 += wk * -s
+            wk *= w
+            o3 += wk * -c
+            wk *= w
+            o4 += wk * s
+            wk *= w
+            o5 += wk * c
+        return (o0, o1, o2, o3, o4, o5)
 
 
 def _smoothstep_coefficients(n: int = ORDER) -> np.ndarray:
@@ -66,6 +77,18 @@ def _smoothstep_coefficients(n: int = ORDER) -> np.ndarray:
 
 _SMOOTH = np.poly1d(_smoothstep_coefficients())
 _SMOOTH_DERIVS = [_SMOOTH.deriv(k) for k in range(ORDER + 1)]
+# their coefficients as floats, for the per-step jets: a poly1d call costs
+# microseconds of numpy overhead on a scalar (a steps reference: 4x a run's CPU)
+_SMOOTH_COEFFS: Final[Tuple[Tuple[float, ...], ...]] = tuple(
+    tuple(float(c) for c in d.coeffs) for d in _SMOOTH_DERIVS)
+
+
+def smooth(k: int, x: float) -> float:
+    """Return S^(k)(x) for a float: numpy.polyval's Horner arithmetic, to the bit."""
+    y = 0.0
+    for c in _SMOOTH_COEFFS[k]:
+        y = y * x + c
+    return y
 
 
 @dataclass(frozen=True)
@@ -86,7 +109,7 @@ class SmoothSteps(Reference):
             level = hi if frac >= 1.0 or t >= (len(self.levels) - 1) * self.period else lo
             return (float(level),) + (0.0,) * ORDER
         span = hi - lo
-        return tuple((lo if k == 0 else 0.0) + span * _SMOOTH_DERIVS[k](frac)
+        return tuple((lo if k == 0 else 0.0) + span * smooth(k, frac)
                      / self.transition ** k for k in range(ORDER + 1))
 
 
@@ -154,7 +177,7 @@ class StartBlend(Reference):
         if tau <= 0.0:
             return (self.y0,) + (0.0,) * ORDER
         g = (r[0] - self.y0,) + tuple(r[1:])
-        s = [_SMOOTH_DERIVS[j](tau) / self.duration ** j for j in range(ORDER + 1)]
+        s = [smooth(j, tau) / self.duration ** j for j in range(ORDER + 1)]
         out = [sum(math.comb(k, j) * s[j] * g[k - j] for j in range(k + 1))
                for k in range(ORDER + 1)]
         out[0] += self.y0
@@ -279,7 +302,7 @@ class SetpointFilter(Reference):
                 out[0] += span
             elif tau > 0.0:
                 for k in range(ORDER + 1):
-                    out[k] += span * _SMOOTH_DERIVS[k](tau) / T ** k
+                    out[k] += span * smooth(k, tau) / T ** k
         return tuple(out)
 
 

@@ -37,7 +37,7 @@ import math
 from typing import Any, Deque, Dict, Final, List, Mapping, NamedTuple, Optional, Tuple
 
 from eha_control.control.controllers import Controller
-from eha_control.control.signals import Measurement
+from eha_control.control.signals import finite, Measurement
 
 INPUTS = ('piston', 'p_load', 'spool')     # the measured outputs y, P_L, v_e
 
@@ -74,20 +74,20 @@ LATCHED: Final = Fault.LATCHED
 
 
 # a piston reading may jump this much beyond what its speed allows (noise, quantisation)
-JUMP_FLOOR = 1e-3           # m
+JUMP_FLOOR: Final = 1e-3          # m
 # stamps this far from the wall clock are another clock's (a lockstep rig's time)
-CLOCK_MISMATCH = 3600.0     # s
-WALL_CLOCK_NS = 10 ** 18    # stamps beyond 2001 are the wall clock's, not a simulation's
+CLOCK_MISMATCH: Final = 3600.0    # s
+WALL_CLOCK_NS: Final = 10 ** 18   # stamps beyond 2001 are the wall clock's, not a simulation's
 
 
 # A command that changes sign this often while mostly at the limit is a
 # chattering valve (a gain far too high, a diverging observer), not control:
 # measured, gains.a1 = 2100 put 71 % of the commands at +-10 V with ~190 sign
 # changes/s under an OK status.  Normal runs stay far below both.
-CHATTER_WINDOW = 0.5        # s of steps looked at
-CHATTER_SIGN_RATE = 100.0   # sign changes per second, at least
-CHATTER_SATURATED = 0.5     # share of the window at +-u_max, at least
-CHATTER_DEADBAND = 0.05     # |u| below this share of u_max keeps the previous sign
+CHATTER_WINDOW: Final = 0.5       # s of steps looked at
+CHATTER_SIGN_RATE: Final = 100.0  # sign changes per second, at least
+CHATTER_SATURATED: Final = 0.5    # share of the window at +-u_max, at least
+CHATTER_DEADBAND: Final = 0.05    # |u| below this share of u_max keeps the previous sign
 
 
 class Chatter:
@@ -377,9 +377,9 @@ class Supervisor:
             return self._enter(Fault.STEP_FAILED, f'control step failed: {exc!r}', now, t_ns)
         self.last_stepped_ns = t_ns
         self.steps += 1
-        bad = {k: v for k, v in c.internals().items()
-               if isinstance(v, float) and not math.isfinite(v)}
-        if bad or not math.isfinite(u):
+        bad = {k: v for k, v in c.latest().items()
+               if isinstance(v, float) and not finite(v)}
+        if bad or not finite(u):
             # Controller.step returns 0 V for a non-finite command: a fault with a
             # name, not a silent 0 V under an OK status; restart from the next set
             names = ', '.join(f'{k}={v}' for k, v in sorted(bad.items())) or f'u={u}'
@@ -409,7 +409,7 @@ class Supervisor:
             missing = [k for k in INPUTS if samples.get(k) is None]
             return WAITING, f'no measurement yet on {missing}', None
         y, p, v = s_y.value, s_p.value, s_v.value
-        if not (math.isfinite(y) and math.isfinite(p) and math.isfinite(v)):
+        if not (finite(y) and finite(p) and finite(v)):
             return Fault.NON_FINITE, f'non-finite measurement: y={y}, p_load={p}, spool={v}', None
         implausible = self.limits.check(y, p, v) or self._jumped(s_y.stamp_ns, y)
         if implausible:
