@@ -110,7 +110,7 @@
       levels: [0.0, 0.05, -0.05, 0.0]  # [m] steps: the levels, one per period
       period: 2.0  # [s] steps: time from one level to the next
       transition: 0.5  # [s] steps: duration of each C^5 transition
-    model:  # The nominal model (2) the observer and the law use (the fields of NominalModel).
+    model:  # The nominal model (2) the observer and the law use, SI units.
       m: 440.0  # [kg] moving mass
       A_p: 0.01  # [m^2] piston area
       V0: 0.004  # [m^3] chamber volume at centre

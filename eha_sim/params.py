@@ -23,7 +23,7 @@ model that keeps |P_L| <= P_s (defaults RELIEF_K_R, RELIEF_VENT_RATE_MAX).
 """
 
 import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 import math
 from pathlib import Path
 from typing import Dict, Optional
@@ -179,6 +179,23 @@ RIG_ERRORS = {
 }
 
 
+# the plant section gives every field of the model but the overlap (valve.*)
+PLANT_KEYS = tuple(f.name for f in fields(NominalModel) if not f.name.startswith('deadzone'))
+
+
+def _plant_keys(plant) -> None:
+    """Refuse a plant section that lacks a model parameter or names an unknown one."""
+    if not isinstance(plant, dict):
+        raise ValueError(f'plant must be a section of model parameters, not {plant!r}')
+    missing = [k for k in PLANT_KEYS if k not in plant]
+    unknown = [k for k in plant if k not in PLANT_KEYS]
+    if missing or unknown:
+        raise ValueError(f'plant: {"lacks " + ", ".join(missing) if missing else ""}'
+                         f'{"; " if missing and unknown else ""}'
+                         f'{"unknown " + ", ".join(map(str, unknown)) if unknown else ""} '
+                         f'(the keys are {", ".join(PLANT_KEYS)})')
+
+
 def _model_errors(errors, plant_keys) -> Dict[str, float]:
     """Check ``model_error``: known keys, finite multipliers, > 0 (plant) or >= 0."""
     if not isinstance(errors, dict):
@@ -216,10 +233,13 @@ def rig_from_tree(tree: dict, name: str = 'custom') -> RigParams:
         # data-sheet overlap (docs/derivation.md, "Dead zone")
         overlap = {'deadzone_pos': float(va['deadzone_pos']),
                    'deadzone_neg': float(va['deadzone_neg'])}
+        _plant_keys(tree['plant'])
         nominal = NominalModel(**{k: float(v) for k, v in tree['plant'].items()}, **overlap)
         errors = _model_errors(tree.get('model_error') or {}, set(tree['plant']))
+        # the true valve's overlap is the rig's (valve.*), not the model's
         plant = NominalModel(**{k: float(v) * errors.get(k, 1.0)
-                                for k, v in tree['plant'].items()})
+                                for k, v in tree['plant'].items()},
+                             deadzone_pos=0.0, deadzone_neg=0.0)
         fr, no = tree['friction'], tree['noise']
         stroke = tree.get('stroke')
         relief = tree.get('relief') or {}
@@ -258,7 +278,8 @@ def rig_from_tree(tree: dict, name: str = 'custom') -> RigParams:
 
 def _validate(p: RigParams) -> None:
     for model in (p.plant, p.nominal):
-        for key, value in model.as_params('plant.').items():
+        for f in fields(model):
+            key, value = f'plant.{f.name}', getattr(model, f.name)
             if not value > 0.0 and 'deadzone' not in key:
                 raise ValueError(f'rig parameter {key} = {value} must be > 0')
     if not (math.isfinite(p.relief.k_r) and p.relief.k_r >= 0.0):

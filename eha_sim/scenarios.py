@@ -41,8 +41,8 @@ from typing import Callable, Dict, Optional, Tuple
 
 import yaml
 
-from eha_control.control.params import (controller_part, flatten, load_params_file, merged,
-                                        nearest, ParameterError, validate)
+from eha_control.control.params import (controller_part, flat_group, flatten, load_params_file,
+                                        merged, nearest, ParameterError, validate)
 from eha_control.resources import config_dir, resolve_config
 from eha_sim.params import deep_merge, load_rig, RigParams
 
@@ -311,10 +311,9 @@ def _resolve(path: Path, tree: dict, overrides: dict) -> Scenario:
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f'seed = {seed!r} must be an integer >= 0')
     params = default_controller_params()
-    params.update(rig.nominal.as_params())
-    # the valve's nominal overlap is known from its data sheet (docs/derivation.md)
-    params['model.deadzone_pos'] = rig.nominal.deadzone_pos
-    params['model.deadzone_neg'] = rig.nominal.deadzone_neg
+    # the rig's nominal model, with the valve's overlap from its data sheet
+    # (docs/derivation.md)
+    params.update(flat_group(rig.nominal))
     params['u_max'] = rig.valve.u_max
     params.update(sensor_noise(rig))
     params['rate_hz'] = control_rate

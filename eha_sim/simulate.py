@@ -31,7 +31,8 @@ from typing import Callable, Dict, Optional, Tuple
 from eha_control.analysis.metrics import compute_metrics
 from eha_control.analysis.trajectory import Trajectory
 from eha_control.control.controllers import make_controller
-from eha_control.control.supervisor import Fault, Limits, Policy, Supervisor
+from eha_control.control.params import settings_of
+from eha_control.control.supervisor import Fault, Supervisor
 from eha_sim.loop import closed_loop, Inject, LOGGED
 from eha_sim.rig import Rig
 from eha_sim.scenarios import Scenario
@@ -46,13 +47,13 @@ def run(scenario: Scenario, controller: Optional[str] = None,
     params = dict(scenario.controller_params)
     if controller:
         params['controller'] = controller
-    ctrl = make_controller(params)
-    sup = Supervisor(ctrl, Policy.from_params(params), Limits.from_params(params),
-                     lockstep=True)
+    settings = settings_of(params)
+    ctrl = make_controller(settings)
+    sup = Supervisor(ctrl, settings.watchdog, settings.limits, lockstep=True)
     sup.activate()
     rig = Rig(scenario.rig, seed=scenario.seed, noise=scenario.noise, nominal=ctrl.model)
     rig.reset(scenario.initial_position)
-    log, events = closed_loop(scenario, ctrl, sup, rig, params['mode'] == 'full_state',
+    log, events = closed_loop(scenario, ctrl, sup, rig, settings.control.mode == 'full_state',
                               progress, inject)
     if progress:
         progress(1.0)
@@ -69,5 +70,5 @@ def run(scenario: Scenario, controller: Optional[str] = None,
                          for k, e in events]
     metrics['controller'] = ctrl.name
     metrics['scenario'] = scenario.name
-    metrics['mode'] = params['mode']
+    metrics['mode'] = settings.control.mode
     return traj, metrics

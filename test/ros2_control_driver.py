@@ -35,6 +35,7 @@ import sys
 import time
 
 from eha_control.control.controllers import make_controller
+from eha_control.control.params import settings_of
 from eha_control.nodes.common import joint_state, seconds_to_ns
 from eha_control.nodes.rt import PolledSubscriptions
 from eha_sim.rig import Rig
@@ -50,7 +51,7 @@ def main() -> int:
     from std_msgs.msg import Float64MultiArray, Header
 
     scenario = load_scenario(sys.argv[1], {'duration': float(sys.argv[2])})
-    nominal = make_controller(dict(scenario.controller_params)).model
+    nominal = make_controller(settings_of(dict(scenario.controller_params))).model
     rig = Rig(scenario.rig, seed=scenario.seed, noise=scenario.noise, nominal=nominal)
     dt = 1.0 / scenario.control_rate
     n = int(round(scenario.duration * scenario.control_rate)) + 1

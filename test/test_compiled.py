@@ -38,13 +38,14 @@ CLOSED_LOOP = '''
 import json, sys
 from eha_control.control import compiled
 from eha_control.control.controllers import make_controller
+from eha_control.control.params import settings_of
 from eha_sim.rig import Rig
 from eha_sim.scenarios import load_scenario
 
 out = {'status': compiled.status(), 'runs': {}, 'studies': {}}
 for name in ('paper_tracking', 'realistic_tracking'):
     sc = load_scenario(name, {'duration': 0.5})
-    ctrl = make_controller(sc.controller_params)
+    ctrl = make_controller(settings_of(sc.controller_params))
     rig = Rig(sc.rig, seed=sc.seed, noise=sc.noise, nominal=ctrl.model)
     us = []
     for k in range(501):

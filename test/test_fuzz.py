@@ -41,7 +41,7 @@ from hypothesis.strategies import composite
 import pytest
 
 from eha_control.control.controllers import make_controller
-from eha_control.control.params import CONTROLLERS, DEFAULT_PARAMS, ParameterError
+from eha_control.control.params import CONTROLLERS, DEFAULT_PARAMS, ParameterError, settings_of
 from eha_control.control.signals import Measurement
 from eha_control.errors import UsageError
 
@@ -120,8 +120,8 @@ def test_controller_steps_any_measurement_to_a_bounded_command(name, mode, laten
     @given(measurement_runs(full_state=full_state), st.sampled_from([10.0, 10.0, 1.0, 1000.0]))
     def run(data, u_max):
         first, steps = data
-        c = make_controller({'controller': name, 'mode': mode, 'latency_samples': latency,
-                             'u_max': u_max})
+        c = make_controller(settings_of({'controller': name, 'mode': mode,
+                                         'latency_samples': latency, 'u_max': u_max}))
         c.reset(first)
         _check_command(c.step(first), u_max, 'first step')
         for i, (action, meas) in enumerate(steps):
@@ -142,7 +142,8 @@ def test_controller_steps_any_measurement_to_a_bounded_command(name, mode, laten
 def test_a_fresh_controller_steps_any_first_measurement(case, y, p_load, spool, t):
     """step() before any reset resets from the measurement: an unsound one gives 0 V."""
     name, mode, latency = case
-    c = make_controller({'controller': name, 'mode': mode, 'latency_samples': latency})
+    c = make_controller(settings_of({'controller': name, 'mode': mode,
+                                     'latency_samples': latency}))
     meas = Measurement(t, y, p_load, spool)
     if mode == 'full_state':
         assume(meas.is_sound() is False)      # a sound one needs the full state too
@@ -185,7 +186,7 @@ def param_sets(draw):
 @given(param_sets())
 def test_parameter_sets_are_accepted_or_refused_by_name_and_rule(overrides):
     try:
-        c = make_controller(overrides)
+        c = make_controller(settings_of(overrides))
     except ParameterError as exc:
         text = str(exc)
         assert '\n' not in text
@@ -265,7 +266,7 @@ def test_set_overrides_give_a_scenario_or_one_line(items, scenario):
     # accepted: it builds a controller and a rig that measures (soundly), and a
     # few periods of the closed loop run (unless the rig's integrator or the
     # latency make even that long: neither has an upper bound)
-    c = make_controller(sc.controller_params)
+    c = make_controller(settings_of(sc.controller_params))
     rig = Rig(sc.rig, seed=sc.seed, noise=sc.noise, nominal=c.model)
     assert rig.measure(full_state=sc.controller_params['mode'] == 'full_state').is_sound()
     if sc.rig.integrator_rate_hz <= 1e5 and sc.delay_samples <= 1000:

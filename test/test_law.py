@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from eha_control.control.controllers import make_controller
-from eha_control.control.params import DEFAULT_PARAMS
+from eha_control.control.params import DEFAULT_PARAMS, settings_of
 
 # a constant load Delta_2 < 0 keeps P_L positive: h(x3) = sqrt(P_s - |x3|) has a kink at 0
 DHAT = (-50.0, 2.0e6, 100.0)
@@ -57,7 +57,7 @@ def nominal_trajectory(ctrl, x0, t0, t1, dt):
 def test_phi_derivatives_match_numerical_derivatives(form):
     params = dict(DEFAULT_PARAMS, **{'model.deadzone_pos': 0.0, 'model.deadzone_neg': 0.0,
                                      'robust_form': form})
-    ctrl = make_controller(params)
+    ctrl = make_controller(settings_of(params))
     ts, xs = nominal_trajectory(ctrl, [0.01, 0.2, 2.2e6, 0.3, 0.0], 0.02, 0.12, 1e-5)
     phis = {k: [] for k in ('phi2', 'phi3', 'phi4', 'dphi2', 'dphi3', 'dphi4')}
     for t, x in zip(ts, xs):
@@ -82,6 +82,6 @@ def test_phi_derivatives_match_numerical_derivatives(form):
 
 
 def test_the_mu_transformation_is_exercised():
-    ctrl = make_controller()
+    ctrl = make_controller(settings_of())
     mu = [ctrl.transformation.jet(t)[1] for t in (0.02, 0.12)]
     assert mu[0] > 0 and mu[1] > mu[0]      # mu still grows in the tested window

@@ -21,7 +21,7 @@ import pytest
 
 from eha_control.control.controllers import make_controller
 from eha_control.control.params import (DEFAULT_PARAMS, load_params_file, NODE_PARAMS,
-                                        ParameterError)
+                                        ParameterError, settings_of)
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'ftdotc.yaml'
 
@@ -55,7 +55,7 @@ def test_invalid_parameters_are_refused_with_name_value_and_rule(name, value, ru
     if name == 'observer.lambda2':
         params['observer.kappa2'] = 0.0      # both zero: not class K
     with pytest.raises(ParameterError) as info:
-        make_controller(params)
+        make_controller(settings_of(params))
     err = info.value
     assert err.name == name
     assert rule in str(err)
@@ -64,12 +64,12 @@ def test_invalid_parameters_are_refused_with_name_value_and_rule(name, value, ru
 
 def test_unknown_parameter_names_are_refused():
     with pytest.raises(ParameterError, match='unknown parameter name'):
-        make_controller({'gains.a7': 1.0})
+        make_controller(settings_of({'gains.a7': 1.0}))
 
 
 def test_boolean_is_not_a_gain():
     with pytest.raises(ParameterError, match='must be a number'):
-        make_controller({'gains.a3': True})
+        make_controller(settings_of({'gains.a3': True}))
 
 
 def _generator():
@@ -82,7 +82,7 @@ def _generator():
 
 
 def test_the_default_set_is_valid_and_equals_config_ftdotc_yaml():
-    make_controller()
+    make_controller(settings_of())
     assert load_params_file(CONFIG) == {**DEFAULT_PARAMS, **NODE_PARAMS}
 
 

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from eha_control.control.controllers import make_controller
-from eha_control.control.params import merged, ParameterError, validate
+from eha_control.control.params import merged, ParameterError, settings_of, validate
 from eha_control.control.reference import MultiSine, SetpointFilter, StartBlend
 from eha_control.control.signals import Measurement
 from eha_sim.scenarios import load_scenario
@@ -73,13 +73,13 @@ def test_the_limits_lengthen_the_blend():
 
 
 def test_the_default_holds_the_position_measured_at_activation():
-    ctrl = make_controller()
+    ctrl = make_controller(settings_of())
     ctrl.reset(Measurement(t=3.0, y=0.0321, p_load=0.0, spool=0.0))
     assert ctrl.reference.jet(0.0) == ctrl.reference.jet(10.0) == (0.0321,) + (0.0,) * 5
 
 
 def test_a_restart_starts_the_reference_again_where_the_piston_is():
-    ctrl = make_controller({'reference.type': 'sine', 'reference.amplitude': 0.05})
+    ctrl = make_controller(settings_of({'reference.type': 'sine', 'reference.amplitude': 0.05}))
     ctrl.reset(Measurement(t=0.0, y=0.0, p_load=0.0, spool=0.0))
     ctrl.reset(Measurement(t=5.0, y=0.01, p_load=0.0, spool=0.0), keep_time_origin=True)
     assert ctrl.t0 == 0.0 and ctrl.reference.jet(5.0) == (0.01,) + (0.0,) * 5
@@ -119,8 +119,8 @@ def test_setpoints_are_filtered_within_the_limits_and_the_window():
 
 
 def test_a_setpoint_outside_the_soft_window_is_clamped():
-    ctrl = make_controller({'reference.source': 'topic', 'limits.position_max': 0.3,
-                            'limits.stroke_margin': 0.02})
+    ctrl = make_controller(settings_of({'reference.source': 'topic', 'limits.position_max': 0.3,
+                                        'limits.stroke_margin': 0.02}))
     warning = ctrl.setpoint(5.0)
     assert warning == ('setpoint 5.0 m clamped to 0.28 m: outside the soft stroke window '
                        '[-1.98, 0.28] m (limits.position_min/max less limits.stroke_margin)')
@@ -132,7 +132,7 @@ def test_a_setpoint_outside_the_soft_window_is_clamped():
 def test_a_setpoint_flood_costs_one_retarget_per_interval():
     """1000 setpoints, one per 1 kHz step: the filter takes one every RETARGET_INTERVAL."""
     from eha_control.control.controllers import RETARGET_INTERVAL
-    ctrl = make_controller({'reference.source': 'topic'})
+    ctrl = make_controller(settings_of({'reference.source': 'topic'}))
     for k in range(1000):
         ctrl.setpoint(0.001 * (k % 7))
         ctrl.step(Measurement(t=k * 1e-3, y=0.0, p_load=0.0, spool=0.0))
@@ -145,9 +145,9 @@ def test_a_setpoint_flood_costs_one_retarget_per_interval():
 
 def test_a_setpoint_needs_the_topic_source_and_a_finite_value():
     with pytest.raises(ValueError, match="setpoint 0.1 refused: reference.source is 'trajectory'"):
-        make_controller().setpoint(0.1)
+        make_controller(settings_of()).setpoint(0.1)
     with pytest.raises(ValueError, match='setpoint nan refused: must be finite'):
-        make_controller({'reference.source': 'topic'}).setpoint(math.nan)
+        make_controller(settings_of({'reference.source': 'topic'})).setpoint(math.nan)
     with pytest.raises(ValueError, match='setpoints need controller.reference.source: topic'):
         load_scenario('paper_tracking', {'setpoints': [[0.5, 0.05]]})
 

@@ -25,7 +25,7 @@ import math
 import pytest
 
 from eha_control.control.controllers import make_controller, predict
-from eha_control.control.params import ParameterError
+from eha_control.control.params import ParameterError, settings_of
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run
 from eha_sim.params import load_rig
@@ -111,7 +111,7 @@ def test_the_realistic_rig_holds_a_realtime_loops_command_jitter(seed):
 def _estimates_after_a_gap(hold=None, u_gap=-7.0, u=-7.0):
     """Return a paper-rig estimate after 50 ms of sound steps at u and one 20 ms gap."""
     scenario = load_scenario('paper_tracking', {'noise': False})
-    ctrl = make_controller(scenario.controller_params)
+    ctrl = make_controller(settings_of(scenario.controller_params))
     rig = Rig(scenario.rig, seed=1, nominal=ctrl.model)
     est = ctrl.estimator
     est.prepare(1e-3)
@@ -136,7 +136,7 @@ def test_a_hold_applies_from_its_time_on_in_the_gap():
 
 def _flow_gain_after(seconds: float, k_q_error: float) -> float:
     scenario = load_scenario('paper_noise', {'rig.model_error.k_q': k_q_error})
-    ctrl = make_controller(scenario.controller_params)
+    ctrl = make_controller(settings_of(scenario.controller_params))
     rig = Rig(scenario.rig, seed=1, nominal=ctrl.model)
     ctrl.reset(rig.measure())
     for _ in range(int(seconds * 1000)):
@@ -167,7 +167,7 @@ def test_predictor_follows_the_nominal_model():
 
 
 def test_latency_samples_delay_what_the_observer_integrates():
-    ctrl = make_controller({'latency_samples': 2})
+    ctrl = make_controller(settings_of({'latency_samples': 2}))
     meas = Rig(load_rig('paper'), noise=False).measure()
     ctrl.reset(meas)
     sent = []
@@ -185,5 +185,5 @@ def test_latency_samples_delay_what_the_observer_integrates():
 ])
 def test_robustness_parameters_are_refused_outside_their_rules(name, value):
     with pytest.raises(ParameterError) as err:
-        make_controller({name: value})
+        make_controller(settings_of({name: value}))
     assert name in str(err.value)

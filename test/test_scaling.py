@@ -19,10 +19,10 @@ from pathlib import Path
 
 import pytest
 
-from eha_control.control import scaling, spec
+from eha_control.control import fields, scaling
 from eha_control.control.controllers import make_controller
-from eha_control.control.params import (DEFAULT_PARAMS, load_params_file, ParameterError,
-                                        validate)
+from eha_control.control.params import (DEFAULT_PARAMS, flat, load_params_file, ParameterError,
+                                        settings_of, validate)
 from eha_control.studies.robustness import builtin_rigs
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run
@@ -50,7 +50,7 @@ def test_the_paper_rig_keeps_its_hand_searched_set_and_rules_36():
 @pytest.mark.parametrize('rig', builtin_rigs())
 def test_every_built_in_rigs_scaled_set_obeys_every_rule(rig):
     params = load_scenario(_scenario_of(rig)).controller_params
-    assert all(params[n] == spec.FROM_MODEL for n in scaling.SCALED)
+    assert all(params[n] == fields.FROM_MODEL for n in scaling.SCALED)
     derived = validate(dict(params))           # raises ParameterError on a broken rule
     assert not scaling.from_model(derived)
     assert derived['gains.a1'] * derived['gains.tau'] == pytest.approx(1.05)
@@ -95,7 +95,7 @@ def test_pressure_noise_above_the_budget_slows_the_velocity_stage_in_proportion(
 
 def test_explicit_gains_override_one_by_one_and_the_set_is_named():
     params = {**DEFAULT_PARAMS, 'gains.a2': 41.8}
-    derived = make_controller(params).params
+    derived = flat(make_controller(settings_of(params)).settings)
     assert derived['gains.a2'] == 41.8
     assert derived['gains.a4'] == pytest.approx(23.0)
     assert 'except 1 explicit: gains.a2' in scaling.describe(params)
@@ -111,7 +111,7 @@ def test_explicit_gains_override_one_by_one_and_the_set_is_named():
 ])
 def test_a_negative_value_other_than_from_model_is_refused(name, value, rule):
     with pytest.raises(ParameterError) as info:
-        make_controller({**DEFAULT_PARAMS, name: value})
+        make_controller(settings_of({**DEFAULT_PARAMS, name: value}))
     assert info.value.name == name and rule in str(info.value)
 
 

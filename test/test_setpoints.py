@@ -15,6 +15,7 @@
 """The setpoints of ftdotc_node, ROS-free: held until configure, trajectories, refusals."""
 
 from eha_control.control.controllers import make_controller
+from eha_control.control.params import settings_of
 from eha_control.nodes.setpoints import Setpoints
 
 MS = 1_000_000
@@ -29,14 +30,14 @@ def test_a_setpoint_before_configure_is_held_and_applied_then():
     s, logged = _setpoints()
     s.give(None, 0.04, now=0.0)
     assert 'held' in logged[-1]
-    ctrl = make_controller({'reference.source': 'topic'})
+    ctrl = make_controller(settings_of({'reference.source': 'topic'}))
     s.configured(ctrl, now=0.1)
     assert ctrl.target == 0.04 and s.held is None
 
 
 def test_clamps_and_refusals_are_logged_once_per_text_and_second():
     s, logged = _setpoints()
-    ctrl = make_controller({'reference.source': 'topic', 'limits.position_max': 0.1})
+    ctrl = make_controller(settings_of({'reference.source': 'topic', 'limits.position_max': 0.1}))
     for k in range(100):
         s.give(ctrl, 1e308, now=k * 1e-3)
     assert len(logged) == 1 and 'setpoint 1e+308 m clamped to 0.09 m' in logged[0]

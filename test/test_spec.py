@@ -19,12 +19,13 @@ import math
 
 import pytest
 
-from eha_control.control import spec
+from eha_control.control import fields, spec
 from eha_control.control.controllers import chain_gains, CONTROLLER_TYPES, make_controller
-from eha_control.control.law import BacksteppingLaw
+from eha_control.control.law import BacksteppingLaw, ChainGains
 from eha_control.control.model import NominalModel
 from eha_control.control.params import (ALL_SPEC, CONTROLLERS, DEFAULT_PARAMS, flat, merged,
-                                        NODE_PARAMS, ParameterError, review, SPEC, typed)
+                                        NODE_PARAMS, ParameterError, review, settings_of, SPEC,
+                                        typed)
 from eha_control.control.scaling import resolve
 from eha_control.studies import benchmark, compare_controllers as comparison, tuning
 from eha_sim.params import load_rig
@@ -44,7 +45,7 @@ def test_one_list_of_controllers():
 
 def test_every_parameter_is_described_and_its_ros_range_is_never_stricter():
     for name, e in ALL_SPEC.items():
-        assert e.description and e.change in (spec.LIVE, spec.CONFIGURE, spec.START), name
+        assert e.description and e.change in (fields.LIVE, fields.CONFIGURE, fields.START), name
         for rule in e.rules:
             if rule.uses:
                 continue            # a rule between values is never a ROS range
@@ -69,10 +70,10 @@ def test_typed_groups_round_trip_and_model_is_the_nominal_model():
     assert settings.gains.a1 == pytest.approx(21.0)
     assert settings.reference.amplitudes == (0.5, 0.25)
     assert settings.watchdog.stale_timeout == 0.05 and settings.limits.pressure_trip == 1.2
-    assert ([f.name for f in dataclasses.fields(spec.Model)]
-            == [f.name for f in dataclasses.fields(NominalModel)])
+    # one class per concept: the groups are the types the core runs with
+    assert type(settings.model) is NominalModel and type(settings.gains) is ChainGains
     assert typed({**DEFAULT_PARAMS, 'u_max': 7}).control.u_max == 7.0   # an int is a float
-    assert make_controller(settings).params == resolve(DEFAULT_PARAMS)
+    assert flat(make_controller(settings).settings) == resolve(DEFAULT_PARAMS)
 
 
 @pytest.mark.parametrize('name, nearest', [
@@ -124,7 +125,7 @@ def _running(controller='ftdotc', steps=300, **overrides):
     # the paper's reference (the default holds the position: nothing would move)
     params = {'controller': controller, 'reference.type': 'sine', 'reference.start': 'immediate',
               **overrides}
-    ctrl = make_controller(params)
+    ctrl = make_controller(settings_of(params))
     rig = Rig(load_rig('paper'), noise=False, nominal=ctrl.model)
     for k in range(steps):
         meas = rig.measure()

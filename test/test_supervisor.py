@@ -20,13 +20,14 @@ and times that trigger it; the closed-loop cases run the offline simulator
 with ``inject`` (what the loop receives) in place of a faulty driver.
 """
 
+import dataclasses
 import math
 
 import pytest
 
 from eha_control.control.controllers import make_controller
-from eha_control.control.params import DEFAULT_PARAMS
-from eha_control.control.supervisor import Fault, Limits, Policy, Sample, Supervisor
+from eha_control.control.params import DEFAULT_PARAMS, settings_of
+from eha_control.control.supervisor import Envelope, Fault, Sample, Supervisor
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run
 
@@ -40,10 +41,16 @@ def sets(k, y=0.0, p=0.0, v=0.0, received=None):
             'spool': Sample(t_ns, v, now)}
 
 
-def supervisor(**policy):
-    params = dict(DEFAULT_PARAMS, u_max=10.0)
-    sup = Supervisor(make_controller(params), Policy(**policy), Limits.from_params(params),
-                     lockstep=True)
+def build(params=None, lockstep=True, **watchdog):
+    """Return the supervisor of the controller of ``params``, ``watchdog.*`` as given."""
+    settings = settings_of(params)
+    return Supervisor(make_controller(settings),
+                      dataclasses.replace(settings.watchdog, **watchdog), settings.limits,
+                      lockstep=lockstep)
+
+
+def supervisor(**watchdog):
+    sup = build(dict(DEFAULT_PARAMS, u_max=10.0), **watchdog)
     sup.activate()
     return sup
 
@@ -68,7 +75,7 @@ def test_steps_each_new_set_and_holds_on_a_repeated_stamp():
 
 
 def test_inactive_commands_nothing_and_waiting_names_the_missing_topics():
-    sup = Supervisor(make_controller(dict(DEFAULT_PARAMS)))
+    sup = build()
     assert sup.tick(sets(0), 0.0, 0).u is None and sup.status() == ('warn', 'not active')
     sup.activate()
     out = sup.tick({'piston': Sample(0, 0.0, 0.0)}, 0.0, 0)
@@ -98,7 +105,8 @@ def test_limits_come_from_the_configuration():
     params = dict(DEFAULT_PARAMS, **{'model.P_s': 2.1e7, 'u_max': 5.0, 'limits.pressure_trip':
                                      1.1, 'limits.position_min': -0.1,
                                      'limits.position_max': 0.3})
-    limits = Limits.from_params(params)
+    settings = settings_of(params)
+    limits = Envelope.of(settings.limits, settings.model, settings.control.u_max)
     assert limits.position == (-0.1, 0.3)
     assert limits.pressure == pytest.approx(1.1 * 2.1e7)
     assert limits.spool == pytest.approx(2.0 * params['model.k_e'] * 5.0)
@@ -130,7 +138,7 @@ def test_stale_by_the_steady_clock_even_in_lockstep():
 
 def test_realtime_staleness_counts_the_stamp_age():
     params = dict(DEFAULT_PARAMS)
-    sup = Supervisor(make_controller(params), Policy(stale_timeout=0.05), lockstep=False)
+    sup = build(params, lockstep=False, stale_timeout=0.05)
     sup.activate()
     s = sets(1000, received=10.0)                         # received now, sampled 80 ms ago
     out = sup.tick(s, 10.0, s['piston'].stamp_ns + 80_000_000)
@@ -138,8 +146,7 @@ def test_realtime_staleness_counts_the_stamp_age():
 
 
 def test_a_lockstep_rig_under_a_realtime_controller_is_named_in_one_line():
-    sup = Supervisor(make_controller(dict(DEFAULT_PARAMS)), Policy(stale_timeout=0.05),
-                     lockstep=False)
+    sup = build(lockstep=False, stale_timeout=0.05)
     sup.activate()
     s = sets(1000, received=10.0)          # rig time 1 s, arriving fresh, wall clock 2026
     out = sup.tick(s, 10.0, 1_797_600_000 * 10 ** 9)
@@ -160,7 +167,7 @@ def test_a_piston_that_jumps_faster_than_the_valve_can_move_it_is_implausible():
 
 @pytest.mark.parametrize('key', ['p_load', 'spool'])
 def test_a_pressure_or_spool_stamp_ahead_of_the_clock_is_a_stamp_glitch(key):
-    sup = Supervisor(make_controller(dict(DEFAULT_PARAMS)), Policy(), lockstep=False)
+    sup = build(lockstep=False)
     sup.activate()
     s = sets(1000, received=10.0)
     wall = s['piston'].stamp_ns
@@ -257,8 +264,7 @@ def test_a_gap_nobody_said_what_the_valve_held_over_restarts():
 
 def test_a_long_gap_without_a_fault_restarts_the_observer():
     # realtime: the loop itself paused 0.3 s; the newest set is fresh, no fault
-    sup = Supervisor(make_controller(dict(DEFAULT_PARAMS, u_max=10.0)), Policy(reset_after=0.1),
-                     lockstep=False)
+    sup = build(dict(DEFAULT_PARAMS, u_max=10.0), lockstep=False, reset_after=0.1)
     sup.activate()
     for k in list(range(10)) + [310]:
         s = sets(k)
@@ -297,7 +303,7 @@ def test_a_second_commander_latches_at_once():
 
 def test_a_non_finite_controller_output_is_a_fault_not_a_silent_0_V():
     params = dict(DEFAULT_PARAMS, **{'gains.c34': 1.0e300})      # an absurd weight
-    sup = Supervisor(make_controller(params), lockstep=True)
+    sup = build(params)
     sup.activate()
     out = None
     for k in range(50):
@@ -395,8 +401,7 @@ def test_a_driver_that_stops_is_ridden_through(scenario_name, ms, max_e1):
 
 def test_the_pressure_trip_is_a_fraction_of_the_supply_pressure():
     params = dict(DEFAULT_PARAMS, **{'limits.pressure_trip': 0.8})
-    sup = Supervisor(make_controller(params), Policy(), Limits.from_params(params),
-                     lockstep=True)
+    sup = build(params)
     sup.activate()
     assert tick(sup, 0, p=0.79e7).stepped
     out = tick(sup, 1, p=-0.81e7)

@@ -23,7 +23,8 @@ import pytest
 
 from eha_control.commands.compare_controllers import load_gains
 from eha_control.control.controllers import make_controller, PidController
-from eha_control.control.params import load_params_file, merged, ParameterError, validate
+from eha_control.control.params import (load_params_file, merged, ParameterError, settings_of,
+                                        validate)
 from eha_sim.scenarios import load_scenario
 from eha_sim.simulate import run
 from eha_control.studies.tuning import (bounds_for, COST_INVALID, evaluate, Objective,
@@ -69,7 +70,7 @@ def test_tuned_file_loads_and_reproduces(tuned):
     flat = load_params_file(path)
     assert flat['controller'] == 'pid'
     assert {k: flat[k] for k in SPACES['pid']} == doc['after']['gains']
-    ctrl = make_controller(flat)                 # what ftdotc_node does with the file
+    ctrl = make_controller(settings_of(flat))                 # what ftdotc_node does with the file
     assert isinstance(ctrl, PidController)
     gains = load_gains([path])                   # what compare-controllers --gains does
     assert gains == {'pid': {'controller.' + k: v for k, v in doc['after']['gains'].items()}}
@@ -99,7 +100,7 @@ def test_rule_36_violation_is_infeasible_not_simulated():
     assert result['cost'] == COST_INVALID
     assert result['metrics'] is None and 'gains.a1' in result['error']
     with pytest.raises(ParameterError):
-        make_controller({'gains.a1': 10.0})
+        make_controller(settings_of({'gains.a1': 10.0}))
 
 
 def test_effort_constraint_is_a_penalty():

@@ -20,13 +20,15 @@ are current, so change the spec and run this script.  ``--check`` only
 compares and exits 1 if either file is stale.
 """
 
+import ast
 from dataclasses import fields
 from pathlib import Path
 import sys
 
 import yaml
 
-from eha_control.control import spec
+from eha_control.control import compiled, spec
+from eha_control.control.fields import CONFIGURE, LIVE, START
 from eha_control.control.params import ALL_SPEC, DEFAULT_PARAMS, NODE_PARAMS
 from eha_control.control.scaling import resolve
 
@@ -47,13 +49,22 @@ HEADER = """\
 # lists every rule, docs/derivation.md explains every gain.  "/**/ftdotc_node"
 # applies in any namespace (the node runs in /eha unless -r __ns:=/rig3 moves it).
 """
-CHANGE = {spec.LIVE: 'live', spec.CONFIGURE: 'reconfigure', spec.START: 'start'}
+CHANGE = {LIVE: 'live', CONFIGURE: 'reconfigure', START: 'start'}
 GROUPS = ([(g.name, g.type) for g in fields(spec.Params)]
           + [('node', spec.Node), ('realtime', spec.Realtime)]
-          + [(g.PREFIX.rstrip('.'), g) for g in spec.IO_GROUPS])
+          + [(spec.prefix(g).rstrip('.'), g) for g in spec.IO_GROUPS])
 ALL_DEFAULTS = {**DEFAULT_PARAMS, **NODE_PARAMS}
 # the rules' numbers in the table: those of the scaled defaults on the default (paper) model
 RESOLVED = resolve(ALL_DEFAULTS)
+
+
+def _doc(cls) -> str:
+    """Return a group's docstring (from its source where mypyc compiled the class without)."""
+    if cls.__doc__:
+        return cls.__doc__.strip()
+    tree = ast.parse(compiled.source(cls.__module__).read_text())
+    return next(ast.get_docstring(n) for n in ast.walk(tree)
+                if isinstance(n, ast.ClassDef) and n.name == cls.__name__).strip()
 
 
 def _scalar(value) -> str:
@@ -64,22 +75,23 @@ def _scalar(value) -> str:
 def _comment(name: str) -> str:
     e = ALL_SPEC[name]
     unit = f'[{e.unit}] ' if e.unit else ''
-    change = '' if e.change == spec.CONFIGURE else f' ({CHANGE[e.change]})'
+    change = '' if e.change == CONFIGURE else f' ({CHANGE[e.change]})'
     return f'{unit}{e.description}{change}'
 
 
 def render_yaml() -> str:
     """Return config/ftdotc.yaml: every parameter with its default, unit and description."""
     lines = [HEADER.rstrip('\n'), '/**/ftdotc_node:', '  ros__parameters:']
-    top = [(cls.PREFIX + f.name) for _, cls in GROUPS if not cls.PREFIX for f in fields(cls)]
+    top = [f.name for _, cls in GROUPS if not spec.prefix(cls) for f in fields(cls)]
     for name in top:
         lines.append(f'    {name}: {_scalar(ALL_DEFAULTS[name])}  # {_comment(name)}')
     for attr, cls in GROUPS:
-        if not cls.PREFIX:
+        if not spec.prefix(cls):
             continue
-        lines.append(f'    {cls.PREFIX[:-1]}:  # {cls.__doc__.strip()}')
+        head = spec.prefix(cls)
+        lines.append(f'    {head[:-1]}:  # {_doc(cls)}')
         for f in fields(cls):
-            name = cls.PREFIX + f.name
+            name = head + f.name
             lines.append(f'      {f.name}: {_scalar(ALL_DEFAULTS[name])}  # {_comment(name)}')
     return '\n'.join(lines) + '\n'
 
@@ -101,11 +113,11 @@ def render_table() -> str:
     for attr, cls in GROUPS:
         readers = [n for n, c in spec.REGISTRY.items() if attr in c.groups]
         read_by = f' Read by {", ".join(readers)}.' if readers else ''
-        out += [f'**{attr}** — {cls.__doc__.strip()}{read_by}', '',
+        out += [f'**{attr}** — {_doc(cls)}{read_by}', '',
                 '| parameter | type | default | unit | change | rules | description |',
                 '|---|---|---|---|---|---|---|']
         for f in fields(cls):
-            name = cls.PREFIX + f.name
+            name = spec.prefix(cls) + f.name
             e = ALL_SPEC[name]
             rules = '; '.join(r.describe(RESOLVED) for r in e.rules) or '-'
             out.append(f'| `{name}` | {kinds[e.kind]} | `{_scalar(e.default)}` | {e.unit} | '

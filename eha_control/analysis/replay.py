@@ -58,12 +58,13 @@ def replay(run: Run, params: Dict[str, object],
            progress: Optional[Callable[[int, int], None]] = None) -> Dict[str, object]:
     """Re-run; return stamps, re-run ("replayed") and recorded estimates, truth, comparisons."""
     from eha_control.control.controllers import make_controller
+    from eha_control.control.params import settings_of
     from eha_control.control.signals import Measurement
 
     check_contract(run)
-    ctrl = make_controller(params)
-    full = getattr(ctrl, 'params', None) or params
-    if full.get('mode') == 'full_state':
+    settings = settings_of(params)
+    ctrl = make_controller(settings)
+    if settings.control.mode == 'full_state':
         raise BagError('replay needs mode=output_feedback: a full_state controller '
                        'needs the true velocity and derivatives, which a bag does not hold')
     piston = run.topic(contract.PISTON)

@@ -15,12 +15,13 @@
 """
 Controllers with one small step API shared by the ROS node and the simulator.
 
-``make_controller(params)`` validates a flat parameter dict (or the typed
-groups) and returns a ``Controller``: ``reset(meas)`` at activation,
-``step(meas) -> u`` every sample (integrating with the measured dt),
-``internals()`` for the state topic, ``retune(settings)`` for a live change of
-its gains.  The controllers are those of ``spec.REGISTRY``, built from its
-entries: ESTIMATORS and LAWS below hold the pieces.
+``make_controller(settings)`` takes the typed groups of spec.Params
+(``params.settings_of`` validates a flat set into them, once) and returns a
+``Controller``: ``reset(meas)`` at activation, ``step(meas) -> u`` every sample
+(integrating with the measured dt), ``internals()`` for the state topic,
+``retune(settings)`` for a live change of its gains.  The controllers are
+those of ``spec.REGISTRY``, built from its entries: ESTIMATORS and LAWS below
+hold the pieces.
 
 * ``ftdotc``: FTDO (16)-(17) + FT-DOTC law (22)-(24).
 * ``lemma1``: the backstepping law with known bounds k_i (8)-(14), no observer.
@@ -35,19 +36,18 @@ import collections
 import dataclasses
 import math
 import time
-from typing import Callable, Dict, Mapping, Optional, Tuple, Union
+from typing import Callable, Dict, Optional, Tuple
 
 from eha_control.control.baselines import EsoEstimator, LevantEstimator, PidLaw
 from eha_control.control.interfaces import Estimator, Jet, TimeTransformation
 from eha_control.control.law import BacksteppingLaw, ChainGains
 from eha_control.control.model import NominalModel, predict
 from eha_control.control.observer import FtdoEstimator
-from eha_control.control.params import (fixed_changes, flat, merged, ParameterError, typed,
-                                        validate)
+from eha_control.control.params import fixed_fields, ParameterError
 from eha_control.control.reference import (limits_of, make_reference, SetpointFilter,
                                            start_reference)
 from eha_control.control.signals import Measurement
-from eha_control.control.spec import Params, REGISTRY, window
+from eha_control.control.spec import Params, REGISTRY
 from eha_control.control.transformation import Transformation
 from eha_control.identification.experiment import Excitation
 
@@ -68,7 +68,7 @@ class Controller:
         control = settings.control
         self.name = control.controller
         self.kind = REGISTRY[self.name]
-        self.model = NominalModel(**dataclasses.asdict(settings.model))
+        self.model = settings.model
         self.u_max = control.u_max
         self.dt_nominal = 1.0 / control.rate_hz
         # the configured trajectory; ``reference`` is what the controller follows
@@ -87,11 +87,6 @@ class Controller:
         self.held_known = False
         self._internals: Dict[str, float] = {}
 
-    @property
-    def params(self) -> Dict[str, object]:
-        """Return the flat parameters the controller runs with."""
-        return flat(self.settings)
-
     def retune(self, settings: Params) -> None:
         """
         Take the live gains of ``settings`` from the next step on (bumpless).
@@ -100,9 +95,10 @@ class Controller:
         no observer state, filter or time origin is reset, so the next command
         differs from the unchanged one by what the new gains imply.
         """
-        fixed = fixed_changes(self.params, flat(settings))
+        fixed = fixed_fields(self.settings, settings)
         if fixed:
-            raise ParameterError(fixed[0], flat(settings)[fixed[0]], 'needs reconfigure')
+            name = sorted(fixed)[0]
+            raise ParameterError(name, fixed[name], 'needs reconfigure')
         self.settings = settings
         self._retune(settings)
 
@@ -124,7 +120,8 @@ class Controller:
         # nor at a restart after a long fault (the piston drifted meanwhile)
         ref, t = self.settings.reference, meas.t - t0
         if ref.source == 'topic':
-            self.reference = SetpointFilter(meas.y, t, limits_of(ref), window(self.params))
+            self.reference = SetpointFilter(meas.y, t, limits_of(ref),
+                                            self.settings.limits.window())
             self._retarget = self.target is not None
             self._retargeted = -math.inf
         else:
@@ -195,7 +192,7 @@ class Controller:
                              f'{self.settings.reference.source!r}, not topic')
         if not math.isfinite(position):
             raise ValueError(f'setpoint {position!r} refused: must be finite')
-        lo, hi = window(self.params)
+        lo, hi = self.settings.limits.window()
         self.target = min(max(float(position), lo), hi)
         self._retarget = self.t0 is not None
         if self.target != position:
@@ -287,7 +284,8 @@ class BacksteppingController(Controller):
         self.transformation = (Transformation(g.tau, g.delta_t) if self.kind.transformation
                                else _ConstantTransformation())
         self.estimator = ESTIMATORS[self.kind.estimator](self.model, settings, full_state)
-        self.law = BacksteppingLaw(self.model, chain_gains(settings))
+        self.law = BacksteppingLaw(self.model, chain_gains(settings),
+                                   literal=settings.control.robust_form == 'literal')
         self.zeta = 0.0
         self._theta_law = 1.0
         self.law_model = self.model
@@ -386,14 +384,11 @@ class IdentificationController(Controller):
 
 def chain_gains(settings: Params) -> ChainGains:
     """Return the chain's gains: gains.*, with Lemma 1's bounds as its robust terms."""
-    g = settings.gains
-    values = {f.name: getattr(g, f.name) for f in dataclasses.fields(ChainGains)
-              if hasattr(g, f.name)}
-    if REGISTRY[settings.control.controller].estimator == 'bounds':   # rho_i = k_i sgn(sigma_i)
-        b = settings.bounds
-        values.update(theta2=b.k2, theta3=b.k3, theta5=b.k5, phi2=b.phi2, phi3=b.phi3,
-                      phi5=b.phi5)
-    return ChainGains(literal=settings.control.robust_form == 'literal', **values)
+    if REGISTRY[settings.control.controller].estimator != 'bounds':
+        return settings.gains
+    b = settings.bounds                 # rho_i = k_i sgn(sigma_i)
+    return dataclasses.replace(settings.gains, theta2=b.k2, theta3=b.k3, theta5=b.k5,
+                               phi2=b.phi2, phi3=b.phi3, phi5=b.phi5)
 
 
 # The pieces spec.REGISTRY names: estimators (model, settings, full_state) and laws.
@@ -409,8 +404,6 @@ LAWS = {'chain': BacksteppingController, 'pid': PidController,
 CONTROLLER_TYPES = {name: LAWS[kind.law] for name, kind in REGISTRY.items()}
 
 
-def make_controller(params: Union[None, Mapping[str, object], Params] = None) -> Controller:
-    """Validate ``params`` (flat over DEFAULT_PARAMS, or typed); build the controller."""
-    full = validate(flat(params) if isinstance(params, Params) else merged(params))
-    settings = typed(full)
+def make_controller(settings: Params) -> Controller:
+    """Build the controller of validated typed groups (``params.settings_of``)."""
     return CONTROLLER_TYPES[settings.control.controller](settings)

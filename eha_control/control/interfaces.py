@@ -24,12 +24,11 @@ or filtered outputs).  A class fits a protocol by its methods alone, no base
 class: test/test_mypy.py checks every place one is plugged in.
 """
 
-from typing import Any, Mapping, Protocol, Tuple
+from typing import Protocol, Tuple
 
 from eha_control.control.jets import Jet
 from eha_control.control.signals import Measurement
 
-Params = Mapping[str, Any]                  # flat dotted parameters, checked by params.validate
 Disturbances = Tuple[float, float, float]   # Delta_hat_2, Delta_hat_3, Delta_hat_5
 Estimate = Tuple[float, float, Disturbances]    # x2_hat, x5_hat, Delta_hat
 Channel = Tuple[float, float, float]        # (chi_i, chi_i', phi_i) of one FTDO channel

@@ -31,6 +31,8 @@ import math
 from typing import Any, Dict, Optional, Tuple
 
 from eha_control.control import jets as J
+from eha_control.control.fields import (above, at_least, at_most, below_nyquist, LAYER, LIVE,
+                                        param, Rule, within)
 from eha_control.control.filters import CommandFilter
 from eha_control.control.jets import Jet
 from eha_control.control.model import NominalModel, reduce_frozen, State
@@ -38,28 +40,84 @@ from eha_control.control.model import NominalModel, reduce_frozen, State
 StateJets = Tuple[Jet, Jet, Jet, Jet, Jet]      # X1 .. X4 and G = c_g h(x3)
 
 
+def _gain(name: str, default: float, unit: str, description: str, *rules: Rule,
+          search=None):
+    return param(default, unit, description, above(0.0, f'{name} > 0 (36)'), *rules,
+                 change=LIVE, search=search, scaled=True)
+
+
+def _over_tau(name: str, minus_b_m: bool = False) -> Rule:
+    """(36): a1 > 1/tau, a2 > 1/tau - b/m."""
+    def bound(p):
+        return 1.0 / p['gains.tau'] - (p['model.b'] / p['model.m'] if minus_b_m else 0.0)
+    expr = '1/tau - b/m' if minus_b_m else '1/tau'
+    return Rule(lambda v, p: v > bound(p), lambda p: f'{name} > {expr} = {bound(p):.6g} (36)',
+                uses=('gains.tau', 'model.b', 'model.m'))
+
+
+_THETA = 'Theta_bar_i > alpha_i^-1(sigma_i) > 0 (Theorem 2)'
+_WEIGHT = 'cross-coupling weight must be > 0 (a Lyapunov weight)'
+
+
 @dataclass(frozen=True)
 class ChainGains:
-    """Gains of the backstepping chain (names as in the paper where it has them)."""
+    """Transformation (4)/(34) and the backstepping chain (8)-(14), (22)-(24); rules (36)."""
 
-    a1: float
-    a2: float
-    a3: float
-    a4: float
-    a5: float
-    theta2: float     # robust gain: k_i (Lemma 1) or Theta_bar_i (FT-DOTC)
-    theta3: float
-    theta5: float
-    phi2: float       # boundary layers of the smooth sign, in units of sigma_i
-    phi3: float
-    phi5: float
-    c23: float        # weights of the cross-coupling cancellations (see derivation)
-    c34: float
-    c45: float
-    dz_width: float = 0.01  # smoothing width of the dead-zone inverse (v_e units)
-    dz_filter_omega: float = 300.0   # rad/s, command filter of the dead-zone offset
-    literal: bool = False   # (dhat + theta) * sgn instead of dhat + theta * sgn
-    kv_cancel: float = 1.0  # fraction of the hydraulic velocity term k_v s2 the law cancels
+    tau: float = param(0.0, 's', 'time constant of mu(t) (4): the constant printed as "t" '
+                       'in (4), (34), (36)',
+                       above(0.0, 'tau > 0 (the constant printed as "t" in (4))'), scaled=True)
+    delta_t: float = param(
+        0.0, 's', 'mu(t) is held at mu(delta_t) after delta_t (34)',
+        above(0.0, 'delta_t > 0 (34)'),
+        Rule(lambda v, p: v / p['gains.tau'] <= 700.0,
+             lambda p: f'delta_t / tau <= 700 so mu_max fits a double (tau = {p["gains.tau"]})',
+             uses=('gains.tau',)), scaled=True)
+    a1: float = param(0.0, '1/s', 'position stage: Phi_1 = -a1 E1', _over_tau('a1'),
+                      at_most('w_h'), change=LIVE, search=(0.0, 200.0), scaled=True)
+    a2: float = _gain('a2', 0.0, '1/s', 'velocity stage (8)', _over_tau('a2', True),
+                      at_most('half_rate'), search=(0.0, 400.0))
+    a3: float = _gain(
+        'a3', 29.7, '1/s', 'pressure stage (10)/(24)',
+        Rule(lambda v, p: p['gains.kv_cancel'] >= 1.0 or v > 1.0 / p['gains.tau'],
+             lambda p: f'a3 > 1/tau = {1.0 / p["gains.tau"]:.6g} when the hydraulic coupling '
+                       'is kept (kv_cancel < 1; docs/derivation.md 10.2)',
+             uses=('gains.kv_cancel', 'gains.tau')), at_most('nyquist'), search=(20.0, 1500.0))
+    a4: float = _gain('a4', 0.0, '1/s', 'spool position stage (12)', at_most('nyquist'),
+                      search=(30.0, 2500.0))
+    a5: float = _gain('a5', 0.0, '1/s', 'spool rate stage (14)/(22)', at_most('nyquist'),
+                      search=(40.0, 3000.0))
+    theta2: float = param(0.0, 'm/s^2', 'robust gain Theta_bar_2 of the velocity stage (22)',
+                          above(0.0, _THETA), at_most('acc'), change=LIVE, scaled=True)
+    theta3: float = param(0.0, 'Pa/s', 'robust gain Theta_bar_3 of the pressure stage (24)',
+                          above(0.0, _THETA), at_most('p_rate'), change=LIVE, scaled=True)
+    theta5: float = param(0.0, '1/s^2', 'robust gain Theta_bar_5 of the spool stage (22)',
+                          above(0.0, _THETA), at_most('s_acc'), change=LIVE, scaled=True)
+    phi2: float = param(0.0, 'm/s', 'boundary layer of tanh(E2~/phi2), the smooth sgn (G8)',
+                        above(0.0, LAYER), at_most('speed'), change=LIVE, scaled=True)
+    phi3: float = param(0.0, 'Pa', 'boundary layer of tanh(x3~/phi3)', above(0.0, LAYER),
+                        at_most('pressure'), change=LIVE, scaled=True)
+    phi5: float = param(0.0, '1/s', 'boundary layer of tanh(x5~/phi5)', above(0.0, LAYER),
+                        at_most('s_rate'), change=LIVE, scaled=True)
+    c23: float = param(0.0, '', 'Lyapunov weight of the pressure stage (derivation G7)',
+                       above(0.0, _WEIGHT), change=LIVE, scaled=True)
+    c34: float = param(0.0, '', 'Lyapunov weight of the spool position stage (G7)',
+                       above(0.0, _WEIGHT), change=LIVE, scaled=True)
+    c45: float = param(0.0, '', 'Lyapunov weight of the spool rate stage (G7)',
+                       above(0.0, _WEIGHT), change=LIVE, scaled=True)
+    antiwindup: float = param(0.0, '1/s', 'rate of the anti-windup state zeta (0 = off; '
+                              'derivation 5a)',
+                              at_least(0.0, 'anti-windup rate must be >= 0 (0 = off)'),
+                              change=LIVE)
+    dz_width: float = param(0.0, 'v_e', 'smoothing width of the dead-zone inverse '
+                            '(derivation 6)',
+                            above(0.0, 'smoothing width of the dead-zone inverse > 0'),
+                            change=LIVE, scaled=True)
+    dz_filter_omega: float = param(0.0, 'rad/s', 'bandwidth of the command filter of the '
+                                   'dead-zone offset', above(0.0), below_nyquist(), scaled=True)
+    kv_cancel: float = param(0.0, '', 'share of the hydraulic coupling k_v s2 the law cancels '
+                             "(1 = the paper's chain; derivation 10.2)",
+                             within(0.0, 1.0, 'share of the hydraulic coupling cancelled: '
+                                    '0 <= kv_cancel <= 1'), change=LIVE)
 
     def __reduce__(self) -> Tuple[Any, Tuple[Any, ...]]:
         return reduce_frozen(self)
@@ -68,8 +126,9 @@ class ChainGains:
 class BacksteppingLaw:
     """Computes u from the state estimate, Delta_hat, mu(t) and the reference."""
 
-    def __init__(self, model: NominalModel, gains: ChainGains):
+    def __init__(self, model: NominalModel, gains: ChainGains, literal: bool = False):
         self.model = model
+        self.literal = literal      # control.robust_form: literal
         self.retune(gains)
         self.last: Dict[str, float] = {}
         has_dz = model.deadzone_pos > 0.0 or model.deadzone_neg > 0.0
@@ -97,7 +156,7 @@ class BacksteppingLaw:
 
     def _robust(self, dhat: float, theta: float, sigma: Jet, phi: float) -> Jet:
         sg = J.tanh(J.scale(1.0 / phi, sigma))
-        if self.g.literal:
+        if self.literal:
             return J.scale(dhat + theta, sg)
         return J.add(J.const(dhat), J.scale(theta, sg))
 
@@ -183,7 +242,7 @@ class BacksteppingLaw:
         # with saturation, the last stage regulates x5~ - zeta (anti-windup state)
         x5t_aw = x5t - zeta
         sg5 = math.tanh(x5t_aw / g.phi5)
-        rho5 = (dhat[2] + g.theta5) * sg5 if g.literal else dhat[2] + g.theta5 * sg5
+        rho5 = (dhat[2] + g.theta5) * sg5 if self.literal else dhat[2] + g.theta5 * sg5
         w2 = m.omega_v * m.omega_v
         u = (-g.c45 * x4t[0] + w2 * x[3] + 2.0 * m.zeta_v * m.omega_v * x5 + phi4[1]
              - g.a5 * x5t_aw - rho5) / (m.k_e * w2)

@@ -22,7 +22,9 @@ those are the lumped Delta_2, Delta_3, Delta_5 that the FTDO estimates.
 
 from dataclasses import dataclass, fields
 import math
-from typing import Any, Dict, Iterable, Mapping, Tuple
+from typing import Any, Iterable, Tuple
+
+from eha_control.control.fields import above, at_least, param
 
 State = Tuple[float, float, float, float, float]    # x1 .. x5
 
@@ -58,20 +60,23 @@ def dead_zone(x: float, pos: float, neg: float) -> float:
 
 @dataclass(frozen=True)
 class NominalModel:
-    """Nominal parameters of (2), SI units."""
+    """The nominal model (2) the observer and the law use, SI units."""
 
-    m: float          # kg, moving mass
-    A_p: float        # m^2, piston area
-    V0: float         # m^3, chamber volume at centre
-    beta_e: float     # Pa, effective bulk modulus (the paper's rho)
-    k_e: float        # valve input gain
-    omega_v: float    # rad/s, valve natural frequency
-    zeta_v: float     # valve damping ratio
-    P_s: float        # Pa, supply pressure
-    b: float          # N s/m, viscous friction
-    k_q: float        # m^3/(s V sqrt(Pa)), nominal valve flow gain
-    deadzone_pos: float = 0.0   # nominal valve overlap (v_e units); 0 = the paper's (2)
-    deadzone_neg: float = 0.0
+    m: float = param(440.0, 'kg', 'moving mass', above(0.0))
+    A_p: float = param(0.01, 'm^2', 'piston area', above(0.0))
+    V0: float = param(0.004, 'm^3', 'chamber volume at centre', above(0.0))
+    beta_e: float = param(1.0e9, 'Pa', "effective bulk modulus (the paper's rho)", above(0.0))
+    k_e: float = param(0.49, '', 'valve input gain (v_e per V)', above(0.0))
+    omega_v: float = param(152.0, 'rad/s', 'valve natural frequency', above(0.0))
+    zeta_v: float = param(0.92, '', 'valve damping ratio', above(0.0))
+    P_s: float = param(1.0e7, 'Pa', 'supply pressure', above(0.0))
+    b: float = param(2000.0, 'N s/m', 'viscous friction', above(0.0))
+    k_q: float = param(1.0e-6, 'm^3/(s V sqrt(Pa))', 'valve flow gain', above(0.0))
+    # the valve's overlap (v_e units); 0 is the paper's linear valve (2)
+    deadzone_pos: float = param(0.3, 'v_e', "nominal valve overlap, opening side (0: the paper's "
+                                'linear valve)', at_least(0.0, 'dead zone width must be >= 0'))
+    deadzone_neg: float = param(0.3, 'v_e', 'nominal valve overlap, closing side',
+                                at_least(0.0, 'dead zone width must be >= 0'))
 
     def __reduce__(self) -> Tuple[Any, Tuple[Any, ...]]:
         return reduce_frozen(self)
@@ -89,16 +94,6 @@ class NominalModel:
     def opening_slope(self, x4: float) -> float:
         """Return d opening / d x4 (0 inside the dead zone, 1 outside)."""
         return 1.0 if (x4 > self.deadzone_pos or x4 < -self.deadzone_neg) else 0.0
-
-    @classmethod
-    def from_params(cls, params: Mapping[str, Any], prefix: str = 'model.') -> 'NominalModel':
-        """Build from flat dotted parameters (``model.m`` ...)."""
-        return cls(**{f.name: float(params[prefix + f.name]) for f in fields(cls)
-                      if prefix + f.name in params})
-
-    def as_params(self, prefix: str = 'model.') -> Dict[str, float]:
-        """Return the flat dotted parameter form."""
-        return {prefix + f.name: getattr(self, f.name) for f in fields(self)}
 
     @property
     def k_v(self) -> float:

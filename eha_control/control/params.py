@@ -18,7 +18,8 @@ The spec's edge: flat dotted parameters, their validation and parameter files.
 Names are flat and dotted exactly as the ROS parameters of ``ftdotc_node``
 (``gains.a1``, ``observer.beta2`` ...): the form of YAML files, of ROS and of
 ``--set``.  ``typed`` turns a validated flat set into the typed groups of
-control/spec.py that the components take.  ``validate`` checks every value on
+control/spec.py that the components take (``settings_of``: validate, then
+typed); past this edge nothing is flat.  ``validate`` checks every value on
 its own (type, finite, its own rules), then the rules between values (rule
 (36), Nyquist, ...), and names the parameter, its value and the rule when it
 refuses.  ``load_params_file`` reads a ROS 2 parameter file as rcl does.
@@ -34,6 +35,7 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 import yaml
 
 from eha_control.control import spec
+from eha_control.control.fields import FROM_MODEL, LIVE, Rule, START
 from eha_control.control.scaling import from_model, resolve
 from eha_control.control.spec import CONTROLLERS, MODES, Params, ROBUST_FORMS  # noqa: F401
 
@@ -56,8 +58,8 @@ class Entry:
     kind: type              # float, int, str, bool or list
     unit: str
     description: str
-    rules: Tuple[spec.Rule, ...]
-    change: str             # spec.LIVE, spec.CONFIGURE or spec.START
+    rules: Tuple[Rule, ...]
+    change: str             # LIVE, CONFIGURE or START
     search: Optional[Tuple[float, float]]
     scaled: bool = False    # FROM_MODEL (0) asks for the model-derived value (scaling.py)
 
@@ -65,11 +67,12 @@ class Entry:
 def entries(group: str, cls: Any) -> Dict[str, Entry]:
     """Return the flat entries of one spec group class (its fields with their metadata)."""
     out = {}
+    head = spec.prefix(cls)
     for f in fields(cls):
         default: Any = f.default
         kind = list if isinstance(default, tuple) else type(default)
-        out[cls.PREFIX + f.name] = Entry(
-            cls.PREFIX + f.name, group, list(default) if kind is list else default, kind,
+        out[head + f.name] = Entry(
+            head + f.name, group, list(default) if kind is list else default, kind,
             f.metadata['unit'], f.metadata['description'], f.metadata['rules'],
             f.metadata['change'], f.metadata['search'], f.metadata.get('scaled', False))
     return out
@@ -113,7 +116,7 @@ def check_value(name: str, value, params: Mapping = DEFAULT_PARAMS,
     """Check one value on its own (type, finite, its own rules); raise ParameterError."""
     e = spec_[name]
     broken = _type_error(e, value)
-    if not broken and e.scaled and value == spec.FROM_MODEL:
+    if not broken and e.scaled and value == FROM_MODEL:
         return          # the model-derived value is checked once derived
     for rule in e.rules:
         if broken:
@@ -166,9 +169,9 @@ def typed(params: Mapping[str, object]) -> Params:
     groups = {}
     for f in fields(Params):
         cls: Any = f.type
-        values = {}
+        head, values = spec.prefix(cls), {}
         for g in fields(cls):
-            kind, value = type(g.default), params[cls.PREFIX + g.name]
+            kind, value = type(g.default), params[head + g.name]
             value_: Any = value
             values[g.name] = (tuple(float(v) for v in value_) if kind is tuple
                               else float(value_) if kind is float else value_)
@@ -176,14 +179,39 @@ def typed(params: Mapping[str, object]) -> Params:
     return Params(**groups)
 
 
+def settings_of(overrides: Optional[Mapping[str, object]] = None) -> Params:
+    """Return the typed groups of DEFAULT_PARAMS with ``overrides``, validated (once)."""
+    return typed(validate(merged(overrides)))
+
+
+def flat_group(group: Any) -> Dict[str, object]:
+    """Return one typed group in the flat dotted form (lists)."""
+    head = spec.prefix(group)
+    out: Dict[str, object] = {}
+    for g in fields(group):
+        value = getattr(group, g.name)
+        out[head + g.name] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
 def flat(settings: Params) -> Dict[str, object]:
     """Turn the typed groups into the flat dotted form (lists); inverse of typed."""
-    out = {}
+    out: Dict[str, object] = {}
     for f in fields(Params):
-        group = getattr(settings, f.name)
-        for g in fields(group):
-            value = getattr(group, g.name)
-            out[group.PREFIX + g.name] = list(value) if isinstance(value, tuple) else value
+        out.update(flat_group(getattr(settings, f.name)))
+    return out
+
+
+def fixed_fields(current: Params, new: Params) -> Dict[str, object]:
+    """Return the new values, by flat name, of the fields that differ and may not change live."""
+    out: Dict[str, object] = {}
+    for f in fields(Params):
+        a, b = getattr(current, f.name), getattr(new, f.name)
+        if a != b:
+            head = spec.prefix(a)
+            out.update({head + g.name: getattr(b, g.name) for g in fields(a)
+                        if g.metadata['change'] != LIVE
+                        and getattr(a, g.name) != getattr(b, g.name)})
     return out
 
 
@@ -219,7 +247,7 @@ def controller_part(flat_params: Mapping[str, object]) -> Dict[str, object]:
 def fixed_changes(current: Mapping, new: Mapping, spec_: Mapping[str, Entry] = ALL_SPEC) -> list:
     """Return the names in ``new`` whose value changes and that may not change live."""
     return [n for n, v in new.items()
-            if n in spec_ and spec_[n].change != spec.LIVE and v != current.get(n)]
+            if n in spec_ and spec_[n].change != LIVE and v != current.get(n)]
 
 
 def review(current: Mapping, changes: Mapping, configured: bool) -> Optional[str]:
@@ -233,16 +261,17 @@ def review(current: Mapping, changes: Mapping, configured: bool) -> Optional[str
     """
     candidate = {**current, **changes}
     try:
-        if configured:
+        if configured:              # the whole set, once
             validate(candidate, ALL_SPEC)
-        for name, value in changes.items():
-            if name in ALL_SPEC:
-                check_value(name, value, candidate)
+        else:
+            for name, value in changes.items():
+                if name in ALL_SPEC:
+                    check_value(name, value, candidate)
     except ParameterError as exc:
         return str(exc)
     fixed = fixed_changes(current, changes) if configured else []
     if fixed:
-        needs = ('a restart of ftdotc_node' if ALL_SPEC[fixed[0]].change == spec.START else
+        needs = ('a restart of ftdotc_node' if ALL_SPEC[fixed[0]].change == START else
                  'reconfigure (deactivate, cleanup, set, configure)')
         return f'{", ".join(fixed)}: needs {needs}'
     return None

@@ -100,8 +100,8 @@ class SmoothSteps(Reference):
 def make_reference(ref: Union[spec.Reference, Mapping]) -> Reference:
     """Build the reference from its typed group (or flat ``reference.*`` parameters)."""
     if isinstance(ref, Mapping):      # the flat form, over the defaults, validated
-        from eha_control.control.params import merged, typed, validate
-        ref = typed(validate(merged(ref))).reference
+        from eha_control.control.params import settings_of
+        ref = settings_of(ref).reference
     if ref.type == 'sine':
         return MultiSine([ref.amplitude], [ref.omega], [ref.phase], ref.offset)
     if ref.type == 'multisine':

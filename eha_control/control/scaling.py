@@ -15,7 +15,7 @@
 """
 FT-DOTC's default gains from the rig's own scales (docs/derivation.md 11).
 
-A parameter the spec marks ``scaled`` whose value is ``spec.FROM_MODEL`` (-1)
+A parameter the spec marks ``scaled`` whose value is ``fields.FROM_MODEL`` (-1)
 takes the value ``scaled_defaults`` derives from the nominal model, the
 control rate, the assumed loop latency, the command range and the sensors'
 noise; any other value is an explicit, absolute gain and is kept.  The
@@ -28,6 +28,7 @@ import math
 from typing import Any, Dict, Mapping, Tuple
 
 from eha_control.control import spec
+from eha_control.control.fields import FROM_MODEL
 
 # The loop's frequencies: a valve or a hydraulic mode faster than the loop can
 # use counts as the fastest it can (the paper rig, 1 kHz, 3 periods of latency,
@@ -70,7 +71,7 @@ def scales(p: Mapping[str, Any]) -> Scales:
     beta, k_e, k_q = float(p['model.beta_e']), float(p['model.k_e']), float(p['model.k_q'])
     p_s, w_v = float(p['model.P_s']), float(p['model.omega_v'])
     periods = p['latency_samples']
-    periods = latency(p) if periods == spec.FROM_MODEL else int(periods)
+    periods = latency(p) if periods == FROM_MODEL else int(periods)
     t_loop = (periods + 1) / float(p['rate_hz'])
     w_h = math.sqrt(2.0 * beta * a * a / (v0 * m))
     w_vc = min(w_v, CAP_VALVE / t_loop)
@@ -168,7 +169,7 @@ def _scaled_names() -> Tuple[str, ...]:
     names = []
     for group in fields(spec.Params):
         cls: Any = group.type
-        names += [cls.PREFIX + f.name for f in fields(cls) if f.metadata.get('scaled')]
+        names += [spec.prefix(cls) + f.name for f in fields(cls) if f.metadata.get('scaled')]
     return tuple(names)
 
 
@@ -177,7 +178,7 @@ SCALED = _scaled_names()
 
 def from_model(p: Mapping[str, Any]) -> Tuple[str, ...]:
     """Return the scaled parameters of ``p`` that ask for their model-derived value."""
-    return tuple(n for n in SCALED if p.get(n) == spec.FROM_MODEL)
+    return tuple(n for n in SCALED if p.get(n) == FROM_MODEL)
 
 
 def resolve(p: Mapping[str, Any]) -> Dict[str, Any]:

@@ -15,94 +15,33 @@
 """
 The parameter spec: every parameter of ftdotc_node, declared once.
 
-Each group is a frozen dataclass whose fields carry the default, the unit, a
-one-line description, the rules the value obeys and when a change applies:
+Each group is a frozen dataclass whose fields carry (control/fields.py) the
+default, the unit, a one-line description, the rules the value obeys and when a
+change applies:
 ``live`` (a running controller takes it at its next step), ``configure`` (a
 reconfigure: cleanup, configure) or ``start`` (a node start).  ``REGISTRY``
 lists the controllers: what each is built from, the groups it reads and the
-gains ``eha tune`` searches.  Everything else is derived from here: defaults
+gains ``eha tune`` searches.  ``Params`` holds the groups, and they are the
+types the core runs with: ``model`` is control/model.py's NominalModel,
+``gains`` control/law.py's ChainGains, ``watchdog`` and ``limits`` the
+supervisor's.  Everything else is derived from here: defaults
 and validation (params.py), the ROS declarations (nodes/parameters.py),
 config/ftdotc.yaml and the table of docs/parameters.md
 (tools/write_ftdotc_yaml.py), the tuning spaces (studies/tuning.py).
 """
 
-from dataclasses import dataclass, field
-import math
-from typing import Any, Callable, ClassVar, Dict, Mapping, Optional, Tuple, Union
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar, Mapping, Tuple
 
 from eha_control import contract
-
-LIVE, CONFIGURE, START = 'live', 'configure', 'start'
+from eha_control.control.fields import (above, at_least, at_most, below_nyquist, LAYER, LIVE,
+                                        MODEL_NAMES, odd, one_of, param, Rule, SCALES, START,
+                                        within)
+from eha_control.control.law import ChainGains
+from eha_control.control.model import NominalModel
 REFERENCE_TYPES = ('hold', 'sine', 'multisine', 'steps', 'zero')   # control/reference.py builds
 REFERENCE_SOURCES = ('trajectory', 'topic')
 REFERENCE_STARTS = ('blend', 'immediate')
-
-
-@dataclass(frozen=True)
-class Rule:
-    """A condition on a parameter and the text a refusal names."""
-
-    check: Callable[[Any, Mapping[str, Any]], bool]     # (value, all parameters) -> ok
-    text: Union[str, Callable[[Mapping[str, Any]], str]]  # callable: the numbers it names
-    uses: Tuple[str, ...] = ()     # the other parameters it reads; () = the value alone
-    low: float = -math.inf         # the bound it implies, as a ROS range (inclusive)
-    high: float = math.inf
-
-    def describe(self, params: Mapping[str, Any]) -> str:
-        """Return the rule's text, with the numbers of ``params`` where it names any."""
-        return self.text(params) if callable(self.text) else self.text
-
-
-def above(low: float, text: str = 'must be > 0') -> Rule:
-    """Return the rule value > low (as a ROS range only: >= low)."""
-    return Rule(lambda v, p: v > low, text, low=low)
-
-
-def at_least(low: float, text: str) -> Rule:
-    """Return the rule value >= low."""
-    return Rule(lambda v, p: v >= low, text, low=low)
-
-
-def within(low: float, high: float, text: str) -> Rule:
-    """Return the rule low <= value <= high."""
-    return Rule(lambda v, p: low <= v <= high, text, low=low, high=high)
-
-
-def one_of(choices: Tuple[str, ...], text: str = '') -> Rule:
-    """Return the rule: value is one of ``choices``."""
-    return Rule(lambda v, p: v in choices, text or f'must be one of {", ".join(choices)}')
-
-
-def odd() -> Rule:
-    """Return the rule of (16): p and q are positive odd integers."""
-    return Rule(lambda v, p: v > 0 and v % 2 == 1,
-                'p and q must be positive odd integers (16)', low=1)
-
-
-def below_nyquist() -> Rule:
-    """Return the rule: a discretised bandwidth stays below pi * rate_hz."""
-    return Rule(lambda v, p: v < math.pi * p['rate_hz'],
-                lambda p: 'must be below the Nyquist rate pi * rate_hz = '
-                          f'{math.pi * p["rate_hz"]:.6g} rad/s', uses=('rate_hz',))
-
-
-FROM_MODEL = -1     # the value of a scaled parameter that asks for its model-derived default
-_FROM_MODEL_TEXT = '; -1: from the model (control/scaling.py, docs/derivation.md 11)'
-
-
-def param(default, unit: str, description: str, *rules: Rule, change: str = CONFIGURE,
-          search: Optional[Tuple[float, float]] = None, scaled: bool = False):
-    """
-    Declare a parameter: a dataclass field whose metadata is its spec.
-
-    ``scaled``: its default is FROM_MODEL, the value control/scaling.py derives
-    from the nominal model, the rate, the command range and the sensors' noise;
-    any other value is taken as given (an absolute gain).
-    """
-    return field(default=type(default)(FROM_MODEL) if scaled else default, metadata={
-        'unit': unit, 'description': description + (_FROM_MODEL_TEXT if scaled else ''),
-        'rules': rules, 'change': change, 'scaled': scaled,
-        'search': search})    # search: the range ``eha tune`` searches (log-space)
 
 
 # -- the controllers -----------------------------------------------------------
@@ -165,8 +104,6 @@ def _full_state_allowed() -> Rule:
 class Control:
     """What every controller shares: which one, its mode, rate, command range, latency."""
 
-    PREFIX: ClassVar[str] = ''
-
     controller: str = param('ftdotc', '', 'the controller that runs (control/spec.py REGISTRY)',
                             one_of(CONTROLLERS))
     mode: str = param('output_feedback', '', 'output_feedback: y, P_L, v_e measured; '
@@ -189,137 +126,12 @@ class Control:
         scaled=True)
 
 
-# Upper bounds of the gains (issue 21: gains.a1 = 2100 or theta5 = 1e12 were taken
-# live and chattered at +-u_max).  Each is the rig's own scale (the nominal model,
-# the control rate) a stage cannot usefully exceed, with headroom; docs/parameters.md.
-_MODEL = ('model.m', 'model.A_p', 'model.V0', 'model.beta_e', 'model.k_e', 'model.omega_v',
-          'model.P_s', 'model.k_q', 'u_max', 'rate_hz')
-SCALES: Dict[str, Tuple[str, Callable[[Mapping[str, Any]], float]]] = {
-    # name -> (what it is, its value from the parameters)
-    'w_h': ('2 omega_h, twice the hydraulic natural frequency sqrt(2 beta_e A_p^2 / (V0 m))',
-            lambda p: 2.0 * math.sqrt(2.0 * p['model.beta_e'] * p['model.A_p'] ** 2
-                                      / (p['model.V0'] * p['model.m']))),
-    'half_rate': ('rate_hz / 2', lambda p: 0.5 * p['rate_hz']),
-    'nyquist': ('pi rate_hz, the Nyquist rate', lambda p: math.pi * p['rate_hz']),
-    'acc': ('10 P_s A_p / m, ten times the largest acceleration',
-            lambda p: 10.0 * p['model.P_s'] * p['model.A_p'] / p['model.m']),
-    'speed': ('10 K u_max, ten times the full-opening speed',
-              lambda p: 10.0 * p['model.k_q'] * p['model.k_e'] * math.sqrt(p['model.P_s'])
-              / p['model.A_p'] * p['u_max']),
-    'p_rate': ('10 (2 beta_e k_q sqrt(P_s) / V0) k_e u_max, ten times the fastest pressure '
-               'rate', lambda p: 20.0 * p['model.beta_e'] * p['model.k_q']
-               * math.sqrt(p['model.P_s']) / p['model.V0'] * p['model.k_e'] * p['u_max']),
-    'pressure': ('10 P_s', lambda p: 10.0 * p['model.P_s']),
-    's_rate': ('10 omega_v k_e u_max, ten times the fastest spool rate',
-               lambda p: 10.0 * p['model.omega_v'] * p['model.k_e'] * p['u_max']),
-    's_acc': ('10 omega_v^2 k_e u_max, ten times the largest spool acceleration',
-              lambda p: 10.0 * p['model.omega_v'] ** 2 * p['model.k_e'] * p['u_max']),
-}
-
-
-def at_most(scale: str) -> Rule:
-    """Return the rule value <= one of the rig's SCALES (the gain's upper bound)."""
-    what, limit = SCALES[scale]
-
-    def ok(v, p) -> bool:
-        try:
-            return v <= limit(p)
-        except (ArithmeticError, ValueError):
-            return True            # the model's own rules name a broken model
-    return Rule(ok, lambda p: f'must be <= {what} = {limit(p):.6g}', uses=_MODEL)
-
-
-def _gain(name: str, default: float, unit: str, description: str, *rules: Rule,
-          search=None):
-    return param(default, unit, description, above(0.0, f'{name} > 0 (36)'), *rules,
-                 change=LIVE, search=search, scaled=True)
-
-
-def _over_tau(name: str, minus_b_m: bool = False) -> Rule:
-    """(36): a1 > 1/tau, a2 > 1/tau - b/m."""
-    def bound(p):
-        return 1.0 / p['gains.tau'] - (p['model.b'] / p['model.m'] if minus_b_m else 0.0)
-    expr = '1/tau - b/m' if minus_b_m else '1/tau'
-    return Rule(lambda v, p: v > bound(p), lambda p: f'{name} > {expr} = {bound(p):.6g} (36)',
-                uses=('gains.tau', 'model.b', 'model.m'))
-
-
-_THETA = 'Theta_bar_i > alpha_i^-1(sigma_i) > 0 (Theorem 2)'
-_LAYER = 'boundary layer of the smooth sign must be > 0'
-_WEIGHT = 'cross-coupling weight must be > 0 (a Lyapunov weight)'
-
-
-@dataclass(frozen=True)
-class Gains:
-    """Transformation (4)/(34) and the backstepping chain (8)-(14), (22)-(24); rules (36)."""
-
-    PREFIX: ClassVar[str] = 'gains.'
-
-    tau: float = param(0.0, 's', 'time constant of mu(t) (4): the constant printed as "t" '
-                       'in (4), (34), (36)',
-                       above(0.0, 'tau > 0 (the constant printed as "t" in (4))'), scaled=True)
-    delta_t: float = param(
-        0.0, 's', 'mu(t) is held at mu(delta_t) after delta_t (34)',
-        above(0.0, 'delta_t > 0 (34)'),
-        Rule(lambda v, p: v / p['gains.tau'] <= 700.0,
-             lambda p: f'delta_t / tau <= 700 so mu_max fits a double (tau = {p["gains.tau"]})',
-             uses=('gains.tau',)), scaled=True)
-    a1: float = param(0.0, '1/s', 'position stage: Phi_1 = -a1 E1', _over_tau('a1'),
-                      at_most('w_h'), change=LIVE, search=(0.0, 200.0), scaled=True)
-    a2: float = _gain('a2', 0.0, '1/s', 'velocity stage (8)', _over_tau('a2', True),
-                      at_most('half_rate'), search=(0.0, 400.0))
-    a3: float = _gain(
-        'a3', 29.7, '1/s', 'pressure stage (10)/(24)',
-        Rule(lambda v, p: p['gains.kv_cancel'] >= 1.0 or v > 1.0 / p['gains.tau'],
-             lambda p: f'a3 > 1/tau = {1.0 / p["gains.tau"]:.6g} when the hydraulic coupling '
-                       'is kept (kv_cancel < 1; docs/derivation.md 10.2)',
-             uses=('gains.kv_cancel', 'gains.tau')), at_most('nyquist'), search=(20.0, 1500.0))
-    a4: float = _gain('a4', 0.0, '1/s', 'spool position stage (12)', at_most('nyquist'),
-                      search=(30.0, 2500.0))
-    a5: float = _gain('a5', 0.0, '1/s', 'spool rate stage (14)/(22)', at_most('nyquist'),
-                      search=(40.0, 3000.0))
-    theta2: float = param(0.0, 'm/s^2', 'robust gain Theta_bar_2 of the velocity stage (22)',
-                          above(0.0, _THETA), at_most('acc'), change=LIVE, scaled=True)
-    theta3: float = param(0.0, 'Pa/s', 'robust gain Theta_bar_3 of the pressure stage (24)',
-                          above(0.0, _THETA), at_most('p_rate'), change=LIVE, scaled=True)
-    theta5: float = param(0.0, '1/s^2', 'robust gain Theta_bar_5 of the spool stage (22)',
-                          above(0.0, _THETA), at_most('s_acc'), change=LIVE, scaled=True)
-    phi2: float = param(0.0, 'm/s', 'boundary layer of tanh(E2~/phi2), the smooth sgn (G8)',
-                        above(0.0, _LAYER), at_most('speed'), change=LIVE, scaled=True)
-    phi3: float = param(0.0, 'Pa', 'boundary layer of tanh(x3~/phi3)', above(0.0, _LAYER),
-                        at_most('pressure'), change=LIVE, scaled=True)
-    phi5: float = param(0.0, '1/s', 'boundary layer of tanh(x5~/phi5)', above(0.0, _LAYER),
-                        at_most('s_rate'), change=LIVE, scaled=True)
-    c23: float = param(0.0, '', 'Lyapunov weight of the pressure stage (derivation G7)',
-                       above(0.0, _WEIGHT), change=LIVE, scaled=True)
-    c34: float = param(0.0, '', 'Lyapunov weight of the spool position stage (G7)',
-                       above(0.0, _WEIGHT), change=LIVE, scaled=True)
-    c45: float = param(0.0, '', 'Lyapunov weight of the spool rate stage (G7)',
-                       above(0.0, _WEIGHT), change=LIVE, scaled=True)
-    antiwindup: float = param(0.0, '1/s', 'rate of the anti-windup state zeta (0 = off; '
-                              'derivation 5a)',
-                              at_least(0.0, 'anti-windup rate must be >= 0 (0 = off)'),
-                              change=LIVE)
-    dz_width: float = param(0.0, 'v_e', 'smoothing width of the dead-zone inverse '
-                            '(derivation 6)',
-                            above(0.0, 'smoothing width of the dead-zone inverse > 0'),
-                            change=LIVE, scaled=True)
-    dz_filter_omega: float = param(0.0, 'rad/s', 'bandwidth of the command filter of the '
-                                   'dead-zone offset', above(0.0), below_nyquist(), scaled=True)
-    kv_cancel: float = param(0.0, '', 'share of the hydraulic coupling k_v s2 the law cancels '
-                             "(1 = the paper's chain; derivation 10.2)",
-                             within(0.0, 1.0, 'share of the hydraulic coupling cancelled: '
-                                    '0 <= kv_cancel <= 1'), change=LIVE)
-
-
 _BOUND = 'k_i > |Delta_i| > 0 (Lemma 1)'
 
 
 @dataclass(frozen=True)
 class Bounds:
     """Lemma 1: known bounds k_i > |Delta_i| and their smooth signs (controller lemma1)."""
-
-    PREFIX: ClassVar[str] = 'bounds.'
 
     k2: float = param(2.0, 'm/s^2', 'bound k_2 > |Delta_2| (friction, eta_y)',
                       above(0.0, _BOUND), at_most('acc'), change=LIVE)
@@ -328,11 +140,11 @@ class Bounds:
     k5: float = param(1500.0, '1/s^2', 'bound k_5 > |Delta_5| (spool bias, eta_ve)',
                       above(0.0, _BOUND), at_most('s_acc'), change=LIVE)
     phi2: float = param(0.05, 'm/s', 'boundary layer of k_2 tanh(E2~/phi2)',
-                        above(0.0, _LAYER), change=LIVE)
+                        above(0.0, LAYER), change=LIVE)
     phi3: float = param(1.0e5, 'Pa', 'boundary layer of k_3 tanh(x3~/phi3)',
-                        above(0.0, _LAYER), change=LIVE)
+                        above(0.0, LAYER), change=LIVE)
     phi5: float = param(20.0, '1/s', 'boundary layer of k_5 tanh(x5~/phi5)',
-                        above(0.0, _LAYER), change=LIVE)
+                        above(0.0, LAYER), change=LIVE)
     omega_pos: float = param(800.0, 'rad/s', 'velocity observer poles without Delta_hat '
                              '(biased by 2 |Delta_2| / omega_pos, so faster)',
                              above(0.0), below_nyquist(), search=(100.0, 2800.0))
@@ -366,8 +178,6 @@ _ADAPT = 'flow-gain adaptation rate 0 <= rate <= 0.1 rate_hz (1/s; 0 = off)'
 @dataclass(frozen=True)
 class Observer:
     """FTDO (16)-(17), its output-feedback front end and velocity observer (derivation 4)."""
-
-    PREFIX: ClassVar[str] = 'observer.'
 
     p: int = param(5, '', 'denominator of the exponent q/p of sig(e)^(q/p) (16)', odd())
     q: int = param(3, '', 'numerator of the exponent q/p (16)', odd(),
@@ -406,8 +216,6 @@ class Observer:
 class Ofcdr:
     """ofcdr (reconstruction of [35]): Levant observers, bounds on |dDelta_i/dt|."""
 
-    PREFIX: ClassVar[str] = 'ofcdr.'
-
     L_pos: float = param(1000.0, 'm/s^3', 'bound on |dDelta_2/dt|, position channel',
                          above(0.0), search=(10.0, 1.0e5))
     L_pressure: float = param(1.0e10, 'Pa/s^2', 'bound on |dDelta_3/dt|, pressure channel',
@@ -419,8 +227,6 @@ class Ofcdr:
 @dataclass(frozen=True)
 class Eso:
     """eso: linear extended state observers, all poles at -omega."""
-
-    PREFIX: ClassVar[str] = 'eso.'
 
     omega_pos: float = param(150.0, 'rad/s', 'poles of the observer of y, velocity, Delta_2',
                              above(0.0), below_nyquist(), search=(30.0, 2800.0))
@@ -437,14 +243,12 @@ _PID = 'PID gains must be >= 0'
 class Pid:
     """pid: gains per unit of K = k_q k_e sqrt(P_s) / A_P (m/s per V): one set, both rigs."""
 
-    PREFIX: ClassVar[str] = 'pid.'
-
     kp: float = param(25.0, '1/s', 'proportional gain', at_least(0.0, _PID), at_most('w_h'),
                       change=LIVE, search=(1.0, 300.0))
     ki: float = param(100.0, '1/s^2', 'integral gain', at_least(0.0, _PID),
                       Rule(lambda v, p: v <= SCALES['w_h'][1](p) ** 2,
                            lambda p: f'must be <= (2 omega_h)^2 = {SCALES["w_h"][1](p) ** 2:.6g}',
-                           uses=_MODEL), change=LIVE, search=(0.1, 1.0e4))
+                           uses=MODEL_NAMES), change=LIVE, search=(0.1, 1.0e4))
     kd: float = param(0.0, '', 'derivative gain (on the filtered measurement)',
                       at_least(0.0, _PID), change=LIVE, search=(1.0e-3, 3.0))
     tf: float = param(0.005, 's', 'time constant of the derivative filter', above(0.0))
@@ -472,8 +276,8 @@ def _span(p: Mapping[str, Any]) -> Tuple[float, float]:
     return offset - reach, offset + reach
 
 
-def window(p: Mapping[str, Any]) -> Tuple[float, float]:
-    """Return the soft stroke window: the stroke window less stroke_margin at each end."""
+def _window(p: Mapping[str, Any]) -> Tuple[float, float]:
+    """Return the soft stroke window of flat parameters (Limits.window)."""
     margin = p['limits.stroke_margin']
     return p['limits.position_min'] + margin, p['limits.position_max'] - margin
 
@@ -481,12 +285,12 @@ def window(p: Mapping[str, Any]) -> Tuple[float, float]:
 def _inside_window() -> Rule:
     """Return the rule: a configured trajectory stays inside the soft stroke window."""
     def ok(v, p):
-        lo, hi = window(p)
+        lo, hi = _window(p)
         a, b = _span(p)
         return v == 'hold' or p['reference.source'] != 'trajectory' or lo <= a and b <= hi
 
     def text(p):
-        lo, hi = window(p)
+        lo, hi = _window(p)
         a, b = _span(p)
         spans = ('' if p['reference.type'] == 'hold' else
                  f'; the {p["reference.type"]} trajectory spans [{a:.6g}, {b:.6g}] m')
@@ -500,8 +304,6 @@ def _inside_window() -> Rule:
 @dataclass(frozen=True)
 class Reference:
     """The reference y_d(t), C^5 (control/reference.py): a trajectory or run-time setpoints."""
-
-    PREFIX: ClassVar[str] = 'reference.'
 
     source: str = param('trajectory', '', 'trajectory: the function of time reference.type; '
                         'topic: setpoints on ~/reference through the pre-filter',
@@ -546,8 +348,6 @@ _NONNEG = 'must be >= 0'
 class Identification:
     """identification: the experiment of eha identify (docs/identification.md)."""
 
-    PREFIX: ClassVar[str] = 'identification.'
-
     y_min: float = param(-0.2, 'm', 'stroke window, low end: below it only the loop acts, '
                          'pushing back')
     y_max: float = param(0.2, 'm', 'stroke window, high end', _window_above_min())
@@ -587,32 +387,8 @@ _POSITIVE = 'must be > 0'
 
 
 @dataclass(frozen=True)
-class Model:
-    """The nominal model (2) the observer and the law use (the fields of NominalModel)."""
-
-    PREFIX: ClassVar[str] = 'model.'
-
-    m: float = param(440.0, 'kg', 'moving mass', above(0.0))
-    A_p: float = param(0.01, 'm^2', 'piston area', above(0.0))
-    V0: float = param(0.004, 'm^3', 'chamber volume at centre', above(0.0))
-    beta_e: float = param(1.0e9, 'Pa', "effective bulk modulus (the paper's rho)", above(0.0))
-    k_e: float = param(0.49, '', 'valve input gain (v_e per V)', above(0.0))
-    omega_v: float = param(152.0, 'rad/s', 'valve natural frequency', above(0.0))
-    zeta_v: float = param(0.92, '', 'valve damping ratio', above(0.0))
-    P_s: float = param(1.0e7, 'Pa', 'supply pressure', above(0.0))
-    b: float = param(2000.0, 'N s/m', 'viscous friction', above(0.0))
-    k_q: float = param(1.0e-6, 'm^3/(s V sqrt(Pa))', 'valve flow gain', above(0.0))
-    deadzone_pos: float = param(0.3, 'v_e', "nominal valve overlap, opening side (0: the paper's "
-                                'linear valve)', at_least(0.0, 'dead zone width must be >= 0'))
-    deadzone_neg: float = param(0.3, 'v_e', 'nominal valve overlap, closing side',
-                                at_least(0.0, 'dead zone width must be >= 0'))
-
-
-@dataclass(frozen=True)
 class Sensors:
     """The sensors' noise (1 sigma, their data sheets): what the scaled defaults allow for."""
-
-    PREFIX: ClassVar[str] = 'sensors.'
 
     sigma_y: float = param(1.0e-5, 'm', 'position noise', above(0.0, _POSITIVE))
     sigma_p_load: float = param(1.0e4, 'Pa', 'load-pressure noise', above(0.0, _POSITIVE))
@@ -622,8 +398,6 @@ class Sensors:
 @dataclass(frozen=True)
 class Watchdog:
     """When ftdotc_node stops controlling (0 V) and when it comes back (topic-contract.md)."""
-
-    PREFIX: ClassVar[str] = 'watchdog.'
 
     stale_timeout: float = param(0.05, 's', 'a measurement set older than this is stale: 0 V',
                                  within(1e-9, 10.0, 'must be in (0, 10] s (longer: no '
@@ -644,8 +418,6 @@ class Watchdog:
 @dataclass(frozen=True)
 class Limits:
     """Plausible measurements (outside: a fault, 0 V), the soft stroke window, the command."""
-
-    PREFIX: ClassVar[str] = 'limits.'
 
     position_min: float = param(-2.0, 'm', 'lowest plausible piston position')
     position_max: float = param(2.0, 'm', 'highest plausible piston position', Rule(
@@ -669,6 +441,11 @@ class Limits:
         above(0.0))
     spool_margin: float = param(2.0, '', '|v_e| above spool_margin * model.k_e * u_max (the '
                                 "valve's full opening) is implausible", above(0.0))
+
+    def window(self) -> Tuple[float, float]:
+        """Return the soft stroke window: the stroke window less stroke_margin at each end."""
+        return (self.position_min + self.stroke_margin,
+                self.position_max - self.stroke_margin)
 
 
 @dataclass(frozen=True)
@@ -814,7 +591,7 @@ class Params:
     """Every controller-side group, typed: what make_controller and the watchdog read."""
 
     control: Control = Control()
-    gains: Gains = Gains()
+    gains: ChainGains = ChainGains()
     bounds: Bounds = Bounds()
     observer: Observer = Observer()
     ofcdr: Ofcdr = Ofcdr()
@@ -822,7 +599,25 @@ class Params:
     pid: Pid = Pid()
     identification: Identification = Identification()
     reference: Reference = Reference()
-    model: Model = Model()
+    model: NominalModel = NominalModel()
     sensors: Sensors = Sensors()
     watchdog: Watchdog = Watchdog()
     limits: Limits = Limits()
+
+
+_PLACES = {f.type: f.name for f in fields(Params)}
+
+
+def prefix(group: Any) -> str:
+    """
+    Return the prefix of a group's flat names (``gains.`` ...).
+
+    A group of Params is named by its place there (``control``: no prefix), as
+    generate_parameter_library nests a struct; ftdotc_node's own groups carry
+    their PREFIX.
+    """
+    cls: Any = group if isinstance(group, type) else type(group)
+    place = _PLACES.get(cls)
+    if place is None:
+        return cls.PREFIX
+    return '' if place == 'control' else place + '.'

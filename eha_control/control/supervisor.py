@@ -41,10 +41,12 @@ import collections
 from dataclasses import dataclass
 import enum
 import math
-from typing import Any, Deque, Dict, Final, List, Mapping, NamedTuple, Optional, Tuple
+from typing import Deque, Dict, Final, List, Mapping, NamedTuple, Optional, Tuple
 
 from eha_control.control.controllers import Controller
+from eha_control.control.model import NominalModel
 from eha_control.control.signals import Measurement
+from eha_control.control.spec import Limits, Watchdog
 
 INPUTS = ('piston', 'p_load', 'spool')     # the measured outputs y, P_L, v_e
 
@@ -173,56 +175,30 @@ class Output(NamedTuple):
 
 
 @dataclass(frozen=True)
-class Policy:
-    """The watchdog's timing and latch rules (``watchdog.*`` parameters)."""
+class Envelope:
+    """
+    Plausible ranges of the measured outputs: ``limits.*`` on the nominal model.
 
-    stale_timeout: float = 0.05     # s, a set older than this (steady clock) is stale
-    reset_after: float = 0.1        # s, a longer gap in the stepped sets restarts the observer
-    max_stamp_jump: float = 10.0    # periods a stamp may run ahead
-    latch_faults: int = 5           # fault entries within latch_window that latch (0: never)
-    latch_window: float = 10.0      # s
+    |P_L| <= P_s physically (the relief valve) and |v_e| <= k_e u_max (the
+    valve's full opening for the full command, plus its small overshoot):
+    ``limits.pressure_trip`` and ``limits.spool_margin`` are the factors
+    beyond which a reading is a sensor fault rather than noise.
+    """
 
-    @classmethod
-    def from_params(cls, params: Mapping[str, object]) -> 'Policy':
-        """Take the ``watchdog.*`` keys present in ``params``; defaults for the others."""
-        kw: Dict[str, Any] = {f: params[f'watchdog.{f}'] for f in cls.__dataclass_fields__
-                              if f'watchdog.{f}' in params}
-        return cls(**kw)
-
-
-@dataclass(frozen=True)
-class Limits:
-    """Plausible ranges of the measured outputs, from the rig's configuration."""
-
-    position: Tuple[float, float] = (-2.0, 2.0)     # m, the stroke window
-    pressure: float = 1.2e7                         # Pa, |P_L| above it is implausible
-    spool: float = 9.8                              # v_e units, |v_e| above it
-    speed: float = 3.1                              # m/s, a piston never moves faster
+    position: Tuple[float, float]   # m, the stroke window
+    pressure: float                 # Pa, |P_L| above it is implausible
+    spool: float                    # v_e units, |v_e| above it
+    speed: float                    # m/s, a piston never moves faster
 
     @classmethod
-    def from_params(cls, params: Mapping[str, object]) -> 'Limits':
-        """
-        Build from the ``limits.*`` keys and the nominal model.
-
-        |P_L| <= P_s physically (the relief valve) and |v_e| <= k_e u_max (the
-        valve's full opening for the full command, plus its small overshoot):
-        ``limits.pressure_trip`` and ``limits.spool_margin`` are the factors
-        beyond which a reading is a sensor fault rather than noise.
-        """
-        d = cls()
-
-        def number(key: str, default: float) -> float:
-            return float(params.get(key, default))  # type: ignore[arg-type]
-        lo = number('limits.position_min', d.position[0])
-        hi = number('limits.position_max', d.position[1])
-        pressure = number('limits.pressure_trip', 1.2) * number('model.P_s', d.pressure / 1.2)
-        spool = (number('limits.spool_margin', 2.0) * number('model.k_e', 0.49)
-                 * number('u_max', 10.0))
+    def of(cls, limits: Limits, model: NominalModel, u_max: float) -> 'Envelope':
+        """Return the envelope of ``limits`` for the rig of ``model`` and the command range."""
         # twice the no-load speed at full opening, K u_max (K = k_q k_e sqrt(P_s) / A_p)
-        speed = 2.0 * (number('model.k_q', 1e-6) * number('model.k_e', 0.49)
-                       * math.sqrt(max(number('model.P_s', 1e7), 0.0))
-                       / number('model.A_p', 0.01) * number('u_max', 10.0))
-        return cls((lo, hi), pressure, spool, speed)
+        speed = 2.0 * (model.k_q * model.k_e * math.sqrt(max(model.P_s, 0.0))
+                       / model.A_p * u_max)
+        return cls((limits.position_min, limits.position_max),
+                   limits.pressure_trip * model.P_s,
+                   limits.spool_margin * model.k_e * u_max, speed)
 
     def jump(self, dy: float, dt: float) -> Optional[str]:
         """Return a fault detail if the piston moved ``dy`` in ``dt`` faster than it can."""
@@ -251,11 +227,11 @@ class Limits:
 class Supervisor:
     """Decide step or hold each period, name faults, restart and latch by the rules."""
 
-    def __init__(self, controller: Controller, policy: Policy = Policy(),
-                 limits: Limits = Limits(), lockstep: bool = False) -> None:
+    def __init__(self, controller: Controller, watchdog: Watchdog, limits: Limits,
+                 lockstep: bool = False) -> None:
         self.controller = controller
-        self.policy = policy
-        self.limits = limits
+        self.watchdog = watchdog
+        self.envelope = Envelope.of(limits, controller.model, controller.u_max)
         self.lockstep = lockstep
         self._clock_named = False       # lockstep: a wall-clock rig named once
         self._chatter = Chatter(controller.u_max, controller.dt_nominal)
@@ -362,7 +338,7 @@ class Supervisor:
         # an activation or a state a fault left unusable restart it.  The gap
         # is the rig's time: a lockstep rig that only waited has none.
         gap = None if self.last_stepped_ns is None else (t_ns - self.last_stepped_ns) * 1e-9
-        short = gap is not None and 0.0 < gap <= self.policy.reset_after
+        short = gap is not None and 0.0 < gap <= self.watchdog.reset_after
         if self._needs_reset or not short:
             known = short and gap is not None and (gap <= 1.5 * c.dt_nominal
                                                    or c.held_known)
@@ -372,7 +348,7 @@ class Supervisor:
                 self.restarts += 1
             if not self._needs_reset and gap is not None:
                 self._log('info', f'watchdog: {1e3 * gap:.1f} ms since the last step '
-                          f'(watchdog.reset_after {1e3 * self.policy.reset_after:g} ms), '
+                          f'(watchdog.reset_after {1e3 * self.watchdog.reset_after:g} ms), '
                           'restarting the observer')
             else:
                 recovered = 'restarting the observer' if restart else 'resuming'
@@ -418,7 +394,7 @@ class Supervisor:
         y, p, v = s_y.value, s_p.value, s_v.value
         if not (math.isfinite(y) and math.isfinite(p) and math.isfinite(v)):
             return Fault.NON_FINITE, f'non-finite measurement: y={y}, p_load={p}, spool={v}', None
-        implausible = self.limits.check(y, p, v) or self._jumped(s_y.stamp_ns, y)
+        implausible = self.envelope.check(y, p, v) or self._jumped(s_y.stamp_ns, y)
         if implausible:
             return Fault.IMPLAUSIBLE, f'implausible measurement: {implausible}', None
         # age: since the set was received (steady clock); in realtime also since
@@ -428,7 +404,7 @@ class Supervisor:
         age = now - min(min(s_y.received, s_p.received), s_v.received)
         stamp_age = (wall_ns - min(min(s_y.stamp_ns, s_p.stamp_ns), s_v.stamp_ns)) * 1e-9
         if not self.lockstep:
-            if stamp_age > CLOCK_MISMATCH and age <= self.policy.stale_timeout:
+            if stamp_age > CLOCK_MISMATCH and age <= self.watchdog.stale_timeout:
                 return Fault.STALE, (
                     f'stale measurements: they arrive fresh but their stamps are '
                     f'{stamp_age:.0f} s behind this clock: a lockstep rig (its own time) under '
@@ -436,7 +412,7 @@ class Supervisor:
                     'loop:=lockstep (eha demo)'), None
             age = max(age, stamp_age)
             # the piston's stamp is _check_stamp's; the others may not run ahead either
-            limit = self.policy.max_stamp_jump * self.controller.dt_nominal
+            limit = self.watchdog.max_stamp_jump * self.controller.dt_nominal
             for key, s in (('p_load', s_p), ('spool', s_v)):
                 ahead = (s.stamp_ns - wall_ns) * 1e-9
                 if ahead > limit:
@@ -447,9 +423,9 @@ class Supervisor:
             self._clock_named = True       # once: it may be meant (sim time on the wall clock)
             self._log('warning', 'lockstep loop on stamps of the wall clock: a realtime rig or '
                       'driver? Run both loop:=realtime unless its stamps are simulated time')
-        if age > self.policy.stale_timeout:
+        if age > self.watchdog.stale_timeout:
             return Fault.STALE, (f'stale measurements: newest set is {1e3 * age:.1f} ms old '
-                                 f'(limit {1e3 * self.policy.stale_timeout:.1f} ms)'), None
+                                 f'(limit {1e3 * self.watchdog.stale_timeout:.1f} ms)'), None
         if meas is None:
             meas = Measurement(t=s_y.stamp_ns / 1e9, y=y, p_load=p, spool=v)
         return NONE, '', meas
@@ -462,7 +438,7 @@ class Supervisor:
         self._last_y = (t_ns, y)
         self._jump_fault = None
         if last is not None and t_ns > last[0]:
-            self._jump_fault = self.limits.jump(y - last[1], (t_ns - last[0]) * 1e-9)
+            self._jump_fault = self.envelope.jump(y - last[1], (t_ns - last[0]) * 1e-9)
         return self._jump_fault
 
     def _check_stamp(self, t_ns: int, wall_ns: int) -> Tuple[Fault, str]:
@@ -478,7 +454,7 @@ class Supervisor:
         if prev is not None and t_ns == prev:
             return (Fault.STAMP, self._stamp_fault) if self._stamp_fault else (NONE, '')
         self._prev_stamp = t_ns
-        limit = self.policy.max_stamp_jump * self.controller.dt_nominal
+        limit = self.watchdog.max_stamp_jump * self.controller.dt_nominal
         ahead = (t_ns - (prev if self.lockstep and prev is not None else wall_ns)) * 1e-9
         if prev is not None and t_ns < prev:
             self._stamp_fault = (f'stamp glitch: measurement stamp went back by '
@@ -501,12 +477,12 @@ class Supervisor:
             # a lockstep rig that pauses (a loaded machine: sim time waits) loses
             # no sample and resumes where it was: stale entries do not latch there
             counts = not (self.lockstep and fault is Fault.STALE)
-            if self.policy.latch_faults > 0 and counts:
+            if self.watchdog.latch_faults > 0 and counts:
                 entries = self._entries
                 entries.append(now)
-                while entries and now - entries[0] > self.policy.latch_window:
+                while entries and now - entries[0] > self.watchdog.latch_window:
                     entries.popleft()
-                if len(entries) >= self.policy.latch_faults:
+                if len(entries) >= self.watchdog.latch_faults:
                     self._latch(detail)
                     return self._out(0.0, stamp_ns)
         if fault is not self.fault:
@@ -520,7 +496,7 @@ class Supervisor:
 
     def _latch(self, last: str) -> List[Event]:
         n = len(self._entries)
-        why = (f'latched after {n} faults within {self.policy.latch_window:g} s '
+        why = (f'latched after {n} faults within {self.watchdog.latch_window:g} s '
                f'(last: {last})' if n else f'latched: {last}')
         self.last_u = 0.0                # a re-sent lockstep set is answered with 0 V
         self._needs_reset = True

@@ -35,13 +35,13 @@ from typing import Dict, List
 import yaml
 
 from eha_control import __version__
+from eha_control.control.model import NominalModel
 from eha_control.control.params import nest
-from eha_control.control.spec import Model
 from eha_control.identification.fit import Identification
 
 LICENCE = ('# Copyright 2026 The eha_control authors\n'
            '# Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).')
-MODEL_KEYS = tuple(f.name for f in fields(Model))
+MODEL_KEYS = tuple(f.name for f in fields(NominalModel))
 
 
 def model_params(result: Identification, prior: Dict[str, float]) -> Dict[str, float]:

@@ -79,8 +79,7 @@ from eha_control.control import scaling
 from eha_control.control.controllers import make_controller
 from eha_control.control.params import (ALL_SPEC, load_params_file, ParameterError,
                                         read_params_tree, review, typed, validate)
-from eha_control.control.supervisor import (INPUTS, Limits, Policy, safe_stamp, samples_of,
-                                            Supervisor)
+from eha_control.control.supervisor import INPUTS, safe_stamp, samples_of, Supervisor
 from eha_control.nodes import mapping, parameters
 from eha_control.nodes.lifecycle import ACTIVATE, CONFIGURE, DEACTIVATE, ManagedNode
 from eha_control.nodes.common import (CONTROL_SUB_QOS, joint_state, LATCHED_QOS,
@@ -200,8 +199,9 @@ class FtdotcNode(ManagedNode):
     def on_configure(self, state) -> TransitionCallbackReturn:
         """Validate the parameters; build the controller and its supervisor."""
         try:
-            params = validate(self._params(), ALL_SPEC)
-            controller = make_controller(typed(params))
+            params = validate(self._params(), ALL_SPEC)    # once: the controller's and the node's
+            settings = typed(params)
+            controller = make_controller(settings)
             loop = params['loop']
             sim_time = bool(self.get_parameter('use_sim_time').value)
         except ParameterError as exc:
@@ -211,12 +211,12 @@ class FtdotcNode(ManagedNode):
         self.controller = controller
         self.setpoints.configured(controller, time.monotonic())
         self.lockstep = loop == 'lockstep' or sim_time
-        self.sup = Supervisor(controller, Policy.from_params(params), Limits.from_params(params),
+        self.sup = Supervisor(controller, settings.watchdog, settings.limits,
                               lockstep=self.lockstep)
         c = self.controller
         self.stats = LoopStats(c.dt_nominal, c.u_max)
         self.get_logger().info(
-            f"configured {c.name} ({c.params['mode']}), {c.params['rate_hz']:g} Hz "
+            f"configured {c.name} ({settings.control.mode}), {settings.control.rate_hz:g} Hz "
             f"{'lockstep' if self.lockstep else 'realtime'} loop, u_max {c.u_max:g} V")
         if c.kind.law == 'chain':
             self.get_logger().info(scaling.describe(self._params()))
@@ -366,7 +366,7 @@ class FtdotcNode(ManagedNode):
         refuses it too); 0 V goes out instead and the watchdog takes over.
         """
         age = time.monotonic() - max(s.received for s in samples.values())
-        if age <= self.sup.policy.stale_timeout:
+        if age <= self.sup.watchdog.stale_timeout:
             return False
         self.get_logger().warning(f'command withheld: it answers a set {1e3 * age:.0f} ms old '
                                   '(the loop was frozen); 0 V', throttle_duration_sec=1.0)
@@ -436,7 +436,7 @@ class FtdotcNode(ManagedNode):
                     # the steady clock in between (a rig that stops answering is
                     # stale after watchdog.stale_timeout)
                     self.poll(0.05 if not self.active else
-                              min(0.05, self.sup.policy.stale_timeout / 4))
+                              min(0.05, self.sup.watchdog.stale_timeout / 4))
                     if self.active and self.sup.last_stepped_ns is not None and \
                             self._complete_stamp() in (None, self.sup.last_stepped_ns):
                         self._guarded_tick(step=False)

@@ -30,7 +30,7 @@ from typing import Dict, List, Mapping, Tuple
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
 
-from eha_control.control import spec
+from eha_control.control import fields
 from eha_control.control.params import ALL_SPEC, check_value, Entry, ParameterError, unknown_rule
 from eha_control.control.scaling import resolve
 
@@ -38,9 +38,9 @@ INT64 = (-2 ** 63, 2 ** 63 - 1)
 RCLPY_OWN = ('use_sim_time', 'start_type_description_service')   # rclpy declares them
 # names with one of these prefixes can only be meant for ftdotc_node: a typo is refused
 SPEC_PREFIXES = tuple(sorted({n.split('.')[0] + '.' for n in ALL_SPEC if '.' in n}))
-CHANGE = {spec.LIVE: 'a change applies live, from the next control step',
-          spec.CONFIGURE: 'a change needs a reconfigure (deactivate, cleanup, set, configure)',
-          spec.START: 'read-only: set at node start'}
+CHANGE = {fields.LIVE: 'a change applies live, from the next control step',
+          fields.CONFIGURE: 'a change needs a reconfigure (deactivate, cleanup, set, configure)',
+          fields.START: 'read-only: set at node start'}
 
 
 def plain(value):
@@ -69,7 +69,7 @@ def descriptor(entry: Entry, params) -> ParameterDescriptor:
     d = ParameterDescriptor(
         name=entry.name, description=entry.description + unit,
         additional_constraints=(rules + '; ' if rules else '') + CHANGE[entry.change],
-        read_only=entry.change == spec.START)
+        read_only=entry.change == fields.START)
     # a scaled parameter's FROM_MODEL lies outside its rules' range: no ROS range
     own = [r for r in entry.rules if not r.uses and not entry.scaled]
     low = max((r.low for r in own), default=-math.inf)

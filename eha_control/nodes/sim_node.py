@@ -42,6 +42,7 @@ and the safe (or clipped) value is used.
 """
 
 import collections
+import dataclasses
 import json
 import sys
 import threading
@@ -84,6 +85,12 @@ def driver_rule(now: float, received, answered_ns: int, newest_ns: int, timeout:
     return ''
 
 
+def nominal_model(base: NominalModel, overrides) -> NominalModel:
+    """Return ``base`` with the ``model.*`` values of ``overrides`` (the controller's model)."""
+    return dataclasses.replace(base, **{k[len('model.'):]: float(v) for k, v in overrides.items()
+                                        if k.startswith('model.')})
+
+
 class SimNode:
     """Wraps a ``Rig`` in publishers and a command subscription."""
 
@@ -103,8 +110,7 @@ class SimNode:
         # eha simulate defines it (model.* keys; none: the rig's nominal values)
         nominal = json.loads(p['nominal_model'] or '{}')
         self.rig = Rig(rig, seed=int(p['seed']), noise=bool(p['noise']),
-                       nominal=NominalModel.from_params(
-                           {**rig.nominal.as_params(), **nominal}) if nominal else None)
+                       nominal=nominal_model(rig.nominal, nominal) if nominal else None)
         self.rig.reset(p['initial_position'])      # at rest there, as eha simulate starts it
         # lockstep latency: each answer reaches the valve delay_samples sets later
         self.pending = collections.deque([0.0] * int(p['delay_samples']))

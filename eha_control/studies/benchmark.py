@@ -90,11 +90,12 @@ def record_measurements(controller: str, scenario: str = 'paper_tracking',
                         duration: float = 2.0) -> tuple:
     """Close the loop once; return (the scenario's controller params, measurements)."""
     from eha_control.control.controllers import make_controller
+    from eha_control.control.params import settings_of
     from eha_sim.scenarios import load_scenario
     from eha_sim.rig import Rig
 
     sc = load_scenario(scenario, {'duration': duration, 'controller.controller': controller})
-    ctrl = make_controller(sc.controller_params)
+    ctrl = make_controller(settings_of(sc.controller_params))
     rig = Rig(sc.rig, seed=sc.seed, noise=sc.noise, nominal=ctrl.model)
     dt = 1.0 / sc.control_rate
     n = int(round(sc.duration * sc.control_rate)) + 1
@@ -114,6 +115,7 @@ def step_times(controllers: Sequence[str] = CONTROLLERS, duration: float = 2.0,
                repeats: int = 2) -> Dict[str, object]:
     """Replay recorded measurements through fresh controllers, interleaved; time each step."""
     from eha_control.control.controllers import make_controller
+    from eha_control.control.params import settings_of
 
     recordings = {c: record_measurements(c, duration=duration) for c in controllers}
     if 'ftdotc' in recordings:
@@ -126,7 +128,7 @@ def step_times(controllers: Sequence[str] = CONTROLLERS, duration: float = 2.0,
     times: Dict[str, List[int]] = {c: [] for c in recordings}
     perf = time.perf_counter_ns
     for _ in range(repeats):
-        ctrls = {c: make_controller(p) for c, (p, _) in recordings.items()}
+        ctrls = {c: make_controller(settings_of(p)) for c, (p, _) in recordings.items()}
         for c, ctrl in ctrls.items():
             ctrl.reset(recordings[c][1][0])     # activation, outside the timed step
         for k in range(n):
@@ -157,12 +159,13 @@ def profile_step(controller: str = 'ftdotc', duration: float = 2.0,
     Empty when the hot path is compiled: cProfile sees one call per step.
     """
     from eha_control.control.controllers import make_controller
+    from eha_control.control.params import settings_of
 
     if compiled.extensions():
         return []
 
     params, recording = record_measurements(controller, duration=duration)
-    ctrl = make_controller(params)
+    ctrl = make_controller(settings_of(params))
     ctrl.reset(recording[0])
     prof = cProfile.Profile()
     prof.enable()
