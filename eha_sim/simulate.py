@@ -15,9 +15,10 @@
 """
 The offline closed loop: the rig model and a controller, sample by sample.
 
-The same supervisor and ``Controller.step`` that the ROS node runs step here
-at the control rate (a lockstep loop whose steady clock is the rig's time);
-the rig integrates the held command between samples.  The command goes
+The loop ftdotc_node runs (control/loop.py's ``Loop``: the supervisor and
+``Controller.step``) steps here at the control rate, its I/O the rig model
+(eha_sim/loop.py: a lockstep loop whose steady clock is the rig's time); the
+rig integrates the held command between samples.  The command goes
 through ``Rig.sanitize_command`` (the valve's range, NaN -> 0 V) exactly as in
 ``sim_node``, and the controller is told when it was changed.  ``inject``
 alters what the loop receives (NaN, stale, late or missing samples), so every
@@ -30,10 +31,10 @@ from typing import Callable, Dict, Optional, Tuple
 
 from eha_control.analysis.metrics import compute_metrics
 from eha_control.analysis.trajectory import Trajectory
-from eha_control.control.controllers import make_controller
+from eha_control.control.loop import Loop
 from eha_control.control.params import settings_of
-from eha_control.control.supervisor import Fault, Supervisor
-from eha_sim.loop import closed_loop, Inject, LOGGED
+from eha_control.control.supervisor import Fault
+from eha_sim.loop import closed_loop, Inject, LOGGED, OfflineIo, Schedule
 from eha_sim.rig import Rig
 from eha_sim.scenarios import Scenario
 
@@ -48,13 +49,13 @@ def run(scenario: Scenario, controller: Optional[str] = None,
     if controller:
         params['controller'] = controller
     settings = settings_of(params)
-    ctrl = make_controller(settings)
-    sup = Supervisor(ctrl, settings.watchdog, settings.limits, lockstep=True)
-    sup.activate()
-    rig = Rig(scenario.rig, seed=scenario.seed, noise=scenario.noise, nominal=ctrl.model)
+    rig = Rig(scenario.rig, seed=scenario.seed, noise=scenario.noise, nominal=settings.model)
     rig.reset(scenario.initial_position)
-    log, events = closed_loop(scenario, ctrl, sup, rig, settings.control.mode == 'full_state',
-                              progress, inject)
+    io = OfflineIo(scenario, rig, settings.control.mode == 'full_state', inject)
+    loop = Loop(settings, io, io, lockstep=True, setpoints=Schedule(scenario.setpoints))
+    sup, ctrl = loop.supervisor, loop.controller
+    sup.activate()
+    log, events = closed_loop(loop, io, scenario, progress)
     if progress:
         progress(1.0)
     traj = Trajectory(log)

@@ -16,10 +16,11 @@
 The closed loop's hot path, compiled by mypyc from its one Python source.
 
 The modules in HOT_PATH are ordinary typed Python: the controller's (the step
-is 7x faster compiled), the supervisor, and the simulated rig with the offline
-loop (a 10 s study run about 20x faster: docs/benchmarks.md).  setup.py
-compiles them with mypyc when it can, in one group so that they call each
-other natively, and the same sources run interpreted when it cannot
+is 7x faster compiled), the supervisor and the loop around them, and the
+simulated rig with the offline adapter (a 10 s study run about 20x faster:
+docs/benchmarks.md).  setup.py compiles them with mypyc when it can, in one
+group so that they call each other natively, and the same sources run
+interpreted when it cannot
 (``EHA_COMPILE=0``, no mypy at build time).  Either way there is one
 implementation.  A compiled module shadows its source, so an edit after the
 build would silently not run: ``check()``, called when the control package is
@@ -35,7 +36,7 @@ from typing import Dict, List
 
 HOT_PATH = tuple(f'eha_control.control.{name}' for name in (
     'jets', 'law', 'observer', 'filters', 'model', 'signals', 'transformation',
-    'controllers', 'reference', 'supervisor')) + ('eha_sim.rig', 'eha_sim.loop')
+    'controllers', 'reference', 'supervisor', 'loop')) + ('eha_sim.rig', 'eha_sim.loop')
 HERE = Path(__file__).resolve().parent
 TOP = HERE.parents[1]           # the directory that holds eha_control and eha_sim
 DIGESTS_MODULE = '_built'       # written by setup.py: the sources it compiled
@@ -88,7 +89,8 @@ def status() -> str:
     found = extensions()
     if not found:
         return 'interpreted (not compiled: EHA_COMPILE=0 or no mypyc at build time)'
-    return f'compiled by mypyc: {", ".join(name.split(".")[-1] for name in found)}'
+    names = (name.replace('eha_control.control.', '') for name in found)
+    return f'compiled by mypyc: {", ".join(names)}'
 
 
 def check() -> None:

@@ -26,8 +26,10 @@ The FT-DOTC controller as a managed (lifecycle) node: ``ros2 run eha_control ftd
 * activate: resets the observer from the current measurements and starts the loop.
 * deactivate, shutdown, error, SIGINT/SIGTERM: command the safe (null) value 0 V.
 
-Loop: ROS only for I/O, as ros2_control does.  The loop thread takes the
-three measurement topics itself from one rcl wait set (``nodes/rt.py``:
+Loop: ROS only for I/O, as ros2_control does: the period's sequence
+(measure, supervise, step, hold, command) is control/loop.py's ``Loop``, the
+same the offline simulator runs, and this node its I/O and clock.  The loop
+thread takes the three measurement topics itself from one rcl wait set (``nodes/rt.py``:
 the executor, in a background thread, serves only the lifecycle and
 parameter services and the diagnostics timer; rclpy's executor costs a few
 hundred microseconds per callback, which at 3 kHz of measurements missed most
@@ -76,10 +78,10 @@ from rclpy.lifecycle import TransitionCallbackReturn
 
 from eha_control import contract
 from eha_control.control import scaling
-from eha_control.control.controllers import make_controller
+from eha_control.control.loop import Loop, SystemClock
 from eha_control.control.params import (ALL_SPEC, load_params_file, ParameterError,
                                         read_params_tree, review, typed, validate)
-from eha_control.control.supervisor import INPUTS, safe_stamp, samples_of, Supervisor
+from eha_control.control.supervisor import INPUTS, safe_stamp, samples_of
 from eha_control.nodes import mapping, parameters
 from eha_control.nodes.lifecycle import ACTIVATE, CONFIGURE, DEACTIVATE, ManagedNode
 from eha_control.nodes.common import (CONTROL_SUB_QOS, joint_state, LATCHED_QOS,
@@ -96,14 +98,12 @@ LOG_BURST = 20            # watchdog events logged per second at most
 
 
 class FtdotcNode(ManagedNode):
-    """Thin adapter: contract topics in, Controller.step, valve command out."""
+    """The ROS adapter of control/loop.py's Loop: contract topics in, valve command out."""
 
     def __init__(self, **kwargs):
         kwargs.setdefault('namespace', contract.DEFAULT_NAMESPACE)   # -r __ns:= moves it
         kwargs['automatically_declare_parameters_from_overrides'] = True   # parameters.declare
         super().__init__(contract.CONTROLLER_NODE, **kwargs)
-        from diagnostic_msgs.msg import DiagnosticArray
-        from sensor_msgs.msg import JointState
         try:
             foreign = parameters.declare(self)   # typed, each value checked on its own
             self.realtime = RealtimeOptions.from_params(
@@ -117,25 +117,36 @@ class FtdotcNode(ManagedNode):
         rate = self.get_parameter('diagnostics_rate').value
         self.add_pre_set_parameters_callback(parameters.coerce_all)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.controller = None
-        self.sup = None                  # the supervisor, built by configure
+        self.loop = None                 # control/loop.py's Loop, built by configure
+        self.controller = None           # the loop's controller and supervisor
+        self.sup = None
         self.active = False
         self.lockstep = False
         self.lock = threading.Lock()
         self.latest = {}                 # topic -> (stamp_ns, value, monotonic receive)
+        self._samples = {}               # the loop's last read of them
         self.stats = None                # LoopStats, built by configure; printed at exit
         self.tick_lock = threading.RLock()   # a step never interleaves with a transition
         io = {k: self.get_parameter(k).value for k in ALL_SPEC if k.startswith('io.')}
         self.chambers = {}               # 'p_a'/'p_b' -> (stamp_ns, Pa): the newest of each
         self.area_ratio = io['io.chambers.area_ratio']
         try:
-            self.command = command_of(io)
-            grouped = mapping.subscriptions(mapping.inputs_of(io))
-            subscriptions = [(key, mapping.msg_class(key[1], f'io.{inputs[0].key}.type'), inputs)
-                             for key, inputs in grouped.items()]
+            self._create_io(io)
         except ParameterError:
             self.destroy_node()
             raise
+        self.create_timer(1.0 / float(rate), self._graph_and_diagnostics)
+        self.interface_lost = False
+        self._log_window = [0.0, 0, 0]   # (start, events logged, events not logged)
+
+    def _create_io(self, io) -> None:
+        """Create the measurement, command, state, diagnostics and setpoint topics (io.*)."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from sensor_msgs.msg import JointState
+        self.command = command_of(io)
+        grouped = mapping.subscriptions(mapping.inputs_of(io))
+        subscriptions = [(key, mapping.msg_class(key[1], f'io.{inputs[0].key}.type'), inputs)
+                         for key, inputs in grouped.items()]
         self.pub_command = self.create_publisher(
             self.command.msg_class(), self.command.topic, PUBLISH_QOS)
         self.pub_command_stamp = None
@@ -165,9 +176,6 @@ class FtdotcNode(ManagedNode):
         for qos in (10, LATCHED_QOS):
             self.create_subscription(Float64, '~/reference', self.on_reference, qos)
             self.create_subscription(JointTrajectory, '~/trajectory', self.on_trajectory, qos)
-        self.create_timer(1.0 / float(rate), self._graph_and_diagnostics)
-        self.interface_lost = False
-        self._log_window = [0.0, 0, 0]   # (start, events logged, events not logged)
 
     # -- parameters and transitions ------------------------------------------
     def _params(self):
@@ -201,18 +209,17 @@ class FtdotcNode(ManagedNode):
         try:
             params = validate(self._params(), ALL_SPEC)    # once: the controller's and the node's
             settings = typed(params)
-            controller = make_controller(settings)
-            loop = params['loop']
             sim_time = bool(self.get_parameter('use_sim_time').value)
         except ParameterError as exc:
             self.get_logger().error(f'configure failed: {exc}')
             self.controller = None
             return TransitionCallbackReturn.FAILURE
-        self.controller = controller
-        self.setpoints.configured(controller, time.monotonic())
-        self.lockstep = loop == 'lockstep' or sim_time
-        self.sup = Supervisor(controller, settings.watchdog, settings.limits,
-                              lockstep=self.lockstep)
+        self.lockstep = params['loop'] == 'lockstep' or sim_time
+        # a lockstep rig never takes a safe command for an answer (control/loop.py)
+        self.loop = Loop(settings, self, SystemClock(), self.lockstep,
+                         valve_takes_safe=not self.lockstep, setpoints=self.setpoints)
+        self.controller, self.sup = self.loop.controller, self.loop.supervisor
+        self.setpoints.configured(self.controller, time.monotonic())
         c = self.controller
         self.stats = LoopStats(c.dt_nominal, c.u_max)
         self.get_logger().info(
@@ -240,8 +247,7 @@ class FtdotcNode(ManagedNode):
     def on_cleanup(self, state) -> TransitionCallbackReturn:
         """Drop the controller and its supervisor; configure builds new ones."""
         with self.tick_lock:
-            self.controller = None
-            self.sup = None
+            self.loop = self.controller = self.sup = None
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state) -> TransitionCallbackReturn:
@@ -316,61 +322,45 @@ class FtdotcNode(ManagedNode):
         with self.lock:
             return max((v[0] for v in self.latest.values()), default=0)
 
-    # -- the loop -------------------------------------------------------------
+    # -- the loop: control/loop.py's I/O -----------------------------------------
+    def read(self):
+        """Return the newest sample of each measured output (no full state on a rig)."""
+        with self.lock:
+            self._samples = samples_of(self.latest)
+        return self._samples, None
+
+    def write(self, stamp_ns: int, u):
+        """Publish the command (None: hold, nothing goes out); return what went out."""
+        if u is None:
+            return None, False
+        sent = self.publish_command(stamp_ns, u)
+        return sent, sent != u
+
     def tick(self, step: bool = True) -> None:
-        """One control period: the supervisor decides (unless not ``step``), publish."""
+        """One control period of the loop (only its watchdog unless ``step``); report."""
         with self.tick_lock:
-            if self.controller is None or not self.active:
+            if self.loop is None or not self.active:
                 return
-            with self.lock:
-                samples = samples_of(self.latest)
-            if 'piston' in samples:
-                target = self.setpoints.due(samples['piston'].stamp_ns)
-                if target is not None:
-                    self.setpoints.give(self.controller, target, time.monotonic())
-            wall_ns = time.time_ns()
-            out = self.sup.tick(samples, time.monotonic(), wall_ns, step)
-            # lockstep: a fault's 0 V once, when it begins (a rig that waits needs
-            # no more; a flood of them would push its set's answer out of its queue)
-            once = self.lockstep and not out.stepped and not out.events
-            if out.stepped and not self.lockstep and self._frozen(samples):
-                out = out._replace(u=0.0, stepped=False)
-            if out.u is not None and not once:
-                self.publish_command(out.stamp_ns, out.u)
-                if not out.stepped and not self.lockstep and self.controller.t0 is not None:
-                    # the valve holds the safe value from now (stamps share this clock)
-                    self.controller.held(out.u, wall_ns * 1e-9)
+            out = self.loop.update(step)
             if out.stepped:
-                internals = self.controller.internals()
-                internals.update({k: v[1] for k, v in self.chambers.items()})
-                internals['latency'] = (
-                    time.monotonic() - max(s.received for s in samples.values())
-                    if self.lockstep else (time.time_ns() - out.stamp_ns) * 1e-9)
-                names = [k for k in contract.CONTROLLER_STATE_FIELDS if k in internals]
-                self.pub_state.publish(
-                    joint_state(out.stamp_ns, names, [internals[k] for k in names]))
-                nan = math.nan
-                self.stats.step(out.stamp_ns, internals['latency'], internals.get('period', nan),
-                                internals.get('e1', nan), nan if out.u is None else out.u,
-                                self.sup.fault_entries)
+                self._publish_state(out)
             if out.events:
                 self._log(out.events)
                 self.publish_diagnostics()
 
-    def _frozen(self, samples) -> bool:
-        """
-        Say whether the loop was frozen between taking the set and publishing its answer.
-
-        A SIGSTOP (or a pause of the machine) inside a step: the answer to a set
-        older than the stale limit must not reach the valve (the driver rule
-        refuses it too); 0 V goes out instead and the watchdog takes over.
-        """
-        age = time.monotonic() - max(s.received for s in samples.values())
-        if age <= self.sup.watchdog.stale_timeout:
-            return False
-        self.get_logger().warning(f'command withheld: it answers a set {1e3 * age:.0f} ms old '
-                                  '(the loop was frozen); 0 V', throttle_duration_sec=1.0)
-        return True
+    def _publish_state(self, out) -> None:
+        """Publish the controller's internals of a step and count it (loop statistics)."""
+        internals = self.controller.internals()
+        internals.update({k: v[1] for k, v in self.chambers.items()})
+        internals['latency'] = (
+            time.monotonic() - max(s.received for s in self._samples.values())
+            if self.lockstep else (time.time_ns() - out.stamp_ns) * 1e-9)
+        names = [k for k in contract.CONTROLLER_STATE_FIELDS if k in internals]
+        self.pub_state.publish(joint_state(out.stamp_ns, names, [internals[k] for k in names]))
+        nan = math.nan
+        self.stats.step(out.stamp_ns, internals['latency'], internals.get('period', nan),
+                        internals.get('e1', nan), nan if out.u is None else out.u,
+                        self.sup.fault_entries)
 
     def _log(self, events) -> None:
         # one call site per severity: rclpy refuses a second severity at one site
@@ -471,8 +461,8 @@ class FtdotcNode(ManagedNode):
         self.publish_command(safe_stamp(self._latest_stamp(), self.get_clock().now().nanoseconds,
                                         getattr(self, 'lockstep', False)), 0.0)
 
-    def publish_command(self, t_ns: int, u: float) -> None:
-        """Publish the valve command; never NaN, always inside ±u_max."""
+    def publish_command(self, t_ns: int, u: float) -> float:
+        """Publish the valve command; never NaN, always inside ±u_max; return it."""
         limit = self.controller.u_max if self.controller else 0.0
         if not math.isfinite(u):
             u = 0.0
@@ -480,6 +470,7 @@ class FtdotcNode(ManagedNode):
         if self.pub_command_stamp is not None:
             self.pub_command_stamp.publish(self.command.stamp(t_ns))
         self.pub_command.publish(self.command.message(t_ns, u))
+        return u
 
     def _graph_and_diagnostics(self) -> None:
         """Timer: look for another commander on the command topic, then report."""
