@@ -27,8 +27,8 @@ from typing import ClassVar, Dict
 
 from eha_control.bag.writer import CHUNK_BYTES, CHUNK_SECONDS
 from eha_control.control import spec
+from eha_control.control.fields import at_least, one_of, param, Rule, START
 from eha_control.control.params import ALL_SPEC, entries, Entry
-from eha_control.control.spec import at_least, one_of, param, Rule, START
 
 
 def _json_object(what: str) -> Rule:

@@ -86,9 +86,14 @@ def driver_rule(now: float, received, answered_ns: int, newest_ns: int, timeout:
 
 
 def nominal_model(base: NominalModel, overrides) -> NominalModel:
-    """Return ``base`` with the ``model.*`` values of ``overrides`` (the controller's model)."""
-    return dataclasses.replace(base, **{k[len('model.'):]: float(v) for k, v in overrides.items()
-                                        if k.startswith('model.')})
+    """Return ``base`` with the ``model.*`` values of ``overrides``; refuse another key."""
+    names = {f'model.{f.name}' for f in dataclasses.fields(NominalModel)}
+    for key in overrides:
+        if key not in names:
+            raise ValueError(f'nominal_model: {key!r} is not a model parameter '
+                             f'(the keys are {", ".join(sorted(names))})')
+    return dataclasses.replace(base, **{k[len('model.'):]: float(v)
+                                        for k, v in overrides.items()})
 
 
 class SimNode:
