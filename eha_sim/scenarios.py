@@ -42,7 +42,8 @@ from typing import Callable, Dict, Optional, Tuple
 import yaml
 
 from eha_control.control.params import (controller_part, flat_group, flatten, load_params_file,
-                                        merged, nearest, ParameterError, validate)
+                                        merged, nearest, ParameterError, typed, validate)
+from eha_control.control.spec import Params
 from eha_control.resources import config_dir, resolve_config
 from eha_sim.params import deep_merge, load_rig, RigParams
 
@@ -60,7 +61,8 @@ class Scenario:
     control_rate: float
     seed: int
     noise: bool
-    controller_params: Dict[str, object]
+    controller_params: Dict[str, object]     # flat, as the file and --set give them
+    settings: Params                          # the same, validated and typed (once)
     open_loop: Optional[Callable[[float], float]] = None
     delay_samples: int = 0
     source: Dict = field(default_factory=dict)
@@ -320,7 +322,7 @@ def _resolve(path: Path, tree: dict, overrides: dict) -> Scenario:
     if tree.get('mode'):
         params['mode'] = tree['mode']
     params = merged({**params, **flatten(tree.get('controller') or {})})
-    validate(params)
+    settings = typed(validate(params))
     if tree.get('jitter') is not None and tree.get('delay_samples'):
         raise ValueError('jitter and delay_samples are two models of the loop latency: set one')
     return Scenario(
@@ -333,6 +335,7 @@ def _resolve(path: Path, tree: dict, overrides: dict) -> Scenario:
         seed=seed,
         noise=noise,
         controller_params=params,
+        settings=settings,
         open_loop=_open_loop(tree.get('open_loop')),
         delay_samples=_delay(tree.get('delay_samples', 0)),
         source=tree,

@@ -45,10 +45,9 @@ def run(scenario: Scenario, controller: Optional[str] = None,
         progress: Optional[Callable[[float], None]] = None,
         inject: Optional[Inject] = None) -> Tuple[Trajectory, Dict]:
     """Simulate ``scenario``; returns the trajectory and its metrics."""
-    params = dict(scenario.controller_params)
-    if controller:
-        params['controller'] = controller
-    settings = settings_of(params)
+    settings = scenario.settings
+    if controller:              # the scenario's set with another controller, validated again
+        settings = settings_of({**scenario.controller_params, 'controller': controller})
     rig = Rig(scenario.rig, seed=scenario.seed, noise=scenario.noise, nominal=settings.model)
     rig.reset(scenario.initial_position)
     io = OfflineIo(scenario, rig, settings.control.mode == 'full_state', inject)
