@@ -35,8 +35,9 @@ from typing import Callable, Dict, Optional, Tuple
 import yaml
 
 from eha_control.control.param_files import load_params_file
-from eha_control.control.params import (controller_part, flatten, merged, nearest, ParameterError,
-                                        validate)
+from eha_control.control.params import (controller_part, flat_group, flatten, merged, nearest,
+                                        ParameterError, typed, validate)
+from eha_control.control.spec import Params
 from eha_control.resources import config_dir, read_yaml, resolve_config
 from eha_sim.params import deep_merge, load_rig, RigParams
 
@@ -54,7 +55,8 @@ class Scenario:
     control_rate: float
     seed: int
     noise: bool
-    controller_params: Dict[str, object]
+    controller_params: Dict[str, object]     # flat, as the file and --set give them
+    settings: Params                          # the same, validated and typed (once)
     open_loop: Optional[Callable[[float], float]] = None
     delay_samples: int = 0
     source: Dict = field(default_factory=dict)
@@ -304,17 +306,16 @@ def _resolve(path: Path, tree: dict, overrides: dict) -> Scenario:
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f'seed = {seed!r} must be an integer >= 0')
     params = default_controller_params()
-    params.update(rig.nominal.as_params())
-    # the valve's nominal overlap is known from its data sheet (docs/derivation.md)
-    params['model.deadzone_pos'] = rig.nominal.deadzone_pos
-    params['model.deadzone_neg'] = rig.nominal.deadzone_neg
+    # the rig's nominal model, with the valve's overlap from its data sheet
+    # (docs/derivation.md)
+    params.update(flat_group(rig.nominal))
     params['u_max'] = rig.valve.u_max
     params.update(sensor_noise(rig))
     params['rate_hz'] = control_rate
     if tree.get('mode'):
         params['mode'] = tree['mode']
     params = merged({**params, **flatten(tree.get('controller') or {})})
-    validate(params)
+    settings = typed(validate(params))
     if tree.get('jitter') is not None and tree.get('delay_samples'):
         raise ValueError('jitter and delay_samples are two models of the loop latency: set one')
     return Scenario(
@@ -327,6 +328,7 @@ def _resolve(path: Path, tree: dict, overrides: dict) -> Scenario:
         seed=seed,
         noise=noise,
         controller_params=params,
+        settings=settings,
         open_loop=_open_loop(tree.get('open_loop')),
         delay_samples=_delay(tree.get('delay_samples', 0)),
         source=tree,

@@ -8,9 +8,10 @@
 """
 The offline closed loop: the rig model and a controller, sample by sample.
 
-The same supervisor and ``Controller.step`` that the ROS node runs step here
-at the control rate (a lockstep loop whose steady clock is the rig's time);
-the rig integrates the held command between samples.  The command goes
+The loop ftdotc_node runs (control/loop.py's ``Loop``: the supervisor and
+``Controller.step``) steps here at the control rate, its I/O the rig model
+(eha_sim/loop.py: a lockstep loop whose steady clock is the rig's time); the
+rig integrates the held command between samples.  The command goes
 through ``Rig.sanitize_command`` (the valve's range, NaN -> 0 V) exactly as in
 ``sim_node``, and the controller is told when it was changed.  ``inject``
 alters what the loop receives (NaN, stale, late or missing samples), so every
@@ -22,10 +23,11 @@ the step of their time).  No ROS needed.
 from typing import Callable, Dict, Optional, Tuple
 
 from eha_control.analysis.metrics import compute_metrics
-from eha_control.control.controllers import make_controller
-from eha_control.control.supervisor import Fault, Limits, Policy, Supervisor
+from eha_control.control.loop import Loop
+from eha_control.control.params import settings_of
+from eha_control.control.supervisor import Fault
 from eha_control.trajectory import Trajectory
-from eha_sim.loop import closed_loop, Inject, LOGGED
+from eha_sim.loop import closed_loop, Inject, LOGGED, OfflineIo, Schedule
 from eha_sim.rig import Rig
 from eha_sim.scenarios import Scenario
 
@@ -36,17 +38,16 @@ def run(scenario: Scenario, controller: Optional[str] = None,
         progress: Optional[Callable[[float], None]] = None,
         inject: Optional[Inject] = None) -> Tuple[Trajectory, Dict]:
     """Simulate ``scenario``; returns the trajectory and its metrics."""
-    params = dict(scenario.controller_params)
-    if controller:
-        params['controller'] = controller
-    ctrl = make_controller(params)
-    sup = Supervisor(ctrl, Policy.from_params(params), Limits.from_params(params),
-                     lockstep=True)
-    sup.activate()
-    rig = Rig(scenario.rig, seed=scenario.seed, noise=scenario.noise, nominal=ctrl.model)
+    settings = scenario.settings
+    if controller:              # the scenario's set with another controller, validated again
+        settings = settings_of({**scenario.controller_params, 'controller': controller})
+    rig = Rig(scenario.rig, seed=scenario.seed, noise=scenario.noise, nominal=settings.model)
     rig.reset(scenario.initial_position)
-    log, events = closed_loop(scenario, ctrl, sup, rig, params['mode'] == 'full_state',
-                              progress, inject)
+    io = OfflineIo(scenario, rig, settings.control.mode == 'full_state', inject)
+    loop = Loop(settings, io, io, lockstep=True, setpoints=Schedule(scenario.setpoints))
+    sup, ctrl = loop.supervisor, loop.controller
+    sup.activate()
+    log, events = closed_loop(loop, io, scenario, progress)
     if progress:
         progress(1.0)
     traj = Trajectory(log)
@@ -62,5 +63,5 @@ def run(scenario: Scenario, controller: Optional[str] = None,
                          for k, e in events]
     metrics['controller'] = ctrl.name
     metrics['scenario'] = scenario.name
-    metrics['mode'] = params['mode']
+    metrics['mode'] = settings.control.mode
     return traj, metrics

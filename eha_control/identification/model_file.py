@@ -28,14 +28,14 @@ from typing import Dict, List, Optional
 import yaml
 
 from eha_control import __version__
+from eha_control.control.model import NominalModel
 from eha_control.control.params import nest
-from eha_control.control.spec import Model
 from eha_control.identification.fit import Identification
 from eha_control.tables import text_table
 
 LICENCE = ('# Copyright 2026 The eha_control authors\n'
            '# SPDX-License-Identifier: Apache-2.0')
-MODEL_KEYS = tuple(f.name for f in fields(Model))
+MODEL_KEYS = tuple(f.name for f in fields(NominalModel))
 
 
 def model_params(result: Identification, prior: Dict[str, float]) -> Dict[str, float]:

@@ -35,6 +35,7 @@ and the safe (or clipped) value is used.
 """
 
 import collections
+import dataclasses
 import json
 import sys
 import threading
@@ -77,6 +78,17 @@ def driver_rule(now: float, received, answered_ns: int, newest_ns: int, timeout:
     return ''
 
 
+def nominal_model(base: NominalModel, overrides) -> NominalModel:
+    """Return ``base`` with the ``model.*`` values of ``overrides``; refuse another key."""
+    names = {f'model.{f.name}' for f in dataclasses.fields(NominalModel)}
+    for key in overrides:
+        if key not in names:
+            raise ValueError(f'nominal_model: {key!r} is not a model parameter '
+                             f'(the keys are {", ".join(sorted(names))})')
+    return dataclasses.replace(base, **{k[len('model.'):]: float(v)
+                                        for k, v in overrides.items()})
+
+
 class SimNode:
     """Wraps a ``Rig`` in publishers and a command subscription."""
 
@@ -97,8 +109,7 @@ class SimNode:
         # eha simulate defines it (model.* keys; none: the rig's nominal values)
         nominal = json.loads(p['nominal_model'] or '{}')
         self.rig = Rig(rig, seed=int(p['seed']), noise=bool(p['noise']),
-                       nominal=NominalModel.from_params(
-                           {**rig.nominal.as_params(), **nominal}) if nominal else None)
+                       nominal=nominal_model(rig.nominal, nominal) if nominal else None)
         self.rig.reset(p['initial_position'])      # at rest there, as eha simulate starts it
         # lockstep latency: each answer reaches the valve delay_samples sets later
         self.pending = collections.deque([0.0] * int(p['delay_samples']))
