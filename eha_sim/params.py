@@ -269,6 +269,9 @@ def rig_from_tree(tree: dict, name: str = 'custom') -> RigParams:
     return params
 
 
+MAX_FINE_STEPS = 1.0e4     # the paper rig's relief needs 10
+
+
 def _validate(p: RigParams) -> None:
     for model in (p.plant, p.nominal):
         for f in fields(model):
@@ -285,6 +288,15 @@ def _validate(p: RigParams) -> None:
     if p.integrator_rate_hz <= 0.0:
         raise ValueError(f'rig parameter integrator.rate_hz = {p.integrator_rate_hz} '
                          'must be > 0')
+    # the relief's fine RK4 steps per integrator step (Rig.advance): beyond this the
+    # run never ends (relief.k_r = 5e16 asked for 1e24 of them)
+    fine = (2.0 * p.plant.beta_e / p.plant.V0 * p.relief.k_r + p.relief.vent_rate_max) \
+        / p.integrator_rate_hz
+    if not fine <= MAX_FINE_STEPS:
+        raise ValueError(f'rig parameter relief.k_r = {p.relief.k_r:g} needs {fine:.3g} fine '
+                         f'steps per integrator step (its pressure rate 2 beta_e k_r / V0 over '
+                         f'integrator.rate_hz); at most {MAX_FINE_STEPS:g}: the relief is too '
+                         'stiff to integrate')
     if p.friction.coulomb > 0 and (p.friction.v_stribeck <= 0 or p.friction.v_smooth <= 0):
         raise ValueError('rig parameters friction.v_stribeck and friction.v_smooth must be > 0')
     if p.stroke and not p.stroke.y_min < p.stroke.y_max:

@@ -29,7 +29,7 @@ import collections
 import dataclasses
 import math
 import time
-from typing import Callable, Dict, Final, Mapping, Optional, Tuple, Union
+from typing import Callable, Dict, Final, Optional, Tuple
 
 from eha_control.control.baselines import EsoEstimator, LevantEstimator, PidLaw
 from eha_control.control.excitation import Excitation

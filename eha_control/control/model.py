@@ -15,7 +15,7 @@ those are the lumped Delta_2, Delta_3, Delta_5 that the FTDO estimates.
 
 from dataclasses import dataclass, fields
 import math
-from typing import Any, Dict, Final, Iterable, Mapping, Tuple
+from typing import Any, Final, Iterable, Tuple
 
 from eha_control.control.fields import above, at_least, param
 

@@ -209,3 +209,14 @@ def test_model_error_deadzone_widens_the_true_valve_only():
 
     assert flow_after(1.0) > 0.0
     assert flow_after(1.5) == 0.0
+
+
+def test_a_relief_too_stiff_to_integrate_is_refused_in_one_line():
+    """relief.k_r = 4.6e16 asked Rig.advance for 1e24 fine steps: a run that never ended."""
+    from eha_sim.scenarios import load_scenario
+    with pytest.raises(ValueError) as refused:
+        load_scenario('paper_tracking', {'rig.relief.k_r': 4.580975677497922e+16})
+    text = str(refused.value)
+    assert '\n' not in text and 'relief.k_r = 4.58098e+16 needs 2.29e+24 fine steps' in text
+    assert 'at most 10000' in text
+    load_scenario('paper_tracking', {'rig.relief.k_r': 1.0e-6})      # 100 fine steps: taken
