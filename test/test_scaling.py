@@ -158,3 +158,22 @@ def test_every_built_in_rig_tracks_with_the_scaled_defaults_and_beats_pid(rig):
     assert ft['rms_e1_after_1s'] <= 0.01 * amplitude
     assert ft['u_tv'] * 10.0 / 4.0 <= 1500.0             # V per 10 s
     assert ft['rms_e1_after_1s'] <= pid['rms_e1_after_1s']
+
+
+def test_the_command_rate_limit_holds_test_bench_where_one_spike_threw_it_off():
+    # a combined box variant (Monte Carlo mc015 of the tuning box, rounded): latency
+    # 4 samples, k_q x1.25, friction x1.1, dead zone x1.3, noise x1.7.  Unlimited, single
+    # saturated samples at the reversals throw the piston mm off; at the scaled limit
+    # (0.2 omega_vc = 61 u_max/s) it tracks within 2 % of the 30 mm amplitude
+    errors = {'m': 0.79, 'beta_e': 0.94, 'k_q': 1.25, 'omega_v': 0.73, 'b': 2.56,
+              'coulomb': 1.12, 'breakaway': 1.12, 'deadzone': 1.33, 'bias': 0.02,
+              'noise': 1.73}
+    base = {**{f'rig.model_error.{k}': v for k, v in errors.items()},
+            'delay_samples': 4, 'duration': 6.0}
+    limited = run(load_scenario('test_bench_tracking', base))[1]
+    unlimited = run(load_scenario('test_bench_tracking', {
+        **base, 'controller.limits.command_rate': scaling.RATE_UNLIMITED}))[1]
+    assert validate(dict(load_scenario('test_bench_tracking').controller_params))[
+        'limits.command_rate'] == pytest.approx(0.2 * 304.0)
+    assert not limited['diverged'] and limited['rms_e1_after_1s'] < 0.6e-3
+    assert unlimited['rms_e1_after_1s'] > 4.0 * limited['rms_e1_after_1s']
