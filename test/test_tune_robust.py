@@ -17,6 +17,7 @@
 import json
 import math
 import os
+from pathlib import Path
 import subprocess
 import sys
 
@@ -199,3 +200,22 @@ def test_sigma_box_replaces_the_identified_axes():
     assert axes['latency'].latency and box.axes[-1].name == 'latency'
     with pytest.raises(ValueError, match='estimates'):
         sigma_box(load_box(), [], 3.0)
+
+
+@pytest.mark.parametrize('rig', ['test_bench', 'press_heavy'])
+def test_the_shipped_robust_sets_run_and_keep_the_nominal_targets(rig):
+    # config/tuned/<rig>.yaml: eha tune --robust from the scaled defaults (certificate
+    # docs/tuning/<rig>_robust.md); 4 s of the rig's own scenario, the nominal targets
+    from eha_control.commands.simulate import params_overrides
+    from eha_sim.scenarios import load_scenario
+    from eha_sim.simulate import run
+
+    path = Path(__file__).resolve().parent.parent / 'config' / 'tuned' / f'{rig}.yaml'
+    scenario = f'{rig}_tracking'
+    amplitude = load_scenario(scenario).controller_params['reference.amplitude']
+    tuned = run(load_scenario(scenario, {**params_overrides(path), 'duration': 4.0}))[1]
+    pid = run(load_scenario(scenario, {'duration': 4.0}), controller='pid')[1]
+    assert not tuned['diverged']
+    assert tuned['rms_e1_after_1s'] <= min(0.01 * amplitude, pid['rms_e1_after_1s'])
+    assert tuned['u_tv'] * 10.0 / 4.0 <= 1500.0
+    assert load_params_file(path)['limits.command_rate'] < 1000.0    # the scaled limit
