@@ -1,18 +1,18 @@
 # Copyright 2026 The eha_control authors
 # Licensed under the Apache License, Version 2.0 (see LICENSE for the full text).
-#
-# The paper rig's hand-searched FT-DOTC set: the package's defaults until the
-# defaults were scaled from the model (docs/derivation.md 10.4, 11).  Every
-# gain explicit, so it runs exactly as before on any rig:
-#   eha simulate --scenario paper_tracking --params config/tuned/paper.yaml
-#   ros2 run eha_control ftdotc_node --ros-args --params-file config/ftdotc.yaml \
-#     --params-file config/tuned/paper.yaml
+# FT-DOTC tuned for the worst case over a box: eha tune --robust --scenario paper_noise (48 candidate sets, 767 simulations, 1082 s)
+# cost = worst case of RMS e1 (t > 1 s) / 1 mm over the variants + 1000 x the diverged fraction, subject to max|u| <= 15 V and TV(u) <= 1500 V on every variant (penalty 100 per unit of relative excess); rules (36) hard
+# box: 62 variants of config/robustness.yaml; tuned worst 1.604 mm, median 0.190 mm, 0 diverged (certificate: docs/tuning/paper_robust.md)
+# Every scaled gain is explicit and the model.* it was tuned for is here: run it
+#   eha simulate --scenario paper_noise --params THIS_FILE
+#   ros2 run eha_control ftdotc_node --ros-args --params-file config/ftdotc.yaml --params-file THIS_FILE
 /**/ftdotc_node:
   ros__parameters:
+    controller: ftdotc
     latency_samples: 3
     gains:
       tau: 0.05
-      delta_t: 0.15
+      delta_t: 0.15000000000000002
       a1: 21.0
       a2: 400.0
       a3: 29.7
@@ -44,4 +44,17 @@
       omega_spool: 883.0
       kq_adapt_rate: 3.84
     limits:
-      command_rate: 1000.0   # u_max/s: unlimited, as the set was searched (the scaled default is 0.2 omega_v)
+      command_rate: 30.400000000000002
+    model:
+      m: 440.0
+      A_p: 0.01
+      V0: 0.004
+      beta_e: 1000000000.0
+      k_e: 0.49
+      omega_v: 152.0
+      zeta_v: 0.92
+      P_s: 10000000.0
+      b: 2000.0
+      k_q: 1.0e-06
+      deadzone_pos: 0.3
+      deadzone_neg: 0.3
