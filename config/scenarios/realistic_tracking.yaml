@@ -11,5 +11,5 @@ noise: true
 controller:
   # the results table's start: the reference at once (a lab run blends in)
   reference: {type: sine, amplitude: 0.05, omega: 1.0, start: immediate}
-  # its hand-searched gain set: config/tuned/realistic.yaml (--params); without
+  # its robust-tuned set (eha tune --robust): config/tuned/realistic.yaml (--params); without
   # it the controller runs the defaults scaled from the model (derivation 11)
