@@ -19,7 +19,7 @@ path (control/compiled.py) declares its groups with it.
 
 from dataclasses import dataclass, field
 import math
-from typing import Any, Callable, Dict, Mapping, Optional, Tuple, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple, Union
 
 LIVE, CONFIGURE, START = 'live', 'configure', 'start'
 
@@ -157,11 +157,15 @@ def at_most_unit(name: str) -> Rule:
     return within(0.0, 10.0, f'{name} <= 10, ten times unity per unit of K')
 
 
+# control/scaling.py's scaled_defaults, registered when it is imported (params.py, the
+# validator, imports it): a group's rules cannot import it, as it reads the groups
+SCALED_DEFAULTS: List[Callable[[Mapping[str, Any]], Dict[str, float]]] = []
+
+
 def within_model(name: str) -> Rule:
     """Return the rule value <= MODEL_FACTOR x the value scaled from the model."""
     def limit(p) -> float:
-        from eha_control.control.scaling import scaled_defaults   # scaling imports spec
-        return MODEL_FACTOR * scaled_defaults(p)[name]
+        return MODEL_FACTOR * SCALED_DEFAULTS[0](p)[name]
     return _at_most(f'{MODEL_FACTOR:g} x its value scaled from the model', limit, _SCALED_BY)
 
 

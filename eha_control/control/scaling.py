@@ -21,7 +21,7 @@ import math
 from typing import Any, Dict, Mapping, Tuple
 
 from eha_control.control import spec
-from eha_control.control.fields import FROM_MODEL
+from eha_control.control.fields import FROM_MODEL, SCALED_DEFAULTS
 
 # The loop's frequencies: a valve or a hydraulic mode faster than the loop can
 # use counts as the fastest it can (the paper rig, 1 kHz, 3 periods of latency,
@@ -166,6 +166,9 @@ def scaled_defaults(p: Mapping[str, Any]) -> Dict[str, float]:
         out[f'observer.lambda{i}'] = lam * math.sqrt(e_ratio) * (w / w0) ** 1.5
         out[f'observer.kappa{i}'] = 300.0 * rate / PAPER_RATE
     return out
+
+
+SCALED_DEFAULTS[:] = [scaled_defaults]     # the MODEL_FACTOR bounds' values (fields.py)
 
 
 def _scaled_names() -> Tuple[str, ...]:
