@@ -75,7 +75,7 @@ def _seed(text: str) -> int:
 
 def run(args) -> int:
     """Check the arguments, run the box, print the tables (or JSON), write the files."""
-    from eha_control.studies.executor import from_args, jsonable
+    from eha_control.studies.executor import check_args, from_args, jsonable
     from eha_control.studies.robustness import (BoxError, builtin_rigs, load_box, robustness,
                                                 select_axes, with_rigs)
 
@@ -97,6 +97,7 @@ def run(args) -> int:
     if args.duration is not None and not args.duration > 1.0:
         raise UsageError(f'--duration must be > 1 s (metrics are taken after 1 s), '
                          f'got {args.duration}')
+    check_args(args)                              # --workers, --scheduler
     writable_dir('--out', args.out, args.out)     # before the budget: nothing is lost
     try:
         with from_args(args) as executor:

@@ -278,10 +278,15 @@ def add_arguments(parser) -> None:
                              'set); docs/studies.md')
 
 
-def from_args(args) -> Executor:
-    """Return the executor of ``--workers`` and ``--scheduler`` (checked)."""
+def check_args(args) -> None:
+    """Refuse a bad ``--workers`` or ``--scheduler`` before anything starts."""
     if args.workers is not None and args.workers < 1:
         raise UsageError(f'--workers must be >= 1, got {args.workers}')
     if args.scheduler is not None and '://' not in args.scheduler:
         raise UsageError(f'--scheduler {args.scheduler}: expected tcp://HOST:PORT')
+
+
+def from_args(args) -> Executor:
+    """Return the executor of ``--workers`` and ``--scheduler`` (checked)."""
+    check_args(args)
     return Executor(args.scheduler, args.workers)

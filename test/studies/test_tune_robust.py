@@ -203,7 +203,7 @@ def test_the_shipped_robust_sets_run_and_keep_the_nominal_targets(rig):
     from eha_sim.scenarios import load_scenario
     from eha_sim.simulate import run
 
-    path = Path(__file__).resolve().parent.parent / 'config' / 'tuned' / f'{rig}.yaml'
+    path = Path(__file__).resolve().parents[2] / 'config' / 'tuned' / f'{rig}.yaml'
     scenario = f'{rig}_tracking'
     amplitude = load_scenario(scenario).controller_params['reference.amplitude']
     tuned = run(load_scenario(scenario, {**params_overrides(path), 'duration': 4.0}))[1]
