@@ -15,7 +15,7 @@ import sys
 from eha_control.control.spec import TRACKING_CONTROLLERS
 from eha_control.errors import UsageError
 from eha_control.options import parse_sets, writable_dir
-from eha_control.studies.executor import add_arguments, from_args
+from eha_control.studies.executor import add_arguments, check_args, from_args
 from eha_control.tables import text_table
 
 
@@ -86,6 +86,7 @@ def check_out(out: Path, robust: bool) -> None:
 
 def run(args) -> int:
     """Tune, print before/after, write the parameter file."""
+    check_args(args)                  # --workers, --scheduler: before --out is made
     _positive('--max-u', args.max_u)
     _positive('--max-tv', args.max_tv)
     if args.robust:
