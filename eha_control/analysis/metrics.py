@@ -123,14 +123,18 @@ def markdown_table(keys: Sequence[str] = tuple(METRIC)) -> str:
 
 def summary_table(metrics: Mapping[str, Any]) -> str:
     """Return the summary metrics (eha simulate, demo, analyze) as an aligned table."""
-    rows = []
+    rows, lists = [], []
     for key in SUMMARY:
         if key not in metrics:
             continue
         v = metrics[key]
+        if isinstance(v, list):       # the events: a line each, not a column's width
+            lists += [f'  {key}: {item}' for item in v] or [f'  {key}: none']
+            continue
         text = 'n/a (never)' if v is None else (f'{v:.6g}' if isinstance(v, float) else str(v))
         rows.append((key, text, METRIC[key].unit))
-    return tables.text_table(rows, align='<>', widths=(22, 14), gap=' ', indent='  ')
+    table = tables.text_table(rows, align='<>', widths=(22, 14), gap=' ', indent='  ')
+    return '\n'.join([table] + lists)
 
 
 def convergence_time(t: np.ndarray, err: np.ndarray, band: float) -> float:
